@@ -1,0 +1,22 @@
+# python -m hydraulic_hop.train [task=pogo_stutter] [task.reward.kind=efficiency] [seed=1] ...
+# Schema (types and ranges): hydraulic_hop/config.py
+defaults:
+  - train_schema
+  - task: pogo_single
+  - algo: td3
+  - logger: rerun
+  - _self_
+
+seed: 0
+device: cpu
+torch_threads: 1
+progress: true
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${task.name}_seed${seed}
+  job:
+    chdir: false

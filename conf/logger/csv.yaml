@@ -1,0 +1,3 @@
+# Scalars through TorchRL's CSVLogger (<run dir>/<task>/scalars/); episodes still go to the .rrd.
+kind: csv
+flush_every: 50

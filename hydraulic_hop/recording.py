@@ -1,0 +1,798 @@
+"""Rerun recording: a TorchRL logger that writes ``.rrd`` files, pogo-stick episode drawing, read-back.
+
+Checked against rerun-sdk 0.41 and torchrl 0.15.
+
+What goes where
+---------------
+* :class:`RerunLogger` (a ``torchrl.record.loggers.Logger``) owns a private ``rr.RecordingStream``
+  (never the global one; no viewer is spawned and nothing is sent over the network) whose only
+  sink is the file ``<log_dir>/<exp_name>.rrd``:
+
+  - ``log_scalar``: ``rr.Scalars`` at ``train/<name>``, sequence timeline ``step``;
+  - ``log_histogram``: ``rr.BarChart`` at ``train/hist/<name>``, timeline ``step``;
+  - ``log_str``: ``rr.TextLog`` at ``train/text/<name>``, timeline ``step``;
+  - ``log_video``: ``rr.Image`` frames at ``video/<name>``, ``step`` plus sequence ``video_frame``;
+  - ``log_hparams``: ``rr.TextDocument`` (markdown with a YAML block) at ``config``, static.
+
+  Rerun also adds its ``log_time`` (wall clock) timeline to rows logged with ``rec.log``, and a
+  static ``__properties`` entity (the recording's start time and name).
+
+* :func:`log_pogo_episode` draws an episode under ``<prefix>/world/...`` (3D) and plots its signals
+  under ``<prefix>/signals/...``, all on the duration timeline ``sim_time``. Everything is sent
+  with ``send_columns``: the stream's own time cursor (``set_time``) is neither used nor changed,
+  so the ``step`` a training loop left set is not stamped on the episode and ``sim_time`` does not
+  leak into later training scalars.
+
+* The blueprint (:func:`default_blueprint`) travels in the same ``.rrd`` file but in a *separate
+  store*: ``RrdReader(path).blueprints()`` lists it as a ``StoreEntry`` of kind ``"blueprint"``
+  with the recording's ``application_id`` and a random recording id of its own, while
+  ``RrdReader(path).recordings()`` lists the data. :func:`read_recording` reports both.
+
+Interrupt safety
+----------------
+``rr.RecordingStream`` batches rows in a background thread and hands the batches to the file sink
+every 200 ms (``RERUN_FLUSH_TICK_SECS``) or 1 MiB. :meth:`RerunLogger.flush` calls the stream's
+blocking ``flush()``, which returns once everything logged so far has been written to the file
+descriptor (about 1 ms); ``log_scalar`` calls it after every ``flush_every`` scalars, and on the
+first scalar that comes ``flush_secs`` or more after the last flush. Whatever was flushed survives a crash or a ``kill -9`` of the process
+(not a power loss: there is no fsync). Such a file has no footer: ``RrdReader(path).stream()``
+still reads every chunk in it (with a ``RerunWarning``), ``RrdReader(path).store()`` refuses it,
+and ``rerun rrd optimize`` can add the footer afterwards. :meth:`RerunLogger.close` flushes and
+disconnects the sink, which writes the footer (chunk manifest).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+from torchrl.record.loggers import Logger
+
+__all__ = [
+    "EPISODE_KEYS",
+    "PogoGeometry",
+    "RerunLogger",
+    "default_blueprint",
+    "log_pogo_episode",
+    "read_recording",
+]
+
+#: Keys ``log_pogo_episode`` requires, in the order they are checked (``time`` first).
+EPISODE_KEYS: tuple[str, ...] = (
+    "time",
+    "height",
+    "actuator_position",
+    "actuator_velocity",
+    "actuator_acceleration",
+    "power",
+    "cumulative_power",
+    "reward",
+)
+#: Signals plotted under ``<prefix>/signals/<key>``, with the unit shown in the series name.
+SIGNAL_UNITS: dict[str, str] = {
+    "height": "m",
+    "actuator_position": "m",
+    "actuator_velocity": "m/s",
+    "actuator_acceleration": "m/s²",
+    "power": "W",
+    "cumulative_power": "W",
+    "reward": "",
+}
+
+STEP_TIMELINE = "step"
+SIM_TIMELINE = "sim_time"
+VIDEO_FRAME_TIMELINE = "video_frame"
+
+_SCALAR_COLUMN = "Scalars:scalars"
+_RERUN_TIMELINES = frozenset({"log_time", "log_tick"})
+
+
+# ----------------------------------------------------------------------------------------------
+# Blueprint
+
+
+def default_blueprint(prefix: str = "eval") -> rrb.Blueprint:
+    """The viewer layout: an episode tab and a ``training`` tab.
+
+    Tab ``<prefix>``: a 3D view of ``<prefix>/world`` beside a vertical stack of time-series views
+    of ``<prefix>/signals``: height; actuator position, velocity and acceleration; power and
+    cumulative power; reward. Tab ``training``: one time-series view of ``train/**``.
+    """
+    prefix = _clean_path(prefix, "prefix")
+    signals = f"/{prefix}/signals"
+    episode = rrb.Horizontal(
+        rrb.Spatial3DView(name="pogo stick", origin=f"/{prefix}/world"),
+        rrb.Vertical(
+            rrb.TimeSeriesView(name="height", origin=signals, contents="$origin/height"),
+            rrb.TimeSeriesView(
+                name="actuator",
+                origin=signals,
+                contents=[
+                    "$origin/actuator_position",
+                    "$origin/actuator_velocity",
+                    "$origin/actuator_acceleration",
+                ],
+            ),
+            rrb.TimeSeriesView(
+                name="power", origin=signals, contents=["$origin/power", "$origin/cumulative_power"]
+            ),
+            rrb.TimeSeriesView(name="reward", origin=signals, contents="$origin/reward"),
+        ),
+        column_shares=[3, 2],
+        name=prefix,
+    )
+    training = rrb.TimeSeriesView(name="training", origin="/train", contents="$origin/**")
+    return rrb.Blueprint(rrb.Tabs(episode, training, name="hydraulic_hop"))
+
+
+# ----------------------------------------------------------------------------------------------
+# Logger
+
+
+class RerunLogger(Logger):
+    """TorchRL logger that streams to ``<log_dir>/<exp_name>.rrd`` through its own recording stream.
+
+    Args:
+        exp_name: experiment name; the file is ``<log_dir>/<exp_name>.rrd`` (overwritten if it
+            exists) and the recording is named after it.
+        log_dir: directory of the file, created if missing.
+
+    Keyword Args:
+        application_id: Rerun application id; the viewer applies a blueprint to every recording
+            with the same application id.
+        recording_id: Rerun recording id; ``None`` picks a random one.
+        blueprint: blueprint sent (active and default) when the logger starts;
+            ``None`` sends :func:`default_blueprint`\\ ``()``.
+        flush_every: flush the file after this many ``log_scalar`` calls.
+        flush_secs: ... or when this many seconds passed since the last flush, whichever is first.
+        write_footer: write the footer (chunk manifest) on close. The sink keeps one manifest row
+            per chunk in memory until then; pass ``False`` for very long runs.
+
+    The running step: ``step=None`` logs at one past the last step used for the same entity
+    (0 for the first value), so explicit and implicit steps can be mixed.
+
+    ``experiment`` is the ``rr.RecordingStream``; pass it to :func:`log_pogo_episode`. The logger
+    is a context manager; ``close()`` is idempotent and logging after it raises ``RuntimeError``.
+    """
+
+    experiment: rr.RecordingStream
+
+    def __init__(
+        self,
+        exp_name: str,
+        log_dir: str,
+        *,
+        application_id: str = "hydraulic_hop",
+        recording_id: str | None = None,
+        blueprint: rrb.BlueprintLike | None = None,
+        flush_every: int = 50,
+        flush_secs: float = 10.0,
+        write_footer: bool = True,
+    ) -> None:
+        if not exp_name or "/" in exp_name or "\\" in exp_name:
+            raise ValueError(f"exp_name={exp_name!r} must be a non-empty file name without '/'")
+        if int(flush_every) < 1:
+            raise ValueError(f"flush_every={flush_every!r} must be >= 1")
+        if not flush_secs > 0:
+            raise ValueError(f"flush_secs={flush_secs!r} must be > 0")
+        self.application_id = application_id
+        self.recording_id = recording_id
+        self.flush_every = int(flush_every)
+        self.flush_secs = float(flush_secs)
+        self.write_footer = bool(write_footer)
+        self._blueprint = default_blueprint() if blueprint is None else blueprint
+        self._path = Path(log_dir) / f"{exp_name}.rrd"
+        self._last_step: dict[str, int] = {}
+        self._since_flush = 0
+        self._last_flush = time.monotonic()
+        self._closed = False
+        super().__init__(exp_name=exp_name, log_dir=str(log_dir))
+
+    def _create_experiment(self) -> rr.RecordingStream:
+        """Open the stream, attach the file sink, send name and blueprint; called by ``Logger``."""
+        self._path.parent.mkdir(parents=True, exist_ok=True)
+        rec = rr.RecordingStream(
+            self.application_id,
+            recording_id=self.recording_id,
+            make_default=False,
+            make_thread_default=False,
+            default_enabled=True,
+        )
+        rec.save(self._path, write_footer=self.write_footer)  # before anything is logged
+        self.recording_id = rec.get_recording_id()
+        rec.send_recording_name(self.exp_name)
+        rec.send_blueprint(self._blueprint, make_active=True, make_default=True)
+        return rec
+
+    # -- properties / lifecycle ----------------------------------------------------------------
+
+    @property
+    def path(self) -> Path:
+        """The ``.rrd`` file this logger writes."""
+        return self._path
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def flush(self, timeout: float | None = None) -> None:
+        """Block until everything logged so far is written to the file (``None``: no time limit)."""
+        if self._closed:
+            return
+        self.experiment.flush(timeout_sec=1e38 if timeout is None else float(timeout))
+        self._since_flush = 0
+        self._last_flush = time.monotonic()
+
+    def shutdown(self, timeout: float | None = None) -> None:
+        """Flush, then disconnect the file sink so the ``.rrd`` gets its footer. Idempotent."""
+        if self._closed:
+            return
+        try:
+            self.flush(timeout)
+            self.experiment.disconnect()
+        finally:
+            self._closed = True
+            self._service_shutdown = True
+
+    def close(self, timeout: float | None = None) -> None:
+        """Alias of :meth:`shutdown`."""
+        self.shutdown(timeout)
+
+    def __enter__(self) -> RerunLogger:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def _checkpoint_state(self) -> dict[str, Any]:
+        return {"last_step": dict(self._last_step)}
+
+    def _load_checkpoint_state(self, state_dict: Mapping[str, Any]) -> None:
+        self._last_step = {str(k): int(v) for k, v in dict(state_dict.get("last_step", {})).items()}
+
+    def __repr__(self) -> str:
+        return (
+            f"RerunLogger(exp_name={self.exp_name!r}, path={str(self._path)!r}, "
+            f"application_id={self.application_id!r}, recording_id={self.recording_id!r}, "
+            f"closed={self._closed})"
+        )
+
+    # -- logging -------------------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"{self!r} is closed")
+
+    def _step(self, entity: str, step: int | None) -> int:
+        if step is None:
+            step = self._last_step.get(entity, -1) + 1
+        else:
+            step = int(step)
+        self._last_step[entity] = step
+        return step
+
+    def log_scalar(self, name: str, value: float, step: int | None = None) -> None:
+        """Log ``value`` as ``rr.Scalars`` at ``train/<name>``, sequence timeline ``step``."""
+        self._check_open()
+        entity = f"train/{_clean_path(name, 'name')}"
+        rec = self.experiment
+        rec.set_time(STEP_TIMELINE, sequence=self._step(entity, step))
+        rec.log(entity, rr.Scalars(_as_float(value, name)))
+        self._since_flush += 1
+        if (
+            self._since_flush >= self.flush_every
+            or time.monotonic() - self._last_flush >= self.flush_secs
+        ):
+            self.flush()
+
+    def log_hparams(self, cfg: Any) -> None:
+        """Log a dict, an OmegaConf ``DictConfig`` or a dataclass as YAML (markdown) at ``config``."""
+        self._check_open()
+        text = "# Hyperparameters\n\n```yaml\n" + _to_yaml(cfg).rstrip() + "\n```\n"
+        self.experiment.log("config", rr.TextDocument(text, media_type="text/markdown"), static=True)
+
+    def log_histogram(
+        self,
+        name: str,
+        data: Sequence[float] | np.ndarray | Any,
+        step: int | None = None,
+        bins: int | Sequence[float] | str = 32,
+        **kwargs: Any,
+    ) -> None:
+        """Log ``np.histogram(data, bins, range=kwargs.get("range"))`` as ``rr.BarChart``.
+
+        At ``train/hist/<name>``; the bar positions are the bin centres and the widths the bin
+        widths. Non-finite values are dropped. ``step`` may also come in ``kwargs`` (TorchRL's
+        other loggers read it from there).
+        """
+        self._check_open()
+        step = kwargs.pop("step", step) if step is None else step
+        hist_range = kwargs.pop("range", None)
+        if kwargs:
+            raise TypeError(f"log_histogram got unexpected keyword arguments {sorted(kwargs)}")
+        values = _to_numpy(data).astype(np.float64, copy=False).ravel()
+        values = values[np.isfinite(values)]
+        counts, edges = np.histogram(values, bins=bins, range=hist_range)
+        entity = f"train/hist/{_clean_path(name, 'name')}"
+        rec = self.experiment
+        rec.set_time(STEP_TIMELINE, sequence=self._step(entity, step))
+        rec.log(
+            entity,
+            rr.BarChart(
+                counts.astype(np.float64),
+                abscissa=0.5 * (edges[:-1] + edges[1:]),
+                widths=np.diff(edges).astype(np.float32),
+            ),
+        )
+
+    def log_str(self, name: str, value: str, step: int | None = None) -> None:
+        """Log ``value`` as ``rr.TextLog`` at ``train/text/<name>`` (timeline ``step``)."""
+        self._check_open()
+        entity = f"train/text/{_clean_path(name, 'name')}"
+        rec = self.experiment
+        rec.set_time(STEP_TIMELINE, sequence=self._step(entity, step))
+        rec.log(entity, rr.TextLog(str(value)))
+
+    def log_video(self, name: str, video: Any, step: int | None = None, **kwargs: Any) -> None:
+        """Log the frames of ``video`` as ``rr.Image`` at ``video/<name>``.
+
+        ``video`` is a tensor or array shaped ``(T, C, H, W)`` or ``((N), T, C, H, W)`` as TorchRL's
+        ``VideoRecorder`` produces (leading dims are flattened into frames), with C in {1, 3, 4};
+        floats are taken as [0, 1] and converted to ``uint8``. All frames share the ``step`` and
+        are told apart by the sequence timeline ``video_frame``. Other ``kwargs`` (``fps``...) are
+        accepted and ignored. This uses ``set_time``, unlike :func:`log_pogo_episode`.
+        """
+        self._check_open()
+        frames = _to_numpy(video)
+        if frames.ndim < 4 or frames.shape[-3] not in (1, 3, 4):
+            raise ValueError(
+                f"log_video({name!r}): expected a video shaped ((N), T, C, H, W) with C in (1, 3, 4), "
+                f"got shape {tuple(frames.shape)}"
+            )
+        frames = frames.reshape(-1, *frames.shape[-3:])
+        if np.issubdtype(frames.dtype, np.floating):
+            frames = np.clip(np.rint(frames * 255.0), 0, 255)
+        frames = np.moveaxis(frames.astype(np.uint8, copy=False), 1, -1)  # (T, H, W, C)
+        if frames.shape[-1] == 1:
+            frames = frames[..., 0]
+        entity = f"video/{_clean_path(name, 'name')}"
+        rec = self.experiment
+        rec.set_time(STEP_TIMELINE, sequence=self._step(entity, step))
+        for i, frame in enumerate(frames):
+            rec.set_time(VIDEO_FRAME_TIMELINE, sequence=i)
+            rec.log(entity, rr.Image(frame))
+        rec.disable_timeline(VIDEO_FRAME_TIMELINE)
+
+
+# ----------------------------------------------------------------------------------------------
+# Pogo-stick episode
+
+
+@dataclass(frozen=True)
+class PogoGeometry:
+    """Drawing sizes of the pogo stick, metres. Positions come from the episode, not from here.
+
+    The model treats rod and actuator as point masses; only ``stroke`` enters the dynamics.
+    ``from_config`` takes ``rod_length`` and ``stroke`` from a ``PogoConfig``-like object.
+    """
+
+    rod_length: float = 0.5
+    rod_radius: float = 0.008
+    mass_radius: float = 0.03  # half-width (x and y) of the actuator box
+    mass_height: float = 0.04  # full height (z) of the actuator box
+    spring_free_length: float = 0.1  # distance from the foot to the ground at height 0
+    spring_radius: float = 0.015
+    spring_coils: int = 8
+    stroke: float = 0.025  # actuator travel; mid-stroke at the rod's middle
+    ground_size: float = 0.4  # square side of the ground box
+    ground_thickness: float = 0.01
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"PogoGeometry.{f.name}={value!r} must be a positive number")
+        if 2 * self.rod_radius >= self.rod_length:
+            raise ValueError("PogoGeometry.rod_radius must be less than half of rod_length")
+
+    @classmethod
+    def from_config(cls, pogo: Any, **overrides: Any) -> PogoGeometry:
+        """Geometry with ``rod_length`` and ``stroke`` read from ``pogo`` (e.g. ``PogoConfig``)."""
+        values = {k: getattr(pogo, k) for k in ("rod_length", "stroke") if hasattr(pogo, k)}
+        values.update(overrides)
+        return cls(**values)
+
+
+def log_pogo_episode(
+    rec: rr.RecordingStream,
+    episode: Mapping[str, Any],
+    *,
+    prefix: str = "eval",
+    geometry: PogoGeometry | None = None,
+) -> None:
+    """Draw a pogo-stick episode in 3D and plot its signals, on the duration timeline ``sim_time``.
+
+    ``episode`` maps each of :data:`EPISODE_KEYS` to a 1-D array, all of one length: ``time`` (s),
+    ``height`` (foot height x, m; negative = spring compressed), ``actuator_position`` (m from
+    mid-stroke), ``actuator_velocity``, ``actuator_acceleration``, ``power`` (W),
+    ``cumulative_power``, ``reward``. Extra keys are ignored. ``rec`` may also be a
+    :class:`RerunLogger` (its ``experiment`` is used). A missing key, a non-numeric,
+    non-1-D, non-finite or empty array, or a length that differs from ``time``'s raises
+    ``ValueError`` naming the key.
+
+    Entities (z up, metres, true geometry: nothing exaggerated):
+
+    * ``<prefix>/world``: ``ViewCoordinates.RIGHT_HAND_Z_UP`` (static).
+    * ``<prefix>/world/ground``: static box whose top face is the ground, at
+      ``z = -spring_free_length`` (the spring just touches it when ``height == 0``).
+    * ``<prefix>/world/pogo/rod``: capsule spanning ``z = height`` (foot) to ``height + rod_length``.
+    * ``<prefix>/world/pogo/actuator``: box centred at the rod middle + ``actuator_position``.
+    * ``<prefix>/world/pogo/stroke``: two ticks on the rod at mid-stroke +- ``stroke / 2``.
+    * ``<prefix>/world/pogo/spring``: zigzag under the foot, drawn in every step. In flight
+      (``height > 0``) it hangs at its free length below the foot (grey); in contact
+      (``height <= 0``) it spans ground to foot, length ``free_length + height`` (orange).
+    * ``<prefix>/signals/<key>`` for the seven non-time keys: ``rr.Scalars``, one row per step.
+
+    All rows go out with ``rec.send_columns`` (one chunk per entity; shapes, sizes and colours that
+    do not change are logged static), so ``rec``'s time cursor is left untouched. Times are
+    rounded to whole nanoseconds. Logging two episodes under one prefix overlays them on
+    ``sim_time``: give each its own prefix (and a matching :func:`default_blueprint`).
+    """
+    if isinstance(getattr(rec, "experiment", None), rr.RecordingStream):
+        rec = rec.experiment  # a RerunLogger
+    if not isinstance(rec, rr.RecordingStream):
+        raise TypeError(f"rec must be an rr.RecordingStream, got {type(rec).__name__}")
+    prefix = _clean_path(prefix, "prefix")
+    geo = PogoGeometry() if geometry is None else geometry
+    data = _validate_episode(episode)
+    n = data["time"].shape[0]
+    ns = np.rint(data["time"] * 1e9).astype(np.int64)
+    times = [rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))]
+
+    world = f"{prefix}/world"
+    rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+    ground_top = -geo.spring_free_length
+    rec.log(
+        f"{world}/ground",
+        rr.Boxes3D(
+            centers=[[0.0, 0.0, ground_top - geo.ground_thickness / 2]],
+            sizes=[[geo.ground_size, geo.ground_size, geo.ground_thickness]],
+            colors=[[110, 110, 110]],
+            fill_mode="solid",
+        ),
+        static=True,
+    )
+
+    height = data["height"]
+    zeros = np.zeros(n)
+
+    # Rod: a capsule's length is between its cap centres, so it starts one radius above the foot.
+    rod = f"{world}/pogo/rod"
+    rec.log(
+        rod,
+        rr.Capsules3D.from_fields(
+            lengths=[geo.rod_length - 2 * geo.rod_radius],
+            radii=[geo.rod_radius],
+            colors=[[70, 130, 200]],
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        rod,
+        indexes=times,
+        columns=rr.Capsules3D.columns(
+            translations=np.stack([zeros, zeros, height + geo.rod_radius], axis=1)
+        ),
+    )
+
+    mid = height + geo.rod_length / 2
+    actuator = f"{world}/pogo/actuator"
+    rec.log(
+        actuator,
+        rr.Boxes3D.from_fields(
+            half_sizes=[[geo.mass_radius, geo.mass_radius, geo.mass_height / 2]],
+            colors=[[200, 60, 60]],
+            fill_mode="solid",
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        actuator,
+        indexes=times,
+        columns=rr.Boxes3D.columns(
+            centers=np.stack([zeros, zeros, mid + data["actuator_position"]], axis=1)
+        ),
+    )
+
+    # Stroke limits: two horizontal ticks through the rod, moving with it.
+    tick = 1.5 * geo.mass_radius
+    stroke = f"{world}/pogo/stroke"
+    rec.log(stroke, rr.LineStrips3D.from_fields(radii=[0.001], colors=[[40, 40, 40]]), static=True)
+    ticks = np.empty((n, 2, 2, 3))
+    for j, sign in enumerate((-1.0, 1.0)):
+        z = mid + sign * geo.stroke / 2
+        ticks[:, j, 0] = np.stack([zeros - tick, zeros, z], axis=1)
+        ticks[:, j, 1] = np.stack([zeros + tick, zeros, z], axis=1)
+    rec.send_columns(
+        stroke,
+        indexes=times,
+        columns=rr.LineStrips3D.columns(strips=ticks.reshape(2 * n, 2, 3)).partition(np.full(n, 2)),
+    )
+
+    # Spring: bottom on the ground in contact, hanging at free length in flight.
+    contact = height <= 0.0
+    bottom = np.where(contact, ground_top, height - geo.spring_free_length)
+    strips = _zigzag(bottom, height, geo.spring_radius, geo.spring_coils)
+    spring = f"{world}/pogo/spring"
+    rec.log(spring, rr.LineStrips3D.from_fields(radii=[0.0015]), static=True)
+    colors = np.where(contact[:, None], [[240, 140, 20]], [[150, 150, 150]]).astype(np.uint8)
+    rec.send_columns(
+        spring,
+        indexes=times,
+        columns=rr.LineStrips3D.columns(strips=strips, colors=colors),
+    )
+
+    for key, unit in SIGNAL_UNITS.items():
+        path = f"{prefix}/signals/{key}"
+        label = f"{key} [{unit}]" if unit else key
+        rec.log(path, rr.SeriesLines(names=label), static=True)
+        rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=data[key]))
+
+
+def _validate_episode(episode: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    if not isinstance(episode, Mapping):
+        raise ValueError(f"episode must be a mapping of arrays, got {type(episode).__name__}")
+    data: dict[str, np.ndarray] = {}
+    for key in EPISODE_KEYS:
+        if key not in episode:
+            raise ValueError(f"episode is missing key {key!r} (needs {list(EPISODE_KEYS)})")
+        try:
+            arr = _to_numpy(episode[key]).astype(np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"episode[{key!r}] is not numeric: {err}") from err
+        if arr.ndim != 1:
+            raise ValueError(f"episode[{key!r}] must be 1-D, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"episode[{key!r}] has non-finite values")
+        data[key] = arr
+    n = data["time"].shape[0]
+    if n == 0:
+        raise ValueError("episode['time'] is empty")
+    for key in EPISODE_KEYS[1:]:
+        if data[key].shape[0] != n:
+            raise ValueError(
+                f"episode[{key!r}] has length {data[key].shape[0]}, but episode['time'] has {n}"
+            )
+    return data
+
+
+def _zigzag(bottom: np.ndarray, top: np.ndarray, radius: float, coils: int) -> np.ndarray:
+    """``(n, 2 * coils + 2, 3)`` zigzag strips on the z axis from ``bottom`` to ``top``."""
+    # Axis end points, then 2 * coils apexes alternating +-radius in x at the segment middles.
+    frac = np.concatenate([[0.0], (np.arange(2 * coils) + 0.5) / (2 * coils), [1.0]])
+    x = np.concatenate([[0.0], np.tile([radius, -radius], coils), [0.0]])
+    pts = np.zeros((bottom.shape[0], frac.shape[0], 3))
+    pts[:, :, 0] = x
+    pts[:, :, 2] = bottom[:, None] + (top - bottom)[:, None] * frac
+    return pts
+
+
+# ----------------------------------------------------------------------------------------------
+# Read-back
+
+
+def read_recording(
+    path: str | Path,
+    entity: str | Iterable[str] | None = None,
+    *,
+    timeline: str | None = None,
+) -> dict[str, Any]:
+    """Summarise an ``.rrd`` file with ``rerun.chunk.RrdReader`` (works with or without footer).
+
+    Returns a dict with
+
+    * ``application_id``, ``recording_id``: of the (first) recording store;
+    * ``entity_paths``: sorted entity paths without the leading ``/`` (e.g. ``"train/loss"``;
+      includes Rerun's ``__properties``);
+    * ``timelines``: sorted names of all timelines (includes Rerun's ``log_time``);
+    * ``has_footer``: ``False`` for a file whose writer was not closed (``store()`` refuses it);
+    * ``blueprints``: one dict per blueprint store: ``application_id``, ``recording_id``,
+      ``entity_paths`` (``viewport``, ``container/<uuid>``, ``view/<uuid>``...) and ``views``, a
+      list of ``{"class_identifier": "3D" | "TimeSeries" | ..., "name", "origin", "contents"}``
+      sorted by name;
+    * ``series``: for each scalar ``entity`` asked for, ``(time, values)`` sorted by time;
+      ``time`` is ``int64`` for a sequence timeline and float seconds for a duration or
+      timestamp one; ``values`` is 1-D when each row holds one scalar (else 2-D).
+      ``timeline=None`` picks the entity's only timeline other than ``log_time``/``log_tick``.
+    """
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        # A file without footer makes the reader warn; we report ``has_footer`` instead.
+        warnings.filterwarnings("ignore", message=".*no footer.*")
+        reader = RrdReader(path)
+        try:
+            reader.store()
+            has_footer = True
+        except (RuntimeError, ValueError):
+            has_footer = False
+        recordings = reader.recordings()
+        if not recordings:
+            raise ValueError(f"{path}: no recording store in the file")
+        chunks = list(reader.stream(store=recordings[0]))
+        blueprints = [_read_blueprint(reader, bp) for bp in reader.blueprints()]
+
+    wanted = [] if entity is None else [entity] if isinstance(entity, str) else list(entity)
+    wanted_paths = {"/" + _clean_path(e, "entity"): e for e in wanted}
+    entity_paths: set[str] = set()
+    timelines: set[str] = set()
+    parts: dict[str, list[Any]] = {e: [] for e in wanted_paths}
+    for chunk in chunks:
+        entity_paths.add(chunk.entity_path.lstrip("/"))
+        timelines.update(chunk.timeline_names)
+        if chunk.entity_path in wanted_paths and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            if _SCALAR_COLUMN in batch.schema.names:
+                parts[chunk.entity_path].append(batch)
+
+    series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for ep, name in wanted_paths.items():
+        if not parts[ep]:
+            raise KeyError(f"{path}: no scalar data at entity {name!r}")
+        series[name] = _scalar_series(parts[ep], timeline, name)
+
+    rec = recordings[0]
+    return {
+        "application_id": rec.application_id,
+        "recording_id": rec.recording_id,
+        "entity_paths": sorted(entity_paths),
+        "timelines": sorted(timelines),
+        "has_footer": has_footer,
+        "blueprints": blueprints,
+        "series": series,
+    }
+
+
+def _scalar_series(batches: list[Any], timeline: str | None, name: str) -> tuple[np.ndarray, np.ndarray]:
+    import pyarrow as pa
+
+    if timeline is None:
+        candidates = set.intersection(*(_index_names(b) for b in batches)) - _RERUN_TIMELINES
+        if len(candidates) != 1:
+            raise ValueError(
+                f"entity {name!r} has timelines {sorted(candidates)}; pass timeline= to pick one"
+            )
+        timeline = candidates.pop()
+    times, values, counts = [], [], []
+    for batch in batches:
+        if timeline not in batch.schema.names:
+            raise ValueError(f"entity {name!r} has no timeline {timeline!r}")
+        col = batch.column(timeline)
+        if pa.types.is_integer(col.type):
+            times.append(col.to_numpy(zero_copy_only=False).astype(np.int64))
+        else:  # duration / timestamp in ns -> float seconds
+            times.append(col.cast(pa.int64()).to_numpy(zero_copy_only=False) / 1e9)
+        scal = batch.column(_SCALAR_COLUMN)
+        counts.append(scal.value_lengths().fill_null(0).to_numpy(zero_copy_only=False))
+        values.append(scal.flatten().to_numpy(zero_copy_only=False).astype(np.float64))
+    t = np.concatenate(times)
+    per_row = np.concatenate(counts)
+    v = np.concatenate(values)
+    if np.all(per_row == 1):
+        vals = v
+    elif per_row.size and np.all(per_row == per_row[0]):
+        vals = v.reshape(-1, int(per_row[0]))
+    else:
+        raise ValueError(f"entity {name!r} has rows with different numbers of scalars")
+    order = np.argsort(t, kind="stable")
+    return t[order], vals[order]
+
+
+def _index_names(batch: Any) -> set[str]:
+    names = set()
+    for field in batch.schema:
+        meta = field.metadata or {}
+        if meta.get(b"rerun:kind") == b"index":
+            names.add(field.name)
+    return names
+
+
+def _read_blueprint(reader: Any, store: Any) -> dict[str, Any]:
+    def first(batch: Any, column: str) -> Any:
+        if column not in batch.schema.names:
+            return None
+        cell = batch.column(column).to_pylist()[-1]
+        return cell[0] if isinstance(cell, list) and len(cell) == 1 else cell
+
+    paths: set[str] = set()
+    views: dict[str, dict[str, Any]] = {}
+    queries: dict[str, Any] = {}
+    for chunk in reader.stream(store=store):
+        path = chunk.entity_path.lstrip("/")
+        paths.add(path)
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            views[path] = {
+                "class_identifier": first(batch, "ViewBlueprint:class_identifier"),
+                "name": first(batch, "ViewBlueprint:display_name"),
+                "origin": first(batch, "ViewBlueprint:space_origin"),
+            }
+        if "ViewContents:query" in batch.schema.names:
+            queries[path.rsplit("/", 1)[0]] = batch.column("ViewContents:query").to_pylist()[-1]
+    for path, view in views.items():
+        view["contents"] = queries.get(path)
+    return {
+        "application_id": store.application_id,
+        "recording_id": store.recording_id,
+        "entity_paths": sorted(paths),
+        "views": sorted(views.values(), key=lambda v: (str(v["name"]), str(v["origin"]))),
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# Helpers
+
+
+def _clean_path(name: str, what: str) -> str:
+    if not isinstance(name, str):
+        raise TypeError(f"{what} must be a string, got {type(name).__name__}")
+    cleaned = name.strip("/")
+    if not cleaned:
+        raise ValueError(f"{what}={name!r} must contain something other than '/'")
+    return cleaned
+
+
+def _to_numpy(data: Any) -> np.ndarray:
+    if hasattr(data, "detach"):  # torch.Tensor without importing torch here
+        data = data.detach().cpu().numpy()
+    return np.asarray(data)
+
+
+def _as_float(value: Any, name: str) -> float:
+    arr = _to_numpy(value)
+    if arr.size != 1:
+        raise ValueError(f"log_scalar({name!r}): expected one number, got shape {arr.shape}")
+    return float(arr.reshape(()))
+
+
+def _to_yaml(cfg: Any) -> str:
+    from omegaconf import DictConfig, OmegaConf
+
+    try:
+        if isinstance(cfg, DictConfig):
+            node = cfg
+        elif dataclasses.is_dataclass(cfg) or isinstance(cfg, Mapping):
+            node = OmegaConf.create(cfg if not isinstance(cfg, Mapping) else dict(cfg))
+        else:
+            raise TypeError(f"log_hparams expects a dict, DictConfig or dataclass, got {type(cfg).__name__}")
+        try:
+            return OmegaConf.to_yaml(node, resolve=True)
+        except Exception:  # unresolvable interpolation or missing value: show it as written
+            return OmegaConf.to_yaml(node, resolve=False)
+    except TypeError:
+        raise
+    except Exception:  # values OmegaConf cannot hold (tensors, paths...): plain text
+        return _plain_yaml(cfg)
+
+
+def _plain_yaml(obj: Any, indent: int = 0) -> str:
+    pad = "  " * indent
+    if isinstance(obj, Mapping):
+        lines = []
+        for key, val in obj.items():
+            if isinstance(val, Mapping) and val:
+                lines.append(f"{pad}{key}:\n{_plain_yaml(val, indent + 1)}")
+            else:
+                lines.append(f"{pad}{key}: {val!r}")
+        return "\n".join(lines)
+    return f"{pad}{obj!r}"

@@ -1,0 +1,190 @@
+"""Train TD3 on a task: ``python -m hydraulic_hop.train [task=...] [algo.total_frames=...]``.
+
+Every run writes into its Hydra output directory (outputs/<date>/<time>/ by default):
+  <task>.rrd          Rerun recording: training scalars (timeline "step") and the final
+                      deterministic evaluation episode (timeline "sim_time")
+  checkpoint.pt       actor, critics, target networks and optimizers (rewritten at every eval)
+  metrics.csv         one row per evaluation, appended and flushed as training goes
+  metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
+Interrupting a run (Ctrl-C) keeps everything written so far and still closes the recording.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from tqdm.auto import tqdm
+
+from hydraulic_hop.agent import TD3Agent
+from hydraulic_hop.checkpoint import save_checkpoint
+from hydraulic_hop.config import TrainConfig, register_configs
+from hydraulic_hop.envs import make_env_from_config
+from hydraulic_hop.recording import PogoGeometry, RerunLogger, log_pogo_episode
+from hydraulic_hop.rollouts import (mean_metrics, pogo_episode_arrays, pogo_episode_metrics,
+                                    run_episode)
+
+EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
+
+METRIC_FIELDS = ["frames", "episodes", "updates", "wall_time_s", "eval_return", "eval_apex",
+                 "eval_steps", "eval_cumulative_power", "eval_apex_per_power", "train_return",
+                 "loss_critic", "loss_actor"]
+
+
+class MetricsWriter:
+    """metrics.csv grows one flushed row per evaluation; metrics.json is replaced atomically."""
+
+    def __init__(self, run_dir: Path):
+        self.csv_path = run_dir / "metrics.csv"
+        self.json_path = run_dir / "metrics.json"
+        self.rows: list[dict[str, float]] = []
+        self._file = open(self.csv_path, "w", newline="")
+        self._writer = csv.DictWriter(self._file, fieldnames=METRIC_FIELDS)
+        self._writer.writeheader()
+
+    def add(self, row: dict[str, float], summary: dict[str, Any]) -> None:
+        self.rows.append(row)
+        self._writer.writerow({k: row.get(k, "") for k in METRIC_FIELDS})
+        self._file.flush()
+        tmp = self.json_path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps({**summary, "evaluations": self.rows}, indent=2))
+        os.replace(tmp, self.json_path)
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _evaluate(env, actor, episodes: int) -> tuple[dict[str, float], Any]:
+    rollouts = [run_episode(env, actor) for _ in range(episodes)]
+    return mean_metrics([pogo_episode_metrics(ep) for ep in rollouts]), rollouts[-1]
+
+
+def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
+    """Train TD3 as configured; returns the summary that is also written to metrics.json."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    algo = cfg.algo
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    torch.set_num_threads(cfg.torch_threads)
+
+    env = make_env_from_config(cfg.task, seed=cfg.seed)
+    eval_env = make_env_from_config(cfg.task, seed=cfg.seed + EVAL_SEED_OFFSET)
+    observation_dim = env.observation_spec["observation"].shape[-1]
+    agent = TD3Agent(env.action_spec, observation_dim, algo)
+    collector = Collector(env, agent.exploration_policy, frames_per_batch=algo.frames_per_batch,
+                          total_frames=algo.total_frames, init_random_frames=algo.init_random_frames,
+                          auto_register_policy_transforms=False)
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(min(algo.buffer_size,
+                                                                  algo.total_frames)),
+                                    batch_size=algo.batch_size)
+    logger = RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every)
+    scalar_logger = logger if cfg.logger.kind == "rerun" else _csv_logger(cfg, run_dir)
+    logger.log_hparams(asdict(cfg))
+    metrics = MetricsWriter(run_dir)
+
+    start = time.perf_counter()
+    frames = episodes = 0
+    train_returns: list[float] = []
+    losses: dict[str, list[float]] = {"loss_critic": [], "loss_actor": []}
+    summary: dict[str, Any] = {"task": cfg.task.name, "reward": cfg.task.reward.kind,
+                               "seed": cfg.seed, "total_frames": algo.total_frames}
+    next_eval = 0
+    last_episode = None
+
+    def evaluate_and_save() -> None:
+        nonlocal last_episode
+        result, last_episode = _evaluate(eval_env, agent.actor, algo.eval_episodes)
+        row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
+               "wall_time_s": time.perf_counter() - start,
+               **{f"eval_{k}": v for k, v in result.items() if k != "terminated"},
+               "train_return": float(np.mean(train_returns)) if train_returns else float("nan"),
+               **{k: float(np.mean(v)) if v else float("nan") for k, v in losses.items()}}
+        for key in ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor"):
+            if np.isfinite(row[key]):
+                scalar_logger.log_scalar(key, row[key], step=frames)
+        summary.update(first_eval_return=metrics.rows[0]["eval_return"] if metrics.rows
+                       else row["eval_return"], last_eval_return=row["eval_return"],
+                       last_eval_apex=row["eval_apex"], frames=frames, episodes=episodes,
+                       wall_time_s=row["wall_time_s"])
+        summary["best_eval_return"] = max([r["eval_return"] for r in metrics.rows]
+                                          + [row["eval_return"]])
+        metrics.add(row, summary)
+        save_checkpoint(run_dir / "checkpoint.pt", {
+            "task": asdict(cfg.task), "algo": asdict(algo), "frames": frames,
+            "observation_dim": observation_dim, "agent": agent.state_dict()})
+        train_returns.clear()
+        for v in losses.values():
+            v.clear()
+        bar.set_postfix(eval_return=f"{row['eval_return']:.3f}", apex_mm=f"{1e3 * row['eval_apex']:.1f}")
+
+    bar = tqdm(total=algo.total_frames, desc=f"TD3 {cfg.task.name}", unit="frame",
+               disable=not cfg.progress, dynamic_ncols=True)
+    try:
+        evaluate_and_save()  # the untrained policy: the start of the learning curve
+        next_eval = algo.eval_every_frames
+        for data in collector:
+            data = data.reshape(-1)
+            buffer.extend(data)
+            frames += data.numel()
+            done = data["next", "done"].squeeze(-1)
+            episodes += int(done.sum())
+            train_returns.extend(data["next", "episode_reward"][done].reshape(-1).tolist())
+            if frames >= algo.init_random_frames:
+                for _ in range(algo.updates_per_batch):
+                    for key, value in agent.update(buffer.sample()).items():
+                        losses[key].append(value)
+            bar.update(data.numel())
+            if frames >= next_eval:
+                evaluate_and_save()
+                next_eval += algo.eval_every_frames
+        if not metrics.rows or metrics.rows[-1]["frames"] != frames:
+            evaluate_and_save()
+    finally:
+        bar.close()
+        collector.shutdown()
+        metrics.close()
+        try:
+            if last_episode is not None:
+                log_pogo_episode(logger.experiment, pogo_episode_arrays(
+                    last_episode, cfg.task.pogo.control_timestep), prefix="eval",
+                    geometry=PogoGeometry.from_config(cfg.task.pogo))
+        finally:
+            logger.close()  # writes the recording's footer, whatever happened above
+    summary["recording"] = str(logger.path)
+    return summary
+
+
+def _csv_logger(cfg: TrainConfig, run_dir: Path):
+    from torchrl.record.loggers.csv import CSVLogger
+
+    return CSVLogger(exp_name=cfg.task.name, log_dir=str(run_dir))
+
+
+register_configs()
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def main(cfg: DictConfig) -> float:
+    train_cfg: TrainConfig = OmegaConf.to_object(cfg)
+    summary = run_training(train_cfg, HydraConfig.get().runtime.output_dir)
+    print(json.dumps({k: summary[k] for k in ("task", "first_eval_return", "last_eval_return",
+                                              "last_eval_apex", "wall_time_s", "recording")},
+                     indent=2))
+    return summary["last_eval_return"]  # lets Hydra sweepers optimise it
+
+
+if __name__ == "__main__":
+    main()

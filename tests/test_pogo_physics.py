@@ -1,0 +1,162 @@
+"""Pogo stick physics (DESIGN 1b) against its equations and an independent ODE solution."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+import torch
+from scipy.integrate import solve_ivp
+
+from hydraulic_hop import make_env
+from hydraulic_hop.config import PogoConfig
+from hydraulic_hop.pogo import PogoPhysics, make_pogo_environment
+
+
+def settle(physics: PogoPhysics, x0: float, seconds: float, command: float = 0.0) -> np.ndarray:
+    """Start the rod at height x0 at rest and record the height every substep."""
+    with physics.reset_context():
+        physics.named.data.qpos["height"] = x0
+        physics.named.data.qpos["actuator"] = 0.0
+        physics.data.qvel[:] = 0.0
+    physics.command = command
+    steps = int(round(seconds / physics.model.opt.timestep))
+    heights = np.empty(steps)
+    for i in range(steps):
+        physics.step(1)
+        heights[i] = physics.height()
+    return heights
+
+
+def test_parameters_match_design():
+    cfg = PogoConfig()
+    assert cfg.total_mass == pytest.approx(1.178)
+    assert cfg.stiffness == pytest.approx(5761, rel=1e-3)  # DESIGN 1b: about 5761 N/m
+    assert cfg.damping == pytest.approx(2 * 0.01 * 2 * math.pi * 11.13 * 1.178)
+
+
+def test_static_deflection():
+    # Heavy damping so the rod settles fast from an uncompressed start; the rest point does not
+    # depend on damping: x = -m_t g / k.
+    cfg = PogoConfig(damping_ratio=0.7)
+    physics = PogoPhysics.from_config(cfg)
+    heights = settle(physics, x0=0.0, seconds=1.0)
+    expected = -cfg.total_mass * cfg.gravity / cfg.stiffness
+    assert heights[-1] == pytest.approx(expected, rel=0.02)
+    assert np.ptp(heights[-200:]) < 1e-3 * abs(expected)
+
+
+def test_cubic_spring_static_deflection():
+    cfg = PogoConfig(spring="cubic", damping_ratio=0.7)
+    physics = PogoPhysics.from_config(cfg)
+    heights = settle(physics, x0=0.0, seconds=2.0)
+    expected = -(cfg.total_mass * cfg.gravity / cfg.cubic_stiffness) ** (1 / 3)
+    assert heights[-1] == pytest.approx(expected, rel=0.02)
+
+
+def test_free_stance_oscillation_frequency():
+    # Undamped, displaced 1 mm below rest (less than the static deflection): the foot never
+    # leaves the ground, so the rod oscillates on the linear spring at 11.13 Hz.
+    cfg = PogoConfig(damping_ratio=0.0)
+    physics = PogoPhysics.from_config(cfg)
+    rest = -cfg.static_deflection
+    heights = settle(physics, x0=rest - 0.001, seconds=2.0) - rest
+    dt = cfg.physics_timestep
+    upward = np.flatnonzero((heights[:-1] < 0) & (heights[1:] >= 0))
+    # Interpolate each upward zero crossing between its two samples.
+    times = (upward + heights[upward] / (heights[upward] - heights[upward + 1])) * dt
+    frequency = 1.0 / np.mean(np.diff(times))
+    assert len(upward) >= 20
+    assert frequency == pytest.approx(11.13, rel=0.02)
+    assert heights.max() < cfg.static_deflection  # stayed on the ground
+
+
+def _reference_apex(cfg: PogoConfig, commands: np.ndarray) -> float:
+    """Apex of the first flight from a fine-step solution of paper B's equation,
+    x'' = -(k x + c x')/m_t [x <= 0] - (m_a/m_t) xa'' - g, with xa'' held per control step."""
+    k, c, m_t, m_a, g = cfg.stiffness, cfg.damping, cfg.total_mass, cfg.actuator_mass, cfg.gravity
+    ct = cfg.control_timestep
+
+    def accel_command(t):
+        i = min(int(t // ct), len(commands) - 1)
+        return commands[i] * cfg.actuator_accel_limit
+
+    def rhs(t, y):
+        x, v = y
+        spring = -(k * x + c * v) / m_t if x <= 0 else 0.0
+        return [v, spring - m_a / m_t * accel_command(t) - g]
+
+    y = [-m_t * g / k, 0.0]
+    apex, airborne = y[0], False
+    for i in range(len(commands)):  # integrate control step by control step
+        sol = solve_ivp(rhs, (i * ct, (i + 1) * ct), y, method="RK45", max_step=1e-5,
+                        rtol=1e-10, atol=1e-12)
+        heights = sol.y[0]
+        apex = max(apex, heights.max())
+        if heights.max() > 0:
+            airborne = True
+        if airborne and heights[-1] <= 0:
+            return apex
+        y = sol.y[:, -1]
+    return apex
+
+
+def test_open_loop_command_matches_independent_integration():
+    # Down, up, down (a 14 mm hop): the actuator ends at rest inside its stroke, never nearing a
+    # limit, so the commanded acceleration is applied exactly and the reference needs no limiter.
+    cfg = PogoConfig()
+    commands = np.array([-1.0] * 2 + [1.0] * 5 + [-1.0] * 3 + [0.0] * 60)
+    env = make_pogo_environment(cfg, jumps=1)
+    env.reset()
+    applied = []
+    for u in commands:
+        ts = env.step([u])
+        applied.append(ts.observation["actuator_acceleration"][0])
+        if ts.last():
+            break
+    n = len(applied)
+    np.testing.assert_allclose(applied, commands[:n] * cfg.actuator_accel_limit, atol=1e-9)
+    assert env.physics.landings == 1
+    reference = _reference_apex(cfg, commands)
+    assert reference > 0.005  # a real jump, not numerical noise
+    assert env.physics.apex == pytest.approx(reference, rel=0.05)
+
+
+@pytest.mark.parametrize("speed_limit", [2.0, 0.05])
+def test_actuator_stays_in_stroke_and_speed_limit(speed_limit):
+    cfg = PogoConfig(actuator_speed_limit=speed_limit)
+    env = make_pogo_environment(cfg, jumps=100)  # long episodes: many hops
+    rng = np.random.default_rng(0)
+    half = cfg.stroke / 2
+    for episode in range(4):
+        ts = env.reset()
+        # Random, then saturated pushes that drive the actuator into both ends.
+        pattern = rng.uniform(-1, 1, 250) if episode % 2 == 0 else np.repeat(
+            rng.choice([-1.0, 1.0], 25), 10)
+        for u in pattern:
+            ts = env.step([u])
+            xa = ts.observation["actuator_position"][0]
+            va = ts.observation["actuator_velocity"][0]
+            assert abs(xa) <= half + 1e-12, xa
+            assert abs(va) <= speed_limit + 1e-12, va
+            if ts.last():
+                break
+    # The pattern really reached the stroke ends (otherwise this test proves nothing).
+    assert abs(xa) > 0.9 * half or episode < 3
+
+
+def test_diverging_physics_ends_episode_without_nans():
+    # A non-finite action (e.g. from a broken policy) drives the state to NaN inside the step.
+    env = make_env("pogo_single", seed=0)
+
+    def nan_after_three_steps(td):
+        nan = td["step_count"] >= 3
+        return td.set("action", torch.where(nan, torch.nan, torch.zeros_like(nan, dtype=torch.float32)))
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        td = env.rollout(50, nan_after_three_steps, break_when_any_done=True)
+    assert any("diverged" in str(w.message) for w in caught)
+    assert td.shape[-1] == 4 and bool(td["next", "terminated"][-1])
+    for key in ("height", "height_velocity", "observation", "reward", "cumulative_power"):
+        assert torch.isfinite(td["next", key]).all(), key

@@ -1,0 +1,132 @@
+"""End to end: a short TD3 run learns, and leaves a recording, a checkpoint and metrics."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from hydraulic_hop import make_env
+from hydraulic_hop.checkpoint import CheckpointError, load_checkpoint
+from hydraulic_hop.config import AlgoConfig, LoggerConfig, TrainConfig, load_task_config
+from hydraulic_hop.recording import read_recording
+from hydraulic_hop.rollouts import pogo_episode_metrics, run_episode
+from hydraulic_hop.train import run_training
+
+REPO = Path(__file__).resolve().parent.parent
+
+# Short enough for CI (about 20 s here), long enough to learn a hop: the random phase alone
+# already finds hops, TD3 turns them into a consistent one.
+SHORT_RUN = dict(total_frames=3000, init_random_frames=1000, eval_every_frames=1000,
+                 hidden_sizes=[64, 64], eval_episodes=1)
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("run")
+    cfg = TrainConfig(task=load_task_config("pogo_single"), algo=AlgoConfig(**SHORT_RUN),
+                      logger=LoggerConfig(), seed=0, progress=False)
+    summary = run_training(cfg, run_dir)
+    return run_dir, summary
+
+
+def random_policy_return(episodes: int = 20, seed: int = 0) -> float:
+    env = make_env("pogo_single", seed=seed)
+    torch.manual_seed(seed)
+    return float(np.mean([pogo_episode_metrics(run_episode(env))["return"]
+                          for _ in range(episodes)]))
+
+
+@pytest.mark.slow
+def test_td3_beats_random_policy(short_run):
+    _, summary = short_run
+    baseline = random_policy_return()
+    # Measured: random about 0.1, the short run about 0.9 (seed 0); ask for 3x and +0.3.
+    assert summary["last_eval_return"] > 3 * baseline
+    assert summary["last_eval_return"] > baseline + 0.3
+    assert summary["last_eval_apex"] > 0.003  # a real hop (m), not sitting on the spring
+
+
+def test_run_writes_recording_checkpoint_and_metrics(short_run):
+    run_dir, summary = short_run
+    rec = read_recording(run_dir / "pogo_single.rrd", entity=["train/eval_return",
+                                                              "eval/signals/height"])
+    assert rec["has_footer"]
+    for path in ("train/eval_return", "train/loss_critic", "eval/world/pogo/rod",
+                 "eval/world/pogo/actuator", "eval/world/pogo/spring", "eval/signals/height",
+                 "eval/signals/power", "eval/signals/cumulative_power"):
+        assert path in rec["entity_paths"], path
+    assert {"step", "sim_time"} <= set(rec["timelines"])
+    steps, returns = rec["series"]["train/eval_return"]
+    assert len(returns) == 4 and steps[-1] == 3000  # evaluations at 0, 1000, 2000, 3000 frames
+    assert returns[-1] == pytest.approx(summary["last_eval_return"])
+    assert rec["blueprints"]
+
+    rows = (run_dir / "metrics.csv").read_text().strip().splitlines()
+    assert rows[0].startswith("frames,") and len(rows) == 5
+    saved = json.loads((run_dir / "metrics.json").read_text())
+    assert saved["last_eval_return"] == pytest.approx(summary["last_eval_return"])
+
+    ckpt = load_checkpoint(run_dir)
+    assert ckpt["task"]["name"] == "pogo_single" and ckpt["frames"] == 3000
+
+
+def test_checkpoint_policy_reproduces_evaluation(short_run):
+    run_dir, summary = short_run
+    from hydraulic_hop.agent import TD3Agent
+    from hydraulic_hop.config import to_task_config
+
+    ckpt = load_checkpoint(run_dir / "checkpoint.pt")
+    env = make_env("pogo_single", seed=0)
+    agent = TD3Agent(env.action_spec, ckpt["observation_dim"], AlgoConfig(**ckpt["algo"]))
+    agent.load_state_dict(ckpt["agent"])
+    metrics = pogo_episode_metrics(run_episode(env, agent.actor))
+    # Start state is deterministic, so the saved policy repeats the last evaluation exactly.
+    assert metrics["return"] == pytest.approx(summary["last_eval_return"], rel=1e-5)
+    assert to_task_config(ckpt["task"]).name == "pogo_single"
+
+
+def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path):
+    bad = tmp_path / "checkpoint.pt"
+    bad.write_bytes(b"definitely not a checkpoint")
+    with pytest.raises(CheckpointError, match="checkpoint.pt"):
+        load_checkpoint(bad)
+    with pytest.raises(CheckpointError, match="nowhere"):
+        load_checkpoint(tmp_path / "nowhere.pt")
+    torch.save({"weights": torch.zeros(1)}, bad)
+    with pytest.raises(CheckpointError, match="not a hydraulic_hop"):
+        load_checkpoint(bad)
+
+
+def _cli(*overrides: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
+    return subprocess.run([sys.executable, "-m", "hydraulic_hop.train", *overrides],
+                          cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+
+
+def test_cli_rejects_unknown_task(tmp_path):
+    out = _cli("task=pogo_triple", f"hydra.run.dir={tmp_path}", cwd=REPO)
+    assert out.returncode != 0
+    assert "pogo_triple" in out.stderr + out.stdout
+
+
+def test_cli_rejects_out_of_range_value(tmp_path):
+    out = _cli("algo.gamma=1.5", f"hydra.run.dir={tmp_path}", cwd=REPO)
+    assert out.returncode != 0
+    assert "algo.gamma=1.5" in out.stderr + out.stdout
+
+
+def test_cli_short_run(tmp_path):
+    out = _cli("algo.total_frames=300", "algo.init_random_frames=200", "algo.eval_every_frames=100",
+               "algo.hidden_sizes=[32,32]", "progress=false", f"hydra.run.dir={tmp_path}",
+               cwd=REPO)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert (tmp_path / "pogo_single.rrd").stat().st_size > 0
+    assert (tmp_path / "checkpoint.pt").is_file() and (tmp_path / "metrics.json").is_file()
+    resolved = OmegaConf.load(tmp_path / ".hydra" / "config.yaml")
+    assert resolved.task.name == "pogo_single" and resolved.algo.total_frames == 300
