@@ -150,7 +150,7 @@ class TaskConfig:
 @dataclass
 class AlgoConfig:
     name: str = "td3"
-    total_frames: int = 20_000
+    total_frames: int = 10_000
     frames_per_batch: int = 100  # env steps collected between rounds of updates
     init_random_frames: int = 2_000  # uniform random actions before learning starts
     updates_per_batch: int = 100  # gradient steps per collected batch (update-to-data 1)
@@ -158,14 +158,16 @@ class AlgoConfig:
     batch_size: int = 100
     gamma: float = 0.99
     tau: float = 0.005  # soft target update
-    actor_lr: float = 1e-3
+    # 1e-4, not the papers' 1e-3: at 1e-3 the tanh actor saturates at +1 within a few thousand
+    # steps and freezes in an 8.5 mm hop; at 1e-4 it reaches 20 mm (README, "Results").
+    actor_lr: float = 1e-4
     critic_lr: float = 1e-3
     policy_delay: int = 2
     exploration_noise: float = 0.1  # std of Gaussian noise on the normalised action
     target_policy_noise: float = 0.2
     target_noise_clip: float = 0.5
     hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
-    eval_every_frames: int = 2_000
+    eval_every_frames: int = 1_000
     eval_episodes: int = 1
 
     def __post_init__(self) -> None:

@@ -108,6 +108,18 @@ class QuinticSegment:
         self.duration = T
         self.out_of_range = out_of_range
 
+    @classmethod
+    def from_coefficients(cls, coeffs, duration, *, out_of_range: str = "clip") -> "QuinticSegment":
+        """Rebuild a segment from ``coeffs`` (..., 6, D) in normalized time and its duration."""
+        if out_of_range not in _OUT_OF_RANGE_MODES:
+            raise ValueError(f"out_of_range must be one of {_OUT_OF_RANGE_MODES}, got {out_of_range!r}")
+        ops, (coeffs, T) = _backend(coeffs, duration)
+        _check_duration(ops, T, "segment duration T")
+        segment = cls.__new__(cls)
+        segment._ops, segment.coeffs, segment.duration = ops, coeffs, T
+        segment.out_of_range = out_of_range
+        return segment
+
     @property
     def dim(self) -> int:
         return self.coeffs.shape[-1]

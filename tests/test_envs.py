@@ -5,7 +5,7 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import ConfigError, PogoConfig
+from hydraulic_hop.config import ConfigError
 
 TASKS = ["pogo_single", "pogo_stutter"]
 
@@ -51,19 +51,6 @@ def test_efficiency_reward_is_height_over_cumulative_power():
                     torch.zeros_like(nxt["height"]))
     torch.testing.assert_close(nxt["reward"], (e / 0.01).clamp(0, 1), rtol=1e-5, atol=1e-6)
     assert (nxt["reward"] > 0).any()  # the random hops earned something: the test is not vacuous
-
-
-def test_power_is_actuator_mass_times_acceleration_times_velocity():
-    env = make_env("pogo_single", seed=3)
-    td = env.rollout(40)
-    m_a = PogoConfig().actuator_mass
-    nxt = td["next"]
-    # Per-step power is the mean over substeps of |m_a a v|; with the acceleration held over the
-    # step it is bounded by the value at the step's end plus the change across the step.
-    bound = m_a * nxt["actuator_acceleration"].abs() * (
-        nxt["actuator_velocity"].abs() + td["actuator_velocity"].abs())
-    assert (nxt["power"] <= bound + 1e-6).all()
-    assert (nxt["power"] >= 0).all() and (nxt["power"] > 0).any()
 
 
 @pytest.mark.parametrize("task,jumps", [("pogo_single", 1), ("pogo_stutter", 2)])

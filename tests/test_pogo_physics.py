@@ -122,6 +122,22 @@ def test_open_loop_command_matches_independent_integration():
     assert env.physics.apex == pytest.approx(reference, rel=0.05)
 
 
+def test_power_is_mass_times_acceleration_times_velocity():
+    # Full acceleration from rest for one control step, far from every limit: the actuator
+    # speeds up linearly, so the step's power p = |m_a a v| averaged over substeps and the energy
+    # approach m_a a^2 T / 2 and the kinetic energy m_a (a T)^2 / 2 given to the actuator.
+    cfg = PogoConfig()
+    env = make_pogo_environment(cfg, jumps=1)
+    env.reset()
+    ts = env.step([1.0])
+    a, T, m_a = cfg.actuator_accel_limit, cfg.control_timestep, cfg.actuator_mass
+    n = round(T / cfg.physics_timestep)
+    assert ts.observation["actuator_velocity"][0] == pytest.approx(a * T, rel=1e-9)
+    assert ts.observation["power"][0] == pytest.approx(m_a * a * a * T / 2 * (n + 1) / n, rel=1e-9)
+    assert ts.observation["cumulative_power"][0] == ts.observation["power"][0]
+    assert env.physics.energy == pytest.approx(0.5 * m_a * (a * T) ** 2, rel=0.06)
+
+
 @pytest.mark.parametrize("speed_limit", [2.0, 0.05])
 def test_actuator_stays_in_stroke_and_speed_limit(speed_limit):
     cfg = PogoConfig(actuator_speed_limit=speed_limit)
