@@ -14,27 +14,13 @@ from typing import Any, Optional
 
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from hydraulic_hop.hydraulics import HydraulicConfig
+from hydraulic_hop.leg import LegConfig
+from hydraulic_hop.validation import ConfigError, check_choice, check_range
+
+__all__ = ["ConfigError", "check_choice", "check_range", "HydraulicConfig", "LegConfig"]
+
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-
-
-class ConfigError(ValueError):
-    """A configuration value is missing, unknown or out of range."""
-
-
-def check_range(name: str, value: float, low: float = -math.inf, high: float = math.inf,
-                *, low_open: bool = False, high_open: bool = False) -> None:
-    """Raise ConfigError naming ``name`` unless ``low <(=) value <(=) high``."""
-    too_low = value <= low if low_open else value < low
-    too_high = value >= high if high_open else value > high
-    if too_low or too_high or (isinstance(value, float) and math.isnan(value)):
-        left = "(" if low_open else "["
-        right = ")" if high_open else "]"
-        raise ConfigError(f"{name}={value!r} is out of range {left}{low}, {high}{right}")
-
-
-def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ConfigError(f"{name}={value!r} is not one of {list(choices)}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -125,22 +111,119 @@ class RewardConfig:
 
 
 @dataclass
+class ServoConfig:
+    """Cylinder position servo with velocity feed-forward: u = kp (l_ref - l) + kff l_ref'."""
+
+    # Below the leg's hydraulic resonance (about 14 Hz with the link inertia reflected through
+    # 20-36 mm moment arms): kp = 300 oscillates, kp = 30 settles in about 0.15 s.
+    position_gain: float = 30.0  # valve command per metre of cylinder-length error
+    velocity_feedforward: float = 1.0  # valve command per m/s of reference cylinder rate
+
+    def __post_init__(self) -> None:
+        check_range("task.leg.servo.position_gain", self.position_gain, 0.0, 1e5, low_open=True)
+        check_range("task.leg.servo.velocity_feedforward", self.velocity_feedforward, 0.0, 100.0)
+
+
+def _scaled_hydraulics() -> HydraulicConfig:
+    # HyQ's class (bore 16 mm, 7.5 L/min valve) lifts the foot only 0.39 m in the scripted jump:
+    # the valve and then the relief pressure cap the push. A 20 mm bore and a 30 L/min valve
+    # (same 16 MPa supply) reach 0.95 m, so every target of DESIGN 2 is physically reachable.
+    return HydraulicConfig(bore=0.020, rated_flow=30.0 / 60000.0)
+
+
+@dataclass
+class LegTaskConfig:
+    """The hydraulic leg, its hydraulics and servos, the decoder ranges and paper A's rewards."""
+
+    model: LegConfig = field(default_factory=LegConfig)
+    hydraulics: HydraulicConfig = field(default_factory=_scaled_hydraulics)
+    servo: ServoConfig = field(default_factory=ServoConfig)
+    decision_period: float = 0.05  # s, one quintic segment per decision
+    max_decisions: int = 40  # 2 s
+    settle_time: float = 0.3  # s of holding the stance before the first decision
+    # Decoder ranges of paper A's action [x_end, z_end, v_end1, v_end2] (foot relative to the
+    # hip: m, m, m/s, m/s); -1 maps to low, +1 to high.
+    action_low: list[float] = field(default_factory=lambda: [-0.40, -0.68, -4.0, -4.0])
+    action_high: list[float] = field(default_factory=lambda: [0.40, -0.30, 4.0, 4.0])
+    # Paper A's reward coefficients: R1 = k1 dz, R2 = k2 dx, R3 = k3 (q1 + q2), R1* = k1* z.
+    k1: float = 10.0
+    k2: float = 10.0
+    k3: float = -0.5  # per L/s of summed supply flow (mean over the decision period)
+    k1_star: float = -2.0
+    height_term: str = "delta"  # "delta": R1 (leg_jump, leg_distance); "absolute": R1*
+    use_distance_term: bool = False  # R2
+    overshoot_margin: float = 0.05  # m, paper A's reset rule z > h + 0.05 (x > d + 0.05)
+    success_tolerance: float = 0.05  # m, apex and landing within this of the target
+    takeoff_height: float = 0.005  # m of foot clearance that counts as leaving the ground
+    fall_hip_height: float = 0.2  # m, the hip below this is a fall
+    # Obstacles: [x, height, width] boxes (m); the course ends at course_end.
+    obstacles: list[list[float]] = field(default_factory=list)
+    course_end: float = 0.0
+    bare_state: bool = False  # True: the policy sees exactly paper A's S, no task context
+    # Observation scales: positions, velocities, cylinder velocities (m, m/s, m/s).
+    position_scale: float = 0.5
+    velocity_scale: float = 3.0
+    cylinder_velocity_scale: float = 0.5
+
+    def __post_init__(self) -> None:
+        check_range("task.leg.decision_period", self.decision_period,
+                    self.model.physics_timestep, 1.0)
+        ratio = self.decision_period / self.model.physics_timestep
+        if abs(ratio - round(ratio)) > 1e-6:
+            raise ConfigError(f"task.leg.decision_period={self.decision_period} must be a whole "
+                              f"multiple of the physics timestep {self.model.physics_timestep}")
+        check_range("task.leg.max_decisions", self.max_decisions, 1, 10**6)
+        check_range("task.leg.settle_time", self.settle_time, 0.0, 10.0)
+        if len(self.action_low) != 4 or len(self.action_high) != 4 or any(
+                lo >= hi for lo, hi in zip(self.action_low, self.action_high)):
+            raise ConfigError(f"task.leg.action_low={self.action_low} and task.leg.action_high="
+                              f"{self.action_high} must be 4 values each with low < high")
+        check_choice("task.leg.height_term", self.height_term, ("delta", "absolute"))
+        for name in ("overshoot_margin", "success_tolerance", "takeoff_height"):
+            check_range(f"task.leg.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
+        for i, box in enumerate(self.obstacles):
+            if len(box) != 3 or box[1] <= 0 or box[2] <= 0:
+                raise ConfigError(f"task.leg.obstacles[{i}]={box} must be [x, height, width] "
+                                  "with positive height and width")
+
+
+@dataclass
 class TaskConfig:
     name: str = MISSING
     system: str = "pogo"
-    jumps: int = 1  # landings that end the episode: 1 single jump, 2 stutter jump
+    jumps: int = 1  # pogo: landings that end the episode: 1 single jump, 2 stutter jump
     reward: RewardConfig = field(default_factory=RewardConfig)
-    pogo: PogoConfig = field(default_factory=PogoConfig)
-    # Observation scales (physical units per unit of network input); the policy sees obs / scale.
+    pogo: Optional[PogoConfig] = None
+    # Pogo observation scales (height, height velocity, actuator position, actuator velocity);
+    # the policy sees obs / scale.
     observation_scale: list[float] = field(default_factory=lambda: [0.01, 0.5, 0.0125, 0.5])
+    leg: Optional[LegTaskConfig] = None
+    # Leg targets: [h] (leg_jump) or [h, d] (leg_distance), m; or a preset name from ``presets``.
+    target: list[float] = field(default_factory=list)
+    preset: Optional[str] = None
+    presets: dict[str, list[float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        check_choice("task.system", self.system, ("pogo",))
-        check_range("task.jumps", self.jumps, 1, 10)
-        if len(self.observation_scale) != 4 or min(self.observation_scale) <= 0:
-            raise ConfigError(f"task.observation_scale={self.observation_scale} must be 4 "
-                              "positive numbers (height, height velocity, actuator position, "
-                              "actuator velocity)")
+        check_choice("task.system", self.system, ("pogo", "leg"))
+        if self.system == "pogo":
+            self.pogo = self.pogo or PogoConfig()
+            check_range("task.jumps", self.jumps, 1, 10)
+            if len(self.observation_scale) != 4 or min(self.observation_scale) <= 0:
+                raise ConfigError(f"task.observation_scale={self.observation_scale} must be 4 "
+                                  "positive numbers (height, height velocity, actuator position, "
+                                  "actuator velocity)")
+            return
+        self.leg = self.leg or LegTaskConfig()
+        if self.preset is not None:
+            if self.preset not in self.presets:
+                raise ConfigError(f"task.preset={self.preset!r} is not one of "
+                                  f"{sorted(self.presets)}")
+            self.target = list(self.presets[self.preset])
+        needed = {"leg_jump": 1, "leg_distance": 2}.get(self.name, 0)
+        if len(self.target) < needed:
+            raise ConfigError(f"task.target={self.target} needs {needed} value(s) for {self.name}")
+        for i, value in enumerate(self.target):
+            check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
 
 
 # --------------------------------------------------------------------------------------------
@@ -148,8 +231,27 @@ class TaskConfig:
 
 
 @dataclass
+class ScriptedJumpConfig:
+    """Paper A's stance (push) and swing (flight) formulas as a jump; see scripted.py."""
+
+    push_time: float = 0.15  # s
+    push_depth: float = -0.66  # m, foot z relative to the hip at the end of the push
+    push_x: float = 0.0  # m, foot x relative to the hip at the end of the push (< 0: forward jump)
+    swing_time: float = 0.30  # s
+    swing_peak: float = -0.40  # m, z_p: the retracted foot in flight
+    landing_x: float = 0.0  # m
+    landing_z: float = -0.55  # m
+
+    def __post_init__(self) -> None:
+        check_range("algo.scripted.push_time", self.push_time, 0.0, 2.0, low_open=True)
+        check_range("algo.scripted.swing_time", self.swing_time, 0.0, 2.0, low_open=True)
+        for name in ("push_depth", "swing_peak", "landing_z"):
+            check_range(f"algo.scripted.{name}", getattr(self, name), -0.7, -0.3)
+
+
+@dataclass
 class AlgoConfig:
-    name: str = "td3"
+    name: str = "td3"  # "td3", or "scripted": run the scripted jump, no learning
     total_frames: int = 10_000
     frames_per_batch: int = 100  # env steps collected between rounds of updates
     init_random_frames: int = 2_000  # uniform random actions before learning starts
@@ -170,8 +272,10 @@ class AlgoConfig:
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
 
+    scripted: ScriptedJumpConfig = field(default_factory=ScriptedJumpConfig)
+
     def __post_init__(self) -> None:
-        check_choice("algo.name", self.name, ("td3",))
+        check_choice("algo.name", self.name, ("td3", "scripted"))
         for name in ("total_frames", "frames_per_batch", "buffer_size", "batch_size",
                      "eval_every_frames", "eval_episodes", "policy_delay"):
             check_range(f"algo.{name}", getattr(self, name), 1, 10**9)

@@ -1,6 +1,14 @@
 """``make_env``: a task name -> the dm_control task wrapped as a TorchRL env with its transforms.
 
-Transform stack for the pogo tasks (DESIGN 5), in order:
+Transform stack for the leg tasks (DESIGN 3, 5), in order:
+  QuinticActionDecoder     the policy's [-1, 1]^4 action -> the quintic segment the env tracks
+  DoubleToFloat            float64 signals -> float32 (the decoder re-reads them in float64)
+  LegJumpReward            paper A's R1 (or R1*) + R2 + R3, each term also in the tensordict
+  CatTensors               S = foot position, velocity, cylinder velocities [+ task context +
+                           reference position and velocity, unless task.leg.bare_state]
+  ObservationNorm          / the configured position and velocity scales
+  StepCounter, RewardSum
+Transform stack for the pogo tasks, in order:
   DoubleToFloat            dm_control's float64 signals -> float32
   <reward transform>       paper B's height or efficiency reward (task.reward.kind)
   CatTensors               height, height velocity, actuator position, velocity -> "observation"
@@ -18,14 +26,53 @@ from torchrl.envs import (CatTensors, DMControlWrapper, DoubleToFloat, EnvBase, 
                           RewardSum, SerialEnv, StepCounter, TransformedEnv)
 
 from hydraulic_hop.config import TaskConfig, load_task_config
+from hydraulic_hop.decoder import QuinticActionDecoder
 from hydraulic_hop.pogo import make_pogo_environment
-from hydraulic_hop.rewards import pogo_reward_transform
+from hydraulic_hop.rewards import LegJumpReward, pogo_reward_transform
 
 POGO_OBSERVATION_KEYS = ["height", "height_velocity", "actuator_position", "actuator_velocity"]
+# Paper A's S = [x, z, vx, vz, v_a1, v_a2], then the task context and the current reference.
+LEG_STATE_KEYS = ["foot_position", "foot_velocity", "cylinder_velocity"]
+LEG_EXTRA_KEYS = ["context", "reference_position", "reference_velocity"]
 
 
 def _base_env(cfg: TaskConfig, seed: int | None) -> EnvBase:
+    if cfg.system == "leg":
+        from hydraulic_hop.leg_task import make_leg_environment
+
+        return DMControlWrapper(make_leg_environment(cfg, seed=seed))
     return DMControlWrapper(make_pogo_environment(cfg.pogo, cfg.jumps, seed=seed))
+
+
+def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
+    """Decoder, float32, paper A's reward, the policy's observation (DESIGN 3)."""
+    leg = cfg.leg
+    env.append_transform(QuinticActionDecoder(leg.action_low, leg.action_high,
+                                              leg.decision_period))
+    float_keys = [k for k, spec in env.base_env.observation_spec.items()
+                  if spec.dtype == torch.float64]
+    env.append_transform(DoubleToFloat(in_keys=float_keys + ["reward"]))
+    env.append_transform(LegJumpReward(leg.k1, leg.k2, leg.k3, leg.k1_star, leg.height_term,
+                                       leg.use_distance_term))
+    keys = LEG_STATE_KEYS + ([] if leg.bare_state else LEG_EXTRA_KEYS)
+    sizes = {k: env.observation_spec[k].shape[-1] for k in keys}
+    unit = {"foot_position": leg.position_scale, "foot_velocity": leg.velocity_scale,
+            "cylinder_velocity": leg.cylinder_velocity_scale, "context": leg.position_scale,
+            "reference_position": leg.position_scale, "reference_velocity": leg.velocity_scale}
+    scale = torch.cat([torch.full((sizes[k],), unit[k]) for k in keys])
+    env.append_transform(CatTensors(keys, "observation", del_keys=False, sort=False))
+    env.append_transform(ObservationNorm(loc=torch.zeros_like(scale), scale=scale,
+                                         in_keys=["observation"], standard_normal=True))
+
+
+def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
+    env.append_transform(DoubleToFloat())
+    env.append_transform(pogo_reward_transform(cfg.reward))
+    env.append_transform(CatTensors(POGO_OBSERVATION_KEYS, "observation", del_keys=False,
+                                    sort=False))
+    scale = torch.tensor(cfg.observation_scale, dtype=torch.float32)
+    env.append_transform(ObservationNorm(loc=torch.zeros_like(scale), scale=scale,
+                                         in_keys=["observation"], standard_normal=True))
 
 
 def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None = None
@@ -39,13 +86,7 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
         base = SerialEnv(num_envs, [lambda i=i: _base_env(cfg, None if seed is None else seed + i)
                                     for i in range(num_envs)])
     env = TransformedEnv(base)
-    env.append_transform(DoubleToFloat())
-    env.append_transform(pogo_reward_transform(cfg.reward))
-    env.append_transform(CatTensors(POGO_OBSERVATION_KEYS, "observation", del_keys=False,
-                                     sort=False))
-    scale = torch.tensor(cfg.observation_scale, dtype=torch.float32)
-    env.append_transform(ObservationNorm(loc=torch.zeros_like(scale), scale=scale,
-                                         in_keys=["observation"], standard_normal=True))
+    (_leg_transforms if cfg.system == "leg" else _pogo_transforms)(env, cfg)
     env.append_transform(StepCounter())
     env.append_transform(RewardSum())
     if seed is not None:

@@ -796,3 +796,20 @@ def _plain_yaml(obj: Any, indent: int = 0) -> str:
                 lines.append(f"{pad}{key}: {val!r}")
         return "\n".join(lines)
     return f"{pad}{obj!r}"
+
+
+def log_episode_signals(rec: rr.RecordingStream, time: np.ndarray,
+                        signals: Mapping[str, np.ndarray], *, prefix: str = "eval") -> None:
+    """Time series of an episode on ``sim_time``: each ``signals[name]`` is (T,) or (T, k); a
+    (T, k) signal becomes k series ``<prefix>/signals/<name>/<i>``."""
+    time = np.asarray(time, dtype=np.float64).reshape(-1)
+    ns = np.rint(time * 1e9).astype(np.int64)
+    times = [rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))]
+    for name, values in signals.items():
+        values = _to_numpy(values).astype(np.float64).reshape(len(time), -1)
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"signal {name!r} has non-finite values")
+        columns = [values[:, 0]] if values.shape[1] == 1 else list(values.T)
+        for i, column in enumerate(columns):
+            path = f"{prefix}/signals/{name}" + ("" if len(columns) == 1 else f"/{i}")
+            rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=column))

@@ -9,9 +9,13 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 
+def max_episode_steps(task_cfg) -> int:
+    return task_cfg.leg.max_decisions if task_cfg.system == "leg" else task_cfg.pogo.max_steps
+
+
 def run_episode(env: EnvBase, policy=None, *, max_steps: int | None = None) -> TensorDictBase:
     """One episode; ``policy=None`` draws uniform random actions from the action spec."""
-    steps = max_steps or env.task_config.pogo.max_steps
+    steps = max_steps or max_episode_steps(env.task_config)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         return env.rollout(steps, policy, break_when_any_done=True)
 
@@ -31,6 +35,49 @@ def pogo_episode_metrics(episode: TensorDictBase) -> dict[str, float]:
     }
 
 
+def leg_episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:
+    """Return, apex, landing, success and hydraulic figures of one leg episode."""
+    nxt = episode["next"]
+    leg = task_cfg.leg
+    T = leg.decision_period
+    apex = float(nxt["apex"][-1])
+    landing = float(nxt["landing_x"][-1])
+    target = list(task_cfg.target)
+    success = bool(target) and abs(apex - target[0]) <= leg.success_tolerance
+    if task_cfg.name == "leg_distance":
+        success = success and abs(landing - target[1]) <= leg.success_tolerance
+    return {
+        "return": float(nxt["reward"].sum()),
+        "apex": apex,
+        "landing_x": landing,
+        "success": float(success),
+        "steps": int(episode.shape[-1]),
+        "supply_volume_l": float(nxt["supply_flow"].sum()) * T,  # L/s x s
+        "hydraulic_energy_j": float(nxt["hydraulic_power"].sum()) * T,
+        "peak_pressure_mpa": float(nxt["peak_pressure"].max()) / 1e6,
+        "collided": float(nxt["collided"][-1]),
+        **{f"sum_{k}": float(nxt[k].sum()) for k in ("reward_height", "reward_distance",
+                                                      "reward_flow")},
+    }
+
+
+def episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:
+    if task_cfg.system == "leg":
+        return leg_episode_metrics(episode, task_cfg)
+    return pogo_episode_metrics(episode)
+
+
+def leg_episode_signals(episode: TensorDictBase, decision_period: float
+                        ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Decision-rate time series of a leg episode, for the recording."""
+    nxt = episode["next"]
+    keys = ("foot_position", "reference_position", "cylinder_length", "cylinder_velocity",
+            "pressure_a", "pressure_b", "valve_command", "supply_flow", "reward_height",
+            "reward_distance", "reward_flow", "reward")
+    time = decision_period * np.arange(1, episode.shape[-1] + 1)
+    return time, {k: nxt[k].double().numpy() for k in keys}
+
+
 def pogo_episode_arrays(episode: TensorDictBase, control_timestep: float) -> dict[str, np.ndarray]:
     """The per-step signals of a pogo episode, as 1-D arrays for the recording."""
     nxt = episode["next"]
@@ -47,4 +94,4 @@ def pogo_episode_arrays(episode: TensorDictBase, control_timestep: float) -> dic
 
 
 def mean_metrics(episodes: list[dict[str, float]]) -> dict[str, float]:
-    return {key: float(np.mean([ep[key] for ep in episodes])) for key in episodes[0]}
+    return {key: float(np.mean([float(ep[key]) for ep in episodes])) for key in episodes[0]}

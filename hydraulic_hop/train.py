@@ -30,33 +30,32 @@ from tqdm.auto import tqdm
 
 from hydraulic_hop.agent import TD3Agent
 from hydraulic_hop.checkpoint import save_checkpoint
-from hydraulic_hop.config import TrainConfig, register_configs
+from hydraulic_hop.config import ConfigError, TrainConfig, register_configs
 from hydraulic_hop.envs import make_env_from_config
-from hydraulic_hop.recording import PogoGeometry, RerunLogger, log_pogo_episode
-from hydraulic_hop.rollouts import (mean_metrics, pogo_episode_arrays, pogo_episode_metrics,
-                                    run_episode)
+from hydraulic_hop.recording import (PogoGeometry, RerunLogger, log_episode_signals,
+                                     log_pogo_episode)
+from hydraulic_hop.rollouts import (episode_metrics, leg_episode_signals, mean_metrics,
+                                    pogo_episode_arrays, run_episode)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
 
-METRIC_FIELDS = ["frames", "episodes", "updates", "wall_time_s", "eval_return", "eval_apex",
-                 "eval_steps", "eval_cumulative_power", "eval_apex_per_power", "train_return",
-                 "loss_critic", "loss_actor"]
-
-
 class MetricsWriter:
-    """metrics.csv grows one flushed row per evaluation; metrics.json is replaced atomically."""
+    """metrics.csv grows one flushed row per evaluation (columns from the first row);
+    metrics.json is replaced atomically."""
 
     def __init__(self, run_dir: Path):
         self.csv_path = run_dir / "metrics.csv"
         self.json_path = run_dir / "metrics.json"
         self.rows: list[dict[str, float]] = []
         self._file = open(self.csv_path, "w", newline="")
-        self._writer = csv.DictWriter(self._file, fieldnames=METRIC_FIELDS)
-        self._writer.writeheader()
+        self._writer: csv.DictWriter | None = None
 
     def add(self, row: dict[str, float], summary: dict[str, Any]) -> None:
         self.rows.append(row)
-        self._writer.writerow({k: row.get(k, "") for k in METRIC_FIELDS})
+        if self._writer is None:
+            self._writer = csv.DictWriter(self._file, fieldnames=list(row))
+            self._writer.writeheader()
+        self._writer.writerow({k: row.get(k, "") for k in self._writer.fieldnames})
         self._file.flush()
         tmp = self.json_path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps({**summary, "evaluations": self.rows}, indent=2))
@@ -66,9 +65,49 @@ class MetricsWriter:
         self._file.close()
 
 
-def _evaluate(env, actor, episodes: int) -> tuple[dict[str, float], Any]:
-    rollouts = [run_episode(env, actor) for _ in range(episodes)]
-    return mean_metrics([pogo_episode_metrics(ep) for ep in rollouts]), rollouts[-1]
+def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], Any]:
+    rollouts = [run_episode(env, policy) for _ in range(episodes)]
+    metrics = [episode_metrics(ep, env.task_config) for ep in rollouts]
+    return mean_metrics(metrics), rollouts[-1]
+
+
+def _record_episode(logger: RerunLogger, episode, task_cfg) -> None:
+    """The final evaluation episode into the recording: the pogo in 3D, the leg's signals."""
+    if task_cfg.system == "pogo":
+        log_pogo_episode(logger.experiment, pogo_episode_arrays(
+            episode, task_cfg.pogo.control_timestep), prefix="eval",
+            geometry=PogoGeometry.from_config(task_cfg.pogo))
+    else:
+        time_s, signals = leg_episode_signals(episode, task_cfg.leg.decision_period)
+        log_episode_signals(logger.experiment, time_s, signals, prefix="eval")
+
+
+def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
+    """``algo=scripted``: evaluate paper A's scripted jump on a leg task, no learning."""
+    from hydraulic_hop.scripted import scripted_policy_for
+
+    if cfg.task.system != "leg":
+        raise ConfigError(f"algo=scripted needs a leg task, not task={cfg.task.name!r}")
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = make_env_from_config(cfg.task, seed=cfg.seed)
+    policy = scripted_policy_for(env, cfg.algo.scripted)
+    start = time.perf_counter()
+    result, episode = _evaluate(env, policy, cfg.algo.eval_episodes)
+    summary = {"task": cfg.task.name, "algo": "scripted", "target": list(cfg.task.target),
+               **{f"eval_{k}": v for k, v in result.items()},
+               "last_eval_return": result["return"], "first_eval_return": result["return"],
+               "last_eval_apex": result["apex"], "wall_time_s": time.perf_counter() - start}
+    with RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every) as logger:
+        logger.log_hparams(asdict(cfg))
+        for key, value in result.items():
+            logger.log_scalar(f"eval_{key}", value, step=0)
+        _record_episode(logger, episode, cfg.task)
+        metrics = MetricsWriter(run_dir)
+        metrics.add({"frames": 0, **summary}, summary)
+        metrics.close()
+    summary["recording"] = str(logger.path)
+    return summary
 
 
 def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
@@ -109,7 +148,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
         result, last_episode = _evaluate(eval_env, agent.actor, algo.eval_episodes)
         row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
                "wall_time_s": time.perf_counter() - start,
-               **{f"eval_{k}": v for k, v in result.items() if k != "terminated"},
+               **{f"eval_{k}": float(v) for k, v in result.items()},
                "train_return": float(np.mean(train_returns)) if train_returns else float("nan"),
                **{k: float(np.mean(v)) if v else float("nan") for k, v in losses.items()}}
         for key in ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor"):
@@ -128,7 +167,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
         train_returns.clear()
         for v in losses.values():
             v.clear()
-        bar.set_postfix(eval_return=f"{row['eval_return']:.3f}", apex_mm=f"{1e3 * row['eval_apex']:.1f}")
+        bar.set_postfix(eval_return=f"{row['eval_return']:.3f}",
+                        apex_mm=f"{1e3 * row['eval_apex']:.1f}")
 
     bar = tqdm(total=algo.total_frames, desc=f"TD3 {cfg.task.name}", unit="frame",
                disable=not cfg.progress, dynamic_ncols=True)
@@ -158,9 +198,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
         metrics.close()
         try:
             if last_episode is not None:
-                log_pogo_episode(logger.experiment, pogo_episode_arrays(
-                    last_episode, cfg.task.pogo.control_timestep), prefix="eval",
-                    geometry=PogoGeometry.from_config(cfg.task.pogo))
+                _record_episode(logger, last_episode, cfg.task)
         finally:
             logger.close()  # writes the recording's footer, whatever happened above
     summary["recording"] = str(logger.path)
@@ -179,7 +217,8 @@ register_configs()
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> float:
     train_cfg: TrainConfig = OmegaConf.to_object(cfg)
-    summary = run_training(train_cfg, HydraConfig.get().runtime.output_dir)
+    run = run_scripted if train_cfg.algo.name == "scripted" else run_training
+    summary = run(train_cfg, HydraConfig.get().runtime.output_dir)
     print(json.dumps({k: summary[k] for k in ("task", "first_eval_return", "last_eval_return",
                                               "last_eval_apex", "wall_time_s", "recording")},
                      indent=2))

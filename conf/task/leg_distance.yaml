@@ -1,0 +1,9 @@
+# Paper A: jump to a target apex height h and landing distance d (m); R1 + R2 + R3.
+# Ends at landing, or when the foot passes x > d + 0.05 or z > h + 0.05.
+name: leg_distance
+system: leg
+target: [0.5, 1.0]
+presets: {h0.5_d1.0: [0.5, 1.0], h0.6_d1.2: [0.6, 1.2], h0.7_d1.4: [0.7, 1.4]}
+leg:
+  height_term: delta
+  use_distance_term: true

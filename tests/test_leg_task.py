@@ -1,0 +1,184 @@
+"""The hydraulic leg tasks: tracking loop, decoder, paper A's rewards and rules, feasibility."""
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs, step_mdp
+
+from hydraulic_hop import make_env
+from hydraulic_hop.config import ConfigError, ScriptedJumpConfig, load_task_config
+from hydraulic_hop.decoder import QuinticActionDecoder
+from hydraulic_hop.leg_task import evaluate_segment, hold_segment
+from hydraulic_hop.rollouts import leg_episode_metrics
+from hydraulic_hop.scripted import scripted_policy_for
+from hydraulic_hop.trajectory import minimum_jerk_blend
+
+LEG_TASKS = ["leg_jump", "leg_distance", "leg_obstacles"]
+# Scripted jumps (measured, see the closing note of the leg issue): a high one and a far one.
+HIGH_JUMP = ScriptedJumpConfig(push_x=-0.2)
+FAR_JUMP = ScriptedJumpConfig(push_x=-0.4, push_time=0.3, landing_x=0.4)
+
+
+def physics_of(env):
+    return env.base_env._env.physics
+
+
+@pytest.mark.parametrize("task", LEG_TASKS)
+def test_check_env_specs(task):
+    check_env_specs(make_env(task, seed=0))
+
+
+def test_bare_state_is_papers_six_numbers():
+    env = make_env("leg_jump", seed=0, leg={"bare_state": True})
+    assert env.observation_spec["observation"].shape[-1] == 6
+
+
+def test_standing_still_holds_with_pressures_between_tank_and_supply():
+    env = make_env("leg_jump", seed=0)
+    env.reset()
+    physics = physics_of(env)
+    hip0 = physics.hip_position().copy()
+    for _ in range(10):  # 0.5 s of holding the crouch
+        physics.set_segment(hold_segment(physics.reference()[0]))
+        physics.step(100)
+    cfg = env.task_config.leg.hydraulics
+    pressures = np.concatenate([physics.cylinders.pressure_a, physics.cylinders.pressure_b])
+    assert np.all(pressures > cfg.tank_pressure) and np.all(pressures < cfg.supply_pressure)
+    assert np.abs(physics.hip_position() - hip0).max() < 2e-3
+    assert abs(physics.foot_height()) < 2e-3 and physics.foot_in_contact()
+    assert np.abs(physics.foot_velocity()).max() < 1e-2
+
+
+def test_decoder_boundary_conditions_and_papers_blend():
+    decoder = QuinticActionDecoder([-0.4, -0.7, -4, -4], [0.4, -0.3, 4, 4], duration=0.05)
+    from tensordict import TensorDict
+
+    td = TensorDict({"reference_position": torch.tensor([[0.1, -0.45]], dtype=torch.float64),
+                     "reference_velocity": torch.zeros(1, 2, dtype=torch.float64),
+                     "reference_acceleration": torch.zeros(1, 2, dtype=torch.float64),
+                     "action": torch.tensor([[0.5, -0.5, 0.0, 0.0]])}, batch_size=[1])
+    coeffs = decoder._inv_call(td.clone())["action"].reshape(1, 2, 6)[0].numpy()
+    end = np.array([0.2, -0.6])  # the action scaled: x in [-0.4, 0.4], z in [-0.7, -0.3]
+    p1, v1, a1 = evaluate_segment(coeffs, 1.0, 0.05)
+    np.testing.assert_allclose(p1, end, atol=1e-12)
+    np.testing.assert_allclose(v1, 0.0, atol=1e-10)
+    np.testing.assert_allclose(a1, 0.0, atol=1e-7)
+    # From rest to rest the segment is paper A's 6s^5 - 15s^4 + 10s^3 blend.
+    start = np.array([0.1, -0.45])
+    for s in np.linspace(0, 1, 11):
+        p, _, _ = evaluate_segment(coeffs, s, 0.05)
+        np.testing.assert_allclose(p, start + minimum_jerk_blend(s) * (end - start), atol=1e-12)
+
+
+def test_tracked_reference_is_c2_continuous_across_decisions():
+    env = make_env("leg_jump", seed=1, target=[2.0])
+    physics = physics_of(env)
+    td = env.reset()
+    torch.manual_seed(0)
+    T = env.task_config.leg.decision_period
+    previous_end = None
+    for _ in range(6):
+        td["action"] = torch.rand(4) * 1.4 - 0.7
+        td = env.step(td)
+        coeffs = physics.segment
+        start = evaluate_segment(coeffs, 0.0, T)
+        if previous_end is not None:  # the new segment starts where the last one ended
+            for got, want in zip(start, previous_end):
+                np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
+        previous_end = evaluate_segment(coeffs, 1.0, T)
+        np.testing.assert_allclose(td["next", "reference_position"].numpy(), previous_end[0],
+                                   atol=1e-6)
+        if td["next", "done"].item():
+            break
+        td = step_mdp(td)
+
+
+def test_reward_terms_are_papers_and_sum_to_the_reward():
+    env = make_env("leg_distance", seed=0, target=[2.0, 3.0])
+    td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
+    nxt, leg = td["next"], env.task_config.leg
+    dz = nxt["foot_position"][:, 1:] - td["foot_position"][:, 1:]
+    dx = nxt["foot_position"][:, :1] - td["foot_position"][:, :1]
+    torch.testing.assert_close(nxt["reward_height"], leg.k1 * dz)
+    torch.testing.assert_close(nxt["reward_distance"], leg.k2 * dx)
+    torch.testing.assert_close(nxt["reward_flow"], leg.k3 * nxt["supply_flow"].sum(-1, True))
+    torch.testing.assert_close(nxt["reward"], nxt["reward_height"] + nxt["reward_distance"]
+                               + nxt["reward_flow"])
+    assert (nxt["reward_flow"] < 0).all()  # the pump delivered flow in every decision
+
+
+def test_feasibility_high_jump():
+    env = make_env("leg_jump", seed=0, target=[3.0])
+    td = env.rollout(40, scripted_policy_for(env, HIGH_JUMP))
+    metrics = leg_episode_metrics(td, env.task_config)
+    assert metrics["apex"] >= 0.8
+    assert metrics["steps"] < 40 and physics_of(env).landed
+
+
+def test_feasibility_far_jump():
+    env = make_env("leg_distance", seed=0, target=[3.0, 5.0])
+    td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
+    metrics = leg_episode_metrics(td, env.task_config)
+    assert metrics["apex"] >= 0.75 and metrics["landing_x"] >= 1.5
+
+
+def test_cylinders_stay_in_stroke_and_nothing_is_nan():
+    env = make_env("leg_distance", seed=0, target=[3.0, 5.0])
+    physics = physics_of(env)
+    lengths = []
+    original = physics.step
+
+    def recording_step(n=1):  # check every physics substep, not only decisions
+        for _ in range(n):
+            original(1)
+            lengths.append(physics.cylinder_lengths().copy())
+
+    physics.step = recording_step
+    torch.manual_seed(0)
+    tds = [env.rollout(40) for _ in range(15)]
+    tds.append(env.rollout(40, scripted_policy_for(env, FAR_JUMP)))
+    lengths = np.array(lengths)
+    assert lengths.min() >= 0.201 and lengths.max() <= 0.261
+    for td in tds:
+        for key in ("observation", "reward", "pressure_a", "pressure_b", "supply_flow"):
+            assert torch.isfinite(td["next", key]).all(), key
+
+
+def test_overshoot_ends_the_episode():
+    # Paper A's reset rule: a jump aimed far above a 0.3 m target ends once z > 0.35.
+    env = make_env("leg_jump", seed=0, target=[0.3])
+    td = env.rollout(40, scripted_policy_for(env, HIGH_JUMP))
+    assert bool(td["next", "terminated"][-1])
+    assert float(td["next", "foot_position"][-1, 1]) > 0.35
+    assert not physics_of(env).landed
+
+
+def test_obstacle_collision_ends_the_episode():
+    env = make_env("leg_obstacles", seed=0, leg={"obstacles": [[0.25, 0.3, 0.1]],
+                                                  "course_end": 1.0})
+    td = env.rollout(40, scripted_policy_for(env, ScriptedJumpConfig(push_x=-0.4)))
+    assert float(td["next", "collided"][-1]) == 1.0
+    assert bool(td["next", "terminated"][-1])
+
+
+def test_obstacle_context_is_next_box():
+    env = make_env("leg_obstacles", seed=0)
+    td = env.reset()
+    np.testing.assert_allclose(td["context"].numpy(), [0.4, 0.35], atol=2e-3)
+
+
+@pytest.mark.parametrize("task,overrides,name", [
+    ("leg_jump", {"target": [-0.5]}, r"task\.target\[0\]"),
+    ("leg_distance", {"target": [0.5]}, r"task\.target"),
+    ("leg_jump", {"preset": "h9.9"}, "h9.9"),
+    ("leg_jump", {"leg": {"servo": {"position_gain": -1.0}}}, "position_gain"),
+    ("leg_jump", {"leg": {"decision_period": 0.0503}}, "decision_period"),
+    ("leg_jump", {"leg": {"hydraulics": {"bore": -0.01}}}, "bore"),
+])
+def test_bad_leg_config_values_name_themselves(task, overrides, name):
+    with pytest.raises(ConfigError, match=name):
+        make_env(task, **overrides)
+
+
+def test_presets_select_papers_targets():
+    assert load_task_config("leg_distance", {"preset": "h0.6_d1.2"}).target == [0.6, 1.2]
