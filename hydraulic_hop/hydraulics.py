@@ -11,7 +11,7 @@ One servo valve + one single-rod cylinder per joint (HyQ class).  Per cylinder:
     force:     F = pA AA - pB AB - fv x' - Fc tanh(x' / vc)     (positive = extending)
 
 x is the piston extension from fully retracted (x = length - stroke_min, in [0, S]) and x' its
-rate; both come from the rigid-body simulation and are held over one physics step.  QA is the
+rate; both come from the rigid-body simulation, x' is held over one physics step.  QA is the
 valve flow *into* chamber A, QB the valve flow *out of* chamber B (so both are positive when the
 cylinder extends), as in DESIGN 1a.
 
@@ -41,40 +41,45 @@ Modelling choices (all numbers are ``HydraulicConfig`` fields, defaults below):
 * Leakage Cl = 1.7e-13 m^3/(s Pa) across the piston (0.16 L/min at 16 MPa).
 * Port relief valves (chamber -> tank above ``relief_pressure`` = 21 MPa, linear conductance
   1.25e-10 m^3/(s Pa): rated flow at 1 MPa over the setting) and anti-cavitation check valves
-  (tank -> chamber when the chamber is below tank pressure, conductance 1.25e-9 m^3/(s Pa)).
-  They are inactive (exactly zero flow) whenever tank <= p <= relief, i.e. in normal operation,
-  and keep the pressures physically bounded during impacts (landing) and valve reversals with a
-  heavy load.  Set the conductances to 0 to remove them.  Their flow is reported as
-  ``relief_flow`` (chamber -> tank, both chambers together; negative while refilling).
+  (tank -> chamber below ``anticavitation_pressure`` = 0.05 MPa, i.e. 0.5 bar under the tank
+  line, conductance 1e-8 m^3/(s Pa)).  They pass exactly zero flow while 0.05 MPa <= p <= 21 MPa
+  (normal operation) and keep the pressures physically bounded during impacts (landing), end-stop
+  hits and valve reversals with a heavy load.  Conductance 0 removes them.  Their flow is
+  ``relief_flow`` (out of the chambers to tank, both chambers summed; negative while refilling).
 * Safety clip: after every sub-step the pressures are clipped to [pressure_min, pressure_max]
   = [0, 24 MPa = 1.5 ps]; ``clip_count`` counts how often that fired per cylinder.  It is a
-  net only: the tests check it never fires in normal operation.
+  net only: the tests check it never fires (also not for random commands and loads).
 
-Integration (``HydraulicCylinders.step``): per physics step dt, n = max(substeps,
-ceil(dt / max_substep)) sub-steps of length h (default: 1 sub-step up to 0.5 ms).  In each one
+Integration (``HydraulicCylinders.step``), n = max(substeps, ceil(dt / max_substep)) sub-steps of
+length h per physics step (default: one sub-step up to dt = 0.5 ms, two at 1 ms):
 
-* the spool is advanced *exactly* (zero-order hold on u: state transition exp(A h), computed once
-  per h), then clipped to [-1, 1] (outward velocity zeroed at the limit);
-* the pressures are advanced with one linearly-implicit (Rosenbrock-Euler) step using the spool
-  mid-point position:  (V/(beta h) I - J) dp = f(p), J = df/dp the 2x2 flow Jacobian
-  (orifice conductances, leakage, relief).  The equation is stiff: the orifice pressure-flow time
-  constant V/(beta dQ/dp) is ~0.3 ms at 35 bar edge drop and ~1 us in the laminar region near
-  dp = 0, far below dt; an explicit scheme would need thousands of sub-steps per ms.  The
-  linearly-implicit step is L-stable (unconditionally stable, no oscillation for any h), costs
-  one 2x2 solve, and relaxes to the exact orifice equilibrium.  The flows reported are the
-  linearized flows the update used, so the volume balance (V/beta) dp = (Q - A x' - QL - QR) h
-  holds *exactly* per sub-step and the integrated flows close the oil bookkeeping.
-* x is taken at the sub-step mid-point x + x' (i + 1/2) h (clipped to [0, S]) for the volumes.
+* spool: advanced *exactly* (zero-order hold on u: the 2x2 state transition exp(A h) and its
+  time average, computed once per h), then clipped to [-1, 1] (outward velocity zeroed);
+* pressures: the chamber equations are stiff -- the orifice pressure-flow time constant
+  V/(beta dQ/dp) is ~0.3 ms at a 35 bar edge drop and ~1 us in the laminar region near dp = 0,
+  so an explicit scheme would need hundreds to thousands of sub-steps per ms.  Each sub-step is
+  one L-stable linearly-implicit Rosenbrock step, ``integrator="ros2"`` (default; Verwer et al.
+  1999, two stages, 2nd order, gamma = 1 + 1/sqrt 2) or ``"euler"`` (linearly-implicit Euler,
+  1st order):  (V/(beta gamma h) I - J) k = f,  J = df/dp the symmetric 2x2 flow Jacobian
+  (orifice conductances, leakage, active relief valves), with the spool at its sub-step average
+  and the volumes at the sub-step mid-point.  Unconditionally stable, one 2x2 solve per stage.
+  Measured (tests): pressure error vs a Radau reference with the spool and piston motion
+  prescribed: ROS2 20 kPa at h = 0.5 ms, rates 1.6 -> 1.8 on halving h; Euler 40 kPa, rate ~1.2.
+* the flows reported are the (stage-averaged) linearized flows the update used, so
+  (V/beta) dp = (QA - AA x' - QL - QRA) h (and the B-side equivalent) holds *exactly* per
+  sub-step: the integrated flows close the oil bookkeeping to round-off.
 
-The rigid-body coupling is explicit (the force is computed from the pressures at the end of the
-step, with x, x' from its start, then held for the next rigid-body step).  That staggered scheme
-is stable when the reflected mass m on the cylinder satisfies
-    h^2 k + 2 h c < 4 m,   k = beta (AA^2/VA + AB^2/VB) (max over the stroke), c = fv + Fc/vc,
-see ``min_stable_mass`` (1.6 kg at dt = 0.5 ms, 5 kg at 1 ms, for the default set; the leg's
-reflected masses through 20-36 mm moment arms are far larger).  Convergence (tests): a 5 kg load's
-step response at dt = 0.5 ms and 0.05 ms agrees to better than 2% of the motion range and of the
-supply pressure, and both agree with a stiff Radau reference (``simulate_mass_load(...,
-method="radau")``).
+Rigid-body coupling (see ``step``): staggered like MuJoCo's semi-implicit Euler -- the call at
+t_k brings the pressures up to t_k using x'_k (the velocity the piston moved with over the last
+step), then advances the spool over the coming step, and returns the force for the coming step.
+That is stable when the reflected mass m on the cylinder satisfies
+    dt^2 k + 2 dt c < 4 m,   k = beta (AA^2/VA + AB^2/VB) (max over the stroke), c = fv + Fc/vc
+(``min_stable_mass``: 2.6 kg at dt = 0.5 ms, 9.0 kg at 1 ms for the default set; the leg's
+reflected masses through 20-36 mm moment arms are much larger).  Convergence of the coupled
+system (tests; 5 kg or 20 kg under gravity, open-loop valve steps, no end-stop contact): the
+dt = 0.5 ms and 0.05 ms runs agree within 0.07-0.17 % of the motion range in position and
+0.9-1.6 % of (ps - pt) in pressure; dt = 0.05 ms agrees with a stiff Radau solution of the full
+ODE (``simulate_mass_load(..., method="radau")``) within 0.005 % / 0.13 %.
 
 Supply flow and power (paper A penalizes the actuators' flows q1, q2):
 
@@ -381,7 +386,6 @@ class HydraulicCylinders:
         a = np.array  # 0-d arrays: cheaper than python floats in numpy binary ops
 
         self._ros2 = c.integrator == "ros2"
-        self._ps, self._pt = float(c.supply_pressure), float(c.tank_pressure)
         self._psa = a(c.supply_pressure)
         self._aa, self._ab, self._S = a(c.AA), a(c.AB), a(c.stroke)
         self._zero, self._one, self._half, self._two = a(0.0), a(1.0), a(0.5), a(2.0)

@@ -63,6 +63,7 @@ class HydraulicLegPhysics(LegPhysics):
         physics.joint_ranges = tuple(kin.joint_range(g) for g in physics.geometries)
         physics.segment = hold_segment(physics.foot_position_relative_to_hip())
         physics.segment_time = 0.0
+        physics.stop_check = None  # set by the task: ends a step early when the episode is over
         physics.reset_signals()
         return physics
 
@@ -114,9 +115,10 @@ class HydraulicLegPhysics(LegPhysics):
         lmin = self.task_cfg.hydraulics.stroke_min
         warnings_before = self._instability_warnings()
         flow_sum = np.zeros(2)
+        done = 0
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            for _ in range(nstep):
+            for done in range(1, nstep + 1):
                 command = self.servo_command()
                 force = self.cylinders.step(command, self.cylinder_lengths() - lmin,
                                             self.cylinder_velocities(), dt)
@@ -133,11 +135,13 @@ class HydraulicLegPhysics(LegPhysics):
                 self._track_flight()
                 if not np.all(np.isfinite(data.qpos)) or not np.all(np.isfinite(force)):
                     break
+                if self.stop_check is not None and self.stop_check():
+                    break
         if (not np.all(np.isfinite(data.qpos)) or not np.all(np.isfinite(data.qvel))
                 or self._instability_warnings() > warnings_before):
             self.diverged = True
             return
-        self.supply_flow = flow_sum / max(nstep, 1)
+        self.supply_flow = flow_sum / max(done, 1)
 
     def _instability_warnings(self) -> int:
         warning = self.data.ptr.warning
@@ -189,6 +193,7 @@ class LegJumpTask(base.Task):
         physics.cylinders = copy.deepcopy(cylinders)
         physics.set_segment(hold_segment(reference))
         physics.reset_signals()
+        physics.stop_check = lambda: self.episode_over(physics)
 
     def action_spec(self, physics):
         return specs.Array((12,), np.float64, name="foot_segment")
@@ -238,31 +243,30 @@ class LegJumpTask(base.Task):
     def get_reward(self, physics) -> float:
         return 0.0
 
+    def episode_over(self, physics: HydraulicLegPhysics) -> bool:
+        """DESIGN 2's end-of-episode rules; checked every physics substep, so an episode ends at
+        the instant of landing, overshoot (paper A's reset rule), collision or fall."""
+        cfg = self.cfg
+        if physics.collided or physics.hip_position()[1] < cfg.fall_hip_height:
+            return True
+        x = float(physics.foot_position()[0]) - physics.start_x
+        if self.kind == "leg_obstacles":
+            return physics.landed and x > cfg.course_end
+        if physics.landed or physics.foot_height() > self.target[0] + cfg.overshoot_margin:
+            return True
+        return self.kind == "leg_distance" and x > self.target[1] + cfg.overshoot_margin
+
     def get_termination(self, physics: HydraulicLegPhysics):
         if physics.diverged:
             warnings.warn("leg physics diverged (non-finite state); ending the episode",
                           RuntimeWarning, stacklevel=2)
             return 0.0
-        cfg = self.cfg
-        x = float(physics.foot_position()[0]) - physics.start_x
-        z = physics.foot_height()
-        if self.kind == "leg_obstacles":
-            if physics.collided or physics.hip_position()[1] < cfg.fall_hip_height:
-                return 0.0
-            if physics.landed and x > cfg.course_end:
-                return 0.0
-            if physics.landed:  # landed between obstacles: the next hop starts from here
-                physics.took_off = physics.landed = False
-                physics.apex = z
-            return None
-        if physics.landed:
+        if self.episode_over(physics):
             return 0.0
-        if z > self.target[0] + cfg.overshoot_margin:  # paper A's reset rule
-            return 0.0
-        if self.kind == "leg_distance" and x > self.target[1] + cfg.overshoot_margin:
-            return 0.0
-        if physics.hip_position()[1] < cfg.fall_hip_height:
-            return 0.0
+        if self.kind == "leg_obstacles" and physics.landed:
+            # Landed between obstacles: the next hop starts from here.
+            physics.took_off = physics.landed = False
+            physics.apex = physics.foot_height()
         return None
 
 

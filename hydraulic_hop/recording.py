@@ -1,4 +1,4 @@
-"""Rerun recording: a TorchRL logger that writes ``.rrd`` files, pogo-stick episode drawing, read-back.
+"""Rerun recording: a TorchRL logger that writes ``.rrd`` files, pogo and leg episodes, read-back.
 
 Checked against rerun-sdk 0.41 and torchrl 0.15.
 
@@ -22,6 +22,12 @@ What goes where
   with ``send_columns``: the stream's own time cursor (``set_time``) is neither used nor changed,
   so the ``step`` a training loop left set is not stamped on the episode and ``sim_time`` does not
   leak into later training scalars.
+
+* :func:`log_leg_episode` does the same for the hydraulic leg (rig, thigh, shank, foot, both
+  cylinders coloured by force, obstacles, ground, planned reference and foot path; cylinder,
+  pressure, valve, flow and reward-term series), from the arrays :func:`leg_episode_arrays`
+  takes out of a rollout. The leg env reports its signals once per decision (50 ms by default),
+  so leg episodes are recorded at that rate.
 
 * The blueprint (:func:`default_blueprint`) travels in the same ``.rrd`` file but in a *separate
   store*: ``RrdReader(path).blueprints()`` lists it as a ``StoreEntry`` of kind ``"blueprint"``
@@ -59,9 +65,16 @@ from torchrl.record.loggers import Logger
 
 __all__ = [
     "EPISODE_KEYS",
+    "LEG_REWARD_KEYS",
+    "LEG_STATE_KEYS",
+    "LegGeometry",
     "PogoGeometry",
     "RerunLogger",
     "default_blueprint",
+    "leg_episode_arrays",
+    "leg_view_eye",
+    "log_episode_signals",
+    "log_leg_episode",
     "log_pogo_episode",
     "read_recording",
 ]
@@ -100,16 +113,67 @@ _RERUN_TIMELINES = frozenset({"log_time", "log_tick"})
 # Blueprint
 
 
-def default_blueprint(prefix: str = "eval") -> rrb.Blueprint:
+#: Training scalars shown in the ``training`` tab, by view (the last view shows everything).
+TRAINING_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("return", ("eval_return", "train_return")),
+    ("apex", ("eval_apex",)),
+    ("losses", ("loss_critic", "loss_actor")),
+)
+#: Leg time-series views: (view name, entity groups under ``<prefix>/signals``).
+LEG_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("foot and reference (world)", ("foot", "foot_reference")),
+    ("joint angles", ("joint_angle",)),
+    ("cylinder lengths", ("cylinder_length",)),
+    ("cylinder velocities", ("cylinder_velocity",)),
+    ("chamber pressures", ("pressure",)),
+    ("cylinder forces", ("cylinder_force",)),
+    ("valve commands", ("valve_command",)),
+    ("supply flows", ("supply_flow",)),
+    ("reward terms", ("reward",)),
+)
+
+
+def default_blueprint(
+    prefix: str = "eval",
+    system: str = "pogo",
+    *,
+    eye: tuple[Sequence[float], Sequence[float]] | None = None,
+) -> rrb.Blueprint:
     """The viewer layout: an episode tab and a ``training`` tab.
 
-    Tab ``<prefix>``: a 3D view of ``<prefix>/world`` beside a vertical stack of time-series views
-    of ``<prefix>/signals``: height; actuator position, velocity and acceleration; power and
-    cumulative power; reward. Tab ``training``: one time-series view of ``train/**``.
+    ``system="pogo"``, tab ``<prefix>``: a 3D view of ``<prefix>/world`` beside a vertical stack
+    of time-series views of ``<prefix>/signals``: height; actuator position, velocity and
+    acceleration; power and cumulative power; reward.
+
+    ``system="leg"``, tab ``<prefix>``: a 3D view ``leg`` of ``<prefix>/world`` beside a two-column
+    grid of the time-series views in :data:`LEG_VIEWS` (foot and planned reference, joint angles,
+    cylinder lengths and velocities, chamber pressures, cylinder forces, valve commands, supply
+    flows, reward terms). ``eye=(position, look_target)`` (world metres, z up) fixes the 3D
+    camera (e.g. :func:`leg_view_eye` of an episode: a side view); ``None`` lets the viewer fit it.
+
+    Tab ``training``: time-series views of ``/train``: ``return`` (evaluation and training
+    return), ``apex``, ``losses`` and ``all scalars`` (``train/**``).
     """
     prefix = _clean_path(prefix, "prefix")
+    if system == "pogo":
+        episode = _pogo_tab(prefix)
+    elif system == "leg":
+        episode = _leg_tab(prefix, eye)
+    else:
+        raise ValueError(f"system={system!r} must be 'pogo' or 'leg'")
+    training = rrb.Grid(
+        *(rrb.TimeSeriesView(name=name, origin="/train", contents=[f"$origin/{k}" for k in keys])
+          for name, keys in TRAINING_VIEWS),
+        rrb.TimeSeriesView(name="all scalars", origin="/train", contents="$origin/**"),
+        grid_columns=2,
+        name="training",
+    )
+    return rrb.Blueprint(rrb.Tabs(episode, training, name="hydraulic_hop"))
+
+
+def _pogo_tab(prefix: str) -> rrb.Container:
     signals = f"/{prefix}/signals"
-    episode = rrb.Horizontal(
+    return rrb.Horizontal(
         rrb.Spatial3DView(name="pogo stick", origin=f"/{prefix}/world"),
         rrb.Vertical(
             rrb.TimeSeriesView(name="height", origin=signals, contents="$origin/height"),
@@ -130,8 +194,22 @@ def default_blueprint(prefix: str = "eval") -> rrb.Blueprint:
         column_shares=[3, 2],
         name=prefix,
     )
-    training = rrb.TimeSeriesView(name="training", origin="/train", contents="$origin/**")
-    return rrb.Blueprint(rrb.Tabs(episode, training, name="hydraulic_hop"))
+
+
+def _leg_tab(prefix: str, eye: tuple[Sequence[float], Sequence[float]] | None) -> rrb.Container:
+    signals = f"/{prefix}/signals"
+    controls = None
+    if eye is not None:
+        position, target = (np.asarray(v, dtype=np.float64).reshape(3) for v in eye)
+        controls = rrb.EyeControls3D(position=position, look_target=target, eye_up=(0.0, 0.0, 1.0))
+    view3d = rrb.Spatial3DView(name="leg", origin=f"/{prefix}/world", eye_controls=controls)
+    series = [
+        rrb.TimeSeriesView(name=name, origin=signals,
+                           contents=[f"$origin/{group}/**" for group in groups])
+        for name, groups in LEG_VIEWS
+    ]
+    return rrb.Horizontal(view3d, rrb.Grid(*series, grid_columns=2), column_shares=[1, 1],
+                          name=prefix)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -585,6 +663,386 @@ def _zigzag(bottom: np.ndarray, top: np.ndarray, radius: float, coils: int) -> n
     pts[:, :, 0] = x
     pts[:, :, 2] = bottom[:, None] + (top - bottom)[:, None] * frac
     return pts
+
+
+# ----------------------------------------------------------------------------------------------
+# Hydraulic-leg episode
+
+#: Per-state keys of a leg episode (see :func:`leg_episode_arrays`): name -> columns.
+LEG_STATE_KEYS: dict[str, int] = {
+    "hip_position": 2,  # world (x, z) of the hip joint, m
+    "joint_angles": 2,  # (q1, q2), rad
+    "foot_position": 2,  # (x from the start, height of the sphere's lowest point), m
+    "reference_position": 2,  # planned foot position relative to the hip, m
+    "cylinder_length": 2,  # (hip, knee), m
+    "cylinder_velocity": 2,  # m/s, positive extending
+    "pressure_a": 2,  # cap-side chamber pressure, Pa
+    "pressure_b": 2,  # rod-side chamber pressure, Pa
+    "valve_command": 2,  # [-1, 1]
+    "supply_flow": 2,  # L/s, mean over the last decision period
+}
+#: Per-decision keys (one value per step, at ``time[1:]``): reward terms and their sum.
+LEG_REWARD_KEYS: tuple[str, ...] = ("reward_height", "reward_distance", "reward_flow", "reward")
+_JOINTS = ("hip", "knee")
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """The leg's drawing geometry, metres: the same numbers the MJCF of ``hydraulic_hop.leg`` uses.
+
+    Defaults are those of ``LegTaskConfig()`` (``leg.LegConfig`` links and cylinder mounting,
+    the scaled 20/10 mm cylinders at 16 MPa); build it from a task's config with
+    :meth:`from_config` so the drawing follows any override. ``obstacles`` are
+    ``(x, height, width)`` boxes standing on the ground (z = 0) at world x.
+    """
+
+    thigh_length: float = 0.35
+    shank_length: float = 0.35
+    thigh_radius: float = 0.025
+    shank_radius: float = 0.015
+    foot_radius: float = 0.02
+    hip_cylinder_a: float = 0.232  # joint -> cylinder base
+    hip_cylinder_b: float = 0.036  # joint -> rod eye
+    hip_cylinder_phi0: float = math.pi / 2
+    hip_cylinder_mount: float = math.pi  # base direction, ccw from +x in the hip body
+    knee_cylinder_a: float = 0.232
+    knee_cylinder_b: float = 0.036
+    knee_cylinder_phi0: float = math.radians(8.0)
+    knee_cylinder_mount: float = math.pi / 2  # base direction in the thigh, from the knee
+    area_a: float = 0.25 * math.pi * 0.020**2  # cap-side piston area, m^2
+    area_b: float = 0.25 * math.pi * (0.020**2 - 0.010**2)  # rod-side annulus, m^2
+    supply_pressure: float = 16.0e6  # Pa: the force colour scale is supply_pressure * area_a
+    carriage_height: float = 0.5  # world z of the rig's x carriage (drawing)
+    obstacles: tuple[tuple[float, float, float], ...] = ()
+    # Drawing only.
+    cylinder_radius: float = 0.008
+    cylinder_offset_y: float = -0.045  # cylinders drawn in front of the links (towards -y)
+    hip_half_size: tuple[float, float, float] = (0.05, 0.05, 0.05)
+    carriage_half_size: tuple[float, float, float] = (0.08, 0.04, 0.02)
+
+    @classmethod
+    def from_config(cls, leg: Any, **overrides: Any) -> LegGeometry:
+        """From a ``LegTaskConfig`` (``model``: ``LegConfig``, ``hydraulics``: ``HydraulicConfig``,
+        ``obstacles``) or a bare ``LegConfig``."""
+        model = getattr(leg, "model", leg)
+        values: dict[str, Any] = {}
+        for name in ("thigh_length", "shank_length", "thigh_radius", "shank_radius",
+                     "foot_radius", "hip_cylinder_a", "hip_cylinder_b", "hip_cylinder_phi0",
+                     "hip_cylinder_mount", "knee_cylinder_a", "knee_cylinder_b",
+                     "knee_cylinder_phi0", "knee_cylinder_mount"):
+            if hasattr(model, name):
+                values[name] = float(getattr(model, name))
+        if hasattr(model, "stance_hip_height"):
+            values["carriage_height"] = float(model.stance_hip_height()) + 0.1  # as in leg_mjcf
+        hydraulics = getattr(leg, "hydraulics", None)
+        if hydraulics is not None:
+            values.update(area_a=float(hydraulics.AA), area_b=float(hydraulics.AB),
+                          supply_pressure=float(hydraulics.supply_pressure))
+        if getattr(leg, "obstacles", None):
+            values["obstacles"] = tuple(tuple(float(v) for v in box) for box in leg.obstacles)
+        values.update(overrides)
+        return cls(**values)
+
+    def points(self, hip_position: Any, joint_angles: Any) -> dict[str, np.ndarray]:
+        """World (x, z) points, each ``(n, 2)``, of ``hip_position`` (n, 2) and ``joint_angles`` (n, 2).
+
+        Keys: ``hip``, ``knee`` = hip + L1 (sin q1, -cos q1), ``foot`` = hip +
+        ``kinematics.forward_kinematics(q1, q2)``, and the four cylinder sites of ``leg_mjcf``:
+        ``hip_cylinder_base`` (on the hip body, which does not turn: a (cos m, sin m) from the
+        hip), ``hip_cylinder_eye`` (on the thigh: b (cos(m + phi0), sin(m + phi0)) turned by q1),
+        ``knee_cylinder_base`` (on the thigh: a (cos m, sin m) from the knee, turned by q1) and
+        ``knee_cylinder_eye`` (on the shank: b (cos(m + phi0), sin(m + phi0)) from the knee,
+        turned by q1 + q2). A positive angle turns counter-clockwise in (x, z), as in the MJCF
+        (hinges about -y).
+        """
+        from hydraulic_hop.kinematics import forward_kinematics
+
+        hip = np.asarray(hip_position, dtype=np.float64).reshape(-1, 2)
+        q = np.asarray(joint_angles, dtype=np.float64).reshape(-1, 2)
+        q1, q2 = q[:, 0], q[:, 1]
+        l1, l2 = self.thigh_length, self.shank_length
+
+        def turned(angle: np.ndarray, px: float | np.ndarray, pz: float | np.ndarray) -> np.ndarray:
+            c, s = np.cos(angle), np.sin(angle)
+            return np.stack([px * c - pz * s, px * s + pz * c], axis=1)
+
+        def polar(radius: float, angle: float) -> tuple[float, float]:
+            return radius * math.cos(angle), radius * math.sin(angle)
+
+        knee = hip + l1 * np.stack([np.sin(q1), -np.cos(q1)], axis=1)
+        fx, fz = forward_kinematics(q1, q2, l1=l1, l2=l2)
+        foot = hip + np.stack([fx, fz], axis=1)
+        hip_base = hip + np.array(polar(self.hip_cylinder_a, self.hip_cylinder_mount))
+        hx, hz = polar(self.hip_cylinder_b, self.hip_cylinder_mount + self.hip_cylinder_phi0)
+        hip_eye = hip + turned(q1, hx, hz)
+        kx, kz = polar(self.knee_cylinder_a, self.knee_cylinder_mount)
+        knee_base = hip + turned(q1, kx, kz - l1)
+        ex, ez = polar(self.knee_cylinder_b, self.knee_cylinder_mount + self.knee_cylinder_phi0)
+        knee_eye = knee + turned(q1 + q2, ex, ez)
+        return {"hip": hip, "knee": knee, "foot": foot,
+                "hip_cylinder_base": hip_base, "hip_cylinder_eye": hip_eye,
+                "knee_cylinder_base": knee_base, "knee_cylinder_eye": knee_eye}
+
+    def cylinder_forces(self, pressure_a: Any, pressure_b: Any) -> np.ndarray:
+        """Hydraulic forces pA AA - pB AB [N] (positive extending; seal friction left out)."""
+        return (np.asarray(pressure_a, dtype=np.float64) * self.area_a
+                - np.asarray(pressure_b, dtype=np.float64) * self.area_b)
+
+
+def leg_episode_arrays(episode: Any, decision_period: float) -> dict[str, np.ndarray]:
+    """The arrays :func:`log_leg_episode` draws, from a leg rollout tensordict (``run_episode``).
+
+    States (:data:`LEG_STATE_KEYS`, ``(n + 1, 2)``) are the reset observation followed by the
+    ``n`` step observations, at ``time = decision_period * [0, 1, ..., n]``; the reward terms
+    (:data:`LEG_REWARD_KEYS`, ``(n,)``) belong to the steps, at ``time[1:]``. The leg env reports
+    its signals once per decision (every ``decision_period``, 50 ms by default), so that is the
+    recording's rate.
+    """
+    n = int(episode.shape[-1])
+    nxt = episode["next"]
+
+    def numpy(value: Any) -> np.ndarray:
+        return _to_numpy(value).astype(np.float64)
+
+    arrays = {"time": float(decision_period) * np.arange(n + 1, dtype=np.float64)}
+    for key, width in LEG_STATE_KEYS.items():
+        first = numpy(episode[key][..., 0, :]).reshape(1, width)
+        arrays[key] = np.concatenate([first, numpy(nxt[key]).reshape(n, width)])
+    for key in LEG_REWARD_KEYS:
+        arrays[key] = numpy(nxt[key]).reshape(n)
+    return arrays
+
+
+def leg_view_eye(episode: Mapping[str, Any], geometry: LegGeometry | None = None,
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """A side-view camera ``(position, look_target)`` that frames the whole episode (hip, foot,
+    obstacles), for :func:`default_blueprint`'s ``eye``: from -y, slightly above, looking +y."""
+    geo = LegGeometry() if geometry is None else geometry
+    data = _validate_leg_episode(episode)
+    pts = geo.points(data["hip_position"], data["joint_angles"])
+    xz = np.concatenate([pts["hip"], pts["foot"], pts["hip_cylinder_base"],
+                         [[pts["hip"][0, 0], 0.0]]])
+    for x, height, width in geo.obstacles:
+        xz = np.concatenate([xz, [[x - width / 2, height], [x + width / 2, 0.0]]])
+    lo, hi = xz.min(axis=0), xz.max(axis=0)
+    center = 0.5 * (lo + hi)
+    extent = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]) * 16 / 9, 1.0)
+    distance = 1.1 * extent + 0.5  # the viewer's default vertical field of view is about 55 deg
+    target = np.array([center[0], 0.0, center[1]])
+    return target + np.array([0.0, -distance, 0.12 * distance]), target
+
+
+def log_leg_episode(
+    rec: rr.RecordingStream,
+    episode: Mapping[str, Any],
+    *,
+    prefix: str = "eval",
+    geometry: LegGeometry | None = None,
+    target: Sequence[float] = (),
+    time_offset: float = 0.0,
+) -> None:
+    """Draw a hydraulic-leg episode in 3D and plot its signals, on the duration timeline ``sim_time``.
+
+    ``episode`` is what :func:`leg_episode_arrays` returns: ``time`` ``(n + 1,)`` seconds, the
+    :data:`LEG_STATE_KEYS` arrays ``(n + 1, 2)`` at those times, and the
+    :data:`LEG_REWARD_KEYS` arrays ``(n,)`` at ``time[1:]``. ``rec`` may be a :class:`RerunLogger`.
+    ``target`` is the task's ``[h]`` or ``[h, d]`` (drawn as an apex line and a landing mark);
+    ``time_offset`` (s) shifts the episode on ``sim_time`` (to play several back to back).
+    A missing key, a wrong shape or a non-finite value raises ``ValueError`` naming the key.
+
+    Geometry comes from the logged hip position and joint angles through
+    :meth:`LegGeometry.points` (``kinematics.forward_kinematics``); nothing is exaggerated.
+    Entities (x forward, z up, the leg in the y = 0 plane):
+
+    * ``<prefix>/world``: ``ViewCoordinates.RIGHT_HAND_Z_UP`` (static);
+      ``<prefix>/world/ground`` (box, top at z = 0, over the episode's x range) and
+      ``<prefix>/world/obstacles`` (boxes), static; ``<prefix>/world/target``: the apex target
+      height (line) and, for ``[h, d]``, the landing target on the ground (static).
+    * ``<prefix>/world/leg/rig``: the x carriage and the hip assembly (boxes);
+      ``<prefix>/world/leg/thigh`` (hip -> knee) and ``<prefix>/world/leg/shank`` (knee -> foot):
+      two-point line strips as thick as the links; ``<prefix>/world/leg/joints``: hip and knee
+      points; ``<prefix>/world/leg/foot``: the foot sphere (a point of the foot's radius).
+    * ``<prefix>/world/leg/hip_cylinder``, ``<prefix>/world/leg/knee_cylinder``: line base ->
+      rod eye between the MJCF sites (drawn ``cylinder_offset_y`` in front of the links),
+      coloured by the hydraulic force pA AA - pB AB: red pushing (extending), blue pulling,
+      grey near zero, full colour at supply pressure times the cap area.
+    * ``<prefix>/world/foot_reference``: the planned foot position, hip + ``reference_position``
+      (the quintic's state at that time); ``<prefix>/world/reference_path`` and
+      ``<prefix>/world/foot_path``: the planned and the actual foot paths up to that time.
+    * ``<prefix>/signals/...`` (``rr.Scalars``): ``foot/x``, ``foot/z`` and
+      ``foot_reference/x``, ``foot_reference/z`` (world, foot centre), ``foot/height`` (lowest
+      point above the ground), ``joint_angle/{hip,knee}`` (rad), ``cylinder_length/{hip,knee}``
+      (m), ``cylinder_velocity/{hip,knee}`` (m/s), ``pressure/{hip,knee}_{a,b}`` (MPa),
+      ``cylinder_force/{hip,knee}`` (kN), ``valve_command/{hip,knee}``, ``supply_flow/{hip,knee}``
+      (L/s), ``reward/{height,distance,flow,total}`` (per decision).
+
+    Everything goes out with ``rec.send_columns``, so ``rec``'s time cursor is left untouched.
+    """
+    if isinstance(getattr(rec, "experiment", None), rr.RecordingStream):
+        rec = rec.experiment  # a RerunLogger
+    if not isinstance(rec, rr.RecordingStream):
+        raise TypeError(f"rec must be an rr.RecordingStream, got {type(rec).__name__}")
+    prefix = _clean_path(prefix, "prefix")
+    geo = LegGeometry() if geometry is None else geometry
+    data = _validate_leg_episode(episode)
+    t = data["time"] + float(time_offset)
+    n = t.shape[0]
+    states = [_sim_time(t)]
+    steps = [_sim_time(t[1:])]
+    world = f"{prefix}/world"
+    pts = geo.points(data["hip_position"], data["joint_angles"])
+
+    def xyz(xz: np.ndarray, y: float = 0.0) -> np.ndarray:
+        return np.stack([xz[:, 0], np.full(xz.shape[0], y), xz[:, 1]], axis=1)
+
+    # -- static scene
+    rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    xs = np.concatenate([pts["foot"][:, 0], pts["hip_cylinder_base"][:, 0],
+                         [x + s * w / 2 for x, _, w in geo.obstacles for s in (-1, 1)]])
+    x_lo, x_hi = float(xs.min()) - 0.4, float(xs.max()) + 0.4
+    rec.log(f"{world}/ground", rr.Boxes3D(
+        centers=[[(x_lo + x_hi) / 2, 0.0, -0.005]], sizes=[[x_hi - x_lo, 0.6, 0.01]],
+        colors=[[110, 110, 110]], fill_mode="solid"), static=True)
+    if geo.obstacles:
+        rec.log(f"{world}/obstacles", rr.Boxes3D(
+            centers=[[x, 0.0, h / 2] for x, h, _ in geo.obstacles],
+            sizes=[[w, 0.6, h] for _, h, w in geo.obstacles],
+            colors=[[205, 130, 50]], fill_mode="solid"), static=True)
+    target = [float(v) for v in target]
+    if target:
+        x0 = float(pts["foot"][0, 0])
+        strips = [[[x0 - 0.3, 0.0, target[0]], [x0 + 0.3, 0.0, target[0]]]]
+        labels = [f"apex target {target[0]:.2f} m"]
+        if len(target) > 1:
+            xd = x0 + target[1]
+            strips.append([[xd, -0.15, 0.002], [xd, 0.15, 0.002]])
+            labels.append(f"landing target {target[1]:.2f} m")
+        rec.log(f"{world}/target", rr.LineStrips3D(strips, radii=0.004, colors=[[40, 170, 70]],
+                                                   labels=labels), static=True)
+
+    # -- the leg
+    hip, knee, foot = pts["hip"], pts["knee"], pts["foot"]
+    carriage = np.stack([hip[:, 0], np.full(n, geo.carriage_height)], axis=1)
+    rec.log(f"{world}/leg/rig", rr.Boxes3D.from_fields(
+        half_sizes=[geo.carriage_half_size, geo.hip_half_size],
+        colors=[[150, 150, 165], [75, 75, 130]], fill_mode="solid"), static=True)
+    rec.send_columns(f"{world}/leg/rig", indexes=states, columns=rr.Boxes3D.columns(
+        centers=np.stack([xyz(carriage), xyz(hip)], axis=1).reshape(2 * n, 3)).partition(
+        np.full(n, 2)))
+    for name, a, b, radius, color in (("thigh", hip, knee, geo.thigh_radius, [150, 155, 180]),
+                                      ("shank", knee, foot, geo.shank_radius, [120, 125, 150])):
+        rec.log(f"{world}/leg/{name}", rr.LineStrips3D.from_fields(radii=[radius], colors=[color]),
+                static=True)
+        rec.send_columns(f"{world}/leg/{name}", indexes=states, columns=rr.LineStrips3D.columns(
+            strips=np.stack([xyz(a), xyz(b)], axis=1)))
+    rec.log(f"{world}/leg/joints", rr.Points3D.from_fields(radii=[0.012], colors=[[40, 40, 40]]),
+            static=True)
+    rec.send_columns(f"{world}/leg/joints", indexes=states, columns=rr.Points3D.columns(
+        positions=np.stack([xyz(hip, -0.03), xyz(knee, -0.03)], axis=1).reshape(2 * n, 3)
+    ).partition(np.full(n, 2)))
+    rec.log(f"{world}/leg/foot", rr.Points3D.from_fields(radii=[geo.foot_radius],
+                                                         colors=[[25, 25, 25]]), static=True)
+    rec.send_columns(f"{world}/leg/foot", indexes=states,
+                     columns=rr.Points3D.columns(positions=xyz(foot)))
+
+    forces = geo.cylinder_forces(data["pressure_a"], data["pressure_b"])  # (n + 1, 2)
+    scale = geo.supply_pressure * geo.area_a
+    for j, joint in enumerate(_JOINTS):
+        entity = f"{world}/leg/{joint}_cylinder"
+        base = xyz(pts[f"{joint}_cylinder_base"], geo.cylinder_offset_y)
+        eye = xyz(pts[f"{joint}_cylinder_eye"], geo.cylinder_offset_y)
+        rec.log(entity, rr.LineStrips3D.from_fields(radii=[geo.cylinder_radius]), static=True)
+        rec.send_columns(entity, indexes=states, columns=rr.LineStrips3D.columns(
+            strips=np.stack([base, eye], axis=1), colors=force_colors(forces[:, j], scale)))
+
+    # -- planned reference and paths
+    reference = hip + data["reference_position"]
+    rec.log(f"{world}/foot_reference", rr.Points3D.from_fields(radii=[0.012],
+                                                               colors=[[40, 170, 70]]), static=True)
+    rec.send_columns(f"{world}/foot_reference", indexes=states,
+                     columns=rr.Points3D.columns(positions=xyz(reference, -0.01)))
+    for name, path, color in (("reference_path", reference, [40, 170, 70]),
+                              ("foot_path", foot, [230, 150, 30])):
+        points = xyz(path, -0.01)
+        rec.log(f"{world}/{name}", rr.LineStrips3D.from_fields(radii=[0.004], colors=[color]),
+                static=True)
+        rec.send_columns(f"{world}/{name}", indexes=states, columns=rr.LineStrips3D.columns(
+            strips=[points[: k + 1] for k in range(n)]))
+
+    # -- time series
+    signals = f"{prefix}/signals"
+    series: list[tuple[str, str, np.ndarray, list[Any]]] = [
+        ("foot/x", "foot x [m]", foot[:, 0], states),
+        ("foot/z", "foot z [m]", foot[:, 1], states),
+        ("foot/height", "foot height above ground [m]", data["foot_position"][:, 1], states),
+        ("foot_reference/x", "reference x [m]", reference[:, 0], states),
+        ("foot_reference/z", "reference z [m]", reference[:, 1], states),
+    ]
+    for j, joint in enumerate(_JOINTS):
+        series += [
+            (f"joint_angle/{joint}", f"{joint} angle [rad]", data["joint_angles"][:, j], states),
+            (f"cylinder_length/{joint}", f"{joint} length [m]", data["cylinder_length"][:, j],
+             states),
+            (f"cylinder_velocity/{joint}", f"{joint} velocity [m/s]",
+             data["cylinder_velocity"][:, j], states),
+            (f"pressure/{joint}_a", f"{joint} pA [MPa]", data["pressure_a"][:, j] / 1e6, states),
+            (f"pressure/{joint}_b", f"{joint} pB [MPa]", data["pressure_b"][:, j] / 1e6, states),
+            (f"cylinder_force/{joint}", f"{joint} force [kN]", forces[:, j] / 1e3, states),
+            (f"valve_command/{joint}", f"{joint} valve", data["valve_command"][:, j], states),
+            (f"supply_flow/{joint}", f"{joint} supply flow [L/s]", data["supply_flow"][:, j],
+             states),
+        ]
+    for key in LEG_REWARD_KEYS:
+        name = "total" if key == "reward" else key.removeprefix("reward_")
+        series.append((f"reward/{name}", f"reward {name}", data[key], steps))
+    for path, label, values, index in series:
+        rec.log(f"{signals}/{path}", rr.SeriesLines(names=label), static=True)
+        rec.send_columns(f"{signals}/{path}", indexes=index,
+                         columns=rr.Scalars.columns(scalars=values))
+
+
+def force_colors(force: Any, scale: float) -> np.ndarray:
+    """RGB ``uint8`` per force: grey at 0, red towards +scale (pushing), blue towards -scale."""
+    f = np.clip(np.asarray(force, dtype=np.float64) / float(scale), -1.0, 1.0)[:, None]
+    grey = np.array([170.0, 170.0, 170.0])
+    red = np.array([220.0, 30.0, 30.0])
+    blue = np.array([30.0, 80.0, 220.0])
+    mix = np.where(f >= 0, grey + f * (red - grey), grey - f * (blue - grey))
+    return np.rint(mix).astype(np.uint8)
+
+
+def _sim_time(t: np.ndarray) -> rr.TimeColumn:
+    ns = np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
+    return rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))
+
+
+def _validate_leg_episode(episode: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    if not isinstance(episode, Mapping):
+        raise ValueError(f"episode must be a mapping of arrays, got {type(episode).__name__}")
+    needed = ("time", *LEG_STATE_KEYS, *LEG_REWARD_KEYS)
+    data: dict[str, np.ndarray] = {}
+    for key in needed:
+        if key not in episode:
+            raise ValueError(f"episode is missing key {key!r} (needs {list(needed)})")
+        try:
+            arr = _to_numpy(episode[key]).astype(np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"episode[{key!r}] is not numeric: {err}") from err
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"episode[{key!r}] has non-finite values")
+        data[key] = arr
+    n = data["time"].shape[0] if data["time"].ndim == 1 else -1
+    if n < 1:
+        raise ValueError(f"episode['time'] must be 1-D and non-empty, got shape {data['time'].shape}")
+    for key, width in LEG_STATE_KEYS.items():
+        if data[key].shape != (n, width):
+            raise ValueError(f"episode[{key!r}] has shape {data[key].shape}, expected ({n}, {width})"
+                             " (one row per entry of episode['time'])")
+    for key in LEG_REWARD_KEYS:
+        if data[key].shape != (n - 1,):
+            raise ValueError(f"episode[{key!r}] has shape {data[key].shape}, expected ({n - 1},)"
+                             " (one value per step, at episode['time'][1:])")
+    return data
 
 
 # ----------------------------------------------------------------------------------------------

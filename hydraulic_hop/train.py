@@ -72,14 +72,24 @@ def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], Any]:
 
 
 def _record_episode(logger: RerunLogger, episode, task_cfg) -> None:
-    """The final evaluation episode into the recording: the pogo in 3D, the leg's signals."""
+    """The final evaluation episode into the recording: the pogo or the leg in 3D, its signals.
+
+    For the leg the leg's blueprint (a side view framing this episode) is sent as well and made
+    active: the logger started with the pogo's default."""
     if task_cfg.system == "pogo":
         log_pogo_episode(logger.experiment, pogo_episode_arrays(
             episode, task_cfg.pogo.control_timestep), prefix="eval",
             geometry=PogoGeometry.from_config(task_cfg.pogo))
     else:
-        time_s, signals = leg_episode_signals(episode, task_cfg.leg.decision_period)
-        log_episode_signals(logger.experiment, time_s, signals, prefix="eval")
+        from hydraulic_hop.recording import (LegGeometry, default_blueprint, leg_episode_arrays,
+                                             leg_view_eye, log_leg_episode)
+
+        geometry = LegGeometry.from_config(task_cfg.leg)
+        arrays = leg_episode_arrays(episode, task_cfg.leg.decision_period)
+        log_leg_episode(logger.experiment, arrays, prefix="eval", geometry=geometry,
+                        target=task_cfg.target)
+        logger.experiment.send_blueprint(default_blueprint(
+            "eval", system="leg", eye=leg_view_eye(arrays, geometry)))
 
 
 def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:

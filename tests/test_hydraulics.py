@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq, fsolve
 
-from hydraulic_hop.config import ConfigError
+from hydraulic_hop.validation import ConfigError
 from hydraulic_hop.hydraulics import (
     HydraulicConfig,
     HydraulicCylinders,
@@ -265,6 +265,45 @@ def test_step_response_converges_with_dt(mass, command, x0):
     assert coarse.clip_count == fine.clip_count == 0
 
 
+def _pressure_reference(cfg, xv, v, x0, p0, t_end):
+    """Pressures of a piston driven at constant velocity, spool fixed: scipy Radau, tight."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(t, p):
+        x = x0 + v * t
+        qa, qb = valve_flows(cfg, xv, p[0], p[1])
+        leak = cfg.leakage * (p[0] - p[1])
+        va, vb = cfg.chamber_volumes(x)
+        return [cfg.bulk_modulus / va * (qa - cfg.AA * v - leak),
+                cfg.bulk_modulus / vb * (-qb + cfg.AB * v + leak)]
+    sol = solve_ivp(rhs, (0.0, t_end), p0, method="Radau", rtol=1e-11, atol=1e-3)
+    return sol.y[:, -1]
+
+
+def test_pressure_integrators_converge_at_their_order():
+    # kinematic motion, spool held: the only error left is the pressure integrator's
+    xv, v, x0, t_end = 0.3, 0.1, 0.01, 4e-3
+    p0 = [float(p) for p in CFG.balanced_pressures(0.0)]
+    ref = _pressure_reference(CFG, xv, v, x0, p0, t_end)
+    errors = {}
+    for integrator in ("ros2", "euler"):
+        cfg = HydraulicConfig(integrator=integrator)
+        errors[integrator] = []
+        for dt in (5e-4, 2.5e-4, 1.25e-4, 6.25e-5):
+            cyl = HydraulicCylinders(cfg, ())
+            cyl.set_state(pressure_a=p0[0], pressure_b=p0[1], spool=xv)
+            for k in range(1, int(round(t_end / dt)) + 1):  # step k brings p to t_k
+                cyl.step(xv, x0 + v * k * dt, v, dt)
+            errors[integrator].append(max(abs(cyl.pressure_a - ref[0]),
+                                          abs(cyl.pressure_b - ref[1])))
+    rate = {k: np.log2(np.array(e[:-1]) / np.array(e[1:])) for k, e in errors.items()}
+    # ROS2: second order (1.6 -> 1.7 -> 1.8 here, pre-asymptotic); Euler: first order
+    assert np.all(rate["ros2"] > 1.5) and np.all(np.diff(rate["ros2"]) > 0), rate
+    assert np.all((rate["euler"] > 0.9) & (rate["euler"] < 1.4)), rate
+    assert np.all(np.array(errors["ros2"]) < 0.6 * np.array(errors["euler"]))
+    assert errors["ros2"][0] < 2e-3 * CFG.supply_pressure  # 20 kPa at dt = 0.5 ms
+
+
 def test_fine_step_matches_stiff_reference_solution():
     # the scheme converges to the solution of the ODE itself (scipy Radau at rtol 1e-8)
     cmd = lambda t, x, v: 0.5  # noqa: E731
@@ -355,6 +394,13 @@ def test_supply_flow_bookkeeping_for_a_retracting_stroke():
     assert ret == pytest.approx(-CFG.AA * dx - leak - comp_a, rel=0.02)
     # the flow that reaches the pump is the rod-side one: much less than the cap side's
     assert supply < 0.7 * ret
+    # mechanical power F x' (signed): its integral is the work done on the mass,
+    # m dv/dt = F - m g  =>  int F x' dt = dKE + m g dx  (gravity does most of the work here)
+    np.testing.assert_allclose(res.mechanical_power, res.force * res.v)
+    # (F_k x'_k sampled at the step start: first order in dt, hence the 10 %)
+    work = res.mechanical_power[:-1].sum() * dt
+    assert work == pytest.approx(0.5 * 5.0 * res.v[-1] ** 2 + 5.0 * G * dx, rel=0.1)
+    assert work < 0.0  # the cylinder brakes the falling load
 
 
 # -------------------------------------------------------------------------------- vectorization
@@ -499,3 +545,13 @@ def test_min_stable_mass_and_stiffness():
     assert 200.0 < f_5kg < 300.0  # "a few hundred Hz"
     assert min_stable_mass(CFG, DT) < 5.0 < min_stable_mass(CFG, 1e-3)
     assert min_stable_mass(CFG, 1e-3) > min_stable_mass(CFG, DT)
+
+
+def test_config_is_a_valid_structured_config_schema():
+    from omegaconf import OmegaConf
+
+    schema = OmegaConf.structured(HydraulicConfig)
+    cfg = OmegaConf.to_object(OmegaConf.merge(schema, {"bore": 0.02, "integrator": "euler"}))
+    assert isinstance(cfg, HydraulicConfig) and cfg.AA == pytest.approx(math.pi * 1e-4)
+    with pytest.raises(ConfigError, match="hydraulics.rod"):
+        OmegaConf.to_object(OmegaConf.merge(schema, {"rod": 0.03}))

@@ -76,21 +76,24 @@ def test_tracked_reference_is_c2_continuous_across_decisions():
     td = env.reset()
     torch.manual_seed(0)
     T = env.task_config.leg.decision_period
-    previous_end = None
+    previous_end, compared = None, 0
     for _ in range(6):
         td["action"] = torch.rand(4) * 1.4 - 0.7
         td = env.step(td)
         coeffs = physics.segment
         start = evaluate_segment(coeffs, 0.0, T)
-        if previous_end is not None:  # the new segment starts where the last one ended
+        if previous_end is not None:  # the new segment starts where the last step ended
             for got, want in zip(start, previous_end):
                 np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
-        previous_end = evaluate_segment(coeffs, 1.0, T)
+            compared += 1
+        # Where the step ended (the segment's end, or earlier when the episode ended mid-way).
+        previous_end = physics.reference()
         np.testing.assert_allclose(td["next", "reference_position"].numpy(), previous_end[0],
                                    atol=1e-6)
         if td["next", "done"].item():
             break
         td = step_mdp(td)
+    assert compared >= 3
 
 
 def test_reward_terms_are_papers_and_sum_to_the_reward():
@@ -149,7 +152,8 @@ def test_overshoot_ends_the_episode():
     env = make_env("leg_jump", seed=0, target=[0.3])
     td = env.rollout(40, scripted_policy_for(env, HIGH_JUMP))
     assert bool(td["next", "terminated"][-1])
-    assert float(td["next", "foot_position"][-1, 1]) > 0.35
+    # Checked every substep: the episode ends at the crossing, not at the end of the decision.
+    assert 0.35 < float(td["next", "foot_position"][-1, 1]) < 0.36
     assert not physics_of(env).landed
 
 
