@@ -106,6 +106,7 @@ SIM_TIMELINE = "sim_time"
 VIDEO_FRAME_TIMELINE = "video_frame"
 
 _SCALAR_COLUMN = "Scalars:scalars"
+_ROW_ID_COLUMN = "rerun.controls.RowId"
 _RERUN_TIMELINES = frozenset({"log_time", "log_tick"})
 
 
@@ -1064,7 +1065,8 @@ def read_recording(
       includes Rerun's ``__properties``);
     * ``timelines``: sorted names of all timelines (includes Rerun's ``log_time``);
     * ``has_footer``: ``False`` for a file whose writer was not closed (``store()`` refuses it);
-    * ``blueprints``: one dict per blueprint store: ``application_id``, ``recording_id``,
+    * ``blueprints``: one dict per blueprint store, in the order they were sent (the viewer
+      shows the last one sent as active): ``application_id``, ``recording_id``,
       ``entity_paths`` (``viewport``, ``container/<uuid>``, ``view/<uuid>``...) and ``views``, a
       list of ``{"class_identifier": "3D" | "TimeSeries" | ..., "name", "origin", "contents"}``
       sorted by name;
@@ -1089,6 +1091,8 @@ def read_recording(
             raise ValueError(f"{path}: no recording store in the file")
         chunks = list(reader.stream(store=recordings[0]))
         blueprints = [_read_blueprint(reader, bp) for bp in reader.blueprints()]
+        # In the order they were sent (row ids are time-ordered TUIDs): the viewer shows the last.
+        blueprints.sort(key=lambda bp: bp.pop("_first_row"))
 
     wanted = [] if entity is None else [entity] if isinstance(entity, str) else list(entity)
     wanted_paths = {"/" + _clean_path(e, "entity"): e for e in wanted}
@@ -1175,10 +1179,13 @@ def _read_blueprint(reader: Any, store: Any) -> dict[str, Any]:
     paths: set[str] = set()
     views: dict[str, dict[str, Any]] = {}
     queries: dict[str, Any] = {}
+    first_row = b"\xff" * 16
     for chunk in reader.stream(store=store):
         path = chunk.entity_path.lstrip("/")
         paths.add(path)
         batch = chunk.to_record_batch()
+        if _ROW_ID_COLUMN in batch.schema.names and batch.num_rows:
+            first_row = min(first_row, min(batch.column(_ROW_ID_COLUMN).to_pylist()))
         if "ViewBlueprint:class_identifier" in batch.schema.names:
             views[path] = {
                 "class_identifier": first(batch, "ViewBlueprint:class_identifier"),
@@ -1194,6 +1201,7 @@ def _read_blueprint(reader: Any, store: Any) -> dict[str, Any]:
         "recording_id": store.recording_id,
         "entity_paths": sorted(paths),
         "views": sorted(views.values(), key=lambda v: (str(v["name"]), str(v["origin"]))),
+        "_first_row": first_row,
     }
 
 

@@ -212,6 +212,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
         finally:
             logger.close()  # writes the recording's footer, whatever happened above
     summary["recording"] = str(logger.path)
+    from hydraulic_hop.plots import write_learning_curve
+    summary["learning_curve"] = str(write_learning_curve(run_dir / "metrics.csv"))
     return summary
 
 

@@ -125,23 +125,30 @@ def test_feasibility_far_jump():
     assert metrics["apex"] >= 0.75 and metrics["landing_x"] >= 1.5
 
 
-def test_cylinders_stay_in_stroke_and_nothing_is_nan():
+def test_cylinders_stay_in_stroke_pressures_bounded_nothing_is_nan():
     env = make_env("leg_distance", seed=0, target=[3.0, 5.0])
     physics = physics_of(env)
-    lengths = []
+    hydraulics = env.task_config.leg.hydraulics
+    lengths, pressures, clips = [], [], []
     original = physics.step
 
     def recording_step(n=1):  # check every physics substep, not only decisions
         for _ in range(n):
             original(1)
             lengths.append(physics.cylinder_lengths().copy())
+            pressures.append(np.concatenate([physics.cylinders.pressure_a,
+                                             physics.cylinders.pressure_b]))
+            clips.append(int(physics.cylinders.clip_count.sum()))
 
     physics.step = recording_step
     torch.manual_seed(0)
     tds = [env.rollout(40) for _ in range(15)]
     tds.append(env.rollout(40, scripted_policy_for(env, FAR_JUMP)))
-    lengths = np.array(lengths)
+    lengths, pressures = np.array(lengths), np.array(pressures)
     assert lengths.min() >= 0.201 and lengths.max() <= 0.261
+    # Landing impacts open the relief valves (21 MPa), but the safety clip never fires.
+    assert max(clips) == 0
+    assert pressures.min() > 0 and pressures.max() < 1.1 * hydraulics.relief_pressure
     for td in tds:
         for key in ("observation", "reward", "pressure_a", "pressure_b", "supply_flow"):
             assert torch.isfinite(td["next", key]).all(), key
