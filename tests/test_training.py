@@ -130,3 +130,32 @@ def test_cli_short_run(tmp_path):
     assert (tmp_path / "checkpoint.pt").is_file() and (tmp_path / "metrics.json").is_file()
     resolved = OmegaConf.load(tmp_path / ".hydra" / "config.yaml")
     assert resolved.task.name == "pogo_single" and resolved.algo.total_frames == 300
+
+
+def test_interrupted_run_keeps_what_it_wrote(tmp_path):
+    """Ctrl-C (SIGINT) in the middle of training: metrics, checkpoint and recording survive."""
+    import signal
+    import time
+
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hydraulic_hop.train", "algo.total_frames=200000",
+         "algo.init_random_frames=100", "algo.eval_every_frames=100", "algo.hidden_sizes=[16]",
+         "progress=false", f"hydra.run.dir={tmp_path}"],
+        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    metrics = tmp_path / "metrics.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if metrics.exists() and len(metrics.read_text().splitlines()) >= 4:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=60)
+    rows = metrics.read_text().strip().splitlines()
+    assert len(rows) >= 4  # header + at least three evaluations, none lost
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert len(saved["evaluations"]) >= 3
+    assert load_checkpoint(tmp_path)["frames"] >= 200
+    rec = read_recording(tmp_path / "pogo_single.rrd", entity="train/eval_return")
+    assert rec["has_footer"]  # closed properly on the way out
+    assert len(rec["series"]["train/eval_return"][1]) >= 3
