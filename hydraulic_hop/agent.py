@@ -60,6 +60,10 @@ class TD3Agent:
         out = {"loss_critic": critic_loss.item()}
         if self.updates % self.cfg.policy_delay == 0:
             actor_loss, _ = self.loss.actor_loss(batch)
+            if self.cfg.actor_preactivation_penalty > 0:
+                preactivation = self.actor.module[0](batch["observation"])  # before the tanh
+                actor_loss = actor_loss + self.cfg.actor_preactivation_penalty * (
+                    preactivation.pow(2).mean())
             self.actor_optim.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_optim.step()

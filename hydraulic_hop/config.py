@@ -272,6 +272,10 @@ class AlgoConfig:
     target_policy_noise: float = 0.2
     target_noise_clip: float = 0.5
     hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
+    # Weight of mean(pre-tanh activation^2) added to the actor loss. While the critic is still
+    # flat, Adam walks the actor into tanh saturation, where its gradient vanishes for good:
+    # without it pogo seeds 1 and 2 froze in a 1.5 mm hop, with 0.01 they reach 16-18 mm.
+    actor_preactivation_penalty: float = 0.01
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
 
@@ -288,7 +292,8 @@ class AlgoConfig:
         check_range("algo.tau", self.tau, 0.0, 1.0, low_open=True)
         for name in ("actor_lr", "critic_lr"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
-        for name in ("exploration_noise", "target_policy_noise", "target_noise_clip"):
+        for name in ("exploration_noise", "target_policy_noise", "target_noise_clip",
+                     "actor_preactivation_penalty"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 10.0)
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ConfigError(f"algo.hidden_sizes={self.hidden_sizes} must be positive widths")

@@ -68,6 +68,7 @@ __all__ = [
     "LEG_REWARD_KEYS",
     "LEG_STATE_KEYS",
     "LegGeometry",
+    "LegSubstepRecorder",
     "PogoGeometry",
     "RerunLogger",
     "default_blueprint",
@@ -77,6 +78,7 @@ __all__ = [
     "log_leg_episode",
     "log_pogo_episode",
     "read_recording",
+    "replay_leg_substeps",
 ]
 
 #: Keys ``log_pogo_episode`` requires, in the order they are checked (``time`` first).
@@ -122,7 +124,7 @@ TRAINING_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 #: Leg time-series views: (view name, entity groups under ``<prefix>/signals``).
 LEG_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("foot and reference (world)", ("foot", "foot_reference")),
+    ("foot and planned reference", ("foot", "foot_reference")),
     ("joint angles", ("joint_angle",)),
     ("cylinder lengths", ("cylinder_length",)),
     ("cylinder velocities", ("cylinder_velocity",)),
@@ -154,6 +156,8 @@ def default_blueprint(
 
     Tab ``training``: time-series views of ``/train``: ``return`` (evaluation and training
     return), ``apex``, ``losses`` and ``all scalars`` (``train/**``).
+
+    The blueprint and selection panels start collapsed, the time panel on ``sim_time``.
     """
     prefix = _clean_path(prefix, "prefix")
     if system == "pogo":
@@ -169,7 +173,11 @@ def default_blueprint(
         grid_columns=2,
         name="training",
     )
-    return rrb.Blueprint(rrb.Tabs(episode, training, name="hydraulic_hop"))
+    # Side panels collapsed (the top-right buttons open them): the views get the width.
+    return rrb.Blueprint(rrb.Tabs(episode, training, name="hydraulic_hop"),
+                         rrb.BlueprintPanel(state="collapsed"),
+                         rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="expanded", timeline=SIM_TIMELINE))
 
 
 def _pogo_tab(prefix: str) -> rrb.Container:
@@ -669,7 +677,7 @@ def _zigzag(bottom: np.ndarray, top: np.ndarray, radius: float, coils: int) -> n
 # ----------------------------------------------------------------------------------------------
 # Hydraulic-leg episode
 
-#: Per-state keys of a leg episode (see :func:`leg_episode_arrays`): name -> columns.
+#: Per-sample state keys of a leg episode (see :func:`leg_episode_arrays`): name -> columns.
 LEG_STATE_KEYS: dict[str, int] = {
     "hip_position": 2,  # world (x, z) of the hip joint, m
     "joint_angles": 2,  # (q1, q2), rad
@@ -680,11 +688,12 @@ LEG_STATE_KEYS: dict[str, int] = {
     "pressure_a": 2,  # cap-side chamber pressure, Pa
     "pressure_b": 2,  # rod-side chamber pressure, Pa
     "valve_command": 2,  # [-1, 1]
-    "supply_flow": 2,  # L/s, mean over the last decision period
+    "supply_flow": 2,  # L/s (decision rate: mean over the last decision period)
 }
-#: Per-decision keys (one value per step, at ``time[1:]``): reward terms and their sum.
+#: Per-decision keys (one value per step, at ``reward_time``): reward terms and their sum.
 LEG_REWARD_KEYS: tuple[str, ...] = ("reward_height", "reward_distance", "reward_flow", "reward")
 _JOINTS = ("hip", "knee")
+_M3S_TO_LPS = 1000.0  # the leg env reports supply flows in litres per second
 
 
 @dataclass(frozen=True)
@@ -763,7 +772,7 @@ class LegGeometry:
         q1, q2 = q[:, 0], q[:, 1]
         l1, l2 = self.thigh_length, self.shank_length
 
-        def turned(angle: np.ndarray, px: float | np.ndarray, pz: float | np.ndarray) -> np.ndarray:
+        def turned(angle: np.ndarray, px: float, pz: float) -> np.ndarray:
             c, s = np.cos(angle), np.sin(angle)
             return np.stack([px * c - pz * s, px * s + pz * c], axis=1)
 
@@ -790,14 +799,207 @@ class LegGeometry:
                 - np.asarray(pressure_b, dtype=np.float64) * self.area_b)
 
 
-def leg_episode_arrays(episode: Any, decision_period: float) -> dict[str, np.ndarray]:
+class LegSubstepRecorder:
+    """Samples a leg env's physics every ``every`` physics substeps while episodes run.
+
+    The leg env reports its signals once per decision (every 50 ms by default); this records
+    them between decisions too, without changing what the env computes::
+
+        with LegSubstepRecorder(env, every=2) as recorder:   # every 2 x 0.5 ms
+            rollout = run_episode(env, policy)
+        arrays = leg_episode_arrays(rollout, decision_period, substeps=recorder.arrays())
+
+    While installed it shadows three methods on the instances of the env's dm_control
+    ``Environment`` (``reset``, ``step``) and its ``HydraulicLegPhysics`` (``step``): each
+    decision's ``physics.step(n)`` runs as ``n`` calls of ``physics.step(1)`` with a sample after
+    every ``every``-th, the same end-of-episode check after each substep, and the decision's
+    mean supply flow put back (summed in the same order, so the observations, rewards and
+    metrics are bit-identical to an unrecorded rollout: tests check it). Physics steps outside
+    ``Environment.step`` (the settling in the first reset) run untouched. Samples restart at
+    every reset; :meth:`arrays` holds those of the last episode: ``time`` (s since its reset, from
+    MuJoCo's clock), the :data:`LEG_STATE_KEYS` (instantaneous supply flows), ``cylinder_force``
+    (the force applied to MuJoCo, friction included) and ``decision_time`` (the end of each
+    decision: an episode ends at the substep where a rule fires, so the last one is short).
+    """
+
+    def __init__(self, env: Any, every: int = 2) -> None:
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ValueError(f"every={every!r} must be a positive number of physics substeps")
+        self.every = every
+        self.environment = _dm_environment(env)
+        self.physics = self.environment.physics
+        for name in ("cylinders", "stop_check", "reference", "foot_height", "supply_flow"):
+            if not hasattr(self.physics, name):
+                raise TypeError(f"{type(self.physics).__name__} is not the hydraulic leg's physics"
+                                f" (no {name!r})")
+        self._installed = False
+        self._active = False
+        self._originals: tuple[Any, Any, Any] | None = None
+        self._clear(0.0)
+
+    # -- install / remove ------------------------------------------------------------------------
+    def __enter__(self) -> LegSubstepRecorder:
+        self.install()
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.remove()
+
+    def install(self) -> None:
+        if self._installed:
+            return
+        env, physics = self.environment, self.physics
+        self._originals = (env.reset, env.step, physics.step)
+        env.reset, env.step, physics.step = self._reset, self._step, self._physics_step
+        self._installed = True
+
+    def remove(self) -> None:
+        if not self._installed:
+            return
+        for obj, name in ((self.environment, "reset"), (self.environment, "step"),
+                          (self.physics, "step")):
+            obj.__dict__.pop(name, None)
+        self._installed = False
+
+    # -- the shadowing methods ---------------------------------------------------------------------
+    def _reset(self, *args: Any, **kwargs: Any) -> Any:
+        timestep = self._originals[0](*args, **kwargs)
+        self._clear(float(self.physics.data.time))
+        self._sample()
+        return timestep
+
+    def _step(self, action: Any) -> Any:
+        self._active = True
+        try:
+            timestep = self._originals[1](action)
+        finally:
+            self._active = False
+        now = float(self.physics.data.time) - self._t0
+        if not self._samples["time"] or self._samples["time"][-1] != now:
+            self._sample()
+        self._decision_time.append(now)
+        return timestep
+
+    def _physics_step(self, nstep: int = 1) -> None:
+        step = self._originals[2]
+        if not self._active:
+            return step(nstep)
+        physics = self.physics
+        flow_sum = np.zeros(2)
+        done = 0
+        for _ in range(int(nstep)):
+            step(1)
+            if physics.diverged:  # step() flagged it and returned: leave the signals as they are
+                return None
+            flow_sum += physics.supply_flow  # one substep: its own flow, as step(n) sums them
+            done += 1
+            self._count += 1
+            if self._count % self.every == 0:
+                self._sample()
+            if not np.all(np.isfinite(physics.data.qpos)):
+                break
+            if physics.stop_check is not None and physics.stop_check():
+                break
+        physics.supply_flow = flow_sum / max(done, 1)
+        return None
+
+    # -- samples -----------------------------------------------------------------------------------
+    def _clear(self, t0: float) -> None:
+        self._t0 = t0
+        self._count = 0
+        self._samples: dict[str, list[Any]] = {k: [] for k in ("time", *LEG_STATE_KEYS,
+                                                               "cylinder_force")}
+        self._decision_time: list[float] = []
+
+    def _sample(self) -> None:
+        p = self.physics
+        foot = p.foot_position()
+        s = self._samples
+        s["time"].append(float(p.data.time) - self._t0)
+        s["hip_position"].append(p.hip_position())
+        s["joint_angles"].append(p.joint_angles())
+        s["foot_position"].append(np.array([foot[0] - p.start_x, p.foot_height()]))
+        s["reference_position"].append(np.asarray(p.reference()[0], dtype=np.float64))
+        s["cylinder_length"].append(p.cylinder_lengths())
+        s["cylinder_velocity"].append(p.cylinder_velocities())
+        s["pressure_a"].append(np.array(p.cylinders.pressure_a, dtype=np.float64))
+        s["pressure_b"].append(np.array(p.cylinders.pressure_b, dtype=np.float64))
+        s["valve_command"].append(np.array(p.valve_command, dtype=np.float64))
+        s["supply_flow"].append(np.maximum(p.cylinders.supply_flow, 0.0) * _M3S_TO_LPS)
+        s["cylinder_force"].append(p.cylinder_forces())
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The last episode's samples (see the class docstring)."""
+        out = {"time": np.array(self._samples["time"], dtype=np.float64)}
+        for key, values in self._samples.items():
+            if key != "time":
+                out[key] = np.array(values, dtype=np.float64).reshape(-1, 2)
+        out["decision_time"] = np.array(self._decision_time, dtype=np.float64)
+        return out
+
+
+def _dm_environment(env: Any) -> Any:
+    """The dm_control ``Environment`` under a TorchRL env (``TransformedEnv`` / ``DMControlWrapper``)."""
+    from dm_control.rl.control import Environment
+
+    seen = env
+    for _ in range(16):
+        if isinstance(seen, Environment):
+            return seen
+        inner = getattr(seen, "base_env", None)  # TransformedEnv
+        if inner is None or inner is seen:
+            inner = getattr(seen, "_env", None)  # DMControlWrapper
+        if inner is None:
+            break
+        seen = inner
+    raise TypeError(f"{type(env).__name__} does not wrap a dm_control environment")
+
+
+def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
+                        ) -> dict[str, np.ndarray] | None:
+    """Substep samples (:meth:`LegSubstepRecorder.arrays`) of a finished leg episode, by replaying
+    its actions in a fresh env of ``task_cfg`` (a ``TaskConfig``): leg episodes start from the
+    same settled state, so the replay repeats the episode exactly. Returns ``None``, with a
+    ``RuntimeWarning``, when the replay does not reproduce the episode's observations and
+    rewards (then record at the decision rate).
+    """
+    import torch
+
+    from hydraulic_hop.envs import make_env_from_config
+    from hydraulic_hop.rollouts import run_episode
+
+    actions = episode["action"].reshape(-1, episode["action"].shape[-1]).clone()
+
+    def replay(td: Any) -> Any:
+        k = int(td["step_count"].reshape(-1)[0])
+        return td.set("action", actions[min(k, actions.shape[0] - 1)])
+
+    env = make_env_from_config(task_cfg)
+    try:
+        with LegSubstepRecorder(env, every=every) as recorder:
+            again = run_episode(env, replay, max_steps=int(actions.shape[0]))
+    finally:
+        env.close()
+    keys = [("next", k) for k in ("foot_position", "pressure_a", "pressure_b", "reward")]
+    same = again.shape == episode.shape and all(torch.equal(again[k], episode[k]) for k in keys)
+    if not same:
+        warnings.warn("replaying the leg episode did not reproduce it; recording it at the "
+                      "decision rate", RuntimeWarning, stacklevel=2)
+        return None
+    return recorder.arrays()
+
+
+def leg_episode_arrays(episode: Any, decision_period: float,
+                       substeps: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
     """The arrays :func:`log_leg_episode` draws, from a leg rollout tensordict (``run_episode``).
 
-    States (:data:`LEG_STATE_KEYS`, ``(n + 1, 2)``) are the reset observation followed by the
-    ``n`` step observations, at ``time = decision_period * [0, 1, ..., n]``; the reward terms
-    (:data:`LEG_REWARD_KEYS`, ``(n,)``) belong to the steps, at ``time[1:]``. The leg env reports
-    its signals once per decision (every ``decision_period``, 50 ms by default), so that is the
-    recording's rate.
+    Without ``substeps``: the states (:data:`LEG_STATE_KEYS`, ``(n + 1, 2)``) are the reset
+    observation followed by the ``n`` step observations, at ``time = decision_period * [0, 1,
+    ..., n]``: the env's own decision rate (the last step of an episode may really be shorter:
+    episodes end at the substep where a rule fires). With ``substeps`` (a
+    :meth:`LegSubstepRecorder.arrays` of the same episode) the states are its samples, at their
+    own times. Either way the reward terms (:data:`LEG_REWARD_KEYS`, ``(n,)``) come from the
+    rollout, one per decision, at ``reward_time``.
     """
     n = int(episode.shape[-1])
     nxt = episode["next"]
@@ -805,30 +1007,47 @@ def leg_episode_arrays(episode: Any, decision_period: float) -> dict[str, np.nda
     def numpy(value: Any) -> np.ndarray:
         return _to_numpy(value).astype(np.float64)
 
-    arrays = {"time": float(decision_period) * np.arange(n + 1, dtype=np.float64)}
-    for key, width in LEG_STATE_KEYS.items():
-        first = numpy(episode[key][..., 0, :]).reshape(1, width)
-        arrays[key] = np.concatenate([first, numpy(nxt[key]).reshape(n, width)])
+    if substeps is None:
+        arrays = {"time": float(decision_period) * np.arange(n + 1, dtype=np.float64)}
+        for key, width in LEG_STATE_KEYS.items():
+            first = numpy(episode[key][..., 0, :]).reshape(1, width)
+            arrays[key] = np.concatenate([first, numpy(nxt[key]).reshape(n, width)])
+        arrays["reward_time"] = arrays["time"][1:].copy()
+    else:
+        decisions = np.asarray(substeps["decision_time"], dtype=np.float64)
+        if decisions.shape != (n,):
+            raise ValueError(f"substeps hold {decisions.shape[0]} decisions, the rollout {n}: "
+                             "record the same episode")
+        arrays = {k: np.array(v, dtype=np.float64) for k, v in substeps.items()
+                  if k != "decision_time"}
+        arrays["reward_time"] = decisions
     for key in LEG_REWARD_KEYS:
         arrays[key] = numpy(nxt[key]).reshape(n)
     return arrays
 
 
-def leg_view_eye(episode: Mapping[str, Any], geometry: LegGeometry | None = None,
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """A side-view camera ``(position, look_target)`` that frames the whole episode (hip, foot,
-    obstacles), for :func:`default_blueprint`'s ``eye``: from -y, slightly above, looking +y."""
+def leg_view_eye(episodes: Mapping[str, Any] | Sequence[Mapping[str, Any]],
+                 geometry: LegGeometry | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A side-view camera ``(position, look_target)`` that frames a leg episode (or a list of
+    them: hip, foot, obstacles, ground), for :func:`default_blueprint`'s ``eye``: from -y,
+    slightly above, looking +y."""
     geo = LegGeometry() if geometry is None else geometry
-    data = _validate_leg_episode(episode)
-    pts = geo.points(data["hip_position"], data["joint_angles"])
-    xz = np.concatenate([pts["hip"], pts["foot"], pts["hip_cylinder_base"],
-                         [[pts["hip"][0, 0], 0.0]]])
+    if isinstance(episodes, Mapping):
+        episodes = [episodes]
+    parts = []
+    for episode in episodes:
+        data = _validate_leg_episode(episode)
+        pts = geo.points(data["hip_position"], data["joint_angles"])
+        parts += [pts["hip"], pts["foot"], pts["hip_cylinder_base"], [[pts["hip"][0, 0], 0.0]]]
+    if not parts:
+        raise ValueError("leg_view_eye needs at least one episode")
+    xz = np.concatenate(parts)
     for x, height, width in geo.obstacles:
         xz = np.concatenate([xz, [[x - width / 2, height], [x + width / 2, 0.0]]])
     lo, hi = xz.min(axis=0), xz.max(axis=0)
     center = 0.5 * (lo + hi)
-    extent = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]) * 16 / 9, 1.0)
-    distance = 1.1 * extent + 0.5  # the viewer's default vertical field of view is about 55 deg
+    extent = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]) * 1.6, 1.0)
+    distance = 1.1 * extent + 0.4
     target = np.array([center[0], 0.0, center[1]])
     return target + np.array([0.0, -distance, 0.12 * distance]), target
 
@@ -841,15 +1060,18 @@ def log_leg_episode(
     geometry: LegGeometry | None = None,
     target: Sequence[float] = (),
     time_offset: float = 0.0,
+    path_period: float = 0.01,
 ) -> None:
     """Draw a hydraulic-leg episode in 3D and plot its signals, on the duration timeline ``sim_time``.
 
-    ``episode`` is what :func:`leg_episode_arrays` returns: ``time`` ``(n + 1,)`` seconds, the
-    :data:`LEG_STATE_KEYS` arrays ``(n + 1, 2)`` at those times, and the
-    :data:`LEG_REWARD_KEYS` arrays ``(n,)`` at ``time[1:]``. ``rec`` may be a :class:`RerunLogger`.
-    ``target`` is the task's ``[h]`` or ``[h, d]`` (drawn as an apex line and a landing mark);
-    ``time_offset`` (s) shifts the episode on ``sim_time`` (to play several back to back).
-    A missing key, a wrong shape or a non-finite value raises ``ValueError`` naming the key.
+    ``episode`` is what :func:`leg_episode_arrays` returns: ``time`` ``(m,)`` seconds and the
+    :data:`LEG_STATE_KEYS` arrays ``(m, 2)`` at those times (optionally ``cylinder_force``
+    ``(m, 2)`` N; else pA AA - pB AB), ``reward_time`` ``(n,)`` and the :data:`LEG_REWARD_KEYS`
+    arrays ``(n,)`` at those times. ``rec`` may be a :class:`RerunLogger`. ``target`` is the
+    task's ``[h]`` or ``[h, d]`` (drawn as an apex line and a landing mark); ``time_offset`` (s)
+    shifts the episode on ``sim_time`` (to play several back to back); the foot and reference
+    paths are redrawn every ``path_period`` seconds (or every sample, if samples are further
+    apart). A missing key, a wrong shape or a non-finite value raises ``ValueError`` naming it.
 
     Geometry comes from the logged hip position and joint angles through
     :meth:`LegGeometry.points` (``kinematics.forward_kinematics``); nothing is exaggerated.
@@ -865,17 +1087,18 @@ def log_leg_episode(
       points; ``<prefix>/world/leg/foot``: the foot sphere (a point of the foot's radius).
     * ``<prefix>/world/leg/hip_cylinder``, ``<prefix>/world/leg/knee_cylinder``: line base ->
       rod eye between the MJCF sites (drawn ``cylinder_offset_y`` in front of the links),
-      coloured by the hydraulic force pA AA - pB AB: red pushing (extending), blue pulling,
-      grey near zero, full colour at supply pressure times the cap area.
+      coloured by the cylinder force: red pushing (extending), blue pulling, grey near zero,
+      full colour at supply pressure times the cap area.
     * ``<prefix>/world/foot_reference``: the planned foot position, hip + ``reference_position``
       (the quintic's state at that time); ``<prefix>/world/reference_path`` and
       ``<prefix>/world/foot_path``: the planned and the actual foot paths up to that time.
-    * ``<prefix>/signals/...`` (``rr.Scalars``): ``foot/x``, ``foot/z`` and
-      ``foot_reference/x``, ``foot_reference/z`` (world, foot centre), ``foot/height`` (lowest
-      point above the ground), ``joint_angle/{hip,knee}`` (rad), ``cylinder_length/{hip,knee}``
-      (m), ``cylinder_velocity/{hip,knee}`` (m/s), ``pressure/{hip,knee}_{a,b}`` (MPa),
-      ``cylinder_force/{hip,knee}`` (kN), ``valve_command/{hip,knee}``, ``supply_flow/{hip,knee}``
-      (L/s), ``reward/{height,distance,flow,total}`` (per decision).
+    * ``<prefix>/signals/...`` (``rr.Scalars``): ``foot/x``, ``foot/height`` and
+      ``foot_reference/x``, ``foot_reference/height`` (x of the foot centre from the start,
+      height of the foot's lowest point above the ground), ``joint_angle/{hip,knee}`` (rad),
+      ``cylinder_length/{hip,knee}`` (m), ``cylinder_velocity/{hip,knee}`` (m/s),
+      ``pressure/{hip,knee}_{a,b}`` (MPa), ``cylinder_force/{hip,knee}`` (kN),
+      ``valve_command/{hip,knee}``, ``supply_flow/{hip,knee}`` (L/s),
+      ``reward/{height,distance,flow,total}`` (one value per decision).
 
     Everything goes out with ``rec.send_columns``, so ``rec``'s time cursor is left untouched.
     """
@@ -889,7 +1112,7 @@ def log_leg_episode(
     t = data["time"] + float(time_offset)
     n = t.shape[0]
     states = [_sim_time(t)]
-    steps = [_sim_time(t[1:])]
+    decisions = [_sim_time(data["reward_time"] + float(time_offset))]
     world = f"{prefix}/world"
     pts = geo.points(data["hip_position"], data["joint_angles"])
 
@@ -946,7 +1169,9 @@ def log_leg_episode(
     rec.send_columns(f"{world}/leg/foot", indexes=states,
                      columns=rr.Points3D.columns(positions=xyz(foot)))
 
-    forces = geo.cylinder_forces(data["pressure_a"], data["pressure_b"])  # (n + 1, 2)
+    forces = data.get("cylinder_force")
+    if forces is None:
+        forces = geo.cylinder_forces(data["pressure_a"], data["pressure_b"])  # (m, 2)
     scale = geo.supply_pressure * geo.area_a
     for j, joint in enumerate(_JOINTS):
         entity = f"{world}/leg/{joint}_cylinder"
@@ -962,22 +1187,25 @@ def log_leg_episode(
                                                                colors=[[40, 170, 70]]), static=True)
     rec.send_columns(f"{world}/foot_reference", indexes=states,
                      columns=rr.Points3D.columns(positions=xyz(reference, -0.01)))
+    rows = _path_rows(data["time"], path_period)
+    path_times = [_sim_time(t[rows])]
     for name, path, color in (("reference_path", reference, [40, 170, 70]),
                               ("foot_path", foot, [230, 150, 30])):
-        points = xyz(path, -0.01)
+        points = xyz(path, -0.01)[rows]
         rec.log(f"{world}/{name}", rr.LineStrips3D.from_fields(radii=[0.004], colors=[color]),
                 static=True)
-        rec.send_columns(f"{world}/{name}", indexes=states, columns=rr.LineStrips3D.columns(
-            strips=[points[: k + 1] for k in range(n)]))
+        rec.send_columns(f"{world}/{name}", indexes=path_times, columns=rr.LineStrips3D.columns(
+            strips=[points[: k + 1] for k in range(rows.size)]))
 
     # -- time series
     signals = f"{prefix}/signals"
+    x0 = float(foot[0, 0]) - float(data["foot_position"][0, 0])  # the env's start x
+    reference_height = reference[:, 1] - geo.foot_radius
     series: list[tuple[str, str, np.ndarray, list[Any]]] = [
-        ("foot/x", "foot x [m]", foot[:, 0], states),
-        ("foot/z", "foot z [m]", foot[:, 1], states),
-        ("foot/height", "foot height above ground [m]", data["foot_position"][:, 1], states),
-        ("foot_reference/x", "reference x [m]", reference[:, 0], states),
-        ("foot_reference/z", "reference z [m]", reference[:, 1], states),
+        ("foot/x", "foot x [m]", data["foot_position"][:, 0], states),
+        ("foot/height", "foot height [m]", data["foot_position"][:, 1], states),
+        ("foot_reference/x", "reference x [m]", reference[:, 0] - x0, states),
+        ("foot_reference/height", "reference height [m]", reference_height, states),
     ]
     for j, joint in enumerate(_JOINTS):
         series += [
@@ -995,7 +1223,7 @@ def log_leg_episode(
         ]
     for key in LEG_REWARD_KEYS:
         name = "total" if key == "reward" else key.removeprefix("reward_")
-        series.append((f"reward/{name}", f"reward {name}", data[key], steps))
+        series.append((f"reward/{name}", f"reward {name}", data[key], decisions))
     for path, label, values, index in series:
         rec.log(f"{signals}/{path}", rr.SeriesLines(names=label), static=True)
         rec.send_columns(f"{signals}/{path}", indexes=index,
@@ -1012,6 +1240,15 @@ def force_colors(force: Any, scale: float) -> np.ndarray:
     return np.rint(mix).astype(np.uint8)
 
 
+def _path_rows(time: np.ndarray, period: float) -> np.ndarray:
+    """Indices of the samples at which the paths are redrawn: about every ``period`` s, and the last."""
+    if time.size < 2:
+        return np.arange(time.size)
+    step = max(1, int(round(period / max(float(np.median(np.diff(time))), 1e-12))))
+    rows = np.arange(0, time.size, step)
+    return rows if rows[-1] == time.size - 1 else np.append(rows, time.size - 1)
+
+
 def _sim_time(t: np.ndarray) -> rr.TimeColumn:
     ns = np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
     return rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))
@@ -1020,10 +1257,13 @@ def _sim_time(t: np.ndarray) -> rr.TimeColumn:
 def _validate_leg_episode(episode: Mapping[str, Any]) -> dict[str, np.ndarray]:
     if not isinstance(episode, Mapping):
         raise ValueError(f"episode must be a mapping of arrays, got {type(episode).__name__}")
-    needed = ("time", *LEG_STATE_KEYS, *LEG_REWARD_KEYS)
+    needed = ("time", *LEG_STATE_KEYS, "reward_time", *LEG_REWARD_KEYS)
+    optional = ("cylinder_force",)
     data: dict[str, np.ndarray] = {}
-    for key in needed:
+    for key in (*needed, *optional):
         if key not in episode:
+            if key in optional:
+                continue
             raise ValueError(f"episode is missing key {key!r} (needs {list(needed)})")
         try:
             arr = _to_numpy(episode[key]).astype(np.float64)
@@ -1032,17 +1272,20 @@ def _validate_leg_episode(episode: Mapping[str, Any]) -> dict[str, np.ndarray]:
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"episode[{key!r}] has non-finite values")
         data[key] = arr
-    n = data["time"].shape[0] if data["time"].ndim == 1 else -1
-    if n < 1:
-        raise ValueError(f"episode['time'] must be 1-D and non-empty, got shape {data['time'].shape}")
-    for key, width in LEG_STATE_KEYS.items():
-        if data[key].shape != (n, width):
-            raise ValueError(f"episode[{key!r}] has shape {data[key].shape}, expected ({n}, {width})"
+    for key in ("time", "reward_time"):
+        if data[key].ndim != 1:
+            raise ValueError(f"episode[{key!r}] must be 1-D, got shape {data[key].shape}")
+    m, n = data["time"].shape[0], data["reward_time"].shape[0]
+    if m < 1:
+        raise ValueError("episode['time'] is empty")
+    for key in (*LEG_STATE_KEYS, *(k for k in optional if k in data)):
+        if data[key].shape != (m, 2):
+            raise ValueError(f"episode[{key!r}] has shape {data[key].shape}, expected ({m}, 2)"
                              " (one row per entry of episode['time'])")
     for key in LEG_REWARD_KEYS:
-        if data[key].shape != (n - 1,):
-            raise ValueError(f"episode[{key!r}] has shape {data[key].shape}, expected ({n - 1},)"
-                             " (one value per step, at episode['time'][1:])")
+        if data[key].shape != (n,):
+            raise ValueError(f"episode[{key!r}] has shape {data[key].shape}, expected ({n},)"
+                             " (one value per entry of episode['reward_time'])")
     return data
 
 

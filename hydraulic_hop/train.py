@@ -74,18 +74,21 @@ def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], Any]:
 def _record_episode(logger: RerunLogger, episode, task_cfg) -> None:
     """The final evaluation episode into the recording: the pogo or the leg in 3D, its signals.
 
-    For the leg the leg's blueprint (a side view framing this episode) is sent as well and made
-    active: the logger started with the pogo's default."""
+    The leg episode is replayed from its actions to record it every 1 ms (its env reports only
+    every decision); the leg's blueprint (a side view framing the episode) is sent as well and
+    made active: the logger started with the pogo's default."""
     if task_cfg.system == "pogo":
         log_pogo_episode(logger.experiment, pogo_episode_arrays(
             episode, task_cfg.pogo.control_timestep), prefix="eval",
             geometry=PogoGeometry.from_config(task_cfg.pogo))
     else:
         from hydraulic_hop.recording import (LegGeometry, default_blueprint, leg_episode_arrays,
-                                             leg_view_eye, log_leg_episode)
+                                             leg_view_eye, log_leg_episode, replay_leg_substeps)
 
         geometry = LegGeometry.from_config(task_cfg.leg)
-        arrays = leg_episode_arrays(episode, task_cfg.leg.decision_period)
+        # Replayed with a substep recorder: states every 1 ms, not only every decision.
+        arrays = leg_episode_arrays(episode, task_cfg.leg.decision_period,
+                                    substeps=replay_leg_substeps(task_cfg, episode, every=2))
         log_leg_episode(logger.experiment, arrays, prefix="eval", geometry=geometry,
                         target=task_cfg.target)
         logger.experiment.send_blueprint(default_blueprint(

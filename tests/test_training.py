@@ -20,7 +20,7 @@ from hydraulic_hop.train import run_training
 
 REPO = Path(__file__).resolve().parent.parent
 
-# Short enough for CI (about 20 s here), long enough to learn a hop: the random phase alone
+# Short enough for CI (about 30 s here), long enough to learn a hop: the random phase alone
 # already finds hops, TD3 turns them into a consistent one.
 SHORT_RUN = dict(total_frames=3000, init_random_frames=1000, eval_every_frames=1000,
                  hidden_sizes=[64, 64], eval_episodes=1)
@@ -46,7 +46,8 @@ def random_policy_return(episodes: int = 20, seed: int = 0) -> float:
 def test_td3_beats_random_policy(short_run):
     _, summary = short_run
     baseline = random_policy_return()
-    # Measured: random about 0.1, the short run about 0.9 (seed 0); ask for 3x and +0.3.
+    # Measured: random 0.21 (20 episodes), the short run 1.93 with a 14 mm hop (seed 0);
+    # ask for 3x and +0.3.
     assert summary["last_eval_return"] > 3 * baseline
     assert summary["last_eval_return"] > baseline + 0.3
     assert summary["last_eval_apex"] > 0.003  # a real hop (m), not sitting on the spring

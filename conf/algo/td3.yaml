@@ -16,5 +16,6 @@ exploration_noise: 0.1
 target_policy_noise: 0.2
 target_noise_clip: 0.5
 hidden_sizes: [256, 256]
+actor_preactivation_penalty: 0.01  # keeps the tanh actor out of saturation (config.py)
 eval_every_frames: 1000
 eval_episodes: 1

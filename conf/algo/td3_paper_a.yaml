@@ -15,6 +15,7 @@ policy_delay: 2
 exploration_noise: 0.2
 target_policy_noise: 0.2
 target_noise_clip: 0.5
+actor_preactivation_penalty: 0.0  # the papers' plain TD3
 hidden_sizes: [256, 256]
 eval_every_frames: 500
 eval_episodes: 1

@@ -15,6 +15,7 @@ policy_delay: 2
 exploration_noise: 0.1
 target_policy_noise: 0.2
 target_noise_clip: 0.5
+actor_preactivation_penalty: 0.0  # the papers' plain TD3
 hidden_sizes: [400, 300]
 eval_every_frames: 10000
 eval_episodes: 1
