@@ -234,6 +234,8 @@ class LegJumpTask(base.Task):
                                            * physics.supply_flow.sum()])
         obs["joint_angles"] = physics.joint_angles()
         obs["hip_position"] = physics.hip_position()
+        obs["supply_volume"] = physics.supply_volume * M3S_TO_LPS  # L per cylinder, so far
+        obs["hydraulic_energy"] = np.array([physics.hydraulic_energy])  # J, so far
         obs["peak_pressure"] = np.array([physics.peak_pressure])
         obs["apex"] = np.array([physics.apex])
         obs["landing_x"] = np.array([physics.landing_x if physics.landed else 0.0])

@@ -39,7 +39,6 @@ def leg_episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:
     """Return, apex, landing, success and hydraulic figures of one leg episode."""
     nxt = episode["next"]
     leg = task_cfg.leg
-    T = leg.decision_period
     apex = float(nxt["apex"][-1])
     landing = float(nxt["landing_x"][-1])
     target = list(task_cfg.target)
@@ -52,8 +51,8 @@ def leg_episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:
         "landing_x": landing,
         "success": float(success),
         "steps": int(episode.shape[-1]),
-        "supply_volume_l": float(nxt["supply_flow"].sum()) * T,  # L/s x s
-        "hydraulic_energy_j": float(nxt["hydraulic_power"].sum()) * T,
+        "supply_volume_l": float(nxt["supply_volume"][-1].sum()),
+        "hydraulic_energy_j": float(nxt["hydraulic_energy"][-1]),
         "peak_pressure_mpa": float(nxt["peak_pressure"].max()) / 1e6,
         "collided": float(nxt["collided"][-1]),
         **{f"sum_{k}": float(nxt[k].sum()) for k in ("reward_height", "reward_distance",
