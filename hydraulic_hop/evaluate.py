@@ -4,10 +4,11 @@ Loads ``checkpoint.pt`` (a run directory or the file itself), rebuilds the task'
 actor from what the checkpoint stores (task and algo config, observation size, agent state), runs
 deterministic episodes and writes
 
-  <out>/evaluation.rrd    Rerun recording: the episodes in 3D with their signals on ``sim_time``,
-                          played back to back (episode k starts one control period after k-1
-                          ended); the run's training curves (from its metrics.csv) on ``step``;
-                          the leg's or the pogo's blueprint
+  <out>/evaluation.rrd    Rerun recording: the episodes in 3D with their signals on ``sim_time``
+                          (the leg every 1 ms through ``recording.LegSubstepRecorder``, the pogo
+                          every control step), played back to back (episode k starts one
+                          control period after k-1 ended); the run's training curves (from its
+                          metrics.csv) on ``step``; the leg's or the pogo's blueprint
   <out>/evaluation.json   per episode and mean: the env's own episode statistics
                           (``rollouts.episode_metrics``) plus, for the leg, jumps and hydraulic
                           energy and supply volume per jump, apex / landing errors against the

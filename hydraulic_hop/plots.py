@@ -8,7 +8,7 @@ training return since the last evaluation, the mean losses) and draws, against e
 * **return**: evaluation return (markers) and mean training-episode return;
 * **reward terms** (leg tasks: the evaluation episode's sums of paper A's R1 / R1*, R2, R3) or,
   for the pogo, the evaluation episode's **apex** [mm] with its cumulative power [W];
-* **losses**: critic and actor loss (symmetric log scale: the actor loss is -Q and changes sign).
+* **losses**: critic loss (log scale) and actor loss (-Q, its own linear axis).
 
 Missing columns or NaN cells (no training episode finished yet, no update yet) are left out;
 a CSV with a header but no rows raises ``ValueError``. ``run_training`` calls this once at the end
@@ -57,13 +57,15 @@ def load_metrics(source: str | Path) -> dict[str, np.ndarray]:
     return {key: np.array([number(row.get(key)) for row in rows]) for key in rows[0]}
 
 
-def _title(csv_path: Path) -> str:
+def _title(csv_path: Path, leg: bool) -> str:
     summary_path = csv_path.with_name("metrics.json")
     try:
         summary = json.loads(summary_path.read_text())
     except (OSError, ValueError):
         return csv_path.parent.name
-    parts = [str(summary.get(k)) for k in ("task", "reward") if summary.get(k)]
+    # task.reward.kind is the pogo's reward; the leg's terms are paper A's whatever it says.
+    keys = ("task",) if leg else ("task", "reward")
+    parts = [str(summary.get(k)) for k in keys if summary.get(k)]
     if "seed" in summary:
         parts.append(f"seed {summary['seed']}")
     return ", ".join(parts) or csv_path.parent.name
@@ -100,7 +102,7 @@ def write_learning_curve(source: str | Path, out: str | Path | None = None, *,
     _plot(ax_ret, frames, m.get("train_return", frames * np.nan), "training return (mean)",
           lw=1.2, alpha=0.8)
     ax_ret.set_ylabel("return")
-    ax_ret.set_title(title or _title(csv_path))
+    ax_ret.set_title(title or _title(csv_path, leg))
 
     if leg:
         names = {"eval_sum_reward_height": "height term R1 / R1*",
@@ -123,13 +125,20 @@ def write_learning_curve(source: str | Path, out: str | Path | None = None, *,
                 h2, l2 = twin.get_legend_handles_labels()
                 ax_mid.legend(h1 + h2, l1 + l2, loc="best", fontsize=8)
 
-    drew = False
-    for key, label in (("loss_critic", "critic loss"), ("loss_actor", "actor loss")):
-        drew |= _plot(ax_loss, frames, m.get(key, frames * np.nan), label, lw=1.2)
-    if drew:
-        ax_loss.set_yscale("symlog", linthresh=1e-2)
-    ax_loss.set_ylabel("loss (mean since last evaluation)")
-    ax_loss.set_xlabel("environment frames")
+    critic = m.get("loss_critic", frames * np.nan)
+    if _plot(ax_loss, frames, critic, "critic loss", lw=1.2, color="C0"):
+        if np.nanmin(np.where(np.isfinite(critic), critic, np.inf)) > 0:
+            ax_loss.set_yscale("log")
+    ax_loss.set_ylabel("critic loss (log)")
+    twin = ax_loss.twinx()
+    if _plot(twin, frames, m.get("loss_actor", frames * np.nan), "actor loss (-Q)", lw=1.2,
+             ls="--", color="C1"):
+        twin.set_ylabel("actor loss")
+    h1, l1 = ax_loss.get_legend_handles_labels()
+    h2, l2 = twin.get_legend_handles_labels()
+    if h1 or h2:
+        ax_loss.legend(h1 + h2, l1 + l2, loc="best", fontsize=8)
+    ax_loss.set_xlabel("environment frames (losses: mean since the previous evaluation)")
 
     for ax in axes:
         ax.grid(True, alpha=0.3)
@@ -151,9 +160,14 @@ def _episode_axis(ax, frames: np.ndarray, episodes: np.ndarray | None) -> None:
     f, e = frames[ok], episodes[ok]
     if f.size < 2 or not np.all(np.diff(f) > 0) or e[-1] <= e[0]:
         return
+    from matplotlib.ticker import FixedLocator, MaxNLocator
+
     e = np.maximum.accumulate(e) + 1e-9 * np.arange(e.size)  # strictly increasing for the inverse
     top = ax.secondary_xaxis("top", functions=(lambda x: np.interp(x, f, e),
                                                lambda y: np.interp(y, e, f)))
+    # Ticks only where episodes are known (np.interp clamps outside, ticks would pile up there).
+    ticks = MaxNLocator(nbins=8, integer=True).tick_values(e[0], e[-1])
+    top.xaxis.set_major_locator(FixedLocator([t for t in ticks if e[0] <= t <= e[-1]]))
     top.set_xlabel("training episodes")
 
 

@@ -26,8 +26,10 @@ What goes where
 * :func:`log_leg_episode` does the same for the hydraulic leg (rig, thigh, shank, foot, both
   cylinders coloured by force, obstacles, ground, planned reference and foot path; cylinder,
   pressure, valve, flow and reward-term series), from the arrays :func:`leg_episode_arrays`
-  takes out of a rollout. The leg env reports its signals once per decision (50 ms by default),
-  so leg episodes are recorded at that rate.
+  takes out of a rollout. The leg env reports its signals once per decision (50 ms by default);
+  :class:`LegSubstepRecorder` samples its physics between decisions (every 1 ms by default)
+  without changing the episode, and :func:`replay_leg_substeps` does so for an episode that has
+  already run, by replaying its actions.
 
 * The blueprint (:func:`default_blueprint`) travels in the same ``.rrd`` file but in a *separate
   store*: ``RrdReader(path).blueprints()`` lists it as a ``StoreEntry`` of kind ``"blueprint"``
@@ -74,7 +76,6 @@ __all__ = [
     "default_blueprint",
     "leg_episode_arrays",
     "leg_view_eye",
-    "log_episode_signals",
     "log_leg_episode",
     "log_pogo_episode",
     "read_recording",
@@ -157,7 +158,8 @@ def default_blueprint(
     Tab ``training``: time-series views of ``/train``: ``return`` (evaluation and training
     return), ``apex``, ``losses`` and ``all scalars`` (``train/**``).
 
-    The blueprint and selection panels start collapsed, the time panel on ``sim_time``.
+    The blueprint and selection panels start collapsed, the time panel on ``sim_time`` (time
+    series are drawn against the selected timeline: the training tab needs ``step``).
     """
     prefix = _clean_path(prefix, "prefix")
     if system == "pogo":
@@ -961,7 +963,7 @@ def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
     its actions in a fresh env of ``task_cfg`` (a ``TaskConfig``): leg episodes start from the
     same settled state, so the replay repeats the episode exactly. Returns ``None``, with a
     ``RuntimeWarning``, when the replay does not reproduce the episode's observations and
-    rewards (then record at the decision rate).
+    rewards, or fails (then record at the decision rate).
     """
     import torch
 
@@ -974,12 +976,17 @@ def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
         k = int(td["step_count"].reshape(-1)[0])
         return td.set("action", actions[min(k, actions.shape[0] - 1)])
 
-    env = make_env_from_config(task_cfg)
     try:
-        with LegSubstepRecorder(env, every=every) as recorder:
-            again = run_episode(env, replay, max_steps=int(actions.shape[0]))
-    finally:
-        env.close()
+        env = make_env_from_config(task_cfg)
+        try:
+            with LegSubstepRecorder(env, every=every) as recorder:
+                again = run_episode(env, replay, max_steps=int(actions.shape[0]))
+        finally:
+            env.close()
+    except Exception as err:  # the recording must not cost the run: fall back, say why
+        warnings.warn(f"replaying the leg episode failed ({type(err).__name__}: {err}); "
+                      "recording it at the decision rate", RuntimeWarning, stacklevel=2)
+        return None
     keys = [("next", k) for k in ("foot_position", "pressure_a", "pressure_b", "reward")]
     same = again.shape == episode.shape and all(torch.equal(again[k], episode[k]) for k in keys)
     if not same:
@@ -1081,7 +1088,8 @@ def log_leg_episode(
       ``<prefix>/world/ground`` (box, top at z = 0, over the episode's x range) and
       ``<prefix>/world/obstacles`` (boxes), static; ``<prefix>/world/target``: the apex target
       height (line) and, for ``[h, d]``, the landing target on the ground (static).
-    * ``<prefix>/world/leg/rig``: the x carriage and the hip assembly (boxes);
+    * ``<prefix>/world/leg/rig``: the x carriage (at its fixed height) and the hip assembly
+      (boxes), ``<prefix>/world/leg/slider``: the vertical slide between them;
       ``<prefix>/world/leg/thigh`` (hip -> knee) and ``<prefix>/world/leg/shank`` (knee -> foot):
       two-point line strips as thick as the links; ``<prefix>/world/leg/joints``: hip and knee
       points; ``<prefix>/world/leg/foot``: the foot sphere (a point of the foot's radius).
@@ -1153,6 +1161,11 @@ def log_leg_episode(
     rec.send_columns(f"{world}/leg/rig", indexes=states, columns=rr.Boxes3D.columns(
         centers=np.stack([xyz(carriage), xyz(hip)], axis=1).reshape(2 * n, 3)).partition(
         np.full(n, 2)))
+    rec.log(f"{world}/leg/slider", rr.LineStrips3D.from_fields(radii=[0.006],
+                                                               colors=[[150, 150, 165]]),
+            static=True)
+    rec.send_columns(f"{world}/leg/slider", indexes=states, columns=rr.LineStrips3D.columns(
+        strips=np.stack([xyz(carriage), xyz(hip)], axis=1)))
     for name, a, b, radius, color in (("thigh", hip, knee, geo.thigh_radius, [150, 155, 180]),
                                       ("shank", knee, foot, geo.shank_radius, [120, 125, 150])):
         rec.log(f"{world}/leg/{name}", rr.LineStrips3D.from_fields(radii=[radius], colors=[color]),
@@ -1506,19 +1519,3 @@ def _plain_yaml(obj: Any, indent: int = 0) -> str:
         return "\n".join(lines)
     return f"{pad}{obj!r}"
 
-
-def log_episode_signals(rec: rr.RecordingStream, time: np.ndarray,
-                        signals: Mapping[str, np.ndarray], *, prefix: str = "eval") -> None:
-    """Time series of an episode on ``sim_time``: each ``signals[name]`` is (T,) or (T, k); a
-    (T, k) signal becomes k series ``<prefix>/signals/<name>/<i>``."""
-    time = np.asarray(time, dtype=np.float64).reshape(-1)
-    ns = np.rint(time * 1e9).astype(np.int64)
-    times = [rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))]
-    for name, values in signals.items():
-        values = _to_numpy(values).astype(np.float64).reshape(len(time), -1)
-        if not np.all(np.isfinite(values)):
-            raise ValueError(f"signal {name!r} has non-finite values")
-        columns = [values[:, 0]] if values.shape[1] == 1 else list(values.T)
-        for i, column in enumerate(columns):
-            path = f"{prefix}/signals/{name}" + ("" if len(columns) == 1 else f"/{i}")
-            rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=column))

@@ -66,17 +66,6 @@ def episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:
     return pogo_episode_metrics(episode)
 
 
-def leg_episode_signals(episode: TensorDictBase, decision_period: float
-                        ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Decision-rate time series of a leg episode, for the recording."""
-    nxt = episode["next"]
-    keys = ("foot_position", "reference_position", "cylinder_length", "cylinder_velocity",
-            "pressure_a", "pressure_b", "valve_command", "supply_flow", "reward_height",
-            "reward_distance", "reward_flow", "reward")
-    time = decision_period * np.arange(1, episode.shape[-1] + 1)
-    return time, {k: nxt[k].double().numpy() for k in keys}
-
-
 def pogo_episode_arrays(episode: TensorDictBase, control_timestep: float) -> dict[str, np.ndarray]:
     """The per-step signals of a pogo episode, as 1-D arrays for the recording."""
     nxt = episode["next"]

@@ -6,6 +6,7 @@ Every run writes into its Hydra output directory (outputs/<date>/<time>/ by defa
   checkpoint.pt       actor, critics, target networks and optimizers (rewritten at every eval)
   metrics.csv         one row per evaluation, appended and flushed as training goes
   metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
+  learning_curve.png  return, apex/power and losses against frames (plots.py), at the end
 Interrupting a run (Ctrl-C) keeps everything written so far and still closes the recording.
 """
 
@@ -32,10 +33,9 @@ from hydraulic_hop.agent import TD3Agent
 from hydraulic_hop.checkpoint import save_checkpoint
 from hydraulic_hop.config import ConfigError, TrainConfig, register_configs
 from hydraulic_hop.envs import make_env_from_config
-from hydraulic_hop.recording import (PogoGeometry, RerunLogger, log_episode_signals,
-                                     log_pogo_episode)
-from hydraulic_hop.rollouts import (episode_metrics, leg_episode_signals, mean_metrics,
-                                    pogo_episode_arrays, run_episode)
+from hydraulic_hop.recording import PogoGeometry, RerunLogger, log_pogo_episode
+from hydraulic_hop.rollouts import (episode_metrics, mean_metrics, pogo_episode_arrays,
+                                    run_episode)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -271,7 +272,8 @@ def test_blueprint_is_stored_as_a_separate_store(tmp_path):
     (summary,) = read_recording(logger.path)["blueprints"]
     views = {(v["class_identifier"], v["origin"], v["name"]) for v in summary["views"]}
     assert ("3D", "/eval/world", "pogo stick") in views
-    assert ("TimeSeries", "/train", "training") in views
+    assert ("TimeSeries", "/train", "return") in views
+    assert ("TimeSeries", "/train", "all scalars") in views
     assert ("TimeSeries", "/eval/signals", "height") in views
     assert sum(1 for v in views if v[0] == "TimeSeries" and v[1] == "/eval/signals") >= 3
 
@@ -349,3 +351,273 @@ def test_killed_process_keeps_flushed_scalars(tmp_path):
     t, v = rec["series"]["train/reward"]
     assert t.tolist() == list(range(10))
     assert np.array_equal(v, np.arange(10) / 7)
+
+
+# ----------------------------------------------------------------------------------------------
+# Hydraulic leg
+
+
+def _leg_scripted_episode():
+    """Paper A's scripted jump on leg_jump (target 0.7 m: a whole jump, landing included)."""
+    from hydraulic_hop import make_env
+    from hydraulic_hop.config import ScriptedJumpConfig
+    from hydraulic_hop.scripted import scripted_policy_for
+
+    env = make_env("leg_jump", seed=0, target=[0.7])
+    return env, scripted_policy_for(env, ScriptedJumpConfig())
+
+
+@pytest.fixture(scope="module")
+def leg_episode():
+    """One scripted leg episode, recorded with and without the substep recorder."""
+    from hydraulic_hop.recording import LegSubstepRecorder
+    from hydraulic_hop.rollouts import run_episode
+
+    env, policy = _leg_scripted_episode()
+    plain = run_episode(env, policy)
+    with LegSubstepRecorder(env, every=2) as recorder:
+        recorded = run_episode(env, policy)
+    return SimpleNamespace(env=env, policy=policy, plain=plain, recorded=recorded,
+                           substeps=recorder.arrays(), recorder=recorder)
+
+
+def _strip_points(path, entity: str) -> np.ndarray:
+    """``(rows, points, 3)`` of a time-varying line-strip entity with one strip per row."""
+    (chunk,) = [c for c in _chunks(path, entity) if not c.is_static]
+    strips = chunk.to_record_batch().column("LineStrips3D:strips").to_pylist()
+    return np.array([row[0] for row in strips])
+
+
+def _chunk_times(path, entity: str) -> np.ndarray:
+    (chunk,) = [c for c in _chunks(path, entity) if not c.is_static]
+    import pyarrow as pa
+
+    return chunk.to_record_batch().column("sim_time").cast(pa.int64()).to_numpy() / 1e9
+
+
+def test_leg_geometry_matches_the_mujoco_model():
+    from hydraulic_hop.config import LegTaskConfig
+    from hydraulic_hop.leg import LegPhysics
+    from hydraulic_hop.recording import LegGeometry
+
+    cfg = LegTaskConfig()
+    geo = LegGeometry.from_config(cfg)
+    # The defaults are LegTaskConfig()'s (the carriage's drawing height aside).
+    assert dataclasses.replace(geo, carriage_height=0.5) == LegGeometry()
+    physics = LegPhysics.from_config(cfg.model)
+    site = {name: physics.model.name2id(name, "site") for name in (
+        "hip", "foot", "hip_cylinder_base", "hip_cylinder_eye", "knee_cylinder_base",
+        "knee_cylinder_eye")}
+    shank = physics.model.name2id("shank", "body")
+    for q1, q2, x, z in [(-1.0, 1.9, 0.0, 0.45), (-0.2, 0.6, 0.3, 0.9), (0.3, 1.2, -1.0, 1.2)]:
+        physics.set_leg_state(q1, q2, hip_x=x, hip_z=z)
+        pts = geo.points(physics.hip_position()[None], physics.joint_angles()[None])
+        for name, i in site.items():
+            np.testing.assert_allclose(pts[name][0], physics.data.site_xpos[i][[0, 2]],
+                                       atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(pts["knee"][0], physics.data.xpos[shank][[0, 2]], atol=1e-12)
+        lengths = [np.linalg.norm(pts[f"{j}_cylinder_base"][0] - pts[f"{j}_cylinder_eye"][0])
+                   for j in ("hip", "knee")]
+        np.testing.assert_allclose(lengths, physics.cylinder_lengths(), atol=1e-12)
+
+
+def test_substep_recorder_leaves_the_episode_unchanged(leg_episode):
+    ep, sub = leg_episode, leg_episode.substeps
+    # Bit-identical observations, rewards and flags: the recorder only watches.
+    assert ep.recorded.shape == ep.plain.shape
+    assert (ep.recorded == ep.plain).all()
+    n = ep.plain.shape[-1]
+    T = ep.env.task_config.leg.decision_period
+    decisions = sub["decision_time"]
+    assert decisions.shape == (n,) and np.all(np.diff(decisions) > 0)
+    np.testing.assert_allclose(decisions[:-1], T * np.arange(1, n), atol=1e-9)
+    assert decisions[-1] <= n * T + 1e-9  # the last decision ends where a rule fires
+    # Samples every 2 substeps (1 ms), plus the reset state and each decision's end.
+    assert sub["time"][0] == 0.0 and np.all(np.diff(sub["time"]) > 0)
+    assert np.median(np.diff(sub["time"])) == pytest.approx(0.001)
+    at = np.searchsorted(sub["time"], decisions)
+    np.testing.assert_allclose(sub["time"][at], decisions)
+    for key in ("foot_position", "joint_angles", "hip_position", "cylinder_length",
+                "reference_position"):
+        np.testing.assert_allclose(sub[key][at], ep.plain["next", key].double().numpy(),
+                                   atol=2e-6, err_msg=key)
+    for key in ("pressure_a", "pressure_b"):  # float32 observations of ~1e7 Pa
+        np.testing.assert_allclose(sub[key][at], ep.plain["next", key].double().numpy(),
+                                   rtol=1e-6, atol=1.0, err_msg=key)
+    # Removed again: the env's own methods are back.
+    assert "step" not in vars(ep.recorder.physics) and "step" not in vars(ep.recorder.environment)
+
+
+def test_leg_episode_arrays_at_the_decision_rate(leg_episode):
+    from hydraulic_hop.recording import LEG_REWARD_KEYS, LEG_STATE_KEYS, leg_episode_arrays
+
+    ep = leg_episode.plain
+    n = ep.shape[-1]
+    arrays = leg_episode_arrays(ep, 0.05)
+    np.testing.assert_allclose(arrays["time"], 0.05 * np.arange(n + 1))
+    np.testing.assert_allclose(arrays["reward_time"], arrays["time"][1:])
+    for key in LEG_STATE_KEYS:
+        assert arrays[key].shape == (n + 1, 2), key
+        np.testing.assert_array_equal(arrays[key][0], ep[key][0].double().numpy())
+        np.testing.assert_array_equal(arrays[key][1:], ep["next", key].double().numpy())
+    for key in LEG_REWARD_KEYS:
+        np.testing.assert_array_equal(arrays[key], ep["next", key].reshape(-1).double().numpy())
+    with pytest.raises(ValueError, match="decisions"):
+        leg_episode_arrays(ep, 0.05, substeps={**leg_episode.substeps,
+                                               "decision_time": np.zeros(n + 3)})
+
+
+def test_leg_episode_round_trip(tmp_path, leg_episode):
+    from hydraulic_hop.recording import (LegGeometry, leg_episode_arrays, leg_view_eye,
+                                         log_leg_episode)
+
+    ep = leg_episode.recorded
+    task = leg_episode.env.task_config
+    geo = LegGeometry.from_config(task.leg)
+    arrays = leg_episode_arrays(ep, task.leg.decision_period, substeps=leg_episode.substeps)
+    blueprint = default_blueprint("eval", system="leg", eye=leg_view_eye(arrays, geo))
+    with RerunLogger("leg", tmp_path, blueprint=blueprint) as logger:
+        logger.log_scalar("loss", 1.0, step=7)
+        log_leg_episode(logger, arrays, geometry=geo, target=task.target)
+        logger.log_scalar("loss", 0.5, step=8)
+    path = logger.path
+
+    joints = ["eval/signals/joint_angle/hip", "eval/signals/joint_angle/knee"]
+    rec = read_recording(path, [*joints, "eval/signals/reward/total",
+                                "eval/signals/pressure/hip_a"])
+    world = ["eval/world", "eval/world/ground", "eval/world/target", "eval/world/leg/rig",
+             "eval/world/leg/thigh", "eval/world/leg/shank", "eval/world/leg/foot",
+             "eval/world/leg/joints", "eval/world/leg/hip_cylinder",
+             "eval/world/leg/knee_cylinder", "eval/world/foot_reference",
+             "eval/world/reference_path", "eval/world/foot_path"]
+    signals = [f"eval/signals/{k}/{j}" for k in ("joint_angle", "cylinder_length",
+                                                   "cylinder_velocity", "cylinder_force",
+                                                   "valve_command", "supply_flow")
+               for j in ("hip", "knee")]
+    signals += [f"eval/signals/pressure/{j}_{c}" for j in ("hip", "knee") for c in "ab"]
+    signals += [f"eval/signals/reward/{k}" for k in ("height", "distance", "flow", "total")]
+    signals += ["eval/signals/foot/x", "eval/signals/foot/height",
+                "eval/signals/foot_reference/x", "eval/signals/foot_reference/height"]
+    assert set(world + signals) <= set(rec["entity_paths"])
+    assert {"sim_time", "step"} <= set(rec["timelines"]) and rec["has_footer"]
+    for entity in ("eval/world/leg/thigh", "eval/signals/pressure/hip_a", "eval/world/foot_path"):
+        for chunk in _chunks(path, entity):
+            assert chunk.is_static or chunk.timeline_names == ["sim_time"], entity
+
+    # The logged link end points are forward kinematics of the logged joint angles.
+    from hydraulic_hop.kinematics import forward_kinematics
+
+    (t1, q1), (t2, q2) = rec["series"][joints[0]], rec["series"][joints[1]]
+    m = arrays["time"].size
+    assert q1.size == q2.size == m and np.allclose(t1, arrays["time"])
+    thigh = _strip_points(path, "eval/world/leg/thigh")
+    shank = _strip_points(path, "eval/world/leg/shank")
+    assert thigh.shape == shank.shape == (m, 2, 3)
+    np.testing.assert_allclose(_chunk_times(path, "eval/world/leg/thigh"), t1, atol=1e-9)
+    hip, knee, foot = thigh[:, 0, [0, 2]], thigh[:, 1, [0, 2]], shank[:, 1, [0, 2]]
+    np.testing.assert_array_equal(shank[:, 0], thigh[:, 1])  # the shank starts at the knee
+    l1, l2 = geo.thigh_length, geo.shank_length
+    np.testing.assert_allclose(knee, hip + l1 * np.stack([np.sin(q1), -np.cos(q1)], 1), atol=1e-6)
+    fx, fz = forward_kinematics(q1, q2, l1=l1, l2=l2)
+    np.testing.assert_allclose(foot, hip + np.stack([fx, fz], 1), atol=1e-6)
+    np.testing.assert_allclose(hip, arrays["hip_position"], atol=1e-6)
+    assert np.all(thigh[:, :, 1] == 0.0)  # the leg's plane
+    # Cylinders between their MJCF sites, as long as the env says, coloured by force.
+    pts = geo.points(hip, np.stack([q1, q2], 1))
+    for j, joint in enumerate(("hip", "knee")):
+        cyl = _strip_points(path, f"eval/world/leg/{joint}_cylinder")
+        np.testing.assert_allclose(cyl[:, 0, [0, 2]], pts[f"{joint}_cylinder_base"], atol=1e-6)
+        np.testing.assert_allclose(cyl[:, 1, [0, 2]], pts[f"{joint}_cylinder_eye"], atol=1e-6)
+        # As long as the env reports, to its own lag: after mujoco.mj_step the tendon lengths
+        # (and site positions) it reads belong to the state one 0.5 ms substep earlier than
+        # the joint angles (measured: < 0.4 mm on this jump).
+        np.testing.assert_allclose(np.linalg.norm(cyl[:, 0] - cyl[:, 1], axis=1),
+                                   arrays["cylinder_length"][:, j], atol=1e-3)
+    # Paths grow up to the current time; the reference is hip + reference_position.
+    foot_path = _strip_points_ragged(path, "eval/world/foot_path")
+    assert [len(s) for s in foot_path] == list(range(1, len(foot_path) + 1))
+    np.testing.assert_allclose(np.array(foot_path[-1][-1])[[0, 2]], foot[-1], atol=1e-6)
+    # Series: rewards once per decision at the decisions' end, pressures in MPa.
+    t, reward = rec["series"]["eval/signals/reward/total"]
+    np.testing.assert_allclose(t, leg_episode.substeps["decision_time"], atol=1e-9)
+    np.testing.assert_allclose(reward, ep["next", "reward"].reshape(-1).double().numpy())
+    _, p = rec["series"]["eval/signals/pressure/hip_a"]
+    np.testing.assert_allclose(p, arrays["pressure_a"][:, 0] / 1e6)
+
+    (bp,) = rec["blueprints"]
+    views = {(v["class_identifier"], v["name"]): v for v in bp["views"]}
+    assert views[("3D", "leg")]["origin"] == "/eval/world"
+    for name in ("chamber pressures", "cylinder lengths", "cylinder velocities", "valve commands",
+                 "supply flows", "reward terms", "cylinder forces", "foot and planned reference"):
+        assert views[("TimeSeries", name)]["origin"] == "/eval/signals", name
+    assert ("TimeSeries", "return") in views  # the training tab
+
+
+def _strip_points_ragged(path, entity: str) -> list:
+    (chunk,) = [c for c in _chunks(path, entity) if not c.is_static]
+    return [row[0] for row in chunk.to_record_batch().column("LineStrips3D:strips").to_pylist()]
+
+
+def test_leg_episode_on_a_bare_stream_with_obstacles_and_offset(tmp_path, leg_episode):
+    from hydraulic_hop.recording import LegGeometry, leg_episode_arrays, log_leg_episode
+
+    arrays = leg_episode_arrays(leg_episode.plain, 0.05)  # decision rate, float32 sources
+    geo = LegGeometry(obstacles=((0.4, 0.35, 0.1), (1.6, 0.45, 0.1)))
+    path = tmp_path / "bare.rrd"
+    rec = rr.RecordingStream("hydraulic_hop_test", recording_id="bare-leg")
+    rec.save(path)
+    log_leg_episode(rec, arrays, prefix="rollout/2", geometry=geo, target=[0.6, 1.2],
+                    time_offset=3.0)
+    rec.flush()
+    rec.disconnect()
+    out = read_recording(path, "rollout/2/signals/foot/height")
+    assert "rollout/2/world/obstacles" in out["entity_paths"]
+    t, height = out["series"]["rollout/2/signals/foot/height"]
+    np.testing.assert_allclose(t, 3.0 + arrays["time"], atol=1e-9)
+    np.testing.assert_allclose(height, arrays["foot_position"][:, 1])
+    (boxes,) = [c for c in _chunks(path, "rollout/2/world/obstacles")]
+    centers = boxes.to_record_batch().column("Boxes3D:centers").to_pylist()[0]
+    np.testing.assert_allclose(centers, [[0.4, 0.0, 0.175], [1.6, 0.0, 0.225]])
+    assert out["blueprints"] == []
+
+
+@pytest.mark.parametrize(
+    ("mutate", "key"),
+    [
+        (lambda ep: ep.pop("joint_angles"), "joint_angles"),
+        (lambda ep: ep.pop("reward_time"), "reward_time"),
+        (lambda ep: ep.update(pressure_a=ep["pressure_a"][:-1]), "pressure_a"),
+        (lambda ep: ep.update(reward=ep["reward"][:-1]), "reward"),
+        (lambda ep: ep.update(hip_position=np.full_like(ep["hip_position"], np.nan)),
+         "hip_position"),
+        (lambda ep: ep.update(time=ep["time"][:, None]), "time"),
+    ],
+)
+def test_bad_leg_episode_raises_value_error_naming_the_key(leg_episode, mutate, key):
+    from hydraulic_hop.recording import leg_episode_arrays, log_leg_episode
+
+    arrays = leg_episode_arrays(leg_episode.plain, 0.05)
+    mutate(arrays)
+    with pytest.raises(ValueError, match=f"'{key}'"):
+        log_leg_episode(rr.RecordingStream("hydraulic_hop_test"), arrays)
+
+
+def test_leg_blueprint_and_force_colours():
+    from hydraulic_hop.recording import force_colors
+
+    with pytest.raises(ValueError, match="system"):
+        default_blueprint(system="hexapod")
+    colours = force_colors(np.array([-10.0, -5.0, 0.0, 5.0, 10.0]), 5.0)
+    assert colours[2].tolist() == [170, 170, 170]
+    assert colours[3].tolist() == colours[4].tolist() == [220, 30, 30]  # pushing: red, clipped
+    assert colours[0].tolist() == [30, 80, 220]  # pulling: blue
+
+
+def test_recorder_rejects_a_pogo_env():
+    from hydraulic_hop import make_env
+    from hydraulic_hop.recording import LegSubstepRecorder
+
+    with pytest.raises(TypeError, match="leg"):
+        LegSubstepRecorder(make_env("pogo_single"))
+    with pytest.raises(TypeError, match="dm_control"):
+        LegSubstepRecorder(object())
