@@ -301,11 +301,13 @@ class AlgoConfig:
 
 @dataclass
 class LoggerConfig:
-    kind: str = "rerun"  # "rerun" (default, writes <run>/<name>.rrd) or "csv" (TorchRL's)
+    # "rerun" (default: scalars into <run>/<task>.rrd) or TorchRL's own "csv", "tensorboard",
+    # "wandb" (offline) for the scalars; episodes always go to the .rrd.
+    kind: str = "rerun"
     flush_every: int = 50  # scalars between flushes of the recording to disk
 
     def __post_init__(self) -> None:
-        check_choice("logger.kind", self.kind, ("rerun", "csv"))
+        check_choice("logger.kind", self.kind, ("rerun", "csv", "tensorboard", "wandb"))
         check_range("logger.flush_every", self.flush_every, 1, 10**6)
 
 

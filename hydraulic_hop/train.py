@@ -143,7 +143,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
                                                                   algo.total_frames)),
                                     batch_size=algo.batch_size)
     logger = RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every)
-    scalar_logger = logger if cfg.logger.kind == "rerun" else _csv_logger(cfg, run_dir)
+    scalar_logger = logger if cfg.logger.kind == "rerun" else _torchrl_logger(cfg, run_dir)
     logger.log_hparams(asdict(cfg))
     metrics = MetricsWriter(run_dir)
 
@@ -220,10 +220,19 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     return summary
 
 
-def _csv_logger(cfg: TrainConfig, run_dir: Path):
-    from torchrl.record.loggers.csv import CSVLogger
+def _torchrl_logger(cfg: TrainConfig, run_dir: Path):
+    """TorchRL's own csv / tensorboard / wandb logger for the scalars (episodes stay in the .rrd);
+    wandb runs offline: this project never talks to a server."""
+    from torchrl.record.loggers import get_logger
 
-    return CSVLogger(exp_name=cfg.task.name, log_dir=str(run_dir))
+    kwargs = {}
+    if cfg.logger.kind == "wandb":
+        kwargs["wandb_kwargs"] = {"mode": "offline", "dir": str(run_dir)}
+    try:
+        return get_logger(cfg.logger.kind, str(run_dir), cfg.task.name, **kwargs)
+    except ImportError as err:
+        raise ConfigError(f"logger.kind={cfg.logger.kind!r} needs a package that is not "
+                          f"installed ({err}); pip install it or use logger=rerun") from err
 
 
 register_configs()

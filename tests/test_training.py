@@ -160,3 +160,15 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
     rec = read_recording(tmp_path / "pogo_single.rrd", entity="train/eval_return")
     assert rec["has_footer"]  # closed properly on the way out
     assert len(rec["series"]["train/eval_return"][1]) >= 3
+
+
+def test_csv_logger_writes_torchrl_scalars(tmp_path):
+    cfg = TrainConfig(task=load_task_config("pogo_single"),
+                      algo=AlgoConfig(total_frames=200, init_random_frames=100,
+                                      eval_every_frames=100, hidden_sizes=[16]),
+                      logger=LoggerConfig(kind="csv"), seed=0, progress=False)
+    summary = run_training(cfg, tmp_path)
+    rows = (tmp_path / "pogo_single" / "scalars" / "eval_return.csv").read_text().splitlines()
+    assert len(rows) == 3  # evaluations at 0, 100 and 200 frames
+    assert float(rows[-1].split(",")[-1]) == pytest.approx(summary["last_eval_return"])
+    assert (tmp_path / "pogo_single.rrd").is_file()  # the episode still goes to the recording
