@@ -119,11 +119,16 @@ class HydraulicLegPhysics(LegPhysics):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             for done in range(1, nstep + 1):
+                # Tendon lengths and velocities are current here (mj_step1 ran on this state);
+                # with plain mj_step they lag qpos by a substep, and that one-step delay of the
+                # oil-spring force acts as negative damping (k dt, far above the 700 N s/m of
+                # viscous friction): the cylinders chattered at 150 Hz in flight.
                 command = self.servo_command()
                 force = self.cylinders.step(command, self.cylinder_lengths() - lmin,
                                             self.cylinder_velocities(), dt)
                 self.set_cylinder_forces(force)
-                mujoco.mj_step(model, data)
+                mujoco.mj_step2(model, data)
+                mujoco.mj_step1(model, data)  # positions, velocities, contacts of the new state
                 self.segment_time += dt
                 self.valve_command = command
                 flow = np.maximum(self.cylinders.supply_flow, 0.0)  # the pump only delivers
@@ -189,7 +194,7 @@ class LegJumpTask(base.Task):
                              physics.reference()[0])
         state, cylinders, reference = self._settled
         physics.set_state(state)
-        physics.forward()
+        physics.forward()  # step() relies on position/velocity quantities being current
         physics.cylinders = copy.deepcopy(cylinders)
         physics.set_segment(hold_segment(reference))
         physics.reset_signals()
