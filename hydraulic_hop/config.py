@@ -127,7 +127,7 @@ class ServoConfig:
 def _scaled_hydraulics() -> HydraulicConfig:
     # HyQ's class (bore 16 mm, 7.5 L/min valve) lifts the foot only 0.39 m in the scripted jump:
     # the valve and then the relief pressure cap the push. A 20 mm bore and a 30 L/min valve
-    # (same 16 MPa supply) reach 0.99 m, so every target of DESIGN 2 is physically reachable.
+    # (same 16 MPa supply) reach 0.98 m, so every target of DESIGN 2 is physically reachable.
     # Relief and anti-cavitation valves grow with the 4x valve: at HyQ's sizes landing impacts
     # still drove chambers to the 0 and 24 MPa safety clip.
     return HydraulicConfig(bore=0.020, rated_flow=30.0 / 60000.0, relief_conductance=5e-10,
