@@ -22,12 +22,11 @@ from dm_env import specs
 
 from hydraulic_hop import kinematics as kin
 from hydraulic_hop.config import LegTaskConfig, TaskConfig
+from hydraulic_hop.divergence import instability_warnings
 from hydraulic_hop.hydraulics import HydraulicCylinders
 from hydraulic_hop.leg import LegPhysics, Obstacle
 
 M3S_TO_LPS = 1000.0  # supply flows are reported in litres per second
-_INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-                         mujoco.mjtWarning.mjWARN_BADQVEL)
 
 
 def hold_segment(position: np.ndarray) -> np.ndarray:
@@ -113,7 +112,7 @@ class HydraulicLegPhysics(LegPhysics):
         model, data = self.model.ptr, self.data.ptr
         dt = model.opt.timestep
         lmin = self.task_cfg.hydraulics.stroke_min
-        warnings_before = self._instability_warnings()
+        warnings_before = instability_warnings(self.data.ptr)
         flow_sum = np.zeros(2)
         done = 0
         with warnings.catch_warnings():
@@ -143,14 +142,10 @@ class HydraulicLegPhysics(LegPhysics):
                 if self.stop_check is not None and self.stop_check():
                     break
         if (not np.all(np.isfinite(data.qpos)) or not np.all(np.isfinite(data.qvel))
-                or self._instability_warnings() > warnings_before):
+                or instability_warnings(self.data.ptr) > warnings_before):
             self.diverged = True
             return
         self.supply_flow = flow_sum / max(done, 1)
-
-    def _instability_warnings(self) -> int:
-        warning = self.data.ptr.warning
-        return sum(int(warning[w].number) for w in _INSTABILITY_WARNINGS)
 
     def _track_flight(self) -> None:
         height = self.foot_height()

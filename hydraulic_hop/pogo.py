@@ -22,12 +22,11 @@ from dm_control.rl import control
 from dm_control.suite import base
 
 from hydraulic_hop.config import PogoConfig
+from hydraulic_hop.divergence import instability_warnings
 
 # Drawing sizes only; the physics uses point masses along one axis.
 _ROD_RADIUS = 0.01
 _ACTUATOR_HALF_SIZE = 0.03
-_INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-                         mujoco.mjtWarning.mjWARN_BADQVEL)
 
 
 def pogo_mjcf(cfg: PogoConfig) -> str:
@@ -144,7 +143,7 @@ class PogoPhysics(engine.Physics):
         model, data, cfg = self.model.ptr, self.data.ptr, self.cfg
         dt = model.opt.timestep
         saved = (data.qpos.copy(), data.qvel.copy(), data.time)
-        warnings_before = self._instability_warnings()
+        warnings_before = instability_warnings(self.data.ptr)
         power_sum = 0.0
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -163,7 +162,7 @@ class PogoPhysics(engine.Physics):
                 self.energy += step_power * dt
                 self._track_flight(data.qpos[0])
         finite = np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-        if not finite or self._instability_warnings() > warnings_before:
+        if not finite or instability_warnings(self.data.ptr) > warnings_before:
             # MuJoCo resets a state whose acceleration is not finite; either way the step is
             # meaningless and must never reach the replay buffer: restore and flag it.
             data.qpos[:], data.qvel[:], data.time = saved
@@ -172,10 +171,6 @@ class PogoPhysics(engine.Physics):
             return
         self.power = power_sum / nstep
         self.cumulative_power += self.power
-
-    def _instability_warnings(self) -> int:
-        warning = self.data.ptr.warning
-        return sum(int(warning[w].number) for w in _INSTABILITY_WARNINGS)
 
     def _track_flight(self, x: float) -> None:
         if x > 0.0 and not self.airborne:
