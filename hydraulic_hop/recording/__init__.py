@@ -1,0 +1,53 @@
+"""Rerun recording: a TorchRL logger that writes ``.rrd`` files, pogo and leg episodes, read-back.
+
+Checked against rerun-sdk 0.41 and torchrl 0.15.
+
+Modules
+-------
+* :mod:`.logger`: :class:`RerunLogger`, the ``torchrl.record.loggers.Logger`` that writes
+  ``<log_dir>/<exp_name>.rrd`` (training scalars, histograms, text, video, hyperparameters);
+* :mod:`.blueprint`: :func:`default_blueprint`, the viewer layout (episode and training tabs);
+* :mod:`.pogo`: :func:`log_pogo_episode` and :class:`PogoGeometry`;
+* :mod:`.leg`: :func:`log_leg_episode`, :class:`LegGeometry`, :func:`leg_episode_arrays`,
+  :class:`LegSubstepRecorder`, :func:`replay_leg_substeps`, :func:`leg_view_eye`;
+* :mod:`.reader`: :func:`read_recording`, which summarises an ``.rrd`` file;
+* :mod:`._util`: timeline names and small helpers shared by the others.
+
+Everything is importable from ``hydraulic_hop.recording`` itself.
+"""
+
+from __future__ import annotations
+
+from hydraulic_hop.recording._util import SIM_TIMELINE, STEP_TIMELINE, VIDEO_FRAME_TIMELINE
+from hydraulic_hop.recording.blueprint import LEG_VIEWS, TRAINING_VIEWS, default_blueprint
+from hydraulic_hop.recording.leg import (
+    LEG_REWARD_KEYS,
+    LEG_STATE_KEYS,
+    LegGeometry,
+    LegSubstepRecorder,
+    force_colors,
+    leg_episode_arrays,
+    leg_view_eye,
+    log_leg_episode,
+    replay_leg_substeps,
+)
+from hydraulic_hop.recording.logger import RerunLogger
+from hydraulic_hop.recording.pogo import EPISODE_KEYS, SIGNAL_UNITS, PogoGeometry, log_pogo_episode
+from hydraulic_hop.recording.reader import read_recording
+
+__all__ = [
+    "EPISODE_KEYS",
+    "LEG_REWARD_KEYS",
+    "LEG_STATE_KEYS",
+    "LegGeometry",
+    "LegSubstepRecorder",
+    "PogoGeometry",
+    "RerunLogger",
+    "default_blueprint",
+    "leg_episode_arrays",
+    "leg_view_eye",
+    "log_leg_episode",
+    "log_pogo_episode",
+    "read_recording",
+    "replay_leg_substeps",
+]

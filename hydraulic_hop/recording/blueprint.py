@@ -1,0 +1,123 @@
+"""The Rerun viewer layout (:func:`default_blueprint`): an episode tab and a ``training`` tab.
+
+The blueprint travels in the same ``.rrd`` file as the data but in a *separate store*:
+``RrdReader(path).blueprints()`` lists it as a ``StoreEntry`` of kind ``"blueprint"`` with the
+recording's ``application_id`` and a random recording id of its own, while
+``RrdReader(path).recordings()`` lists the data. :func:`~hydraulic_hop.recording.read_recording`
+reports both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import rerun.blueprint as rrb
+
+from hydraulic_hop.recording._util import SIM_TIMELINE, _clean_path
+
+
+#: Training scalars shown in the ``training`` tab, by view (the last view shows everything).
+TRAINING_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("return", ("eval_return", "train_return")),
+    ("apex", ("eval_apex",)),
+    ("losses", ("loss_critic", "loss_actor")),
+)
+#: Leg time-series views: (view name, entity groups under ``<prefix>/signals``).
+LEG_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("foot and planned reference", ("foot", "foot_reference")),
+    ("joint angles", ("joint_angle",)),
+    ("cylinder lengths", ("cylinder_length",)),
+    ("cylinder velocities", ("cylinder_velocity",)),
+    ("chamber pressures", ("pressure",)),
+    ("cylinder forces", ("cylinder_force",)),
+    ("valve commands", ("valve_command",)),
+    ("supply flows", ("supply_flow",)),
+    ("reward terms", ("reward",)),
+)
+
+
+def default_blueprint(
+    prefix: str = "eval",
+    system: str = "pogo",
+    *,
+    eye: tuple[Sequence[float], Sequence[float]] | None = None,
+) -> rrb.Blueprint:
+    """The viewer layout: an episode tab and a ``training`` tab.
+
+    ``system="pogo"``, tab ``<prefix>``: a 3D view of ``<prefix>/world`` beside a vertical stack
+    of time-series views of ``<prefix>/signals``: height; actuator position, velocity and
+    acceleration; power and cumulative power; reward.
+
+    ``system="leg"``, tab ``<prefix>``: a 3D view ``leg`` of ``<prefix>/world`` beside a two-column
+    grid of the time-series views in :data:`LEG_VIEWS` (foot and planned reference, joint angles,
+    cylinder lengths and velocities, chamber pressures, cylinder forces, valve commands, supply
+    flows, reward terms). ``eye=(position, look_target)`` (world metres, z up) fixes the 3D
+    camera (e.g. :func:`leg_view_eye` of an episode: a side view); ``None`` lets the viewer fit it.
+
+    Tab ``training``: time-series views of ``/train``: ``return`` (evaluation and training
+    return), ``apex``, ``losses`` and ``all scalars`` (``train/**``).
+
+    The blueprint and selection panels start collapsed, the time panel on ``sim_time`` (time
+    series are drawn against the selected timeline: the training tab needs ``step``).
+    """
+    prefix = _clean_path(prefix, "prefix")
+    if system == "pogo":
+        episode = _pogo_tab(prefix)
+    elif system == "leg":
+        episode = _leg_tab(prefix, eye)
+    else:
+        raise ValueError(f"system={system!r} must be 'pogo' or 'leg'")
+    training = rrb.Grid(
+        *(rrb.TimeSeriesView(name=name, origin="/train", contents=[f"$origin/{k}" for k in keys])
+          for name, keys in TRAINING_VIEWS),
+        rrb.TimeSeriesView(name="all scalars", origin="/train", contents="$origin/**"),
+        grid_columns=2,
+        name="training",
+    )
+    # Side panels collapsed (the top-right buttons open them): the views get the width.
+    return rrb.Blueprint(rrb.Tabs(episode, training, name="hydraulic_hop"),
+                         rrb.BlueprintPanel(state="collapsed"),
+                         rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="expanded", timeline=SIM_TIMELINE))
+
+
+def _pogo_tab(prefix: str) -> rrb.Container:
+    signals = f"/{prefix}/signals"
+    return rrb.Horizontal(
+        rrb.Spatial3DView(name="pogo stick", origin=f"/{prefix}/world"),
+        rrb.Vertical(
+            rrb.TimeSeriesView(name="height", origin=signals, contents="$origin/height"),
+            rrb.TimeSeriesView(
+                name="actuator",
+                origin=signals,
+                contents=[
+                    "$origin/actuator_position",
+                    "$origin/actuator_velocity",
+                    "$origin/actuator_acceleration",
+                ],
+            ),
+            rrb.TimeSeriesView(
+                name="power", origin=signals, contents=["$origin/power", "$origin/cumulative_power"]
+            ),
+            rrb.TimeSeriesView(name="reward", origin=signals, contents="$origin/reward"),
+        ),
+        column_shares=[3, 2],
+        name=prefix,
+    )
+
+
+def _leg_tab(prefix: str, eye: tuple[Sequence[float], Sequence[float]] | None) -> rrb.Container:
+    signals = f"/{prefix}/signals"
+    controls = None
+    if eye is not None:
+        position, target = (np.asarray(v, dtype=np.float64).reshape(3) for v in eye)
+        controls = rrb.EyeControls3D(position=position, look_target=target, eye_up=(0.0, 0.0, 1.0))
+    view3d = rrb.Spatial3DView(name="leg", origin=f"/{prefix}/world", eye_controls=controls)
+    series = [
+        rrb.TimeSeriesView(name=name, origin=signals,
+                           contents=[f"$origin/{group}/**" for group in groups])
+        for name, groups in LEG_VIEWS
+    ]
+    return rrb.Horizontal(view3d, rrb.Grid(*series, grid_columns=2), column_shares=[1, 1],
+                          name=prefix)

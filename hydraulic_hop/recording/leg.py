@@ -1,0 +1,646 @@
+"""Hydraulic-leg episodes: geometry, episode arrays, substep sampling, drawing.
+
+:func:`log_leg_episode` draws a hydraulic-leg episode (rig, thigh, shank, foot, both cylinders
+coloured by force, obstacles, ground, planned reference and foot path; cylinder, pressure, valve,
+flow and reward-term series) on the duration timeline ``sim_time``, from the arrays
+:func:`leg_episode_arrays` takes out of a rollout. The leg env reports its signals once per
+decision (50 ms by default); :class:`LegSubstepRecorder` samples its physics between decisions
+(every 1 ms by default) without changing the episode, and :func:`replay_leg_substeps` does so for
+an episode that has already run, by replaying its actions.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import rerun as rr
+
+from hydraulic_hop.recording._util import SIM_TIMELINE, _clean_path, _to_numpy
+
+
+#: Per-sample state keys of a leg episode (see :func:`leg_episode_arrays`): name -> columns.
+LEG_STATE_KEYS: dict[str, int] = {
+    "hip_position": 2,  # world (x, z) of the hip joint, m
+    "joint_angles": 2,  # (q1, q2), rad
+    "foot_position": 2,  # (x from the start, height of the sphere's lowest point), m
+    "reference_position": 2,  # planned foot position relative to the hip, m
+    "cylinder_length": 2,  # (hip, knee), m
+    "cylinder_velocity": 2,  # m/s, positive extending
+    "pressure_a": 2,  # cap-side chamber pressure, Pa
+    "pressure_b": 2,  # rod-side chamber pressure, Pa
+    "valve_command": 2,  # [-1, 1]
+    "supply_flow": 2,  # L/s (decision rate: mean over the last decision period)
+}
+#: Per-decision keys (one value per step, at ``reward_time``): reward terms and their sum.
+LEG_REWARD_KEYS: tuple[str, ...] = ("reward_height", "reward_distance", "reward_flow", "reward")
+_JOINTS = ("hip", "knee")
+_M3S_TO_LPS = 1000.0  # the leg env reports supply flows in litres per second
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """The leg's drawing geometry, metres: the same numbers the MJCF of ``hydraulic_hop.leg`` uses.
+
+    Defaults are those of ``LegTaskConfig()`` (``leg.LegConfig`` links and cylinder mounting,
+    the scaled 20/10 mm cylinders at 16 MPa); build it from a task's config with
+    :meth:`from_config` so the drawing follows any override. ``obstacles`` are
+    ``(x, height, width)`` boxes standing on the ground (z = 0) at world x.
+    """
+
+    thigh_length: float = 0.35
+    shank_length: float = 0.35
+    thigh_radius: float = 0.025
+    shank_radius: float = 0.015
+    foot_radius: float = 0.02
+    hip_cylinder_a: float = 0.232  # joint -> cylinder base
+    hip_cylinder_b: float = 0.036  # joint -> rod eye
+    hip_cylinder_phi0: float = math.pi / 2
+    hip_cylinder_mount: float = math.pi  # base direction, ccw from +x in the hip body
+    knee_cylinder_a: float = 0.232
+    knee_cylinder_b: float = 0.036
+    knee_cylinder_phi0: float = math.radians(8.0)
+    knee_cylinder_mount: float = math.pi / 2  # base direction in the thigh, from the knee
+    area_a: float = 0.25 * math.pi * 0.020**2  # cap-side piston area, m^2
+    area_b: float = 0.25 * math.pi * (0.020**2 - 0.010**2)  # rod-side annulus, m^2
+    supply_pressure: float = 16.0e6  # Pa: the force colour scale is supply_pressure * area_a
+    carriage_height: float = 0.5  # world z of the rig's x carriage (drawing)
+    obstacles: tuple[tuple[float, float, float], ...] = ()
+    # Drawing only.
+    cylinder_radius: float = 0.008
+    cylinder_offset_y: float = -0.045  # cylinders drawn in front of the links (towards -y)
+    hip_half_size: tuple[float, float, float] = (0.05, 0.05, 0.05)
+    carriage_half_size: tuple[float, float, float] = (0.08, 0.04, 0.02)
+
+    @classmethod
+    def from_config(cls, leg: Any, **overrides: Any) -> LegGeometry:
+        """From a ``LegTaskConfig`` (``model``: ``LegConfig``, ``hydraulics``: ``HydraulicConfig``,
+        ``obstacles``) or a bare ``LegConfig``."""
+        model = getattr(leg, "model", leg)
+        values: dict[str, Any] = {}
+        for name in ("thigh_length", "shank_length", "thigh_radius", "shank_radius",
+                     "foot_radius", "hip_cylinder_a", "hip_cylinder_b", "hip_cylinder_phi0",
+                     "hip_cylinder_mount", "knee_cylinder_a", "knee_cylinder_b",
+                     "knee_cylinder_phi0", "knee_cylinder_mount"):
+            if hasattr(model, name):
+                values[name] = float(getattr(model, name))
+        if hasattr(model, "stance_hip_height"):
+            values["carriage_height"] = float(model.stance_hip_height()) + 0.1  # as in leg_mjcf
+        hydraulics = getattr(leg, "hydraulics", None)
+        if hydraulics is not None:
+            values.update(area_a=float(hydraulics.AA), area_b=float(hydraulics.AB),
+                          supply_pressure=float(hydraulics.supply_pressure))
+        if getattr(leg, "obstacles", None):
+            values["obstacles"] = tuple(tuple(float(v) for v in box) for box in leg.obstacles)
+        values.update(overrides)
+        return cls(**values)
+
+    def points(self, hip_position: Any, joint_angles: Any) -> dict[str, np.ndarray]:
+        """World (x, z) points, each ``(n, 2)``, of ``hip_position`` (n, 2) and ``joint_angles`` (n, 2).
+
+        Keys: ``hip``, ``knee`` = hip + L1 (sin q1, -cos q1), ``foot`` = hip +
+        ``kinematics.forward_kinematics(q1, q2)``, and the four cylinder sites of ``leg_mjcf``:
+        ``hip_cylinder_base`` (on the hip body, which does not turn: a (cos m, sin m) from the
+        hip), ``hip_cylinder_eye`` (on the thigh: b (cos(m + phi0), sin(m + phi0)) turned by q1),
+        ``knee_cylinder_base`` (on the thigh: a (cos m, sin m) from the knee, turned by q1) and
+        ``knee_cylinder_eye`` (on the shank: b (cos(m + phi0), sin(m + phi0)) from the knee,
+        turned by q1 + q2). A positive angle turns counter-clockwise in (x, z), as in the MJCF
+        (hinges about -y).
+        """
+        from hydraulic_hop.kinematics import forward_kinematics
+
+        hip = np.asarray(hip_position, dtype=np.float64).reshape(-1, 2)
+        q = np.asarray(joint_angles, dtype=np.float64).reshape(-1, 2)
+        q1, q2 = q[:, 0], q[:, 1]
+        l1, l2 = self.thigh_length, self.shank_length
+
+        def turned(angle: np.ndarray, px: float, pz: float) -> np.ndarray:
+            c, s = np.cos(angle), np.sin(angle)
+            return np.stack([px * c - pz * s, px * s + pz * c], axis=1)
+
+        def polar(radius: float, angle: float) -> tuple[float, float]:
+            return radius * math.cos(angle), radius * math.sin(angle)
+
+        knee = hip + l1 * np.stack([np.sin(q1), -np.cos(q1)], axis=1)
+        fx, fz = forward_kinematics(q1, q2, l1=l1, l2=l2)
+        foot = hip + np.stack([fx, fz], axis=1)
+        hip_base = hip + np.array(polar(self.hip_cylinder_a, self.hip_cylinder_mount))
+        hx, hz = polar(self.hip_cylinder_b, self.hip_cylinder_mount + self.hip_cylinder_phi0)
+        hip_eye = hip + turned(q1, hx, hz)
+        kx, kz = polar(self.knee_cylinder_a, self.knee_cylinder_mount)
+        knee_base = hip + turned(q1, kx, kz - l1)
+        ex, ez = polar(self.knee_cylinder_b, self.knee_cylinder_mount + self.knee_cylinder_phi0)
+        knee_eye = knee + turned(q1 + q2, ex, ez)
+        return {"hip": hip, "knee": knee, "foot": foot,
+                "hip_cylinder_base": hip_base, "hip_cylinder_eye": hip_eye,
+                "knee_cylinder_base": knee_base, "knee_cylinder_eye": knee_eye}
+
+    def cylinder_forces(self, pressure_a: Any, pressure_b: Any) -> np.ndarray:
+        """Hydraulic forces pA AA - pB AB [N] (positive extending; seal friction left out)."""
+        return (np.asarray(pressure_a, dtype=np.float64) * self.area_a
+                - np.asarray(pressure_b, dtype=np.float64) * self.area_b)
+
+
+class LegSubstepRecorder:
+    """Samples a leg env's physics every ``every`` physics substeps while episodes run.
+
+    The leg env reports its signals once per decision (every 50 ms by default); this records
+    them between decisions too, without changing what the env computes::
+
+        with LegSubstepRecorder(env, every=2) as recorder:   # every 2 x 0.5 ms
+            rollout = run_episode(env, policy)
+        arrays = leg_episode_arrays(rollout, decision_period, substeps=recorder.arrays())
+
+    While installed it shadows three methods on the instances of the env's dm_control
+    ``Environment`` (``reset``, ``step``) and its ``HydraulicLegPhysics`` (``step``): each
+    decision's ``physics.step(n)`` runs as ``n`` calls of ``physics.step(1)`` with a sample after
+    every ``every``-th, the same end-of-episode check after each substep, and the decision's
+    mean supply flow put back (summed in the same order, so the observations, rewards and
+    metrics are bit-identical to an unrecorded rollout: tests check it). Physics steps outside
+    ``Environment.step`` (the settling in the first reset) run untouched. Samples restart at
+    every reset; :meth:`arrays` holds those of the last episode: ``time`` (s since its reset, from
+    MuJoCo's clock), the :data:`LEG_STATE_KEYS` (instantaneous supply flows), ``cylinder_force``
+    (the force applied to MuJoCo, friction included) and ``decision_time`` (the end of each
+    decision: an episode ends at the substep where a rule fires, so the last one is short).
+    """
+
+    def __init__(self, env: Any, every: int = 2) -> None:
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ValueError(f"every={every!r} must be a positive number of physics substeps")
+        self.every = every
+        self.environment = _dm_environment(env)
+        self.physics = self.environment.physics
+        for name in ("cylinders", "stop_check", "reference", "foot_height", "supply_flow"):
+            if not hasattr(self.physics, name):
+                raise TypeError(f"{type(self.physics).__name__} is not the hydraulic leg's physics"
+                                f" (no {name!r})")
+        self._installed = False
+        self._active = False
+        self._originals: tuple[Any, Any, Any] | None = None
+        self._clear(0.0)
+
+    # -- install / remove ------------------------------------------------------------------------
+    def __enter__(self) -> LegSubstepRecorder:
+        self.install()
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.remove()
+
+    def install(self) -> None:
+        if self._installed:
+            return
+        env, physics = self.environment, self.physics
+        self._originals = (env.reset, env.step, physics.step)
+        env.reset, env.step, physics.step = self._reset, self._step, self._physics_step
+        self._installed = True
+
+    def remove(self) -> None:
+        if not self._installed:
+            return
+        for obj, name in ((self.environment, "reset"), (self.environment, "step"),
+                          (self.physics, "step")):
+            obj.__dict__.pop(name, None)
+        self._installed = False
+
+    # -- the shadowing methods ---------------------------------------------------------------------
+    def _reset(self, *args: Any, **kwargs: Any) -> Any:
+        timestep = self._originals[0](*args, **kwargs)
+        self._clear(float(self.physics.data.time))
+        self._sample()
+        return timestep
+
+    def _step(self, action: Any) -> Any:
+        self._active = True
+        try:
+            timestep = self._originals[1](action)
+        finally:
+            self._active = False
+        now = float(self.physics.data.time) - self._t0
+        if not self._samples["time"] or self._samples["time"][-1] != now:
+            self._sample()
+        self._decision_time.append(now)
+        return timestep
+
+    def _physics_step(self, nstep: int = 1) -> None:
+        step = self._originals[2]
+        if not self._active:
+            return step(nstep)
+        physics = self.physics
+        flow_sum = np.zeros(2)
+        done = 0
+        for _ in range(int(nstep)):
+            step(1)
+            if physics.diverged:  # step() flagged it and returned: leave the signals as they are
+                return None
+            flow_sum += physics.supply_flow  # one substep: its own flow, as step(n) sums them
+            done += 1
+            self._count += 1
+            if self._count % self.every == 0:
+                self._sample()
+            if not np.all(np.isfinite(physics.data.qpos)):
+                break
+            if physics.stop_check is not None and physics.stop_check():
+                break
+        physics.supply_flow = flow_sum / max(done, 1)
+        return None
+
+    # -- samples -----------------------------------------------------------------------------------
+    def _clear(self, t0: float) -> None:
+        self._t0 = t0
+        self._count = 0
+        self._samples: dict[str, list[Any]] = {k: [] for k in ("time", *LEG_STATE_KEYS,
+                                                               "cylinder_force")}
+        self._decision_time: list[float] = []
+
+    def _sample(self) -> None:
+        p = self.physics
+        foot = p.foot_position()
+        s = self._samples
+        s["time"].append(float(p.data.time) - self._t0)
+        s["hip_position"].append(p.hip_position())
+        s["joint_angles"].append(p.joint_angles())
+        s["foot_position"].append(np.array([foot[0] - p.start_x, p.foot_height()]))
+        s["reference_position"].append(np.asarray(p.reference()[0], dtype=np.float64))
+        s["cylinder_length"].append(p.cylinder_lengths())
+        s["cylinder_velocity"].append(p.cylinder_velocities())
+        s["pressure_a"].append(np.array(p.cylinders.pressure_a, dtype=np.float64))
+        s["pressure_b"].append(np.array(p.cylinders.pressure_b, dtype=np.float64))
+        s["valve_command"].append(np.array(p.valve_command, dtype=np.float64))
+        s["supply_flow"].append(np.maximum(p.cylinders.supply_flow, 0.0) * _M3S_TO_LPS)
+        s["cylinder_force"].append(p.cylinder_forces())
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The last episode's samples (see the class docstring)."""
+        out = {"time": np.array(self._samples["time"], dtype=np.float64)}
+        for key, values in self._samples.items():
+            if key != "time":
+                out[key] = np.array(values, dtype=np.float64).reshape(-1, 2)
+        out["decision_time"] = np.array(self._decision_time, dtype=np.float64)
+        return out
+
+
+def _dm_environment(env: Any) -> Any:
+    """The dm_control ``Environment`` under a TorchRL env (``TransformedEnv`` / ``DMControlWrapper``)."""
+    from dm_control.rl.control import Environment
+
+    seen = env
+    for _ in range(16):
+        if isinstance(seen, Environment):
+            return seen
+        inner = getattr(seen, "base_env", None)  # TransformedEnv
+        if inner is None or inner is seen:
+            inner = getattr(seen, "_env", None)  # DMControlWrapper
+        if inner is None:
+            break
+        seen = inner
+    raise TypeError(f"{type(env).__name__} does not wrap a dm_control environment")
+
+
+def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
+                        ) -> dict[str, np.ndarray] | None:
+    """Substep samples (:meth:`LegSubstepRecorder.arrays`) of a finished leg episode, by replaying
+    its actions in a fresh env of ``task_cfg`` (a ``TaskConfig``): leg episodes start from the
+    same settled state, so the replay repeats the episode exactly. Returns ``None``, with a
+    ``RuntimeWarning``, when the replay does not reproduce the episode's observations and
+    rewards, or fails (then record at the decision rate).
+    """
+    import torch
+
+    from hydraulic_hop.envs import make_env_from_config
+    from hydraulic_hop.rollouts import run_episode
+
+    actions = episode["action"].reshape(-1, episode["action"].shape[-1]).clone()
+
+    def replay(td: Any) -> Any:
+        k = int(td["step_count"].reshape(-1)[0])
+        return td.set("action", actions[min(k, actions.shape[0] - 1)])
+
+    try:
+        env = make_env_from_config(task_cfg)
+        try:
+            with LegSubstepRecorder(env, every=every) as recorder:
+                again = run_episode(env, replay, max_steps=int(actions.shape[0]))
+        finally:
+            env.close()
+    except Exception as err:  # the recording must not cost the run: fall back, say why
+        warnings.warn(f"replaying the leg episode failed ({type(err).__name__}: {err}); "
+                      "recording it at the decision rate", RuntimeWarning, stacklevel=2)
+        return None
+    keys = [("next", k) for k in ("foot_position", "pressure_a", "pressure_b", "reward")]
+    same = again.shape == episode.shape and all(torch.equal(again[k], episode[k]) for k in keys)
+    if not same:
+        warnings.warn("replaying the leg episode did not reproduce it; recording it at the "
+                      "decision rate", RuntimeWarning, stacklevel=2)
+        return None
+    return recorder.arrays()
+
+
+def leg_episode_arrays(episode: Any, decision_period: float,
+                       substeps: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """The arrays :func:`log_leg_episode` draws, from a leg rollout tensordict (``run_episode``).
+
+    Without ``substeps``: the states (:data:`LEG_STATE_KEYS`, ``(n + 1, 2)``) are the reset
+    observation followed by the ``n`` step observations, at ``time = decision_period * [0, 1,
+    ..., n]``: the env's own decision rate (the last step of an episode may really be shorter:
+    episodes end at the substep where a rule fires). With ``substeps`` (a
+    :meth:`LegSubstepRecorder.arrays` of the same episode) the states are its samples, at their
+    own times. Either way the reward terms (:data:`LEG_REWARD_KEYS`, ``(n,)``) come from the
+    rollout, one per decision, at ``reward_time``.
+    """
+    n = int(episode.shape[-1])
+    nxt = episode["next"]
+
+    def numpy(value: Any) -> np.ndarray:
+        return _to_numpy(value).astype(np.float64)
+
+    if substeps is None:
+        arrays = {"time": float(decision_period) * np.arange(n + 1, dtype=np.float64)}
+        for key, width in LEG_STATE_KEYS.items():
+            first = numpy(episode[key][..., 0, :]).reshape(1, width)
+            arrays[key] = np.concatenate([first, numpy(nxt[key]).reshape(n, width)])
+        arrays["reward_time"] = arrays["time"][1:].copy()
+    else:
+        decisions = np.asarray(substeps["decision_time"], dtype=np.float64)
+        if decisions.shape != (n,):
+            raise ValueError(f"substeps hold {decisions.shape[0]} decisions, the rollout {n}: "
+                             "record the same episode")
+        arrays = {k: np.array(v, dtype=np.float64) for k, v in substeps.items()
+                  if k != "decision_time"}
+        arrays["reward_time"] = decisions
+    for key in LEG_REWARD_KEYS:
+        arrays[key] = numpy(nxt[key]).reshape(n)
+    return arrays
+
+
+def leg_view_eye(episodes: Mapping[str, Any] | Sequence[Mapping[str, Any]],
+                 geometry: LegGeometry | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A side-view camera ``(position, look_target)`` that frames a leg episode (or a list of
+    them: hip, foot, obstacles, ground), for :func:`default_blueprint`'s ``eye``: from -y,
+    slightly above, looking +y."""
+    geo = LegGeometry() if geometry is None else geometry
+    if isinstance(episodes, Mapping):
+        episodes = [episodes]
+    parts = []
+    for episode in episodes:
+        data = _validate_leg_episode(episode)
+        pts = geo.points(data["hip_position"], data["joint_angles"])
+        parts += [pts["hip"], pts["foot"], pts["hip_cylinder_base"], [[pts["hip"][0, 0], 0.0]]]
+    if not parts:
+        raise ValueError("leg_view_eye needs at least one episode")
+    xz = np.concatenate(parts)
+    for x, height, width in geo.obstacles:
+        xz = np.concatenate([xz, [[x - width / 2, height], [x + width / 2, 0.0]]])
+    lo, hi = xz.min(axis=0), xz.max(axis=0)
+    center = 0.5 * (lo + hi)
+    extent = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]) * 1.6, 1.0)
+    distance = 1.1 * extent + 0.4
+    target = np.array([center[0], 0.0, center[1]])
+    return target + np.array([0.0, -distance, 0.12 * distance]), target
+
+
+def log_leg_episode(
+    rec: rr.RecordingStream,
+    episode: Mapping[str, Any],
+    *,
+    prefix: str = "eval",
+    geometry: LegGeometry | None = None,
+    target: Sequence[float] = (),
+    time_offset: float = 0.0,
+    path_period: float = 0.01,
+) -> None:
+    """Draw a hydraulic-leg episode in 3D and plot its signals, on the duration timeline ``sim_time``.
+
+    ``episode`` is what :func:`leg_episode_arrays` returns: ``time`` ``(m,)`` seconds and the
+    :data:`LEG_STATE_KEYS` arrays ``(m, 2)`` at those times (optionally ``cylinder_force``
+    ``(m, 2)`` N; else pA AA - pB AB), ``reward_time`` ``(n,)`` and the :data:`LEG_REWARD_KEYS`
+    arrays ``(n,)`` at those times. ``rec`` may be a :class:`RerunLogger`. ``target`` is the
+    task's ``[h]`` or ``[h, d]`` (drawn as an apex line and a landing mark); ``time_offset`` (s)
+    shifts the episode on ``sim_time`` (to play several back to back); the foot and reference
+    paths are redrawn every ``path_period`` seconds (or every sample, if samples are further
+    apart). A missing key, a wrong shape or a non-finite value raises ``ValueError`` naming it.
+
+    Geometry comes from the logged hip position and joint angles through
+    :meth:`LegGeometry.points` (``kinematics.forward_kinematics``); nothing is exaggerated.
+    Entities (x forward, z up, the leg in the y = 0 plane):
+
+    * ``<prefix>/world``: ``ViewCoordinates.RIGHT_HAND_Z_UP`` (static);
+      ``<prefix>/world/ground`` (box, top at z = 0, over the episode's x range) and
+      ``<prefix>/world/obstacles`` (boxes), static; ``<prefix>/world/target``: the apex target
+      height (line) and, for ``[h, d]``, the landing target on the ground (static).
+    * ``<prefix>/world/leg/rig``: the x carriage (at its fixed height) and the hip assembly
+      (boxes), ``<prefix>/world/leg/slider``: the vertical slide between them;
+      ``<prefix>/world/leg/thigh`` (hip -> knee) and ``<prefix>/world/leg/shank`` (knee -> foot):
+      two-point line strips as thick as the links; ``<prefix>/world/leg/joints``: hip and knee
+      points; ``<prefix>/world/leg/foot``: the foot sphere (a point of the foot's radius).
+    * ``<prefix>/world/leg/hip_cylinder``, ``<prefix>/world/leg/knee_cylinder``: line base ->
+      rod eye between the MJCF sites (drawn ``cylinder_offset_y`` in front of the links),
+      coloured by the cylinder force: red pushing (extending), blue pulling, grey near zero,
+      full colour at supply pressure times the cap area.
+    * ``<prefix>/world/foot_reference``: the planned foot position, hip + ``reference_position``
+      (the quintic's state at that time); ``<prefix>/world/reference_path`` and
+      ``<prefix>/world/foot_path``: the planned and the actual foot paths up to that time.
+    * ``<prefix>/signals/...`` (``rr.Scalars``): ``foot/x``, ``foot/height`` and
+      ``foot_reference/x``, ``foot_reference/height`` (x of the foot centre from the start,
+      height of the foot's lowest point above the ground), ``joint_angle/{hip,knee}`` (rad),
+      ``cylinder_length/{hip,knee}`` (m), ``cylinder_velocity/{hip,knee}`` (m/s),
+      ``pressure/{hip,knee}_{a,b}`` (MPa), ``cylinder_force/{hip,knee}`` (kN),
+      ``valve_command/{hip,knee}``, ``supply_flow/{hip,knee}`` (L/s),
+      ``reward/{height,distance,flow,total}`` (one value per decision).
+
+    Everything goes out with ``rec.send_columns``, so ``rec``'s time cursor is left untouched.
+    """
+    if isinstance(getattr(rec, "experiment", None), rr.RecordingStream):
+        rec = rec.experiment  # a RerunLogger
+    if not isinstance(rec, rr.RecordingStream):
+        raise TypeError(f"rec must be an rr.RecordingStream, got {type(rec).__name__}")
+    prefix = _clean_path(prefix, "prefix")
+    geo = LegGeometry() if geometry is None else geometry
+    data = _validate_leg_episode(episode)
+    t = data["time"] + float(time_offset)
+    n = t.shape[0]
+    states = [_sim_time(t)]
+    decisions = [_sim_time(data["reward_time"] + float(time_offset))]
+    world = f"{prefix}/world"
+    pts = geo.points(data["hip_position"], data["joint_angles"])
+
+    def xyz(xz: np.ndarray, y: float = 0.0) -> np.ndarray:
+        return np.stack([xz[:, 0], np.full(xz.shape[0], y), xz[:, 1]], axis=1)
+
+    # -- static scene
+    rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    xs = np.concatenate([pts["foot"][:, 0], pts["hip_cylinder_base"][:, 0],
+                         [x + s * w / 2 for x, _, w in geo.obstacles for s in (-1, 1)]])
+    x_lo, x_hi = float(xs.min()) - 0.4, float(xs.max()) + 0.4
+    rec.log(f"{world}/ground", rr.Boxes3D(
+        centers=[[(x_lo + x_hi) / 2, 0.0, -0.005]], sizes=[[x_hi - x_lo, 0.6, 0.01]],
+        colors=[[110, 110, 110]], fill_mode="solid"), static=True)
+    if geo.obstacles:
+        rec.log(f"{world}/obstacles", rr.Boxes3D(
+            centers=[[x, 0.0, h / 2] for x, h, _ in geo.obstacles],
+            sizes=[[w, 0.6, h] for _, h, w in geo.obstacles],
+            colors=[[205, 130, 50]], fill_mode="solid"), static=True)
+    target = [float(v) for v in target]
+    if target:
+        x0 = float(pts["foot"][0, 0])
+        strips = [[[x0 - 0.3, 0.0, target[0]], [x0 + 0.3, 0.0, target[0]]]]
+        labels = [f"apex target {target[0]:.2f} m"]
+        if len(target) > 1:
+            xd = x0 + target[1]
+            strips.append([[xd, -0.15, 0.002], [xd, 0.15, 0.002]])
+            labels.append(f"landing target {target[1]:.2f} m")
+        rec.log(f"{world}/target", rr.LineStrips3D(strips, radii=0.004, colors=[[40, 170, 70]],
+                                                   labels=labels), static=True)
+
+    # -- the leg
+    hip, knee, foot = pts["hip"], pts["knee"], pts["foot"]
+    carriage = np.stack([hip[:, 0], np.full(n, geo.carriage_height)], axis=1)
+    rec.log(f"{world}/leg/rig", rr.Boxes3D.from_fields(
+        half_sizes=[geo.carriage_half_size, geo.hip_half_size],
+        colors=[[150, 150, 165], [75, 75, 130]], fill_mode="solid"), static=True)
+    rec.send_columns(f"{world}/leg/rig", indexes=states, columns=rr.Boxes3D.columns(
+        centers=np.stack([xyz(carriage), xyz(hip)], axis=1).reshape(2 * n, 3)).partition(
+        np.full(n, 2)))
+    rec.log(f"{world}/leg/slider", rr.LineStrips3D.from_fields(radii=[0.006],
+                                                               colors=[[150, 150, 165]]),
+            static=True)
+    rec.send_columns(f"{world}/leg/slider", indexes=states, columns=rr.LineStrips3D.columns(
+        strips=np.stack([xyz(carriage), xyz(hip)], axis=1)))
+    for name, a, b, radius, color in (("thigh", hip, knee, geo.thigh_radius, [150, 155, 180]),
+                                      ("shank", knee, foot, geo.shank_radius, [120, 125, 150])):
+        rec.log(f"{world}/leg/{name}", rr.LineStrips3D.from_fields(radii=[radius], colors=[color]),
+                static=True)
+        rec.send_columns(f"{world}/leg/{name}", indexes=states, columns=rr.LineStrips3D.columns(
+            strips=np.stack([xyz(a), xyz(b)], axis=1)))
+    rec.log(f"{world}/leg/joints", rr.Points3D.from_fields(radii=[0.012], colors=[[40, 40, 40]]),
+            static=True)
+    rec.send_columns(f"{world}/leg/joints", indexes=states, columns=rr.Points3D.columns(
+        positions=np.stack([xyz(hip, -0.03), xyz(knee, -0.03)], axis=1).reshape(2 * n, 3)
+    ).partition(np.full(n, 2)))
+    rec.log(f"{world}/leg/foot", rr.Points3D.from_fields(radii=[geo.foot_radius],
+                                                         colors=[[25, 25, 25]]), static=True)
+    rec.send_columns(f"{world}/leg/foot", indexes=states,
+                     columns=rr.Points3D.columns(positions=xyz(foot)))
+
+    forces = data.get("cylinder_force")
+    if forces is None:
+        forces = geo.cylinder_forces(data["pressure_a"], data["pressure_b"])  # (m, 2)
+    scale = geo.supply_pressure * geo.area_a
+    for j, joint in enumerate(_JOINTS):
+        entity = f"{world}/leg/{joint}_cylinder"
+        base = xyz(pts[f"{joint}_cylinder_base"], geo.cylinder_offset_y)
+        eye = xyz(pts[f"{joint}_cylinder_eye"], geo.cylinder_offset_y)
+        rec.log(entity, rr.LineStrips3D.from_fields(radii=[geo.cylinder_radius]), static=True)
+        rec.send_columns(entity, indexes=states, columns=rr.LineStrips3D.columns(
+            strips=np.stack([base, eye], axis=1), colors=force_colors(forces[:, j], scale)))
+
+    # -- planned reference and paths
+    reference = hip + data["reference_position"]
+    rec.log(f"{world}/foot_reference", rr.Points3D.from_fields(radii=[0.012],
+                                                               colors=[[40, 170, 70]]), static=True)
+    rec.send_columns(f"{world}/foot_reference", indexes=states,
+                     columns=rr.Points3D.columns(positions=xyz(reference, -0.01)))
+    rows = _path_rows(data["time"], path_period)
+    path_times = [_sim_time(t[rows])]
+    for name, path, color in (("reference_path", reference, [40, 170, 70]),
+                              ("foot_path", foot, [230, 150, 30])):
+        points = xyz(path, -0.01)[rows]
+        rec.log(f"{world}/{name}", rr.LineStrips3D.from_fields(radii=[0.004], colors=[color]),
+                static=True)
+        rec.send_columns(f"{world}/{name}", indexes=path_times, columns=rr.LineStrips3D.columns(
+            strips=[points[: k + 1] for k in range(rows.size)]))
+
+    # -- time series
+    signals = f"{prefix}/signals"
+    x0 = float(foot[0, 0]) - float(data["foot_position"][0, 0])  # the env's start x
+    reference_height = reference[:, 1] - geo.foot_radius
+    series: list[tuple[str, str, np.ndarray, list[Any]]] = [
+        ("foot/x", "foot x [m]", data["foot_position"][:, 0], states),
+        ("foot/height", "foot height [m]", data["foot_position"][:, 1], states),
+        ("foot_reference/x", "reference x [m]", reference[:, 0] - x0, states),
+        ("foot_reference/height", "reference height [m]", reference_height, states),
+    ]
+    for j, joint in enumerate(_JOINTS):
+        series += [
+            (f"joint_angle/{joint}", f"{joint} angle [rad]", data["joint_angles"][:, j], states),
+            (f"cylinder_length/{joint}", f"{joint} length [m]", data["cylinder_length"][:, j],
+             states),
+            (f"cylinder_velocity/{joint}", f"{joint} velocity [m/s]",
+             data["cylinder_velocity"][:, j], states),
+            (f"pressure/{joint}_a", f"{joint} pA [MPa]", data["pressure_a"][:, j] / 1e6, states),
+            (f"pressure/{joint}_b", f"{joint} pB [MPa]", data["pressure_b"][:, j] / 1e6, states),
+            (f"cylinder_force/{joint}", f"{joint} force [kN]", forces[:, j] / 1e3, states),
+            (f"valve_command/{joint}", f"{joint} valve", data["valve_command"][:, j], states),
+            (f"supply_flow/{joint}", f"{joint} supply flow [L/s]", data["supply_flow"][:, j],
+             states),
+        ]
+    for key in LEG_REWARD_KEYS:
+        name = "total" if key == "reward" else key.removeprefix("reward_")
+        series.append((f"reward/{name}", f"reward {name}", data[key], decisions))
+    for path, label, values, index in series:
+        rec.log(f"{signals}/{path}", rr.SeriesLines(names=label), static=True)
+        rec.send_columns(f"{signals}/{path}", indexes=index,
+                         columns=rr.Scalars.columns(scalars=values))
+
+
+def force_colors(force: Any, scale: float) -> np.ndarray:
+    """RGB ``uint8`` per force: grey at 0, red towards +scale (pushing), blue towards -scale."""
+    f = np.clip(np.asarray(force, dtype=np.float64) / float(scale), -1.0, 1.0)[:, None]
+    grey = np.array([170.0, 170.0, 170.0])
+    red = np.array([220.0, 30.0, 30.0])
+    blue = np.array([30.0, 80.0, 220.0])
+    mix = np.where(f >= 0, grey + f * (red - grey), grey - f * (blue - grey))
+    return np.rint(mix).astype(np.uint8)
+
+
+def _path_rows(time: np.ndarray, period: float) -> np.ndarray:
+    """Indices of the samples at which the paths are redrawn: about every ``period`` s, and the last."""
+    if time.size < 2:
+        return np.arange(time.size)
+    step = max(1, int(round(period / max(float(np.median(np.diff(time))), 1e-12))))
+    rows = np.arange(0, time.size, step)
+    return rows if rows[-1] == time.size - 1 else np.append(rows, time.size - 1)
+
+
+def _sim_time(t: np.ndarray) -> rr.TimeColumn:
+    ns = np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
+    return rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))
+
+
+def _validate_leg_episode(episode: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    if not isinstance(episode, Mapping):
+        raise ValueError(f"episode must be a mapping of arrays, got {type(episode).__name__}")
+    needed = ("time", *LEG_STATE_KEYS, "reward_time", *LEG_REWARD_KEYS)
+    optional = ("cylinder_force",)
+    data: dict[str, np.ndarray] = {}
+    for key in (*needed, *optional):
+        if key not in episode:
+            if key in optional:
+                continue
+            raise ValueError(f"episode is missing key {key!r} (needs {list(needed)})")
+        try:
+            arr = _to_numpy(episode[key]).astype(np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"episode[{key!r}] is not numeric: {err}") from err
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"episode[{key!r}] has non-finite values")
+        data[key] = arr
+    for key in ("time", "reward_time"):
+        if data[key].ndim != 1:
+            raise ValueError(f"episode[{key!r}] must be 1-D, got shape {data[key].shape}")
+    m, n = data["time"].shape[0], data["reward_time"].shape[0]
+    if m < 1:
+        raise ValueError("episode['time'] is empty")
+    for key in (*LEG_STATE_KEYS, *(k for k in optional if k in data)):
+        if data[key].shape != (m, 2):
+            raise ValueError(f"episode[{key!r}] has shape {data[key].shape}, expected ({m}, 2)"
+                             " (one row per entry of episode['time'])")
+    for key in LEG_REWARD_KEYS:
+        if data[key].shape != (n,):
+            raise ValueError(f"episode[{key!r}] has shape {data[key].shape}, expected ({n},)"
+                             " (one value per entry of episode['reward_time'])")
+    return data

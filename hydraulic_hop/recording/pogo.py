@@ -1,0 +1,254 @@
+"""Pogo-stick episodes: :func:`log_pogo_episode` and its :class:`PogoGeometry`.
+
+:func:`log_pogo_episode` draws an episode under ``<prefix>/world/...`` (3D) and plots its signals
+under ``<prefix>/signals/...``, all on the duration timeline ``sim_time``. Everything is sent
+with ``send_columns``: the stream's own time cursor (``set_time``) is neither used nor changed,
+so the ``step`` a training loop left set is not stamped on the episode and ``sim_time`` does not
+leak into later training scalars.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import rerun as rr
+
+from hydraulic_hop.recording._util import SIM_TIMELINE, _clean_path, _to_numpy
+
+
+#: Keys ``log_pogo_episode`` requires, in the order they are checked (``time`` first).
+EPISODE_KEYS: tuple[str, ...] = (
+    "time",
+    "height",
+    "actuator_position",
+    "actuator_velocity",
+    "actuator_acceleration",
+    "power",
+    "cumulative_power",
+    "reward",
+)
+#: Signals plotted under ``<prefix>/signals/<key>``, with the unit shown in the series name.
+SIGNAL_UNITS: dict[str, str] = {
+    "height": "m",
+    "actuator_position": "m",
+    "actuator_velocity": "m/s",
+    "actuator_acceleration": "m/s²",
+    "power": "W",
+    "cumulative_power": "W",
+    "reward": "",
+}
+
+
+@dataclass(frozen=True)
+class PogoGeometry:
+    """Drawing sizes of the pogo stick, metres. Positions come from the episode, not from here.
+
+    The model treats rod and actuator as point masses; only ``stroke`` enters the dynamics.
+    ``from_config`` takes ``rod_length`` and ``stroke`` from a ``PogoConfig``-like object.
+    """
+
+    rod_length: float = 0.5
+    rod_radius: float = 0.008
+    mass_radius: float = 0.03  # half-width (x and y) of the actuator box
+    mass_height: float = 0.04  # full height (z) of the actuator box
+    spring_free_length: float = 0.1  # distance from the foot to the ground at height 0
+    spring_radius: float = 0.015
+    spring_coils: int = 8
+    stroke: float = 0.025  # actuator travel; mid-stroke at the rod's middle
+    ground_size: float = 0.4  # square side of the ground box
+    ground_thickness: float = 0.01
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"PogoGeometry.{f.name}={value!r} must be a positive number")
+        if 2 * self.rod_radius >= self.rod_length:
+            raise ValueError("PogoGeometry.rod_radius must be less than half of rod_length")
+
+    @classmethod
+    def from_config(cls, pogo: Any, **overrides: Any) -> PogoGeometry:
+        """Geometry with ``rod_length`` and ``stroke`` read from ``pogo`` (e.g. ``PogoConfig``)."""
+        values = {k: getattr(pogo, k) for k in ("rod_length", "stroke") if hasattr(pogo, k)}
+        values.update(overrides)
+        return cls(**values)
+
+
+def log_pogo_episode(
+    rec: rr.RecordingStream,
+    episode: Mapping[str, Any],
+    *,
+    prefix: str = "eval",
+    geometry: PogoGeometry | None = None,
+) -> None:
+    """Draw a pogo-stick episode in 3D and plot its signals, on the duration timeline ``sim_time``.
+
+    ``episode`` maps each of :data:`EPISODE_KEYS` to a 1-D array, all of one length: ``time`` (s),
+    ``height`` (foot height x, m; negative = spring compressed), ``actuator_position`` (m from
+    mid-stroke), ``actuator_velocity``, ``actuator_acceleration``, ``power`` (W),
+    ``cumulative_power``, ``reward``. Extra keys are ignored. ``rec`` may also be a
+    :class:`RerunLogger` (its ``experiment`` is used). A missing key, a non-numeric,
+    non-1-D, non-finite or empty array, or a length that differs from ``time``'s raises
+    ``ValueError`` naming the key.
+
+    Entities (z up, metres, true geometry: nothing exaggerated):
+
+    * ``<prefix>/world``: ``ViewCoordinates.RIGHT_HAND_Z_UP`` (static).
+    * ``<prefix>/world/ground``: static box whose top face is the ground, at
+      ``z = -spring_free_length`` (the spring just touches it when ``height == 0``).
+    * ``<prefix>/world/pogo/rod``: capsule spanning ``z = height`` (foot) to ``height + rod_length``.
+    * ``<prefix>/world/pogo/actuator``: box centred at the rod middle + ``actuator_position``.
+    * ``<prefix>/world/pogo/stroke``: two ticks on the rod at mid-stroke +- ``stroke / 2``.
+    * ``<prefix>/world/pogo/spring``: zigzag under the foot, drawn in every step. In flight
+      (``height > 0``) it hangs at its free length below the foot (grey); in contact
+      (``height <= 0``) it spans ground to foot, length ``free_length + height`` (orange).
+    * ``<prefix>/signals/<key>`` for the seven non-time keys: ``rr.Scalars``, one row per step.
+
+    All rows go out with ``rec.send_columns`` (one chunk per entity; shapes, sizes and colours that
+    do not change are logged static), so ``rec``'s time cursor is left untouched. Times are
+    rounded to whole nanoseconds. Logging two episodes under one prefix overlays them on
+    ``sim_time``: give each its own prefix (and a matching :func:`default_blueprint`).
+    """
+    if isinstance(getattr(rec, "experiment", None), rr.RecordingStream):
+        rec = rec.experiment  # a RerunLogger
+    if not isinstance(rec, rr.RecordingStream):
+        raise TypeError(f"rec must be an rr.RecordingStream, got {type(rec).__name__}")
+    prefix = _clean_path(prefix, "prefix")
+    geo = PogoGeometry() if geometry is None else geometry
+    data = _validate_episode(episode)
+    n = data["time"].shape[0]
+    ns = np.rint(data["time"] * 1e9).astype(np.int64)
+    times = [rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))]
+
+    world = f"{prefix}/world"
+    rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+    ground_top = -geo.spring_free_length
+    rec.log(
+        f"{world}/ground",
+        rr.Boxes3D(
+            centers=[[0.0, 0.0, ground_top - geo.ground_thickness / 2]],
+            sizes=[[geo.ground_size, geo.ground_size, geo.ground_thickness]],
+            colors=[[110, 110, 110]],
+            fill_mode="solid",
+        ),
+        static=True,
+    )
+
+    height = data["height"]
+    zeros = np.zeros(n)
+
+    # Rod: a capsule's length is between its cap centres, so it starts one radius above the foot.
+    rod = f"{world}/pogo/rod"
+    rec.log(
+        rod,
+        rr.Capsules3D.from_fields(
+            lengths=[geo.rod_length - 2 * geo.rod_radius],
+            radii=[geo.rod_radius],
+            colors=[[70, 130, 200]],
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        rod,
+        indexes=times,
+        columns=rr.Capsules3D.columns(
+            translations=np.stack([zeros, zeros, height + geo.rod_radius], axis=1)
+        ),
+    )
+
+    mid = height + geo.rod_length / 2
+    actuator = f"{world}/pogo/actuator"
+    rec.log(
+        actuator,
+        rr.Boxes3D.from_fields(
+            half_sizes=[[geo.mass_radius, geo.mass_radius, geo.mass_height / 2]],
+            colors=[[200, 60, 60]],
+            fill_mode="solid",
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        actuator,
+        indexes=times,
+        columns=rr.Boxes3D.columns(
+            centers=np.stack([zeros, zeros, mid + data["actuator_position"]], axis=1)
+        ),
+    )
+
+    # Stroke limits: two horizontal ticks through the rod, moving with it.
+    tick = 1.5 * geo.mass_radius
+    stroke = f"{world}/pogo/stroke"
+    rec.log(stroke, rr.LineStrips3D.from_fields(radii=[0.001], colors=[[40, 40, 40]]), static=True)
+    ticks = np.empty((n, 2, 2, 3))
+    for j, sign in enumerate((-1.0, 1.0)):
+        z = mid + sign * geo.stroke / 2
+        ticks[:, j, 0] = np.stack([zeros - tick, zeros, z], axis=1)
+        ticks[:, j, 1] = np.stack([zeros + tick, zeros, z], axis=1)
+    rec.send_columns(
+        stroke,
+        indexes=times,
+        columns=rr.LineStrips3D.columns(strips=ticks.reshape(2 * n, 2, 3)).partition(np.full(n, 2)),
+    )
+
+    # Spring: bottom on the ground in contact, hanging at free length in flight.
+    contact = height <= 0.0
+    bottom = np.where(contact, ground_top, height - geo.spring_free_length)
+    strips = _zigzag(bottom, height, geo.spring_radius, geo.spring_coils)
+    spring = f"{world}/pogo/spring"
+    rec.log(spring, rr.LineStrips3D.from_fields(radii=[0.0015]), static=True)
+    colors = np.where(contact[:, None], [[240, 140, 20]], [[150, 150, 150]]).astype(np.uint8)
+    rec.send_columns(
+        spring,
+        indexes=times,
+        columns=rr.LineStrips3D.columns(strips=strips, colors=colors),
+    )
+
+    for key, unit in SIGNAL_UNITS.items():
+        path = f"{prefix}/signals/{key}"
+        label = f"{key} [{unit}]" if unit else key
+        rec.log(path, rr.SeriesLines(names=label), static=True)
+        rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=data[key]))
+
+
+def _validate_episode(episode: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    if not isinstance(episode, Mapping):
+        raise ValueError(f"episode must be a mapping of arrays, got {type(episode).__name__}")
+    data: dict[str, np.ndarray] = {}
+    for key in EPISODE_KEYS:
+        if key not in episode:
+            raise ValueError(f"episode is missing key {key!r} (needs {list(EPISODE_KEYS)})")
+        try:
+            arr = _to_numpy(episode[key]).astype(np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"episode[{key!r}] is not numeric: {err}") from err
+        if arr.ndim != 1:
+            raise ValueError(f"episode[{key!r}] must be 1-D, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"episode[{key!r}] has non-finite values")
+        data[key] = arr
+    n = data["time"].shape[0]
+    if n == 0:
+        raise ValueError("episode['time'] is empty")
+    for key in EPISODE_KEYS[1:]:
+        if data[key].shape[0] != n:
+            raise ValueError(
+                f"episode[{key!r}] has length {data[key].shape[0]}, but episode['time'] has {n}"
+            )
+    return data
+
+
+def _zigzag(bottom: np.ndarray, top: np.ndarray, radius: float, coils: int) -> np.ndarray:
+    """``(n, 2 * coils + 2, 3)`` zigzag strips on the z axis from ``bottom`` to ``top``."""
+    # Axis end points, then 2 * coils apexes alternating +-radius in x at the segment middles.
+    frac = np.concatenate([[0.0], (np.arange(2 * coils) + 0.5) / (2 * coils), [1.0]])
+    x = np.concatenate([[0.0], np.tile([radius, -radius], coils), [0.0]])
+    pts = np.zeros((bottom.shape[0], frac.shape[0], 3))
+    pts[:, :, 0] = x
+    pts[:, :, 2] = bottom[:, None] + (top - bottom)[:, None] * frac
+    return pts
