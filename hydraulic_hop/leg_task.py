@@ -25,6 +25,7 @@ from hydraulic_hop.config import LegTaskConfig, TaskConfig
 from hydraulic_hop.divergence import instability_warnings
 from hydraulic_hop.hydraulics import HydraulicCylinders
 from hydraulic_hop.leg import LegPhysics, Obstacle
+from hydraulic_hop.trajectory import QuinticSegment
 
 M3S_TO_LPS = 1000.0  # supply flows are reported in litres per second
 
@@ -34,17 +35,6 @@ def hold_segment(position: np.ndarray) -> np.ndarray:
     coeffs = np.zeros((2, 6))
     coeffs[:, 0] = position
     return coeffs
-
-
-def evaluate_segment(coeffs: np.ndarray, s: float, duration: float
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position, velocity, acceleration (each (2,)) of quintic ``coeffs`` (2, 6) at s = t/T."""
-    s = min(max(s, 0.0), 1.0)  # after the segment's end the reference holds its end state
-    powers = s ** np.arange(6)
-    p = coeffs @ powers
-    v = coeffs[:, 1:] @ (np.arange(1, 6) * powers[:5]) / duration
-    a = coeffs[:, 2:] @ (np.array([2.0, 6.0, 12.0, 20.0]) * powers[:4]) / duration**2
-    return p, v, a
 
 
 class HydraulicLegPhysics(LegPhysics):
@@ -59,21 +49,25 @@ class HydraulicLegPhysics(LegPhysics):
         physics.task_cfg = cfg
         physics.cylinders = HydraulicCylinders(cfg.hydraulics, batch_shape=(2,))
         physics.geometries = (cfg.model.hip_cylinder, cfg.model.knee_cylinder)
-        physics.joint_ranges = tuple(kin.joint_range(g) for g in physics.geometries)
-        physics.segment = hold_segment(physics.foot_position_relative_to_hip())
-        physics.segment_time = 0.0
+        physics.joint_ranges = (cfg.model.hip_range, cfg.model.knee_range)
+        physics.set_segment(hold_segment(physics.foot_position_relative_to_hip()))
         physics.stop_check = None  # set by the task: ends a step early when the episode is over
+        physics.on_substep = None  # optional observer called after every substep (recordings)
         physics.reset_signals()
         return physics
 
     # -- the reference ---------------------------------------------------------------------------
     def set_segment(self, coeffs: np.ndarray) -> None:
+        """Track the quintic with ``coeffs`` (x's k0..k5, then z's: the decoder's layout)."""
         self.segment = np.asarray(coeffs, dtype=np.float64).reshape(2, 6)
+        # After its end the segment holds its end state ("clip").
+        self._quintic = QuinticSegment.from_coefficients(self.segment.T,
+                                                         self.task_cfg.decision_period)
         self.segment_time = 0.0
 
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        T = self.task_cfg.decision_period
-        return evaluate_segment(self.segment, self.segment_time / T, T)
+        """Foot reference position, velocity, acceleration (each (2,)) now."""
+        return self._quintic.evaluate(self.segment_time)
 
     def servo_command(self) -> np.ndarray:
         """Valve commands (2,) that make the cylinders follow the current foot reference."""
@@ -139,6 +133,8 @@ class HydraulicLegPhysics(LegPhysics):
                 self._track_flight()
                 if not np.all(np.isfinite(data.qpos)) or not np.all(np.isfinite(force)):
                     break
+                if self.on_substep is not None:
+                    self.on_substep()
                 if self.stop_check is not None and self.stop_check():
                     break
         if (not np.all(np.isfinite(data.qpos)) or not np.all(np.isfinite(data.qvel))

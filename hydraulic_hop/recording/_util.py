@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import rerun as rr
 
 STEP_TIMELINE = "step"
 SIM_TIMELINE = "sim_time"
@@ -24,3 +25,18 @@ def _to_numpy(data: Any) -> np.ndarray:
     if hasattr(data, "detach"):  # torch.Tensor without importing torch here
         data = data.detach().cpu().numpy()
     return np.asarray(data)
+
+
+def _as_stream(rec: Any) -> rr.RecordingStream:
+    """The recording stream of ``rec``: a stream itself, or a RerunLogger's."""
+    if isinstance(getattr(rec, "experiment", None), rr.RecordingStream):
+        rec = rec.experiment
+    if not isinstance(rec, rr.RecordingStream):
+        raise TypeError(f"rec must be an rr.RecordingStream, got {type(rec).__name__}")
+    return rec
+
+
+def _sim_time(t: np.ndarray) -> rr.TimeColumn:
+    """A ``sim_time`` column of seconds, rounded to whole nanoseconds."""
+    ns = np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
+    return rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))

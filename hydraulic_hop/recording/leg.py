@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from hydraulic_hop.recording._util import SIM_TIMELINE, _clean_path, _to_numpy
+from hydraulic_hop.recording._util import _as_stream, _clean_path, _sim_time, _to_numpy
 
 
 #: Per-sample state keys of a leg episode (see :func:`leg_episode_arrays`): name -> columns.
@@ -155,13 +155,11 @@ class LegSubstepRecorder:
             rollout = run_episode(env, policy)
         arrays = leg_episode_arrays(rollout, decision_period, substeps=recorder.arrays())
 
-    While installed it shadows three methods on the instances of the env's dm_control
-    ``Environment`` (``reset``, ``step``) and its ``HydraulicLegPhysics`` (``step``): each
-    decision's ``physics.step(n)`` runs as ``n`` calls of ``physics.step(1)`` with a sample after
-    every ``every``-th, the same end-of-episode check after each substep, and the decision's
-    mean supply flow put back (summed in the same order, so the observations, rewards and
-    metrics are bit-identical to an unrecorded rollout: tests check it). Physics steps outside
-    ``Environment.step`` (the settling in the first reset) run untouched. Samples restart at
+    While installed it wraps the env's dm_control ``Environment.reset`` / ``step`` (to mark
+    episodes and decisions) and sets ``HydraulicLegPhysics.on_substep``, which the physics calls
+    after every substep: it samples after every ``every``-th one. It only observes, so the
+    observations, rewards and metrics are bit-identical to an unrecorded rollout (tests check
+    it). Substeps outside ``Environment.step`` (the settling in the first reset) are not sampled. Samples restart at
     every reset; :meth:`arrays` holds those of the last episode: ``time`` (s since its reset, from
     MuJoCo's clock), the :data:`LEG_STATE_KEYS` (instantaneous supply flows), ``cylinder_force``
     (the force applied to MuJoCo, friction included) and ``decision_time`` (the end of each
@@ -174,13 +172,13 @@ class LegSubstepRecorder:
         self.every = every
         self.environment = _dm_environment(env)
         self.physics = self.environment.physics
-        for name in ("cylinders", "stop_check", "reference", "foot_height", "supply_flow"):
+        for name in ("cylinders", "on_substep", "reference", "foot_height", "supply_flow"):
             if not hasattr(self.physics, name):
                 raise TypeError(f"{type(self.physics).__name__} is not the hydraulic leg's physics"
                                 f" (no {name!r})")
         self._installed = False
         self._active = False
-        self._originals: tuple[Any, Any, Any] | None = None
+        self._originals: tuple[Any, Any] | None = None
         self._clear(0.0)
 
     # -- install / remove ------------------------------------------------------------------------
@@ -194,17 +192,18 @@ class LegSubstepRecorder:
     def install(self) -> None:
         if self._installed:
             return
-        env, physics = self.environment, self.physics
-        self._originals = (env.reset, env.step, physics.step)
-        env.reset, env.step, physics.step = self._reset, self._step, self._physics_step
+        env = self.environment
+        self._originals = (env.reset, env.step)
+        env.reset, env.step = self._reset, self._step
+        self.physics.on_substep = self._on_substep
         self._installed = True
 
     def remove(self) -> None:
         if not self._installed:
             return
-        for obj, name in ((self.environment, "reset"), (self.environment, "step"),
-                          (self.physics, "step")):
-            obj.__dict__.pop(name, None)
+        for name in ("reset", "step"):
+            self.environment.__dict__.pop(name, None)
+        self.physics.on_substep = None
         self._installed = False
 
     # -- the shadowing methods ---------------------------------------------------------------------
@@ -226,28 +225,11 @@ class LegSubstepRecorder:
         self._decision_time.append(now)
         return timestep
 
-    def _physics_step(self, nstep: int = 1) -> None:
-        step = self._originals[2]
-        if not self._active:
-            return step(nstep)
-        physics = self.physics
-        flow_sum = np.zeros(2)
-        done = 0
-        for _ in range(int(nstep)):
-            step(1)
-            if physics.diverged:  # step() flagged it and returned: leave the signals as they are
-                return None
-            flow_sum += physics.supply_flow  # one substep: its own flow, as step(n) sums them
-            done += 1
+    def _on_substep(self) -> None:
+        if self._active:  # inside Environment.step, not the settling of the first reset
             self._count += 1
             if self._count % self.every == 0:
                 self._sample()
-            if not np.all(np.isfinite(physics.data.qpos)):
-                break
-            if physics.stop_check is not None and physics.stop_check():
-                break
-        physics.supply_flow = flow_sum / max(done, 1)
-        return None
 
     # -- samples -----------------------------------------------------------------------------------
     def _clear(self, t0: float) -> None:
@@ -454,10 +436,7 @@ def log_leg_episode(
 
     Everything goes out with ``rec.send_columns``, so ``rec``'s time cursor is left untouched.
     """
-    if isinstance(getattr(rec, "experiment", None), rr.RecordingStream):
-        rec = rec.experiment  # a RerunLogger
-    if not isinstance(rec, rr.RecordingStream):
-        raise TypeError(f"rec must be an rr.RecordingStream, got {type(rec).__name__}")
+    rec = _as_stream(rec)
     prefix = _clean_path(prefix, "prefix")
     geo = LegGeometry() if geometry is None else geometry
     data = _validate_leg_episode(episode)
@@ -604,11 +583,6 @@ def _path_rows(time: np.ndarray, period: float) -> np.ndarray:
     step = max(1, int(round(period / max(float(np.median(np.diff(time))), 1e-12))))
     rows = np.arange(0, time.size, step)
     return rows if rows[-1] == time.size - 1 else np.append(rows, time.size - 1)
-
-
-def _sim_time(t: np.ndarray) -> rr.TimeColumn:
-    ns = np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
-    return rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))
 
 
 def _validate_leg_episode(episode: Mapping[str, Any]) -> dict[str, np.ndarray]:

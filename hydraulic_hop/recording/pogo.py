@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from hydraulic_hop.recording._util import SIM_TIMELINE, _clean_path, _to_numpy
+from hydraulic_hop.recording._util import _as_stream, _clean_path, _sim_time, _to_numpy
 
 
 #: Keys ``log_pogo_episode`` requires, in the order they are checked (``time`` first).
@@ -114,16 +114,12 @@ def log_pogo_episode(
     rounded to whole nanoseconds. Logging two episodes under one prefix overlays them on
     ``sim_time``: give each its own prefix (and a matching :func:`default_blueprint`).
     """
-    if isinstance(getattr(rec, "experiment", None), rr.RecordingStream):
-        rec = rec.experiment  # a RerunLogger
-    if not isinstance(rec, rr.RecordingStream):
-        raise TypeError(f"rec must be an rr.RecordingStream, got {type(rec).__name__}")
+    rec = _as_stream(rec)
     prefix = _clean_path(prefix, "prefix")
     geo = PogoGeometry() if geometry is None else geometry
     data = _validate_episode(episode)
     n = data["time"].shape[0]
-    ns = np.rint(data["time"] * 1e9).astype(np.int64)
-    times = [rr.TimeColumn(SIM_TIMELINE, duration=ns.astype("timedelta64[ns]"))]
+    times = [_sim_time(data["time"])]
 
     world = f"{prefix}/world"
     rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
