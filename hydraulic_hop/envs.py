@@ -27,6 +27,7 @@ from torchrl.envs import (CatTensors, DMControlWrapper, DoubleToFloat, EnvBase, 
 
 from hydraulic_hop.config import TaskConfig, load_task_config
 from hydraulic_hop.decoder import QuinticActionDecoder
+from hydraulic_hop.leg_task import make_leg_environment
 from hydraulic_hop.pogo import make_pogo_environment
 from hydraulic_hop.rewards import LegJumpReward, pogo_reward_transform
 
@@ -38,8 +39,6 @@ LEG_EXTRA_KEYS = ["context", "reference_position", "reference_velocity"]
 
 def _base_env(cfg: TaskConfig, seed: int | None) -> EnvBase:
     if cfg.system == "leg":
-        from hydraulic_hop.leg_task import make_leg_environment
-
         return DMControlWrapper(make_leg_environment(cfg, seed=seed))
     return DMControlWrapper(make_pogo_environment(cfg.pogo, cfg.jumps, seed=seed))
 

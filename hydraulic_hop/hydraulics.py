@@ -818,7 +818,7 @@ def _simulate_radau(cfg, m, command_fn, n_steps, dt, gravity, fext, x0, v0, load
         raise ValueError("method='radau' simulates one cylinder: use batch_shape=()")
     mass = float(m)
     S, aa, ab = cfg.stroke, cfg.AA, cfg.AB
-    ps, pt, cl, beta = cfg.supply_pressure, cfg.tank_pressure, cfg.leakage, cfg.bulk_modulus
+    ps, cl, beta = cfg.supply_pressure, cfg.leakage, cfg.bulk_modulus
     w, z = cfg.spool_omega, cfg.spool_damping
     c_stop = 2.0 * math.sqrt(k_stop * mass)
     pa0, pb0 = cfg.balanced_pressures(load)

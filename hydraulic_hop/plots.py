@@ -57,15 +57,14 @@ def load_metrics(source: str | Path) -> dict[str, np.ndarray]:
     return {key: np.array([number(row.get(key)) for row in rows]) for key in rows[0]}
 
 
-def _title(csv_path: Path, leg: bool) -> str:
+def _title(csv_path: Path) -> str:
     summary_path = csv_path.with_name("metrics.json")
     try:
         summary = json.loads(summary_path.read_text())
     except (OSError, ValueError):
         return csv_path.parent.name
-    # task.reward.kind is the pogo's reward; the leg's terms are paper A's whatever it says.
-    keys = ("task",) if leg else ("task", "reward")
-    parts = [str(summary.get(k)) for k in keys if summary.get(k)]
+    # "reward" (task.reward.kind) is only in pogo summaries; the leg's terms are paper A's.
+    parts = [str(summary.get(k)) for k in ("task", "reward") if summary.get(k)]
     if "seed" in summary:
         parts.append(f"seed {summary['seed']}")
     return ", ".join(parts) or csv_path.parent.name
@@ -102,7 +101,7 @@ def write_learning_curve(source: str | Path, out: str | Path | None = None, *,
     _plot(ax_ret, frames, m.get("train_return", frames * np.nan), "training return (mean)",
           lw=1.2, alpha=0.8)
     ax_ret.set_ylabel("return")
-    ax_ret.set_title(title or _title(csv_path, leg))
+    ax_ret.set_title(title or _title(csv_path))
 
     if leg:
         names = {"eval_sum_reward_height": "height term R1 / R1*",

@@ -151,8 +151,10 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     frames = episodes = 0
     train_returns: list[float] = []
     losses: dict[str, list[float]] = {"loss_critic": [], "loss_actor": []}
-    summary: dict[str, Any] = {"task": cfg.task.name, "reward": cfg.task.reward.kind,
-                               "seed": cfg.seed, "total_frames": algo.total_frames}
+    summary: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed,
+                               "total_frames": algo.total_frames}
+    if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
+        summary["reward"] = cfg.task.reward.kind
     next_eval = 0
     last_episode = None
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,14 +25,9 @@ TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100,
 
 
 @pytest.fixture(scope="module")
-def pogo_run(tmp_path_factory):
-    from hydraulic_hop.train import run_training
-
+def pogo_run(tmp_path_factory, train_pogo):
     run_dir = tmp_path_factory.mktemp("pogo_run")
-    cfg = TrainConfig(task=load_task_config("pogo_single"), algo=AlgoConfig(**TINY),
-                      logger=LoggerConfig(), seed=3, progress=False)
-    summary = run_training(cfg, run_dir)
-    return run_dir, summary
+    return run_dir, train_pogo(run_dir, seed=3, **TINY)
 
 
 @pytest.fixture(scope="module")

@@ -8,15 +8,20 @@ from torchrl.envs.utils import check_env_specs, step_mdp
 from hydraulic_hop import make_env
 from hydraulic_hop.config import ConfigError, ScriptedJumpConfig, load_task_config
 from hydraulic_hop.decoder import QuinticActionDecoder
-from hydraulic_hop.leg_task import evaluate_segment, hold_segment
+from hydraulic_hop.leg_task import hold_segment
 from hydraulic_hop.rollouts import leg_episode_metrics
 from hydraulic_hop.scripted import scripted_policy_for
-from hydraulic_hop.trajectory import minimum_jerk_blend
+from hydraulic_hop.trajectory import QuinticSegment, minimum_jerk_blend
 
 LEG_TASKS = ["leg_jump", "leg_distance", "leg_obstacles"]
 # Scripted jumps (measured, see the closing note of the leg issue): a high one and a far one.
 HIGH_JUMP = ScriptedJumpConfig(push_x=-0.2)
 FAR_JUMP = ScriptedJumpConfig(push_x=-0.4, push_time=0.3, landing_x=0.4)
+
+
+def evaluate_segment(coeffs, s, duration):
+    """(p, v, a) of the decoder's 12 coefficients, as (2, 6), at s = t / T."""
+    return QuinticSegment.from_coefficients(coeffs.T, duration).evaluate(s * duration)
 
 
 def physics_of(env):

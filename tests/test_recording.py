@@ -509,7 +509,7 @@ def test_leg_episode_round_trip(tmp_path, leg_episode):
 
     (t1, q1), (t2, q2) = rec["series"][joints[0]], rec["series"][joints[1]]
     m = arrays["time"].size
-    assert q1.size == q2.size == m and np.allclose(t1, arrays["time"])
+    assert q1.size == q2.size == m and np.allclose(t1, arrays["time"]) and np.allclose(t2, t1)
     thigh = _strip_points(path, "eval/world/leg/thigh")
     shank = _strip_points(path, "eval/world/leg/shank")
     assert thigh.shape == shank.shape == (m, 2, 3)

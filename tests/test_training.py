@@ -13,10 +13,9 @@ from omegaconf import OmegaConf
 
 from hydraulic_hop import make_env
 from hydraulic_hop.checkpoint import CheckpointError, load_checkpoint
-from hydraulic_hop.config import AlgoConfig, LoggerConfig, TrainConfig, load_task_config
+from hydraulic_hop.config import AlgoConfig
 from hydraulic_hop.recording import read_recording
 from hydraulic_hop.rollouts import pogo_episode_metrics, run_episode
-from hydraulic_hop.train import run_training
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -27,12 +26,9 @@ SHORT_RUN = dict(total_frames=3000, init_random_frames=1000, eval_every_frames=1
 
 
 @pytest.fixture(scope="module")
-def short_run(tmp_path_factory):
+def short_run(tmp_path_factory, train_pogo):
     run_dir = tmp_path_factory.mktemp("run")
-    cfg = TrainConfig(task=load_task_config("pogo_single"), algo=AlgoConfig(**SHORT_RUN),
-                      logger=LoggerConfig(), seed=0, progress=False)
-    summary = run_training(cfg, run_dir)
-    return run_dir, summary
+    return run_dir, train_pogo(run_dir, seed=0, **SHORT_RUN)
 
 
 def random_policy_return(episodes: int = 20, seed: int = 0) -> float:
@@ -162,12 +158,9 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
     assert len(rec["series"]["train/eval_return"][1]) >= 3
 
 
-def test_csv_logger_writes_torchrl_scalars(tmp_path):
-    cfg = TrainConfig(task=load_task_config("pogo_single"),
-                      algo=AlgoConfig(total_frames=200, init_random_frames=100,
-                                      eval_every_frames=100, hidden_sizes=[16]),
-                      logger=LoggerConfig(kind="csv"), seed=0, progress=False)
-    summary = run_training(cfg, tmp_path)
+def test_csv_logger_writes_torchrl_scalars(tmp_path, train_pogo):
+    summary = train_pogo(tmp_path, logger="csv", total_frames=200, init_random_frames=100,
+                         eval_every_frames=100, hidden_sizes=[16])
     rows = (tmp_path / "pogo_single" / "scalars" / "eval_return.csv").read_text().splitlines()
     assert len(rows) == 3  # evaluations at 0, 100 and 200 frames
     assert float(rows[-1].split(",")[-1]) == pytest.approx(summary["last_eval_return"])
