@@ -155,6 +155,11 @@ class LegTaskConfig:
     k1_star: float = -2.0
     height_term: str = "delta"  # "delta": R1 (leg_jump, leg_distance); "absolute": R1*
     use_distance_term: bool = False  # R2
+    # Paper A's R1 + R2 telescope to 0 height reward for a landed jump but pay k1 (h + 0.05) for
+    # triggering the overshoot reset (rewards.LegJumpReward). Both off is paper A as printed.
+    close_shaping: bool = False  # at the episode's end R1, R2 pay -(k1 z + k2 x): pure shaping
+    goal_weight: float = 0.0  # <= 0, per m of |apex - h| (+ |x_end - d|), paid at the end
+    overshoot_penalty: float = 0.0  # <= 0, paid when the overshoot reset ends the episode
     overshoot_margin: float = 0.05  # m, paper A's reset rule z > h + 0.05 (x > d + 0.05)
     success_tolerance: float = 0.05  # m, apex and landing within this of the target
     takeoff_height: float = 0.005  # m of foot clearance that counts as leaving the ground
@@ -182,6 +187,12 @@ class LegTaskConfig:
             raise ConfigError(f"task.leg.action_low={self.action_low} and task.leg.action_high="
                               f"{self.action_high} must be 4 values each with low < high")
         check_choice("task.leg.height_term", self.height_term, ("delta", "absolute"))
+        check_range("task.leg.goal_weight", self.goal_weight, -1e3, 0.0)
+        check_range("task.leg.overshoot_penalty", self.overshoot_penalty, -1e3, 0.0)
+        if ((self.close_shaping or self.goal_weight or self.overshoot_penalty)
+                and self.height_term != "delta"):
+            raise ConfigError("task.leg.close_shaping, goal_weight and overshoot_penalty need "
+                              f"height_term='delta', not {self.height_term!r}")
         for name in ("overshoot_margin", "success_tolerance", "takeoff_height"):
             check_range(f"task.leg.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
         for i, box in enumerate(self.obstacles):

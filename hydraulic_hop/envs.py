@@ -3,7 +3,7 @@
 Transform stack for the leg tasks (DESIGN 3, 5), in order:
   QuinticActionDecoder     the policy's [-1, 1]^4 action -> the quintic segment the env tracks
   DoubleToFloat            float64 signals -> float32 (the decoder re-reads them in float64)
-  LegJumpReward            paper A's R1 (or R1*) + R2 + R3, each term also in the tensordict
+  LegJumpReward            paper A's R1 (or R1*) + R2 + R3 [+ goal term], each in the tensordict
   CatTensors               S = foot position, velocity, cylinder velocities [+ task context +
                            reference position and velocity, unless task.leg.bare_state]
   ObservationNorm          / the configured position and velocity scales
@@ -52,7 +52,11 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
                   if spec.dtype == torch.float64]
     env.append_transform(DoubleToFloat(in_keys=float_keys + ["reward"]))
     env.append_transform(LegJumpReward(leg.k1, leg.k2, leg.k3, leg.k1_star, leg.height_term,
-                                       leg.use_distance_term))
+                                       leg.use_distance_term, target=cfg.target,
+                                       close_shaping=leg.close_shaping,
+                                       goal_weight=leg.goal_weight,
+                                       overshoot_penalty=leg.overshoot_penalty,
+                                       overshoot_margin=leg.overshoot_margin))
     keys = LEG_STATE_KEYS + ([] if leg.bare_state else LEG_EXTRA_KEYS)
     sizes = {k: env.observation_spec[k].shape[-1] for k in keys}
     unit = {"foot_position": leg.position_scale, "foot_velocity": leg.velocity_scale,

@@ -106,7 +106,8 @@ def write_learning_curve(source: str | Path, out: str | Path | None = None, *,
     if leg:
         names = {"eval_sum_reward_height": "height term R1 / R1*",
                  "eval_sum_reward_distance": "distance term R2",
-                 "eval_sum_reward_flow": "flow term R3"}
+                 "eval_sum_reward_flow": "flow term R3",
+                 "eval_sum_reward_goal": "goal term (miss at the end)"}
         for key in terms:
             _plot(ax_mid, frames, m[key], names.get(key, key.removeprefix("eval_sum_")),
                   marker=".", lw=1.2)

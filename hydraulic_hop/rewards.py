@@ -72,23 +72,50 @@ def pogo_reward_transform(cfg: RewardConfig) -> NormalizedReward:
                                 cfg.clip_high)
 
 
-LEG_REWARD_TERMS = ("reward_height", "reward_distance", "reward_flow")
+LEG_REWARD_TERMS = ("reward_height", "reward_distance", "reward_flow", "reward_goal")
 
 
 class LegJumpReward(Transform):
-    """Paper A's reward R = R1 + R2 + R3, each term also written to the tensordict on its own.
+    """Paper A's reward R = R1 + R2 + R3 (+ the goal term below), each term also written to the
+    tensordict on its own.
 
     R1 = k1 (z_t - z_{t-1}) (``height_term="delta"``) or R1* = k1* z_t (``"absolute"``, the
     obstacle course); R2 = k2 (x_t - x_{t-1}) when ``use_distance``; R3 = k3 (q1 + q2) with q the
     two cylinders' supply flows in L/s, averaged over the decision period. z and x are the foot's
     height above the ground and distance from its start.
+
+    As printed, R1 and R2 sum over an episode to k1 (z_end - z_0) + k2 (x_end - x_0): 0 in height
+    for any jump that lands, while paper A's overshoot reset ends an episode in mid-air with
+    k1 (h + 0.05) banked, so the overshoot beats every landed jump and TD3 learns to trigger it.
+    Two switches turn them into a goal-directed reward (both off reproduces paper A):
+      ``close_shaping``  at the episode's end R1 and R2 also pay -(k1 z_end + k2 x_end), which
+                         makes them potential-based shaping (Ng et al. 1999): they still reward
+                         rising and advancing step by step, but their episode sum is a constant;
+      ``goal_weight``    at the episode's end ``reward_goal`` = goal_weight (|apex - h| [+ |x_end - d|
+                         with the distance term]), the miss in metres that defines success;
+                         an episode ended by the overshoot reset (apex > h + margin or
+                         x_end > d + margin) also pays ``overshoot_penalty``: its miss is only
+                         a lower bound of the jump's, which had not landed yet.
     """
 
     def __init__(self, k1: float, k2: float, k3: float, k1_star: float, height_term: str,
-                 use_distance: bool):
+                 use_distance: bool, target: list[float] | tuple[float, ...] = (),
+                 close_shaping: bool = False, goal_weight: float = 0.0,
+                 overshoot_penalty: float = 0.0, overshoot_margin: float = 0.05):
         super().__init__(in_keys=["foot_position", "supply_flow"], out_keys=["reward"])
         self.k1, self.k2, self.k3, self.k1_star = k1, k2, k3, k1_star
         self.height_term, self.use_distance = height_term, use_distance
+        self.close_shaping, self.goal_weight = close_shaping, goal_weight
+        self.overshoot_penalty, self.overshoot_margin = overshoot_penalty, overshoot_margin
+        needed = 2 if use_distance else 1
+        if (close_shaping or goal_weight) and height_term != "delta":
+            raise ValueError("close_shaping and goal_weight apply to R1 = k1 dz (height_term="
+                             f"'delta'), not to height_term={height_term!r}")
+        if (goal_weight or overshoot_penalty) and len(target) < needed:
+            raise ValueError(f"goal_weight={goal_weight} and overshoot_penalty="
+                             f"{overshoot_penalty} need a target of {needed} values, "
+                             f"got {list(target)}")
+        self.target = [float(t) for t in target]
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         before, after = tensordict["foot_position"], next_tensordict["foot_position"]
@@ -100,10 +127,27 @@ class LegJumpReward(Transform):
         if not self.use_distance:
             r_distance = torch.zeros_like(r_distance)
         r_flow = self.k3 * next_tensordict["supply_flow"].sum(-1, keepdim=True)
+        r_goal = torch.zeros_like(r_flow)
+        if self.close_shaping or self.goal_weight or self.overshoot_penalty:
+            ended = next_tensordict["done"].to(r_flow.dtype)
+            if self.close_shaping:
+                r_height = r_height - ended * self.k1 * after[..., 1:]
+                if self.use_distance:
+                    r_distance = r_distance - ended * self.k2 * after[..., :1]
+            if self.goal_weight:
+                miss = (next_tensordict["apex"] - self.target[0]).abs()
+                if self.use_distance:
+                    miss = miss + (after[..., :1] - self.target[1]).abs()
+                r_goal = ended * self.goal_weight * miss
+            if self.overshoot_penalty:
+                over = next_tensordict["apex"] > self.target[0] + self.overshoot_margin
+                if self.use_distance:
+                    over = over | (after[..., :1] > self.target[1] + self.overshoot_margin)
+                r_goal = r_goal + ended * over.to(r_goal.dtype) * self.overshoot_penalty
         reward = next_tensordict["reward"]
-        for key, term in zip(LEG_REWARD_TERMS, (r_height, r_distance, r_flow)):
+        for key, term in zip(LEG_REWARD_TERMS, (r_height, r_distance, r_flow, r_goal)):
             next_tensordict.set(key, term.to(reward.dtype))
-        next_tensordict.set("reward", (r_height + r_distance + r_flow).to(reward.dtype))
+        next_tensordict.set("reward", (r_height + r_distance + r_flow + r_goal).to(reward.dtype))
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:

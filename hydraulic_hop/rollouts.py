@@ -8,6 +8,8 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from hydraulic_hop.rewards import LEG_REWARD_TERMS
+
 
 def max_episode_steps(task_cfg) -> int:
     return task_cfg.leg.max_decisions if task_cfg.system == "leg" else task_cfg.pogo.max_steps
@@ -55,8 +57,7 @@ def leg_episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:
         "hydraulic_energy_j": float(nxt["hydraulic_energy"][-1]),
         "peak_pressure_mpa": float(nxt["peak_pressure"].max()) / 1e6,
         "collided": float(nxt["collided"][-1]),
-        **{f"sum_{k}": float(nxt[k].sum()) for k in ("reward_height", "reward_distance",
-                                                      "reward_flow")},
+        **{f"sum_{k}": float(nxt[k].sum()) for k in LEG_REWARD_TERMS},
     }
 
 

@@ -3,11 +3,13 @@
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs, step_mdp
 
 from hydraulic_hop import make_env
 from hydraulic_hop.config import ConfigError, ScriptedJumpConfig, load_task_config
 from hydraulic_hop.decoder import QuinticActionDecoder
+from hydraulic_hop.rewards import LegJumpReward
 from hydraulic_hop.leg_task import hold_segment
 from hydraulic_hop.rollouts import leg_episode_metrics
 from hydraulic_hop.scripted import scripted_policy_for
@@ -102,7 +104,8 @@ def test_tracked_reference_is_c2_continuous_across_decisions():
 
 
 def test_reward_terms_are_papers_and_sum_to_the_reward():
-    env = make_env("leg_distance", seed=0, target=[2.0, 3.0])
+    env = make_env("leg_distance", seed=0, target=[2.0, 3.0],
+                   leg={"close_shaping": False, "goal_weight": 0.0})  # paper A as printed
     td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
     nxt, leg = td["next"], env.task_config.leg
     dz = nxt["foot_position"][:, 1:] - td["foot_position"][:, 1:]
@@ -112,7 +115,65 @@ def test_reward_terms_are_papers_and_sum_to_the_reward():
     torch.testing.assert_close(nxt["reward_flow"], leg.k3 * nxt["supply_flow"].sum(-1, True))
     torch.testing.assert_close(nxt["reward"], nxt["reward_height"] + nxt["reward_distance"]
                                + nxt["reward_flow"])
+    assert (nxt["reward_goal"] == 0).all()
     assert (nxt["reward_flow"] < 0).all()  # the pump delivered flow in every decision
+
+
+# The far jump (apex 0.88 m, landing 1.93 m) lands inside (0.85, 1.9)'s tolerance and is reset
+# by the overshoot rule at z = 0.75 m for (0.7, 1.5).
+@pytest.mark.parametrize("target,lands", [([0.85, 1.9], True), ([0.7, 1.5], False)])
+def test_goal_directed_reward_closes_the_shaping_and_pays_the_miss(target, lands):
+    env = make_env("leg_distance", seed=0, target=target)  # the task's default variant
+    leg = env.task_config.leg
+    assert leg.close_shaping and leg.goal_weight < 0
+    td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
+    nxt = td["next"]
+    assert physics_of(env).landed == lands and bool(nxt["done"][-1])
+    # R1 and R2 telescope to minus the start state's potential: nothing is banked by the jump.
+    start = td["foot_position"][0]
+    assert nxt["reward_height"].sum().item() == pytest.approx(-leg.k1 * start[1].item(), abs=1e-4)
+    assert nxt["reward_distance"].sum().item() == pytest.approx(-leg.k2 * start[0].item(),
+                                                                abs=1e-4)
+    # The goal term is paid once, at the end: goal_weight x the miss in apex and landing.
+    assert (nxt["reward_goal"][:-1] == 0).all()
+    end = nxt["foot_position"][-1]
+    miss = abs(nxt["apex"][-1].item() - target[0]) + abs(end[0].item() - target[1])
+    if lands:  # the episode ends at the landing substep: the end is the landing point
+        assert end[0].item() == pytest.approx(leg_episode_metrics(td, env.task_config)
+                                              ["landing_x"], abs=1e-6)
+    penalty = 0.0 if lands else leg.overshoot_penalty  # the reset, not a landing, ended it
+    assert leg.overshoot_penalty < 0
+    assert nxt["reward_goal"][-1].item() == pytest.approx(leg.goal_weight * miss + penalty,
+                                                          rel=1e-4)
+
+
+def _episode_return(reward: LegJumpReward, heights, distances) -> float:
+    """Return of a foot path (no flow) under ``reward``; the last point ends the episode."""
+    total = 0.0
+    for i in range(1, len(heights)):
+        before = TensorDict({"foot_position": torch.tensor([distances[i - 1], heights[i - 1]])})
+        after = TensorDict({"foot_position": torch.tensor([distances[i], heights[i]]),
+                            "supply_flow": torch.zeros(2), "reward": torch.zeros(1),
+                            "apex": torch.tensor([max(heights[: i + 1])]),
+                            "done": torch.tensor([i == len(heights) - 1])})
+        total += reward._step(before, after)["reward"].item()
+    return total
+
+
+def test_papers_printed_reward_prefers_the_overshoot_the_variant_the_landed_jump():
+    h, d = 0.5, 1.0
+    s = np.linspace(0.0, 1.0, 41)
+    landed = (4 * h * s * (1 - s), d * s)  # a parabola through the target apex, landing at d
+    # A steeper jump that passes h + 0.05 early and is reset there (paper A's rule).
+    rising = s[s <= 0.3]
+    overshoot = (4 * 0.9 * rising * (1 - rising), 0.5 * rising / rising[-1])
+    assert overshoot[0][-1] > h + 0.05 and overshoot[1][-1] < d
+    printed = LegJumpReward(10.0, 10.0, -0.5, -2.0, "delta", True)
+    variant = LegJumpReward(10.0, 10.0, -0.5, -2.0, "delta", True, target=[h, d],
+                            close_shaping=True, goal_weight=-10.0, overshoot_penalty=-2.0)
+    assert _episode_return(printed, *overshoot) > _episode_return(printed, *landed) + 1.0
+    assert _episode_return(variant, *landed) == pytest.approx(0.0, abs=1e-6)
+    assert _episode_return(variant, *overshoot) < -5.0 - 2.0
 
 
 def test_feasibility_high_jump():
@@ -190,6 +251,9 @@ def test_obstacle_context_is_next_box():
     ("leg_jump", {"leg": {"servo": {"position_gain": -1.0}}}, "position_gain"),
     ("leg_jump", {"leg": {"decision_period": 0.0503}}, "decision_period"),
     ("leg_jump", {"leg": {"hydraulics": {"bore": -0.01}}}, "bore"),
+    ("leg_jump", {"leg": {"goal_weight": 10.0}}, r"task\.leg\.goal_weight=10\.0"),
+    ("leg_distance", {"leg": {"overshoot_penalty": 1.0}}, "overshoot_penalty"),
+    ("leg_obstacles", {"leg": {"close_shaping": True}}, "close_shaping"),
 ])
 def test_bad_leg_config_values_name_themselves(task, overrides, name):
     with pytest.raises(ConfigError, match=name):

@@ -460,6 +460,8 @@ def test_leg_episode_arrays_at_the_decision_rate(leg_episode):
         assert arrays[key].shape == (n + 1, 2), key
         np.testing.assert_array_equal(arrays[key][0], ep[key][0].double().numpy())
         np.testing.assert_array_equal(arrays[key][1:], ep["next", key].double().numpy())
+    from hydraulic_hop.rewards import LEG_REWARD_TERMS
+    assert LEG_REWARD_KEYS == (*LEG_REWARD_TERMS, "reward")  # every term the env writes
     for key in LEG_REWARD_KEYS:
         np.testing.assert_array_equal(arrays[key], ep["next", key].reshape(-1).double().numpy())
     with pytest.raises(ValueError, match="decisions"):

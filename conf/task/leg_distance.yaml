@@ -7,3 +7,9 @@ presets: {h0.5_d1.0: [0.5, 1.0], h0.6_d1.2: [0.6, 1.2], h0.7_d1.4: [0.7, 1.4]}
 leg:
   height_term: delta
   use_distance_term: true
+  # Paper A's R1 (+ R2) as printed reward the overshoot reset over any landed jump; closed as
+  # potential-based shaping plus a miss-at-the-end goal term they are goal-directed (README,
+  # "Leg rewards"). close_shaping=false goal_weight=0 overshoot_penalty=0 is paper A as printed.
+  close_shaping: true
+  goal_weight: -10.0
+  overshoot_penalty: -2.0

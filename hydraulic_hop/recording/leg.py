@@ -37,7 +37,9 @@ LEG_STATE_KEYS: dict[str, int] = {
     "supply_flow": 2,  # L/s (decision rate: mean over the last decision period)
 }
 #: Per-decision keys (one value per step, at ``reward_time``): reward terms and their sum.
-LEG_REWARD_KEYS: tuple[str, ...] = ("reward_height", "reward_distance", "reward_flow", "reward")
+# rewards.LEG_REWARD_TERMS and their sum, spelled out: importing rewards.py would pull in torchrl.
+LEG_REWARD_KEYS: tuple[str, ...] = ("reward_height", "reward_distance", "reward_flow",
+                                    "reward_goal", "reward")
 _JOINTS = ("hip", "knee")
 _M3S_TO_LPS = 1000.0  # the leg env reports supply flows in litres per second
 
