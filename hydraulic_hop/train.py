@@ -18,7 +18,7 @@ import os
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import hydra
 import numpy as np
@@ -123,8 +123,15 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     return summary
 
 
-def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
-    """Train TD3 as configured; returns the summary that is also written to metrics.json."""
+def run_training(cfg: TrainConfig, run_dir: str | Path, *,
+                 should_stop: Callable[[dict[str, float]], bool] | None = None
+                 ) -> dict[str, Any]:
+    """Train TD3 as configured; returns the summary that is also written to metrics.json.
+
+    ``should_stop(row)``, if given, is called with each evaluation's metrics row (frames,
+    wall_time_s, eval_return, ...; the one metrics.csv gets) right after it is written; True
+    ends training there (``summary["stopped_early"]``), e.g. at a target return
+    (hydraulic_hop.bench_training)."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     algo = cfg.algo
@@ -158,7 +165,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     next_eval = 0
     last_episode = None
 
-    def evaluate_and_save() -> None:
+    def evaluate_and_save() -> bool:
+        """Evaluate, log, checkpoint; True when ``should_stop`` asks to end training."""
         nonlocal last_episode
         result, last_episode = _evaluate(eval_env, agent.actor, algo.eval_episodes)
         row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
@@ -184,13 +192,15 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
             v.clear()
         bar.set_postfix(eval_return=f"{row['eval_return']:.3f}",
                         apex_mm=f"{1e3 * row['eval_apex']:.1f}")
+        return should_stop is not None and bool(should_stop(row))
 
     bar = tqdm(total=algo.total_frames, desc=f"TD3 {cfg.task.name}", unit="frame",
                disable=not cfg.progress, dynamic_ncols=True)
     try:
-        evaluate_and_save()  # the untrained policy: the start of the learning curve
+        # The untrained policy: the start of the learning curve.
+        stop = summary["stopped_early"] = evaluate_and_save()
         next_eval = algo.eval_every_frames
-        for data in collector:
+        for data in ([] if stop else collector):
             data = data.reshape(-1)
             buffer.extend(data)
             frames += data.numel()
@@ -203,8 +213,10 @@ def run_training(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
                         losses[key].append(value)
             bar.update(data.numel())
             if frames >= next_eval:
-                evaluate_and_save()
                 next_eval += algo.eval_every_frames
+                if evaluate_and_save():
+                    summary["stopped_early"] = True
+                    break
         if not metrics.rows or metrics.rows[-1]["frames"] != frames:
             evaluate_and_save()
     finally:
