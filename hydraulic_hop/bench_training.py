@@ -1,7 +1,7 @@
 """Training race: wall time to a target evaluation return, this project's TD3 vs SB3's TD3.
 
 ``python -m hydraulic_hop.bench_training [target=1.5] [max_frames=10000] [seed=0]
-[task=pogo_single] [penalty=0.0]`` (needs the ``bench`` extra: ``pip install -e ".[bench]"``)
+[task=pogo_single] [penalty=0.01]`` (needs the ``bench`` extra: ``pip install -e ".[bench]"``)
 prints a small table and writes the figures to outputs/bench/training_race_<date-time>.json.
 
 Both sides train on the same env: the project through ``train.run_training`` on the TorchRL env,
@@ -21,9 +21,8 @@ by default) and are mapped one to one onto SB3's TD3:
                           at every evaluation (SB3 trains only when num_timesteps > learning_starts)
   frames_per_batch, updates_per_batch -> train_freq (steps), gradient_steps
   buffer_size          -> min(buffer_size, max_frames), as run_training sizes its storage
-  actor_preactivation_penalty: SB3's TD3 has no such term, so the race sets it to 0 on the
-                          project side by default (``penalty=`` to change; then the algorithms
-                          differ and the race says so in its JSON).
+  actor_preactivation_penalty -> the same w * mean(pre-tanh^2) term on SB3's actor, added by
+                          a gradient hook (``ProjectTD3``); ``penalty=0`` races plain TD3
 
 Evaluation protocol, identical: the deterministic actor (no exploration noise), ``eval_episodes``
 episodes on a separate env seeded ``seed + 10000``, at frame 0 and every ``eval_every_frames``
@@ -60,13 +59,11 @@ EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.train
 
 
 def race_algo_config(algo: str = "td3", **overrides: Any) -> AlgoConfig:
-    """``conf/algo/<algo>.yaml`` as an ``AlgoConfig``, with ``overrides``; the pre-activation
-    penalty defaults to 0 (SB3's TD3 has none)."""
+    """``conf/algo/<algo>.yaml`` as an ``AlgoConfig``, with ``overrides``."""
     path = CONF_DIR / "algo" / f"{algo}.yaml"
     if not path.is_file():
         raise ConfigError(f"unknown algo config {algo!r} ({path})")
-    node = OmegaConf.merge(OmegaConf.structured(AlgoConfig), OmegaConf.load(path),
-                           {"actor_preactivation_penalty": 0.0}, overrides)
+    node = OmegaConf.merge(OmegaConf.structured(AlgoConfig), OmegaConf.load(path), overrides)
     cfg: AlgoConfig = OmegaConf.to_object(node)
     if cfg.name != "td3":
         raise ConfigError(f"the race needs a td3 algo config, not {algo!r}")
@@ -126,21 +123,37 @@ def run_project(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
 def _sb3_td3_class():
     from stable_baselines3 import TD3
 
-    class TwoLearningRateTD3(TD3):
-        """SB3's TD3 with the actor's and the critics' learning rates set apart."""
+    class ProjectTD3(TD3):
+        """SB3's TD3 with the project's two learning rates and its actor pre-activation penalty.
 
-        def __init__(self, *args, actor_lr: float, critic_lr: float, **kwargs):
+        The penalty w * mean(z^2) on the actor's pre-tanh output z (agent.TD3Agent.update) is
+        added as its gradient, 2 w z / z.numel(), by a hook on z: SB3's train() is left as is.
+        Gradients flow through the online actor only in train()'s actor loss (collection and
+        the target actor run without them), so that is the one place it acts."""
+
+        def __init__(self, *args, actor_lr: float, critic_lr: float,
+                     actor_preactivation_penalty: float = 0.0, **kwargs):
             self.actor_lr, self.critic_lr = actor_lr, critic_lr
             super().__init__(*args, learning_rate=critic_lr, **kwargs)
+            self.actor_preactivation_penalty = actor_preactivation_penalty
+            if actor_preactivation_penalty > 0:
+                if not isinstance(self.actor.mu[-1], torch.nn.Tanh):
+                    raise TypeError("expected SB3's actor to end in a Tanh")
+                self.actor.mu[-2].register_forward_hook(self._penalise_preactivation)
+
+        def _penalise_preactivation(self, module, inputs, z):
+            if z.requires_grad:
+                weight = 2.0 * self.actor_preactivation_penalty / z.numel()
+                detached = z.detach()
+                z.register_hook(lambda grad: grad + weight * detached)
 
         def _update_learning_rate(self, optimizers) -> None:
-            self.logger.record("train/learning_rate", self.critic_lr)
             for optimizer, lr in ((self.actor.optimizer, self.actor_lr),
                                   (self.critic.optimizer, self.critic_lr)):
                 for group in optimizer.param_groups:
                     group["lr"] = lr
 
-    return TwoLearningRateTD3
+    return ProjectTD3
 
 
 def sb3_evaluate(model, env, episodes: int) -> float:
@@ -158,21 +171,14 @@ def sb3_evaluate(model, env, episodes: int) -> float:
     return float(np.mean(returns))
 
 
-def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
-            max_frames: int) -> dict[str, Any]:
-    """SB3's TD3 on the Gymnasium adapter, same hyperparameters and evaluation protocol."""
-    from stable_baselines3.common.callbacks import BaseCallback
+def _sb3_model(env, algo: AlgoConfig, *, seed: int, max_frames: int):
+    """SB3's TD3 with ``algo``'s hyperparameters (the mapping in the module docstring)."""
     from stable_baselines3.common.noise import NormalActionNoise
 
-    from hydraulic_hop.gym import HydraulicHopEnv
-
-    torch.set_num_threads(1)
-    env = HydraulicHopEnv(task, seed=seed)
-    eval_env = HydraulicHopEnv(task, seed=seed + EVAL_SEED_OFFSET)
-    eval_env.reset(seed=seed + EVAL_SEED_OFFSET)
     n_actions = env.action_space.shape[-1]
     model = _sb3_td3_class()(
         "MlpPolicy", env, actor_lr=algo.actor_lr, critic_lr=algo.critic_lr,
+        actor_preactivation_penalty=algo.actor_preactivation_penalty,
         buffer_size=min(algo.buffer_size, max_frames),
         learning_starts=max(algo.init_random_frames - 1, 0), batch_size=algo.batch_size,
         tau=algo.tau, gamma=algo.gamma, train_freq=(algo.frames_per_batch, "step"),
@@ -184,6 +190,21 @@ def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
                                     "qf": list(algo.hidden_sizes)},
                        "activation_fn": torch.nn.ReLU, "n_critics": 2},
         seed=seed, device="cpu", verbose=0)
+    return model
+
+
+def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
+            max_frames: int) -> dict[str, Any]:
+    """SB3's TD3 on the Gymnasium adapter, same hyperparameters and evaluation protocol."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from hydraulic_hop.gym import HydraulicHopEnv
+
+    torch.set_num_threads(1)
+    env = HydraulicHopEnv(task, seed=seed)
+    eval_env = HydraulicHopEnv(task, seed=seed + EVAL_SEED_OFFSET)
+    eval_env.reset(seed=seed + EVAL_SEED_OFFSET)
+    model = _sb3_model(env, algo, seed=seed, max_frames=max_frames)
     curve: list[dict] = []
 
     class EvaluateAndStop(BaseCallback):
@@ -225,14 +246,81 @@ def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
     return _summarise(curve, target_return)
 
 
+def _rate(fn, seconds: float) -> float:
+    fn()
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        fn()
+        calls += 1
+    return calls / (time.perf_counter() - start)
+
+
+def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
+               seconds: float = 1.0) -> dict[str, float]:
+    """Milliseconds per env step and per gradient step on each side: what bounds the race.
+
+    ``torchrl_env_step``: the TorchRL env alone; ``gym_adapter_step``: the same through
+    hydraulic_hop.gym; ``project_update`` / ``sb3_update``: one TD3 critic step (and every
+    ``policy_delay``-th an actor step and target update) on a batch of ``batch_size``."""
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    from hydraulic_hop.agent import TD3Agent
+    from hydraulic_hop.envs import make_env
+    from hydraulic_hop.gym import HydraulicHopEnv
+
+    algo = algo or race_algo_config()
+    torch.set_num_threads(1)
+    out: dict[str, float] = {}
+    env = make_env(task, seed=0)
+    state = {"td": env.reset()}
+    action = torch.zeros(env.action_spec.shape)
+
+    def torchrl_step():
+        td = state["td"]
+        td["action"] = action
+        nxt = env.step(td)["next"]
+        state["td"] = env.reset() if nxt["done"].any() else nxt
+
+    out["torchrl_env_step_ms"] = 1e3 / _rate(torchrl_step, seconds)
+    gym_env = HydraulicHopEnv(task, seed=0)
+    gym_env.reset()
+    zero = np.zeros(gym_env.action_space.shape, np.float32)
+
+    def gym_step():
+        if any(gym_env.step(zero)[2:4]):
+            gym_env.reset()
+
+    out["gym_adapter_step_ms"] = 1e3 / _rate(gym_step, seconds)
+
+    agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], algo)
+    with torch.no_grad():
+        data = env.rollout(4 * algo.batch_size, break_when_any_done=False)
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()),
+                                    batch_size=algo.batch_size)
+    buffer.extend(data.reshape(-1))
+    out["project_update_ms"] = 1e3 / _rate(lambda: agent.update(buffer.sample()), seconds)
+
+    small = replace(algo, init_random_frames=1, frames_per_batch=4 * algo.batch_size,
+                    updates_per_batch=0)
+    model = _sb3_model(gym_env, small, seed=0, max_frames=4 * algo.batch_size)
+    model.learn(4 * algo.batch_size)  # fills the buffer, no updates
+    out["sb3_update_ms"] = 1e3 / _rate(lambda: model.train(gradient_steps=1,
+                                                           batch_size=algo.batch_size), seconds)
+    env.close()
+    gym_env.close()
+    return out
+
+
 def training_race(target_return: float = 1.5, max_frames: int = 10_000, seed: int = 0, *,
                   task: str = "pogo_single", algo: AlgoConfig | None = None,
-                  run_dir: str | Path | None = None) -> dict[str, Any]:
+                  run_dir: str | Path | None = None, measure_step_costs: bool = True
+                  ) -> dict[str, Any]:
     """Race the project's TD3 against SB3's TD3 to ``target_return`` (evaluation return) on
     ``task``; returns both sides' frames, wall times, curves and ``ratio`` =
     SB3 wall time / project wall time (evaluations included; ``ratio_train_only`` without them).
     A side that does not reach the target by ``max_frames`` has ``reached: False``; the ratio
-    then compares the times to ``max_frames`` and is flagged ``ratio_is_bound``."""
+    then compares the times to ``max_frames`` and is flagged ``ratio_is_bound``.
+    ``step_costs_ms`` (measured after the race, ``step_costs``) says where the time goes."""
     algo = algo or race_algo_config()
     if max_frames < algo.eval_every_frames:
         raise ConfigError(f"max_frames={max_frames} is below algo.eval_every_frames="
@@ -244,6 +332,7 @@ def training_race(target_return: float = 1.5, max_frames: int = 10_000, seed: in
     sb3 = run_sb3(task, algo, seed=seed, target_return=target_return, max_frames=max_frames)
     import stable_baselines3
 
+    costs = step_costs(task, algo, seconds=1.0) if measure_step_costs else {}
     return {
         "task": task, "seed": seed, "target_return": target_return, "max_frames": max_frames,
         "algo": asdict(algo),
@@ -256,6 +345,7 @@ def training_race(target_return: float = 1.5, max_frames: int = 10_000, seed: in
         "frames_ratio": sb3["frames"] / max(project["frames"], 1),
         "seconds_per_frame": {side: r["wall_time_s"] / max(r["frames"], 1)
                               for side, r in (("project", project), ("sb3", sb3))},
+        "step_costs_ms": costs,
         "machine": {"cpus": os.cpu_count(), "load_avg_before": load_avg_before,
                     "load_avg_after": os.getloadavg(), "python": sys.version.split()[0],
                     "torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__},
@@ -275,15 +365,18 @@ def _print(result: dict) -> None:
     bound = " (a bound: a side did not reach the target)" if result["ratio_is_bound"] else ""
     print(f"SB3 / project wall time: {result['ratio']:.2f} (evaluations excluded: "
           f"{result['ratio_train_only']:.2f}){bound}")
+    if result["step_costs_ms"]:
+        print("ms per step: " + ", ".join(f"{k.removesuffix('_ms')} {v:.2f}"
+                                          for k, v in result["step_costs_ms"].items()))
 
 
 _USAGE = ("usage: python -m hydraulic_hop.bench_training [target=1.5] [max_frames=10000] "
-          "[seed=0] [task=pogo_single] [penalty=0.0]")
+          "[seed=0] [task=pogo_single] [penalty=<td3.yaml's 0.01>]")
 
 
 def main(argv: list[str]) -> dict:
     args = {"target": "1.5", "max_frames": "10000", "seed": "0", "task": "pogo_single",
-            "penalty": "0.0"}
+            "penalty": ""}
     for arg in argv:
         key, _, value = arg.partition("=")
         if key not in args or not value:
@@ -291,7 +384,8 @@ def main(argv: list[str]) -> dict:
         args[key] = value
     try:
         target, max_frames, seed = float(args["target"]), int(args["max_frames"]), int(args["seed"])
-        algo = race_algo_config(actor_preactivation_penalty=float(args["penalty"]))
+        algo = race_algo_config(**({"actor_preactivation_penalty": float(args["penalty"])}
+                                   if args["penalty"] else {}))
     except (ValueError, ConfigError) as err:
         raise SystemExit(f"{err}; {_USAGE}") from err
     result = training_race(target, max_frames, seed, task=args["task"], algo=algo)

@@ -36,11 +36,11 @@ def test_should_stop_ends_training_at_that_evaluation(tmp_path, train_pogo):
     assert not summary["stopped_early"] and summary["frames"] == 200
 
 
-def test_race_algo_config_mirrors_td3_yaml_without_penalty():
+def test_race_algo_config_is_td3_yaml():
     algo = race_algo_config()
     assert algo.actor_lr == 1e-4 and algo.hidden_sizes == [256, 256]
-    assert algo.actor_preactivation_penalty == 0.0
-    assert race_algo_config(actor_preactivation_penalty=0.01).actor_preactivation_penalty == 0.01
+    assert algo.actor_preactivation_penalty == 0.01 and algo.eval_every_frames == 1000
+    assert race_algo_config(actor_preactivation_penalty=0.0).actor_preactivation_penalty == 0.0
     with pytest.raises(ConfigError, match="scripted"):
         race_algo_config("scripted")
 
@@ -59,8 +59,35 @@ def test_training_race_runs_both_sides_with_matching_schedules():
     assert ([c["updates"] for c in result["project"]["curve"]]
             == [c["updates"] for c in result["sb3"]["curve"]] == [0, 50, 150, 250])
     assert result["ratio_is_bound"] and result["ratio"] > 0
-    reached = training_race(-1.0, 300, 0, algo=algo)  # reached at the frame-0 evaluation
+    assert set(result["step_costs_ms"]) == {"torchrl_env_step_ms", "gym_adapter_step_ms",
+                                            "project_update_ms", "sb3_update_ms"}
+    reached = training_race(-1.0, 300, 0, algo=algo, measure_step_costs=False)  # reached at the frame-0 evaluation
     assert reached["project"]["reached"] and reached["sb3"]["reached"]
     assert reached["project"]["frames"] == reached["sb3"]["frames"] == 0
     with pytest.raises(ConfigError, match="max_frames"):
         training_race(1.0, 50, 0, algo=algo)
+
+
+def test_sb3_side_gets_the_projects_learning_rates_and_penalty_gradient():
+    pytest.importorskip("stable_baselines3")
+    import torch
+
+    from hydraulic_hop.bench_training import _sb3_model
+    from hydraulic_hop.gym import HydraulicHopEnv
+
+    algo = race_algo_config(hidden_sizes=[8], actor_preactivation_penalty=0.3)
+    model = _sb3_model(HydraulicHopEnv("pogo_single"), algo, seed=0, max_frames=100)
+    model._update_learning_rate(None)
+    assert model.actor.optimizer.param_groups[0]["lr"] == algo.actor_lr
+    assert model.critic.optimizer.param_groups[0]["lr"] == algo.critic_lr
+    obs = torch.randn(32, 4)
+    model.actor.zero_grad()
+    model.actor(obs).sum().backward()  # the hook adds the penalty's gradient
+    hooked = [p.grad.clone() for p in model.actor.parameters()]
+    for layer in model.actor.mu:
+        layer._forward_hooks.clear()
+    model.actor.zero_grad()
+    z = model.actor.mu[:-1](obs)
+    (torch.tanh(z).sum() + 0.3 * z.pow(2).mean()).backward()  # agent.TD3Agent's actor loss term
+    for got, want in zip(hooked, (p.grad for p in model.actor.parameters())):
+        torch.testing.assert_close(got, want)
