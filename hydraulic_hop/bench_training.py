@@ -1,6 +1,6 @@
 """Training race: wall time to a target evaluation return, this project's TD3 vs SB3's TD3.
 
-``python -m hydraulic_hop.bench_training [target=1.5] [max_frames=10000] [seed=0]
+``python -m hydraulic_hop.bench_training [target=2.0] [max_frames=10000] [seed=0]
 [task=pogo_single] [penalty=0.01]`` (needs the ``bench`` extra: ``pip install -e ".[bench]"``)
 prints a small table and writes the figures to outputs/bench/training_race_<date-time>.json.
 
@@ -33,6 +33,13 @@ end of the evaluation that reached the target, *evaluations included* on both si
 (wall time minus it) gives the ratio with evaluations excluded. Building envs and networks is
 outside the clock on both sides; the project's per-evaluation checkpoint, metrics.csv/json and
 Rerun scalars are inside it (that is what ``run_training`` does).
+
+Measured once (``target=2.0 max_frames=10000 seed=0``, td3.yaml, 2-core CPU shared with other
+jobs, load average 3.6-4.0): the project reached 2.44 at 4000 frames in 28.4 s, SB3 2.69 at
+5000 frames in 30.1 s: ratio 1.06 (1.05 without evaluations). Per step: TorchRL env 1.5 ms,
+through the adapter 1.4 ms; TD3 update 10.8 ms (project, TorchRL TD3Loss) vs 8.1 ms (SB3).
+At one 256x256 update per frame the updates are about 80% of the wall time, and the project's
+are the slower ones: it won this race by needing one evaluation interval fewer, not by speed.
 """
 
 from __future__ import annotations
@@ -311,7 +318,7 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
     return out
 
 
-def training_race(target_return: float = 1.5, max_frames: int = 10_000, seed: int = 0, *,
+def training_race(target_return: float = 2.0, max_frames: int = 10_000, seed: int = 0, *,
                   task: str = "pogo_single", algo: AlgoConfig | None = None,
                   run_dir: str | Path | None = None, measure_step_costs: bool = True
                   ) -> dict[str, Any]:
@@ -370,12 +377,12 @@ def _print(result: dict) -> None:
                                           for k, v in result["step_costs_ms"].items()))
 
 
-_USAGE = ("usage: python -m hydraulic_hop.bench_training [target=1.5] [max_frames=10000] "
+_USAGE = ("usage: python -m hydraulic_hop.bench_training [target=2.0] [max_frames=10000] "
           "[seed=0] [task=pogo_single] [penalty=<td3.yaml's 0.01>]")
 
 
 def main(argv: list[str]) -> dict:
-    args = {"target": "1.5", "max_frames": "10000", "seed": "0", "task": "pogo_single",
+    args = {"target": "2.0", "max_frames": "10000", "seed": "0", "task": "pogo_single",
             "penalty": ""}
     for arg in argv:
         key, _, value = arg.partition("=")
