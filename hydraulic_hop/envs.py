@@ -74,12 +74,41 @@ def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
                                          in_keys=["observation"], standard_normal=True))
 
 
-def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None = None
-                         ) -> TransformedEnv:
-    """Build the env for an already validated ``TaskConfig`` (what Hydra runs use)."""
+def _batched_env(cfg: TaskConfig, num_envs: int, seed: int | None) -> EnvBase:
+    from hydraulic_hop.batched import BatchedEnv
+
+    if cfg.system == "leg":
+        from hydraulic_hop.batched_leg import LegEngine
+
+        engine = LegEngine(cfg, num_envs)
+    else:
+        from hydraulic_hop.batched_pogo import PogoEngine
+
+        engine = PogoEngine(cfg.pogo, cfg.jumps, num_envs)
+    return BatchedEnv(engine, seed=seed)
+
+
+ENGINES = ("auto", "batched", "dm")
+
+
+def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None = None,
+                         engine: str = "auto") -> TransformedEnv:
+    """Build the env for an already validated ``TaskConfig`` (what Hydra runs use).
+
+    ``engine``: "dm" wraps the dm_control task (DMControlWrapper; N > 1 as a SerialEnv),
+    "batched" steps all N simulations together (batched.py; same values, much faster), "auto"
+    (default) is "dm" for one env -- the reference, whose physics recordings and tests reach
+    through ``env.base_env._env.physics`` -- and "batched" for several.
+    """
     if not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
-    if num_envs == 1:
+    if engine not in ENGINES:
+        raise ValueError(f"engine={engine!r} must be one of {ENGINES}")
+    if engine == "auto":
+        engine = "dm" if num_envs == 1 else "batched"
+    if engine == "batched":
+        base = _batched_env(cfg, num_envs, seed)
+    elif num_envs == 1:
         base = _base_env(cfg, seed)
     else:
         base = SerialEnv(num_envs, [lambda i=i: _base_env(cfg, None if seed is None else seed + i)
@@ -94,12 +123,13 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
     return env
 
 
-def make_env(task: str, *, num_envs: int = 1, seed: int | None = None,
+def make_env(task: str, *, num_envs: int = 1, seed: int | None = None, engine: str = "auto",
              **overrides: Any) -> TransformedEnv:
     """The TorchRL env of ``task`` (a name from conf/task/) with its full transform stack.
 
     ``overrides`` are nested config values, e.g. ``make_env("pogo_single",
     reward={"kind": "efficiency"}, pogo={"damping_ratio": 0.0})``; unknown names or values out of
-    range raise ``ConfigError`` naming them.
+    range raise ``ConfigError`` naming them. ``engine``: see ``make_env_from_config``.
     """
-    return make_env_from_config(load_task_config(task, overrides), num_envs=num_envs, seed=seed)
+    return make_env_from_config(load_task_config(task, overrides), num_envs=num_envs, seed=seed,
+                                engine=engine)

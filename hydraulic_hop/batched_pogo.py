@@ -1,0 +1,158 @@
+"""The pogo stick (pogo.py) as N simulations in one ``mujoco.batch.Batch``, forces in numpy.
+
+Per substep, for all N at once and in pogo.py's arithmetic order: the limited actuator
+acceleration (``limit_actuator_acceleration``), the ground spring and damper, the actuator force
+from MuJoCo's own mass matrix (one ``mj_solveM`` call for all N right-hand sides: the pogo's two
+slide joints make M constant, so one factorization serves every simulation), then one batched
+MuJoCo substep that ends with the new state's position/velocity stages (mj_step1's), from which
+the next substep's qfrc_bias and qfrc_passive are read. See batched.py for the design.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from mujoco.batch import Batch
+
+from hydraulic_hop.batched import instability_counts
+from hydraulic_hop.config import PogoConfig
+from hydraulic_hop.pogo import make_pogo_environment
+
+_VEL = mujoco.mjtStage.mjSTAGE_VEL.value
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+class PogoEngine:
+    """N pogo sticks; ``step`` advances one control step (``n_sub_steps`` substeps) for all."""
+
+    system = "pogo"
+
+    def __init__(self, cfg: PogoConfig, jumps: int, num_envs: int, nthread: int = 1):
+        self.cfg, self.jumps, self.num_envs = cfg, jumps, num_envs
+        self.reference_env = make_pogo_environment(cfg, jumps)
+        self.reference_env.reset()
+        physics = self.reference_env.physics
+        self.model = physics.model.ptr
+        self.n_sub_steps = self.reference_env._n_sub_steps
+        self.dt = self.model.opt.timestep
+        self._start_row = np.empty(mujoco.mj_stateSize(self.model, _STATE))
+        mujoco.mj_getState(self.model, physics.data.ptr, self._start_row, _STATE)
+        self._solver = mujoco.MjData(self.model)  # holds the (constant) factorized M
+        mujoco.mj_setState(self.model, self._solver, self._start_row, _STATE)
+        mujoco.mj_forward(self.model, self._solver)
+        self.batch = Batch(self.model, num_envs, nthread=nthread, persistent=True)
+        b = self.batch
+        self.qpos, self.qvel, self.time = b.bind("qpos"), b.bind("qvel"), b.bind("time")
+        self.qfrc_applied = b.bind("qfrc_applied")
+        self.qfrc_passive, self.qfrc_bias = b.bind("qfrc_passive"), b.bind("qfrc_bias")
+        n = num_envs
+        self._rows = np.empty((n + 1, 2))  # [tau_0 .. tau_{N-1}, e_a]
+        self._rows[n] = (0.0, 1.0)
+        self._solved = np.empty((n + 1, 2))
+        self.command = np.zeros(n)
+        self.power = np.zeros(n)
+        self.cumulative_power = np.zeros(n)
+        self.energy = np.zeros(n)
+        self.actuator_acceleration = np.zeros(n)
+        self.landings = np.zeros(n, dtype=np.int64)
+        self.airborne = np.zeros(n, dtype=bool)
+        self.apex = np.zeros(n)
+        self.diverged = np.zeros(n, dtype=bool)
+        self.reset(None)
+
+    # -- episodes --------------------------------------------------------------------------------
+    def reset(self, mask: np.ndarray | None) -> None:
+        """Paper B's rest state for the envs in ``mask`` (all when None)."""
+        ids = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
+        if ids.size == 0:
+            return
+        self.batch.state[ids] = self._start_row
+        self.batch.forward(ids, stage=_VEL)
+        self.command[ids] = 0.0
+        for arr in (self.power, self.cumulative_power, self.energy, self.actuator_acceleration):
+            arr[ids] = 0.0
+        self.landings[ids] = 0
+        self.airborne[ids] = False
+        self.apex[ids] = self.qpos[ids, 0]
+        self.diverged[ids] = False
+
+    # -- physics ---------------------------------------------------------------------------------
+    def _limited_acceleration(self, position, velocity):
+        """pogo.limit_actuator_acceleration for all envs (same operations, elementwise)."""
+        cfg, dt = self.cfg, self.dt
+        a_max = cfg.actuator_accel_limit
+        half = cfg.stroke / 2.0
+        accel = np.clip(self.command, -a_max, a_max)
+        room_up = np.maximum(half - position, 0.0)
+        room_down = np.maximum(position + half, 0.0)
+        v_up = np.minimum(np.minimum(cfg.actuator_speed_limit, np.sqrt(2.0 * a_max * room_up)),
+                          room_up / dt)
+        v_down = np.minimum(np.minimum(cfg.actuator_speed_limit,
+                                       np.sqrt(2.0 * a_max * room_down)), room_down / dt)
+        next_velocity = np.clip(velocity + accel * dt, -v_down, v_up)
+        return (next_velocity - velocity) / dt
+
+    def _spring_force(self, x, xdot):
+        cfg = self.cfg
+        elastic = cfg.stiffness * x if cfg.spring == "linear" else cfg.cubic_stiffness * x**3
+        return np.where(x > 0.0, 0.0, -elastic - cfg.damping * xdot)
+
+    def step(self, action: np.ndarray) -> None:
+        """One control step: the commanded accelerations ``action`` (N, 1) in [-1, 1]."""
+        cfg, dt, n = self.cfg, self.dt, self.num_envs
+        self.command = action[:, 0] * cfg.actuator_accel_limit
+        saved = (self.qpos.copy(), self.qvel.copy(), self.time.copy())
+        warnings_before = instability_counts(self.batch)
+        power_sum = np.zeros(n)
+        rows, solved, m_a = self._rows, self._solved, cfg.actuator_mass
+        with np.errstate(all="ignore"):
+            for _ in range(self.n_sub_steps):
+                x, xdot = self.qpos[:, 0], self.qvel[:, 0]
+                accel = self._limited_acceleration(self.qpos[:, 1], self.qvel[:, 1])
+                spring = self._spring_force(x, xdot)
+                rows[:n, 0] = spring
+                rows[:n, 1] = 0.0
+                rows[:n] += self.qfrc_passive
+                rows[:n] -= self.qfrc_bias
+                mujoco.mj_solveM(self.model, self._solver, solved, rows)
+                self.qfrc_applied[:, 0] = spring
+                self.qfrc_applied[:, 1] = (accel - solved[:n, 1]) / solved[n, 1]
+                self.batch.step(stage=_VEL)
+                self.actuator_acceleration = accel
+                step_power = np.abs(m_a * accel * self.qvel[:, 1])
+                power_sum += step_power
+                self.energy += step_power * dt
+                self._track_flight(self.qpos[:, 0])
+        finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        bad = ~finite | (instability_counts(self.batch) > warnings_before)
+        if bad.any():
+            # as PogoPhysics.step: restore the state before the step and flag it
+            ids = np.flatnonzero(bad)
+            self.qpos[ids], self.qvel[ids], self.time[ids] = (s[ids] for s in saved)
+            self.batch.forward(ids)
+            self.diverged |= bad
+        ok = ~bad
+        self.power = np.where(ok, power_sum / self.n_sub_steps, self.power)
+        self.cumulative_power = np.where(ok, self.cumulative_power + self.power,
+                                         self.cumulative_power)
+
+    def _track_flight(self, x: np.ndarray) -> None:
+        up = (x > 0.0) & ~self.airborne
+        down = (x <= 0.0) & self.airborne
+        self.airborne = (self.airborne | up) & ~down
+        self.landings += down
+        self.apex = np.maximum(self.apex, x)
+
+    # -- task ------------------------------------------------------------------------------------
+    def termination(self, check: np.ndarray) -> np.ndarray:
+        """PogoJump.get_termination (without the divergence case): the jumps-th landing."""
+        return check & (self.landings >= self.jumps)
+
+    def observation(self) -> dict:
+        col = lambda a: np.nan_to_num(np.asarray(a, dtype=np.float64)).reshape(-1, 1)
+        return {"height": col(self.qpos[:, 0]), "height_velocity": col(self.qvel[:, 0]),
+                "actuator_position": col(self.qpos[:, 1]),
+                "actuator_velocity": col(self.qvel[:, 1]),
+                "actuator_acceleration": col(self.actuator_acceleration),
+                "power": col(self.power), "cumulative_power": col(self.cumulative_power),
+                "apex": col(self.apex)}
