@@ -41,7 +41,7 @@ from hydraulic_hop.divergence import INSTABILITY_WARNINGS
 
 def instability_counts(batch) -> np.ndarray:
     """(N,) how many times MuJoCo reset each simulation for a non-finite state."""
-    return batch.warning[:, [int(w) for w in INSTABILITY_WARNINGS], 0].sum(axis=1)
+    return batch.warning[:, [int(w) for w in INSTABILITY_WARNINGS], 1].sum(axis=1)  # (lastinfo, number)
 
 
 def step_limit(dm_env) -> float:

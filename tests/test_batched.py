@@ -1,0 +1,144 @@
+"""The batched engine (batched.py) against the dm_control reference envs: equal, step by step.
+
+Equality is exact (torch.equal): the batched engine runs MuJoCo's own substeps (mujoco.batch,
+same stage order) and the same numpy arithmetic, elementwise over the batch, as the dm tasks.
+"""
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from hydraulic_hop import make_env
+from hydraulic_hop.batched import BatchedEnv
+
+LEG_SHORT = {"leg": {"max_decisions": 4}}
+
+
+def _random_actions(steps, n, dim, seed):
+    g = torch.Generator().manual_seed(seed)
+    actions = torch.rand(steps, n, dim, generator=g) * 2 - 1
+    # half of them saturated: the pogo then hops and lands, so episodes end early
+    saturated = torch.rand(steps, n, 1, generator=g) < 0.5
+    return torch.where(saturated, torch.sign(actions), actions)
+
+
+def _rollout(env, actions):
+    it = iter(actions)
+    return env.rollout(len(actions), lambda td: td.set("action", next(it)),
+                       break_when_any_done=False)
+
+
+def _assert_equal_to_single_envs(task, steps, seed, overrides, min_ends):
+    n = 3
+    batched = make_env(task, num_envs=n, seed=seed, **overrides)
+    assert isinstance(batched.base_env, BatchedEnv)
+    dim = batched.action_spec.shape[-1]
+    actions = _random_actions(steps, n, dim, seed)
+    td_b = _rollout(batched, actions)
+    ends = 0
+    for k in range(n):
+        single = make_env(task, seed=seed + k, **overrides)
+        td_s = _rollout(single, actions[:, k])
+        keys = sorted(td_s.keys(True, True), key=str)
+        assert keys == sorted(td_b.keys(True, True), key=str)
+        for key in keys:
+            got, want = td_b[key][k], td_s[key]
+            assert got.dtype == want.dtype and got.shape == want.shape, key
+            assert torch.equal(got, want), (task, k, key, (got.double() - want.double()).abs().max())
+        ends += int(td_s["next", "done"].sum())
+        assert torch.isfinite(td_b["next", "observation"]).all()
+    # the episodes really ended (and restarted) inside the compared window
+    assert ends >= min_ends
+
+
+@pytest.mark.parametrize("task", ["pogo_single", "pogo_stutter"])
+def test_pogo_equals_single_envs(task):
+    _assert_equal_to_single_envs(task, steps=300, seed=11, overrides={}, min_ends=6)
+
+
+def test_pogo_equals_single_envs_through_truncation():
+    # A zero push never lands: every env is truncated at its 30-step limit, then reset.
+    overrides = {"pogo": {"max_steps": 30}}
+    n = 3
+    batched = make_env("pogo_single", num_envs=n, seed=0, **overrides)
+    actions = torch.zeros(70, n, 1)
+    actions[:, 1] = 0.01  # a different (gentle) action per env
+    td_b = _rollout(batched, actions)
+    truncated = td_b["next", "truncated"].squeeze(-1)
+    assert truncated[:, [29, 59]].all() and int(truncated.sum()) == 2 * n
+    assert not td_b["next", "terminated"].any()
+    for k in range(n):
+        td_s = _rollout(make_env("pogo_single", seed=k, **overrides), actions[:, k])
+        for key in td_s.keys(True, True):
+            assert torch.equal(td_b[key][k], td_s[key]), key
+
+
+def test_leg_distance_equals_single_envs():
+    _assert_equal_to_single_envs("leg_distance", steps=14, seed=3, overrides=LEG_SHORT,
+                                 min_ends=6)
+
+
+def test_partial_reset_resets_only_masked_envs():
+    env = make_env("pogo_single", num_envs=4, seed=0)
+    td = env.reset()
+    start = td["height"].clone()
+    for _ in range(15):
+        td["action"] = torch.ones(4, 1)
+        td = env.step(td)["next"]
+    moved = td["height"].clone()
+    assert (moved != start).all()
+    mask = torch.tensor([[True], [False], [True], [False]])
+    td["_reset"] = mask
+    out = env.reset(td)
+    m = mask.squeeze(-1)
+    torch.testing.assert_close(out["height"][m], start[m], rtol=0, atol=0)
+    torch.testing.assert_close(out["height"][~m], moved[~m], rtol=0, atol=0)
+    assert (out["step_count"][m] == 0).all() and (out["step_count"][~m] == 15).all()
+    # the reset envs continue exactly like freshly reset ones
+    td = out
+    td["action"] = torch.ones(4, 1)
+    nxt = env.step(td)["next"]
+    fresh = make_env("pogo_single", seed=0)
+    ftd = fresh.reset()
+    ftd["action"] = torch.ones(1)
+    want = fresh.step(ftd)["next", "height"]
+    assert torch.equal(nxt["height"][0], want) and torch.equal(nxt["height"][2], want)
+
+
+def test_leg_partial_reset_uses_settled_state():
+    env = make_env("leg_jump", num_envs=2, seed=0, **LEG_SHORT)
+    td = env.reset()
+    start = td["pressure_a"].clone()
+    td["action"] = torch.full((2, 4), 0.5)
+    td = env.step(td)["next"]
+    td["_reset"] = torch.tensor([[False], [True]])
+    out = env.reset(td)
+    assert torch.equal(out["pressure_a"][1], start[1])
+    assert not torch.equal(out["pressure_a"][0], start[0])
+
+
+@pytest.mark.parametrize("n", [1, 4])
+@pytest.mark.parametrize("task", ["pogo_single", "leg_distance"])
+def test_check_env_specs_batched_engine(task, n):
+    env = make_env(task, num_envs=n, seed=0, engine="batched", **(LEG_SHORT if "leg" in task
+                                                                    else {}))
+    check_env_specs(env)
+    assert env.batch_size == torch.Size([n])
+
+
+def test_divergence_ends_only_that_env_with_a_warning():
+    env = make_env("pogo_single", num_envs=2, seed=0)
+    td = env.reset()
+    engine = env.base_env.engine
+    engine.qvel[1, 0] = np.nan  # a non-finite state in env 1
+    td["action"] = torch.zeros(2, 1)
+    with pytest.warns(RuntimeWarning, match=r"diverged.*\[1\]"):
+        nxt = env.step(td)["next"]
+    assert nxt["terminated"].squeeze(-1).tolist() == [False, True]
+    assert torch.isfinite(nxt["observation"]).all()
+
+
+def test_bad_engine_name():
+    with pytest.raises(ValueError, match="engine='gpu'"):
+        make_env("pogo_single", engine="gpu")
