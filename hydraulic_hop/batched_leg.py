@@ -16,6 +16,7 @@ tolerance`` is LegPhysics.foot_in_contact; with obstacles an env in contact is m
 from __future__ import annotations
 
 import copy
+import math
 
 import mujoco
 import numpy as np
@@ -28,11 +29,21 @@ from hydraulic_hop.hydraulics import HydraulicCylinders
 from hydraulic_hop.leg import _TOUCH_TOLERANCE
 from hydraulic_hop.leg_task import M3S_TO_LPS, make_leg_environment
 
+# np.clip's python wrapper costs microseconds per call; the ufunc is the same computation
+_clip = getattr(getattr(np, "_core", None), "umath", None)
+_clip = getattr(_clip, "clip", None) or np.clip
 _VEL = mujoco.mjtStage.mjSTAGE_VEL.value
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 # HydraulicCylinders attributes: state stacked (2,) + batch (env axis 1), outputs batch (axis 0)
 _CYL_STACKED = ("_p", "_sx", "_sv")
 _CYL_OUTPUTS = ("extension", "force", "leakage_flow", "clip_count") + HydraulicCylinders._OUTPUTS
+
+
+def _batch_step(batch: Batch, ids) -> None:
+    """batch.step(ids, stage=mjSTAGE_VEL) without the wrapper's per-call argument checks."""
+    nfail = batch._b.step(ids if ids is None else ids.astype(np.int32), 1, _VEL)
+    if nfail:
+        batch._check(ids, nfail)
 
 
 class LegEngine:
@@ -69,6 +80,8 @@ class LegEngine:
         self._obstacle_geoms = physics._obstacle_geoms
         self.obstacles = bool(self.cfg.obstacles)
         self._scratch = mujoco.MjData(m) if self.obstacles else None
+        self._T = np.asarray(self.cfg.decision_period, dtype=np.float64)
+        self._servo_constants()
 
         self.batch = b = Batch(m, num_envs, nthread=nthread, persistent=True)
         self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
@@ -169,11 +182,12 @@ class LegEngine:
         self._coeffs[ids] = self.segment[ids].transpose(0, 2, 1)
         self.segment_time[ids] = 0.0
 
-    def reference(self, order: int = 3):
+    def reference(self, order: int = 3, rows=slice(None)):
         """(p, v, a) of the foot reference, each (N, 2) (QuinticSegment.evaluate, clipped)."""
-        T = np.asarray(self.cfg.decision_period, dtype=np.float64)
-        s = np.clip(self.segment_time / T, 0.0, 1.0)[:, None]
-        k = [self._coeffs[:, i, :] for i in range(6)]
+        T = self._T
+        s = _clip(self.segment_time[rows] / T, 0.0, 1.0)[:, None]
+        coeffs = self._coeffs[rows]
+        k = [coeffs[:, i, :] for i in range(6)]
         p = k[0] + s * (k[1] + s * (k[2] + s * (k[3] + s * (k[4] + s * k[5]))))
         v = (k[1] + s * (2.0 * k[2] + s * (3.0 * k[3] + s * (4.0 * k[4] + s * 5.0 * k[5])))) / T
         if order < 3:
@@ -181,30 +195,68 @@ class LegEngine:
         a = (2.0 * k[2] + s * (6.0 * k[3] + s * (12.0 * k[4] + s * 20.0 * k[5]))) / (T * T)
         return p, v, a
 
-    def servo_command(self, lengths: np.ndarray) -> np.ndarray:
-        """HydraulicLegPhysics.servo_command for all envs: valve commands (N, 2)."""
+    def _servo_constants(self) -> None:
         leg, servo = self.cfg.model, self.cfg.servo
-        p, v = self.reference(order=2)
-        q1, q2 = kin.inverse_kinematics(p[:, 0], p[:, 1], l1=leg.thigh_length,
-                                        l2=leg.shank_length, clamp=True)
-        dq1, dq2 = kin.joint_velocity(q1, q2, v[:, 0], v[:, 1], l1=leg.thigh_length,
-                                      l2=leg.shank_length)
-        command = np.empty_like(lengths)
-        for i, (q, dq, geom) in enumerate(zip((q1, q2), (dq1, dq2), self.geometries)):
-            low, high = self.joint_ranges[i]
-            q = np.minimum(np.maximum(q, low), high)
-            l_ref = kin.cylinder_length(q, geom)
-            rate_ref = kin.moment_arm(q, geom) * dq
-            command[:, i] = (servo.position_gain * (l_ref - lengths[:, i])
-                             + servo.velocity_feedforward * rate_ref)
-        return np.clip(command, -1.0, 1.0)
+        l1, l2 = leg.thigh_length, leg.shank_length
+        # the same python-float products as kinematics.py evaluates, so the same values
+        self._ik = (l1, l2, abs(l1 - l2), l1 + l2, max(abs(l1 - l2), kin._MIN_CLAMP_RADIUS),
+                    l1 * l1, l2 * l2, 2.0 * l1 * l2)
+        geoms = self.geometries
+        self._cyl_c0 = np.array([g.a * g.a + g.b * g.b for g in geoms])
+        self._cyl_c1 = np.array([2.0 * g.a * g.b for g in geoms])
+        self._cyl_ab = np.array([g.a * g.b for g in geoms])
+        self._cyl_phi0 = np.array([g.phi0 for g in geoms])
+        self._q_low = np.array([r[0] for r in self.joint_ranges])
+        self._q_high = np.array([r[1] for r in self.joint_ranges])
+        self._kp, self._kff = servo.position_gain, servo.velocity_feedforward
+
+    def servo_command(self, lengths: np.ndarray, rows=slice(None)) -> np.ndarray:
+        """HydraulicLegPhysics.servo_command for all envs: valve commands (N, 2).
+
+        kinematics.inverse_kinematics (clamp=True), joint_velocity, cylinder_length and
+        moment_arm written out with their exact operations, for both joints at once.
+        """
+        l1, l2, r_lo, r_hi, r_min, l1sq, l2sq, two_l1l2 = self._ik
+        p, v = self.reference(order=2, rows=rows)
+        x, z = p[:, 0], p[:, 1]
+        vx, vz = v[:, 0], v[:, 1]
+        # inverse kinematics, radially clamped onto the workspace
+        r = np.sqrt(x * x + z * z)
+        r_eff = _clip(r, r_min, r_hi)
+        gamma = np.where(r > 0, np.arctan2(x, -z), 0.0)
+        c2 = _clip((r_eff * r_eff - l1sq - l2sq) / two_l1l2, -1.0, 1.0)
+        q = np.empty_like(lengths)
+        q[:, 1] = np.arccos(c2)
+        s2 = np.sqrt(_clip((1.0 - c2) * (1.0 + c2), 0.0, 1.0))
+        q1 = gamma - np.arctan2(l2 * s2, l1 + l2 * c2)
+        q[:, 0] = np.where(q1 <= -math.pi, q1 + 2.0 * math.pi, q1)
+        q1, q2 = q[:, 0], q[:, 1]
+        # joint velocity J^-1 (vx, vz)
+        q12 = q1 + q2
+        c12, s12 = np.cos(q12), np.sin(q12)
+        j11, j12 = l1 * np.cos(q1) + l2 * c12, l2 * c12
+        j21, j22 = l1 * np.sin(q1) + l2 * s12, l2 * s12
+        det = j11 * j22 - j12 * j21
+        small = kin._MIN_DETERMINANT
+        det = np.where(np.abs(det) < small, np.where(det < 0, -small, small), det)
+        dq = np.empty_like(lengths)
+        dq[:, 0] = (j22 * vx - j12 * vz) / det
+        dq[:, 1] = (-j21 * vx + j11 * vz) / det
+        # a reference beyond the end stops aims at the stop; cylinder length and rate refs
+        q = np.minimum(np.maximum(q, self._q_low), self._q_high)
+        theta = q + self._cyl_phi0
+        l_ref = np.sqrt(self._cyl_c0 - self._cyl_c1 * np.cos(theta))
+        rate_ref = self._cyl_ab * np.sin(theta) / l_ref * dq
+        command = self._kp * (l_ref - lengths) + self._kff * rate_ref
+        return _clip(command, -1.0, 1.0)
 
     # -- contacts --------------------------------------------------------------------------------
-    def _contacts(self, height: np.ndarray, rows: np.ndarray):
-        """(foot_in_contact, obstacle contact) of the envs ``rows``."""
+    def _contacts(self, height: np.ndarray, rows):
+        """(foot_in_contact, obstacle contact) of the envs ``rows`` (ids or a slice)."""
         in_contact = self.ncon[rows] > 0
         if not self.obstacles:
             return in_contact & (height <= _TOUCH_TOLERANCE), None
+        rows = np.arange(self.num_envs)[rows]
         foot = np.zeros(rows.size, dtype=bool)
         hit = np.zeros(rows.size, dtype=bool)
         pair = {self._foot_geom, self._ground_geom}
@@ -249,16 +301,15 @@ class LegEngine:
                                             self.ten_velocity[:, tendons], dt)
                 finite_force = np.isfinite(force).all(axis=1)
                 if ids is None:
+                    rows = slice(None)
                     self.ctrl[:, self._actuators] = np.where(finite_force[:, None], force, 0.0)
-                    self.batch.step(stage=_VEL)
-                    rows = np.arange(n)
                 else:
+                    rows = ids
                     self._restore_cylinders(snap, np.flatnonzero(~active))
                     self.ctrl[ids[:, None], self._actuators] = np.where(
                         finite_force[ids, None], force[ids], 0.0)
-                    self.batch.step(ids, stage=_VEL)
-                    rows = ids
-                    command, force = command[ids], force[ids]
+                    command, finite_force = command[ids], finite_force[ids]
+                _batch_step(self.batch, ids)
                 self.segment_time[rows] += dt
                 self.valve_command[rows] = command
                 flow = np.maximum(self.cylinders.supply_flow[rows], 0.0)
@@ -270,10 +321,9 @@ class LegEngine:
                     self.peak_pressure[rows], np.maximum(pa.max(axis=1), pb.max(axis=1)))
                 count[rows] += 1
                 self._track_flight(rows, foot_r)
-                bad = ~np.isfinite(self.qpos[rows]).all(axis=1) | ~finite_force[rows]
+                bad = ~np.isfinite(self.qpos[rows]).all(axis=1) | ~finite_force
                 broke[rows] |= bad
-                over = self.episode_over(rows)
-                active[rows] = ~(bad | over)
+                active[rows] = ~(bad | self.episode_over(rows))
         bad = (broke | ~np.isfinite(self.qpos).all(axis=1) | ~np.isfinite(self.qvel).all(axis=1)
                | (instability_counts(self.batch) > warnings_before))
         self.diverged |= bad
