@@ -38,6 +38,19 @@ from torchrl.envs import DMControlWrapper, EnvBase
 
 from hydraulic_hop.divergence import INSTABILITY_WARNINGS
 
+# np.clip's python wrapper costs microseconds per call; the ufunc is the same computation
+clip = getattr(getattr(np, "_core", None), "umath", None)
+clip = getattr(clip, "clip", None) or np.clip
+STAGE_VEL = 2  # mujoco.mjtStage.mjSTAGE_VEL: position and velocity stages (mj_step1's)
+
+
+def batch_step(batch, ids=None) -> None:
+    """``batch.step(ids, stage=mjSTAGE_VEL)`` without the wrapper's per-call argument checks
+    (ids: None for all, else sorted unique int ids)."""
+    nfail = batch._b.step(ids if ids is None else ids.astype(np.int32), 1, STAGE_VEL)
+    if nfail:
+        batch._check(ids, nfail)
+
 
 def instability_counts(batch) -> np.ndarray:
     """(N,) how many times MuJoCo reset each simulation for a non-finite state."""

@@ -23,27 +23,18 @@ import numpy as np
 from mujoco.batch import Batch
 
 from hydraulic_hop import kinematics as kin
-from hydraulic_hop.batched import instability_counts
+from hydraulic_hop.batched import batch_step, instability_counts
+from hydraulic_hop.batched import clip as _clip
 from hydraulic_hop.config import TaskConfig
 from hydraulic_hop.hydraulics import HydraulicCylinders
 from hydraulic_hop.leg import _TOUCH_TOLERANCE
 from hydraulic_hop.leg_task import M3S_TO_LPS, make_leg_environment
 
-# np.clip's python wrapper costs microseconds per call; the ufunc is the same computation
-_clip = getattr(getattr(np, "_core", None), "umath", None)
-_clip = getattr(_clip, "clip", None) or np.clip
 _VEL = mujoco.mjtStage.mjSTAGE_VEL.value
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 # HydraulicCylinders attributes: state stacked (2,) + batch (env axis 1), outputs batch (axis 0)
 _CYL_STACKED = ("_p", "_sx", "_sv")
 _CYL_OUTPUTS = ("extension", "force", "leakage_flow", "clip_count") + HydraulicCylinders._OUTPUTS
-
-
-def _batch_step(batch: Batch, ids) -> None:
-    """batch.step(ids, stage=mjSTAGE_VEL) without the wrapper's per-call argument checks."""
-    nfail = batch._b.step(ids if ids is None else ids.astype(np.int32), 1, _VEL)
-    if nfail:
-        batch._check(ids, nfail)
 
 
 class LegEngine:
@@ -309,7 +300,7 @@ class LegEngine:
                     self.ctrl[ids[:, None], self._actuators] = np.where(
                         finite_force[ids, None], force[ids], 0.0)
                     command, finite_force = command[ids], finite_force[ids]
-                _batch_step(self.batch, ids)
+                batch_step(self.batch, ids)
                 self.segment_time[rows] += dt
                 self.valve_command[rows] = command
                 flow = np.maximum(self.cylinders.supply_flow[rows], 0.0)

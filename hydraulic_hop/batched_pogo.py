@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from hydraulic_hop.batched import instability_counts
+from hydraulic_hop.batched import batch_step, clip, instability_counts
 from hydraulic_hop.config import PogoConfig
 from hydraulic_hop.pogo import make_pogo_environment
 
@@ -49,6 +49,10 @@ class PogoEngine:
         self._rows = np.empty((n + 1, 2))  # [tau_0 .. tau_{N-1}, e_a]
         self._rows[n] = (0.0, 1.0)
         self._solved = np.empty((n + 1, 2))
+        self._room = np.empty((2, n))
+        a_max = cfg.actuator_accel_limit
+        self._limits = (a_max, cfg.stroke / 2.0, cfg.actuator_speed_limit, 2.0 * a_max,
+                        self.dt)
         self.command = np.zeros(n)
         self.power = np.zeros(n)
         self.cumulative_power = np.zeros(n)
@@ -78,18 +82,16 @@ class PogoEngine:
 
     # -- physics ---------------------------------------------------------------------------------
     def _limited_acceleration(self, position, velocity):
-        """pogo.limit_actuator_acceleration for all envs (same operations, elementwise)."""
-        cfg, dt = self.cfg, self.dt
-        a_max = cfg.actuator_accel_limit
-        half = cfg.stroke / 2.0
-        accel = np.clip(self.command, -a_max, a_max)
-        room_up = np.maximum(half - position, 0.0)
-        room_down = np.maximum(position + half, 0.0)
-        v_up = np.minimum(np.minimum(cfg.actuator_speed_limit, np.sqrt(2.0 * a_max * room_up)),
-                          room_up / dt)
-        v_down = np.minimum(np.minimum(cfg.actuator_speed_limit,
-                                       np.sqrt(2.0 * a_max * room_down)), room_down / dt)
-        next_velocity = np.clip(velocity + accel * dt, -v_down, v_up)
+        """pogo.limit_actuator_acceleration for all envs (same operations, elementwise; the
+        stroke's two ends stacked: row 0 up, row 1 down)."""
+        a_max, half, speed, two_a, dt = self._limits
+        accel = clip(self.command, -a_max, a_max)
+        room = self._room
+        np.subtract(half, position, out=room[0])
+        np.add(position, half, out=room[1])
+        np.maximum(room, 0.0, out=room)
+        v = np.minimum(np.minimum(speed, np.sqrt(two_a * room)), room / dt)
+        next_velocity = clip(velocity + accel * dt, -v[1], v[0])
         return (next_velocity - velocity) / dt
 
     def _spring_force(self, x, xdot):
@@ -105,24 +107,26 @@ class PogoEngine:
         warnings_before = instability_counts(self.batch)
         power_sum = np.zeros(n)
         rows, solved, m_a = self._rows, self._solved, cfg.actuator_mass
+        tau = rows[:n]
+        qpos, qvel, applied = self.qpos, self.qvel, self.qfrc_applied
+        model, solver, batch = self.model, self._solver, self.batch
         with np.errstate(all="ignore"):
             for _ in range(self.n_sub_steps):
-                x, xdot = self.qpos[:, 0], self.qvel[:, 0]
-                accel = self._limited_acceleration(self.qpos[:, 1], self.qvel[:, 1])
-                spring = self._spring_force(x, xdot)
-                rows[:n, 0] = spring
-                rows[:n, 1] = 0.0
-                rows[:n] += self.qfrc_passive
-                rows[:n] -= self.qfrc_bias
-                mujoco.mj_solveM(self.model, self._solver, solved, rows)
-                self.qfrc_applied[:, 0] = spring
-                self.qfrc_applied[:, 1] = (accel - solved[:n, 1]) / solved[n, 1]
-                self.batch.step(stage=_VEL)
-                self.actuator_acceleration = accel
-                step_power = np.abs(m_a * accel * self.qvel[:, 1])
+                accel = self._limited_acceleration(qpos[:, 1], qvel[:, 1])
+                spring = self._spring_force(qpos[:, 0], qvel[:, 0])
+                tau[:, 0] = spring
+                tau[:, 1] = 0.0
+                tau += self.qfrc_passive
+                tau -= self.qfrc_bias
+                mujoco.mj_solveM(model, solver, solved, rows)
+                applied[:, 0] = spring
+                applied[:, 1] = (accel - solved[:n, 1]) / solved[n, 1]
+                batch_step(batch)
+                step_power = np.abs(m_a * accel * qvel[:, 1])
                 power_sum += step_power
                 self.energy += step_power * dt
-                self._track_flight(self.qpos[:, 0])
+                self._track_flight(qpos[:, 0])
+            self.actuator_acceleration = accel
         finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
         bad = ~finite | (instability_counts(self.batch) > warnings_before)
         if bad.any():

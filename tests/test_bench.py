@@ -8,7 +8,7 @@ from hydraulic_hop.bench import run
 
 
 def test_bench_reports_every_rate():
-    figures = run(seconds=0.05)
+    figures = run(seconds=0.05, batch_sizes=())
     for system in ("pogo", "leg"):
         f = figures[system]
         for key in ("raw_mj_step_per_s", "dm_control_substeps_per_s", "torchrl_substeps_per_s"):
@@ -18,3 +18,21 @@ def test_bench_reports_every_rate():
         assert f["torchrl_control_steps_per_s"] * f["substeps_per_control_step"] == \
             pytest.approx(f["torchrl_substeps_per_s"])
     assert figures["td3_updates_per_s"] > 0
+
+
+def test_bench_reports_the_batched_engine():
+    figures = run(seconds=0.02, batch_sizes=(1, 2))
+    for system in ("pogo", "leg"):
+        f = figures[system]["batched"]
+        assert set(f["per_num_envs"]) == {"1", "2"}
+        for n, r in f["per_num_envs"].items():
+            assert r["substeps_per_s"] > 0
+            assert r["substeps_per_s"] == pytest.approx(
+                r["control_steps_per_s"] * figures[system]["substeps_per_control_step"])
+            assert r["over_raw"] == pytest.approx(
+                r["substeps_per_s"] / figures[system]["raw_mj_step_per_s"])
+            assert r["over_dm_wrapper_n1"] == pytest.approx(
+                r["substeps_per_s"] / f["dm_wrapper_substeps_per_s"])
+        assert f["best_num_envs"] in (1, 2)
+        assert f["n1_over_dm_wrapper"] == f["per_num_envs"]["1"]["over_dm_wrapper_n1"]
+        assert all(v > 0 for v in f["full_stack_substeps_per_s"].values())
