@@ -122,6 +122,9 @@ class BatchedEnv(EnvBase):
         action = tensordict.get("action").detach().to(torch.float64).cpu().numpy()
         engine = self.engine
         engine.step(action.reshape(self.num_envs, -1))
+        # dm_control's order: the observation, then the termination (which may change state:
+        # leg_obstacles starts the next hop there)
+        obs = self._observation_td(engine.observation())
         self._step_count += 1
         truncated = self._step_count >= self._step_limit
         # dm_control: at the step limit the task's termination is not consulted (discount 1)
@@ -134,7 +137,6 @@ class BatchedEnv(EnvBase):
         terminated = terminated | diverged
         done = terminated | truncated
         self._done = done
-        obs = self._observation_td(engine.observation())
         to_t = lambda a: torch.from_numpy(a.copy()).unsqueeze(-1)
         obs.update(reward=torch.zeros(self.num_envs, 1, dtype=self._reward_dtype),
                    done=to_t(done), terminated=to_t(terminated), truncated=to_t(truncated))

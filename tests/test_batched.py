@@ -36,7 +36,7 @@ def _assert_equal_to_single_envs(task, steps, seed, overrides, min_ends):
     dim = batched.action_spec.shape[-1]
     actions = _random_actions(steps, n, dim, seed)
     td_b = _rollout(batched, actions)
-    ends = 0
+    ends, singles = 0, []
     for k in range(n):
         single = make_env(task, seed=seed + k, **overrides)
         td_s = _rollout(single, actions[:, k])
@@ -47,9 +47,11 @@ def _assert_equal_to_single_envs(task, steps, seed, overrides, min_ends):
             assert got.dtype == want.dtype and got.shape == want.shape, key
             assert torch.equal(got, want), (task, k, key, (got.double() - want.double()).abs().max())
         ends += int(td_s["next", "done"].sum())
+        singles.append(td_s)
         assert torch.isfinite(td_b["next", "observation"]).all()
     # the episodes really ended (and restarted) inside the compared window
     assert ends >= min_ends
+    return singles
 
 
 @pytest.mark.parametrize("task", ["pogo_single", "pogo_stutter"])
@@ -77,6 +79,17 @@ def test_pogo_equals_single_envs_through_truncation():
 def test_leg_distance_equals_single_envs():
     _assert_equal_to_single_envs("leg_distance", steps=14, seed=3, overrides=LEG_SHORT,
                                  min_ends=6)
+
+
+def test_leg_obstacles_equals_single_envs_incl_collisions_and_hops():
+    # Boxes right in front of the foot: random pushes hit them (contacts read per env) or land
+    # between them (the next hop starts: LegJumpTask.get_termination's side effect).
+    overrides = {"leg": {"max_decisions": 5, "obstacles": [[0.05, 0.3, 0.1], [0.3, 0.2, 0.1]],
+                         "course_end": 0.5}}
+    singles = _assert_equal_to_single_envs("leg_obstacles", steps=14, seed=3,
+                                           overrides=overrides, min_ends=3)
+    collided = torch.cat([td["next", "collided"] for td in singles])
+    assert (collided > 0).any()
 
 
 def test_partial_reset_resets_only_masked_envs():
