@@ -1,5 +1,12 @@
 """``make_env``: a task name -> the dm_control task wrapped as a TorchRL env with its transforms.
 
+Engines: one env is the dm_control task in TorchRL's DMControlWrapper (the reference: recordings,
+evaluation and tests reach its physics); several (``num_envs`` > 1) are one ``BatchedEnv``
+(batched.py) that steps all N simulations per call and emits exactly the same values. At N = 1
+the batched engine is not faster enough to replace the reference (bench.py measures both:
+numpy's per-call overhead at N = 1 roughly equals the dm tasks' own per-substep cost), so
+``engine="auto"`` keeps dm_control there; ``engine="batched"`` forces it.
+
 Transform stack for the leg tasks (DESIGN 3, 5), in order:
   QuinticActionDecoder     the policy's [-1, 1]^4 action -> the quintic segment the env tracks
   DoubleToFloat            float64 signals -> float32 (the decoder re-reads them in float64)
