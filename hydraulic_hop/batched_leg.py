@@ -290,16 +290,20 @@ class LegEngine:
                 command = self.servo_command(lengths)
                 force = self.cylinders.step(command, lengths - lmin,
                                             self.ten_velocity[:, tendons], dt)
-                finite_force = np.isfinite(force).all(axis=1)
+                all_finite = bool(np.isfinite(force).all())
+                finite_force = None if all_finite else np.isfinite(force).all(axis=1)
+                if not all_finite:
+                    force = np.where(finite_force[:, None], force, 0.0)  # ctrl stays finite
                 if ids is None:
                     rows = slice(None)
-                    self.ctrl[:, self._actuators] = np.where(finite_force[:, None], force, 0.0)
+                    self.ctrl[:, self._actuators] = force
                 else:
                     rows = ids
                     self._restore_cylinders(snap, np.flatnonzero(~active))
-                    self.ctrl[ids[:, None], self._actuators] = np.where(
-                        finite_force[ids, None], force[ids], 0.0)
-                    command, finite_force = command[ids], finite_force[ids]
+                    self.ctrl[ids[:, None], self._actuators] = force[ids]
+                    command = command[ids]
+                    if finite_force is not None:
+                        finite_force = finite_force[ids]
                 batch_step(self.batch, ids)
                 self.segment_time[rows] += dt
                 self.valve_command[rows] = command
@@ -307,14 +311,19 @@ class LegEngine:
                 flow_sum[rows] += flow
                 self.supply_volume[rows] += flow * dt
                 self.hydraulic_energy[rows] += ps * flow.sum(axis=1) * dt
-                pa, pb = self.cylinders.pressure_a[rows], self.cylinders.pressure_b[rows]
                 self.peak_pressure[rows] = np.maximum(
-                    self.peak_pressure[rows], np.maximum(pa.max(axis=1), pb.max(axis=1)))
+                    self.peak_pressure[rows], self.cylinders._p[:, rows].max(axis=(0, 2)))
                 count[rows] += 1
                 self._track_flight(rows, foot_r)
-                bad = ~np.isfinite(self.qpos[rows]).all(axis=1) | ~finite_force
+                over = self.episode_over(rows)
+                if finite_force is None and np.isfinite(self.qpos).all():
+                    active[rows] = ~over
+                    continue
+                bad = ~np.isfinite(self.qpos[rows]).all(axis=1)
+                if finite_force is not None:
+                    bad |= ~finite_force
                 broke[rows] |= bad
-                active[rows] = ~(bad | self.episode_over(rows))
+                active[rows] = ~(bad | over)
         bad = (broke | ~np.isfinite(self.qpos).all(axis=1) | ~np.isfinite(self.qvel).all(axis=1)
                | (instability_counts(self.batch) > warnings_before))
         self.diverged |= bad
