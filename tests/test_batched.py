@@ -140,16 +140,24 @@ def test_check_env_specs_batched_engine(task, n):
     assert env.batch_size == torch.Size([n])
 
 
-def test_divergence_ends_only_that_env_with_a_warning():
-    env = make_env("pogo_single", num_envs=2, seed=0)
+@pytest.mark.parametrize("task", ["pogo_single", "leg_jump"])
+def test_divergence_ends_only_that_env_with_a_warning(task):
+    env = make_env(task, num_envs=2, seed=0, **(LEG_SHORT if "leg" in task else {}))
     td = env.reset()
     engine = env.base_env.engine
-    engine.qvel[1, 0] = np.nan  # a non-finite state in env 1
-    td["action"] = torch.zeros(2, 1)
+    engine.qvel[1, 0] = np.nan  # a non-finite state in env 1: MuJoCo resets it, counting it
+    td["action"] = torch.zeros(env.action_spec.shape)
     with pytest.warns(RuntimeWarning, match=r"diverged.*\[1\]"):
         nxt = env.step(td)["next"]
     assert nxt["terminated"].squeeze(-1).tolist() == [False, True]
-    assert torch.isfinite(nxt["observation"]).all()
+    for key in nxt.keys(True, True):
+        if nxt[key].is_floating_point():
+            assert torch.isfinite(nxt[key]).all(), key
+    # the reset env starts afresh and continues without a warning
+    nxt["_reset"] = nxt["done"].clone()
+    td = env.reset(nxt)
+    td["action"] = torch.zeros(env.action_spec.shape)
+    assert not env.step(td)["next", "done"].any()
 
 
 def test_bad_engine_name():
