@@ -128,6 +128,8 @@ def batched_rates(name: str, task_cfg, substeps: int, raw: float, seconds: float
                   sizes=BATCH_SIZES) -> dict:
     """Batched engine at each N (base env, TorchRL level) vs raw mj_step and DMControlWrapper.
 
+    Each N's ratio to raw uses a raw mj_step rate measured right after it (``raw`` is the
+    figure from the start of the run, kept for reference).
     DMControlWrapper runs the same task at N=1 without transforms; the full transform stack is
     timed at N=1 and at the best N (compare it with ``torchrl_substeps_per_s``).
     """
@@ -143,8 +145,10 @@ def batched_rates(name: str, task_cfg, substeps: int, raw: float, seconds: float
         if name == "pogo":
             env.engine.jumps = 100
         control = env_step_rate(env, seconds, _hold_action(name, env)) * n
+        # shared machines drift: raw mj_step again, right after, for this N's ratio
+        raw_now = raw_mj_step_rate(dm_env.physics.copy(), seconds / 2)
         per_n[str(n)] = {"control_steps_per_s": control, "substeps_per_s": control * substeps,
-                         "over_raw": control * substeps / raw,
+                         "raw_mj_step_per_s": raw_now, "over_raw": control * substeps / raw_now,
                          "over_dm_wrapper_n1": control * substeps / dm_rate}
     best = max(per_n, key=lambda k: per_n[k]["substeps_per_s"])
     full = {}
@@ -177,13 +181,15 @@ def _print_batched(figures: dict) -> None:
         if not f:
             continue
         raw = figures[name]["raw_mj_step_per_s"]
-        print(f"\n{name}: batched engine (TorchRL env, no transforms); raw mj_step {raw:.0f}/s, "
+        print(f"\n{name}: batched engine (TorchRL env, no transforms); raw mj_step {raw:.0f}/s "
+              "at the start, "
               f"DMControlWrapper (N=1) {f['dm_wrapper_substeps_per_s']:.0f} substeps/s")
-        print(f"{'N':>5} {'control steps/s':>16} {'substeps/s':>12} {'/raw':>6} "
-              f"{'/DMControlWrapper':>18}")
+        print(f"{'N':>5} {'control steps/s':>16} {'substeps/s':>12} {'raw then':>10} "
+              f"{'/raw':>6} {'/DMControlWrapper':>18}")
         for n, r in f["per_num_envs"].items():
             print(f"{n:>5} {r['control_steps_per_s']:>16.1f} {r['substeps_per_s']:>12.0f} "
-                  f"{r['over_raw']:>6.3f} {r['over_dm_wrapper_n1']:>18.2f}")
+                  f"{r['raw_mj_step_per_s']:>10.0f} {r['over_raw']:>6.3f} "
+                  f"{r['over_dm_wrapper_n1']:>18.2f}")
         full = ", ".join(f"N={n}: {v:.0f}" for n, v in f["full_stack_substeps_per_s"].items())
         print(f"  with the transform stack, substeps/s: {full} (dm N=1: "
               f"{figures[name]['torchrl_substeps_per_s']:.0f})")

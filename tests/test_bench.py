@@ -29,8 +29,7 @@ def test_bench_reports_the_batched_engine():
             assert r["substeps_per_s"] > 0
             assert r["substeps_per_s"] == pytest.approx(
                 r["control_steps_per_s"] * figures[system]["substeps_per_control_step"])
-            assert r["over_raw"] == pytest.approx(
-                r["substeps_per_s"] / figures[system]["raw_mj_step_per_s"])
+            assert r["over_raw"] == pytest.approx(r["substeps_per_s"] / r["raw_mj_step_per_s"])
             assert r["over_dm_wrapper_n1"] == pytest.approx(
                 r["substeps_per_s"] / f["dm_wrapper_substeps_per_s"])
         assert f["best_num_envs"] in (1, 2)
