@@ -85,7 +85,8 @@ class BatchedEnv(EnvBase):
         self._reward_dtype = reference.reward_spec.dtype
         self._step_limit = step_limit(engine.reference_env)
         self._step_count = np.zeros(n, dtype=np.int64)
-        self._done = np.zeros(n, dtype=bool)
+        self._terminated = np.zeros(n, dtype=bool)
+        self._truncated = np.zeros(n, dtype=bool)
         self.rngs = [np.random.RandomState(None) for _ in range(n)]
         if seed is not None:
             self.set_seed(seed)
@@ -112,10 +113,12 @@ class BatchedEnv(EnvBase):
         self.engine.reset(mask)
         reset = np.ones(self.num_envs, bool) if mask is None else mask
         self._step_count[reset] = 0
-        self._done[reset] = False
-        done = torch.from_numpy(self._done.copy()).unsqueeze(-1)
+        self._terminated[reset] = self._truncated[reset] = False
+        # envs not reset keep their flags (TorchRL takes only the reset rows from here)
+        flag = lambda a: torch.from_numpy(a.copy()).unsqueeze(-1)
         out = self._observation_td(self.engine.observation())
-        out.update(done=done, terminated=done.clone(), truncated=torch.zeros_like(done))
+        out.update(done=flag(self._terminated | self._truncated),
+                   terminated=flag(self._terminated), truncated=flag(self._truncated))
         return TensorDict(out, batch_size=self.batch_size)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -136,7 +139,7 @@ class BatchedEnv(EnvBase):
                           RuntimeWarning, stacklevel=2)
         terminated = terminated | diverged
         done = terminated | truncated
-        self._done = done
+        self._terminated, self._truncated = terminated, truncated
         to_t = lambda a: torch.from_numpy(a.copy()).unsqueeze(-1)
         obs.update(reward=torch.zeros(self.num_envs, 1, dtype=self._reward_dtype),
                    done=to_t(done), terminated=to_t(terminated), truncated=to_t(truncated))
