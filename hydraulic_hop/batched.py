@@ -25,6 +25,14 @@ Design (why this and not SerialEnv or mujoco.rollout):
     substep like LegJumpTask's stop_check) leaves the batch's ``ids`` for the rest of that step.
 The dm_control tasks stay the reference implementation (recordings and evaluation use them);
 the engine builds one of them to take its specs, its settled start state and its time limit.
+
+Speed (``python -m hydraulic_hop.bench``): every numpy call costs ~1-2 us whatever its size, and
+a leg substep makes ~150 of them (hydraulics, servo loop, bookkeeping), a pogo substep ~25. At
+N = 1 that is about what the dm tasks spend per substep, so N = 1 gains little (leg) or loses
+(pogo, whose dm task uses Python floats; TorchRL's per-step overhead, ~0.3 ms, also weighs on
+its 20-substep control step). From N ~ 64 on, MuJoCo dominates; the persistent batch then costs
+about one raw mj_step per simulation at moderate N, more at N >= 256 as the N MjData outgrow the
+caches, which bounds the ratio to raw mj_step.
 """
 
 from __future__ import annotations
