@@ -11,6 +11,9 @@ seed: 0
 device: cpu
 torch_threads: 1
 progress: true
+env:
+  num_envs: 1  # env.num_envs=16: step 16 simulations together (batched engine)
+  engine: auto
 
 hydra:
   run:

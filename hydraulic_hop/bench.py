@@ -1,14 +1,18 @@
-"""Throughput benchmark: ``python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256]``.
+"""Throughput benchmark: ``python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256]
+[memory_frames=500000] [race=false]``.
 
 Prints, for the pogo and the leg, the rates that bound training speed and their ratios:
   raw       mj_step of the same MuJoCo model, nothing else (the physics limit), substeps/s
   dm        the dm_control environment (our Physics/Task, forces every substep), substeps/s
   torchrl   the TorchRL env with its transform stack (what training steps), substeps/s
-and, for the batched engine (batched.py), control steps/s and substeps/s at several N as ratios
-to raw mj_step at equal substeps and to TorchRL's DMControlWrapper at N=1 (both without the
-transform stack, plus the full stack at N=1 and at the best N); and TD3 updates per second at the configured network sizes. Ratios are measured in one run on
-one machine; quote them, not the absolute rates, from shared machines. A JSON of the figures
-goes to outputs/bench/<date-time>.json.
+then the batched engine (batched.py): control steps/s and substeps/s at several N, as ratios to
+raw mj_step at equal substeps and to TorchRL's DMControlWrapper at N=1 (both without the
+transform stack, plus the full stack at N=1 and at the best N); TD3 steps per second at the
+configured network sizes (lean vs full replay buffer, TorchRL's loss vs the same step in plain
+torch); the peak RSS of a training process with a 500k-transition buffer; and, with
+``race=true`` (the ``bench`` extra), the wall time to a fixed return vs Stable-Baselines3
+(bench_training.py). Ratios are measured in one run on one machine; quote them, not the absolute
+rates, from shared machines. A JSON of the figures goes to outputs/bench/<date-time>.json.
 """
 
 from __future__ import annotations
@@ -78,17 +82,114 @@ def torchrl_env_rate(env, seconds: float, substeps: int) -> float:
     return substeps * _rate(step, seconds)
 
 
-def td3_update_rate(env, seconds: float, cfg: AlgoConfig) -> float:
+def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
+    """TD3 steps per second (sample + update) at ``cfg``'s sizes, with the buffer holding every
+    signal of the env or only ``train.REPLAY_KEYS`` (what training does), and the update alone."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    from hydraulic_hop.train import REPLAY_KEYS
 
     torch.set_num_threads(1)
     agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
     with torch.no_grad():
-        data = env.rollout(2 * cfg.batch_size, break_when_any_done=False)
-    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()),
-                                    batch_size=cfg.batch_size)
-    buffer.extend(data.reshape(-1))
-    return _rate(lambda: agent.update(buffer.sample()), seconds)
+        data = env.rollout(2 * cfg.batch_size, break_when_any_done=False).reshape(-1)
+    rates = {}
+    for name, stored in (("all_keys", data), ("replay_keys", data.select(*REPLAY_KEYS))):
+        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(stored.numel()),
+                                        batch_size=cfg.batch_size)
+        buffer.extend(stored)
+        rates[f"sample_and_update_{name}_per_s"] = _rate(lambda: agent.update(buffer.sample()),
+                                                         seconds)
+        rates[f"sample_{name}_per_s"] = _rate(buffer.sample, seconds / 4)
+    batch = buffer.sample()
+    rates["update_only_per_s"] = _rate(lambda: agent.update(batch), seconds)
+    rates["plain_torch_update_per_s"] = _rate(_plain_td3_step(cfg, batch), seconds)
+    return rates
+
+
+def _plain_td3_step(cfg: AlgoConfig, batch):
+    """The same TD3 step written directly in torch, no TorchRL: the floor of the update's cost
+    (its matrix work), to say how much TorchRL's loss machinery adds. Benchmark only."""
+    obs, act = batch["observation"], batch["action"]
+    nobs, rew = batch["next", "observation"], batch["next", "reward"]
+    alive = (~batch["next", "terminated"]).float()
+
+    def mlp(n_in, n_out, tanh=False):
+        sizes = [n_in, *cfg.hidden_sizes]
+        layers = [m for a, b in zip(sizes, sizes[1:]) for m in (torch.nn.Linear(a, b),
+                                                                 torch.nn.ReLU())]
+        return torch.nn.Sequential(*layers, torch.nn.Linear(sizes[-1], n_out),
+                                   *([torch.nn.Tanh()] if tanh else []))
+
+    actor, q1, q2 = mlp(obs.shape[-1], act.shape[-1], True), mlp(obs.shape[-1] + act.shape[-1], 1), \
+        mlp(obs.shape[-1] + act.shape[-1], 1)
+    nets = [actor, q1, q2]
+    targets = [mlp(obs.shape[-1], act.shape[-1], True), mlp(obs.shape[-1] + act.shape[-1], 1),
+               mlp(obs.shape[-1] + act.shape[-1], 1)]
+    params = [p for n in nets for p in n.parameters()]
+    target_params = [p for n in targets for p in n.parameters()]
+    actor_opt = torch.optim.Adam(actor.parameters(), cfg.actor_lr)
+    critic_opt = torch.optim.Adam([*q1.parameters(), *q2.parameters()], cfg.critic_lr)
+    count = [0]
+
+    def step():
+        with torch.no_grad():
+            noise = (torch.randn_like(act) * cfg.target_policy_noise).clamp(
+                -cfg.target_noise_clip, cfg.target_noise_clip)
+            next_sa = torch.cat([nobs, (targets[0](nobs) + noise).clamp(-1, 1)], -1)
+            y = rew + cfg.gamma * alive * torch.min(targets[1](next_sa), targets[2](next_sa))
+        sa = torch.cat([obs, act], -1)
+        critic_loss = (q1(sa) - y).pow(2).mean() + (q2(sa) - y).pow(2).mean()
+        critic_opt.zero_grad()
+        critic_loss.backward()
+        critic_opt.step()
+        count[0] += 1
+        if count[0] % cfg.policy_delay == 0:
+            actor_loss = -q1(torch.cat([obs, actor(obs)], -1)).mean()
+            actor_opt.zero_grad()
+            actor_loss.backward()
+            actor_opt.step()
+            with torch.no_grad():
+                torch._foreach_lerp_(target_params, params, cfg.tau)
+
+    return step
+
+
+def peak_rss_of_a_training_run(frames: int = 500_000, task: str = "pogo_single") -> float:
+    """Peak resident memory (MB) of a TD3 training process whose replay buffer holds ``frames``
+    transitions: a fresh interpreter builds what run_training builds (envs, agent, buffer,
+    Rerun logger), fills the buffer to ``frames`` with copies of a real rollout (memory does
+    not depend on the values; collecting 500k real frames would take an hour), runs updates and
+    reports ru_maxrss. The buffer is the only thing in a run that grows with its length."""
+    import subprocess
+
+    code = f"""
+import resource, tempfile, torch
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from hydraulic_hop.agent import TD3Agent
+from hydraulic_hop.config import AlgoConfig, load_task_config
+from hydraulic_hop.envs import make_env_from_config
+from hydraulic_hop.recording import RerunLogger
+from hydraulic_hop.train import REPLAY_KEYS
+torch.set_num_threads(1)
+cfg = AlgoConfig(buffer_size={frames})
+task = load_task_config({task!r})
+env, eval_env = make_env_from_config(task, seed=0), make_env_from_config(task, seed=1)
+agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
+logger = RerunLogger("memory", tempfile.mkdtemp())
+chunk = env.rollout(1000, break_when_any_done=False).select(*REPLAY_KEYS)
+buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+for _ in range({frames} // 1000):
+    buffer.extend(chunk)
+for _ in range(200):
+    agent.update(buffer.sample())
+logger.close()
+print(len(buffer), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert int(out[-2]) == frames, out
+    return int(out[-1]) / 1024  # ru_maxrss is in KiB on Linux
 
 
 # -- the batched engine (batched.py) -----------------------------------------------------------
@@ -195,7 +296,10 @@ def _print_batched(figures: dict) -> None:
               f"{figures[name]['torchrl_substeps_per_s']:.0f})")
 
 
-def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES) -> dict:
+def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES, memory_frames: int = 500_000,
+        race: bool = False) -> dict:
+    """Every figure of the benchmark; ``memory_frames=0`` skips the memory probe, ``race=True``
+    adds the training race against SB3 (bench_training.py, needs the ``bench`` extra)."""
     figures: dict = {"machine": {"cpus": torch.get_num_threads(), "python": sys.version.split()[0],
                                  "mujoco": mujoco.__version__}}
     pogo_task = load_task_config("pogo_single")
@@ -222,9 +326,16 @@ def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES) -> dict:
         if batch_sizes:
             figures[name]["batched"] = batched_rates(name, task_cfg, substeps, raw, seconds,
                                                      batch_sizes)
-    figures["td3_updates_per_s"] = td3_update_rate(
-        make_env_from_config(pogo_task, seed=0), seconds, algo)
+    figures["td3"] = td3_update_rates(make_env_from_config(pogo_task, seed=0), seconds, algo)
+    figures["td3_updates_per_s"] = figures["td3"]["sample_and_update_replay_keys_per_s"]
     figures["td3_hidden_sizes"] = list(algo.hidden_sizes)
+    if memory_frames:
+        figures["peak_rss_mb"] = {"frames": memory_frames,
+                                  "mb": peak_rss_of_a_training_run(memory_frames)}
+    if race:
+        from hydraulic_hop.bench_training import training_race
+
+        figures["training_race"] = training_race()
     return figures
 
 
@@ -236,18 +347,42 @@ def _print(figures: dict) -> None:
         print(f"{name:<6} {f['raw_mj_step_per_s']:>14.0f} {f['dm_control_substeps_per_s']:>12.0f} "
               f"{f['torchrl_substeps_per_s']:>12.0f} {f['dm_over_raw']:>7.3f} "
               f"{f['torchrl_over_raw']:>12.3f} {f['torchrl_control_steps_per_s']:>16.1f}")
-    print(f"TD3 updates/s (hidden {figures['td3_hidden_sizes']}, batch "
-          f"{AlgoConfig().batch_size}): {figures['td3_updates_per_s']:.0f}")
+    t = figures["td3"]
+    print(f"TD3 steps/s (hidden {figures['td3_hidden_sizes']}, batch {AlgoConfig().batch_size}): "
+          f"sample+update {t['sample_and_update_replay_keys_per_s']:.0f} (buffer of every "
+          f"signal: {t['sample_and_update_all_keys_per_s']:.0f}), update alone "
+          f"{t['update_only_per_s']:.0f}, the same step in plain torch "
+          f"{t['plain_torch_update_per_s']:.0f} (TorchRL/plain "
+          f"{t['update_only_per_s'] / t['plain_torch_update_per_s']:.2f})")
+    if "peak_rss_mb" in figures:
+        m = figures["peak_rss_mb"]
+        print(f"peak RSS of a TD3 process with {m['frames']} transitions in its buffer: "
+              f"{m['mb']:.0f} MB")
     _print_batched(figures)
+    if "training_race" in figures:
+        from hydraulic_hop.bench_training import _print as print_race
+
+        print_race(figures["training_race"])
 
 
 def main(argv: list[str]) -> None:
-    seconds, sizes = 2.0, BATCH_SIZES
-    usage = "usage: python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256]"
+    seconds, sizes, memory_frames, race = 2.0, BATCH_SIZES, 500_000, False
+    usage = ("usage: python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256] "
+             "[memory_frames=500000] [race=false]")
     for arg in argv:
         key, _, value = arg.partition("=")
-        if key not in ("seconds", "num_envs") or not value:
+        if key not in ("seconds", "num_envs", "memory_frames", "race") or not value:
             raise SystemExit(f"unknown argument {arg!r}; {usage}")
+        if key == "race":
+            if value not in ("true", "false"):
+                raise SystemExit(f"race={value!r} must be true or false")
+            race = value == "true"
+            continue
+        if key == "memory_frames":
+            if not value.isdigit():
+                raise SystemExit(f"memory_frames={value!r} must be a whole number (0: skip)")
+            memory_frames = int(value)
+            continue
         if key == "num_envs":
             sizes = tuple(int(v) for v in value.split(","))
             if min(sizes) < 1:
@@ -256,7 +391,7 @@ def main(argv: list[str]) -> None:
         seconds = float(value)
         if not seconds > 0:
             raise SystemExit(f"seconds={value!r} must be > 0")
-    figures = run(seconds, sizes)
+    figures = run(seconds, sizes, memory_frames, race)
     _print(figures)
     out = Path("outputs") / "bench" / f"{datetime.now():%Y-%m-%d_%H-%M-%S}.json"
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -323,10 +323,25 @@ class LoggerConfig:
 
 
 @dataclass
+class EnvConfig:
+    """How training steps its simulations (evaluation always uses one dm_control env)."""
+
+    num_envs: int = 1  # simulations stepped together; each collected batch is split across them
+    # "auto": the dm_control reference for one env, the batched engine (batched.py) for more;
+    # "batched" or "dm" force one (both give identical numbers, tests/test_batched.py).
+    engine: str = "auto"
+
+    def __post_init__(self) -> None:
+        check_range("env.num_envs", self.num_envs, 1, 4096)
+        check_choice("env.engine", self.engine, ("auto", "batched", "dm"))
+
+
+@dataclass
 class TrainConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     algo: AlgoConfig = field(default_factory=AlgoConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
     seed: int = 0
     device: str = "cpu"
     torch_threads: int = 1  # the networks are tiny: more threads only add overhead
@@ -335,6 +350,11 @@ class TrainConfig:
     def __post_init__(self) -> None:
         check_range("seed", self.seed, 0, 2**32 - 1)
         check_range("torch_threads", self.torch_threads, 1, 256)
+        for name in ("frames_per_batch", "init_random_frames"):
+            value = getattr(self.algo, name)
+            if value % self.env.num_envs:
+                raise ConfigError(f"algo.{name}={value} must be a multiple of env.num_envs="
+                                  f"{self.env.num_envs} (every env steps equally per batch)")
 
 
 def register_configs() -> None:

@@ -38,6 +38,10 @@ from hydraulic_hop.rollouts import (episode_metrics, mean_metrics, pogo_episode_
                                     run_episode)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
+# What TD3Loss reads from a transition; the buffer stores only these (the env's ~30 physical
+# signals stay in the collected batch for logging), which makes sampling about 3x cheaper.
+REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
+               ("next", "done"), ("next", "terminated"))
 
 class MetricsWriter:
     """metrics.csv grows one flushed row per evaluation (columns from the first row);
@@ -139,10 +143,11 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     np.random.seed(cfg.seed)
     torch.set_num_threads(cfg.torch_threads)
 
-    env = make_env_from_config(cfg.task, seed=cfg.seed)
+    env = make_env_from_config(cfg.task, seed=cfg.seed, num_envs=cfg.env.num_envs,
+                               engine=cfg.env.engine)
     eval_env = make_env_from_config(cfg.task, seed=cfg.seed + EVAL_SEED_OFFSET)
     observation_dim = env.observation_spec["observation"].shape[-1]
-    agent = TD3Agent(env.action_spec, observation_dim, algo)
+    agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo)  # per-env spec
     collector = Collector(env, agent.exploration_policy, frames_per_batch=algo.frames_per_batch,
                           total_frames=algo.total_frames, init_random_frames=algo.init_random_frames,
                           auto_register_policy_transforms=False)
@@ -202,7 +207,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
         next_eval = algo.eval_every_frames
         for data in ([] if stop else collector):
             data = data.reshape(-1)
-            buffer.extend(data)
+            buffer.extend(data.select(*REPLAY_KEYS))
             frames += data.numel()
             done = data["next", "done"].squeeze(-1)
             episodes += int(done.sum())

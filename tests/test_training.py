@@ -13,7 +13,9 @@ from omegaconf import OmegaConf
 
 from hydraulic_hop import make_env
 from hydraulic_hop.checkpoint import CheckpointError, load_checkpoint
-from hydraulic_hop.config import AlgoConfig
+from hydraulic_hop.agent import TD3Agent
+from hydraulic_hop.config import (AlgoConfig, ConfigError, EnvConfig, TrainConfig,
+                                  load_task_config)
 from hydraulic_hop.recording import read_recording
 from hydraulic_hop.rollouts import pogo_episode_metrics, run_episode
 
@@ -47,6 +49,33 @@ def test_td3_beats_random_policy(short_run):
     assert summary["last_eval_return"] > 3 * baseline
     assert summary["last_eval_return"] > baseline + 0.3
     assert summary["last_eval_apex"] > 0.003  # a real hop (m), not sitting on the spring
+
+
+@pytest.mark.slow
+def test_td3_learns_from_batched_envs(tmp_path, train_pogo):
+    # The same short run, its 3000 frames collected from 2 simulations stepped together.
+    # Measured: return 2.23, a 16 mm hop (one env: 1.93, 14 mm).
+    summary = train_pogo(tmp_path, seed=0, num_envs=2, **SHORT_RUN)
+    assert summary["frames"] == 3000
+    baseline = random_policy_return()
+    assert summary["last_eval_return"] > 3 * baseline
+    assert summary["last_eval_apex"] > 0.003
+
+
+def test_replay_buffer_keeps_only_what_the_loss_reads():
+    from hydraulic_hop.train import REPLAY_KEYS
+    env = make_env("pogo_single", seed=0)
+    data = env.rollout(3)
+    lean = data.select(*REPLAY_KEYS)
+    assert set(lean.keys(True, True)) == set(REPLAY_KEYS)  # every key the loss reads exists
+    agent_cfg = AlgoConfig(hidden_sizes=[16, 16])
+    agent = TD3Agent(env.action_spec, 4, agent_cfg)
+    agent.update(lean.expand(2, 3).reshape(-1).clone())  # and TD3Loss needs nothing else
+
+
+def test_num_envs_must_divide_the_batch():
+    with pytest.raises(ConfigError, match=r"env\.num_envs=3"):
+        TrainConfig(task=load_task_config("pogo_single"), env=EnvConfig(num_envs=3))
 
 
 def test_run_writes_recording_checkpoint_and_metrics(short_run):
