@@ -1,4 +1,13 @@
-"""TD3 agent: actor and twin critics, TorchRL's TD3Loss with a delayed actor, soft target update."""
+"""TD3 agent: actor and twin critics, TorchRL's TD3Loss with a delayed actor, soft target update.
+
+Two update paths over the same parameters, optimizers and random draws (``algo.update``):
+  "torchrl"  TD3Loss.value_loss / actor_loss, TorchRL's reference implementation;
+  "fused"    (default) the same maths as plain tensor operations on TD3Loss's own parameters,
+             the twin critics as one batched matmul per layer: about 1.6x fewer milliseconds
+             per update on a CPU, where TD3Loss's per-call TensorDict work is a third of the
+             cost (bench.py). tests/test_agent.py checks both paths give the same parameters.
+torch.compile made TD3Loss's update slower here (10.8 vs 9.3 ms, after 24 s of compiling).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +15,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
+from torch.nn import functional as F
 from torchrl.data import TensorSpec
 from torchrl.modules import MLP, AdditiveGaussianModule, ValueOperator
 from torchrl.objectives import SoftUpdate, TD3Loss
@@ -25,6 +35,75 @@ def make_critic(observation_dim: int, action_dim: int, hidden_sizes: list[int]) 
     net = MLP(in_features=observation_dim + action_dim, out_features=1,
               num_cells=list(hidden_sizes), activation_class=nn.ReLU)
     return ValueOperator(net, in_keys=["observation", "action"])
+
+
+def _linear_layers(params: TensorDictBase) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """(weight, bias) of each Linear of an MLP's parameter TensorDict, in layer order."""
+    weights = sorted((k for k in params.keys(True, True) if k[-1] == "weight"),
+                     key=lambda k: [int(p) for p in k[:-1] if p.isdigit()])
+    return [(params.get(k), params.get((*k[:-1], "bias"))) for k in weights]
+
+
+def _actor_preactivation(layers, obs: torch.Tensor) -> torch.Tensor:
+    """The actor's MLP before its tanh (ReLU between layers, as make_actor builds it)."""
+    for weight, bias in layers[:-1]:
+        obs = torch.relu(F.linear(obs, weight, bias))
+    return F.linear(obs, *layers[-1])
+
+
+def _twin_q(layers, obs_action: torch.Tensor) -> torch.Tensor:
+    """Both critics at once, (2, B, 1): their parameters are stacked (2, out, in) by TD3Loss."""
+    x = obs_action.expand(layers[0][0].shape[0], *obs_action.shape)
+    for i, (weight, bias) in enumerate(layers):
+        x = torch.baddbmm(bias.unsqueeze(-2), x, weight.transpose(-1, -2))
+        if i < len(layers) - 1:
+            x = torch.relu(x)
+    return x
+
+
+class FusedTD3Update:
+    """TD3Loss's critic and actor losses computed directly on its parameters (see module doc).
+
+    Critic: y = r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(noise))),
+    loss = mean over the batch of sum_i (Q_i(s, a) - y)^2, TD3Loss's "l2" reduction. Actor:
+    -mean Q_1(s, pi(s)) with the critic's parameters detached. The noise is drawn first, as
+    TD3Loss draws it, so both paths consume the random stream alike.
+    """
+
+    def __init__(self, loss: TD3Loss, gamma: float):
+        self.loss, self.gamma = loss, gamma
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Re-read the parameter tensors (after load_state_dict)."""
+        loss = self.loss
+        self.actor = _linear_layers(loss.actor_network_params)
+        self.target_actor = _linear_layers(loss.target_actor_network_params)
+        self.critics = _linear_layers(loss.qvalue_network_params)
+        self.target_critics = _linear_layers(loss.target_qvalue_network_params)
+
+    def critic_loss(self, batch: TensorDictBase) -> torch.Tensor:
+        loss = self.loss
+        action = batch["action"]
+        noise = (torch.randn_like(action) * loss.policy_noise).clamp(-loss.noise_clip,
+                                                                      loss.noise_clip)
+        with torch.no_grad():
+            next_obs = batch["next", "observation"]
+            next_action = (torch.tanh(_actor_preactivation(self.target_actor, next_obs))
+                           + noise).clamp(loss.min_action, loss.max_action)
+            next_q = _twin_q(self.target_critics, torch.cat([next_obs, next_action], -1))
+            alive = (~batch["next", "terminated"]).to(next_q.dtype)
+            target = batch["next", "reward"] + self.gamma * alive * next_q.min(0).values
+        q = _twin_q(self.critics, torch.cat([batch["observation"], action], -1))
+        return (q - target).pow(2).sum(0).mean()
+
+    def actor_loss(self, batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """(-mean Q_1(s, pi(s)), the actor's pre-tanh activations)."""
+        obs = batch["observation"]
+        preactivation = _actor_preactivation(self.actor, obs)
+        critic_1 = [(w[:1].detach(), b[:1].detach()) for w, b in self.critics]
+        q = _twin_q(critic_1, torch.cat([obs, torch.tanh(preactivation)], -1))
+        return -q.mean(), preactivation
 
 
 class TD3Agent:
@@ -48,20 +127,27 @@ class TD3Agent:
             spec=action_spec, sigma_init=cfg.exploration_noise, sigma_end=cfg.exploration_noise,
             annealing_num_steps=1)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
+        self.fused = FusedTD3Update(self.loss, cfg.gamma) if cfg.update == "fused" else None
         self.updates = 0
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step; every ``policy_delay`` steps also an actor step and target update."""
-        critic_loss, _ = self.loss.value_loss(batch)
+        if self.fused is not None:
+            critic_loss = self.fused.critic_loss(batch)
+        else:
+            critic_loss, _ = self.loss.value_loss(batch)
         self.critic_optim.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_optim.step()
         self.updates += 1
         out = {"loss_critic": critic_loss.item()}
         if self.updates % self.cfg.policy_delay == 0:
-            actor_loss, _ = self.loss.actor_loss(batch)
-            if self.cfg.actor_preactivation_penalty > 0:
+            if self.fused is not None:
+                actor_loss, preactivation = self.fused.actor_loss(batch)
+            else:
+                actor_loss, _ = self.loss.actor_loss(batch)
                 preactivation = self.actor.module[0](batch["observation"])  # before the tanh
+            if self.cfg.actor_preactivation_penalty > 0:
                 actor_loss = actor_loss + self.cfg.actor_preactivation_penalty * (
                     preactivation.pow(2).mean())
             self.actor_optim.zero_grad(set_to_none=True)
@@ -80,3 +166,5 @@ class TD3Agent:
         self.actor_optim.load_state_dict(state["actor_optim"])
         self.critic_optim.load_state_dict(state["critic_optim"])
         self.updates = state["updates"]
+        if self.fused is not None:
+            self.fused.refresh()

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 
@@ -84,7 +85,8 @@ def torchrl_env_rate(env, seconds: float, substeps: int) -> float:
 
 def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
     """TD3 steps per second (sample + update) at ``cfg``'s sizes, with the buffer holding every
-    signal of the env or only ``train.REPLAY_KEYS`` (what training does), and the update alone."""
+    signal of the env or only ``train.REPLAY_KEYS`` (what training does); the update alone on
+    both paths (agent.py: fused, torchrl) and written in plain torch with separate critics."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
     from hydraulic_hop.train import REPLAY_KEYS
@@ -103,6 +105,11 @@ def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
         rates[f"sample_{name}_per_s"] = _rate(buffer.sample, seconds / 4)
     batch = buffer.sample()
     rates["update_only_per_s"] = _rate(lambda: agent.update(batch), seconds)
+    other = "torchrl" if cfg.update == "fused" else "fused"
+    other_agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1],
+                           replace(cfg, update=other))
+    rates[f"update_only_{other}_per_s"] = _rate(lambda: other_agent.update(batch), seconds)
+    rates[f"update_only_{cfg.update}_per_s"] = rates["update_only_per_s"]
     rates["plain_torch_update_per_s"] = _rate(_plain_td3_step(cfg, batch), seconds)
     return rates
 
@@ -350,10 +357,10 @@ def _print(figures: dict) -> None:
     t = figures["td3"]
     print(f"TD3 steps/s (hidden {figures['td3_hidden_sizes']}, batch {AlgoConfig().batch_size}): "
           f"sample+update {t['sample_and_update_replay_keys_per_s']:.0f} (buffer of every "
-          f"signal: {t['sample_and_update_all_keys_per_s']:.0f}), update alone "
-          f"{t['update_only_per_s']:.0f}, the same step in plain torch "
-          f"{t['plain_torch_update_per_s']:.0f} (TorchRL/plain "
-          f"{t['update_only_per_s'] / t['plain_torch_update_per_s']:.2f})")
+          f"signal: {t['sample_and_update_all_keys_per_s']:.0f}); update alone: fused "
+          f"{t['update_only_fused_per_s']:.0f}, TD3Loss {t['update_only_torchrl_per_s']:.0f} "
+          f"(fused/TD3Loss {t['update_only_fused_per_s'] / t['update_only_torchrl_per_s']:.2f}), "
+          f"plain torch with separate critics {t['plain_torch_update_per_s']:.0f}")
     if "peak_rss_mb" in figures:
         m = figures["peak_rss_mb"]
         print(f"peak RSS of a TD3 process with {m['frames']} transitions in its buffer: "

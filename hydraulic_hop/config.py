@@ -289,11 +289,15 @@ class AlgoConfig:
     actor_preactivation_penalty: float = 0.01
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
+    # "fused": TD3Loss's maths on its own parameters, twin critics batched (agent.py, ~1.6x
+    # faster on CPU); "torchrl": TD3Loss.value_loss / actor_loss. Same results (tested).
+    update: str = "fused"
 
     scripted: ScriptedJumpConfig = field(default_factory=ScriptedJumpConfig)
 
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))
+        check_choice("algo.update", self.update, ("fused", "torchrl"))
         for name in ("total_frames", "frames_per_batch", "buffer_size", "batch_size",
                      "eval_every_frames", "eval_episodes", "policy_delay"):
             check_range(f"algo.{name}", getattr(self, name), 1, 10**9)

@@ -4,6 +4,7 @@ Every run writes into its Hydra output directory (outputs/<date>/<time>/ by defa
   <task>.rrd          Rerun recording: training scalars (timeline "step") and the final
                       deterministic evaluation episode (timeline "sim_time")
   checkpoint.pt       actor, critics, target networks and optimizers (rewritten at every eval)
+  best_checkpoint.pt  the same, from the evaluation with the highest return so far
   metrics.csv         one row per evaluation, appended and flushed as training goes
   metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
   learning_curve.png  return, apex/power and losses against frames (plots.py), at the end
@@ -188,10 +189,15 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                        wall_time_s=row["wall_time_s"])
         summary["best_eval_return"] = max([r["eval_return"] for r in metrics.rows]
                                           + [row["eval_return"]])
+        best = all(row["eval_return"] > r["eval_return"] for r in metrics.rows)
+        if best:
+            summary["best_eval_frames"] = frames
         metrics.add(row, summary)
-        save_checkpoint(run_dir / "checkpoint.pt", {
-            "task": asdict(cfg.task), "algo": asdict(algo), "frames": frames,
-            "observation_dim": observation_dim, "agent": agent.state_dict()})
+        state = {"task": asdict(cfg.task), "algo": asdict(algo), "frames": frames,
+                 "observation_dim": observation_dim, "agent": agent.state_dict()}
+        save_checkpoint(run_dir / "checkpoint.pt", state)
+        if best:  # TD3's evaluations swing (the leg's especially): keep the best policy too
+            save_checkpoint(run_dir / "best_checkpoint.pt", state)
         train_returns.clear()
         for v in losses.values():
             v.clear()

@@ -102,19 +102,21 @@ def test_run_writes_recording_checkpoint_and_metrics(short_run):
     assert ckpt["task"]["name"] == "pogo_single" and ckpt["frames"] == 3000
 
 
-def test_checkpoint_policy_reproduces_evaluation(short_run):
+@pytest.mark.parametrize("name,which", [("checkpoint.pt", "last"), ("best_checkpoint.pt", "best")])
+def test_checkpoint_policy_reproduces_evaluation(short_run, name, which):
     run_dir, summary = short_run
-    from hydraulic_hop.agent import TD3Agent
     from hydraulic_hop.config import to_task_config
 
-    ckpt = load_checkpoint(run_dir / "checkpoint.pt")
+    ckpt = load_checkpoint(run_dir / name)
     env = make_env("pogo_single", seed=0)
     agent = TD3Agent(env.action_spec, ckpt["observation_dim"], AlgoConfig(**ckpt["algo"]))
     agent.load_state_dict(ckpt["agent"])
     metrics = pogo_episode_metrics(run_episode(env, agent.actor))
-    # Start state is deterministic, so the saved policy repeats the last evaluation exactly.
-    assert metrics["return"] == pytest.approx(summary["last_eval_return"], rel=1e-5)
+    # Start state is deterministic, so the saved policy repeats its evaluation exactly.
+    assert metrics["return"] == pytest.approx(summary[f"{which}_eval_return"], rel=1e-5)
     assert to_task_config(ckpt["task"]).name == "pogo_single"
+    if which == "best":
+        assert ckpt["frames"] == summary["best_eval_frames"]
 
 
 def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path):
