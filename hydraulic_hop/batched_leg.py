@@ -356,8 +356,11 @@ class LegEngine:
         landed = self.landed[rows]
         if self.kind == "leg_obstacles":
             return over | (landed & (x > cfg.course_end))
+        over = over | landed
+        if not cfg.overshoot_reset:
+            return over
         height = foot[:, 2] - cfg.model.foot_radius
-        over = over | landed | (height > self.target[0] + cfg.overshoot_margin)
+        over = over | (height > self.target[0] + cfg.overshoot_margin)
         if self.kind == "leg_distance":
             over = over | (x > self.target[1] + cfg.overshoot_margin)
         return over

@@ -161,6 +161,7 @@ class LegTaskConfig:
     goal_weight: float = 0.0  # <= 0, per m of |apex - h| (+ |x_end - d|), paid at the end
     overshoot_penalty: float = 0.0  # <= 0, paid when the overshoot reset ends the episode
     overshoot_margin: float = 0.05  # m, paper A's reset rule z > h + 0.05 (x > d + 0.05)
+    overshoot_reset: bool = True  # False: no reset, a jump flies on to its landing
     success_tolerance: float = 0.05  # m, apex and landing within this of the target
     takeoff_height: float = 0.005  # m of foot clearance that counts as leaving the ground
     fall_hip_height: float = 0.2  # m, the hip below this is a fall

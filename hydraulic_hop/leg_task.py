@@ -250,7 +250,11 @@ class LegJumpTask(base.Task):
         x = float(physics.foot_position()[0]) - physics.start_x
         if self.kind == "leg_obstacles":
             return physics.landed and x > cfg.course_end
-        if physics.landed or physics.foot_height() > self.target[0] + cfg.overshoot_margin:
+        if physics.landed:
+            return True
+        if not cfg.overshoot_reset:
+            return False
+        if physics.foot_height() > self.target[0] + cfg.overshoot_margin:
             return True
         return self.kind == "leg_distance" and x > self.target[1] + cfg.overshoot_margin
 

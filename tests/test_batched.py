@@ -81,6 +81,12 @@ def test_leg_distance_equals_single_envs():
                                  min_ends=6)
 
 
+def test_leg_distance_without_the_overshoot_reset_equals_single_envs():
+    overrides = {"leg": {"max_decisions": 4, "overshoot_reset": False}}
+    _assert_equal_to_single_envs("leg_distance", steps=10, seed=3, overrides=overrides,
+                                 min_ends=3)
+
+
 def test_leg_obstacles_equals_single_envs_incl_collisions_and_hops():
     # Boxes right in front of the foot: random pushes hit them (contacts read per env) or land
     # between them (the next hop starts: LegJumpTask.get_termination's side effect).

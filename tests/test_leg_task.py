@@ -123,7 +123,8 @@ def test_reward_terms_are_papers_and_sum_to_the_reward():
 # by the overshoot rule at z = 0.75 m for (0.7, 1.5).
 @pytest.mark.parametrize("target,lands", [([0.85, 1.9], True), ([0.7, 1.5], False)])
 def test_goal_directed_reward_closes_the_shaping_and_pays_the_miss(target, lands):
-    env = make_env("leg_distance", seed=0, target=target)  # the task's default variant
+    # The task's default reward, with paper A's reset on.
+    env = make_env("leg_distance", seed=0, target=target, leg={"overshoot_reset": True})
     leg = env.task_config.leg
     assert leg.close_shaping and leg.goal_weight < 0
     td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
@@ -222,12 +223,23 @@ def test_cylinders_stay_in_stroke_pressures_bounded_nothing_is_nan():
 
 def test_overshoot_ends_the_episode():
     # Paper A's reset rule: a jump aimed far above a 0.3 m target ends once z > 0.35.
-    env = make_env("leg_jump", seed=0, target=[0.3])
+    env = make_env("leg_jump", seed=0, target=[0.3], leg={"overshoot_reset": True})
     td = env.rollout(40, scripted_policy_for(env, HIGH_JUMP))
     assert bool(td["next", "terminated"][-1])
     # Checked every substep: the episode ends at the crossing, not at the end of the decision.
     assert 0.35 < float(td["next", "foot_position"][-1, 1]) < 0.36
     assert not physics_of(env).landed
+
+
+def test_without_the_reset_the_jump_flies_on_to_its_landing():
+    env = make_env("leg_jump", seed=0, target=[0.3], leg={"overshoot_reset": False})
+    td = env.rollout(40, scripted_policy_for(env, HIGH_JUMP))
+    nxt = td["next"]
+    assert physics_of(env).landed and bool(nxt["terminated"][-1])
+    apex = nxt["apex"][-1].item()
+    assert apex > 0.8  # the whole high jump, far past the 0.35 m reset height
+    # The miss is the true one, and no overshoot penalty: nothing was reset.
+    assert nxt["reward_goal"][-1].item() == pytest.approx(-10.0 * (apex - 0.3), rel=1e-4)
 
 
 def test_obstacle_collision_ends_the_episode():

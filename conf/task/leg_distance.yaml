@@ -13,3 +13,7 @@ leg:
   close_shaping: true
   goal_weight: -10.0
   overshoot_penalty: -2.0
+  # Paper A's reset at z > h + 0.05 (x > d + 0.05) ends a jump in mid-air, where its miss is
+  # only a lower bound: TD3 learned 1 of 3 seeds with it, 3 of 3 without (README, "Leg, TD3").
+  # task.leg.overshoot_reset=true restores it (then overshoot_penalty applies).
+  overshoot_reset: false
