@@ -28,11 +28,16 @@ the engine builds one of them to take its specs, its settled start state and its
 
 Speed (``python -m hydraulic_hop.bench``): every numpy call costs ~1-2 us whatever its size, and
 a leg substep makes ~150 of them (hydraulics, servo loop, bookkeeping), a pogo substep ~25. At
-N = 1 that is about what the dm tasks spend per substep, so N = 1 gains little (leg) or loses
-(pogo, whose dm task uses Python floats; TorchRL's per-step overhead, ~0.3 ms, also weighs on
-its 20-substep control step). From N ~ 64 on, MuJoCo dominates; the persistent batch then costs
-about one raw mj_step per simulation at moderate N, more at N >= 256 as the N MjData outgrow the
-caches, which bounds the ratio to raw mj_step.
+N = 1 that was about what the dm tasks spend per substep, so the engines run one env in Python
+floats instead (``PogoEngine._step_one``, ``LegEngine._step_one`` with
+``hydraulics.ScalarPair``): the same operations in the same order, numpy kept only for the
+functions whose numpy loops round differently from libm (arctan2, arccos, ``**``, tanh), so the
+results stay bit-identical. With ``_step`` building its TensorDict from two fresh arrays (views,
+no per-entry checks) that makes N = 1 about 3x (pogo, whose 20-substep control step is dominated
+by MuJoCo's own step and TorchRL's per-step overhead) and 7x (leg) DMControlWrapper around the dm
+task. From N ~ 64 on, MuJoCo dominates; the persistent batch then costs about one raw mj_step per
+simulation at moderate N, more at N >= 256 as the N MjData outgrow the caches, which bounds the
+ratio to raw mj_step.
 """
 
 from __future__ import annotations
@@ -52,6 +57,22 @@ clip = getattr(clip, "clip", None) or np.clip
 STAGE_VEL = 2  # mujoco.mjtStage.mjSTAGE_VEL: position and velocity stages (mj_step1's)
 
 
+def _new_td(source: dict, batch_size: torch.Size) -> TensorDict:
+    """``TensorDict(source, batch_size)`` without its per-entry checks (``source``'s tensors are
+    built with the right leading shape by ``BatchedEnv._step``)."""
+    return TensorDict._new_unsafe(source, batch_size=batch_size)
+
+
+if not hasattr(TensorDict, "_new_unsafe"):  # older tensordict
+    _new_td = lambda source, batch_size: TensorDict(source, batch_size=batch_size)  # noqa: E731
+
+
+def observation_array(obs: dict, keys: list) -> np.ndarray:
+    """The observation dict's entries (N, k_i) side by side, (N, sum k_i), float64."""
+    return np.concatenate([np.asarray(obs[k], dtype=np.float64).reshape(len(obs[keys[0]]), -1)
+                           for k in keys], axis=1)
+
+
 def batch_step(batch, ids=None) -> None:
     """``batch.step(ids, stage=mjSTAGE_VEL)`` without the wrapper's per-call argument checks
     (ids: None for all, else sorted unique int ids)."""
@@ -60,9 +81,13 @@ def batch_step(batch, ids=None) -> None:
         batch._check(ids, nfail)
 
 
+_ONES3 = [1, 1, 1]
+_INSTABILITY = np.array([int(w) for w in INSTABILITY_WARNINGS])
+
+
 def instability_counts(batch) -> np.ndarray:
     """(N,) how many times MuJoCo reset each simulation for a non-finite state."""
-    return batch.warning[:, [int(w) for w in INSTABILITY_WARNINGS], 1].sum(axis=1)  # (lastinfo, number)
+    return batch.warning[:, _INSTABILITY, 1].sum(axis=1)  # (lastinfo, number)
 
 
 def step_limit(dm_env) -> float:
@@ -90,11 +115,14 @@ class BatchedEnv(EnvBase):
         self.full_reward_spec = reference.full_reward_spec.expand(n).clone()
         self.full_done_spec = reference.full_done_spec.expand(n).clone()
         self._obs_keys = list(reference.observation_spec.keys())
+        self._obs_sizes = [reference.observation_spec[k].shape.numel()
+                           for k in self._obs_keys]
+        assert all(len(spec.shape) == 1 and spec.dtype == torch.float64
+                   for spec in reference.observation_spec.values())  # _step's flat layout
         self._reward_dtype = reference.reward_spec.dtype
         self._step_limit = step_limit(engine.reference_env)
-        self._step_count = np.zeros(n, dtype=np.int64)
-        self._terminated = np.zeros(n, dtype=bool)
-        self._truncated = np.zeros(n, dtype=bool)
+        self._flags = {"step_count": np.zeros(n, dtype=np.int64),
+                       "terminated": np.zeros(n, dtype=bool), "truncated": np.zeros(n, dtype=bool)}
         self.rngs = [np.random.RandomState(None) for _ in range(n)]
         if seed is not None:
             self.set_seed(seed)
@@ -120,24 +148,30 @@ class BatchedEnv(EnvBase):
                 mask = None
         self.engine.reset(mask)
         reset = np.ones(self.num_envs, bool) if mask is None else mask
-        self._step_count[reset] = 0
-        self._terminated[reset] = self._truncated[reset] = False
+        flags = self._flags
+        flags["step_count"][reset] = 0
+        flags["terminated"][reset] = flags["truncated"][reset] = False
         # envs not reset keep their flags (TorchRL takes only the reset rows from here)
         flag = lambda a: torch.from_numpy(a.copy()).unsqueeze(-1)
         out = self._observation_td(self.engine.observation())
-        out.update(done=flag(self._terminated | self._truncated),
-                   terminated=flag(self._terminated), truncated=flag(self._truncated))
+        out.update(done=flag(flags["terminated"] | flags["truncated"]),
+                   terminated=flag(flags["terminated"]), truncated=flag(flags["truncated"]))
         return TensorDict(out, batch_size=self.batch_size)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = tensordict.get("action").detach().to(torch.float64).cpu().numpy()
-        engine = self.engine
-        engine.step(action.reshape(self.num_envs, -1))
+        action = tensordict.get("action").detach()
+        if action.dtype != torch.float64 or action.device.type != "cpu":
+            action = action.to("cpu", torch.float64)
+        engine, n = self.engine, self.num_envs
+        engine.step(action.numpy().reshape(n, -1))
         # dm_control's order: the observation, then the termination (which may change state:
         # leg_obstacles starts the next hop there)
-        obs = self._observation_td(engine.observation())
-        self._step_count += 1
-        truncated = self._step_count >= self._step_limit
+        obs = engine.observation_array(self._obs_keys)
+        flags = self._flags  # [done, terminated, truncated] (plain numpy: EnvBase's
+        # __setattr__ costs microseconds)
+        step_count = flags["step_count"]
+        step_count += 1
+        truncated = step_count >= self._step_limit
         # dm_control: at the step limit the task's termination is not consulted (discount 1)
         terminated = engine.termination(~truncated)
         diverged = engine.diverged & ~truncated
@@ -145,10 +179,23 @@ class BatchedEnv(EnvBase):
             warnings.warn(f"{engine.system} physics diverged (non-finite state) in envs "
                           f"{np.flatnonzero(diverged).tolist()}; ending their episodes",
                           RuntimeWarning, stacklevel=2)
-        terminated = terminated | diverged
-        done = terminated | truncated
-        self._terminated, self._truncated = terminated, truncated
-        to_t = lambda a: torch.from_numpy(a.copy()).unsqueeze(-1)
-        obs.update(reward=torch.zeros(self.num_envs, 1, dtype=self._reward_dtype),
-                   done=to_t(done), terminated=to_t(terminated), truncated=to_t(truncated))
-        return TensorDict(obs, batch_size=self.batch_size)
+            terminated = terminated | diverged
+        flags["terminated"], flags["truncated"] = terminated, truncated
+        # fresh tensors every step (callers keep them), views of two new arrays
+        done = np.empty((n, 3), dtype=bool)
+        done[:, 0] = terminated | truncated
+        done[:, 1] = terminated
+        done[:, 2] = truncated
+        out = dict(zip(self._obs_keys,
+                       torch.from_numpy(obs).split_with_sizes(self._obs_sizes, 1)))
+        out["reward"] = torch.zeros(n, 1, dtype=self._reward_dtype)
+        out["done"], out["terminated"], out["truncated"] = \
+            torch.from_numpy(done).split_with_sizes(_ONES3, 1)
+        return _new_td(out, self.batch_size)
+
+    def _step_proc_data(self, next_tensordict_out):
+        """EnvBase's post-step pass reshapes the reward and adds missing done keys: ``_step``
+        emits every key in its spec's shape already, so there is nothing to complete."""
+        if self.run_type_checks:
+            return super()._step_proc_data(next_tensordict_out)
+        return next_tensordict_out

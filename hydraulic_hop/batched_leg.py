@@ -23,10 +23,10 @@ import numpy as np
 from mujoco.batch import Batch
 
 from hydraulic_hop import kinematics as kin
-from hydraulic_hop.batched import batch_step, instability_counts
+from hydraulic_hop.batched import batch_step, instability_counts, observation_array
 from hydraulic_hop.batched import clip as _clip
 from hydraulic_hop.config import TaskConfig
-from hydraulic_hop.hydraulics import HydraulicCylinders
+from hydraulic_hop.hydraulics import HydraulicCylinders, ScalarPair, _nan_max
 from hydraulic_hop.leg import _TOUCH_TOLERANCE
 from hydraulic_hop.leg_task import M3S_TO_LPS, make_leg_environment
 
@@ -79,6 +79,9 @@ class LegEngine:
         self.ten_length, self.ten_velocity = b.bind("ten_length"), b.bind("ten_velocity")
         self.site_xpos, self.ncon = b.bind("site_xpos"), b.bind("ncon")
         self.cylinders = HydraulicCylinders(self.cfg.hydraulics, batch_shape=(num_envs, 2))
+        # one env without obstacles: the Python-float path (_step_one)
+        pair = ScalarPair(self.cylinders, self.dt) if num_envs == 1 else None
+        self._pair = pair if pair is not None and pair.supported and not self.obstacles else None
         n = num_envs
         self.episodes = np.zeros(n, dtype=np.int64)  # resets so far, per env
         self.segment = np.zeros((n, 2, 6))
@@ -267,6 +270,8 @@ class LegEngine:
     def step(self, action: np.ndarray) -> None:
         """One decision period: ``action`` (N, 12) quintic coefficients (the decoder's)."""
         self.set_segments(action)
+        if self._pair is not None:
+            return self._step_one()
         n, dt, cfg = self.num_envs, self.dt, self.cfg
         lmin = cfg.hydraulics.stroke_min
         ps = cfg.hydraulics.supply_pressure
@@ -330,6 +335,161 @@ class LegEngine:
         ok = ~bad
         self.supply_flow[ok] = flow_sum[ok] / np.maximum(count[ok], 1)[:, None]
 
+    def _step_one(self) -> None:
+        """``step`` for one env without obstacles, in Python floats (numpy's per-call cost was
+        most of a substep): the same operations in the same order as ``step``,
+        ``servo_command``, ``_track_flight`` and ``episode_over`` (and so as leg_task.py), the
+        cylinders through ``ScalarPair``. arctan2 and arccos stay numpy calls (their numpy loops
+        round differently from libm; sqrt, cos and sin agree); NaN-propagating max where numpy's
+        propagates. Bit-identical to the dm task (tests/test_batched.py)."""
+        cfg, dt, pair, cyl = self.cfg, self.dt, self._pair, self.cylinders
+        lmin, ps = cfg.hydraulics.stroke_min, cfg.hydraulics.supply_pressure
+        foot_r, takeoff_h, fall_h = cfg.model.foot_radius, cfg.takeoff_height, cfg.fall_hip_height
+        kind = self.kind
+        over_h = self.target[0] + cfg.overshoot_margin if kind != "leg_obstacles" else None
+        over_x = self.target[1] + cfg.overshoot_margin if kind == "leg_distance" else None
+        l1, l2, r_lo, r_hi, r_min, l1sq, l2sq, two_l1l2 = self._ik
+        pi, two_pi, small = math.pi, 2.0 * math.pi, kin._MIN_DETERMINANT
+        cos, sin, sqrt, isfinite = math.cos, math.sin, math.sqrt, math.isfinite
+        c0a, c0b = self._cyl_c0.tolist()
+        c1a, c1b = self._cyl_c1.tolist()
+        aba, abb = self._cyl_ab.tolist()
+        ph_a, ph_b = self._cyl_phi0.tolist()
+        lo_a, lo_b = self._q_low.tolist()
+        hi_a, hi_b = self._q_high.tolist()
+        kp, kff = self._kp, self._kff
+        T = float(self._T)
+        (k0x, k0z), (k1x, k1z), (k2x, k2z), (k3x, k3z), (k4x, k4z), (k5x, k5z) = \
+            self._coeffs[0].tolist()
+        t_a, t_b = (int(t) for t in self._tendons)
+        a_a, a_b = (int(a) for a in self._actuators)
+        fs, hs = self._foot_site, self._hip_site
+        ten_length, ten_velocity, ctrl = self.ten_length, self.ten_velocity, self.ctrl
+        site_xpos, ncon, qpos, qvel = self.site_xpos, self.ncon, self.qpos, self.qvel
+        batch = self.batch
+        y_buf, x_buf, out_buf, one_buf = np.empty(2), np.empty(2), np.empty(2), np.empty(1)
+        pair.load()
+        st = float(self.segment_time[0])
+        sv_a, sv_b = self.supply_volume[0].tolist()
+        energy, peak = float(self.hydraulic_energy[0]), float(self.peak_pressure[0])
+        took_off, landed = bool(self.took_off[0]), bool(self.landed[0])
+        apex, landing_x = float(self.apex[0]), float(self.landing_x[0])
+        start_x, collided = float(self.start_x[0]), bool(self.collided[0])
+        command = None
+        warnings_before = instability_counts(batch)
+        fsum_a = fsum_b = 0.0
+        count, broke = 0, False
+        for _ in range(self.n_sub_steps):
+            # reference(order=2)
+            s = min(max(st / T, 0.0), 1.0)
+            x = k0x + s * (k1x + s * (k2x + s * (k3x + s * (k4x + s * k5x))))
+            z = k0z + s * (k1z + s * (k2z + s * (k3z + s * (k4z + s * k5z))))
+            vx = (k1x + s * (2.0 * k2x + s * (3.0 * k3x + s * (4.0 * k4x + s * 5.0 * k5x)))) / T
+            vz = (k1z + s * (2.0 * k2z + s * (3.0 * k3z + s * (4.0 * k4z + s * 5.0 * k5z)))) / T
+            # servo_command: inverse kinematics
+            r = sqrt(x * x + z * z)
+            r_eff = min(max(r, r_min), r_hi)
+            c2 = min(max((r_eff * r_eff - l1sq - l2sq) / two_l1l2, -1.0), 1.0)
+            one_buf[0] = c2
+            q2 = np.arccos(one_buf, out=one_buf).item()
+            s2 = sqrt(min(max((1.0 - c2) * (1.0 + c2), 0.0), 1.0))
+            y_buf[0], y_buf[1] = x, l2 * s2
+            x_buf[0], x_buf[1] = -z, l1 + l2 * c2
+            at_gamma, at_q = np.arctan2(y_buf, x_buf, out=out_buf).tolist()
+            gamma = at_gamma if r > 0 else 0.0
+            q1 = gamma - at_q
+            if q1 <= -pi:
+                q1 = q1 + two_pi
+            q12 = q1 + q2
+            c12, s12 = cos(q12), sin(q12)
+            j11, j12 = l1 * cos(q1) + l2 * c12, l2 * c12
+            j21, j22 = l1 * sin(q1) + l2 * s12, l2 * s12
+            det = j11 * j22 - j12 * j21
+            if abs(det) < small:
+                det = -small if det < 0 else small
+            dq1 = (j22 * vx - j12 * vz) / det
+            dq2 = (-j21 * vx + j11 * vz) / det
+            th_a = min(max(q1, lo_a), hi_a) + ph_a
+            th_b = min(max(q2, lo_b), hi_b) + ph_b
+            lr_a = sqrt(c0a - c1a * cos(th_a))
+            lr_b = sqrt(c0b - c1b * cos(th_b))
+            lengths = ten_length[0].tolist()
+            len_a, len_b = lengths[t_a], lengths[t_b]
+            u_a = kp * (lr_a - len_a) + kff * (aba * sin(th_a) / lr_a * dq1)
+            u_b = kp * (lr_b - len_b) + kff * (abb * sin(th_b) / lr_b * dq2)
+            u_a, u_b = min(max(u_a, -1.0), 1.0), min(max(u_b, -1.0), 1.0)
+            # the cylinders
+            vel = ten_velocity[0].tolist()
+            args = (u_a, u_b, len_a - lmin, len_b - lmin, vel[t_a], vel[t_b])
+            forces = pair.step(*args)
+            if forces is None:  # a rare branch: HydraulicCylinders itself
+                pair.store()
+                force = cyl.step(np.array([args[:2]]), np.array([args[2:4]]),
+                                 np.array([args[4:]]), dt)
+                pair.load()
+                forces = force[0].tolist()
+                sf_a, sf_b = cyl.supply_flow[0].tolist()
+            else:
+                sf_a, sf_b = pair.outputs["supply_flow"]
+            f_a, f_b = forces
+            finite_force = isfinite(f_a) and isfinite(f_b)
+            if not finite_force:
+                f_a = f_b = 0.0  # ctrl stays finite
+            ctrl[0, a_a], ctrl[0, a_b] = f_a, f_b
+            batch_step(batch)
+            st += dt
+            command = (u_a, u_b)
+            fl_a, fl_b = max(sf_a, 0.0), max(sf_b, 0.0)
+            fsum_a += fl_a
+            fsum_b += fl_b
+            sv_a += fl_a * dt
+            sv_b += fl_b * dt
+            energy += ps * (fl_a + fl_b) * dt
+            p = pair.state
+            p_max = max(p[0], p[1], p[2], p[3])
+            if p[0] != p[0] or p[1] != p[1] or p[2] != p[2] or p[3] != p[3]:
+                p_max = math.nan
+            peak = _nan_max(peak, p_max)
+            count += 1
+            # _track_flight
+            (fx, _, fz), (_, _, hip_z) = site_xpos[0, fs].tolist(), site_xpos[0, hs].tolist()
+            height = fz - foot_r
+            contact = int(ncon[0]) > 0 and height <= _TOUCH_TOLERANCE
+            took_off = took_off or (not contact and height > takeoff_h)
+            if took_off:
+                apex = _nan_max(apex, height)
+            if took_off and contact and not landed:
+                landed = True
+                landing_x = fx - start_x
+            # episode_over
+            over = collided or hip_z < fall_h
+            if kind == "leg_obstacles":
+                over = over or (landed and fx - start_x > cfg.course_end)
+            else:
+                over = over or landed or height > over_h
+                if over_x is not None:
+                    over = over or fx - start_x > over_x
+            bad = not finite_force or not all(map(isfinite, qpos[0].tolist()))
+            broke = broke or bad
+            if bad or over:
+                break
+        # state back into the arrays
+        pair.store()
+        self.segment_time[0] = st
+        if command is not None:
+            self.valve_command[0] = command
+        self.supply_volume[0] = (sv_a, sv_b)
+        self.hydraulic_energy[0], self.peak_pressure[0] = energy, peak
+        self.took_off[0], self.landed[0], self.apex[0], self.landing_x[0] = (took_off, landed,
+                                                                             apex, landing_x)
+        bad = (broke or not np.isfinite(qpos).all() or not np.isfinite(qvel).all()
+               or bool(instability_counts(batch)[0] > warnings_before[0]))
+        if bad:
+            self.diverged[0] = True
+        else:
+            c = max(count, 1)
+            self.supply_flow[0] = (fsum_a / c, fsum_b / c)
+
     def _track_flight(self, rows: np.ndarray, foot_r: float) -> None:
         """HydraulicLegPhysics._track_flight for the envs ``rows``."""
         foot = self.site_xpos[rows, self._foot_site]
@@ -387,6 +547,10 @@ class LegEngine:
                     out[i] = (x - foot_x[i], height)
                     break
         return out
+
+    def observation_array(self, keys: list) -> np.ndarray:
+        """``observation()``'s entries side by side in ``keys``' order."""
+        return observation_array(self.observation(), keys)
 
     def observation(self) -> dict:
         """LegJumpTask.get_observation for all envs, each (N, k); never NaN."""

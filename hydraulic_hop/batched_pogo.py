@@ -10,16 +10,34 @@ the next substep's qfrc_bias and qfrc_passive are read. See batched.py for the d
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from hydraulic_hop.batched import batch_step, clip, instability_counts
+from hydraulic_hop.batched import batch_step, clip, instability_counts, observation_array
 from hydraulic_hop.config import PogoConfig
+from hydraulic_hop.divergence import INSTABILITY_WARNINGS
 from hydraulic_hop.pogo import make_pogo_environment
 
+_INSTABILITY_IDS = [int(w) for w in INSTABILITY_WARNINGS]
 _VEL = mujoco.mjtStage.mjSTAGE_VEL.value
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+def _instability_count_one(batch) -> int:
+    """instability_counts(batch)[0] for a batch of one, in Python ints."""
+    counts = batch.warning[0, :, 1].tolist()
+    return sum(counts[i] for i in _INSTABILITY_IDS)
+
+
+def _cube(x: float) -> float:
+    """x**3 as numpy computes it (pow), inf instead of Python's OverflowError."""
+    try:
+        return x**3
+    except OverflowError:
+        return math.copysign(math.inf, x)
 
 
 class PogoEngine:
@@ -101,6 +119,8 @@ class PogoEngine:
 
     def step(self, action: np.ndarray) -> None:
         """One control step: the commanded accelerations ``action`` (N, 1) in [-1, 1]."""
+        if self.num_envs == 1:
+            return self._step_one(float(action[0, 0]))
         cfg, dt, n = self.cfg, self.dt, self.num_envs
         self.command = action[:, 0] * cfg.actuator_accel_limit
         saved = (self.qpos.copy(), self.qvel.copy(), self.time.copy())
@@ -140,6 +160,78 @@ class PogoEngine:
         self.cumulative_power = np.where(ok, self.cumulative_power + self.power,
                                          self.cumulative_power)
 
+    def _step_one(self, action: float) -> None:
+        """``step`` for N = 1 in Python floats: numpy's per-call cost (~1 us) dominated a substep
+        of one pogo. The same operations in the same order as pogo.py, which computes in Python
+        floats too (np.clip of floats = min(max()), sqrt correctly rounded either way), so the
+        results are bit-identical (tests/test_batched.py checks N = 1 against the dm task)."""
+        cfg, dt = self.cfg, self.dt
+        a_max, half, speed, two_a, _ = self._limits
+        m_a, k, c = cfg.actuator_mass, cfg.stiffness, cfg.damping
+        linear, k3 = cfg.spring == "linear", cfg.cubic_stiffness
+        command = action * cfg.actuator_accel_limit
+        self.command[0] = command
+        accel_c = min(max(command, -a_max), a_max)
+        qpos, qvel, time_ = self.qpos, self.qvel, self.time
+        saved = (qpos.tolist(), qvel.tolist(), time_.tolist())
+        warnings_before = _instability_count_one(self.batch)
+        rows, solved = self._rows, self._solved
+        passive, bias, applied = self.qfrc_passive, self.qfrc_bias, self.qfrc_applied
+        model, solver, batch, sqrt = self.model, self._solver, self.batch, math.sqrt
+        airborne, landings = bool(self.airborne[0]), int(self.landings[0])
+        apex, energy = float(self.apex[0]), float(self.energy[0])
+        power_sum = 0.0
+        (x, x_a), = qpos.tolist()
+        (xdot, v_a), = qvel.tolist()
+        accel = 0.0
+        for _ in range(self.n_sub_steps):
+            # limit_actuator_acceleration
+            room_up = max(half - x_a, 0.0)
+            room_down = max(x_a + half, 0.0)
+            v_up = min(speed, sqrt(two_a * room_up), room_up / dt)  # as pogo.py's
+            v_down = min(speed, sqrt(two_a * room_down), room_down / dt)
+            accel = (min(max(v_a + accel_c * dt, -v_down), v_up) - v_a) / dt
+            # spring_force
+            if x > 0.0:
+                spring = 0.0
+            elif linear:
+                spring = -(k * x) - c * xdot
+            else:
+                spring = -(k3 * _cube(x)) - c * xdot
+            (p0, p1), = passive.tolist()
+            (b0, b1), = bias.tolist()
+            rows[0, 0] = spring + p0 - b0
+            rows[0, 1] = 0.0 + p1 - b1
+            mujoco.mj_solveM(model, solver, solved, rows)
+            (s0, s1), (_, sa) = solved.tolist()
+            applied[0, 0] = spring
+            applied[0, 1] = (accel - s1) / sa
+            batch_step(batch)
+            (x, x_a), = qpos.tolist()
+            (xdot, v_a), = qvel.tolist()
+            step_power = abs(m_a * accel * v_a)
+            power_sum += step_power
+            energy += step_power * dt
+            # _track_flight
+            if x > 0.0 and not airborne:
+                airborne = True
+            elif x <= 0.0 and airborne:
+                airborne = False
+                landings += 1
+            apex = max(apex, x)
+        self.actuator_acceleration[0] = accel
+        self.airborne[0], self.landings[0], self.apex[0], self.energy[0] = (airborne, landings,
+                                                                            apex, energy)
+        if not (math.isfinite(x) and math.isfinite(x_a) and math.isfinite(xdot)
+                and math.isfinite(v_a)) or _instability_count_one(self.batch) > warnings_before:
+            qpos[:], qvel[:], time_[:] = saved
+            self.batch.forward(np.arange(1))
+            self.diverged[0] = True
+            return
+        power = power_sum / self.n_sub_steps
+        self.power[0] = power
+        self.cumulative_power[0] = self.cumulative_power[0] + power
+
     def _track_flight(self, x: np.ndarray) -> None:
         up = (x > 0.0) & ~self.airborne
         down = (x <= 0.0) & self.airborne
@@ -151,6 +243,20 @@ class PogoEngine:
     def termination(self, check: np.ndarray) -> np.ndarray:
         """PogoJump.get_termination (without the divergence case): the jumps-th landing."""
         return check & (self.landings >= self.jumps)
+
+    _OBS_KEYS = ["height", "height_velocity", "actuator_position", "actuator_velocity",
+                 "actuator_acceleration", "power", "cumulative_power", "apex"]
+
+    def observation_array(self, keys: list) -> np.ndarray:
+        """``observation()``'s entries side by side in ``keys``' order, (N, 8)."""
+        if keys != self._OBS_KEYS:
+            return observation_array(self.observation(), keys)
+        qpos, qvel = self.qpos, self.qvel
+        out = np.empty((self.num_envs, 8))
+        out[:, 0], out[:, 1], out[:, 2], out[:, 3] = qpos[:, 0], qvel[:, 0], qpos[:, 1], qvel[:, 1]
+        out[:, 4], out[:, 5] = self.actuator_acceleration, self.power
+        out[:, 6], out[:, 7] = self.cumulative_power, self.apex
+        return out if np.isfinite(out).all() else np.nan_to_num(out, copy=False)
 
     def observation(self) -> dict:
         col = lambda a: np.nan_to_num(np.asarray(a, dtype=np.float64)).reshape(-1, 1)

@@ -5,7 +5,8 @@ Prints, for the pogo and the leg, the rates that bound training speed and their 
   raw       mj_step of the same MuJoCo model, nothing else (the physics limit), substeps/s
   dm        the dm_control environment (our Physics/Task, forces every substep), substeps/s
   torchrl   the TorchRL env with its transform stack (what training steps), substeps/s
-then the batched engine (batched.py): control steps/s and substeps/s at several N, as ratios to
+then the batched engine (batched.py; at N=1 its Python-float path, the fastest N=1 env):
+control steps/s and substeps/s at several N, as ratios to
 raw mj_step at equal substeps and to TorchRL's DMControlWrapper at N=1 (both without the
 transform stack, plus the full stack at N=1 and at the best N); TD3 steps per second at the
 configured network sizes (lean vs full replay buffer, TorchRL's loss vs the same step in plain
@@ -266,7 +267,11 @@ def batched_rates(name: str, task_cfg, substeps: int, raw: float, seconds: float
         if name == "leg":  # the decoder's action that holds the foot where it stands
             action = _leg_hold_policy_action(env)
         full[str(n)] = env_step_rate(env, seconds, action) * n * substeps
+    n1 = per_n.get("1")
     return {"dm_wrapper_substeps_per_s": dm_rate, "per_num_envs": per_n, "best_num_envs": int(best),
+            # N = 1 is the engines' Python-float path (batched_pogo/_leg ``_step_one``)
+            "n1_path": "batched engine, Python-float path (engine='batched', num_envs=1)",
+            "n1_substeps_per_s": n1["substeps_per_s"] if n1 else None,
             "full_stack_substeps_per_s": full,
             "n1_over_dm_wrapper": per_n[str(sizes[0])]["over_dm_wrapper_n1"] if sizes[0] == 1
             else None,
@@ -301,6 +306,10 @@ def _print_batched(figures: dict) -> None:
         full = ", ".join(f"N={n}: {v:.0f}" for n, v in f["full_stack_substeps_per_s"].items())
         print(f"  with the transform stack, substeps/s: {full} (dm N=1: "
               f"{figures[name]['torchrl_substeps_per_s']:.0f})")
+        if f.get("n1_substeps_per_s"):
+            print(f"  N=1 runs the {f['n1_path']}: {f['n1_substeps_per_s']:.0f} substeps/s, "
+                  f"{f['n1_over_dm_wrapper']:.2f}x DMControlWrapper; with the transform stack "
+                  f"{f['full_stack_n1_over_dm_full_stack']:.2f}x the dm env's")
 
 
 def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES, memory_frames: int = 500_000,
@@ -331,8 +340,10 @@ def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES, memory_frames: int = 500_
                          "dm_over_raw": dm / raw, "torchrl_over_raw": trl / raw,
                          "torchrl_control_steps_per_s": trl / substeps}
         if batch_sizes:
-            figures[name]["batched"] = batched_rates(name, task_cfg, substeps, raw, seconds,
-                                                     batch_sizes)
+            b = figures[name]["batched"] = batched_rates(name, task_cfg, substeps, raw, seconds,
+                                                         batch_sizes)
+            b["full_stack_n1_over_dm_full_stack"] = b["full_stack_substeps_per_s"].get(
+                "1", float("nan")) / trl
     figures["td3"] = td3_update_rates(make_env_from_config(pogo_task, seed=0), seconds, algo)
     figures["td3_updates_per_s"] = figures["td3"]["sample_and_update_replay_keys_per_s"]
     figures["td3_hidden_sizes"] = list(algo.hidden_sizes)

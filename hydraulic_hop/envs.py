@@ -2,10 +2,12 @@
 
 Engines: one env is the dm_control task in TorchRL's DMControlWrapper (the reference: recordings,
 evaluation and tests reach its physics); several (``num_envs`` > 1) are one ``BatchedEnv``
-(batched.py) that steps all N simulations per call and emits exactly the same values. At N = 1
-the batched engine is not faster enough to replace the reference (bench.py measures both:
-numpy's per-call overhead at N = 1 roughly equals the dm tasks' own per-substep cost), so
-``engine="auto"`` keeps dm_control there; ``engine="batched"`` forces it.
+(batched.py) that steps all N simulations per call and emits exactly the same values. The fast
+single env is ``engine="batched"`` with ``num_envs=1``: the engines' Python-float path, the same
+values as the dm task, ~3x (pogo) and ~7x (leg) DMControlWrapper's steps/s (bench.py). It is not
+the N = 1 default because it has no dm_control Physics to reach: recording.LegSubstepRecorder
+(evaluate.py, train.py's recorded episodes) hooks HydraulicLegPhysics.on_substep and tests
+drive ``env.base_env._env.physics`` directly, so ``engine="auto"`` keeps dm_control at N = 1.
 
 Transform stack for the leg tasks (DESIGN 3, 5), in order:
   QuinticActionDecoder     the policy's [-1, 1]^4 action -> the quintic segment the env tracks
@@ -107,9 +109,10 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
     """Build the env for an already validated ``TaskConfig`` (what Hydra runs use).
 
     ``engine``: "dm" wraps the dm_control task (DMControlWrapper; N > 1 as a SerialEnv),
-    "batched" steps all N simulations together (batched.py; same values, much faster), "auto"
-    (default) is "dm" for one env -- the reference, whose physics recordings and tests reach
-    through ``env.base_env._env.physics`` -- and "batched" for several.
+    "batched" steps all N simulations together (batched.py; same values, much faster, at N = 1
+    too: its Python-float path), "auto" (default) is "dm" for one env -- the reference, whose
+    physics recordings and tests reach through ``env.base_env._env.physics`` -- and "batched"
+    for several.
     """
     if not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs={num_envs!r} must be a positive integer")

@@ -873,3 +873,183 @@ def _simulate_radau(cfg, m, command_fn, n_steps, dt, gravity, fext, x0, v0, load
             rec[name][k] = val
     return MassLoadResult(t=t_eval, clip_count=0, method="radau", dt=dt,
                           extra={"nfev": sol.nfev}, **rec)
+
+
+# --------------------------------------------------------------------------------------------
+# Two cylinders in Python floats (one simulation: the batched leg engine at N = 1)
+
+
+def _nan_max(a: float, b: float) -> float:
+    """np.maximum of two floats (NaN propagates, ties keep a)."""
+    return b if (b > a or b != b) else a
+
+
+class ScalarPair:
+    """``HydraulicCylinders.step`` of a (1, 2) or (2,) batch in Python floats, for one simulation.
+
+    At one simulation numpy's per-call cost (~1 us) is most of a cylinder step, so this runs the
+    hot path of ``step`` (ROS2, one pressure sub-step per step, relief / anti-cavitation and the
+    safety clip inactive) as Python float arithmetic: the same operations on the same operands in
+    the same order, row by row of the stacked arrays, so every IEEE result is the same. The
+    transcendental functions whose numpy loops round differently from libm (``**`` -0.25, tanh)
+    are numpy calls on the four chambers / two cylinders at once. A step that needs anything
+    else (a chamber outside the fast pressure range, another integrator or sub-step count)
+    returns None and the caller runs ``HydraulicCylinders.step`` itself (``store`` / ``load``
+    move the state between the two). tests/test_hydraulics.py checks equality against ``step``.
+
+    State: the floats in ``state`` [pA0, pB0, pA1, pB1, sx0, sv0, sx1, sv1, avg0, avg1].
+    """
+
+    def __init__(self, cyl: HydraulicCylinders, dt: float):
+        self.cyl = cyl
+        plan = cyl._plan(dt)
+        self.supported = cyl._ros2 and plan.n == 1 and cyl.batch_shape in ((1, 2), (2,))
+        f = float
+        self._k = (f(plan.back[0]), f(cyl._S), f(cyl._kv), f(cyl._hw), f(cyl._mid), f(cyl._dl2),
+                   f(cyl._half), f(cyl._cl), f(cyl._cl2), f(plan.inv_gamma), f(cyl._two),
+                   f(cyl._aa), f(cyl._ab), f(cyl._fv), f(cyl._fc), f(cyl._inv_vc),
+                   f(cyl._psa), cyl._fast_hi, cyl._fast_lo)
+        self._spool = tuple(f(getattr(plan, k)) for k in ("m0", "m1", "m2", "f00", "f01", "g0",
+                                                          "f10", "f11", "g1"))
+        c0, cx = plan.c0.reshape(2, -1), plan.cx.reshape(2, -1)
+        # per cylinder j: (c0A, cxA, c0B, cxB) (identical across the batch: config constants)
+        self._c = [(f(c0[0, j]), f(cx[0, j]), f(c0[1, j]), f(cx[1, j])) for j in range(2)]
+        self.state = [0.0] * 10
+        self.outputs = None
+        self._four = np.empty(4)
+        self._two_buf = np.empty(2)
+
+    def load(self) -> None:
+        """state <- the HydraulicCylinders' arrays."""
+        cyl = self.cyl
+        p = cyl._p.reshape(2, 2)
+        avg = cyl._spool_avg
+        if len(avg) != 1:  # dt changed since: HydraulicCylinders.step takes the mean
+            avg = (sum(avg) / len(avg),)
+        sx, sv, m = cyl._sx.reshape(2, 2), cyl._sv.reshape(2, 2), avg[0].reshape(2, 2)
+        self.state = [float(p[0, 0]), float(p[1, 0]), float(p[0, 1]), float(p[1, 1]),
+                      float(sx[0, 0]), float(sv[0, 0]), float(sx[0, 1]), float(sv[0, 1]),
+                      float(m[0, 0]), float(m[0, 1])]
+
+    def store(self) -> None:
+        """The HydraulicCylinders' arrays <- state and the last step's outputs."""
+        cyl, s, shape = self.cyl, self.state, self.cyl.batch_shape
+        pa0, pb0, pa1, pb1, sx0, sv0, sx1, sv1, m0, m1 = s
+        cyl._p = np.array([[pa0, pa1], [pb0, pb1]]).reshape((2,) + shape)
+        cyl._sx = np.array([[sx0, sx1], [sx0, sx1]]).reshape((2,) + shape)
+        cyl._sv = np.array([[sv0, sv1], [sv0, sv1]]).reshape((2,) + shape)
+        cyl._spool_avg = (np.array([[m0, m1], [m0, m1]]).reshape((2,) + shape),)
+        if self.outputs is not None:
+            for name, pair in self.outputs.items():
+                setattr(cyl, name, np.array(pair).reshape(shape))
+            cyl.relief_flow = cyl._zeros
+            self.outputs = None
+
+    def step(self, u0: float, u1: float, x0: float, x1: float, v0: float, v1: float):
+        """One ``HydraulicCylinders.step`` (commands u, extensions x, velocities v of the two
+        cylinders): (force0, force1), or None where the fast path does not apply (state
+        untouched)."""
+        (back, S, kv, hw, mid, dl2, half, cl, cl2, ig, two, aa, ab, fv, fc, inv_vc, psa,
+         fast_hi, fast_lo) = self._k
+        s = self.state
+        pa0, pb0, pa1, pb1, sx0, sv0, sx1, sv1, xm0, xm1 = s
+        # ---- 1. pressures: _substep, per cylinder, the stacked rows [A, B] written out
+        res = []
+        for (pa, pb, xm, x, v, (c0a, cxa, c0b, cxb)) in (
+                (pa0, pb0, xm0, x0, v0, self._c[0]), (pa1, pb1, xm1, x1, v1, self._c[1])):
+            xs = min(max(x - v * back, 0.0), S)
+            ava, avb = aa * v, ab * v
+            cs = math.copysign(1.0, xm)
+            kx = kv * xm
+            kabs = abs(kx)
+            Ca, Cb = c0a + cxa * xs, c0b + cxb * xs
+            da = hw + cs * (mid - pa)
+            db = hw + -cs * (mid - pb)
+            res.append((pa, pb, xm, v, ava, avb, kx, kabs, Ca, Cb, da, db))
+        four = self._four
+        d2 = [res[0][10] * res[0][10], res[0][11] * res[0][11],
+              res[1][10] * res[1][10], res[1][11] * res[1][11]]
+        r4 = [d2[0] + dl2, d2[1] + dl2, d2[2] + dl2, d2[3] + dl2]
+        four[:] = r4
+        w4 = (four ** -0.25).tolist()
+        stage = []
+        for j, (pa, pb, xm, v, ava, avb, kx, kabs, Ca, Cb, da, db) in enumerate(res):
+            wa, wb = w4[2 * j], w4[2 * j + 1]
+            d2a, d2b, ra, rb = d2[2 * j], d2[2 * j + 1], r4[2 * j], r4[2 * j + 1]
+            qa = kx * (da * wa)
+            qb = kx * (db * wb)
+            ga = kabs * (wa * (half * d2a + dl2) / ra)
+            gb = kabs * (wb * (half * d2b + dl2) / rb)
+            lka, lkb = cl * (pa - pb), cl * (pb - pa)
+            fa = (qa - ava) - lka
+            fb = -(qb - avb) - lkb
+            a_a, a_b = Ca + ga + cl, Cb + gb + cl
+            det_a, det_b = a_a * a_b - cl2, a_b * a_a - cl2
+            k1a = (a_b * fa + cl * fb) / det_a
+            k1b = (a_a * fb + cl * fa) / det_b
+            p2a, p2b = pa + k1a * ig, pb + k1b * ig
+            cs = math.copysign(1.0, xm)
+            d2_a = hw + cs * (mid - p2a)
+            d2_b = hw + -cs * (mid - p2b)
+            stage.append((qa, qb, ga, gb, lka, lkb, a_a, a_b, det_a, det_b, k1a, k1b, p2a, p2b,
+                          d2_a, d2_b))
+        four[:] = [stage[0][14] * stage[0][14] + dl2, stage[0][15] * stage[0][15] + dl2,
+                   stage[1][14] * stage[1][14] + dl2, stage[1][15] * stage[1][15] + dl2]
+        w4 = (four ** -0.25).tolist()
+        new = []
+        for j, ((pa, pb, xm, v, ava, avb, kx, kabs, Ca, Cb, da, db),
+                (qa, qb, ga, gb, lka, lkb, a_a, a_b, det_a, det_b, k1a, k1b, p2a, p2b,
+                 e_a, e_b)) in enumerate(zip(res, stage)):
+            q2a = kx * (e_a * w4[2 * j])
+            q2b = kx * (e_b * w4[2 * j + 1])
+            lk2a, lk2b = cl * (p2a - p2b), cl * (p2b - p2a)
+            f2a = (q2a - ava) - lk2a - two * Ca * k1a
+            f2b = -(q2b - avb) - lk2b - two * Cb * k1b
+            k2a = (a_b * f2a + cl * f2b) / det_a
+            k2b = (a_a * f2b + cl * f2a) / det_b
+            ksa, ksb = k1a + k2a, k1b + k2b
+            dpa, dpb = (k1a + half * ksa) * ig, (k1b + half * ksb) * ig
+            qea = half * (qa + q2a + -ga * ksa)
+            qeb = half * (qb + q2b + gb * ksb)
+            leak = half * (lka + lk2a + cl * (ksa - ksb))
+            new.append((pa + dpa, pb + dpb, qea, qeb, leak))
+        pn = (new[0][0], new[0][1], new[1][0], new[1][1])
+        if not (pn[0] != pn[0] or pn[1] != pn[1] or pn[2] != pn[2] or pn[3] != pn[3]):
+            if max(pn) > fast_hi or min(pn) < fast_lo:
+                return None  # relief / anti-cavitation / clip: HydraulicCylinders._outside
+        # ---- 2. the spool over the coming step
+        m0, m1, m2, f00, f01, g0, f10, f11, g1 = self._spool
+        u0 = min(max(u0, -1.0), 1.0)
+        u1 = min(max(u1, -1.0), 1.0)
+        avg0 = m0 * sx0 + m1 * sv0 + m2 * u0
+        avg1 = m0 * sx1 + m1 * sv1 + m2 * u1
+        sx0, sv0 = f00 * sx0 + f01 * sv0 + g0 * u0, f10 * sx0 + f11 * sv0 + g1 * u0
+        sx1, sv1 = f00 * sx1 + f01 * sv1 + g0 * u1, f10 * sx1 + f11 * sv1 + g1 * u1
+        if not (sx0 != sx0 or sx1 != sx1) and (max(sx0, sx1) > 1.0 or min(sx0, sx1) < -1.0):
+            if (sx0 >= 1.0 and sv0 > 0.0) or (sx0 <= -1.0 and sv0 < 0.0):
+                sv0 = 0.0
+            if (sx1 >= 1.0 and sv1 > 0.0) or (sx1 <= -1.0 and sv1 < 0.0):
+                sv1 = 0.0
+            sx0, sx1 = min(max(sx0, -1.0), 1.0), min(max(sx1, -1.0), 1.0)
+            avg0, avg1 = min(max(avg0, -1.0), 1.0), min(max(avg1, -1.0), 1.0)
+        # ---- 3. outputs
+        tb = self._two_buf
+        tb[0], tb[1] = v0 * inv_vc, v1 * inv_vc
+        t0, t1 = np.tanh(tb).tolist()
+        out = {}
+        forces = []
+        for j, (v, t, (pa_n, pb_n, qa, qb, leak), xm, x) in enumerate(
+                ((v0, t0, new[0], xm0, x0), (v1, t1, new[1], xm1, x1))):
+            supply = qa if xm >= 0.0 else -qb
+            pump = _nan_max(supply, 0.0)
+            force = pa_n * aa - pb_n * ab - (fv * v + fc * t)
+            forces.append(force)
+            for name, val in (("flow_a", qa), ("flow_b", qb), ("leakage_flow", leak),
+                              ("supply_flow", supply), ("pump_flow", pump),
+                              ("return_flow", supply - qa + qb), ("hydraulic_power", psa * pump),
+                              ("extension", x), ("force", force),
+                              ("mechanical_power", force * v)):
+                out.setdefault(name, []).append(val)
+        self.state = [pn[0], pn[1], pn[2], pn[3], sx0, sv0, sx1, sv1, avg0, avg1]
+        self.outputs = out
+        return forces[0], forces[1]

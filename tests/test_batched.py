@@ -1,7 +1,8 @@
 """The batched engine (batched.py) against the dm_control reference envs: equal, step by step.
 
 Equality is exact (torch.equal): the batched engine runs MuJoCo's own substeps (mujoco.batch,
-same stage order) and the same numpy arithmetic, elementwise over the batch, as the dm tasks.
+same stage order) and the same numpy arithmetic, elementwise over the batch, as the dm tasks; at
+N = 1 the same operations in Python floats (the n=1 cases).
 """
 
 import numpy as np
@@ -29,16 +30,16 @@ def _rollout(env, actions):
                        break_when_any_done=False)
 
 
-def _assert_equal_to_single_envs(task, steps, seed, overrides, min_ends):
-    n = 3
-    batched = make_env(task, num_envs=n, seed=seed, **overrides)
+def _assert_equal_to_single_envs(task, steps, seed, overrides, min_ends, n=3):
+    # n = 1 runs the engines' scalar (Python float) paths, n > 1 their numpy paths
+    batched = make_env(task, num_envs=n, seed=seed, engine="batched", **overrides)
     assert isinstance(batched.base_env, BatchedEnv)
     dim = batched.action_spec.shape[-1]
     actions = _random_actions(steps, n, dim, seed)
     td_b = _rollout(batched, actions)
     ends, singles = 0, []
     for k in range(n):
-        single = make_env(task, seed=seed + k, **overrides)
+        single = make_env(task, seed=seed + k, engine="dm", **overrides)
         td_s = _rollout(single, actions[:, k])
         keys = sorted(td_s.keys(True, True), key=str)
         assert keys == sorted(td_b.keys(True, True), key=str)
@@ -57,6 +58,11 @@ def _assert_equal_to_single_envs(task, steps, seed, overrides, min_ends):
 @pytest.mark.parametrize("task", ["pogo_single", "pogo_stutter"])
 def test_pogo_equals_single_envs(task):
     _assert_equal_to_single_envs(task, steps=300, seed=11, overrides={}, min_ends=6)
+
+
+@pytest.mark.parametrize("task", ["pogo_single", "pogo_stutter"])
+def test_pogo_one_env_equals_dm(task):
+    _assert_equal_to_single_envs(task, steps=300, seed=11, overrides={}, min_ends=2, n=1)
 
 
 def test_pogo_equals_single_envs_through_truncation():
@@ -79,6 +85,13 @@ def test_pogo_equals_single_envs_through_truncation():
 def test_leg_distance_equals_single_envs():
     _assert_equal_to_single_envs("leg_distance", steps=14, seed=3, overrides=LEG_SHORT,
                                  min_ends=6)
+
+
+@pytest.mark.parametrize("task", ["leg_distance", "leg_jump"])
+def test_leg_one_env_equals_dm(task):
+    env = make_env(task, num_envs=1, engine="batched", **LEG_SHORT)
+    assert env.base_env.engine._pair is not None  # the Python-float path
+    _assert_equal_to_single_envs(task, steps=14, seed=3, overrides=LEG_SHORT, min_ends=2, n=1)
 
 
 def test_leg_obstacles_equals_single_envs_incl_collisions_and_hops():
@@ -138,6 +151,21 @@ def test_check_env_specs_batched_engine(task, n):
                                                                     else {}))
     check_env_specs(env)
     assert env.batch_size == torch.Size([n])
+
+
+@pytest.mark.parametrize("task", ["pogo_single", "leg_jump"])
+def test_divergence_one_env(task):
+    env = make_env(task, num_envs=1, seed=0, engine="batched",
+                   **(LEG_SHORT if "leg" in task else {}))
+    td = env.reset()
+    env.base_env.engine.qvel[0, 0] = np.nan
+    td["action"] = torch.zeros(env.action_spec.shape)
+    with pytest.warns(RuntimeWarning, match=r"diverged.*\[0\]"):
+        nxt = env.step(td)["next"]
+    assert nxt["terminated"].squeeze(-1).tolist() == [True]
+    for key in nxt.keys(True, True):
+        if nxt[key].is_floating_point():
+            assert torch.isfinite(nxt[key]).all(), key
 
 
 @pytest.mark.parametrize("task", ["pogo_single", "leg_jump"])
