@@ -57,14 +57,14 @@ clip = getattr(clip, "clip", None) or np.clip
 STAGE_VEL = 2  # mujoco.mjtStage.mjSTAGE_VEL: position and velocity stages (mj_step1's)
 
 
-def _new_td(source: dict, batch_size: torch.Size) -> TensorDict:
-    """``TensorDict(source, batch_size)`` without its per-entry checks (``source``'s tensors are
-    built with the right leading shape by ``BatchedEnv._step``)."""
-    return TensorDict._new_unsafe(source, batch_size=batch_size)
-
-
-if not hasattr(TensorDict, "_new_unsafe"):  # older tensordict
-    _new_td = lambda source, batch_size: TensorDict(source, batch_size=batch_size)  # noqa: E731
+if hasattr(TensorDict, "_new_unsafe"):
+    def _new_td(source: dict, batch_size: torch.Size) -> TensorDict:
+        """``TensorDict(source, batch_size)`` without its per-entry checks (``source``'s
+        tensors are built with the right leading shape by ``BatchedEnv._step``)."""
+        return TensorDict._new_unsafe(source, batch_size=batch_size)
+else:  # older tensordict
+    def _new_td(source: dict, batch_size: torch.Size) -> TensorDict:
+        return TensorDict(source, batch_size=batch_size)
 
 
 def observation_array(obs: dict, keys: list) -> np.ndarray:

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from hydraulic_hop.batched import batch_step, clip, instability_counts, observation_array
+from hydraulic_hop.batched import STAGE_VEL, batch_step, clip, instability_counts, observation_array
 from hydraulic_hop.config import PogoConfig
 from hydraulic_hop.divergence import INSTABILITY_WARNINGS
 from hydraulic_hop.pogo import make_pogo_environment
@@ -178,6 +178,7 @@ class PogoEngine:
         rows, solved = self._rows, self._solved
         passive, bias, applied = self.qfrc_passive, self.qfrc_bias, self.qfrc_applied
         model, solver, batch, sqrt = self.model, self._solver, self.batch, math.sqrt
+        solve_m, b_step = mujoco.mj_solveM, batch._b.step
         airborne, landings = bool(self.airborne[0]), int(self.landings[0])
         apex, energy = float(self.apex[0]), float(self.energy[0])
         power_sum = 0.0
@@ -202,11 +203,13 @@ class PogoEngine:
             (b0, b1), = bias.tolist()
             rows[0, 0] = spring + p0 - b0
             rows[0, 1] = 0.0 + p1 - b1
-            mujoco.mj_solveM(model, solver, solved, rows)
+            solve_m(model, solver, solved, rows)
             (s0, s1), (_, sa) = solved.tolist()
             applied[0, 0] = spring
             applied[0, 1] = (accel - s1) / sa
-            batch_step(batch)
+            nfail = b_step(None, 1, STAGE_VEL)  # batch_step(batch), inlined
+            if nfail:
+                batch._check(None, nfail)
             (x, x_a), = qpos.tolist()
             (xdot, v_a), = qvel.tolist()
             step_power = abs(m_a * accel * v_a)

@@ -567,7 +567,8 @@ def test_scalar_pair_equals_step_bit_for_bit(shape):
     ``step`` (relief / anti-cavitation)."""
     from hydraulic_hop.hydraulics import ScalarPair
 
-    ref, fast = HydraulicCylinders(CFG, batch_shape=shape), HydraulicCylinders(CFG, batch_shape=shape)
+    ref = HydraulicCylinders(CFG, batch_shape=shape)
+    fast = HydraulicCylinders(CFG, batch_shape=shape)
     pair = ScalarPair(fast, DT)
     assert pair.supported
     pair.load()
