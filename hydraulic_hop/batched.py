@@ -173,9 +173,10 @@ class BatchedEnv(EnvBase):
         step_count += 1
         truncated = step_count >= self._step_limit
         # dm_control: at the step limit the task's termination is not consulted (discount 1)
-        terminated = engine.termination(~truncated)
-        diverged = engine.diverged & ~truncated
-        if diverged.any():
+        running = ~truncated
+        terminated = engine.termination(running)
+        diverged = engine.diverged & running if engine.diverged.any() else None
+        if diverged is not None and diverged.any():
             warnings.warn(f"{engine.system} physics diverged (non-finite state) in envs "
                           f"{np.flatnonzero(diverged).tolist()}; ending their episodes",
                           RuntimeWarning, stacklevel=2)
