@@ -13,7 +13,7 @@ torch_threads: 1
 progress: true
 env:
   num_envs: 1  # env.num_envs=16: step 16 simulations together (batched engine)
-  engine: auto
+  engine: batched  # or dm: the dm_control reference (same numbers, slower)
 
 hydra:
   run:

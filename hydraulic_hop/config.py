@@ -332,9 +332,10 @@ class EnvConfig:
     """How training steps its simulations (evaluation always uses one dm_control env)."""
 
     num_envs: int = 1  # simulations stepped together; each collected batch is split across them
-    # "auto": the dm_control reference for one env, the batched engine (batched.py) for more;
-    # "batched" or "dm" force one (both give identical numbers, tests/test_batched.py).
-    engine: str = "auto"
+    # "batched" (batched.py: N simulations per step, Python floats at N=1) or "dm" (the
+    # dm_control reference); identical numbers (tests/test_batched.py), batched 3-6x faster.
+    # "auto" is make_env's default: dm for one env, batched for more.
+    engine: str = "batched"
 
     def __post_init__(self) -> None:
         check_range("env.num_envs", self.num_envs, 1, 4096)
