@@ -60,6 +60,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from hydraulic_hop.bench import _rate
 from hydraulic_hop.config import CONF_DIR, AlgoConfig, ConfigError, TrainConfig, load_task_config
 
 EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.train
@@ -251,15 +252,6 @@ def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
     env.close()
     eval_env.close()
     return _summarise(curve, target_return)
-
-
-def _rate(fn, seconds: float) -> float:
-    fn()
-    calls, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        fn()
-        calls += 1
-    return calls / (time.perf_counter() - start)
 
 
 def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
