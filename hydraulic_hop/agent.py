@@ -3,9 +3,10 @@
 Two update paths over the same parameters, optimizers and random draws (``algo.update``):
   "torchrl"  TD3Loss.value_loss / actor_loss, TorchRL's reference implementation;
   "fused"    (default) the same maths as plain tensor operations on TD3Loss's own parameters,
-             the twin critics as one batched matmul per layer: about 1.6x fewer milliseconds
-             per update on a CPU, where TD3Loss's per-call TensorDict work is a third of the
-             cost (bench.py). tests/test_agent.py checks both paths give the same parameters.
+             the twin critics as one batched matmul per layer: 1.3-1.6x more updates per
+             second on a CPU, where TD3Loss's per-call TensorDict work is a large share of the
+             cost (``python -m hydraulic_hop.bench``). tests/test_agent.py checks that both
+             paths give the same parameters.
 torch.compile made TD3Loss's update slower here (10.8 vs 9.3 ms, after 24 s of compiling).
 """
 

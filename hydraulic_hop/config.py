@@ -290,7 +290,7 @@ class AlgoConfig:
     actor_preactivation_penalty: float = 0.01
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
-    # "fused": TD3Loss's maths on its own parameters, twin critics batched (agent.py, ~1.6x
+    # "fused": TD3Loss's maths on its own parameters, twin critics batched (agent.py, 1.3-1.6x
     # faster on CPU); "torchrl": TD3Loss.value_loss / actor_loss. Same results (tested).
     update: str = "fused"
 
@@ -333,7 +333,7 @@ class EnvConfig:
 
     num_envs: int = 1  # simulations stepped together; each collected batch is split across them
     # "batched" (batched.py: N simulations per step, Python floats at N=1) or "dm" (the
-    # dm_control reference); identical numbers (tests/test_batched.py), batched 3-6x faster.
+    # dm_control reference); identical numbers (tests/test_batched.py); batched is faster (bench.py).
     # "auto" is make_env's default: dm for one env, batched for more.
     engine: str = "batched"
 

@@ -64,10 +64,9 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
                                        leg.use_distance_term, target=cfg.target,
                                        close_shaping=leg.close_shaping,
                                        goal_weight=leg.goal_weight,
-                                       # without the reset no episode is one
-                                       overshoot_penalty=(leg.overshoot_penalty
-                                                          if leg.overshoot_reset else 0.0),
-                                       overshoot_margin=leg.overshoot_margin))
+                                       overshoot_penalty=leg.overshoot_penalty,
+                                       overshoot_margin=leg.overshoot_margin,
+                                       overshoot_reset=leg.overshoot_reset))
     keys = LEG_STATE_KEYS + ([] if leg.bare_state else LEG_EXTRA_KEYS)
     sizes = {k: env.observation_spec[k].shape[-1] for k in keys}
     unit = {"foot_position": leg.position_scale, "foot_velocity": leg.velocity_scale,

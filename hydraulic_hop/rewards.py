@@ -93,20 +93,24 @@ class LegJumpReward(Transform):
                          rising and advancing step by step, but their episode sum is a constant;
       ``goal_weight``    at the episode's end ``reward_goal`` = goal_weight (|apex - h| [+ |x_end - d|
                          with the distance term]), the miss in metres that defines success;
-                         an episode ended by the overshoot reset (apex > h + margin or
-                         x_end > d + margin) also pays ``overshoot_penalty``: its miss is only
-                         a lower bound of the jump's, which had not landed yet.
+                         with ``overshoot_reset`` (the task's reset rule is on), an episode it
+                         ended (apex > h + margin or x_end > d + margin) also pays
+                         ``overshoot_penalty``: its miss is only a lower bound of the jump's,
+                         which had not landed yet.
     """
 
     def __init__(self, k1: float, k2: float, k3: float, k1_star: float, height_term: str,
                  use_distance: bool, target: list[float] | tuple[float, ...] = (),
                  close_shaping: bool = False, goal_weight: float = 0.0,
-                 overshoot_penalty: float = 0.0, overshoot_margin: float = 0.05):
+                 overshoot_penalty: float = 0.0, overshoot_margin: float = 0.05,
+                 overshoot_reset: bool = True):
         super().__init__(in_keys=["foot_position", "supply_flow"], out_keys=["reward"])
         self.k1, self.k2, self.k3, self.k1_star = k1, k2, k3, k1_star
         self.height_term, self.use_distance = height_term, use_distance
         self.close_shaping, self.goal_weight = close_shaping, goal_weight
-        self.overshoot_penalty, self.overshoot_margin = overshoot_penalty, overshoot_margin
+        # Without the reset no episode ends in mid-air: there is nothing to penalise.
+        self.overshoot_penalty = overshoot_penalty if overshoot_reset else 0.0
+        self.overshoot_margin = overshoot_margin
         needed = 2 if use_distance else 1
         if (close_shaping or goal_weight) and height_term != "delta":
             raise ValueError("close_shaping and goal_weight apply to R1 = k1 dz (height_term="
