@@ -13,7 +13,7 @@ __all__ = ["make_env", "make_env_from_config"]
 def __getattr__(name):
     # Lazy: importing torchrl takes seconds; kinematics and trajectory users should not pay it.
     if name in __all__:
-        from hydraulic_hop import envs
+        from hydraulic_hop.envs import make as envs
 
         return getattr(envs, name)
     raise AttributeError(f"module 'hydraulic_hop' has no attribute {name!r}")

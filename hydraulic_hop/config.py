@@ -14,8 +14,8 @@ from typing import Any, Optional
 
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from hydraulic_hop.hydraulics import HydraulicConfig
-from hydraulic_hop.leg import LegConfig
+from hydraulic_hop.physics.hydraulics import HydraulicConfig
+from hydraulic_hop.physics.leg_model import LegConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
 __all__ = ["ConfigError", "check_choice", "check_range", "HydraulicConfig", "LegConfig"]

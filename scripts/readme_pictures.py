@@ -6,7 +6,7 @@
    with target 0.7 m, through ``train.run_scripted``, i.e. the same ``_record_episode`` and
    blueprint every leg run gets (``<work>/leg/leg_jump.rrd``, about 1 MB).
 2. A real learning curve: a short TD3 run on ``pogo_single`` (3000 frames, about 20 s on a CPU),
-   whose ``learning_curve.png`` (``hydraulic_hop.plots``, written by ``run_training``) is copied.
+   whose ``learning_curve.png`` (``hydraulic_hop.recording.plots``, written by ``run_training``) is copied.
 3. The screenshot: the recording is served by the viewer bundled with rerun-sdk
    (``rerun --serve-web --bind 127.0.0.1``: loopback only), opened in headless Chromium through
    playwright, given ``--wait`` seconds for the wasm viewer to start and draw with its software
@@ -45,7 +45,7 @@ VIEWPORT = {"width": 1600, "height": 1000}
 
 def leg_recording(work: Path) -> tuple[Path, dict]:
     from hydraulic_hop.config import AlgoConfig, LoggerConfig, TrainConfig, load_task_config
-    from hydraulic_hop.train import run_scripted
+    from hydraulic_hop.learn.train import run_scripted
 
     cfg = TrainConfig(task=load_task_config("leg_jump", {"target": [0.7]}),
                       algo=AlgoConfig(name="scripted"), logger=LoggerConfig(), seed=0,
@@ -56,7 +56,7 @@ def leg_recording(work: Path) -> tuple[Path, dict]:
 
 def learning_curve(work: Path, images: Path) -> tuple[Path, dict]:
     from hydraulic_hop.config import AlgoConfig, LoggerConfig, TrainConfig, load_task_config
-    from hydraulic_hop.train import run_training
+    from hydraulic_hop.learn.train import run_training
 
     algo = AlgoConfig(total_frames=3000, init_random_frames=1000, eval_every_frames=250,
                       hidden_sizes=[64, 64], eval_episodes=1)

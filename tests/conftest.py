@@ -10,7 +10,7 @@ from hydraulic_hop.config import (AlgoConfig, EnvConfig, LoggerConfig, TrainConf
 def train_pogo():
     """``train_pogo(run_dir, seed=0, logger="rerun", num_envs=1, **algo)``: a short real TD3 run on
     pogo_single with the given AlgoConfig fields; returns its summary."""
-    from hydraulic_hop.train import run_training
+    from hydraulic_hop.learn.train import run_training
 
     def run(run_dir, *, seed: int = 0, logger: str = "rerun", num_envs: int = 1, **algo):
         cfg = TrainConfig(task=load_task_config("pogo_single"), algo=AlgoConfig(**algo),

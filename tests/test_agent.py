@@ -7,7 +7,7 @@ import torch
 from tensordict import TensorDict
 
 from hydraulic_hop import make_env
-from hydraulic_hop.agent import TD3Agent
+from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.config import AlgoConfig, ConfigError
 
 BATCH = 64

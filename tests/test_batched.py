@@ -11,7 +11,7 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from hydraulic_hop import make_env
-from hydraulic_hop.batched import BatchedEnv
+from hydraulic_hop.envs.batched import BatchedEnv
 
 LEG_SHORT = {"leg": {"max_decisions": 4}}
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from hydraulic_hop.bench import run
+from hydraulic_hop.tools.bench import run
 
 
 def test_bench_reports_every_rate():

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from hydraulic_hop.bench_training import race_algo_config, training_race
+from hydraulic_hop.tools.bench_training import race_algo_config, training_race
 from hydraulic_hop.config import ConfigError
 
 TINY = dict(init_random_frames=100, eval_every_frames=100, frames_per_batch=50,
@@ -13,7 +13,7 @@ TINY = dict(init_random_frames=100, eval_every_frames=100, frames_per_batch=50,
 
 def test_should_stop_ends_training_at_that_evaluation(tmp_path, train_pogo):
     from hydraulic_hop.config import AlgoConfig, LoggerConfig, TrainConfig, load_task_config
-    from hydraulic_hop.train import run_training
+    from hydraulic_hop.learn.train import run_training
 
     seen = []
 
@@ -72,8 +72,8 @@ def test_sb3_side_gets_the_projects_learning_rates_and_penalty_gradient():
     pytest.importorskip("stable_baselines3")
     import torch
 
-    from hydraulic_hop.bench_training import _sb3_model
-    from hydraulic_hop.gym import HydraulicHopEnv
+    from hydraulic_hop.tools.bench_training import _sb3_model
+    from hydraulic_hop.envs.gym import HydraulicHopEnv
 
     algo = race_algo_config(hidden_sizes=[8], actor_preactivation_penalty=0.3)
     model = _sb3_model(HydraulicHopEnv("pogo_single"), algo, seed=0, max_frames=100)

@@ -1,4 +1,4 @@
-"""Tests of hydraulic_hop.evaluate (the evaluate command) and hydraulic_hop.plots (learning curves)."""
+"""Tests of hydraulic_hop.learn.evaluate (the evaluate command) and hydraulic_hop.recording.plots (learning curves)."""
 
 from __future__ import annotations
 
@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 import torch
 
-from hydraulic_hop.agent import TD3Agent
-from hydraulic_hop.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from hydraulic_hop.learn.agent import TD3Agent
+from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from hydraulic_hop.config import (AlgoConfig, ConfigError, LoggerConfig, TrainConfig,
                                   load_task_config, to_task_config)
-from hydraulic_hop.envs import make_env_from_config
-from hydraulic_hop.evaluate import EVAL_SEED_OFFSET, EvaluationError, evaluate, main, parse_cli
-from hydraulic_hop.plots import load_metrics, write_learning_curve
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.learn.evaluate import EVAL_SEED_OFFSET, EvaluationError, evaluate, main, parse_cli
+from hydraulic_hop.recording.plots import load_metrics, write_learning_curve
 from hydraulic_hop.recording import read_recording
-from hydraulic_hop.rollouts import episode_metrics, run_episode
+from hydraulic_hop.learn.rollouts import episode_metrics, run_episode
 
 # A few seconds of TD3 on the pogo: enough for a real checkpoint, metrics.csv and curve.
 TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100,
@@ -119,7 +119,7 @@ def test_leg_evaluation_agrees_with_the_env(leg_checkpoint, tmp_path):
 
 def test_scripted_leg_run_records_the_leg(tmp_path):
     """train._record_episode: the leg in 3D (replayed every 1 ms), its blueprint sent last."""
-    from hydraulic_hop.train import run_scripted
+    from hydraulic_hop.learn.train import run_scripted
 
     cfg = TrainConfig(task=load_task_config("leg_jump", {"target": [0.7]}),
                       algo=AlgoConfig(name="scripted"), logger=LoggerConfig(), progress=False)
@@ -198,7 +198,7 @@ def test_parse_cli():
 
 
 def test_eval_seed_offset_is_training_s():
-    from hydraulic_hop import train
+    from hydraulic_hop.learn import train
 
     assert EVAL_SEED_OFFSET == train.EVAL_SEED_OFFSET
 

@@ -1,4 +1,4 @@
-"""The Gymnasium adapter (hydraulic_hop.gym): API checks, equality with the TorchRL env, errors."""
+"""The Gymnasium adapter (hydraulic_hop.envs.gym): API checks, equality with the TorchRL env, errors."""
 
 import warnings
 
@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from hydraulic_hop import make_env  # noqa: E402
 from hydraulic_hop.config import ConfigError  # noqa: E402
-from hydraulic_hop.gym import ENV_IDS, HydraulicHopEnv  # noqa: E402
+from hydraulic_hop.envs.gym import ENV_IDS, HydraulicHopEnv  # noqa: E402
 
 
 @pytest.mark.parametrize("env_id", ["hydraulic_hop/PogoSingle-v0", "hydraulic_hop/LegDistance-v0"])

@@ -1,4 +1,4 @@
-"""Valve-controlled asymmetric cylinder model (hydraulic_hop.hydraulics, DESIGN 1a)."""
+"""Valve-controlled asymmetric cylinder model (hydraulic_hop.physics.hydraulics, DESIGN 1a)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq, fsolve
 
 from hydraulic_hop.validation import ConfigError
-from hydraulic_hop.hydraulics import (
+from hydraulic_hop.physics.hydraulics import (
     HydraulicConfig,
     HydraulicCylinders,
     min_stable_mass,
@@ -19,7 +19,7 @@ from hydraulic_hop.hydraulics import (
     simulate_mass_load,
     valve_flows,
 )
-from hydraulic_hop.kinematics import STROKE_MAX, STROKE_MIN
+from hydraulic_hop.physics.kinematics import STROKE_MAX, STROKE_MIN
 
 CFG = HydraulicConfig()
 DT = 5e-4  # s, the physics step the environment uses
@@ -565,7 +565,7 @@ def test_scalar_pair_equals_step_bit_for_bit(shape):
     """ScalarPair (the leg engine's N = 1 path) against HydraulicCylinders.step: the same floats
     in every output and state entry, through the fast path, its spool clip and the fallback to
     ``step`` (relief / anti-cavitation)."""
-    from hydraulic_hop.hydraulics import ScalarPair
+    from hydraulic_hop.physics.hydraulics import ScalarPair
 
     ref = HydraulicCylinders(CFG, batch_shape=shape)
     fast = HydraulicCylinders(CFG, batch_shape=shape)

@@ -1,4 +1,4 @@
-"""Tests for hydraulic_hop.kinematics (leg FK/IK, Jacobian, cylinder <-> joint maps; DESIGN 1a)."""
+"""Tests for hydraulic_hop.physics.kinematics (leg FK/IK, Jacobian, cylinder <-> joint maps; DESIGN 1a)."""
 
 import math
 
@@ -8,8 +8,8 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydraulic_hop import kinematics as K
-from hydraulic_hop.kinematics import (
+from hydraulic_hop.physics import kinematics as K
+from hydraulic_hop.physics.kinematics import (
     HIP_CYLINDER,
     KNEE_CYLINDER,
     SHANK_LENGTH,

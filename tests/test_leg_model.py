@@ -1,4 +1,4 @@
-"""The hydraulic leg's MuJoCo model (hydraulic_hop.leg) against kinematics.py and physics."""
+"""The hydraulic leg's MuJoCo model (hydraulic_hop.physics.leg_model) against kinematics.py and physics."""
 
 import math
 
@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from hydraulic_hop import kinematics as K
+from hydraulic_hop.physics import kinematics as K
 from hydraulic_hop.config import ConfigError
-from hydraulic_hop.leg import LegConfig, LegPhysics, leg_mjcf
+from hydraulic_hop.physics.leg_model import LegConfig, LegPhysics, leg_mjcf
 
 TOL = 1e-6
 
@@ -345,7 +345,7 @@ def test_bad_obstacles_raise():
 
 
 def test_summary_runs():
-    from hydraulic_hop.leg import summary
+    from hydraulic_hop.physics.leg_model import summary
 
     text = summary()
     for word in ("hip_cylinder_base", "knee_cylinder_eye", "moment arm", "total"):

@@ -8,12 +8,12 @@ from torchrl.envs.utils import check_env_specs, step_mdp
 
 from hydraulic_hop import make_env
 from hydraulic_hop.config import ConfigError, ScriptedJumpConfig, load_task_config
-from hydraulic_hop.decoder import QuinticActionDecoder
-from hydraulic_hop.rewards import LegJumpReward
-from hydraulic_hop.leg_task import hold_segment
-from hydraulic_hop.rollouts import leg_episode_metrics
-from hydraulic_hop.scripted import scripted_policy_for
-from hydraulic_hop.trajectory import QuinticSegment, minimum_jerk_blend
+from hydraulic_hop.tasks.decoder import QuinticActionDecoder
+from hydraulic_hop.tasks.rewards import LegJumpReward
+from hydraulic_hop.tasks.leg import hold_segment
+from hydraulic_hop.learn.rollouts import leg_episode_metrics
+from hydraulic_hop.learn.scripted import scripted_policy_for
+from hydraulic_hop.physics.trajectory import QuinticSegment, minimum_jerk_blend
 
 LEG_TASKS = ["leg_jump", "leg_distance", "leg_obstacles"]
 # Scripted jumps (measured, see the closing note of the leg issue): a high one and a far one.

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from hydraulic_hop import make_env
 from hydraulic_hop.config import PogoConfig
-from hydraulic_hop.pogo import PogoPhysics, make_pogo_environment
+from hydraulic_hop.tasks.pogo import PogoPhysics, make_pogo_environment
 
 
 def settle(physics: PogoPhysics, x0: float, seconds: float, command: float = 0.0) -> np.ndarray:

@@ -361,7 +361,7 @@ def _leg_scripted_episode():
     """Paper A's scripted jump on leg_jump (target 0.7 m: a whole jump, landing included)."""
     from hydraulic_hop import make_env
     from hydraulic_hop.config import ScriptedJumpConfig
-    from hydraulic_hop.scripted import scripted_policy_for
+    from hydraulic_hop.learn.scripted import scripted_policy_for
 
     env = make_env("leg_jump", seed=0, target=[0.7])
     return env, scripted_policy_for(env, ScriptedJumpConfig())
@@ -371,7 +371,7 @@ def _leg_scripted_episode():
 def leg_episode():
     """One scripted leg episode, recorded with and without the substep recorder."""
     from hydraulic_hop.recording import LegSubstepRecorder
-    from hydraulic_hop.rollouts import run_episode
+    from hydraulic_hop.learn.rollouts import run_episode
 
     env, policy = _leg_scripted_episode()
     plain = run_episode(env, policy)
@@ -397,7 +397,7 @@ def _chunk_times(path, entity: str) -> np.ndarray:
 
 def test_leg_geometry_matches_the_mujoco_model():
     from hydraulic_hop.config import LegTaskConfig
-    from hydraulic_hop.leg import LegPhysics
+    from hydraulic_hop.physics.leg_model import LegPhysics
     from hydraulic_hop.recording import LegGeometry
 
     cfg = LegTaskConfig()
@@ -460,7 +460,7 @@ def test_leg_episode_arrays_at_the_decision_rate(leg_episode):
         assert arrays[key].shape == (n + 1, 2), key
         np.testing.assert_array_equal(arrays[key][0], ep[key][0].double().numpy())
         np.testing.assert_array_equal(arrays[key][1:], ep["next", key].double().numpy())
-    from hydraulic_hop.rewards import LEG_REWARD_TERMS
+    from hydraulic_hop.tasks.rewards import LEG_REWARD_TERMS
     assert LEG_REWARD_KEYS == (*LEG_REWARD_TERMS, "reward")  # every term the env writes
     for key in LEG_REWARD_KEYS:
         np.testing.assert_array_equal(arrays[key], ep["next", key].reshape(-1).double().numpy())
@@ -507,7 +507,7 @@ def test_leg_episode_round_trip(tmp_path, leg_episode):
             assert chunk.is_static or chunk.timeline_names == ["sim_time"], entity
 
     # The logged link end points are forward kinematics of the logged joint angles.
-    from hydraulic_hop.kinematics import forward_kinematics
+    from hydraulic_hop.physics.kinematics import forward_kinematics
 
     (t1, q1), (t2, q2) = rec["series"][joints[0]], rec["series"][joints[1]]
     m = arrays["time"].size

@@ -12,12 +12,12 @@ import torch
 from omegaconf import OmegaConf
 
 from hydraulic_hop import make_env
-from hydraulic_hop.checkpoint import CheckpointError, load_checkpoint
-from hydraulic_hop.agent import TD3Agent
+from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint
+from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.config import (AlgoConfig, ConfigError, EnvConfig, TrainConfig,
                                   load_task_config)
 from hydraulic_hop.recording import read_recording
-from hydraulic_hop.rollouts import pogo_episode_metrics, run_episode
+from hydraulic_hop.learn.rollouts import pogo_episode_metrics, run_episode
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -63,7 +63,7 @@ def test_td3_learns_from_batched_envs(tmp_path, train_pogo):
 
 
 def test_replay_buffer_keeps_only_what_the_loss_reads():
-    from hydraulic_hop.train import REPLAY_KEYS
+    from hydraulic_hop.learn.train import REPLAY_KEYS
     env = make_env("pogo_single", seed=0)
     data = env.rollout(3)
     lean = data.select(*REPLAY_KEYS)
@@ -133,7 +133,7 @@ def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path):
 
 def _cli(*overrides: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
-    return subprocess.run([sys.executable, "-m", "hydraulic_hop.train", *overrides],
+    return subprocess.run([sys.executable, "-m", "hydraulic_hop.learn.train", *overrides],
                           cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
 
 
@@ -167,7 +167,7 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
 
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hydraulic_hop.train", "algo.total_frames=200000",
+        [sys.executable, "-m", "hydraulic_hop.learn.train", "algo.total_frames=200000",
          "algo.init_random_frames=100", "algo.eval_every_frames=100", "algo.hidden_sizes=[16]",
          "progress=false", f"hydra.run.dir={tmp_path}"],
         cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

@@ -1,4 +1,4 @@
-"""Tests for hydraulic_hop.trajectory (quintic segments, paper A's swing and stance; DESIGN 3)."""
+"""Tests for hydraulic_hop.physics.trajectory (quintic segments, paper A's swing and stance; DESIGN 3)."""
 
 import math
 
@@ -8,7 +8,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydraulic_hop.trajectory import (
+from hydraulic_hop.physics.trajectory import (
     QuinticSegment,
     minimum_jerk_blend,
     segment_from_state,

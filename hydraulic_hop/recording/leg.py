@@ -46,7 +46,7 @@ _M3S_TO_LPS = 1000.0  # the leg env reports supply flows in litres per second
 
 @dataclass(frozen=True)
 class LegGeometry:
-    """The leg's drawing geometry, metres: the same numbers the MJCF of ``hydraulic_hop.leg`` uses.
+    """The leg's drawing geometry, metres: the same numbers the MJCF of ``hydraulic_hop.physics.leg_model`` uses.
 
     Defaults are those of ``LegTaskConfig()`` (``leg.LegConfig`` links and cylinder mounting,
     the scaled 20/10 mm cylinders at 16 MPa); build it from a task's config with
@@ -113,7 +113,7 @@ class LegGeometry:
         turned by q1 + q2). A positive angle turns counter-clockwise in (x, z), as in the MJCF
         (hinges about -y).
         """
-        from hydraulic_hop.kinematics import forward_kinematics
+        from hydraulic_hop.physics.kinematics import forward_kinematics
 
         hip = np.asarray(hip_position, dtype=np.float64).reshape(-1, 2)
         q = np.asarray(joint_angles, dtype=np.float64).reshape(-1, 2)
@@ -295,8 +295,8 @@ def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
     """
     import torch
 
-    from hydraulic_hop.envs import make_env_from_config
-    from hydraulic_hop.rollouts import run_episode
+    from hydraulic_hop.envs.make import make_env_from_config
+    from hydraulic_hop.learn.rollouts import run_episode
 
     actions = episode["action"].reshape(-1, episode["action"].shape[-1]).clone()
 

@@ -20,12 +20,12 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
-from hydraulic_hop import kinematics as kin
+from hydraulic_hop.physics import kinematics as kin
 from hydraulic_hop.config import LegTaskConfig, TaskConfig
-from hydraulic_hop.divergence import instability_warnings
-from hydraulic_hop.hydraulics import HydraulicCylinders
-from hydraulic_hop.leg import LegPhysics, Obstacle
-from hydraulic_hop.trajectory import QuinticSegment
+from hydraulic_hop.physics.divergence import instability_warnings
+from hydraulic_hop.physics.hydraulics import HydraulicCylinders
+from hydraulic_hop.physics.leg_model import LegPhysics, Obstacle
+from hydraulic_hop.physics.trajectory import QuinticSegment
 
 M3S_TO_LPS = 1000.0  # supply flows are reported in litres per second
 

@@ -16,10 +16,10 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from hydraulic_hop.batched import STAGE_VEL, batch_step, clip, instability_counts, observation_array
+from hydraulic_hop.envs.batched import STAGE_VEL, batch_step, clip, instability_counts, observation_array
 from hydraulic_hop.config import PogoConfig
-from hydraulic_hop.divergence import INSTABILITY_WARNINGS
-from hydraulic_hop.pogo import make_pogo_environment
+from hydraulic_hop.physics.divergence import INSTABILITY_WARNINGS
+from hydraulic_hop.tasks.pogo import make_pogo_environment
 
 _INSTABILITY_IDS = [int(w) for w in INSTABILITY_WARNINGS]
 _VEL = mujoco.mjtStage.mjSTAGE_VEL.value

@@ -49,7 +49,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import DMControlWrapper, EnvBase
 
-from hydraulic_hop.divergence import INSTABILITY_WARNINGS
+from hydraulic_hop.physics.divergence import INSTABILITY_WARNINGS
 
 # np.clip's python wrapper costs microseconds per call; the ufunc is the same computation
 clip = getattr(getattr(np, "_core", None), "umath", None)

@@ -84,9 +84,9 @@ import mujoco
 import numpy as np
 from dm_control.mujoco import engine
 
-from hydraulic_hop import kinematics
+from hydraulic_hop.physics import kinematics
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
-from hydraulic_hop.kinematics import CylinderGeometry
+from hydraulic_hop.physics.kinematics import CylinderGeometry
 
 __all__ = ["LegConfig", "Obstacle", "leg_mjcf", "LegPhysics", "summary"]
 
@@ -544,7 +544,7 @@ def summary(cfg: LegConfig | None = None) -> str:
     cfg = LegConfig() if cfg is None else cfg
     physics = LegPhysics.from_config(cfg)
     m = physics.model
-    lines = ["Hydraulic leg (hydraulic_hop.leg), stance q1 = "
+    lines = ["Hydraulic leg (hydraulic_hop.physics.leg_model), stance q1 = "
              f"{math.degrees(cfg.initial_hip_angle):.1f} deg, q2 = {math.degrees(cfg.initial_knee_angle):.1f} deg, "
              f"hip height {cfg.stance_hip_height():.4f} m", "", "sites (body frame, x z) [m]:"]
     for i in range(m.nsite):

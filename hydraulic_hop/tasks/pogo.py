@@ -22,7 +22,7 @@ from dm_control.rl import control
 from dm_control.suite import base
 
 from hydraulic_hop.config import PogoConfig
-from hydraulic_hop.divergence import instability_warnings
+from hydraulic_hop.physics.divergence import instability_warnings
 
 # Drawing sizes only; the physics uses point masses along one axis.
 _ROD_RADIUS = 0.01

@@ -1,4 +1,4 @@
-"""Learning-curve picture of a run: ``python -m hydraulic_hop.plots RUN_DIR_OR_METRICS_CSV [OUT.png]``.
+"""Learning-curve picture of a run: ``python -m hydraulic_hop.recording.plots RUN_DIR_OR_METRICS_CSV [OUT.png]``.
 
 ``write_learning_curve`` reads the ``metrics.csv`` that ``train.run_training`` writes (one row per
 evaluation: frames, episodes, the deterministic evaluation's return and episode figures, the mean

@@ -17,7 +17,7 @@ import torch
 from tensordict import TensorDictBase
 
 from hydraulic_hop.config import LegTaskConfig, ScriptedJumpConfig
-from hydraulic_hop.trajectory import minimum_jerk_blend, stance_reference, swing_reference
+from hydraulic_hop.physics.trajectory import minimum_jerk_blend, stance_reference, swing_reference
 
 
 class ScriptedJumpPolicy:

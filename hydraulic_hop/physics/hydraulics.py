@@ -103,8 +103,8 @@ from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from .validation import ConfigError, check_choice, check_range
-from .kinematics import STROKE_MAX, STROKE_MIN
+from hydraulic_hop.validation import ConfigError, check_choice, check_range
+from hydraulic_hop.physics.kinematics import STROKE_MAX, STROKE_MIN
 
 __all__ = [
     "HydraulicConfig",

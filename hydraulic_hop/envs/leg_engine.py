@@ -22,13 +22,13 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from hydraulic_hop import kinematics as kin
-from hydraulic_hop.batched import batch_step, instability_counts, observation_array
-from hydraulic_hop.batched import clip as _clip
+from hydraulic_hop.physics import kinematics as kin
+from hydraulic_hop.envs.batched import batch_step, instability_counts, observation_array
+from hydraulic_hop.envs.batched import clip as _clip
 from hydraulic_hop.config import TaskConfig
-from hydraulic_hop.hydraulics import HydraulicCylinders, ScalarPair, _nan_max
-from hydraulic_hop.leg import _TOUCH_TOLERANCE
-from hydraulic_hop.leg_task import M3S_TO_LPS, make_leg_environment
+from hydraulic_hop.physics.hydraulics import HydraulicCylinders, ScalarPair, _nan_max
+from hydraulic_hop.physics.leg_model import _TOUCH_TOLERANCE
+from hydraulic_hop.tasks.leg import M3S_TO_LPS, make_leg_environment
 
 _VEL = mujoco.mjtStage.mjSTAGE_VEL.value
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION

@@ -8,7 +8,7 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from hydraulic_hop.rewards import LEG_REWARD_TERMS
+from hydraulic_hop.tasks.rewards import LEG_REWARD_TERMS
 
 
 def max_episode_steps(task_cfg) -> int:

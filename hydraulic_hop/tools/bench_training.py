@@ -1,11 +1,11 @@
 """Training race: wall time to a target evaluation return, this project's TD3 vs SB3's TD3.
 
-``python -m hydraulic_hop.bench_training [target=2.0] [max_frames=10000] [seed=0]
+``python -m hydraulic_hop.tools.bench_training [target=2.0] [max_frames=10000] [seed=0]
 [task=pogo_single] [penalty=0.01]`` (needs the ``bench`` extra: ``pip install -e ".[bench]"``)
 prints a small table and writes the figures to outputs/bench/training_race_<date-time>.json.
 
 Both sides train on the same env: the project through ``train.run_training`` on the TorchRL env,
-Stable-Baselines3 through the Gymnasium adapter (hydraulic_hop.gym) around that same TorchRL env,
+Stable-Baselines3 through the Gymnasium adapter (hydraulic_hop.envs.gym) around that same TorchRL env,
 so the physics, observation, reward and episode ends are identical and only the learner and its
 per-step machinery differ. Hyperparameters come from one ``AlgoConfig`` (conf/algo/td3.yaml
 by default) and are mapped one to one onto SB3's TD3:
@@ -60,10 +60,10 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from hydraulic_hop.bench import _rate
+from hydraulic_hop.tools.bench import _rate
 from hydraulic_hop.config import CONF_DIR, AlgoConfig, ConfigError, TrainConfig, load_task_config
 
-EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.train
+EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.learn.train
 
 
 def race_algo_config(algo: str = "td3", **overrides: Any) -> AlgoConfig:
@@ -81,7 +81,7 @@ def race_algo_config(algo: str = "td3", **overrides: Any) -> AlgoConfig:
 @contextmanager
 def _timed_project_evaluations(clock: dict):
     """Accumulate the time run_training spends in its evaluation episodes into clock["eval"]."""
-    from hydraulic_hop import train
+    from hydraulic_hop.learn import train
 
     original = train._evaluate
 
@@ -109,7 +109,7 @@ def _summarise(curve: list[dict], target: float) -> dict[str, Any]:
 def run_project(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
                 max_frames: int, run_dir: str | Path) -> dict[str, Any]:
     """The project's TD3 (``train.run_training``) until the target return or ``max_frames``."""
-    from hydraulic_hop.train import run_training
+    from hydraulic_hop.learn.train import run_training
 
     cfg = TrainConfig(task=load_task_config(task), algo=replace(algo, total_frames=max_frames),
                       seed=seed, progress=False, torch_threads=1)
@@ -206,7 +206,7 @@ def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
     """SB3's TD3 on the Gymnasium adapter, same hyperparameters and evaluation protocol."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from hydraulic_hop.gym import HydraulicHopEnv
+    from hydraulic_hop.envs.gym import HydraulicHopEnv
 
     torch.set_num_threads(1)
     env = HydraulicHopEnv(task, seed=seed)
@@ -259,13 +259,13 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
     """Milliseconds per env step and per gradient step on each side: what bounds the race.
 
     ``torchrl_env_step``: the TorchRL env alone; ``gym_adapter_step``: the same through
-    hydraulic_hop.gym; ``project_update`` / ``sb3_update``: one TD3 critic step (and every
+    hydraulic_hop.envs.gym; ``project_update`` / ``sb3_update``: one TD3 critic step (and every
     ``policy_delay``-th an actor step and target update) on a batch of ``batch_size``."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-    from hydraulic_hop.agent import TD3Agent
-    from hydraulic_hop.envs import make_env
-    from hydraulic_hop.gym import HydraulicHopEnv
+    from hydraulic_hop.learn.agent import TD3Agent
+    from hydraulic_hop.envs.make import make_env
+    from hydraulic_hop.envs.gym import HydraulicHopEnv
 
     algo = algo or race_algo_config()
     torch.set_num_threads(1)
@@ -369,7 +369,7 @@ def _print(result: dict) -> None:
                                           for k, v in result["step_costs_ms"].items()))
 
 
-_USAGE = ("usage: python -m hydraulic_hop.bench_training [target=2.0] [max_frames=10000] "
+_USAGE = ("usage: python -m hydraulic_hop.tools.bench_training [target=2.0] [max_frames=10000] "
           "[seed=0] [task=pogo_single] [penalty=<td3.yaml's 0.01>]")
 
 

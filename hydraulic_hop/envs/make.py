@@ -35,10 +35,10 @@ from torchrl.envs import (CatTensors, DMControlWrapper, DoubleToFloat, EnvBase, 
                           RewardSum, SerialEnv, StepCounter, TransformedEnv)
 
 from hydraulic_hop.config import TaskConfig, load_task_config
-from hydraulic_hop.decoder import QuinticActionDecoder
-from hydraulic_hop.leg_task import make_leg_environment
-from hydraulic_hop.pogo import make_pogo_environment
-from hydraulic_hop.rewards import LegJumpReward, pogo_reward_transform
+from hydraulic_hop.tasks.decoder import QuinticActionDecoder
+from hydraulic_hop.tasks.leg import make_leg_environment
+from hydraulic_hop.tasks.pogo import make_pogo_environment
+from hydraulic_hop.tasks.rewards import LegJumpReward, pogo_reward_transform
 
 POGO_OBSERVATION_KEYS = ["height", "height_velocity", "actuator_position", "actuator_velocity"]
 # Paper A's S = [x, z, vx, vz, v_a1, v_a2], then the task context and the current reference.
@@ -89,14 +89,14 @@ def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
 
 
 def _batched_env(cfg: TaskConfig, num_envs: int, seed: int | None) -> EnvBase:
-    from hydraulic_hop.batched import BatchedEnv
+    from hydraulic_hop.envs.batched import BatchedEnv
 
     if cfg.system == "leg":
-        from hydraulic_hop.batched_leg import LegEngine
+        from hydraulic_hop.envs.leg_engine import LegEngine
 
         engine = LegEngine(cfg, num_envs)
     else:
-        from hydraulic_hop.batched_pogo import PogoEngine
+        from hydraulic_hop.envs.pogo_engine import PogoEngine
 
         engine = PogoEngine(cfg.pogo, cfg.jumps, num_envs)
     return BatchedEnv(engine, seed=seed)

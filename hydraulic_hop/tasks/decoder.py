@@ -17,7 +17,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Bounded, Composite
 from torchrl.envs.transforms import Transform
 
-from hydraulic_hop.trajectory import segment_from_state
+from hydraulic_hop.physics.trajectory import segment_from_state
 
 SEGMENT_LAYOUT = "coefficients k0..k5 of x, then of z, in normalised time s = t / T"
 REFERENCE_KEYS = ("reference_position", "reference_velocity", "reference_acceleration")

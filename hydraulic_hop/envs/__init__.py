@@ -1,0 +1,1 @@
+"""TorchRL envs: ``make_env``, the batched engines and the Gymnasium adapter."""

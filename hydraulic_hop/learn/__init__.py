@@ -1,0 +1,1 @@
+"""TD3 agent, the training loop, evaluation, rollouts, checkpoints and the scripted jump."""

@@ -1,0 +1,424 @@
+"""Evaluate a trained policy: ``python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT [key=value ...]``.
+
+Loads ``checkpoint.pt`` (a run directory or the file itself), rebuilds the task's env and the TD3
+actor from what the checkpoint stores (task and algo config, observation size, agent state), runs
+deterministic episodes and writes
+
+  <out>/evaluation.rrd    Rerun recording: the episodes in 3D with their signals on ``sim_time``
+                          (the leg every 1 ms through ``recording.LegSubstepRecorder``, the pogo
+                          every control step), played back to back (episode k starts one
+                          control period after k-1 ended); the run's training curves (from its
+                          metrics.csv) on ``step``; the leg's or the pogo's blueprint
+  <out>/evaluation.json   per episode and mean: the env's own episode statistics
+                          (``rollouts.episode_metrics``) plus, for the leg, jumps and hydraulic
+                          energy and supply volume per jump, apex / landing errors against the
+                          target, obstacles passed; for the pogo, apex, cumulative power and
+                          apex per power
+
+Keys (Hydra-style ``key=value``; values are parsed as YAML, e.g. lists ``[0.6,1.2]``):
+
+  episodes=K        number of deterministic episodes (default 1; a progress bar for K > 1)
+  out=DIR           output directory (default: the run directory of the checkpoint)
+  seed=S            seed of the evaluation env (default: the run's seed + 10000, i.e. the env
+                    stream training evaluated on, read from <run>/.hydra/config.yaml or
+                    metrics.json; 10000 if neither says). Start states are deterministic, so the
+                    seed rarely matters.
+  progress=BOOL     show the progress bar (default true)
+  record_every=N    leg: record the state every N physics substeps (default 2, i.e. 1 ms;
+                    0: only at the decisions, every 50 ms); the pogo is recorded every step
+  task=NAME         evaluate on conf/task/NAME.yaml instead of the checkpoint's own task
+  task.KEY=VALUE    override the task config, e.g. ``task.target=[0.6,1.2]``,
+                    ``task.leg.servo.position_gain=40`` (setting ``task.target`` clears a preset)
+
+A path without a checkpoint, a file that is not one of ours, or a task (override) whose
+observation or action size differs from the policy's (a checkpoint from another task) stops with
+a message naming the path or the value and exit status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint
+from hydraulic_hop.config import AlgoConfig, ConfigError, TaskConfig, load_task_config, to_task_config
+
+__all__ = ["EvaluationError", "evaluate", "load_policy", "main", "parse_cli"]
+
+EVAL_SEED_OFFSET = 10_000  # the same offset train.run_training gives its evaluation env
+RECORDING_NAME = "evaluation"
+_CHECKPOINT_KEYS = ("task", "algo", "observation_dim", "agent")
+_CLI_KEYS = ("episodes", "out", "seed", "progress", "task", "record_every")
+# Training scalars replayed from metrics.csv into the evaluation recording's training tab.
+_TRAINING_COLUMNS = ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor")
+
+
+class EvaluationError(ValueError):
+    """The checkpoint and the requested task do not fit together, or a bad argument."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Loading
+
+
+def _checkpoint_path(path: str | Path) -> Path:
+    path = Path(path)
+    return path / "checkpoint.pt" if path.is_dir() else path
+
+
+def _task_config(ckpt: Mapping[str, Any], path: Path, task: str | None,
+                 overrides: Mapping[str, Any]) -> TaskConfig:
+    overrides = dict(overrides)
+    if "target" in overrides and "preset" not in overrides:
+        overrides["preset"] = None  # a preset would overwrite the target given here
+    if task is not None:
+        return load_task_config(task, overrides)  # ConfigError names an unknown task or key
+    if not overrides:
+        try:
+            return to_task_config(ckpt["task"])
+        except ConfigError as err:
+            raise CheckpointError(f"{str(path)!r}: the task config it stores is invalid: {err}"
+                                  ) from err
+    return to_task_config(ckpt["task"], overrides)
+
+
+def _algo_config(ckpt: Mapping[str, Any], path: Path) -> AlgoConfig:
+    from omegaconf import OmegaConf
+
+    try:
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(AlgoConfig), ckpt["algo"]))
+    except Exception as err:
+        raise CheckpointError(f"{str(path)!r}: the algo config it stores is invalid: {err}"
+                              ) from err
+
+
+def _describe(task: str | None, overrides: Mapping[str, Any]) -> str:
+    items = ([f"task={task}"] if task else []) + [f"task.{k}={v!r}" for k, v in
+                                                   _flatten(overrides).items()]
+    return ", ".join(items) if items else "its own task config"
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def load_policy(checkpoint: str | Path, *, task: str | None = None,
+                overrides: Mapping[str, Any] | None = None, seed: int | None = None):
+    """``(task_config, env, actor, checkpoint_dict, checkpoint_path)`` for ``checkpoint`` (a run
+    dir or a ``checkpoint.pt``), on the checkpoint's task or ``task`` with nested ``overrides``
+    of the task config (``{"target": [0.6, 1.2]}``). The env is seeded with ``seed``.
+
+    Raises ``CheckpointError`` (missing, unreadable or incomplete checkpoint), ``ConfigError``
+    (a bad override, naming it) or :class:`EvaluationError` (the task's observation or action
+    size differs from the policy's).
+    """
+    from hydraulic_hop.learn.agent import TD3Agent
+    from hydraulic_hop.envs.make import make_env_from_config
+
+    path = _checkpoint_path(checkpoint)
+    ckpt = load_checkpoint(path)
+    missing = [k for k in _CHECKPOINT_KEYS if k not in ckpt]
+    if missing:
+        raise CheckpointError(f"{str(path)!r} lacks {missing}: not a training checkpoint")
+    overrides = dict(overrides or {})
+    task_cfg = _task_config(ckpt, path, task, overrides)
+    algo = _algo_config(ckpt, path)
+    trained_on = ckpt["task"].get("name", "?") if isinstance(ckpt["task"], Mapping) else "?"
+    env = make_env_from_config(task_cfg, seed=seed)
+    observation_dim = int(env.observation_spec["observation"].shape[-1])
+    policy_dim = int(ckpt["observation_dim"])
+    if observation_dim != policy_dim:
+        raise EvaluationError(
+            f"the policy in {str(path)!r} (trained on {trained_on}) takes {policy_dim} "
+            f"observation values, but {task_cfg.name} with {_describe(task, overrides)} gives "
+            f"{observation_dim}: a checkpoint from another task, or an override that changes "
+            "the observation")
+    agent = TD3Agent(env.action_spec, policy_dim, algo)
+    try:
+        agent.load_state_dict(ckpt["agent"])
+    except (RuntimeError, KeyError, TypeError, ValueError) as err:
+        action_dim = int(env.action_spec.shape[-1])
+        raise EvaluationError(
+            f"the agent state in {str(path)!r} (trained on {trained_on}) does not fit "
+            f"{task_cfg.name} with {_describe(task, overrides)} (action size {action_dim}, "
+            f"observation size {observation_dim}): {str(err).splitlines()[0]}") from err
+    return task_cfg, env, agent.actor, ckpt, path
+
+
+def _run_seed(run_dir: Path) -> int | None:
+    from omegaconf import OmegaConf
+
+    hydra_cfg = run_dir / ".hydra" / "config.yaml"
+    try:
+        if hydra_cfg.is_file():
+            seed = OmegaConf.load(hydra_cfg).get("seed")
+            if seed is not None:
+                return int(seed)
+        summary = json.loads((run_dir / "metrics.json").read_text())
+        if "seed" in summary:
+            return int(summary["seed"])
+    except (OSError, ValueError, TypeError):
+        pass
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# Metrics
+
+
+def _leg_extras(arrays: Mapping[str, np.ndarray], metrics: Mapping[str, Any], task_cfg: TaskConfig
+                ) -> dict[str, Any]:
+    """Jumps, per-jump hydraulic figures, target errors, obstacles passed.
+
+    Jumps are counted as rises of the decision-rate foot height above ``takeoff_height``, and
+    at least one when the env saw a takeoff (its apex is only tracked after one): a hop that
+    starts and ends between two decisions is seen by the env, not by the samples.
+    """
+    leg = task_cfg.leg
+    height = arrays["foot_position"][:, 1]
+    airborne = height > leg.takeoff_height
+    jumps = int(np.count_nonzero(airborne[1:] & ~airborne[:-1]))
+    if metrics["apex"] > leg.takeoff_height:
+        jumps = max(jumps, 1)
+    extras: dict[str, Any] = {
+        "jumps": jumps,
+        "hydraulic_energy_per_jump_j": metrics["hydraulic_energy_j"] / jumps if jumps else None,
+        "supply_volume_per_jump_l": metrics["supply_volume_l"] / jumps if jumps else None,
+    }
+    target = list(task_cfg.target)
+    if target:
+        extras["apex_error_m"] = metrics["apex"] - target[0]
+    if task_cfg.name == "leg_distance" and len(target) > 1:
+        extras["landing_error_m"] = metrics["landing_x"] - target[1]
+    if leg.obstacles:
+        reach = float(arrays["foot_position"][:, 0].max())
+        extras["obstacles_passed"] = sum(1 for x, _, w in leg.obstacles if reach > x + w / 2)
+        extras["obstacles"] = len(leg.obstacles)
+    return extras
+
+
+def _mean(episodes: Sequence[Mapping[str, Any]]) -> dict[str, float | None]:
+    out: dict[str, float | None] = {}
+    for key in episodes[0]:
+        values = [float(ep[key]) for ep in episodes if isinstance(ep.get(key), (int, float, bool))
+                  and ep.get(key) is not None]
+        values = [v for v in values if math.isfinite(v)]
+        out[key] = float(np.mean(values)) if values else None
+    return out
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# ----------------------------------------------------------------------------------------------
+# Evaluation
+
+
+def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | None = None,
+             seed: int | None = None, task: str | None = None,
+             overrides: Mapping[str, Any] | None = None, progress: bool = True,
+             record_every: int = 2) -> dict[str, Any]:
+    """Run ``episodes`` deterministic episodes of the policy in ``checkpoint``; write
+    ``<out>/evaluation.rrd`` and ``<out>/evaluation.json``; return what the JSON holds.
+
+    ``overrides`` are nested task-config values; ``task`` picks another task config by name;
+    ``seed=None`` takes the run's seed + 10000 (see the module docstring); ``record_every``:
+    leg states are recorded every that many physics substeps (``recording.LegSubstepRecorder``,
+    which leaves the episode bit-identical), 0 for the decision rate only.
+    """
+    from tqdm.auto import tqdm
+
+    from hydraulic_hop.recording import (LegGeometry, LegSubstepRecorder, PogoGeometry,
+                                         RerunLogger, default_blueprint, leg_episode_arrays,
+                                         leg_view_eye, log_leg_episode, log_pogo_episode)
+    from hydraulic_hop.learn.rollouts import episode_metrics, pogo_episode_arrays, run_episode
+
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise EvaluationError(f"episodes={episodes!r} must be a positive integer")
+    if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 0:
+        raise EvaluationError(f"record_every={record_every!r} must be an integer >= 0")
+    path = _checkpoint_path(checkpoint)
+    if seed is None:
+        run_seed = _run_seed(path.parent)
+        seed = (run_seed or 0) + EVAL_SEED_OFFSET
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise EvaluationError(f"seed={seed!r} must be an integer in [0, 2**32)")
+    overrides = dict(overrides or {})
+    task_cfg, env, actor, ckpt, path = load_policy(path, task=task, overrides=overrides, seed=seed)
+    out_dir = path.parent if out is None else Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    leg = task_cfg.system == "leg"
+
+    per_episode: list[dict[str, Any]] = []
+    arrays: list[dict[str, np.ndarray]] = []
+    bar = tqdm(range(episodes), desc=f"evaluate {task_cfg.name}", unit="episode",
+               disable=not progress or episodes == 1, dynamic_ncols=True)
+    for _ in bar:
+        substeps = None
+        if leg and record_every:
+            with LegSubstepRecorder(env, every=record_every) as recorder:
+                rollout = run_episode(env, actor)
+            substeps = recorder.arrays()
+        else:
+            rollout = run_episode(env, actor)
+        metrics = episode_metrics(rollout, task_cfg)
+        if leg:
+            data = leg_episode_arrays(rollout, task_cfg.leg.decision_period, substeps=substeps)
+            metrics.update(_leg_extras(data, metrics, task_cfg))
+        else:
+            data = pogo_episode_arrays(rollout, task_cfg.pogo.control_timestep)
+        arrays.append(data)
+        per_episode.append({k: _plain(v) for k, v in metrics.items()})
+        bar.set_postfix(apex=f"{metrics['apex']:.3f}", ret=f"{metrics['return']:.3f}")
+    bar.close()
+
+    if leg:
+        geometry = LegGeometry.from_config(task_cfg.leg)
+        blueprint = default_blueprint("eval", system="leg", eye=leg_view_eye(arrays, geometry))
+        period = task_cfg.leg.decision_period
+    else:
+        blueprint = default_blueprint("eval", system="pogo")
+        period = task_cfg.pogo.control_timestep
+
+    recording = out_dir / f"{RECORDING_NAME}.rrd"
+    with RerunLogger(RECORDING_NAME, str(out_dir), blueprint=blueprint) as logger:
+        logger.log_hparams({"checkpoint": str(path), "seed": seed, "episodes": episodes,
+                            "task_override": task, "overrides": overrides,
+                            "task": asdict(task_cfg)})
+        _replay_training(logger, path.parent / "metrics.csv")
+        offset = 0.0
+        for data in arrays:
+            if leg:
+                log_leg_episode(logger, data, prefix="eval", geometry=geometry,
+                                target=task_cfg.target, time_offset=offset)
+            else:
+                log_pogo_episode(logger, {**data, "time": data["time"] + offset}, prefix="eval",
+                                 geometry=PogoGeometry.from_config(task_cfg.pogo))
+            offset += float(data["time"][-1]) + period
+
+    result = {
+        "checkpoint": str(path),
+        "task": task_cfg.name,
+        "system": task_cfg.system,
+        "target": list(task_cfg.target),
+        "task_override": task,
+        "overrides": _flatten(overrides),
+        "seed": seed,
+        "record_every": record_every if leg else None,
+        "trained_frames": _plain(ckpt.get("frames")),
+        "episodes": episodes,
+        "mean": _mean(per_episode),
+        "per_episode": per_episode,
+        "recording": str(recording),
+    }
+    json_path = out_dir / f"{RECORDING_NAME}.json"
+    tmp = json_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result, indent=2))
+    os.replace(tmp, json_path)
+    result["json"] = str(json_path)
+    return result
+
+
+def _replay_training(logger: Any, csv_path: Path) -> None:
+    """The run's evaluation curve and losses (metrics.csv) on ``step``, for the training tab."""
+    if not csv_path.is_file():
+        return
+    from hydraulic_hop.recording.plots import load_metrics
+
+    try:
+        columns = load_metrics(csv_path)
+    except (OSError, ValueError):
+        return
+    frames = columns.get("frames")
+    if frames is None:
+        return
+    for key in _TRAINING_COLUMNS:
+        for step, value in zip(frames, columns.get(key, ())):
+            if math.isfinite(step) and math.isfinite(value):
+                logger.log_scalar(key, float(value), step=int(step))
+
+
+# ----------------------------------------------------------------------------------------------
+# Command line
+
+
+def _yaml_value(key: str, text: str) -> Any:
+    from omegaconf import OmegaConf
+
+    try:
+        return OmegaConf.to_container(OmegaConf.from_dotlist([f"v={text}"]))["v"]
+    except Exception as err:
+        raise EvaluationError(f"{key}={text!r}: cannot parse the value: {err}") from err
+
+
+def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
+    """``[path, key=value, ...]`` -> keyword arguments of :func:`evaluate` plus ``checkpoint``."""
+    from omegaconf import OmegaConf
+
+    args = list(argv)
+    if not args or "=" in args[0] or args[0] in ("-h", "--help"):
+        raise EvaluationError("usage: python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT "
+                              "[episodes=K] [out=DIR] [seed=S] [progress=BOOL] [task=NAME] "
+                              "[task.KEY=VALUE ...]")
+    kwargs: dict[str, Any] = {"checkpoint": args[0]}
+    task_items: list[str] = []
+    for item in args[1:]:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise EvaluationError(f"{item!r}: expected key=value after the checkpoint path")
+        if key.startswith("task."):
+            task_items.append(f"{key[len('task.'):]}={text}")
+            continue
+        if key not in _CLI_KEYS:
+            raise EvaluationError(f"unknown key {key!r} in {item!r}; known: {list(_CLI_KEYS)} "
+                                  "and task.<key>")
+        value = _yaml_value(key, text)
+        if key in ("episodes", "seed", "record_every") and (isinstance(value, bool) or not isinstance(value, int)):
+            raise EvaluationError(f"{key}={text!r} must be an integer")
+        if key == "progress" and not isinstance(value, bool):
+            raise EvaluationError(f"progress={text!r} must be true or false")
+        if key in ("out", "task"):
+            value = str(text)
+        kwargs[key] = value
+    try:
+        kwargs["overrides"] = OmegaConf.to_container(OmegaConf.from_dotlist(task_items))
+    except Exception as err:
+        raise EvaluationError(f"cannot parse the task overrides {task_items}: {err}") from err
+    return kwargs
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        kwargs = parse_cli(argv)
+        result = evaluate(kwargs.pop("checkpoint"), **kwargs)
+    except (CheckpointError, ConfigError, EvaluationError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    shown = {k: result[k] for k in ("task", "target", "episodes", "seed", "recording", "json")}
+    print(json.dumps({**shown, "mean": result["mean"]}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

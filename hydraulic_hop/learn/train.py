@@ -1,0 +1,278 @@
+"""Train TD3 on a task: ``python -m hydraulic_hop.train [task=...] [algo.total_frames=...]``.
+
+Every run writes into its Hydra output directory (outputs/<date>/<time>/ by default):
+  <task>.rrd          Rerun recording: training scalars (timeline "step") and the final
+                      deterministic evaluation episode (timeline "sim_time")
+  checkpoint.pt       actor, critics, target networks and optimizers (rewritten at every eval)
+  best_checkpoint.pt  the same, from the evaluation with the highest return so far
+  metrics.csv         one row per evaluation, appended and flushed as training goes
+  metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
+  learning_curve.png  return, apex/power and losses against frames (plots.py), at the end
+Interrupting a run (Ctrl-C) keeps everything written so far and still closes the recording.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Callable
+
+import hydra
+import numpy as np
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from tqdm.auto import tqdm
+
+from hydraulic_hop.learn.agent import TD3Agent
+from hydraulic_hop.learn.checkpoint import save_checkpoint
+from hydraulic_hop.config import ConfigError, TrainConfig, register_configs
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.recording import PogoGeometry, RerunLogger, log_pogo_episode
+from hydraulic_hop.learn.rollouts import (episode_metrics, mean_metrics, pogo_episode_arrays,
+                                    run_episode)
+
+EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
+# What TD3Loss reads from a transition; the buffer stores only these (the env's ~30 physical
+# signals stay in the collected batch for logging), which makes sampling about 3x cheaper.
+REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
+               ("next", "done"), ("next", "terminated"))
+
+class MetricsWriter:
+    """metrics.csv grows one flushed row per evaluation (columns from the first row);
+    metrics.json is replaced atomically."""
+
+    def __init__(self, run_dir: Path):
+        self.csv_path = run_dir / "metrics.csv"
+        self.json_path = run_dir / "metrics.json"
+        self.rows: list[dict[str, float]] = []
+        self._file = open(self.csv_path, "w", newline="")
+        self._writer: csv.DictWriter | None = None
+
+    def add(self, row: dict[str, float], summary: dict[str, Any]) -> None:
+        self.rows.append(row)
+        if self._writer is None:
+            self._writer = csv.DictWriter(self._file, fieldnames=list(row))
+            self._writer.writeheader()
+        self._writer.writerow({k: row.get(k, "") for k in self._writer.fieldnames})
+        self._file.flush()
+        tmp = self.json_path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps({**summary, "evaluations": self.rows}, indent=2))
+        os.replace(tmp, self.json_path)
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], Any]:
+    rollouts = [run_episode(env, policy) for _ in range(episodes)]
+    metrics = [episode_metrics(ep, env.task_config) for ep in rollouts]
+    return mean_metrics(metrics), rollouts[-1]
+
+
+def _record_episode(logger: RerunLogger, episode, task_cfg) -> None:
+    """The final evaluation episode into the recording: the pogo or the leg in 3D, its signals.
+
+    The leg episode is replayed from its actions to record it every 1 ms (its env reports only
+    every decision); the leg's blueprint (a side view framing the episode) is sent as well and
+    made active: the logger started with the pogo's default."""
+    if task_cfg.system == "pogo":
+        log_pogo_episode(logger.experiment, pogo_episode_arrays(
+            episode, task_cfg.pogo.control_timestep), prefix="eval",
+            geometry=PogoGeometry.from_config(task_cfg.pogo))
+    else:
+        from hydraulic_hop.recording import (LegGeometry, default_blueprint, leg_episode_arrays,
+                                             leg_view_eye, log_leg_episode, replay_leg_substeps)
+
+        geometry = LegGeometry.from_config(task_cfg.leg)
+        # Replayed with a substep recorder: states every 1 ms, not only every decision.
+        arrays = leg_episode_arrays(episode, task_cfg.leg.decision_period,
+                                    substeps=replay_leg_substeps(task_cfg, episode, every=2))
+        log_leg_episode(logger.experiment, arrays, prefix="eval", geometry=geometry,
+                        target=task_cfg.target)
+        logger.experiment.send_blueprint(default_blueprint(
+            "eval", system="leg", eye=leg_view_eye(arrays, geometry)))
+
+
+def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
+    """``algo=scripted``: evaluate paper A's scripted jump on a leg task, no learning."""
+    from hydraulic_hop.learn.scripted import scripted_policy_for
+
+    if cfg.task.system != "leg":
+        raise ConfigError(f"algo=scripted needs a leg task, not task={cfg.task.name!r}")
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = make_env_from_config(cfg.task, seed=cfg.seed)
+    policy = scripted_policy_for(env, cfg.algo.scripted)
+    start = time.perf_counter()
+    result, episode = _evaluate(env, policy, cfg.algo.eval_episodes)
+    summary = {"task": cfg.task.name, "algo": "scripted", "target": list(cfg.task.target),
+               **{f"eval_{k}": v for k, v in result.items()},
+               "last_eval_return": result["return"], "first_eval_return": result["return"],
+               "last_eval_apex": result["apex"], "wall_time_s": time.perf_counter() - start}
+    with RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every) as logger:
+        logger.log_hparams(asdict(cfg))
+        for key, value in result.items():
+            logger.log_scalar(f"eval_{key}", value, step=0)
+        _record_episode(logger, episode, cfg.task)
+        metrics = MetricsWriter(run_dir)
+        metrics.add({"frames": 0, **summary}, summary)
+        metrics.close()
+    summary["recording"] = str(logger.path)
+    return summary
+
+
+def run_training(cfg: TrainConfig, run_dir: str | Path, *,
+                 should_stop: Callable[[dict[str, float]], bool] | None = None
+                 ) -> dict[str, Any]:
+    """Train TD3 as configured; returns the summary that is also written to metrics.json.
+
+    ``should_stop(row)``, if given, is called with each evaluation's metrics row (frames,
+    wall_time_s, eval_return, ...; the one metrics.csv gets) right after it is written; True
+    ends training there (``summary["stopped_early"]``), e.g. at a target return
+    (hydraulic_hop.tools.bench_training)."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    algo = cfg.algo
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    torch.set_num_threads(cfg.torch_threads)
+
+    env = make_env_from_config(cfg.task, seed=cfg.seed, num_envs=cfg.env.num_envs,
+                               engine=cfg.env.engine)
+    eval_env = make_env_from_config(cfg.task, seed=cfg.seed + EVAL_SEED_OFFSET)
+    observation_dim = env.observation_spec["observation"].shape[-1]
+    agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo)  # per-env spec
+    collector = Collector(env, agent.exploration_policy, frames_per_batch=algo.frames_per_batch,
+                          total_frames=algo.total_frames, init_random_frames=algo.init_random_frames,
+                          auto_register_policy_transforms=False)
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(min(algo.buffer_size,
+                                                                  algo.total_frames)),
+                                    batch_size=algo.batch_size)
+    logger = RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every)
+    scalar_logger = logger if cfg.logger.kind == "rerun" else _torchrl_logger(cfg, run_dir)
+    logger.log_hparams(asdict(cfg))
+    metrics = MetricsWriter(run_dir)
+
+    start = time.perf_counter()
+    frames = episodes = 0
+    train_returns: list[float] = []
+    losses: dict[str, list[float]] = {"loss_critic": [], "loss_actor": []}
+    summary: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed,
+                               "total_frames": algo.total_frames}
+    if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
+        summary["reward"] = cfg.task.reward.kind
+    next_eval = 0
+    last_episode = None
+
+    def evaluate_and_save() -> bool:
+        """Evaluate, log, checkpoint; True when ``should_stop`` asks to end training."""
+        nonlocal last_episode
+        result, last_episode = _evaluate(eval_env, agent.actor, algo.eval_episodes)
+        row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
+               "wall_time_s": time.perf_counter() - start,
+               **{f"eval_{k}": float(v) for k, v in result.items()},
+               "train_return": float(np.mean(train_returns)) if train_returns else float("nan"),
+               **{k: float(np.mean(v)) if v else float("nan") for k, v in losses.items()}}
+        for key in ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor"):
+            if np.isfinite(row[key]):
+                scalar_logger.log_scalar(key, row[key], step=frames)
+        summary.update(first_eval_return=metrics.rows[0]["eval_return"] if metrics.rows
+                       else row["eval_return"], last_eval_return=row["eval_return"],
+                       last_eval_apex=row["eval_apex"], frames=frames, episodes=episodes,
+                       wall_time_s=row["wall_time_s"])
+        summary["best_eval_return"] = max([r["eval_return"] for r in metrics.rows]
+                                          + [row["eval_return"]])
+        best = all(row["eval_return"] > r["eval_return"] for r in metrics.rows)
+        if best:
+            summary["best_eval_frames"] = frames
+        metrics.add(row, summary)
+        state = {"task": asdict(cfg.task), "algo": asdict(algo), "frames": frames,
+                 "observation_dim": observation_dim, "agent": agent.state_dict()}
+        save_checkpoint(run_dir / "checkpoint.pt", state)
+        if best:  # TD3's evaluations swing (the leg's especially): keep the best policy too
+            save_checkpoint(run_dir / "best_checkpoint.pt", state)
+        train_returns.clear()
+        for v in losses.values():
+            v.clear()
+        bar.set_postfix(eval_return=f"{row['eval_return']:.3f}",
+                        apex_mm=f"{1e3 * row['eval_apex']:.1f}")
+        return should_stop is not None and bool(should_stop(row))
+
+    bar = tqdm(total=algo.total_frames, desc=f"TD3 {cfg.task.name}", unit="frame",
+               disable=not cfg.progress, dynamic_ncols=True)
+    try:
+        # The untrained policy: the start of the learning curve.
+        stop = summary["stopped_early"] = evaluate_and_save()
+        next_eval = algo.eval_every_frames
+        for data in ([] if stop else collector):
+            data = data.reshape(-1)
+            buffer.extend(data.select(*REPLAY_KEYS))
+            frames += data.numel()
+            done = data["next", "done"].squeeze(-1)
+            episodes += int(done.sum())
+            train_returns.extend(data["next", "episode_reward"][done].reshape(-1).tolist())
+            if frames >= algo.init_random_frames:
+                for _ in range(algo.updates_per_batch):
+                    for key, value in agent.update(buffer.sample()).items():
+                        losses[key].append(value)
+            bar.update(data.numel())
+            if frames >= next_eval:
+                next_eval += algo.eval_every_frames
+                if evaluate_and_save():
+                    summary["stopped_early"] = True
+                    break
+        if not metrics.rows or metrics.rows[-1]["frames"] != frames:
+            evaluate_and_save()
+    finally:
+        bar.close()
+        collector.shutdown()
+        metrics.close()
+        try:
+            if last_episode is not None:
+                _record_episode(logger, last_episode, cfg.task)
+        finally:
+            logger.close()  # writes the recording's footer, whatever happened above
+    summary["recording"] = str(logger.path)
+    from hydraulic_hop.recording.plots import write_learning_curve
+    summary["learning_curve"] = str(write_learning_curve(run_dir / "metrics.csv"))
+    return summary
+
+
+def _torchrl_logger(cfg: TrainConfig, run_dir: Path):
+    """TorchRL's own csv / tensorboard / wandb logger for the scalars (episodes stay in the .rrd);
+    wandb runs offline: this project never talks to a server."""
+    from torchrl.record.loggers import get_logger
+
+    kwargs = {}
+    if cfg.logger.kind == "wandb":
+        kwargs["wandb_kwargs"] = {"mode": "offline", "dir": str(run_dir)}
+    try:
+        return get_logger(cfg.logger.kind, str(run_dir), cfg.task.name, **kwargs)
+    except ImportError as err:
+        raise ConfigError(f"logger.kind={cfg.logger.kind!r} needs a package that is not "
+                          f"installed ({err}); pip install it or use logger=rerun") from err
+
+
+register_configs()
+
+
+@hydra.main(version_base="1.3", config_path="../../conf", config_name="config")
+def main(cfg: DictConfig) -> float:
+    train_cfg: TrainConfig = OmegaConf.to_object(cfg)
+    run = run_scripted if train_cfg.algo.name == "scripted" else run_training
+    summary = run(train_cfg, HydraConfig.get().runtime.output_dir)
+    print(json.dumps({k: summary[k] for k in ("task", "first_eval_return", "last_eval_return",
+                                              "last_eval_apex", "wall_time_s", "recording")},
+                     indent=2))
+    return summary["last_eval_return"]  # lets Hydra sweepers optimise it
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Benchmarks: env and update throughput (bench) and the training race against SB3."""

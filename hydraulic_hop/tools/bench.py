@@ -1,0 +1,421 @@
+"""Throughput benchmark: ``python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256]
+[memory_frames=500000] [race=false]``.
+
+Prints, for the pogo and the leg, the rates that bound training speed and their ratios:
+  raw       mj_step of the same MuJoCo model, nothing else (the physics limit), substeps/s
+  dm        the dm_control environment (our Physics/Task, forces every substep), substeps/s
+  torchrl   the TorchRL env with its transform stack (what training steps), substeps/s
+then the batched engine (batched.py; at N=1 its Python-float path, the fastest N=1 env):
+control steps/s and substeps/s at several N, as ratios to
+raw mj_step at equal substeps and to TorchRL's DMControlWrapper at N=1 (both without the
+transform stack, plus the full stack at N=1 and at the best N); TD3 steps per second at the
+configured network sizes (lean vs full replay buffer, TorchRL's loss vs the same step in plain
+torch); the peak RSS of a training process with a 500k-transition buffer; and, with
+``race=true`` (the ``bench`` extra), the wall time to a fixed return vs Stable-Baselines3
+(bench_training.py). Ratios are measured in one run on one machine; quote them, not the absolute
+rates, from shared machines. A JSON of the figures goes to outputs/bench/<date-time>.json.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import replace
+from datetime import datetime
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+from torchrl.envs import DMControlWrapper
+
+from hydraulic_hop.learn.agent import TD3Agent
+from hydraulic_hop.config import AlgoConfig, load_task_config
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.tasks.leg import make_leg_environment
+from hydraulic_hop.tasks.pogo import make_pogo_environment
+
+
+def _rate(fn, seconds: float) -> float:
+    """Calls of ``fn`` per second, timed for about ``seconds`` after one warm-up call."""
+    fn()
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        fn()
+        calls += 1
+    return calls / (time.perf_counter() - start)
+
+
+def raw_mj_step_rate(physics, seconds: float) -> float:
+    model, data = physics.model.ptr, physics.data.ptr
+    batch = 100
+
+    def hundred_steps():
+        for _ in range(batch):
+            mujoco.mj_step(model, data)
+        if not np.isfinite(data.qpos).all():
+            mujoco.mj_resetData(model, data)
+
+    return batch * _rate(hundred_steps, seconds)
+
+
+def dm_env_rate(env, seconds: float, substeps: int, action) -> float:
+    env.reset()
+
+    def step():
+        if env.step(action).last():
+            env.reset()
+
+    return substeps * _rate(step, seconds)
+
+
+def torchrl_env_rate(env, seconds: float, substeps: int) -> float:
+    td = env.reset()
+    action = torch.zeros(env.action_spec.shape)
+    state = {"td": td}
+
+    def step():
+        td = state["td"]
+        td["action"] = action
+        out = env.step(td)
+        state["td"] = env.reset() if out["next", "done"].any() else out["next"]
+
+    return substeps * _rate(step, seconds)
+
+
+def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
+    """TD3 steps per second (sample + update) at ``cfg``'s sizes, with the buffer holding every
+    signal of the env or only ``train.REPLAY_KEYS`` (what training does); the update alone on
+    both paths (agent.py: fused, torchrl) and written in plain torch with separate critics."""
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    from hydraulic_hop.learn.train import REPLAY_KEYS
+
+    torch.set_num_threads(1)
+    agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
+    with torch.no_grad():
+        data = env.rollout(2 * cfg.batch_size, break_when_any_done=False).reshape(-1)
+    rates = {}
+    for name, stored in (("all_keys", data), ("replay_keys", data.select(*REPLAY_KEYS))):
+        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(stored.numel()),
+                                        batch_size=cfg.batch_size)
+        buffer.extend(stored)
+        rates[f"sample_and_update_{name}_per_s"] = _rate(lambda: agent.update(buffer.sample()),
+                                                         seconds)
+        rates[f"sample_{name}_per_s"] = _rate(buffer.sample, seconds / 4)
+    batch = buffer.sample()
+    rates["update_only_per_s"] = _rate(lambda: agent.update(batch), seconds)
+    other = "torchrl" if cfg.update == "fused" else "fused"
+    other_agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1],
+                           replace(cfg, update=other))
+    rates[f"update_only_{other}_per_s"] = _rate(lambda: other_agent.update(batch), seconds)
+    rates[f"update_only_{cfg.update}_per_s"] = rates["update_only_per_s"]
+    rates["plain_torch_update_per_s"] = _rate(_plain_td3_step(cfg, batch), seconds)
+    return rates
+
+
+def _plain_td3_step(cfg: AlgoConfig, batch):
+    """The same TD3 step written directly in torch, no TorchRL: the floor of the update's cost
+    (its matrix work), to say how much TorchRL's loss machinery adds. Benchmark only."""
+    obs, act = batch["observation"], batch["action"]
+    nobs, rew = batch["next", "observation"], batch["next", "reward"]
+    alive = (~batch["next", "terminated"]).float()
+
+    def mlp(n_in, n_out, tanh=False):
+        sizes = [n_in, *cfg.hidden_sizes]
+        layers = [m for a, b in zip(sizes, sizes[1:]) for m in (torch.nn.Linear(a, b),
+                                                                 torch.nn.ReLU())]
+        return torch.nn.Sequential(*layers, torch.nn.Linear(sizes[-1], n_out),
+                                   *([torch.nn.Tanh()] if tanh else []))
+
+    actor, q1, q2 = mlp(obs.shape[-1], act.shape[-1], True), mlp(obs.shape[-1] + act.shape[-1], 1), \
+        mlp(obs.shape[-1] + act.shape[-1], 1)
+    nets = [actor, q1, q2]
+    targets = [mlp(obs.shape[-1], act.shape[-1], True), mlp(obs.shape[-1] + act.shape[-1], 1),
+               mlp(obs.shape[-1] + act.shape[-1], 1)]
+    params = [p for n in nets for p in n.parameters()]
+    target_params = [p for n in targets for p in n.parameters()]
+    actor_opt = torch.optim.Adam(actor.parameters(), cfg.actor_lr)
+    critic_opt = torch.optim.Adam([*q1.parameters(), *q2.parameters()], cfg.critic_lr)
+    count = [0]
+
+    def step():
+        with torch.no_grad():
+            noise = (torch.randn_like(act) * cfg.target_policy_noise).clamp(
+                -cfg.target_noise_clip, cfg.target_noise_clip)
+            next_sa = torch.cat([nobs, (targets[0](nobs) + noise).clamp(-1, 1)], -1)
+            y = rew + cfg.gamma * alive * torch.min(targets[1](next_sa), targets[2](next_sa))
+        sa = torch.cat([obs, act], -1)
+        critic_loss = (q1(sa) - y).pow(2).mean() + (q2(sa) - y).pow(2).mean()
+        critic_opt.zero_grad()
+        critic_loss.backward()
+        critic_opt.step()
+        count[0] += 1
+        if count[0] % cfg.policy_delay == 0:
+            actor_loss = -q1(torch.cat([obs, actor(obs)], -1)).mean()
+            actor_opt.zero_grad()
+            actor_loss.backward()
+            actor_opt.step()
+            with torch.no_grad():
+                torch._foreach_lerp_(target_params, params, cfg.tau)
+
+    return step
+
+
+def peak_rss_of_a_training_run(frames: int = 500_000, task: str = "pogo_single") -> float:
+    """Peak resident memory (MB) of a TD3 training process whose replay buffer holds ``frames``
+    transitions: a fresh interpreter builds what run_training builds (envs, agent, buffer,
+    Rerun logger), fills the buffer to ``frames`` with copies of a real rollout (memory does
+    not depend on the values; collecting 500k real frames would take an hour), runs updates and
+    reports ru_maxrss. The buffer is the only thing in a run that grows with its length."""
+    import subprocess
+
+    code = f"""
+import resource, tempfile, torch
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from hydraulic_hop.learn.agent import TD3Agent
+from hydraulic_hop.config import AlgoConfig, load_task_config
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.recording import RerunLogger
+from hydraulic_hop.learn.train import REPLAY_KEYS
+torch.set_num_threads(1)
+cfg = AlgoConfig(buffer_size={frames})
+task = load_task_config({task!r})
+env, eval_env = make_env_from_config(task, seed=0), make_env_from_config(task, seed=1)
+agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
+logger = RerunLogger("memory", tempfile.mkdtemp())
+chunk = env.rollout(1000, break_when_any_done=False).select(*REPLAY_KEYS)
+buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+for _ in range({frames} // 1000):
+    buffer.extend(chunk)
+for _ in range(200):
+    agent.update(buffer.sample())
+logger.close()
+print(len(buffer), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert int(out[-2]) == frames, out
+    return int(out[-1]) / 1024  # ru_maxrss is in KiB on Linux
+
+
+# -- the batched engine (batched.py) -----------------------------------------------------------
+BATCH_SIZES = (1, 4, 16, 64, 256)
+
+
+def env_step_rate(env, seconds: float, action: torch.Tensor) -> float:
+    """Control steps per second of a TorchRL env (any batch size) under a fixed ``action``;
+    finished envs are reset through the "_reset" mask, as a collector does."""
+    state = {"td": env.reset()}
+
+    def step():
+        td = state["td"]
+        td["action"] = action
+        nxt = env.step(td)["next"]
+        done = nxt["done"]
+        if done.any():
+            nxt["_reset"] = done
+            nxt = env.reset(nxt)
+        state["td"] = nxt
+
+    return _rate(step, seconds)
+
+
+def _hold_action(name: str, env) -> torch.Tensor:
+    """The base action: pogo: no push; leg: hold the settled reference segment."""
+    if name == "pogo":
+        return torch.zeros(env.action_spec.shape, dtype=env.action_spec.dtype)
+    engine = getattr(env, "engine", None)
+    if engine is not None:
+        return torch.as_tensor(engine.segment.reshape(engine.num_envs, 12).copy())
+    env.reset()
+    return torch.as_tensor(env._env.physics.segment.reshape(-1).copy())
+
+
+def batched_rates(name: str, task_cfg, substeps: int, raw: float, seconds: float,
+                  sizes=BATCH_SIZES) -> dict:
+    """Batched engine at each N (base env, TorchRL level) vs raw mj_step and DMControlWrapper.
+
+    Each N's ratio to raw uses a raw mj_step rate measured right after it (``raw`` is the
+    figure from the start of the run, kept for reference).
+    DMControlWrapper runs the same task at N=1 without transforms; the full transform stack is
+    timed at N=1 and at the best N (compare it with ``torchrl_substeps_per_s``).
+    """
+    if name == "pogo":  # jumps=100: as the dm case above, the pogo hops on and on
+        dm_env = make_pogo_environment(task_cfg.pogo, jumps=100)
+    else:
+        dm_env = make_leg_environment(task_cfg)
+    wrapper = DMControlWrapper(dm_env)
+    dm_rate = env_step_rate(wrapper, seconds, _hold_action(name, wrapper)) * substeps
+    per_n = {}
+    for n in sizes:
+        env = make_env_from_config(task_cfg, num_envs=n, seed=0, engine="batched").base_env
+        if name == "pogo":
+            env.engine.jumps = 100
+        control = env_step_rate(env, seconds, _hold_action(name, env)) * n
+        # shared machines drift: raw mj_step again, right after, for this N's ratio
+        raw_now = raw_mj_step_rate(dm_env.physics.copy(), seconds / 2)
+        per_n[str(n)] = {"control_steps_per_s": control, "substeps_per_s": control * substeps,
+                         "raw_mj_step_per_s": raw_now, "over_raw": control * substeps / raw_now,
+                         "over_dm_wrapper_n1": control * substeps / dm_rate}
+    best = max(per_n, key=lambda k: per_n[k]["substeps_per_s"])
+    full = {}
+    for n in sorted({1, int(best)}):
+        env = make_env_from_config(task_cfg, num_envs=n, seed=0, engine="batched")
+        action = torch.zeros(env.action_spec.shape)
+        if name == "leg":  # the decoder's action that holds the foot where it stands
+            action = _leg_hold_policy_action(env)
+        full[str(n)] = env_step_rate(env, seconds, action) * n * substeps
+    n1 = per_n.get("1")
+    return {"dm_wrapper_substeps_per_s": dm_rate, "per_num_envs": per_n, "best_num_envs": int(best),
+            # N = 1 is the engines' Python-float path (batched_pogo/_leg ``_step_one``)
+            "n1_path": "batched engine, Python-float path (engine='batched', num_envs=1)",
+            "n1_substeps_per_s": n1["substeps_per_s"] if n1 else None,
+            "full_stack_substeps_per_s": full,
+            "n1_over_dm_wrapper": per_n[str(sizes[0])]["over_dm_wrapper_n1"] if sizes[0] == 1
+            else None,
+            "best_over_raw": per_n[best]["over_raw"]}
+
+
+def _leg_hold_policy_action(env) -> torch.Tensor:
+    """Normalized decoder action whose end point is the settled foot position at rest."""
+    leg = env.task_config.leg
+    foot = torch.as_tensor(env.base_env.engine._settled_reference)
+    low, high = torch.tensor(leg.action_low), torch.tensor(leg.action_high)
+    end = torch.cat([foot.float(), torch.zeros(2)])
+    a = (2 * (end - low) / (high - low) - 1).clamp(-1, 1)
+    return a.expand(*env.batch_size, 4).clone()
+
+
+def _print_batched(figures: dict) -> None:
+    for name in ("pogo", "leg"):
+        f = figures.get(name, {}).get("batched")
+        if not f:
+            continue
+        raw = figures[name]["raw_mj_step_per_s"]
+        print(f"\n{name}: batched engine (TorchRL env, no transforms); raw mj_step {raw:.0f}/s "
+              "at the start, "
+              f"DMControlWrapper (N=1) {f['dm_wrapper_substeps_per_s']:.0f} substeps/s")
+        print(f"{'N':>5} {'control steps/s':>16} {'substeps/s':>12} {'raw then':>10} "
+              f"{'/raw':>6} {'/DMControlWrapper':>18}")
+        for n, r in f["per_num_envs"].items():
+            print(f"{n:>5} {r['control_steps_per_s']:>16.1f} {r['substeps_per_s']:>12.0f} "
+                  f"{r['raw_mj_step_per_s']:>10.0f} {r['over_raw']:>6.3f} "
+                  f"{r['over_dm_wrapper_n1']:>18.2f}")
+        full = ", ".join(f"N={n}: {v:.0f}" for n, v in f["full_stack_substeps_per_s"].items())
+        print(f"  with the transform stack, substeps/s: {full} (dm N=1: "
+              f"{figures[name]['torchrl_substeps_per_s']:.0f})")
+        if f.get("n1_substeps_per_s"):
+            print(f"  N=1 runs the {f['n1_path']}: {f['n1_substeps_per_s']:.0f} substeps/s, "
+                  f"{f['n1_over_dm_wrapper']:.2f}x DMControlWrapper; with the transform stack "
+                  f"{f['full_stack_n1_over_dm_full_stack']:.2f}x the dm env's")
+
+
+def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES, memory_frames: int = 500_000,
+        race: bool = False) -> dict:
+    """Every figure of the benchmark; ``memory_frames=0`` skips the memory probe, ``race=True``
+    adds the training race against SB3 (bench_training.py, needs the ``bench`` extra)."""
+    figures: dict = {"machine": {"cpus": torch.get_num_threads(), "python": sys.version.split()[0],
+                                 "mujoco": mujoco.__version__}}
+    pogo_task = load_task_config("pogo_single")
+    leg_task = load_task_config("leg_jump", {"target": [3.0]})
+    pogo_sub = round(pogo_task.pogo.control_timestep / pogo_task.pogo.physics_timestep)
+    leg_sub = round(leg_task.leg.decision_period / leg_task.leg.model.physics_timestep)
+    cases = {
+        "pogo": (make_pogo_environment(pogo_task.pogo, jumps=100), pogo_task, pogo_sub, [0.0]),
+        "leg": (make_leg_environment(leg_task), leg_task, leg_sub, None),
+    }
+    algo = AlgoConfig()
+    for name, (dm_env, task_cfg, substeps, action) in cases.items():
+        if action is None:  # the leg's base action: hold the current reference segment
+            dm_env.reset()
+            action = dm_env.physics.segment.reshape(-1)
+        env = make_env_from_config(task_cfg, seed=0)
+        raw = raw_mj_step_rate(dm_env.physics.copy(), seconds)
+        dm = dm_env_rate(dm_env, seconds, substeps, action)
+        trl = torchrl_env_rate(env, seconds, substeps)
+        figures[name] = {"substeps_per_control_step": substeps, "raw_mj_step_per_s": raw,
+                         "dm_control_substeps_per_s": dm, "torchrl_substeps_per_s": trl,
+                         "dm_over_raw": dm / raw, "torchrl_over_raw": trl / raw,
+                         "torchrl_control_steps_per_s": trl / substeps}
+        if batch_sizes:
+            b = figures[name]["batched"] = batched_rates(name, task_cfg, substeps, raw, seconds,
+                                                         batch_sizes)
+            b["full_stack_n1_over_dm_full_stack"] = b["full_stack_substeps_per_s"].get(
+                "1", float("nan")) / trl
+    figures["td3"] = td3_update_rates(make_env_from_config(pogo_task, seed=0), seconds, algo)
+    figures["td3_updates_per_s"] = figures["td3"]["sample_and_update_replay_keys_per_s"]
+    figures["td3_hidden_sizes"] = list(algo.hidden_sizes)
+    if memory_frames:
+        figures["peak_rss_mb"] = {"frames": memory_frames,
+                                  "mb": peak_rss_of_a_training_run(memory_frames)}
+    if race:
+        from hydraulic_hop.tools.bench_training import training_race
+
+        figures["training_race"] = training_race()
+    return figures
+
+
+def _print(figures: dict) -> None:
+    print(f"{'system':<6} {'raw mj_step/s':>14} {'dm_control':>12} {'TorchRL env':>12} "
+          f"{'dm/raw':>7} {'TorchRL/raw':>12} {'control steps/s':>16}")
+    for name in ("pogo", "leg"):
+        f = figures[name]
+        print(f"{name:<6} {f['raw_mj_step_per_s']:>14.0f} {f['dm_control_substeps_per_s']:>12.0f} "
+              f"{f['torchrl_substeps_per_s']:>12.0f} {f['dm_over_raw']:>7.3f} "
+              f"{f['torchrl_over_raw']:>12.3f} {f['torchrl_control_steps_per_s']:>16.1f}")
+    t = figures["td3"]
+    print(f"TD3 steps/s (hidden {figures['td3_hidden_sizes']}, batch {AlgoConfig().batch_size}): "
+          f"sample+update {t['sample_and_update_replay_keys_per_s']:.0f} (buffer of every "
+          f"signal: {t['sample_and_update_all_keys_per_s']:.0f}); update alone: fused "
+          f"{t['update_only_fused_per_s']:.0f}, TD3Loss {t['update_only_torchrl_per_s']:.0f} "
+          f"(fused/TD3Loss {t['update_only_fused_per_s'] / t['update_only_torchrl_per_s']:.2f}), "
+          f"plain torch with separate critics {t['plain_torch_update_per_s']:.0f}")
+    if "peak_rss_mb" in figures:
+        m = figures["peak_rss_mb"]
+        print(f"peak RSS of a TD3 process with {m['frames']} transitions in its buffer: "
+              f"{m['mb']:.0f} MB")
+    _print_batched(figures)
+    if "training_race" in figures:
+        from hydraulic_hop.tools.bench_training import _print as print_race
+
+        print_race(figures["training_race"])
+
+
+def main(argv: list[str]) -> None:
+    seconds, sizes, memory_frames, race = 2.0, BATCH_SIZES, 500_000, False
+    usage = ("usage: python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256] "
+             "[memory_frames=500000] [race=false]")
+    for arg in argv:
+        key, _, value = arg.partition("=")
+        if key not in ("seconds", "num_envs", "memory_frames", "race") or not value:
+            raise SystemExit(f"unknown argument {arg!r}; {usage}")
+        if key == "race":
+            if value not in ("true", "false"):
+                raise SystemExit(f"race={value!r} must be true or false")
+            race = value == "true"
+            continue
+        if key == "memory_frames":
+            if not value.isdigit():
+                raise SystemExit(f"memory_frames={value!r} must be a whole number (0: skip)")
+            memory_frames = int(value)
+            continue
+        if key == "num_envs":
+            sizes = tuple(int(v) for v in value.split(","))
+            if min(sizes) < 1:
+                raise SystemExit(f"num_envs={value!r} must be positive integers")
+            continue
+        seconds = float(value)
+        if not seconds > 0:
+            raise SystemExit(f"seconds={value!r} must be > 0")
+    figures = run(seconds, sizes, memory_frames, race)
+    _print(figures)
+    out = Path("outputs") / "bench" / f"{datetime.now():%Y-%m-%d_%H-%M-%S}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(figures, indent=2))
+    print(f"figures written to {out}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
