@@ -100,7 +100,6 @@ def test_leg_one_env_equals_dm(task, reset):
     overrides = {"target": [0.15, 0.2][: 2 if task == "leg_distance" else 1],
                  "leg": {"max_decisions": 4, "overshoot_reset": reset}}
     env = make_env(task, num_envs=1, engine="batched", **overrides)
-    assert env.base_env.engine._pair is not None  # the Python-float path
     singles = _assert_equal_to_single_envs(task, steps=14, seed=3, overrides=overrides,
                                            min_ends=2, n=1)
     apex = singles[0]["next", "apex"]
@@ -172,7 +171,7 @@ def test_divergence_one_env(task):
     env = make_env(task, num_envs=1, seed=0, engine="batched",
                    **(LEG_SHORT if "leg" in task else {}))
     td = env.reset()
-    env.base_env.engine.qvel[0, 0] = np.nan
+    env.base_env.engine.datas[0].qvel[0] = np.nan
     td["action"] = torch.zeros(env.action_spec.shape)
     with pytest.warns(RuntimeWarning, match=r"diverged.*\[0\]"):
         nxt = env.step(td)["next"]
@@ -187,7 +186,7 @@ def test_divergence_ends_only_that_env_with_a_warning(task):
     env = make_env(task, num_envs=2, seed=0, **(LEG_SHORT if "leg" in task else {}))
     td = env.reset()
     engine = env.base_env.engine
-    engine.qvel[1, 0] = np.nan  # a non-finite state in env 1: MuJoCo resets it, counting it
+    engine.datas[1].qvel[0] = np.nan  # a non-finite state in env 1: MuJoCo resets it, counting it
     td["action"] = torch.zeros(env.action_spec.shape)
     with pytest.warns(RuntimeWarning, match=r"diverged.*\[1\]"):
         nxt = env.step(td)["next"]

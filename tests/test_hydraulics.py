@@ -20,6 +20,7 @@ from hydraulic_hop.physics.hydraulics import (
     valve_flows,
 )
 from hydraulic_hop.physics.kinematics import STROKE_MAX, STROKE_MIN
+from hydraulics_reference import simulate_mass_load_radau
 
 CFG = HydraulicConfig()
 DT = 5e-4  # s, the physics step the environment uses
@@ -308,7 +309,7 @@ def test_fine_step_matches_stiff_reference_solution():
     # the scheme converges to the solution of the ODE itself (scipy Radau at rtol 1e-8)
     cmd = lambda t, x, v: 0.5  # noqa: E731
     fine = simulate_mass_load(CFG, 5.0, cmd, 0.04, 5e-5, gravity=G, x0=0.005)
-    ref = simulate_mass_load(CFG, 5.0, cmd, 0.04, 5e-5, gravity=G, x0=0.005, method="radau")
+    ref = simulate_mass_load_radau(CFG, 5.0, cmd, 0.04, 5e-5, gravity=G, x0=0.005)
     ex, ep = _cmp(fine, ref)
     assert ex < 2e-3 and ep < 5e-3, (ex, ep)
     coarse = simulate_mass_load(CFG, 5.0, cmd, 0.04, DT, gravity=G, x0=0.005)
@@ -558,46 +559,3 @@ def test_config_is_a_valid_structured_config_schema():
 
 
 # ------------------------------------------------------------------- the Python-float pair
-
-
-@pytest.mark.parametrize("shape", [(1, 2), (2,)])
-def test_scalar_pair_equals_step_bit_for_bit(shape):
-    """ScalarPair (the leg engine's N = 1 path) against HydraulicCylinders.step: the same floats
-    in every output and state entry, through the fast path, its spool clip and the fallback to
-    ``step`` (relief / anti-cavitation)."""
-    from hydraulic_hop.physics.hydraulics import ScalarPair
-
-    ref = HydraulicCylinders(CFG, batch_shape=shape)
-    fast = HydraulicCylinders(CFG, batch_shape=shape)
-    pair = ScalarPair(fast, DT)
-    assert pair.supported
-    pair.load()
-    rng = np.random.default_rng(5)
-    x, v = np.full(2, 0.5 * CFG.stroke), np.zeros(2)
-    used = {"fast": 0, "fallback": 0, "spool_clip": 0}
-    for k in range(3000):
-        if k % 40 == 0:  # gentle, saturated, then hard reversals (relief, cavitation)
-            scale = (0.3, 1.0, 3.0)[(k // 400) % 3]
-            u = np.clip(rng.standard_normal(2) * scale, -1.2, 1.2)
-        v = 0.9 * v + rng.standard_normal(2) * (0.002 if k < 1200 else 0.05)
-        x = np.clip(x + v * DT, 0.0, CFG.stroke)
-        want = ref.step(u.reshape(shape), x.reshape(shape), v.reshape(shape), DT)
-        got = pair.step(*u.tolist(), *x.tolist(), *v.tolist())
-        if got is None:
-            used["fallback"] += 1
-            pair.store()
-            got = tuple(fast.step(u.reshape(shape), x.reshape(shape), v.reshape(shape),
-                                  DT).reshape(-1).tolist())
-            pair.load()
-        else:
-            used["fast"] += 1
-            used["spool_clip"] += abs(pair.state[4]) == 1.0 or abs(pair.state[6]) == 1.0
-        assert got == tuple(want.reshape(-1).tolist()), k
-        if k % 97 == 0 or k == 2999:
-            pair.store()
-            for name in ("_p", "_sx", "_sv", "extension", "force", "leakage_flow",
-                         "clip_count") + HydraulicCylinders._OUTPUTS:
-                assert np.array_equal(getattr(fast, name), getattr(ref, name)), (k, name)
-            assert np.array_equal(fast._spool_avg[0], ref._spool_avg[0])
-            pair.load()
-    assert min(used.values()) > 10, used

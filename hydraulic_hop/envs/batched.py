@@ -1,43 +1,25 @@
 """A batched TorchRL env: N simulations of one task stepped together (issue 4).
 
 ``BatchedEnv`` is an ``EnvBase`` of batch size [N] that emits exactly what N independent
-``DMControlWrapper`` envs of the dm_control tasks (pogo.py, leg_task.py) emit, stacked: the same
-keys, shapes (with a leading N), dtypes, terminations, truncation and values. The physics lives in
-an *engine* (batched_pogo.py, batched_leg.py) that holds the N simulations as numpy arrays.
+``DMControlWrapper`` envs of the dm_control tasks (tasks/pogo.py, tasks/leg.py) emit, stacked: the
+same keys, shapes (with a leading N), dtypes, terminations, truncation and values. The physics
+lives in an *engine* (pogo_engine.py, leg_engine.py) that holds one MjData per simulation and
+steps them with the compiled kernels of physics/ -- the same functions the dm_control tasks run
+for their one simulation, so the values agree by construction (tests/test_batched.py asserts
+equality, at N = 1 and N > 1).
 
-Design (why this and not SerialEnv or mujoco.rollout):
-  * one MjModel, N simulations in a persistent ``mujoco.batch.Batch`` (MuJoCo 4): its ``step``
-    runs mj_step in C for all N (one Python call per substep, not N), keeps one MjData per
-    simulation and, with ``stage=mjSTAGE_VEL``, ends every substep with the position/velocity
-    stages of the NEW state (what mj_step1 computes) and continues the next substep from them.
-    That is exactly the dm tasks' substep order (leg: mj_step2 then mj_step1; pogo: mj_step1,
-    forces, mj_step2), so ten_length/ten_velocity, site positions, qfrc_bias are current when
-    the forces are computed (no one-substep lag: the 150 Hz chatter of leg_task.py's comment).
-  * everything between two MuJoCo substeps (pogo spring/actuator limits, the leg's quintic
-    reference -> IK -> cylinder references -> valve commands, the hydraulic cylinders with
-    batch shape (N, 2), flight/landing tracking, DESIGN 2's end rules) is one numpy expression
-    over (N, ...) arrays, written in the same arithmetic order as the dm tasks: the results are
-    bit-identical to the dm_control envs (tests/test_batched.py asserts equality).
-  * mujoco.rollout was not used: its records are those of mj_step (the state before the last
-    substep's integration), so the forces would lag one substep, and it cannot run our numpy
-    force law between substeps anyway.
-  * an env whose episode ends mid-step (leg: landing, overshoot, fall, collision, checked every
-    substep like LegJumpTask's stop_check) leaves the batch's ``ids`` for the rest of that step.
-The dm_control tasks stay the reference implementation (recordings and evaluation use them);
-the engine builds one of them to take its specs, its settled start state and its time limit.
-
-Speed (``python -m hydraulic_hop.bench``): every numpy call costs ~1-2 us whatever its size, and
-a leg substep makes ~150 of them (hydraulics, servo loop, bookkeeping), a pogo substep ~25. At
-N = 1 that was about what the dm tasks spend per substep, so the engines run one env in Python
-floats instead (``PogoEngine._step_one``, ``LegEngine._step_one`` with
-``hydraulics.ScalarPair``): the same operations in the same order, numpy kept only for the
-functions whose numpy loops round differently from libm (arctan2, arccos, ``**``, tanh), so the
-results stay bit-identical. With ``_step`` building its TensorDict from two fresh arrays (views,
-no per-entry checks) that makes N = 1 about 3x (pogo, whose 20-substep control step is dominated
-by MuJoCo's own step and TorchRL's per-step overhead) and 7x (leg) DMControlWrapper around the dm
-task. From N ~ 64 on, MuJoCo dominates; the persistent batch then costs about one raw mj_step per
-simulation at moderate N, more at N >= 256 as the N MjData outgrow the caches, which bounds the
-ratio to raw mj_step.
+Design:
+  * a control step is one kernel call for all N: per simulation, its substeps (the force law,
+    then MuJoCo's own mj_step2/mj_step1 called from compiled code, physics/mjc.py) with no
+    Python in between, then the bookkeeping and divergence checks; an env whose episode ends
+    mid-step (leg: landing, overshoot, fall, collision) stops at that substep;
+  * observations are written by one kernel call into an (N, k) array, split into the spec's
+    keys as views (no per-entry copies or checks);
+  * the dm_control tasks stay the reference the engines are built from: the engine takes its
+    specs, its settled start state and its time limit from one of them.
+Speed (``python -m hydraulic_hop.bench``): with the loop compiled, a substep costs about one raw
+mj_step plus the force law (pogo: a few ns; leg: the servo loop and hydraulics), and the per-step
+cost is TorchRL's env.step machinery.
 """
 
 from __future__ import annotations
@@ -48,13 +30,6 @@ import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import DMControlWrapper, EnvBase
-
-from hydraulic_hop.physics.divergence import INSTABILITY_WARNINGS
-
-# np.clip's python wrapper costs microseconds per call; the ufunc is the same computation
-clip = getattr(getattr(np, "_core", None), "umath", None)
-clip = getattr(clip, "clip", None) or np.clip
-STAGE_VEL = 2  # mujoco.mjtStage.mjSTAGE_VEL: position and velocity stages (mj_step1's)
 
 
 if hasattr(TensorDict, "_new_unsafe"):
@@ -67,27 +42,7 @@ else:  # older tensordict
         return TensorDict(source, batch_size=batch_size)
 
 
-def observation_array(obs: dict, keys: list) -> np.ndarray:
-    """The observation dict's entries (N, k_i) side by side, (N, sum k_i), float64."""
-    return np.concatenate([np.asarray(obs[k], dtype=np.float64).reshape(len(obs[keys[0]]), -1)
-                           for k in keys], axis=1)
-
-
-def batch_step(batch, ids=None) -> None:
-    """``batch.step(ids, stage=mjSTAGE_VEL)`` without the wrapper's per-call argument checks
-    (ids: None for all, else sorted unique int ids)."""
-    nfail = batch._b.step(ids if ids is None else ids.astype(np.int32), 1, STAGE_VEL)
-    if nfail:
-        batch._check(ids, nfail)
-
-
-_ONES3 = [1, 1, 1]
-_INSTABILITY = np.array([int(w) for w in INSTABILITY_WARNINGS])
-
-
-def instability_counts(batch) -> np.ndarray:
-    """(N,) how many times MuJoCo reset each simulation for a non-finite state."""
-    return batch.warning[:, _INSTABILITY, 1].sum(axis=1)  # (lastinfo, number)
+_ONES3 = [1, 1, 1]  # done, terminated, truncated: one column each
 
 
 def step_limit(dm_env) -> float:

@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from hydraulic_hop.physics.leg_kernel import M3S_TO_LPS as _M3S_TO_LPS
+from hydraulic_hop.physics.leg_kernel import RECORD
 from hydraulic_hop.recording._util import _as_stream, _clean_path, _sim_time, _to_numpy
 
 
@@ -41,7 +43,6 @@ LEG_STATE_KEYS: dict[str, int] = {
 LEG_REWARD_KEYS: tuple[str, ...] = ("reward_height", "reward_distance", "reward_flow",
                                     "reward_goal", "reward")
 _JOINTS = ("hip", "knee")
-_M3S_TO_LPS = 1000.0  # the leg env reports supply flows in litres per second
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,19 @@ class LegGeometry:
                 - np.asarray(pressure_b, dtype=np.float64) * self.area_b)
 
 
+# the kernel's recorded columns (leg_kernel.RECORD) behind each recorded signal
+_RECORDED_PAIRS = {"hip_position": ("hip_x", "hip_z"), "joint_angles": ("q1", "q2"),
+                   "foot_position": ("foot_x", "foot_height"),
+                   "reference_position": ("reference_x", "reference_z"),
+                   "cylinder_length": ("length_hip", "length_knee"),
+                   "cylinder_velocity": ("velocity_hip", "velocity_knee"),
+                   "pressure_a": ("pressure_a_hip", "pressure_a_knee"),
+                   "pressure_b": ("pressure_b_hip", "pressure_b_knee"),
+                   "valve_command": ("command_hip", "command_knee"),
+                   "supply_flow": ("supply_hip", "supply_knee"),
+                   "cylinder_force": ("force_hip", "force_knee")}
+
+
 class LegSubstepRecorder:
     """Samples a leg env's physics every ``every`` physics substeps while episodes run.
 
@@ -158,14 +172,15 @@ class LegSubstepRecorder:
         arrays = leg_episode_arrays(rollout, decision_period, substeps=recorder.arrays())
 
     While installed it wraps the env's dm_control ``Environment.reset`` / ``step`` (to mark
-    episodes and decisions) and sets ``HydraulicLegPhysics.on_substep``, which the physics calls
-    after every substep: it samples after every ``every``-th one. It only observes, so the
-    observations, rewards and metrics are bit-identical to an unrecorded rollout (tests check
-    it). Substeps outside ``Environment.step`` (the settling in the first reset) are not sampled. Samples restart at
-    every reset; :meth:`arrays` holds those of the last episode: ``time`` (s since its reset, from
-    MuJoCo's clock), the :data:`LEG_STATE_KEYS` (instantaneous supply flows), ``cylinder_force``
-    (the force applied to MuJoCo, friction included) and ``decision_time`` (the end of each
-    decision: an episode ends at the substep where a rule fires, so the last one is short).
+    episodes and decisions) and sets ``HydraulicLegPhysics.record_every``: the compiled tracking
+    loop (physics/leg_kernel.py) then writes a sample after every ``every``-th substep. It only
+    observes, so the observations, rewards and metrics are bit-identical to an unrecorded
+    rollout (tests check it). Substeps outside ``Environment.step`` (the settling in the first
+    reset) are not sampled. Samples restart at every reset; :meth:`arrays` holds those of the
+    last episode: ``time`` (s since its reset, from MuJoCo's clock), the :data:`LEG_STATE_KEYS`
+    (instantaneous supply flows), ``cylinder_force`` (the force applied to MuJoCo, friction
+    included) and ``decision_time`` (the end of each decision: an episode ends at the substep
+    where a rule fires, so the last one is short).
     """
 
     def __init__(self, env: Any, every: int = 2) -> None:
@@ -174,12 +189,11 @@ class LegSubstepRecorder:
         self.every = every
         self.environment = _dm_environment(env)
         self.physics = self.environment.physics
-        for name in ("cylinders", "on_substep", "reference", "foot_height", "supply_flow"):
+        for name in ("cylinders", "record_every", "recorded", "reference", "foot_height"):
             if not hasattr(self.physics, name):
                 raise TypeError(f"{type(self.physics).__name__} is not the hydraulic leg's physics"
                                 f" (no {name!r})")
         self._installed = False
-        self._active = False
         self._originals: tuple[Any, Any] | None = None
         self._clear(0.0)
 
@@ -197,7 +211,6 @@ class LegSubstepRecorder:
         env = self.environment
         self._originals = (env.reset, env.step)
         env.reset, env.step = self._reset, self._step
-        self.physics.on_substep = self._on_substep
         self._installed = True
 
     def remove(self) -> None:
@@ -205,58 +218,59 @@ class LegSubstepRecorder:
             return
         for name in ("reset", "step"):
             self.environment.__dict__.pop(name, None)
-        self.physics.on_substep = None
+        self.physics.record_every = 0
         self._installed = False
 
     # -- the shadowing methods ---------------------------------------------------------------------
     def _reset(self, *args: Any, **kwargs: Any) -> Any:
+        self.physics.record_every = 0  # not the settling of the first reset
         timestep = self._originals[0](*args, **kwargs)
         self._clear(float(self.physics.data.time))
+        self.physics.record_count = 0
+        self.physics.record_t0 = self._t0
         self._sample()
         return timestep
 
     def _step(self, action: Any) -> Any:
-        self._active = True
+        self.physics.record_every = self.every
         try:
             timestep = self._originals[1](action)
         finally:
-            self._active = False
+            self.physics.record_every = 0
+        for row in self.physics.recorded():
+            self._append(dict(zip(RECORD, row)))
         now = float(self.physics.data.time) - self._t0
         if not self._samples["time"] or self._samples["time"][-1] != now:
             self._sample()
         self._decision_time.append(now)
         return timestep
 
-    def _on_substep(self) -> None:
-        if self._active:  # inside Environment.step, not the settling of the first reset
-            self._count += 1
-            if self._count % self.every == 0:
-                self._sample()
-
     # -- samples -----------------------------------------------------------------------------------
     def _clear(self, t0: float) -> None:
         self._t0 = t0
-        self._count = 0
         self._samples: dict[str, list[Any]] = {k: [] for k in ("time", *LEG_STATE_KEYS,
                                                                "cylinder_force")}
         self._decision_time: list[float] = []
 
     def _sample(self) -> None:
+        """A sample of the physics now (at resets and decision ends), as the kernel records."""
         p = self.physics
-        foot = p.foot_position()
+        foot, hip, q = p.foot_position(), p.hip_position(), p.joint_angles()
+        ref, lengths, rates = p.reference()[0], p.cylinder_lengths(), p.cylinder_velocities()
+        pa, pb, command = p.cylinders.pressure_a, p.cylinders.pressure_b, p.valve_command
+        supply = np.maximum(p.cylinders.supply_flow, 0.0) * _M3S_TO_LPS
+        force = p.cylinder_forces()
+        self._append(dict(zip(RECORD, (
+            float(p.data.time) - self._t0, hip[0], hip[1], q[0], q[1], foot[0] - p.start_x,
+            p.foot_height(), ref[0], ref[1], lengths[0], lengths[1], rates[0], rates[1], pa[0],
+            pa[1], pb[0], pb[1], command[0], command[1], supply[0], supply[1], force[0],
+            force[1]))))
+
+    def _append(self, values: dict[str, float]) -> None:
         s = self._samples
-        s["time"].append(float(p.data.time) - self._t0)
-        s["hip_position"].append(p.hip_position())
-        s["joint_angles"].append(p.joint_angles())
-        s["foot_position"].append(np.array([foot[0] - p.start_x, p.foot_height()]))
-        s["reference_position"].append(np.asarray(p.reference()[0], dtype=np.float64))
-        s["cylinder_length"].append(p.cylinder_lengths())
-        s["cylinder_velocity"].append(p.cylinder_velocities())
-        s["pressure_a"].append(np.array(p.cylinders.pressure_a, dtype=np.float64))
-        s["pressure_b"].append(np.array(p.cylinders.pressure_b, dtype=np.float64))
-        s["valve_command"].append(np.array(p.valve_command, dtype=np.float64))
-        s["supply_flow"].append(np.maximum(p.cylinders.supply_flow, 0.0) * _M3S_TO_LPS)
-        s["cylinder_force"].append(p.cylinder_forces())
+        s["time"].append(float(values["time"]))
+        for key, (first, second) in _RECORDED_PAIRS.items():
+            s[key].append(np.array([values[first], values[second]], dtype=np.float64))
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The last episode's samples (see the class docstring)."""

@@ -1,10 +1,11 @@
-"""Paper A's jumping tasks on the hydraulic leg: low-level tracking loop, dm_control tasks.
+"""Paper A's jumping tasks on the hydraulic leg as dm_control Physics/Task (one simulation).
 
-Every physics substep (DESIGN 1a, "low-level tracking"):
+Every physics substep runs the compiled tracking loop of physics/leg_kernel.py (the batched
+engine runs the same code for N simulations):
   quintic foot reference (relative to the hip) -> inverse kinematics -> joint references
   -> cylinder length references (and rates, through the moment arms) -> valve commands
   u = kp (l_ref - l) + kff l_ref'   (position servo with velocity feed-forward)
-  -> servo valves and cylinders (hydraulics.py) -> forces along the cylinder tendons -> MuJoCo.
+  -> servo valves and cylinders (hydraulics) -> forces along the cylinder tendons -> MuJoCo.
 The policy only chooses the quintic segments, one per decision period (decoder.py).
 """
 
@@ -14,20 +15,22 @@ import collections
 import copy
 import warnings
 
-import mujoco
 import numpy as np
 from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
-from hydraulic_hop.physics import kinematics as kin
 from hydraulic_hop.config import LegTaskConfig, TaskConfig
-from hydraulic_hop.physics.divergence import instability_warnings
+from hydraulic_hop.physics import hydraulics_kernel as hk
+from hydraulic_hop.physics import kinematics as kin
+from hydraulic_hop.physics import leg_kernel as K
+from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.hydraulics import HydraulicCylinders
+from hydraulic_hop.physics.leg_model import _TOUCH_TOLERANCE as TOUCH_TOLERANCE
 from hydraulic_hop.physics.leg_model import LegPhysics, Obstacle
-from hydraulic_hop.physics.trajectory import QuinticSegment
+from hydraulic_hop.physics.mjc import DataPointers
 
-M3S_TO_LPS = 1000.0  # supply flows are reported in litres per second
+M3S_TO_LPS = K.M3S_TO_LPS  # supply flows are reported in litres per second
 
 
 def hold_segment(position: np.ndarray) -> np.ndarray:
@@ -37,124 +40,148 @@ def hold_segment(position: np.ndarray) -> np.ndarray:
     return coeffs
 
 
+def kernel_parameters(task: TaskConfig) -> np.ndarray:
+    """The task's numbers in leg_kernel.PARAMETERS' order."""
+    cfg, leg = task.leg, task.leg.model
+    hip, knee = leg.hip_cylinder, leg.knee_cylinder
+    kind = KINDS[task.name]
+    target = list(task.target) + [0.0, 0.0]
+    values = {"dt": leg.physics_timestep, "decision_period": cfg.decision_period,
+              "thigh": leg.thigh_length, "shank": leg.shank_length,
+              "hip_low": leg.hip_range[0], "hip_high": leg.hip_range[1],
+              "knee_low": leg.knee_range[0], "knee_high": leg.knee_range[1],
+              "hip_a": hip.a, "hip_b": hip.b, "hip_phi0": hip.phi0, "knee_a": knee.a,
+              "knee_b": knee.b, "knee_phi0": knee.phi0,
+              "position_gain": cfg.servo.position_gain,
+              "velocity_feedforward": cfg.servo.velocity_feedforward,
+              "stroke_min": cfg.hydraulics.stroke_min,
+              "supply_pressure": cfg.hydraulics.supply_pressure, "foot_radius": leg.foot_radius,
+              "takeoff_height": cfg.takeoff_height, "fall_hip_height": cfg.fall_hip_height,
+              "touch_tolerance": TOUCH_TOLERANCE, "kind": kind,
+              "overshoot_reset": float(cfg.overshoot_reset and kind != K.LEG_OBSTACLES),
+              "target_height": target[0], "target_distance": target[1],
+              "overshoot_margin": cfg.overshoot_margin, "course_end": cfg.course_end,
+              "min_clamp_radius": kin._MIN_CLAMP_RADIUS,
+              "min_determinant": kin._MIN_DETERMINANT}
+    return np.array([values[name] for name in K.PARAMETERS], dtype=np.float64)
+
+
+def _signal(column: int, kind=float, size: int = 1):
+    """A property reading (and writing) one column, or ``size`` columns, of the kernel state."""
+    if size == 1:
+        return property(lambda self: kind(self.state[0, column]),
+                        lambda self, value: self.state.__setitem__((0, column), value))
+    return property(lambda self: self.state[0, column:column + size].copy(),
+                    lambda self, value: self.state.__setitem__((0, slice(column, column + size)),
+                                                               value))
+
+
 class HydraulicLegPhysics(LegPhysics):
-    """The leg with its two servo-valve cylinders and the tracking loop, stepped at the physics rate."""
+    """The leg with its two servo-valve cylinders and the tracking loop (physics/leg_kernel.py),
+    stepped at the physics rate."""
 
     task_cfg: LegTaskConfig
 
     @classmethod
-    def from_task_config(cls, cfg: LegTaskConfig) -> "HydraulicLegPhysics":
+    def from_task_config(cls, task: TaskConfig) -> "HydraulicLegPhysics":
+        cfg = task.leg
         obstacles = [Obstacle(*box) for box in cfg.obstacles]
         physics = cls.from_config(cfg.model, obstacles=obstacles)
         physics.task_cfg = cfg
+        physics.params = kernel_parameters(task)
+        physics.ids = kernel_ids(physics)
+        physics.obstacle_geoms = np.array(sorted(physics._obstacle_geoms), dtype=np.int64)
+        physics.obstacle_boxes = np.array(cfg.obstacles, dtype=np.float64).reshape(-1, 3)
+        physics.pointers = DataPointers([physics.data.ptr])
+        physics.state = np.zeros((1, K.STATE_SIZE))
         physics.cylinders = HydraulicCylinders(cfg.hydraulics, batch_shape=(2,))
-        physics.geometries = (cfg.model.hip_cylinder, cfg.model.knee_cylinder)
-        physics.joint_ranges = (cfg.model.hip_range, cfg.model.knee_range)
+        physics.check_end = False  # the task's end rules; off while the servos settle
+        physics.record_every = 0  # > 0: samples every that many substeps (recordings)
+        physics.samples = np.zeros((0, len(K.RECORD)))
+        physics.record_count = 0
+        physics.record_t0 = 0.0
         physics.set_segment(hold_segment(physics.foot_position_relative_to_hip()))
-        physics.stop_check = None  # set by the task: ends a step early when the episode is over
-        physics.on_substep = None  # optional observer called after every substep (recordings)
         physics.reset_signals()
         return physics
+
+    # the kernel's signals (tasks and recordings read them)
+    segment_time = _signal(K.SEGMENT_TIME)  # s into the current segment
+    valve_command = _signal(K.VALVE_COMMAND, size=2)
+    supply_flow = _signal(K.SUPPLY_FLOW, size=2)  # m^3/s per cylinder, mean over the last step
+    supply_volume = _signal(K.SUPPLY_VOLUME, size=2)  # m^3 since the episode start
+    hydraulic_energy = _signal(K.HYDRAULIC_ENERGY)  # J, integral of supply pressure x flow
+    peak_pressure = _signal(K.PEAK_PRESSURE)
+    took_off = _signal(K.TOOK_OFF, bool)
+    landed = _signal(K.LANDED, bool)
+    apex = _signal(K.APEX)
+    landing_x = _signal(K.LANDING_X)
+    start_x = _signal(K.START_X)
+    collided = _signal(K.COLLIDED, bool)
+    diverged = _signal(K.DIVERGED, bool)
 
     # -- the reference ---------------------------------------------------------------------------
     def set_segment(self, coeffs: np.ndarray) -> None:
         """Track the quintic with ``coeffs`` (x's k0..k5, then z's: the decoder's layout)."""
-        self.segment = np.asarray(coeffs, dtype=np.float64).reshape(2, 6)
-        # After its end the segment holds its end state ("clip").
-        self._quintic = QuinticSegment.from_coefficients(self.segment.T,
-                                                         self.task_cfg.decision_period)
+        self.state[0, K.SEGMENT:K.SEGMENT + 12] = np.asarray(coeffs, dtype=np.float64).reshape(12)
         self.segment_time = 0.0
+
+    @property
+    def segment(self) -> np.ndarray:
+        """The current segment's coefficients (2, 6)."""
+        return self.state[0, K.SEGMENT:K.SEGMENT + 12].reshape(2, 6).copy()
 
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Foot reference position, velocity, acceleration (each (2,)) now."""
-        return self._quintic.evaluate(self.segment_time)
-
-    def servo_command(self) -> np.ndarray:
-        """Valve commands (2,) that make the cylinders follow the current foot reference."""
-        leg, servo = self.task_cfg.model, self.task_cfg.servo
-        (px, pz), (vx, vz), _ = self.reference()
-        q1, q2 = kin.inverse_kinematics(px, pz, l1=leg.thigh_length, l2=leg.shank_length,
-                                        clamp=True)
-        dq1, dq2 = kin.joint_velocity(q1, q2, vx, vz, l1=leg.thigh_length, l2=leg.shank_length)
-        lengths = self.cylinder_lengths()
-        command = np.empty(2)
-        for i, (q, dq, geom) in enumerate(zip((q1, q2), (dq1, dq2), self.geometries)):
-            low, high = self.joint_ranges[i]
-            q = min(max(q, low), high)  # a reference beyond the end stops aims at the stop
-            l_ref = kin.cylinder_length(q, geom)
-            rate_ref = kin.moment_arm(q, geom) * dq
-            command[i] = servo.position_gain * (l_ref - lengths[i]) + servo.velocity_feedforward * rate_ref
-        return np.clip(command, -1.0, 1.0)
+        ref = K.reference(self.state[0, K.SEGMENT:K.SEGMENT + 12], self.segment_time,
+                          self.task_cfg.decision_period)
+        return ref[0:2], ref[2:4], ref[4:6]
 
     # -- signals ---------------------------------------------------------------------------------
     def reset_signals(self) -> None:
-        self.valve_command = np.zeros(2)
-        self.supply_flow = np.zeros(2)  # m^3/s per cylinder, mean over the last control step
-        self.supply_volume = np.zeros(2)  # m^3 since the episode start
-        self.hydraulic_energy = 0.0  # J, integral of supply pressure x supply flow
-        self.peak_pressure = 0.0
-        self.took_off = False
-        self.landed = False
+        s = self.state[0]
+        s[K.VALVE_COMMAND:] = 0.0
         self.apex = self.foot_height()
         self.landing_x = float("nan")
         self.start_x = float(self.foot_position()[0])
-        self.collided = False
-        self.diverged = False
 
     def step(self, nstep: int = 1) -> None:
-        """``nstep`` physics substeps of tracking loop, hydraulics and rigid bodies."""
-        model, data = self.model.ptr, self.data.ptr
-        dt = model.opt.timestep
-        lmin = self.task_cfg.hydraulics.stroke_min
-        warnings_before = instability_warnings(self.data.ptr)
-        flow_sum = np.zeros(2)
-        done = 0
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            for done in range(1, nstep + 1):
-                # Tendon lengths and velocities are current here (mj_step1 ran on this state);
-                # with plain mj_step they lag qpos by a substep, and that one-step delay of the
-                # oil-spring force acts as negative damping (k dt, far above the 700 N s/m of
-                # viscous friction): the cylinders chattered at 150 Hz in flight.
-                command = self.servo_command()
-                force = self.cylinders.step(command, self.cylinder_lengths() - lmin,
-                                            self.cylinder_velocities(), dt)
-                self.set_cylinder_forces(force)
-                mujoco.mj_step2(model, data)
-                mujoco.mj_step1(model, data)  # positions, velocities, contacts of the new state
-                self.segment_time += dt
-                self.valve_command = command
-                flow = np.maximum(self.cylinders.supply_flow, 0.0)  # the pump only delivers
-                flow_sum += flow
-                self.supply_volume += flow * dt
-                self.hydraulic_energy += self.task_cfg.hydraulics.supply_pressure * flow.sum() * dt
-                self.peak_pressure = max(self.peak_pressure, float(self.cylinders.pressure_a.max()),
-                                         float(self.cylinders.pressure_b.max()))
-                self._track_flight()
-                if not np.all(np.isfinite(data.qpos)) or not np.all(np.isfinite(force)):
-                    break
-                if self.on_substep is not None:
-                    self.on_substep()
-                if self.stop_check is not None and self.stop_check():
-                    break
-        if (not np.all(np.isfinite(data.qpos)) or not np.all(np.isfinite(data.qvel))
-                or instability_warnings(self.data.ptr) > warnings_before):
-            self.diverged = True
-            return
-        self.supply_flow = flow_sum / max(done, 1)
+        """``nstep`` physics substeps of tracking loop, hydraulics and rigid bodies (fewer when
+        ``check_end`` and the episode ends first)."""
+        cyl = self.cylinders
+        cyl._match_substeps(int(cyl.plan(self.model.opt.timestep)[hk.L_N]))
+        if self.record_every and len(self.samples) < nstep:
+            self.samples = np.zeros((nstep, len(K.RECORD)))
+        self.state[0, K.SAMPLES] = 0.0
+        self.record_count = K.control_step(
+            self.model.ptr._address, self.pointers.table, _ACTIVE, self.state, cyl.state,
+            cyl.outputs, cyl.constants, cyl.plan(self.model.opt.timestep), self.params, self.ids,
+            self.obstacle_geoms, self.pointers.contact_stride, nstep, self.check_end,
+            _INSTABILITY_IDS, self.record_every, self.record_count, self.samples,
+            self.record_t0)
 
-    def _track_flight(self) -> None:
-        height = self.foot_height()
-        contact = self.foot_in_contact()
-        if not self.took_off and not contact and height > self.task_cfg.takeoff_height:
-            self.took_off = True
-        if self.took_off:
-            self.apex = max(self.apex, height)
-            if contact and not self.landed:
-                self.landed = True
-                self.landing_x = float(self.foot_position()[0]) - self.start_x
-        if self.obstacles and self.obstacle_contacts():
-            self.collided = True
+    def recorded(self) -> np.ndarray:
+        """The substeps recorded by the last ``step`` (rows of leg_kernel.RECORD)."""
+        return self.samples[:int(self.state[0, K.SAMPLES])].copy()
+
+    def episode_over(self) -> bool:
+        return bool(K.end_of_step(self.pointers.table, self.state, self.ids, self.params,
+                                  _ACTIVE)[0])
+
+
+def kernel_ids(physics: LegPhysics) -> np.ndarray:
+    """The model ids in leg_kernel.IDS' order."""
+    m = physics.model.ptr
+    values = {"hip_tendon": physics._tendons[0], "knee_tendon": physics._tendons[1],
+              "hip_actuator": physics._actuators[0], "knee_actuator": physics._actuators[1],
+              "hip_qpos": physics._qpos_leg[0], "knee_qpos": physics._qpos_leg[1],
+              "foot_site": physics._foot_site, "hip_site": physics._hip_site,
+              "foot_geom": physics._foot_geom, "ground_geom": physics._ground_geom,
+              "nq": m.nq, "nv": m.nv, "ntendon": m.ntendon, "nu": m.nu, "nsite": m.nsite}
+    return np.array([int(values[name]) for name in K.IDS], dtype=np.int64)
+
+
+_ACTIVE = np.ones(1, dtype=np.bool_)
+_INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
 
 
 class LegJumpTask(base.Task):
@@ -175,6 +202,7 @@ class LegJumpTask(base.Task):
     def initialize_episode(self, physics: HydraulicLegPhysics) -> None:
         if self._settled is None:
             leg = self.cfg.model
+            physics.check_end = False
             physics.set_stance(leg.initial_hip_angle, leg.initial_knee_angle)
             physics.cylinders.reset(physics.cylinder_lengths() - self.cfg.hydraulics.stroke_min)
             physics.set_segment(hold_segment(physics.foot_position_relative_to_hip()))
@@ -189,7 +217,7 @@ class LegJumpTask(base.Task):
         physics.cylinders = copy.deepcopy(cylinders)
         physics.set_segment(hold_segment(reference))
         physics.reset_signals()
-        physics.stop_check = lambda: self.episode_over(physics)
+        physics.check_end = True  # episodes end at the substep where a rule fires
 
     def action_spec(self, physics):
         return specs.Array((12,), np.float64, name="foot_segment")
@@ -197,84 +225,42 @@ class LegJumpTask(base.Task):
     def before_step(self, action, physics: HydraulicLegPhysics) -> None:
         physics.set_segment(np.asarray(action, dtype=np.float64))
 
-    # -- observation ---------------------------------------------------------------------------
-    def context(self, physics: HydraulicLegPhysics) -> np.ndarray:
-        if self.kind == "leg_jump":
-            return np.array(self.target[:1], dtype=np.float64)
-        if self.kind == "leg_distance":
-            return np.array(self.target[:2], dtype=np.float64)
-        foot_x = float(physics.foot_position()[0]) - physics.start_x
-        for x, height, width in self.cfg.obstacles:
-            if foot_x < x + width / 2:
-                return np.array([x - foot_x, height])
-        return np.array([self.cfg.course_end - foot_x, 0.0])
-
     def get_observation(self, physics: HydraulicLegPhysics) -> collections.OrderedDict:
-        foot = physics.foot_position()
-        p, v, a = physics.reference()
-        obs = collections.OrderedDict()
-        obs["foot_position"] = np.array([foot[0] - physics.start_x, physics.foot_height()])
-        obs["foot_velocity"] = physics.foot_velocity()
-        obs["cylinder_velocity"] = physics.cylinder_velocities()
-        obs["context"] = self.context(physics)
-        obs["reference_position"] = p
-        obs["reference_velocity"] = v
-        obs["reference_acceleration"] = a
-        # Reported for rewards, logging and analysis.
-        obs["cylinder_length"] = physics.cylinder_lengths()
-        obs["pressure_a"] = physics.cylinders.pressure_a.copy()
-        obs["pressure_b"] = physics.cylinders.pressure_b.copy()
-        obs["valve_command"] = physics.valve_command.copy()
-        obs["supply_flow"] = physics.supply_flow * M3S_TO_LPS
-        obs["hydraulic_power"] = np.array([self.cfg.hydraulics.supply_pressure
-                                           * physics.supply_flow.sum()])
-        obs["joint_angles"] = physics.joint_angles()
-        obs["hip_position"] = physics.hip_position()
-        obs["supply_volume"] = physics.supply_volume * M3S_TO_LPS  # L per cylinder, so far
-        obs["hydraulic_energy"] = np.array([physics.hydraulic_energy])  # J, so far
-        obs["peak_pressure"] = np.array([physics.peak_pressure])
-        obs["apex"] = np.array([physics.apex])
-        obs["landing_x"] = np.array([physics.landing_x if physics.landed else 0.0])
-        obs["collided"] = np.array([float(physics.collided)])
+        """leg_kernel.observe's signals: paper A's state, the task context (target, or the next
+        obstacle's distance and height), the reference, and what rewards and logs use."""
+        values = np.empty((1, sum(n for _, n in self._sizes)))
+        K.observe(physics.model.ptr._address, physics.pointers.table, physics.state,
+                  physics.cylinders.state, physics.params, physics.ids, physics.obstacle_boxes,
+                  values)
+        obs, start = collections.OrderedDict(), 0
+        for key, size in self._sizes:
+            obs[key] = values[0, start:start + size].copy()
+            start += size
         return obs
+
+    @property
+    def _sizes(self) -> list[tuple[str, int]]:
+        return K.observation_sizes(KINDS[self.kind])
 
     def get_reward(self, physics) -> float:
         return 0.0
-
-    def episode_over(self, physics: HydraulicLegPhysics) -> bool:
-        """DESIGN 2's end-of-episode rules; checked every physics substep, so an episode ends at
-        the instant of landing, overshoot (paper A's reset rule), collision or fall."""
-        cfg = self.cfg
-        if physics.collided or physics.hip_position()[1] < cfg.fall_hip_height:
-            return True
-        x = float(physics.foot_position()[0]) - physics.start_x
-        if self.kind == "leg_obstacles":
-            return physics.landed and x > cfg.course_end
-        if physics.landed:
-            return True
-        if not cfg.overshoot_reset:
-            return False
-        if physics.foot_height() > self.target[0] + cfg.overshoot_margin:
-            return True
-        return self.kind == "leg_distance" and x > self.target[1] + cfg.overshoot_margin
 
     def get_termination(self, physics: HydraulicLegPhysics):
         if physics.diverged:
             warnings.warn("leg physics diverged (non-finite state); ending the episode",
                           RuntimeWarning, stacklevel=2)
             return 0.0
-        if self.episode_over(physics):
-            return 0.0
-        if self.kind == "leg_obstacles" and physics.landed:
-            # Landed between obstacles: the next hop starts from here.
-            physics.took_off = physics.landed = False
-            physics.apex = physics.foot_height()
-        return None
+        # DESIGN 2's end rules (leg_kernel.end_of_step; on the obstacle course a landing
+        # before the end starts the next hop)
+        return 0.0 if physics.episode_over() else None
+
+
+KINDS = {"leg_jump": K.LEG_JUMP, "leg_distance": K.LEG_DISTANCE, "leg_obstacles": K.LEG_OBSTACLES}
 
 
 def make_leg_environment(task_cfg: TaskConfig, seed: int | None = None) -> control.Environment:
     cfg = task_cfg.leg
-    physics = HydraulicLegPhysics.from_task_config(cfg)
+    physics = HydraulicLegPhysics.from_task_config(task_cfg)
     task = LegJumpTask(task_cfg, random=seed)
     n_sub_steps = int(round(cfg.decision_period / cfg.model.physics_timestep))
     time_limit = (cfg.max_decisions - 0.5) * cfg.decision_period

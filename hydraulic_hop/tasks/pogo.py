@@ -4,8 +4,9 @@ The rod slides vertically (joint ``height``: the foot's height x, negative while
 compressed); the actuator mass slides along the rod (joint ``actuator``: x_a about mid-stroke).
 The spring and damper act only while the foot is on the ground (x <= 0), and the actuator follows
 the commanded acceleration exactly, within its stroke, speed and acceleration limits. Both are
-applied every physics substep: the actuator force is found from MuJoCo's own mass matrix so that
-the actuator's joint acceleration equals the (limited) command, which reproduces paper B's
+applied every physics substep by the compiled kernel (physics/pogo_kernel.py, shared with the
+batched engine): the actuator force is found from MuJoCo's own mass matrix so that the
+actuator's joint acceleration equals the (limited) command, which reproduces paper B's
   x'' = -(k x + c x')/m_t [x <= 0] - (m_a/m_t) x_a'' - g
 without writing that equation into the simulator (tests check it against an independent solver).
 """
@@ -15,14 +16,15 @@ from __future__ import annotations
 import collections
 import warnings
 
-import mujoco
 import numpy as np
 from dm_control.mujoco import engine
 from dm_control.rl import control
 from dm_control.suite import base
 
 from hydraulic_hop.config import PogoConfig
-from hydraulic_hop.physics.divergence import instability_warnings
+from hydraulic_hop.physics import pogo_kernel
+from hydraulic_hop.physics.divergence import INSTABILITY_IDS
+from hydraulic_hop.physics.mjc import DataPointers
 
 # Drawing sizes only; the physics uses point masses along one axis.
 _ROD_RADIUS = 0.01
@@ -52,28 +54,23 @@ def pogo_mjcf(cfg: PogoConfig) -> str:
 """
 
 
-def limit_actuator_acceleration(command: np.ndarray | float, position: float, velocity: float,
-                                dt: float, cfg: PogoConfig) -> float:
-    """The acceleration the actuator really gets for ``command`` (m/s^2) over one substep.
+def limit_actuator_acceleration(command: float, position: float, velocity: float, dt: float,
+                                cfg: PogoConfig) -> float:
+    """The acceleration the actuator really gets for ``command`` (m/s^2) over one substep
+    (``pogo_kernel.limited_acceleration``, the one the physics applies)."""
+    return pogo_kernel.limited_acceleration(float(command), float(position), float(velocity),
+                                            dt, cfg.actuator_accel_limit, cfg.stroke / 2.0,
+                                            cfg.actuator_speed_limit)
 
-    Clipped to the acceleration limit, then reduced so that after the substep the speed stays
-    within its limit and the actuator can still stop before either end of the stroke at full
-    deceleration; the last bound (distance to the end over dt) makes leaving the stroke
-    impossible under MuJoCo's semi-implicit Euler update, x+ = x + dt (v + dt a).
-    """
-    a_max = cfg.actuator_accel_limit
-    half = cfg.stroke / 2.0
-    accel = float(np.clip(command, -a_max, a_max))
-    room_up = max(half - position, 0.0)
-    room_down = max(position + half, 0.0)
-    v_up = min(cfg.actuator_speed_limit, np.sqrt(2.0 * a_max * room_up), room_up / dt)
-    v_down = min(cfg.actuator_speed_limit, np.sqrt(2.0 * a_max * room_down), room_down / dt)
-    next_velocity = float(np.clip(velocity + accel * dt, -v_down, v_up))
-    return (next_velocity - velocity) / dt
+
+def _signal(column: int, kind=float):
+    """A property reading one column of the physics' kernel state."""
+    return property(lambda self: kind(self.state[0, column]),
+                    lambda self, value: self.state.__setitem__((0, column), value))
 
 
 class PogoPhysics(engine.Physics):
-    """MuJoCo physics of the pogo stick with paper B's spring, damper and actuator."""
+    """MuJoCo physics of the pogo stick; its substeps are ``pogo_kernel.control_step``."""
 
     cfg: PogoConfig
 
@@ -81,9 +78,23 @@ class PogoPhysics(engine.Physics):
     def from_config(cls, cfg: PogoConfig) -> "PogoPhysics":
         physics = cls.from_xml_string(pogo_mjcf(cfg))
         physics.cfg = cfg
+        physics.params = pogo_kernel.parameters(cfg)
+        physics.state = np.zeros((1, pogo_kernel.STATE_SIZE))
+        physics.pointers = DataPointers([physics.data.ptr])
         physics.command = 0.0
         physics.reset_signals()
         return physics
+
+    # the kernel's signals (tasks and recordings read them)
+    command = _signal(pogo_kernel.COMMAND)  # m/s^2, commanded actuator acceleration
+    power = _signal(pogo_kernel.POWER)  # W, mean |m_a x_a'' x_a'| over the last control step
+    cumulative_power = _signal(pogo_kernel.CUMULATIVE_POWER)  # sum of per-step power (paper B)
+    energy = _signal(pogo_kernel.ENERGY)  # J, integral of power
+    actuator_acceleration = _signal(pogo_kernel.ACCELERATION)  # m/s^2, applied, last substep
+    landings = _signal(pogo_kernel.LANDINGS, int)
+    airborne = _signal(pogo_kernel.AIRBORNE, bool)
+    apex = _signal(pogo_kernel.APEX)
+    diverged = _signal(pogo_kernel.DIVERGED, bool)
 
     # -- state ---------------------------------------------------------------------------------
     def height(self) -> float:
@@ -108,77 +119,19 @@ class PogoPhysics(engine.Physics):
         self.reset_signals()
 
     def reset_signals(self) -> None:
-        self.power = 0.0  # W, mean |m_a x_a'' x_a'| over the last control step
-        self.cumulative_power = 0.0  # sum of per-step power (paper B's denominator)
-        self.energy = 0.0  # J, integral of power
-        self.actuator_acceleration = 0.0  # m/s^2, applied (limited) acceleration, last substep
-        self.landings = 0
-        self.airborne = False
+        command = self.command
+        self.state[0] = 0.0
+        self.command = command
         self.apex = self.height()
-        self.diverged = False
-
-    # -- forces ----------------------------------------------------------------------------------
-    def spring_force(self, x: float, xdot: float) -> float:
-        """Ground spring and damper on the rod; zero in flight (x > 0)."""
-        if x > 0.0:
-            return 0.0
-        cfg = self.cfg
-        elastic = cfg.stiffness * x if cfg.spring == "linear" else cfg.cubic_stiffness * x**3
-        return -elastic - cfg.damping * xdot
-
-    def _actuator_force(self, accel: float, spring: float) -> float:
-        """Generalized force on the actuator joint that makes its acceleration equal ``accel``.
-
-        With tau the forces other than the actuator's, M qacc = tau + f e_a, so
-        qacc_a = (M^-1 tau)_a + f (M^-1)_aa; solve for f. Uses qM and qfrc_bias from mj_step1.
-        """
-        model, data = self.model.ptr, self.data.ptr
-        tau = np.array([spring, 0.0]) + data.qfrc_passive - data.qfrc_bias
-        solved = np.empty((2, 2))
-        mujoco.mj_solveM(model, data, solved, np.vstack([tau, [0.0, 1.0]]))
-        return (accel - solved[0, 1]) / solved[1, 1]
 
     def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` substeps, updating spring and actuator forces every substep."""
-        model, data, cfg = self.model.ptr, self.data.ptr, self.cfg
-        dt = model.opt.timestep
-        saved = (data.qpos.copy(), data.qvel.copy(), data.time)
-        warnings_before = instability_warnings(self.data.ptr)
-        power_sum = 0.0
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            for _ in range(nstep):
-                mujoco.mj_step1(model, data)
-                x, xdot = data.qpos[0], data.qvel[0]
-                accel = limit_actuator_acceleration(self.command, data.qpos[1], data.qvel[1],
-                                                    dt, cfg)
-                spring = self.spring_force(x, xdot)
-                data.qfrc_applied[0] = spring
-                data.qfrc_applied[1] = self._actuator_force(accel, spring)
-                mujoco.mj_step2(model, data)
-                self.actuator_acceleration = accel
-                step_power = abs(cfg.actuator_mass * accel * data.qvel[1])
-                power_sum += step_power
-                self.energy += step_power * dt
-                self._track_flight(data.qpos[0])
-        finite = np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-        if not finite or instability_warnings(self.data.ptr) > warnings_before:
-            # MuJoCo resets a state whose acceleration is not finite; either way the step is
-            # meaningless and must never reach the replay buffer: restore and flag it.
-            data.qpos[:], data.qvel[:], data.time = saved
-            mujoco.mj_forward(model, data)
-            self.diverged = True
-            return
-        self.power = power_sum / nstep
-        self.cumulative_power += self.power
+        """Advance ``nstep`` substeps (spring and actuator forces every substep)."""
+        pogo_kernel.control_step(self.model.ptr._address, self.pointers.table, _ACTIVE,
+                                 self.state, self.params, nstep, _INSTABILITY_IDS)
 
-    def _track_flight(self, x: float) -> None:
-        if x > 0.0 and not self.airborne:
-            self.airborne = True
-        elif x <= 0.0 and self.airborne:
-            self.airborne = False
-            self.landings += 1
-        self.apex = max(self.apex, x)
+
+_ACTIVE = np.ones(1, dtype=np.bool_)
+_INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
 
 
 class PogoJump(base.Task):
