@@ -8,7 +8,7 @@ defaults:
   - _self_
 
 seed: 0
-device: cpu
+device: cpu  # or cuda: networks and updates on the GPU, the simulations stay on the CPU
 torch_threads: 1
 progress: true
 env:

@@ -290,15 +290,11 @@ class AlgoConfig:
     actor_preactivation_penalty: float = 0.01
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
-    # "fused": TD3Loss's maths on its own parameters, twin critics batched (agent.py, 1.3-1.6x
-    # faster on CPU); "torchrl": TD3Loss.value_loss / actor_loss. Same results (tested).
-    update: str = "fused"
 
     scripted: ScriptedJumpConfig = field(default_factory=ScriptedJumpConfig)
 
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))
-        check_choice("algo.update", self.update, ("fused", "torchrl"))
         for name in ("total_frames", "frames_per_batch", "buffer_size", "batch_size",
                      "eval_every_frames", "eval_episodes", "policy_delay"):
             check_range(f"algo.{name}", getattr(self, name), 1, 10**9)
@@ -349,6 +345,8 @@ class TrainConfig:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     seed: int = 0
+    # Where the networks and their updates run: "cpu", or "cuda" / "cuda:N" (a GPU); collection
+    # and evaluation always step the CPU simulations with a CPU copy of the actor (agent.py).
     device: str = "cpu"
     torch_threads: int = 1  # the networks are tiny: more threads only add overhead
     progress: bool = True  # show a progress bar
@@ -356,11 +354,29 @@ class TrainConfig:
     def __post_init__(self) -> None:
         check_range("seed", self.seed, 0, 2**32 - 1)
         check_range("torch_threads", self.torch_threads, 1, 256)
+        self._check_device()
         for name in ("frames_per_batch", "init_random_frames"):
             value = getattr(self.algo, name)
             if value % self.env.num_envs:
                 raise ConfigError(f"algo.{name}={value} must be a multiple of env.num_envs="
                                   f"{self.env.num_envs} (every env steps equally per batch)")
+
+    def _check_device(self) -> None:
+        """The CPU, or a CUDA GPU that is present: fail here, naming the value, not mid-run."""
+        import torch
+
+        try:
+            device = torch.device(self.device)
+        except (RuntimeError, TypeError) as err:
+            raise ConfigError(f"device={self.device!r} is not a torch device ('cpu', 'cuda', "
+                              "'cuda:1')") from err
+        if device.type not in ("cpu", "cuda"):
+            raise ConfigError(f"device={self.device!r}: training runs on 'cpu' or 'cuda'")
+        if device.type == "cuda" and not torch.cuda.is_available():
+            raise ConfigError(f"device={self.device!r} but no CUDA device is available")
+        if device.type == "cuda" and (device.index or 0) >= torch.cuda.device_count():
+            raise ConfigError(f"device={self.device!r} but only {torch.cuda.device_count()} "
+                              "CUDA device(s) are available")
 
 
 def register_configs() -> None:

@@ -1,4 +1,5 @@
-"""The fused TD3 update does what TorchRL's TD3Loss does, on the same parameters."""
+"""The fused TD3 update does what TorchRL's TD3Loss does, on the same parameters; the agent's
+networks and updates sit on its device, the acting actor is a CPU copy kept in step."""
 
 import copy
 
@@ -7,10 +8,24 @@ import torch
 from tensordict import TensorDict
 
 from hydraulic_hop import make_env
-from hydraulic_hop.learn.agent import TD3Agent
-from hydraulic_hop.config import AlgoConfig, ConfigError
+from hydraulic_hop.config import AlgoConfig
+from hydraulic_hop.learn.agent import FusedTD3Update, TD3Agent
 
 BATCH = 64
+
+
+class TD3LossReference(FusedTD3Update):
+    """TorchRL's TD3Loss.value_loss / actor_loss in place of the fused maths: the reference."""
+
+    def critic_loss(self, batch):
+        return self.loss.value_loss(batch)[0]
+
+    def actor_loss(self, batch):
+        loss = self.loss
+        actor_loss, _ = loss.actor_loss(batch)
+        with loss.actor_network_params.to_module(loss.actor_network):
+            preactivation = loss.actor_network.module[0](batch["observation"])  # before the tanh
+        return actor_loss, preactivation
 
 
 def _batch(obs_dim: int, act_dim: int, seed: int = 0) -> TensorDict:
@@ -28,13 +43,11 @@ def _batch(obs_dim: int, act_dim: int, seed: int = 0) -> TensorDict:
 def _agents(task: str, penalty: float):
     env = make_env(task, seed=0)
     obs_dim = env.observation_spec["observation"].shape[-1]
+    cfg = AlgoConfig(hidden_sizes=[32, 24], actor_preactivation_penalty=penalty)
     torch.manual_seed(0)
-    reference = TD3Agent(env.action_spec, obs_dim,
-                         AlgoConfig(hidden_sizes=[32, 24], update="torchrl",
-                                    actor_preactivation_penalty=penalty))
-    fused = TD3Agent(env.action_spec, obs_dim,
-                     AlgoConfig(hidden_sizes=[32, 24], update="fused",
-                                actor_preactivation_penalty=penalty))
+    reference = TD3Agent(env.action_spec, obs_dim, cfg)
+    reference.losses = TD3LossReference(reference.loss, cfg.gamma)
+    fused = TD3Agent(env.action_spec, obs_dim, cfg)
     fused.load_state_dict(copy.deepcopy(reference.state_dict()))  # identical starting point
     return reference, fused, obs_dim, env.action_spec.shape[-1]
 
@@ -77,6 +90,42 @@ def test_fused_update_follows_loaded_parameters():
     assert b["loss_critic"] == pytest.approx(a["loss_critic"], rel=1e-5)
 
 
-def test_unknown_update_path_is_named():
-    with pytest.raises(ConfigError, match="algo.update"):
-        AlgoConfig(update="jit")
+def _trained_actions(agent: TD3Agent, obs: torch.Tensor) -> torch.Tensor:
+    """The actor TD3's updates train (the loss's parameters), on ``obs``."""
+    with torch.no_grad():
+        return agent.loss.actor_network(TensorDict({"observation": obs}, [len(obs)]))["action"]
+
+
+def test_acting_actor_follows_the_trained_one():
+    _, agent, obs_dim, act_dim = _agents("pogo_single", 0.01)
+    obs = torch.randn(8, obs_dim)
+    before = agent.actor(TensorDict({"observation": obs}, [8]))["action"].detach()
+    for step in range(2):  # the second step moves the actor
+        agent.update(_batch(obs_dim, act_dim, seed=step))
+    acted = agent.actor(TensorDict({"observation": obs}, [8]))["action"].detach()
+    assert not torch.equal(acted, before)
+    torch.testing.assert_close(acted, _trained_actions(agent, obs), rtol=0, atol=0)
+    # A loaded state reaches the acting actor too (evaluate.py runs it from a checkpoint).
+    fresh = TD3Agent(make_env("pogo_single", seed=0).action_spec, obs_dim, agent.cfg)
+    fresh.load_state_dict(copy.deepcopy(agent.state_dict()))
+    torch.testing.assert_close(fresh.actor(TensorDict({"observation": obs}, [8]))["action"],
+                               acted, rtol=0, atol=0)
+
+
+def test_networks_and_updates_sit_on_the_agent_device():
+    env = make_env("pogo_single", seed=0)
+    obs_dim = env.observation_spec["observation"].shape[-1]
+    agent = TD3Agent(env.action_spec, obs_dim, AlgoConfig(hidden_sizes=[16]),
+                     device=torch.device("cpu"))
+    agent.update(_batch(obs_dim, env.action_spec.shape[-1]))
+    agent.update(_batch(obs_dim, env.action_spec.shape[-1], seed=1))  # the optimizers' state too
+    state = agent.state_dict()
+    tensors = [*state["loss"].values(),
+               *(t for opt in ("actor_optim", "critic_optim")
+                 for s in state[opt]["state"].values() for t in s.values())]
+    assert len(tensors) > 20 and {t.device for t in tensors} == {agent.device}
+    # The acting actor is a CPU copy, not the trained parameters themselves.
+    acting = {p.data_ptr() for p in agent.actor.parameters()}
+    assert {p.device.type for p in agent.actor.parameters()} == {"cpu"}
+    trained = agent.loss.actor_network_params.values(True, True)
+    assert acting.isdisjoint(p.data_ptr() for p in trained)

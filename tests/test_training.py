@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
+from torchrl.checkpoint import Checkpoint
 
 from hydraulic_hop import make_env
-from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint
+from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.config import (AlgoConfig, ConfigError, EnvConfig, TrainConfig,
                                   load_task_config)
@@ -73,6 +74,26 @@ def test_replay_buffer_keeps_only_what_the_loss_reads():
     agent.update(lean.expand(2, 3).reshape(-1).clone())  # and TD3Loss needs nothing else
 
 
+def test_replay_buffer_sits_on_the_training_device():
+    from hydraulic_hop.learn.train import REPLAY_KEYS, make_replay_buffer
+    env = make_env("pogo_single", seed=0)
+    buffer = make_replay_buffer(AlgoConfig(batch_size=4), "cpu")
+    buffer.extend(env.rollout(5).select(*REPLAY_KEYS))
+    assert buffer.sample().device == torch.device("cpu")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is present")
+def test_cuda_without_a_gpu_is_a_clear_error():
+    with pytest.raises(ConfigError, match=r"device='cuda' but no CUDA device is available"):
+        TrainConfig(task=load_task_config("pogo_single"), device="cuda")
+
+
+@pytest.mark.parametrize("device", ["tpu", "mps"])
+def test_unknown_device_is_named(device):
+    with pytest.raises(ConfigError, match=f"device='{device}'"):
+        TrainConfig(task=load_task_config("pogo_single"), device=device)
+
+
 def test_num_envs_must_divide_the_batch():
     with pytest.raises(ConfigError, match=r"env\.num_envs=3"):
         TrainConfig(task=load_task_config("pogo_single"), env=EnvConfig(num_envs=3))
@@ -129,11 +150,28 @@ def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path):
     torch.save({"weights": torch.zeros(1)}, bad)
     with pytest.raises(CheckpointError, match="not a hydraulic_hop"):
         load_checkpoint(bad)
+    Checkpoint(format="archive", weights={"w": 1}).save(bad)  # TorchRL's, but not ours
+    with pytest.raises(CheckpointError, match="not a hydraulic_hop"):
+        load_checkpoint(bad)
+
+
+def test_checkpoint_roundtrip_and_torch_save_checkpoints_still_load(tmp_path):
+    agent = TD3Agent(make_env("pogo_single", seed=0).action_spec, 4, AlgoConfig(hidden_sizes=[8]))
+    payload = {"task": {"name": "pogo_single"}, "frames": 7, "agent": agent.state_dict()}
+    back = load_checkpoint(save_checkpoint(tmp_path / "checkpoint.pt", payload))
+    assert back["task"] == payload["task"] and back["frames"] == 7
+    torch.testing.assert_close(back["agent"]["loss"], payload["agent"]["loss"])
+    # What runs wrote before TorchRL's format, with the algo.update key it had then.
+    old = tmp_path / "old.pt"
+    torch.save({"format": "hydraulic_hop/td3/1", "algo": {"update": "fused", "tau": 0.01},
+                "frames": 3}, old)
+    assert load_checkpoint(old) == {"format": "hydraulic_hop/td3/1", "algo": {"tau": 0.01},
+                                    "frames": 3}
 
 
 def _cli(*overrides: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
-    return subprocess.run([sys.executable, "-m", "hydraulic_hop.learn.train", *overrides],
+    return subprocess.run([sys.executable, "-m", "hydraulic_hop.train", *overrides],
                           cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
 
 
@@ -167,7 +205,7 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
 
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hydraulic_hop.learn.train", "algo.total_frames=200000",
+        [sys.executable, "-m", "hydraulic_hop.train", "algo.total_frames=200000",
          "algo.init_random_frames=100", "algo.eval_every_frames=100", "algo.hidden_sizes=[16]",
          "progress=false", f"hydra.run.dir={tmp_path}"],
         cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

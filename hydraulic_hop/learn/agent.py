@@ -1,19 +1,23 @@
-"""TD3 agent: actor and twin critics, TorchRL's TD3Loss with a delayed actor, soft target update.
+"""TD3 agent: actor and twin critics, TD3's losses with a delayed actor, soft target update.
 
-Two update paths over the same parameters, optimizers and random draws (``algo.update``):
-  "torchrl"  TD3Loss.value_loss / actor_loss, TorchRL's reference implementation;
-  "fused"    (default) the same maths as plain tensor operations on TD3Loss's own parameters,
-             the twin critics as one batched matmul per layer: 1.3-1.6x more updates per
-             second on a CPU, where TD3Loss's per-call TensorDict work is a large share of the
-             cost (``python -m hydraulic_hop.bench``). tests/test_agent.py checks that both
-             paths give the same parameters.
+The parameters, target networks and soft update are TorchRL's (TD3Loss, SoftUpdate); the losses
+are TD3Loss's maths written as plain tensor operations on those parameters, the twin critics as
+one batched matmul per layer: 1.3-1.6x more updates per second on a CPU than TD3Loss.value_loss /
+actor_loss, whose per-call TensorDict work is a large share of the cost
+(``python -m hydraulic_hop.bench``). tests/test_agent.py checks them against TD3Loss.
 torch.compile made TD3Loss's update slower here (10.8 vs 9.3 ms, after 24 s of compiling).
+
+The networks, optimizers and updates run on ``device``; ``actor`` (and ``exploration_policy``) is
+a CPU copy, refreshed after every actor step, for collection and evaluation: the simulations are
+CPU code stepped one action at a time, where a GPU would only add transfers.
 """
 
 from __future__ import annotations
 
+import copy
+
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torch.nn import functional as F
@@ -68,7 +72,7 @@ class FusedTD3Update:
     Critic: y = r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(noise))),
     loss = mean over the batch of sum_i (Q_i(s, a) - y)^2, TD3Loss's "l2" reduction. Actor:
     -mean Q_1(s, pi(s)) with the critic's parameters detached. The noise is drawn first, as
-    TD3Loss draws it, so both paths consume the random stream alike.
+    TD3Loss draws it, so both consume the random stream alike.
     """
 
     def __init__(self, loss: TD3Loss, gamma: float):
@@ -110,13 +114,16 @@ class FusedTD3Update:
 class TD3Agent:
     """Owns the networks, the loss, the optimizers and the update schedule of TD3."""
 
-    def __init__(self, action_spec: TensorSpec, observation_dim: int, cfg: AlgoConfig):
+    def __init__(self, action_spec: TensorSpec, observation_dim: int, cfg: AlgoConfig,
+                 device: str | torch.device = "cpu"):
         self.cfg = cfg
+        self.device = torch.device(device)
         action_dim = action_spec.shape[-1]
         self.actor = make_actor(observation_dim, action_dim, cfg.hidden_sizes)
-        self.critic = make_critic(observation_dim, action_dim, cfg.hidden_sizes)
-        self.loss = TD3Loss(self.actor, self.critic, action_spec=action_spec,
-                            num_qvalue_nets=2, policy_noise=cfg.target_policy_noise,
+        critic = make_critic(observation_dim, action_dim, cfg.hidden_sizes)
+        self.loss = TD3Loss(copy.deepcopy(self.actor).to(self.device), critic.to(self.device),
+                            action_spec=action_spec.to(self.device), num_qvalue_nets=2,
+                            policy_noise=cfg.target_policy_noise,
                             noise_clip=cfg.target_noise_clip, loss_function="l2")
         self.loss.make_value_estimator(gamma=cfg.gamma)
         self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
@@ -124,30 +131,25 @@ class TD3Agent:
                                             lr=cfg.actor_lr)
         self.critic_optim = torch.optim.Adam(self.loss.qvalue_network_params.values(True, True),
                                              lr=cfg.critic_lr)
+        self.losses = FusedTD3Update(self.loss, cfg.gamma)
+        self._policy_params = TensorDict.from_module(self.actor)  # the CPU actor's own tensors
         self.exploration = AdditiveGaussianModule(
             spec=action_spec, sigma_init=cfg.exploration_noise, sigma_end=cfg.exploration_noise,
             annealing_num_steps=1)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
-        self.fused = FusedTD3Update(self.loss, cfg.gamma) if cfg.update == "fused" else None
         self.updates = 0
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """One critic step; every ``policy_delay`` steps also an actor step and target update."""
-        if self.fused is not None:
-            critic_loss = self.fused.critic_loss(batch)
-        else:
-            critic_loss, _ = self.loss.value_loss(batch)
+        """One critic step on ``batch`` (on ``device``); every ``policy_delay`` steps also an
+        actor step, the target update and the CPU actor's refresh."""
+        critic_loss = self.losses.critic_loss(batch)
         self.critic_optim.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_optim.step()
         self.updates += 1
         out = {"loss_critic": critic_loss.item()}
         if self.updates % self.cfg.policy_delay == 0:
-            if self.fused is not None:
-                actor_loss, preactivation = self.fused.actor_loss(batch)
-            else:
-                actor_loss, _ = self.loss.actor_loss(batch)
-                preactivation = self.actor.module[0](batch["observation"])  # before the tanh
+            actor_loss, preactivation = self.losses.actor_loss(batch)
             if self.cfg.actor_preactivation_penalty > 0:
                 actor_loss = actor_loss + self.cfg.actor_preactivation_penalty * (
                     preactivation.pow(2).mean())
@@ -155,8 +157,14 @@ class TD3Agent:
             actor_loss.backward()
             self.actor_optim.step()
             self.target_updater.step()
+            self._sync_actor()
             out["loss_actor"] = actor_loss.item()
         return out
+
+    def _sync_actor(self) -> None:
+        """Copy the trained actor's parameters into ``actor``, the CPU copy that acts."""
+        with torch.no_grad():
+            self._policy_params.update_(self.loss.actor_network_params.data)
 
     def state_dict(self) -> dict:
         return {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),
@@ -167,5 +175,5 @@ class TD3Agent:
         self.actor_optim.load_state_dict(state["actor_optim"])
         self.critic_optim.load_state_dict(state["critic_optim"])
         self.updates = state["updates"]
-        if self.fused is not None:
-            self.fused.refresh()
+        self.losses.refresh()
+        self._sync_actor()

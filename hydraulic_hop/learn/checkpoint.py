@@ -1,40 +1,80 @@
-"""Saving and loading training checkpoints, atomically and with clear errors."""
+"""Saving and loading training checkpoints: TorchRL's ``Checkpoint``, as one archive file.
+
+A checkpoint holds JSON components (the task and algo configs, frames, observation size) and the
+agent's state dict, each readable on its own (``Checkpoint.read_component``), with the torch,
+TorchRL and TensorDict versions that wrote it in its manifest. Files from before the switch to
+TorchRL's format (a ``torch.save`` dict) still load.
+"""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 import torch
+from torchrl.checkpoint import Checkpoint
 
-FORMAT = "hydraulic_hop/td3/1"
+FORMAT = "hydraulic_hop/td3/2"
+TORCH_SAVE_FORMAT = "hydraulic_hop/td3/1"  # a torch.save dict, written until TorchRL's format
+STATE_DICTS = ("agent",)  # payload entries that hold tensors; the others are JSON values
 
 
 class CheckpointError(ValueError):
     """A checkpoint is missing, unreadable, or not one of ours."""
 
 
+class _StateDict:
+    """A plain state dict as a component: TorchRL's Checkpoint saves objects with state_dict()."""
+
+    def __init__(self, state: dict[str, Any]):
+        self.state = state
+
+    def state_dict(self) -> dict[str, Any]:
+        return self.state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.state = state
+
+
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
-    """Write ``payload`` (plain containers and tensors) to ``path`` via a temporary file, so an
-    interrupted save never leaves a half-written checkpoint behind."""
-    path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save({"format": FORMAT, **payload}, tmp)
-    os.replace(tmp, path)
-    return path
+    """Write ``payload`` (JSON values, and the state dicts named in ``STATE_DICTS``) to ``path``;
+    TorchRL's Checkpoint stages and renames, so an interrupted save never leaves a half-written
+    checkpoint behind."""
+    checkpoint = Checkpoint(format="archive")
+    for name, value in payload.items():
+        checkpoint.register(name, _StateDict(value) if name in STATE_DICTS else value)
+    return checkpoint.save(path, metadata={"format": FORMAT})
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The payload ``save_checkpoint`` wrote to ``path`` (a run dir: its checkpoint.pt), on CPU."""
     path = Path(path)
     if path.is_dir():
         path = path / "checkpoint.pt"
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {str(path)!r}")
+    if not Checkpoint.is_checkpoint(path):
+        return _load_torch_save(path)
+    try:
+        manifest = Checkpoint.manifest(path)
+        if manifest["metadata"].get("format") != FORMAT:
+            raise CheckpointError(f"{str(path)!r} is not a {FORMAT} checkpoint")
+        return {name: Checkpoint.read_component(path, name, map_location="cpu")
+                for name in manifest["components"]}
+    except CheckpointError:
+        raise
+    except Exception as err:
+        raise CheckpointError(f"{str(path)!r} is not a readable checkpoint: {err}") from err
+
+
+def _load_torch_save(path: Path) -> dict[str, Any]:
+    """A checkpoint from before TorchRL's format, less the ``algo.update`` key it had then."""
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:
         raise CheckpointError(f"{str(path)!r} is not a readable checkpoint: {err}") from err
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise CheckpointError(f"{str(path)!r} is not a {FORMAT} checkpoint")
+    if not isinstance(payload, dict) or payload.get("format") != TORCH_SAVE_FORMAT:
+        raise CheckpointError(f"{str(path)!r} is not a hydraulic_hop/td3 checkpoint")
+    if isinstance(payload.get("algo"), dict):
+        payload["algo"].pop("update", None)  # the choice of update path is gone (agent.py)
     return payload

@@ -3,7 +3,8 @@
 Every run writes into its Hydra output directory (outputs/<date>/<time>/ by default):
   <task>.rrd          Rerun recording: training scalars (timeline "step") and the final
                       deterministic evaluation episode (timeline "sim_time")
-  checkpoint.pt       actor, critics, target networks and optimizers (rewritten at every eval)
+  checkpoint.pt       actor, critics, target networks and optimizers, task and algo config: a
+                      TorchRL Checkpoint archive (checkpoint.py), rewritten at every eval
   best_checkpoint.pt  the same, from the evaluation with the highest return so far
   metrics.csv         one row per evaluation, appended and flushed as training goes
   metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
@@ -14,6 +15,7 @@ Interrupting a run (Ctrl-C) keeps everything written so far and still closes the
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import os
 import time
@@ -32,7 +34,8 @@ from tqdm.auto import tqdm
 
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
-from hydraulic_hop.config import ConfigError, TrainConfig, register_configs
+from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, TrainConfig,
+                                  register_configs)
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.recording import PogoGeometry, RerunLogger, log_pogo_episode
 from hydraulic_hop.learn.rollouts import (episode_metrics, mean_metrics, pogo_episode_arrays,
@@ -44,9 +47,10 @@ EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
 REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
                ("next", "done"), ("next", "terminated"))
 
+
 class MetricsWriter:
     """metrics.csv grows one flushed row per evaluation (columns from the first row);
-    metrics.json is replaced atomically."""
+    metrics.json (a summary and every row) is replaced atomically."""
 
     def __init__(self, run_dir: Path):
         self.csv_path = run_dir / "metrics.csv"
@@ -62,6 +66,9 @@ class MetricsWriter:
             self._writer.writeheader()
         self._writer.writerow({k: row.get(k, "") for k in self._writer.fieldnames})
         self._file.flush()
+        self.write_summary(summary)
+
+    def write_summary(self, summary: dict[str, Any]) -> None:
         tmp = self.json_path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps({**summary, "evaluations": self.rows}, indent=2))
         os.replace(tmp, self.json_path)
@@ -128,11 +135,42 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     return summary
 
 
+def make_collector(env, policy, algo: AlgoConfig) -> Collector:
+    """Batches of ``frames_per_batch`` steps, uniform random actions for the first
+    ``init_random_frames``."""
+    return Collector(env, policy, frames_per_batch=algo.frames_per_batch,
+                     total_frames=algo.total_frames, init_random_frames=algo.init_random_frames,
+                     auto_register_policy_transforms=False)
+
+
+def make_replay_buffer(algo: AlgoConfig, device: str) -> TensorDictReplayBuffer:
+    """Uniform replay held on ``device``, so sampled batches are already where the updates run;
+    never larger than the run."""
+    storage = LazyTensorStorage(min(algo.buffer_size, algo.total_frames), device=device)
+    return TensorDictReplayBuffer(storage=storage, batch_size=algo.batch_size)
+
+
+def _mean(values: list[float]) -> float:
+    return float(np.mean(values)) if values else float("nan")
+
+
+def _summary(header: dict[str, Any], rows: list[dict[str, float]]) -> dict[str, Any]:
+    """The run so far: ``header``, the first, last and best (first highest) evaluation."""
+    best = max(rows, key=lambda r: r["eval_return"])
+    last = rows[-1]
+    return {**header, "first_eval_return": rows[0]["eval_return"],
+            "last_eval_return": last["eval_return"], "last_eval_apex": last["eval_apex"],
+            "frames": last["frames"], "episodes": last["episodes"],
+            "wall_time_s": last["wall_time_s"], "best_eval_return": best["eval_return"],
+            "best_eval_frames": best["frames"]}
+
+
 def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                  should_stop: Callable[[dict[str, float]], bool] | None = None
                  ) -> dict[str, Any]:
     """Train TD3 as configured; returns the summary that is also written to metrics.json.
 
+    The untrained policy is evaluated first, then every ``eval_every_frames`` and at the end.
     ``should_stop(row)``, if given, is called with each evaluation's metrics row (frames,
     wall_time_s, eval_return, ...; the one metrics.csv gets) right after it is written; True
     ends training there (``summary["stopped_early"]``), e.g. at a target return
@@ -148,98 +186,82 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                                engine=cfg.env.engine)
     eval_env = make_env_from_config(cfg.task, seed=cfg.seed + EVAL_SEED_OFFSET)
     observation_dim = env.observation_spec["observation"].shape[-1]
-    agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo)  # per-env spec
-    collector = Collector(env, agent.exploration_policy, frames_per_batch=algo.frames_per_batch,
-                          total_frames=algo.total_frames, init_random_frames=algo.init_random_frames,
-                          auto_register_policy_transforms=False)
-    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(min(algo.buffer_size,
-                                                                  algo.total_frames)),
-                                    batch_size=algo.batch_size)
-    logger = RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every)
-    scalar_logger = logger if cfg.logger.kind == "rerun" else _torchrl_logger(cfg, run_dir)
-    logger.log_hparams(asdict(cfg))
+    agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo,  # per-env spec
+                     device=cfg.device)
+    collector = make_collector(env, agent.exploration_policy, algo)
+    buffer = make_replay_buffer(algo, cfg.device)
+    recording = RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every)
+    scalar_logger = recording if cfg.logger.kind == "rerun" else _torchrl_logger(cfg, run_dir)
+    recording.log_hparams(asdict(cfg))
     metrics = MetricsWriter(run_dir)
-
-    start = time.perf_counter()
-    frames = episodes = 0
-    train_returns: list[float] = []
-    losses: dict[str, list[float]] = {"loss_critic": [], "loss_actor": []}
-    summary: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed,
-                               "total_frames": algo.total_frames}
-    if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
-        summary["reward"] = cfg.task.reward.kind
-    next_eval = 0
-    last_episode = None
-
-    def evaluate_and_save() -> bool:
-        """Evaluate, log, checkpoint; True when ``should_stop`` asks to end training."""
-        nonlocal last_episode
-        result, last_episode = _evaluate(eval_env, agent.actor, algo.eval_episodes)
-        row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
-               "wall_time_s": time.perf_counter() - start,
-               **{f"eval_{k}": float(v) for k, v in result.items()},
-               "train_return": float(np.mean(train_returns)) if train_returns else float("nan"),
-               **{k: float(np.mean(v)) if v else float("nan") for k, v in losses.items()}}
-        for key in ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor"):
-            if np.isfinite(row[key]):
-                scalar_logger.log_scalar(key, row[key], step=frames)
-        summary.update(first_eval_return=metrics.rows[0]["eval_return"] if metrics.rows
-                       else row["eval_return"], last_eval_return=row["eval_return"],
-                       last_eval_apex=row["eval_apex"], frames=frames, episodes=episodes,
-                       wall_time_s=row["wall_time_s"])
-        summary["best_eval_return"] = max([r["eval_return"] for r in metrics.rows]
-                                          + [row["eval_return"]])
-        best = all(row["eval_return"] > r["eval_return"] for r in metrics.rows)
-        if best:
-            summary["best_eval_frames"] = frames
-        metrics.add(row, summary)
-        state = {"task": asdict(cfg.task), "algo": asdict(algo), "frames": frames,
-                 "observation_dim": observation_dim, "agent": agent.state_dict()}
-        save_checkpoint(run_dir / "checkpoint.pt", state)
-        if best:  # TD3's evaluations swing (the leg's especially): keep the best policy too
-            save_checkpoint(run_dir / "best_checkpoint.pt", state)
-        train_returns.clear()
-        for v in losses.values():
-            v.clear()
-        bar.set_postfix(eval_return=f"{row['eval_return']:.3f}",
-                        apex_mm=f"{1e3 * row['eval_apex']:.1f}")
-        return should_stop is not None and bool(should_stop(row))
-
     bar = tqdm(total=algo.total_frames, desc=f"TD3 {cfg.task.name}", unit="frame",
                disable=not cfg.progress, dynamic_ncols=True)
+    header: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed,
+                              "total_frames": algo.total_frames}
+    if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
+        header["reward"] = cfg.task.reward.kind
+
+    start = time.perf_counter()
+    frames = episodes = next_eval = 0
+    train_returns: list[float] = []
+    losses: dict[str, list[float]] = {"loss_critic": [], "loss_actor": []}
+    episode = None  # the latest evaluation episode, recorded at the end
+    stopped = False
     try:
-        # The untrained policy: the start of the learning curve.
-        stop = summary["stopped_early"] = evaluate_and_save()
-        next_eval = algo.eval_every_frames
-        for data in ([] if stop else collector):
-            data = data.reshape(-1)
-            buffer.extend(data.select(*REPLAY_KEYS))
-            frames += data.numel()
-            done = data["next", "done"].squeeze(-1)
-            episodes += int(done.sum())
-            train_returns.extend(data["next", "episode_reward"][done].reshape(-1).tolist())
-            if frames >= algo.init_random_frames:
-                for _ in range(algo.updates_per_batch):
-                    for key, value in agent.update(buffer.sample()).items():
-                        losses[key].append(value)
-            bar.update(data.numel())
-            if frames >= next_eval:
-                next_eval += algo.eval_every_frames
-                if evaluate_and_save():
-                    summary["stopped_early"] = True
-                    break
-        if not metrics.rows or metrics.rows[-1]["frames"] != frames:
-            evaluate_and_save()
+        # None first: the untrained policy's evaluation starts the learning curve.
+        for data in itertools.chain([None], collector):
+            if data is not None:
+                data = data.reshape(-1)
+                buffer.extend(data.select(*REPLAY_KEYS).to(agent.device))
+                frames += data.numel()
+                done = data["next", "done"].squeeze(-1)
+                episodes += int(done.sum())
+                train_returns.extend(data["next", "episode_reward"][done].reshape(-1).tolist())
+                if frames >= algo.init_random_frames:
+                    for _ in range(algo.updates_per_batch):
+                        for key, value in agent.update(buffer.sample()).items():
+                            losses[key].append(value)
+                bar.update(data.numel())
+            if frames < next_eval and frames < algo.total_frames:  # evaluate on schedule, and last
+                continue
+            next_eval += algo.eval_every_frames
+
+            result, episode = _evaluate(eval_env, agent.actor, algo.eval_episodes)
+            row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
+                   "wall_time_s": time.perf_counter() - start,
+                   **{f"eval_{k}": float(v) for k, v in result.items()},
+                   "train_return": _mean(train_returns),
+                   **{k: _mean(v) for k, v in losses.items()}}
+            train_returns.clear()
+            for v in losses.values():
+                v.clear()
+            for key in ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor"):
+                if np.isfinite(row[key]):
+                    scalar_logger.log_scalar(key, row[key], step=frames)
+            best = all(row["eval_return"] > r["eval_return"] for r in metrics.rows)
+            metrics.add(row, _summary(header, metrics.rows + [row]))
+            state = {"task": asdict(cfg.task), "algo": asdict(algo), "frames": frames,
+                     "observation_dim": observation_dim, "agent": agent.state_dict()}
+            save_checkpoint(run_dir / "checkpoint.pt", state)
+            if best:  # TD3's evaluations swing (the leg's especially): keep the best policy too
+                save_checkpoint(run_dir / "best_checkpoint.pt", state)
+            bar.set_postfix(eval_return=f"{row['eval_return']:.3f}",
+                            apex_mm=f"{1e3 * row['eval_apex']:.1f}")
+            if should_stop is not None and should_stop(row):
+                stopped = True
+                break
+        summary = {**_summary(header, metrics.rows), "stopped_early": stopped}
+        metrics.write_summary(summary)
     finally:
         bar.close()
         collector.shutdown()
         metrics.close()
         try:
-            if last_episode is not None:
-                _record_episode(logger, last_episode, cfg.task)
+            if episode is not None:
+                _record_episode(recording, episode, cfg.task)
         finally:
-            logger.close()  # writes the recording's footer, whatever happened above
-    summary["recording"] = str(logger.path)
+            recording.close()  # writes the recording's footer, whatever happened above
+    summary["recording"] = str(recording.path)
     from hydraulic_hop.recording.plots import write_learning_curve
     summary["learning_curve"] = str(write_learning_curve(run_dir / "metrics.csv"))
     return summary
@@ -263,7 +285,9 @@ def _torchrl_logger(cfg: TrainConfig, run_dir: Path):
 register_configs()
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="config")
+# An absolute path: relative ones resolve against the calling module, which differs
+# between ``python -m hydraulic_hop.train`` and ``python -m hydraulic_hop.learn.train``.
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> float:
     train_cfg: TrainConfig = OmegaConf.to_object(cfg)
     run = run_scripted if train_cfg.algo.name == "scripted" else run_training
