@@ -84,13 +84,12 @@ import mujoco
 import numpy as np
 from dm_control.mujoco import engine
 
+from hydraulic_hop.config import LegConfig
 from hydraulic_hop.physics import kinematics
-from hydraulic_hop.validation import ConfigError, check_choice, check_range
-from hydraulic_hop.physics.kinematics import CylinderGeometry
+from hydraulic_hop.validation import ConfigError, check_range
 
 __all__ = ["LegConfig", "Obstacle", "leg_mjcf", "LegPhysics", "summary"]
 
-_INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
 # Collision bits (contype/conaffinity).
 _FOOT_BIT = 2
 _LINK_BIT = 4
@@ -107,136 +106,6 @@ _SITE_SIZE = 0.006
 # the margin. Colliding geoms get margin = gap = this value: contacts within it are listed in
 # mjData.contact but are inactive (no force) until the geoms actually penetrate.
 _TOUCH_TOLERANCE = 1e-6
-
-
-@dataclass
-class LegConfig:
-    """Single hydraulic leg on an x/z rig (DESIGN 1a). Lengths m, masses kg, angles rad."""
-
-    # -- links
-    thigh_length: float = kinematics.THIGH_LENGTH  # L1
-    shank_length: float = kinematics.SHANK_LENGTH  # L2
-    thigh_mass: float = 2.64  # hyq-description upper leg
-    shank_mass: float = 0.88  # hyq-description lower leg (incl. foot)
-    hip_mass: float = 2.93  # hyq-description hip assembly, rides on the z slider
-    rig_z_mass: float = 3.0  # vertical slider carrying the hip (moves in x and z)
-    rig_x_mass: float = 1.0  # x carriage (moves in x only); rig total ~4 kg as HyQ's slider
-    thigh_radius: float = 0.025  # link cylinder radius: rod inertia and obstacle collisions
-    shank_radius: float = 0.015
-    foot_radius: float = 0.02
-    # -- contact (foot-ground, foot/links-obstacles)
-    friction: float = 0.9  # rubber on floor
-    contact_timeconst: float = 0.004  # s, solref[0]; >= 2 physics steps
-    contact_dampratio: float = 1.0  # solref[1]
-    contact_dmin: float = 0.95  # solimp[0]
-    contact_dmax: float = 0.99  # solimp[1]
-    contact_width: float = 0.001  # m, solimp[2]
-    limit_timeconst: float = 0.001  # s, solref of the joint and tendon end stops
-    # m: the cylinder (tendon) stops act from this far inside the stroke, so that their soft
-    # penetration under landing impacts stays inside 0.201-0.261 m (measured: < 1 mm).
-    limit_margin: float = 0.001
-    # -- physics
-    physics_timestep: float = 0.0005
-    gravity: float = 9.81
-    integrator: str = "implicitfast"
-    joint_damping: float = 0.0  # N m s/rad at hip and knee (friction is in the hydraulics)
-    joint_armature: float = 0.0  # kg m^2
-    rig_damping: float = 0.0  # N s/m on both rig slides
-    # -- initial stance (crouch, foot under the hip, on the ground)
-    # A deep crouch, foot 0.38 m below the hip: the jump can push at once.
-    initial_hip_angle: float = math.radians(-57.0)  # q1
-    initial_knee_angle: float = math.radians(114.0)  # q2
-    # -- cylinders: kinematics.CylinderGeometry (a, b, phi0) and the stroke
-    hip_cylinder_a: float = kinematics.HIP_CYLINDER.a
-    hip_cylinder_b: float = kinematics.HIP_CYLINDER.b
-    hip_cylinder_phi0: float = kinematics.HIP_CYLINDER.phi0
-    knee_cylinder_a: float = kinematics.KNEE_CYLINDER.a
-    knee_cylinder_b: float = kinematics.KNEE_CYLINDER.b
-    knee_cylinder_phi0: float = kinematics.KNEE_CYLINDER.phi0
-    cylinder_min_length: float = kinematics.STROKE_MIN
-    cylinder_max_length: float = kinematics.STROKE_MAX
-    # Direction of the cylinder base from its joint, counter-clockwise from +x in the proximal
-    # body's (x, z) frame (hip: the hip body, knee: the thigh); the rod eye sits at mount + phi0
-    # in the distal body. Any value gives the same length law; these place the hip cylinder
-    # behind the hip and the knee cylinder along the thigh.
-    hip_cylinder_mount: float = math.pi
-    knee_cylinder_mount: float = math.pi / 2
-
-    def __post_init__(self) -> None:
-        for name in ("thigh_length", "shank_length"):
-            check_range(f"leg.{name}", getattr(self, name), 0.0, 2.0, low_open=True)
-        for name in ("thigh_mass", "shank_mass", "hip_mass", "rig_z_mass", "rig_x_mass"):
-            check_range(f"leg.{name}", getattr(self, name), 0.0, 200.0, low_open=True)
-        for name in ("thigh_radius", "shank_radius", "foot_radius"):
-            check_range(f"leg.{name}", getattr(self, name), 0.0, 0.2, low_open=True)
-        check_range("leg.friction", self.friction, 0.0, 5.0, low_open=True)
-        check_range("leg.physics_timestep", self.physics_timestep, 1e-6, 0.01)
-        # MuJoCo's soft constraints need timeconst >= 2 timesteps to stay stable.
-        check_range("leg.limit_margin", self.limit_margin, 0.0, 0.005)
-        for name in ("contact_timeconst", "limit_timeconst"):
-            check_range(f"leg.{name}", getattr(self, name), 2.0 * self.physics_timestep, 1.0)
-        check_range("leg.contact_dampratio", self.contact_dampratio, 0.0, 10.0, low_open=True)
-        for name in ("contact_dmin", "contact_dmax"):
-            check_range(f"leg.{name}", getattr(self, name), 1e-4, 0.9999)
-        check_range("leg.contact_width", self.contact_width, 0.0, 1.0, low_open=True)
-        check_range("leg.gravity", self.gravity, 0.0, 100.0)
-        check_choice("leg.integrator", self.integrator, _INTEGRATORS)
-        for name in ("joint_damping", "joint_armature", "rig_damping"):
-            check_range(f"leg.{name}", getattr(self, name), 0.0, 1e6)
-        for name in ("hip_cylinder_a", "hip_cylinder_b", "knee_cylinder_a", "knee_cylinder_b",
-                     "cylinder_min_length", "cylinder_max_length"):
-            check_range(f"leg.{name}", getattr(self, name), 0.0, 2.0, low_open=True)
-        for name in ("hip_cylinder_phi0", "knee_cylinder_phi0", "hip_cylinder_mount",
-                     "knee_cylinder_mount"):
-            check_range(f"leg.{name}", getattr(self, name), -2.0 * math.pi, 2.0 * math.pi)
-        if self.cylinder_min_length >= self.cylinder_max_length:
-            raise ConfigError(f"leg.cylinder_min_length={self.cylinder_min_length} must be below "
-                              f"leg.cylinder_max_length={self.cylinder_max_length}")
-        for joint in ("hip", "knee"):
-            try:
-                self._geometry(joint)
-            except ValueError as err:
-                raise ConfigError(f"leg.{joint}_cylinder_a/b/phi0 with the stroke "
-                                  f"leg.cylinder_min_length..leg.cylinder_max_length: {err}") from err
-        # The initial stance must lie inside the joint ranges the strokes imply.
-        for name, joint in (("initial_hip_angle", "hip"), ("initial_knee_angle", "knee")):
-            lo, hi = kinematics.joint_range(self._geometry(joint))
-            check_range(f"leg.{name}", getattr(self, name), lo, hi)
-
-    def _geometry(self, joint: str) -> CylinderGeometry:
-        return CylinderGeometry(a=getattr(self, f"{joint}_cylinder_a"),
-                                b=getattr(self, f"{joint}_cylinder_b"),
-                                phi0=getattr(self, f"{joint}_cylinder_phi0"),
-                                l_min=self.cylinder_min_length, l_max=self.cylinder_max_length)
-
-    @property
-    def hip_cylinder(self) -> CylinderGeometry:
-        return self._geometry("hip")
-
-    @property
-    def knee_cylinder(self) -> CylinderGeometry:
-        return self._geometry("knee")
-
-    @property
-    def hip_range(self) -> tuple[float, float]:
-        """(q1_min, q1_max) [rad] from the hip cylinder's stroke."""
-        return kinematics.joint_range(self.hip_cylinder)
-
-    @property
-    def knee_range(self) -> tuple[float, float]:
-        """(q2_min, q2_max) [rad] from the knee cylinder's stroke."""
-        return kinematics.joint_range(self.knee_cylinder)
-
-    @property
-    def total_mass(self) -> float:
-        return self.rig_x_mass + self.rig_z_mass + self.hip_mass + self.thigh_mass + self.shank_mass
-
-    def stance_hip_height(self, q1: float | None = None, q2: float | None = None) -> float:
-        """Hip height [m] with the foot sphere resting on the ground at joint angles (q1, q2)."""
-        q1 = self.initial_hip_angle if q1 is None else q1
-        q2 = self.initial_knee_angle if q2 is None else q2
-        _, z = kinematics.forward_kinematics(q1, q2, l1=self.thigh_length, l2=self.shank_length)
-        return float(-z) + self.foot_radius
 
 
 @dataclass(frozen=True)
