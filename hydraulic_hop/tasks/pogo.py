@@ -25,34 +25,7 @@ from hydraulic_hop.config import PogoConfig
 from hydraulic_hop.physics import pogo_kernel
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.mjc import DataPointers
-
-# Drawing sizes only; the physics uses point masses along one axis.
-_ROD_RADIUS = 0.01
-_ACTUATOR_HALF_SIZE = 0.03
-
-
-def pogo_mjcf(cfg: PogoConfig) -> str:
-    """MJCF of the pogo stick: rod on a vertical slide joint, actuator sliding along the rod."""
-    return f"""
-<mujoco model="pogo_stick">
-  <option timestep="{cfg.physics_timestep}" gravity="0 0 {-cfg.gravity}" integrator="Euler"/>
-  <default><geom contype="0" conaffinity="0"/></default>
-  <worldbody>
-    <geom name="ground" type="plane" size="0.5 0.5 0.01" rgba="0.4 0.4 0.4 1"/>
-    <body name="rod">
-      <joint name="height" type="slide" axis="0 0 1"/>
-      <geom name="rod" type="capsule" fromto="0 0 0 0 0 {cfg.rod_length}" size="{_ROD_RADIUS}"
-            mass="{cfg.rod_mass}"/>
-      <body name="actuator" pos="0 0 {cfg.rod_length / 2}">
-        <joint name="actuator" type="slide" axis="0 0 1"/>
-        <geom name="actuator" type="box" size="{_ACTUATOR_HALF_SIZE} {_ACTUATOR_HALF_SIZE} 0.01"
-              mass="{cfg.actuator_mass}"/>
-      </body>
-    </body>
-  </worldbody>
-</mujoco>
-"""
-
+from hydraulic_hop.physics.pogo_model import pogo_mjcf
 
 def limit_actuator_acceleration(command: float, position: float, velocity: float, dt: float,
                                 cfg: PogoConfig) -> float:
