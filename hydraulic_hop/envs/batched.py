@@ -24,12 +24,12 @@ cost is TorchRL's env.step machinery.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import DMControlWrapper, EnvBase
+
+from hydraulic_hop.physics.divergence import warn_diverged
 
 
 if hasattr(TensorDict, "_new_unsafe"):
@@ -132,9 +132,7 @@ class BatchedEnv(EnvBase):
         terminated = engine.termination(running)
         diverged = engine.diverged & running if engine.diverged.any() else None
         if diverged is not None and diverged.any():
-            warnings.warn(f"{engine.system} physics diverged (non-finite state) in envs "
-                          f"{np.flatnonzero(diverged).tolist()}; ending their episodes",
-                          RuntimeWarning, stacklevel=2)
+            warn_diverged(engine.system, np.flatnonzero(diverged).tolist())
             terminated = terminated | diverged
         flags["terminated"], flags["truncated"] = terminated, truncated
         # fresh tensors every step (callers keep them), views of two new arrays

@@ -1,5 +1,7 @@
 """Detecting diverged MuJoCo physics, shared by the pogo and the leg."""
 
+import warnings
+
 import mujoco
 
 # MuJoCo resets a state whose position, velocity or acceleration is not finite and counts it
@@ -8,11 +10,14 @@ INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWA
                         mujoco.mjtWarning.mjWARN_BADQVEL)
 
 
-def instability_warnings(data: mujoco.MjData) -> int:
-    """How many times MuJoCo has reset this data for a non-finite state."""
-    return sum(int(data.warning[w].number) for w in INSTABILITY_WARNINGS)
-
-
-# The same, for the compiled kernels: indices into mjData.warning and its length.
+# For the compiled kernels (mjc.instability_count): indices into mjData.warning, its length.
 INSTABILITY_IDS = tuple(int(w) for w in INSTABILITY_WARNINGS)
 N_WARNINGS = int(mujoco.mjtWarning.mjNWARNING)
+
+
+def warn_diverged(system: str, envs: list[int] | None = None, stacklevel: int = 3) -> None:
+    """The warning every engine gives when a step diverged and its episode ends."""
+    where = "" if envs is None else f" in envs {envs}"
+    episodes = "the episode" if envs is None else "their episodes"
+    warnings.warn(f"{system} physics diverged (non-finite state){where}; ending {episodes}",
+                  RuntimeWarning, stacklevel=stacklevel)

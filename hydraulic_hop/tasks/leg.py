@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import collections
 import copy
-import warnings
 
 import numpy as np
 from dm_control.rl import control
@@ -24,7 +23,7 @@ from hydraulic_hop.config import LegTaskConfig, TaskConfig
 from hydraulic_hop.physics import hydraulics_kernel as hk
 from hydraulic_hop.physics import kinematics as kin
 from hydraulic_hop.physics import leg_kernel as K
-from hydraulic_hop.physics.divergence import INSTABILITY_IDS
+from hydraulic_hop.physics.divergence import INSTABILITY_IDS, warn_diverged
 from hydraulic_hop.physics.hydraulics import HydraulicCylinders
 from hydraulic_hop.physics.leg_model import _TOUCH_TOLERANCE as TOUCH_TOLERANCE
 from hydraulic_hop.physics.leg_model import LegPhysics, Obstacle
@@ -247,8 +246,7 @@ class LegJumpTask(base.Task):
 
     def get_termination(self, physics: HydraulicLegPhysics):
         if physics.diverged:
-            warnings.warn("leg physics diverged (non-finite state); ending the episode",
-                          RuntimeWarning, stacklevel=2)
+            warn_diverged("leg")
             return 0.0
         # DESIGN 2's end rules (leg_kernel.end_of_step; on the obstacle course a landing
         # before the end starts the next hop)

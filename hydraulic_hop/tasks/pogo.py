@@ -14,7 +14,6 @@ without writing that equation into the simulator (tests check it against an inde
 from __future__ import annotations
 
 import collections
-import warnings
 
 import numpy as np
 from dm_control.mujoco import engine
@@ -23,7 +22,7 @@ from dm_control.suite import base
 
 from hydraulic_hop.config import PogoConfig
 from hydraulic_hop.physics import pogo_kernel
-from hydraulic_hop.physics.divergence import INSTABILITY_IDS
+from hydraulic_hop.physics.divergence import INSTABILITY_IDS, warn_diverged
 from hydraulic_hop.physics.mjc import DataPointers
 from hydraulic_hop.physics.pogo_model import pogo_mjcf
 
@@ -147,8 +146,7 @@ class PogoJump(base.Task):
 
     def get_termination(self, physics: PogoPhysics):
         if physics.diverged:
-            warnings.warn("pogo physics diverged (non-finite state); ending the episode",
-                          RuntimeWarning, stacklevel=2)
+            warn_diverged("pogo")
             return 0.0
         if physics.landings >= self.jumps:
             return 0.0  # terminal: discount 0
