@@ -1,11 +1,19 @@
 """make_env: specs, transform stack, rewards against paper B's formulas, batching, bad input."""
 
+import copy
+import itertools
+
 import pytest
 import torch
+from torchrl.envs import (CatTensors, DoubleToFloat, ObservationNorm, RewardSum, StepCounter,
+                          TransformedEnv)
 from torchrl.envs.utils import check_env_specs
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import ConfigError
+from hydraulic_hop.config import ConfigError, load_task_config
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.envs.signals import TaskSignals
+from hydraulic_hop.tasks.decoder import QuinticActionDecoder
 
 TASKS = ["pogo_single", "pogo_stutter"]
 
@@ -111,3 +119,97 @@ def test_bad_config_values_name_themselves(overrides, name):
 def test_bad_num_envs():
     with pytest.raises(ValueError, match="num_envs=0"):
         make_env("pogo_single", num_envs=0)
+
+
+def _separate_transforms(cfg, **kwargs):
+    """The env with the stack TaskSignals replaces, one TorchRL transform per job: DoubleToFloat,
+    the reward transform, CatTensors, ObservationNorm (the reward's settings, the observation
+    keys and scales taken from make_env's own TaskSignals)."""
+    signals = next(t for t in make_env_from_config(cfg, **kwargs).transform
+                   if isinstance(t, TaskSignals))
+    base = make_env_from_config(cfg, **kwargs).base_env  # a fresh base env, seeded alike
+    env = TransformedEnv(base)
+    if cfg.system == "leg":
+        leg = cfg.leg
+        env.append_transform(QuinticActionDecoder(leg.action_low, leg.action_high,
+                                                  leg.decision_period))
+        float_keys = [k for k, spec in base.observation_spec.items()
+                      if spec.dtype == torch.float64]
+        env.append_transform(DoubleToFloat(in_keys=float_keys + ["reward"]))
+    else:
+        env.append_transform(DoubleToFloat())
+    env.append_transform(copy.deepcopy(signals.reward))
+    env.append_transform(CatTensors(signals.observation_keys, "observation", del_keys=False,
+                                    sort=False))
+    scale = signals.scale.clone()
+    env.append_transform(ObservationNorm(loc=torch.zeros_like(scale), scale=scale,
+                                         in_keys=["observation"], standard_normal=True))
+    env.append_transform(StepCounter())
+    env.append_transform(RewardSum())
+    return env
+
+
+_BITS = {torch.float32: torch.int32, torch.float64: torch.int64}
+
+
+# Short step limits, so that every rollout goes through resets too.
+_SHORT = {"pogo": {"max_steps": 100}, "leg": {"max_decisions": 12}}
+
+
+@pytest.mark.parametrize("task,overrides,engine,num_envs", [
+    ("pogo_single", {}, "batched", 1), ("pogo_single", {}, "batched", 2),
+    ("pogo_single", {}, "dm", 1),
+    ("pogo_stutter", {"reward": {"kind": "efficiency"}}, "batched", 2),
+    ("leg_jump", {"target": [0.5]}, "batched", 2), ("leg_distance", {}, "batched", 2),
+    ("leg_obstacles", {}, "batched", 2), ("leg_obstacles", {}, "dm", 1)])
+def test_fused_stack_matches_the_separate_transforms_bit_for_bit(task, overrides, engine,
+                                                                 num_envs):
+    system = "leg" if task.startswith("leg") else "pogo"
+    overrides = {**overrides, system: _SHORT[system]}
+    steps = 250 if system == "pogo" else 30
+    cfg = load_task_config(task, overrides)
+    kwargs = dict(num_envs=num_envs, seed=3, engine=engine)
+    fused, separate = make_env_from_config(cfg, **kwargs), _separate_transforms(cfg, **kwargs)
+    assert fused.input_spec == separate.input_spec
+    assert fused.output_spec == separate.output_spec
+    torch.manual_seed(0)
+    actions = torch.rand(steps, *fused.action_spec.shape) * 2 - 1
+    rollouts = []
+    for env in (fused, separate):
+        i = itertools.count()
+        rollouts.append(env.rollout(steps, lambda td: td.set("action", actions[next(i)]),
+                                    break_when_any_done=False))
+    a, b = rollouts
+    assert a["next", "done"].any()  # the reset path was taken too
+    assert set(a.keys(True, True)) == set(b.keys(True, True))
+    for key in a.keys(True, True):
+        x, y = a[key], b[key]
+        assert x.dtype == y.dtype and x.shape == y.shape, key
+        if x.dtype in _BITS:
+            x, y = x.view(_BITS[x.dtype]), y.view(_BITS[y.dtype])
+        assert torch.equal(x, y), key
+
+
+@pytest.mark.parametrize("batch", [(), (1,), (7,)])
+def test_decoder_coefficients_are_segment_from_states_bit_for_bit(batch):
+    from tensordict import TensorDict
+
+    from hydraulic_hop.physics.trajectory import segment_from_state
+
+    leg = load_task_config("leg_jump").leg
+    decoder = QuinticActionDecoder(leg.action_low, leg.action_high, leg.decision_period)
+    g = torch.Generator().manual_seed(0)
+    for _ in range(20):  # float32 reference state, as the env's tensordicts hold it
+        td = TensorDict({k: torch.randn(*batch, 2, generator=g) * 3
+                         for k in ("reference_position", "reference_velocity",
+                                   "reference_acceleration")}, batch_size=batch)
+        td["action"] = torch.rand(*batch, 4, generator=g) * 2.4 - 1.2  # some out of [-1, 1]
+        p_end, v_end = decoder.end_state(td["action"])
+        want = segment_from_state(*(td[k].double() for k in ("reference_position",
+                                                             "reference_velocity",
+                                                             "reference_acceleration")),
+                                  p_end, v_end, leg.decision_period).coeffs
+        want = want.transpose(-1, -2).reshape(*batch, 12)
+        got = decoder.coefficients(td)
+        assert got.dtype == torch.float64 and got.shape == want.shape
+        assert torch.equal(got.view(torch.int64), want.view(torch.int64))

@@ -11,19 +11,23 @@ drive ``env.base_env._env.physics`` directly, so ``engine="auto"`` keeps dm_cont
 
 Transform stack for the leg tasks (DESIGN 3, 5), in order:
   QuinticActionDecoder     the policy's [-1, 1]^4 action -> the quintic segment the env tracks
-  DoubleToFloat            float64 signals -> float32 (the decoder re-reads them in float64)
-  LegJumpReward            paper A's R1 (or R1*) + R2 + R3 [+ goal term], each in the tensordict
-  CatTensors               S = foot position, velocity, cylinder velocities [+ task context +
-                           reference position and velocity, unless task.leg.bare_state]
-  ObservationNorm          / the configured position and velocity scales
+  TaskSignals              (signals.py) in one pass:
+                           float64 signals -> float32 (the decoder re-reads them in float64);
+                           LegJumpReward: paper A's R1 (or R1*) + R2 + R3 [+ goal term], each in
+                           the tensordict;
+                           "observation" = S = foot position, velocity, cylinder velocities [+
+                           task context + reference position and velocity, unless
+                           task.leg.bare_state] / the configured position and velocity scales
   StepCounter, RewardSum
 Transform stack for the pogo tasks, in order:
-  DoubleToFloat            dm_control's float64 signals -> float32
-  <reward transform>       paper B's height or efficiency reward (task.reward.kind)
-  CatTensors               height, height velocity, actuator position, velocity -> "observation"
-  ObservationNorm          observation / task.observation_scale, so the networks see O(1) inputs
+  TaskSignals              dm_control's float64 signals -> float32; paper B's height or
+                           efficiency reward (task.reward.kind); "observation" = height, height
+                           velocity, actuator position, velocity / task.observation_scale, so the
+                           networks see O(1) inputs
   StepCounter, RewardSum   episode length and return, for logging
-The physical signals (height, power, cumulative_power, apex, ...) stay in the tensordict.
+TaskSignals gives what DoubleToFloat, the reward transform, CatTensors and ObservationNorm gave,
+bit for bit, at a fraction of their per-step cost. The physical signals (height, power,
+cumulative_power, apex, ...) stay in the tensordict.
 """
 
 from __future__ import annotations
@@ -31,10 +35,11 @@ from __future__ import annotations
 from typing import Any
 
 import torch
-from torchrl.envs import (CatTensors, DMControlWrapper, DoubleToFloat, EnvBase, ObservationNorm,
-                          RewardSum, SerialEnv, StepCounter, TransformedEnv)
+from torchrl.envs import (DMControlWrapper, EnvBase, RewardSum, SerialEnv, StepCounter,
+                          TransformedEnv)
 
 from hydraulic_hop.config import TaskConfig, load_task_config
+from hydraulic_hop.envs.signals import TaskSignals
 from hydraulic_hop.tasks.decoder import QuinticActionDecoder
 from hydraulic_hop.tasks.leg import make_leg_environment
 from hydraulic_hop.tasks.pogo import make_pogo_environment
@@ -53,39 +58,32 @@ def _base_env(cfg: TaskConfig, seed: int | None) -> EnvBase:
 
 
 def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
-    """Decoder, float32, paper A's reward, the policy's observation (DESIGN 3)."""
+    """Decoder, then float32, paper A's reward and the policy's observation (DESIGN 3)."""
     leg = cfg.leg
     env.append_transform(QuinticActionDecoder(leg.action_low, leg.action_high,
                                               leg.decision_period))
     float_keys = [k for k, spec in env.base_env.observation_spec.items()
                   if spec.dtype == torch.float64]
-    env.append_transform(DoubleToFloat(in_keys=float_keys + ["reward"]))
-    env.append_transform(LegJumpReward(leg.k1, leg.k2, leg.k3, leg.k1_star, leg.height_term,
-                                       leg.use_distance_term, target=cfg.target,
-                                       close_shaping=leg.close_shaping,
-                                       goal_weight=leg.goal_weight,
-                                       overshoot_penalty=leg.overshoot_penalty,
-                                       overshoot_margin=leg.overshoot_margin,
-                                       overshoot_reset=leg.overshoot_reset))
+    reward = LegJumpReward(leg.k1, leg.k2, leg.k3, leg.k1_star, leg.height_term,
+                           leg.use_distance_term, target=cfg.target,
+                           close_shaping=leg.close_shaping, goal_weight=leg.goal_weight,
+                           overshoot_penalty=leg.overshoot_penalty,
+                           overshoot_margin=leg.overshoot_margin,
+                           overshoot_reset=leg.overshoot_reset)
     keys = LEG_STATE_KEYS + ([] if leg.bare_state else LEG_EXTRA_KEYS)
     sizes = {k: env.observation_spec[k].shape[-1] for k in keys}
     unit = {"foot_position": leg.position_scale, "foot_velocity": leg.velocity_scale,
             "cylinder_velocity": leg.cylinder_velocity_scale, "context": leg.position_scale,
             "reference_position": leg.position_scale, "reference_velocity": leg.velocity_scale}
     scale = torch.cat([torch.full((sizes[k],), unit[k]) for k in keys])
-    env.append_transform(CatTensors(keys, "observation", del_keys=False, sort=False))
-    env.append_transform(ObservationNorm(loc=torch.zeros_like(scale), scale=scale,
-                                         in_keys=["observation"], standard_normal=True))
+    env.append_transform(TaskSignals(reward, keys, scale, in_keys=float_keys + ["reward"]))
 
 
 def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
-    env.append_transform(DoubleToFloat())
-    env.append_transform(pogo_reward_transform(cfg.reward))
-    env.append_transform(CatTensors(POGO_OBSERVATION_KEYS, "observation", del_keys=False,
-                                    sort=False))
+    """float32, paper B's reward and the policy's observation."""
     scale = torch.tensor(cfg.observation_scale, dtype=torch.float32)
-    env.append_transform(ObservationNorm(loc=torch.zeros_like(scale), scale=scale,
-                                         in_keys=["observation"], standard_normal=True))
+    env.append_transform(TaskSignals(pogo_reward_transform(cfg.reward), POGO_OBSERVATION_KEYS,
+                                     scale))
 
 
 def _batched_env(cfg: TaskConfig, num_envs: int, seed: int | None) -> EnvBase:

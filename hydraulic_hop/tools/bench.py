@@ -1,10 +1,12 @@
 """Throughput benchmark: ``python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256]
-[memory_frames=500000] [race=false]``.
+[memory_frames=500000] [race=false] [out=PATH] [compare=REV [repeats=3]]``.
 
 Prints, for the pogo and the leg, the rates that bound training speed and their ratios:
   raw       mj_step of the same MuJoCo model, nothing else (the physics limit), substeps/s
   dm        the dm_control environment (our Physics/Task, forces every substep), substeps/s
   torchrl   the TorchRL env with its transform stack (what training steps), substeps/s
+  stack     what the transform stack adds to a control step at N=1 on the batched engine, in
+            microseconds and as a ratio to the step without it (``transform_stack_n1``)
 then the batched engine (batched.py; at N=1 its Python-float path, the fastest N=1 env):
 control steps/s and substeps/s at several N, as ratios to
 raw mj_step at equal substeps and to TorchRL's DMControlWrapper at N=1 (both without the
@@ -13,38 +15,43 @@ configured network sizes (lean vs full replay buffer, TorchRL's loss vs the same
 torch); the peak RSS of a training process with a 500k-transition buffer; and, with
 ``race=true`` (the ``bench`` extra), the wall time to a fixed return vs Stable-Baselines3
 (bench_training.py). Ratios are measured in one run on one machine; quote them, not the absolute
-rates, from shared machines. A JSON of the figures goes to outputs/bench/<date-time>.json.
+rates, from shared machines. A JSON of the figures goes to ``out`` (default
+outputs/bench/<date-time>.json).
+
+``compare=REV`` (any git revision: HEAD, HEAD~1, a branch, a commit) makes every speed claim a
+side-by-side measurement: REV is checked out into a temporary git worktree (removed afterwards),
+and the benchmark of this tree (uncommitted changes included) and REV's run in fresh
+interpreters, alternately, ``repeats`` times each (default 3), with the other arguments given;
+the table lists every figure both report: this tree's median, REV's median and their ratio
+(this tree / REV), then the figures only one of them has. The JSON (``out``, default
+outputs/bench/compare_<date-time>.json) holds the medians and every run.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
-from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import torch
-from torchrl.envs import DMControlWrapper
+from torchrl.envs import DMControlWrapper, TransformedEnv
 
-from hydraulic_hop.learn.agent import TD3Agent
+from hydraulic_hop.learn.agent import FusedTD3Update, TD3Agent
 from hydraulic_hop.config import AlgoConfig, load_task_config
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.tasks.leg import make_leg_environment
 from hydraulic_hop.tasks.pogo import make_pogo_environment
-
-
-def _rate(fn, seconds: float) -> float:
-    """Calls of ``fn`` per second, timed for about ``seconds`` after one warm-up call."""
-    fn()
-    calls, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        fn()
-        calls += 1
-    return calls / (time.perf_counter() - start)
+from hydraulic_hop.tools import bench_training
+from hydraulic_hop.tools.timing import interleaved_rates, rate
 
 
 def raw_mj_step_rate(physics, seconds: float) -> float:
@@ -57,7 +64,7 @@ def raw_mj_step_rate(physics, seconds: float) -> float:
         if not np.isfinite(data.qpos).all():
             mujoco.mj_resetData(model, data)
 
-    return batch * _rate(hundred_steps, seconds)
+    return batch * rate(hundred_steps, seconds)
 
 
 def dm_env_rate(env, seconds: float, substeps: int, action) -> float:
@@ -67,7 +74,7 @@ def dm_env_rate(env, seconds: float, substeps: int, action) -> float:
         if env.step(action).last():
             env.reset()
 
-    return substeps * _rate(step, seconds)
+    return substeps * rate(step, seconds)
 
 
 def torchrl_env_rate(env, seconds: float, substeps: int) -> float:
@@ -81,13 +88,14 @@ def torchrl_env_rate(env, seconds: float, substeps: int) -> float:
         out = env.step(td)
         state["td"] = env.reset() if out["next", "done"].any() else out["next"]
 
-    return substeps * _rate(step, seconds)
+    return substeps * rate(step, seconds)
 
 
 def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
     """TD3 steps per second (sample + update) at ``cfg``'s sizes, with the buffer holding every
-    signal of the env or only ``train.REPLAY_KEYS`` (what training does); the update alone on
-    both paths (agent.py: fused, torchrl) and written in plain torch with separate critics."""
+    signal of the env or only ``train.REPLAY_KEYS`` (what training does); the update alone as
+    the agent runs it (agent.py's fused losses), with TorchRL's TD3Loss losses in their place
+    and written in plain torch with separate critics."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
     from hydraulic_hop.learn.train import REPLAY_KEYS
@@ -101,18 +109,32 @@ def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
         buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(stored.numel()),
                                         batch_size=cfg.batch_size)
         buffer.extend(stored)
-        rates[f"sample_and_update_{name}_per_s"] = _rate(lambda: agent.update(buffer.sample()),
-                                                         seconds)
-        rates[f"sample_{name}_per_s"] = _rate(buffer.sample, seconds / 4)
+        rates[f"sample_and_update_{name}_per_s"] = rate(lambda: agent.update(buffer.sample()),
+                                                        seconds)
+        rates[f"sample_{name}_per_s"] = rate(buffer.sample, seconds / 4)
     batch = buffer.sample()
-    rates["update_only_per_s"] = _rate(lambda: agent.update(batch), seconds)
-    other = "torchrl" if cfg.update == "fused" else "fused"
-    other_agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1],
-                           replace(cfg, update=other))
-    rates[f"update_only_{other}_per_s"] = _rate(lambda: other_agent.update(batch), seconds)
-    rates[f"update_only_{cfg.update}_per_s"] = rates["update_only_per_s"]
-    rates["plain_torch_update_per_s"] = _rate(_plain_td3_step(cfg, batch), seconds)
+    rates["update_only_per_s"] = rate(lambda: agent.update(batch), seconds)
+    rates["update_only_fused_per_s"] = rates["update_only_per_s"]
+    reference = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
+    reference.losses = _TD3LossLosses(reference.loss, cfg.gamma)
+    rates["update_only_torchrl_per_s"] = rate(lambda: reference.update(batch), seconds)
+    rates["plain_torch_update_per_s"] = rate(_plain_td3_step(cfg, batch), seconds)
     return rates
+
+
+class _TD3LossLosses(FusedTD3Update):
+    """TorchRL's TD3Loss.value_loss / actor_loss in place of the agent's fused losses (as
+    tests/test_agent.py's reference): what the fused update's speed is measured against."""
+
+    def critic_loss(self, batch):
+        return self.loss.value_loss(batch)[0]
+
+    def actor_loss(self, batch):
+        loss = self.loss
+        actor_loss, _ = loss.actor_loss(batch)
+        with loss.actor_network_params.to_module(loss.actor_network):
+            preactivation = loss.actor_network.module[0](batch["observation"])  # before the tanh
+        return actor_loss, preactivation
 
 
 def _plain_td3_step(cfg: AlgoConfig, batch):
@@ -169,8 +191,6 @@ def peak_rss_of_a_training_run(frames: int = 500_000, task: str = "pogo_single")
     Rerun logger), fills the buffer to ``frames`` with copies of a real rollout (memory does
     not depend on the values; collecting 500k real frames would take an hour), runs updates and
     reports ru_maxrss. The buffer is the only thing in a run that grows with its length."""
-    import subprocess
-
     code = f"""
 import resource, tempfile, torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
@@ -204,8 +224,8 @@ print(len(buffer), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 BATCH_SIZES = (1, 4, 16, 64, 256)
 
 
-def env_step_rate(env, seconds: float, action: torch.Tensor) -> float:
-    """Control steps per second of a TorchRL env (any batch size) under a fixed ``action``;
+def _stepper(env, action: torch.Tensor):
+    """One control step of a TorchRL env (any batch size) under a fixed ``action`` per call;
     finished envs are reset through the "_reset" mask, as a collector does."""
     state = {"td": env.reset()}
 
@@ -219,7 +239,42 @@ def env_step_rate(env, seconds: float, action: torch.Tensor) -> float:
             nxt = env.reset(nxt)
         state["td"] = nxt
 
-    return _rate(step, seconds)
+    return step
+
+
+def env_step_rate(env, seconds: float, action: torch.Tensor) -> float:
+    """Control steps per second of a TorchRL env under a fixed ``action`` (``_stepper``)."""
+    return rate(_stepper(env, action), seconds)
+
+
+def transform_stack_cost(name: str, task_cfg, seconds: float) -> dict:
+    """What the transform stack adds to a control step at N = 1 (batched engine), in us.
+
+    Three copies of the env, stepped in turns (``interleaved_rates``, ``seconds`` each): the
+    full env, its base env alone and the base env in a TransformedEnv with no transforms.
+    ``stack_us`` = full - base is the stack's whole cost, ``stack_over_env_step`` its ratio to
+    the base env's step; ``wrapper_us`` = empty TransformedEnv - base is the part that is
+    TorchRL's per-step machinery (inverse pass's copy, done-key completion, ...) whatever the
+    transforms, ``transforms_us`` = full - empty TransformedEnv the part that is the transforms'.
+    The microseconds do not depend on the engine under the stack; the ratio does.
+    """
+    def make():
+        env = make_env_from_config(task_cfg, num_envs=1, seed=0, engine="batched")
+        if name == "pogo":  # as batched_rates: the pogo hops on and on
+            env.base_env.engine.jumps = 100
+        return env
+
+    env, base, wrapped = make(), make().base_env, TransformedEnv(make().base_env)
+    action = _leg_hold_policy_action(env) if name == "leg" else torch.zeros(env.action_spec.shape)
+    rates = interleaved_rates({"full": _stepper(env, action),
+                               "base": _stepper(base, _hold_action(name, base)),
+                               "wrapped": _stepper(wrapped, _hold_action(name, wrapped.base_env))},
+                              3 * seconds)
+    us = {k: 1e6 / r for k, r in rates.items()}
+    return {"env_step_us": us["base"], "full_step_us": us["full"],
+            "stack_us": us["full"] - us["base"],
+            "stack_over_env_step": (us["full"] - us["base"]) / us["base"],
+            "wrapper_us": us["wrapped"] - us["base"], "transforms_us": us["full"] - us["wrapped"]}
 
 
 def _hold_action(name: str, env) -> torch.Tensor:
@@ -279,11 +334,12 @@ def batched_rates(name: str, task_cfg, substeps: int, raw: float, seconds: float
 
 
 def _leg_hold_policy_action(env) -> torch.Tensor:
-    """Normalized decoder action whose end point is the settled foot position at rest."""
+    """Normalized decoder action whose end point is, at rest, the reference position a reset
+    settles the foot at (the hold segment's)."""
     leg = env.task_config.leg
-    foot = torch.as_tensor(env.base_env.engine._settled_reference)
+    foot = env.reset()["reference_position"].reshape(-1, 2)[0]
     low, high = torch.tensor(leg.action_low), torch.tensor(leg.action_high)
-    end = torch.cat([foot.float(), torch.zeros(2)])
+    end = torch.cat([foot, torch.zeros(2)])
     a = (2 * (end - low) / (high - low) - 1).clamp(-1, 1)
     return a.expand(*env.batch_size, 4).clone()
 
@@ -338,7 +394,8 @@ def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES, memory_frames: int = 500_
         figures[name] = {"substeps_per_control_step": substeps, "raw_mj_step_per_s": raw,
                          "dm_control_substeps_per_s": dm, "torchrl_substeps_per_s": trl,
                          "dm_over_raw": dm / raw, "torchrl_over_raw": trl / raw,
-                         "torchrl_control_steps_per_s": trl / substeps}
+                         "torchrl_control_steps_per_s": trl / substeps,
+                         "transform_stack_n1": transform_stack_cost(name, task_cfg, seconds)}
         if batch_sizes:
             b = figures[name]["batched"] = batched_rates(name, task_cfg, substeps, raw, seconds,
                                                          batch_sizes)
@@ -351,20 +408,24 @@ def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES, memory_frames: int = 500_
         figures["peak_rss_mb"] = {"frames": memory_frames,
                                   "mb": peak_rss_of_a_training_run(memory_frames)}
     if race:
-        from hydraulic_hop.tools.bench_training import training_race
-
-        figures["training_race"] = training_race()
+        figures["training_race"] = bench_training.training_race()
     return figures
 
 
 def _print(figures: dict) -> None:
     print(f"{'system':<6} {'raw mj_step/s':>14} {'dm_control':>12} {'TorchRL env':>12} "
-          f"{'dm/raw':>7} {'TorchRL/raw':>12} {'control steps/s':>16}")
+          f"{'dm/raw':>7} {'TorchRL/raw':>12} {'control steps/s':>16} {'stack us':>9} "
+          f"{'stack/step':>11}")
     for name in ("pogo", "leg"):
-        f = figures[name]
+        f, stack = figures[name], figures[name]["transform_stack_n1"]
         print(f"{name:<6} {f['raw_mj_step_per_s']:>14.0f} {f['dm_control_substeps_per_s']:>12.0f} "
               f"{f['torchrl_substeps_per_s']:>12.0f} {f['dm_over_raw']:>7.3f} "
-              f"{f['torchrl_over_raw']:>12.3f} {f['torchrl_control_steps_per_s']:>16.1f}")
+              f"{f['torchrl_over_raw']:>12.3f} {f['torchrl_control_steps_per_s']:>16.1f} "
+              f"{stack['stack_us']:>9.1f} {stack['stack_over_env_step']:>11.3f}")
+    print("stack us, stack/step: what the transform stack adds to a control step at N=1 (batched "
+          "engine), and its ratio to the step without it; of it, TorchRL's TransformedEnv "
+          "itself: " + ", ".join(f"{name} {figures[name]['transform_stack_n1']['wrapper_us']:.1f} "
+                                 "us" for name in ("pogo", "leg")))
     t = figures["td3"]
     print(f"TD3 steps/s (hidden {figures['td3_hidden_sizes']}, batch {AlgoConfig().batch_size}): "
           f"sample+update {t['sample_and_update_replay_keys_per_s']:.0f} (buffer of every "
@@ -378,42 +439,152 @@ def _print(figures: dict) -> None:
               f"{m['mb']:.0f} MB")
     _print_batched(figures)
     if "training_race" in figures:
-        from hydraulic_hop.tools.bench_training import _print as print_race
-
-        print_race(figures["training_race"])
+        bench_training._print(figures["training_race"])
 
 
-def main(argv: list[str]) -> None:
-    seconds, sizes, memory_frames, race = 2.0, BATCH_SIZES, 500_000, False
-    usage = ("usage: python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256] "
-             "[memory_frames=500000] [race=false]")
+# -- compare=REV: the same figures for another revision, side by side ---------------------------
+def numeric_figures(figures: dict, prefix: str = "") -> dict[str, float]:
+    """Every finite number in ``figures`` by its dotted path, e.g.
+    "pogo.batched.per_num_envs.16.over_raw" (lists, strings and booleans are left out)."""
+    out = {}
+    for key, value in figures.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(numeric_figures(value, path + "."))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) \
+                and math.isfinite(value):
+            out[path] = float(value)
+    return out
+
+
+def median_figures(runs: list[dict]) -> dict[str, float]:
+    """The median over ``runs`` of each figure found in any of them."""
+    flat = [numeric_figures(r) for r in runs]
+    keys = dict.fromkeys(k for f in flat for k in f)  # first-seen order
+    return {k: statistics.median(f[k] for f in flat if k in f) for k in keys}
+
+
+def _run_bench(root: Path, args: list[str], out: Path | None) -> dict:
+    """One ``python -m hydraulic_hop.bench`` of the tree at ``root``, in a fresh interpreter
+    that imports that tree's package (PYTHONPATH and the working directory; the installed
+    package is an editable one of the main checkout). ``out`` None: the revision may predate
+    ``out=``, its figures are the newest JSON it wrote to its outputs/bench/."""
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    found = subprocess.run([sys.executable, "-c",
+                            "import hydraulic_hop; print(hydraulic_hop.__file__)"],
+                           cwd=root, env=env, capture_output=True, text=True, check=True)
+    if not Path(found.stdout.strip()).is_relative_to(root):
+        raise RuntimeError(f"{root} imports hydraulic_hop from {found.stdout.strip()}")
+    cmd = [sys.executable, "-m", "hydraulic_hop.bench", *args, *([f"out={out}"] if out else [])]
+    done = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True)
+    if done.returncode:
+        raise RuntimeError(f"{' '.join(cmd)} in {root} failed:\n{done.stdout[-2000:]}"
+                           f"{done.stderr[-4000:]}")
+    if out is None:
+        out = max((root / "outputs" / "bench").glob("*.json"), key=lambda p: p.stat().st_mtime)
+    figures = json.loads(out.read_text())
+    out.unlink()  # the next run's JSON is then the only one
+    return figures
+
+
+def compare(rev: str, args: list[str], repeats: int = 3) -> dict:
+    """This tree's figures (uncommitted changes included) and ``rev``'s, each the median of
+    ``repeats`` runs, the two trees run alternately (REV first) so that a drifting machine load
+    falls on both. ``rev`` is checked out into a temporary git worktree, removed afterwards."""
+    this_root = Path(__file__).resolve().parents[2]
+    commit = subprocess.run(["git", "rev-parse", "--verify", f"{rev}^{{commit}}"], cwd=this_root,
+                            capture_output=True, text=True, check=True).stdout.strip()
+    runs: dict[str, list[dict]] = {"this_tree": [], "rev_tree": []}
+    with tempfile.TemporaryDirectory(prefix="bench_compare_") as tmp:
+        rev_root = Path(tmp) / "tree"
+        subprocess.run(["git", "worktree", "add", "--detach", str(rev_root), commit],
+                       cwd=this_root, capture_output=True, text=True, check=True)
+        try:
+            for i in range(repeats):
+                for side, root, out in (("rev_tree", rev_root, None),
+                                        ("this_tree", this_root, Path(tmp) / "this.json")):
+                    start = time.perf_counter()
+                    runs[side].append(_run_bench(root, args, out))
+                    print(f"run {i + 1}/{repeats} of {rev if side == 'rev_tree' else 'this tree'}"
+                          f": {time.perf_counter() - start:.0f} s", flush=True)
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(rev_root)],
+                           cwd=this_root, capture_output=True, text=True)
+    return {"rev": rev, "rev_commit": commit, "repeats": repeats, "args": args,
+            "this_tree": median_figures(runs["this_tree"]),
+            "rev_tree": median_figures(runs["rev_tree"]), "runs": runs}
+
+
+def _figure(value: float) -> str:
+    return f"{value:.0f}" if abs(value) >= 1000 else f"{value:.4g}"
+
+
+def _print_compare(result: dict) -> None:
+    this, other, rev = result["this_tree"], result["rev_tree"], result["rev"]
+    print(f"\nthis tree vs {rev} ({result['rev_commit'][:10]}): the median of "
+          f"{result['repeats']} runs each, run alternately; ratio = this tree / {rev}")
+    common = [k for k in this if k in other]
+    width = max(map(len, common), default=6)
+    print(f"{'figure':<{width}} {'this tree':>12} {rev[:12]:>12} {'ratio':>7}")
+    for k in common:
+        ratio = f"{this[k] / other[k]:.3f}" if other[k] else "-"
+        print(f"{k:<{width}} {_figure(this[k]):>12} {_figure(other[k]):>12} {ratio:>7}")
+    for side, mine, theirs in (("this tree", this, other), (rev, other, this)):
+        only = [k for k in mine if k not in theirs]
+        if only:
+            print(f"only in {side} (not compared): {', '.join(only)}")
+
+
+_USAGE = ("usage: python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,64,256] "
+          "[memory_frames=500000] [race=false] [out=PATH] [compare=REV [repeats=3]]")
+
+
+def _parse(argv: list[str]) -> dict:
+    args = {"seconds": 2.0, "num_envs": BATCH_SIZES, "memory_frames": 500_000, "race": False,
+            "out": None, "compare": None, "repeats": None}
     for arg in argv:
         key, _, value = arg.partition("=")
-        if key not in ("seconds", "num_envs", "memory_frames", "race") or not value:
-            raise SystemExit(f"unknown argument {arg!r}; {usage}")
+        if key not in args or not value:
+            raise SystemExit(f"unknown argument {arg!r}; {_USAGE}")
         if key == "race":
             if value not in ("true", "false"):
                 raise SystemExit(f"race={value!r} must be true or false")
-            race = value == "true"
-            continue
-        if key == "memory_frames":
-            if not value.isdigit():
-                raise SystemExit(f"memory_frames={value!r} must be a whole number (0: skip)")
-            memory_frames = int(value)
-            continue
-        if key == "num_envs":
+            args[key] = value == "true"
+        elif key in ("memory_frames", "repeats"):
+            if not value.isdigit() or (key == "repeats" and int(value) < 1):
+                raise SystemExit(f"{key}={value!r} must be a whole number"
+                                 + (" (0: skip)" if key == "memory_frames" else " >= 1"))
+            args[key] = int(value)
+        elif key == "num_envs":
             sizes = tuple(int(v) for v in value.split(","))
             if min(sizes) < 1:
                 raise SystemExit(f"num_envs={value!r} must be positive integers")
-            continue
-        seconds = float(value)
-        if not seconds > 0:
-            raise SystemExit(f"seconds={value!r} must be > 0")
-    figures = run(seconds, sizes, memory_frames, race)
-    _print(figures)
-    out = Path("outputs") / "bench" / f"{datetime.now():%Y-%m-%d_%H-%M-%S}.json"
+            args[key] = sizes
+        elif key == "seconds":
+            args[key] = float(value)
+            if not args[key] > 0:
+                raise SystemExit(f"seconds={value!r} must be > 0")
+        else:
+            args[key] = value
+    if args["repeats"] is not None and args["compare"] is None:
+        raise SystemExit(f"repeats= goes with compare=REV; {_USAGE}")
+    return args
+
+
+def main(argv: list[str]) -> None:
+    args = _parse(argv)
+    stamp = f"{datetime.now():%Y-%m-%d_%H-%M-%S}"
+    if args["compare"]:
+        bench_args = [a for a in argv if a.partition("=")[0] not in ("compare", "repeats", "out")]
+        result = compare(args["compare"], bench_args, args["repeats"] or 3)
+        _print_compare(result)
+        out = Path(args["out"] or Path("outputs") / "bench" / f"compare_{stamp}.json")
+    else:
+        result = run(args["seconds"], args["num_envs"], args["memory_frames"], args["race"])
+        _print(result)
+        out = Path(args["out"] or Path("outputs") / "bench" / f"{stamp}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(figures, indent=2))
+    out.write_text(json.dumps(result, indent=2))
     print(f"figures written to {out}")
 
 

@@ -60,8 +60,8 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from hydraulic_hop.tools.bench import _rate
 from hydraulic_hop.config import CONF_DIR, AlgoConfig, ConfigError, TrainConfig, load_task_config
+from hydraulic_hop.tools.timing import rate
 
 EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.learn.train
 
@@ -280,7 +280,7 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
         nxt = env.step(td)["next"]
         state["td"] = env.reset() if nxt["done"].any() else nxt
 
-    out["torchrl_env_step_ms"] = 1e3 / _rate(torchrl_step, seconds)
+    out["torchrl_env_step_ms"] = 1e3 / rate(torchrl_step, seconds)
     gym_env = HydraulicHopEnv(task, seed=0)
     gym_env.reset()
     zero = np.zeros(gym_env.action_space.shape, np.float32)
@@ -289,7 +289,7 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
         if any(gym_env.step(zero)[2:4]):
             gym_env.reset()
 
-    out["gym_adapter_step_ms"] = 1e3 / _rate(gym_step, seconds)
+    out["gym_adapter_step_ms"] = 1e3 / rate(gym_step, seconds)
 
     agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], algo)
     with torch.no_grad():
@@ -297,14 +297,14 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()),
                                     batch_size=algo.batch_size)
     buffer.extend(data.reshape(-1))
-    out["project_update_ms"] = 1e3 / _rate(lambda: agent.update(buffer.sample()), seconds)
+    out["project_update_ms"] = 1e3 / rate(lambda: agent.update(buffer.sample()), seconds)
 
     small = replace(algo, init_random_frames=1, frames_per_batch=4 * algo.batch_size,
                     updates_per_batch=0)
     model = _sb3_model(gym_env, small, seed=0, max_frames=4 * algo.batch_size)
     model.learn(4 * algo.batch_size)  # fills the buffer, no updates
-    out["sb3_update_ms"] = 1e3 / _rate(lambda: model.train(gradient_steps=1,
-                                                           batch_size=algo.batch_size), seconds)
+    out["sb3_update_ms"] = 1e3 / rate(lambda: model.train(gradient_steps=1,
+                                                          batch_size=algo.batch_size), seconds)
     env.close()
     gym_env.close()
     return out
