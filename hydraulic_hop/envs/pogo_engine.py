@@ -40,6 +40,7 @@ class PogoEngine:
         self.params = K.parameters(cfg)
         self.state = np.zeros((num_envs, K.STATE_SIZE))
         self._all = np.ones(num_envs, dtype=np.bool_)
+        self._columns: dict[tuple, np.ndarray] = {}  # observation_array's columns per key list
         self.reset(None)
 
     @property
@@ -73,9 +74,12 @@ class PogoEngine:
 
     def observation_array(self, keys: list) -> np.ndarray:
         """``observation()``'s entries side by side in ``keys``' order, (N, len(keys))."""
+        columns = self._columns.get(tuple(keys))
+        if columns is None:
+            columns = self._columns[tuple(keys)] = np.array(
+                [self._OBS_KEYS.index(k) for k in keys], dtype=np.int64)
         out = np.empty((self.num_envs, len(keys)))
-        K.observe(self.pointers.table, self.state, out, np.array(
-            [self._OBS_KEYS.index(k) for k in keys], dtype=np.int64))
+        K.observe(self.pointers.table, self.state, out, columns)
         return out
 
     def observation(self) -> dict:

@@ -7,7 +7,7 @@ Prints, for the pogo and the leg, the rates that bound training speed and their 
   torchrl   the TorchRL env with its transform stack (what training steps), substeps/s
   stack     what the transform stack adds to a control step at N=1 on the batched engine, in
             microseconds and as a ratio to the step without it (``transform_stack_n1``)
-then the batched engine (batched.py; at N=1 its Python-float path, the fastest N=1 env):
+then the batched engine (envs/batched.py on the compiled kernels, the fastest env at any N):
 control steps/s and substeps/s at several N, as ratios to
 raw mj_step at equal substeps and to TorchRL's DMControlWrapper at N=1 (both without the
 transform stack, plus the full stack at N=1 and at the best N); TD3 steps per second at the
@@ -324,8 +324,8 @@ def batched_rates(name: str, task_cfg, substeps: int, raw: float, seconds: float
         full[str(n)] = env_step_rate(env, seconds, action) * n * substeps
     n1 = per_n.get("1")
     return {"dm_wrapper_substeps_per_s": dm_rate, "per_num_envs": per_n, "best_num_envs": int(best),
-            # N = 1 is the engines' Python-float path (batched_pogo/_leg ``_step_one``)
-            "n1_path": "batched engine, Python-float path (engine='batched', num_envs=1)",
+            # N = 1 is the batched engine's kernels for one simulation
+            "n1_path": "batched engine, compiled kernels (engine='batched', num_envs=1)",
             "n1_substeps_per_s": n1["substeps_per_s"] if n1 else None,
             "full_stack_substeps_per_s": full,
             "n1_over_dm_wrapper": per_n[str(sizes[0])]["over_dm_wrapper_n1"] if sizes[0] == 1
