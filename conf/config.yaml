@@ -16,10 +16,12 @@ env:
   engine: batched  # or dm: the dm_control reference (same numbers, slower)
 
 hydra:
+  # ${run_id:} is random per launch (config.run_id): runs started in the same second, or two
+  # sweeps, never share a directory
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}_${run_id:}
   sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}_${run_id:}
     subdir: ${hydra.job.num}_${task.name}_seed${seed}
   job:
     chdir: false

@@ -8,6 +8,8 @@ dataclasses with ``OmegaConf.to_object``; a bad value fails with a ``ConfigError
 from __future__ import annotations
 
 import math
+import os
+import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
@@ -656,12 +658,26 @@ class TrainConfig:
                               "CUDA device(s) are available")
 
 
+RUN_ID_VARIABLE = "HYDRAULIC_HOP_RUN_ID"
+
+
+def run_id() -> str:
+    """A random id of this launch, shared with the processes it starts (a joblib sweep's
+    workers inherit it through the environment): conf/config.yaml puts it in every run and
+    sweep directory, so two runs started in the same second never share one."""
+    if RUN_ID_VARIABLE not in os.environ:
+        os.environ[RUN_ID_VARIABLE] = secrets.token_hex(3)
+    return os.environ[RUN_ID_VARIABLE]
+
+
 def register_configs() -> None:
-    """Make the schemas known to Hydra (conf/config.yaml lists ``train_schema`` first)."""
+    """Make the schemas known to Hydra (conf/config.yaml lists ``train_schema`` first) and the
+    ``${run_id:}`` resolver its directories use."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
+    OmegaConf.register_new_resolver("run_id", run_id, replace=True)
 
 
 def load_task_config(task: str, overrides: dict[str, Any] | None = None) -> TaskConfig:

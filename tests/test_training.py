@@ -234,3 +234,23 @@ def test_csv_logger_writes_torchrl_scalars(tmp_path, train_pogo):
     assert len(rows) == 3  # evaluations at 0, 100 and 200 frames
     assert float(rows[-1].split(",")[-1]) == pytest.approx(summary["last_eval_return"])
     assert (tmp_path / "pogo_single.rrd").is_file()  # the episode still goes to the recording
+
+
+def test_runs_started_together_never_share_a_directory(tmp_path):
+    """Two runs launched in the same second (the usual way to start seeds by hand): each gets
+    its own directory (conf/config.yaml's ${run_id:}) with its own metrics and checkpoint."""
+    env = {k: v for k, v in os.environ.items() if k != "HYDRAULIC_HOP_RUN_ID"}
+    env["HYDRA_FULL_ERROR"] = "0"
+    procs = [subprocess.Popen([sys.executable, "-m", "hydraulic_hop.train", "task=leg_jump",
+                               "algo=scripted", "progress=false", f"seed={seed}"],
+                              cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True) for seed in (1, 2)]
+    for proc in procs:
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+    runs = sorted(p.parent for p in tmp_path.glob("outputs/*/*/metrics.json"))
+    assert len(runs) == 2, runs
+    seeds = {next(line for line in (run / ".hydra" / "overrides.yaml").read_text().splitlines()
+                  if "seed=" in line).split("=")[1] for run in runs}
+    assert seeds == {"1", "2"}
+    assert all((run / "leg_jump.rrd").exists() for run in runs)

@@ -45,7 +45,7 @@ import numpy as np
 import torch
 from torchrl.envs import DMControlWrapper, TransformedEnv
 
-from hydraulic_hop.learn.agent import FusedTD3Update, TD3Agent
+from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.config import AlgoConfig, load_task_config
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.tasks.leg import make_leg_environment
@@ -94,8 +94,9 @@ def torchrl_env_rate(env, seconds: float, substeps: int) -> float:
 def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
     """TD3 steps per second (sample + update) at ``cfg``'s sizes, with the buffer holding every
     signal of the env or only ``train.REPLAY_KEYS`` (what training does); the update alone as
-    the agent runs it (agent.py's fused losses), with TorchRL's TD3Loss losses in their place
-    and written in plain torch with separate critics."""
+    the agent runs it (agent.py's fused losses) and written in plain torch with separate
+    critics (the floor). TorchRL's TD3Loss, the reference the fused losses are tested against,
+    lives in tests/test_agent.py only."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
     from hydraulic_hop.learn.train import REPLAY_KEYS
@@ -114,27 +115,8 @@ def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
         rates[f"sample_{name}_per_s"] = rate(buffer.sample, seconds / 4)
     batch = buffer.sample()
     rates["update_only_per_s"] = rate(lambda: agent.update(batch), seconds)
-    rates["update_only_fused_per_s"] = rates["update_only_per_s"]
-    reference = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
-    reference.losses = _TD3LossLosses(reference.loss, cfg.gamma)
-    rates["update_only_torchrl_per_s"] = rate(lambda: reference.update(batch), seconds)
     rates["plain_torch_update_per_s"] = rate(_plain_td3_step(cfg, batch), seconds)
     return rates
-
-
-class _TD3LossLosses(FusedTD3Update):
-    """TorchRL's TD3Loss.value_loss / actor_loss in place of the agent's fused losses (as
-    tests/test_agent.py's reference): what the fused update's speed is measured against."""
-
-    def critic_loss(self, batch):
-        return self.loss.value_loss(batch)[0]
-
-    def actor_loss(self, batch):
-        loss = self.loss
-        actor_loss, _ = loss.actor_loss(batch)
-        with loss.actor_network_params.to_module(loss.actor_network):
-            preactivation = loss.actor_network.module[0](batch["observation"])  # before the tanh
-        return actor_loss, preactivation
 
 
 def _plain_td3_step(cfg: AlgoConfig, batch):
@@ -429,10 +411,9 @@ def _print(figures: dict) -> None:
     t = figures["td3"]
     print(f"TD3 steps/s (hidden {figures['td3_hidden_sizes']}, batch {AlgoConfig().batch_size}): "
           f"sample+update {t['sample_and_update_replay_keys_per_s']:.0f} (buffer of every "
-          f"signal: {t['sample_and_update_all_keys_per_s']:.0f}); update alone: fused "
-          f"{t['update_only_fused_per_s']:.0f}, TD3Loss {t['update_only_torchrl_per_s']:.0f} "
-          f"(fused/TD3Loss {t['update_only_fused_per_s'] / t['update_only_torchrl_per_s']:.2f}), "
-          f"plain torch with separate critics {t['plain_torch_update_per_s']:.0f}")
+          f"signal: {t['sample_and_update_all_keys_per_s']:.0f}); update alone "
+          f"{t['update_only_per_s']:.0f}, plain torch with separate critics "
+          f"{t['plain_torch_update_per_s']:.0f}")
     if "peak_rss_mb" in figures:
         m = figures["peak_rss_mb"]
         print(f"peak RSS of a TD3 process with {m['frames']} transitions in its buffer: "
