@@ -24,6 +24,7 @@ cost is TorchRL's env.step machinery.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -42,7 +43,26 @@ else:  # older tensordict
         return TensorDict(source, batch_size=batch_size)
 
 
-_ONES3 = [1, 1, 1]  # done, terminated, truncated: one column each
+@numba.njit(cache=True)
+def _count_steps(step_count, step_limit, running):
+    """One more step for every env; running[i]: env i is still below the step limit."""
+    for i in range(step_count.shape[0]):
+        step_count[i] += 1
+        running[i] = step_count[i] < step_limit
+
+
+@numba.njit(cache=True)
+def _done_flags(running, over, diverged, done, terminated, truncated):
+    """The flags (N, 1) of every env: terminated when its episode is over or its physics
+    diverged, truncated at the step limit, done for either; returns how many diverged."""
+    count = 0
+    for i in range(running.shape[0]):
+        broke = diverged[i] and running[i]
+        count += broke
+        terminated[i, 0] = over[i] or broke
+        truncated[i, 0] = not running[i]
+        done[i, 0] = terminated[i, 0] or truncated[i, 0]
+    return count
 
 
 def step_limit(dm_env) -> float:
@@ -115,37 +135,40 @@ class BatchedEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").detach()
-        if action.dtype != torch.float64 or action.device.type != "cpu":
-            action = action.to("cpu", torch.float64)
+        if action.device.type != "cpu":
+            action = action.cpu()
         engine, n = self.engine, self.num_envs
-        engine.step(action.numpy().reshape(n, -1))
+        engine.step(action.numpy().astype(np.float64, copy=False).reshape(n, -1))
         # dm_control's order: the observation, then the termination (which may change state:
-        # leg_obstacles starts the next hop there)
+        # leg_obstacles starts the next hop there); at the step limit the task's termination is
+        # not consulted (discount 1)
         obs = engine.observation_array(self._obs_keys)
-        flags = self._flags  # [done, terminated, truncated] (plain numpy: EnvBase's
-        # __setattr__ costs microseconds)
-        step_count = flags["step_count"]
-        step_count += 1
-        truncated = step_count >= self._step_limit
-        # dm_control: at the step limit the task's termination is not consulted (discount 1)
-        running = ~truncated
-        terminated = engine.termination(running)
-        diverged = engine.diverged & running if engine.diverged.any() else None
-        if diverged is not None and diverged.any():
-            warn_diverged(engine.system, np.flatnonzero(diverged).tolist())
-            terminated = terminated | diverged
-        flags["terminated"], flags["truncated"] = terminated, truncated
-        # fresh tensors every step (callers keep them), views of two new arrays
-        done = np.empty((n, 3), dtype=bool)
-        done[:, 0] = terminated | truncated
-        done[:, 1] = terminated
-        done[:, 2] = truncated
+        flags = self._flags  # plain numpy: EnvBase's __setattr__ costs microseconds
+        running = np.empty(n, dtype=np.bool_)
+        _count_steps(flags["step_count"], self._step_limit, running)
+        over = engine.termination(running)
+        # fresh arrays every step: callers keep the tensors
+        done, terminated, truncated = (np.empty((n, 1), dtype=np.bool_) for _ in range(3))
+        if _done_flags(running, over, engine.diverged, done, terminated, truncated):
+            warn_diverged(engine.system, np.flatnonzero(engine.diverged & running).tolist())
+        flags["terminated"], flags["truncated"] = terminated[:, 0].copy(), truncated[:, 0].copy()
         out = dict(zip(self._obs_keys,
                        torch.from_numpy(obs).split_with_sizes(self._obs_sizes, 1)))
         out["reward"] = torch.zeros(n, 1, dtype=self._reward_dtype)
-        out["done"], out["terminated"], out["truncated"] = \
-            torch.from_numpy(done).split_with_sizes(_ONES3, 1)
+        out["done"], out["terminated"], out["truncated"] = (
+            torch.from_numpy(done), torch.from_numpy(terminated), torch.from_numpy(truncated))
         return _new_td(out, self.batch_size)
+
+    def step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """EnvBase.step, without the passes a plain step does not need (about 9 us of the pogo's
+        70 us at N=1): with no partial-step mask ("_step"), no preset "next" entry and no type
+        checks, ``_step``'s output (complete: every key in its spec's shape) becomes "next"
+        directly. Anything else goes through EnvBase.step."""
+        if (self.run_type_checks or tensordict.batch_size != self.batch_size
+                or "_step" in tensordict.keys() or "next" in tensordict.keys()):
+            return super().step(tensordict)
+        tensordict._set_str("next", self._step(tensordict), validated=True, inplace=False)
+        return tensordict
 
     def _step_proc_data(self, next_tensordict_out):
         """EnvBase's post-step pass reshapes the reward and adds missing done keys: ``_step``

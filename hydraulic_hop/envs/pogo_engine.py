@@ -45,7 +45,8 @@ class PogoEngine:
 
     @property
     def diverged(self) -> np.ndarray:
-        return self.state[:, K.DIVERGED] != 0.0
+        return self._diverged
+
 
     # -- episodes --------------------------------------------------------------------------------
     def reset(self, mask: np.ndarray | None) -> None:
@@ -57,17 +58,19 @@ class PogoEngine:
             mujoco.mj_forward(self.model, data)
             self.state[i] = 0.0
             self.state[i, K.APEX] = data.qpos[0]
+        self._diverged = self.state[:, K.DIVERGED] != 0.0
 
     def step(self, action: np.ndarray) -> None:
         """One control step: the commanded accelerations ``action`` (N, 1) in [-1, 1]."""
         self.state[:, K.COMMAND] = action[:, 0] * self.cfg.actuator_accel_limit
         K.control_step(self.model._address, self.pointers.table, self._all, self.state,
                        self.params, self.n_sub_steps, _INSTABILITY_IDS)
+        self._diverged = self.state[:, K.DIVERGED] != 0.0
 
     # -- task ------------------------------------------------------------------------------------
     def termination(self, check: np.ndarray) -> np.ndarray:
         """PogoJump.get_termination (without the divergence case): the jumps-th landing."""
-        return check & (self.state[:, K.LANDINGS] >= self.jumps)
+        return K.landed(self.state, self.jumps, check)
 
     _OBS_KEYS = ["height", "height_velocity", "actuator_position", "actuator_velocity",
                  "actuator_acceleration", "power", "cumulative_power", "apex"]

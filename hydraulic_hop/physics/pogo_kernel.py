@@ -173,3 +173,12 @@ def observe(table, state, out, columns):
         for j in range(columns.shape[0]):
             v = values[columns[j]]
             out[i, j] = v if math.isfinite(v) else 0.0
+
+
+@numba.njit(cache=True)
+def landed(state, jumps, check):
+    """PogoJump's end rule for the simulations in ``check``: the jumps-th landing."""
+    over = np.zeros(state.shape[0], dtype=np.bool_)
+    for i in range(state.shape[0]):
+        over[i] = check[i] and state[i, LANDINGS] >= jumps
+    return over
