@@ -6,6 +6,7 @@ defaults:
   - algo: td3
   - logger: rerun
   - _self_
+  - experiment: null  # experiment=paper_b: a whole sweep (conf/experiment/)
 
 seed: 0
 device: cpu  # or cuda: networks and updates on the GPU, the simulations stay on the CPU

@@ -1,0 +1,39 @@
+"""Experiment configs (conf/experiment/): what they sweep, and that a sweep really runs its jobs
+in parallel into one sweep directory."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+
+from hydraulic_hop.config import CONF_DIR, register_configs
+
+
+def test_paper_b_is_the_papers_grid_on_the_joblib_launcher():
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=paper_b"],
+                      return_hydra_config=True)
+    params = cfg.hydra.sweeper.params
+    assert params["task"].split(",") == ["pogo_single", "pogo_stutter"]
+    assert params["task.reward.kind"].split(",") == ["height", "efficiency"]
+    assert params["seed"] == "range(10)"  # 2 x 2 x 10 = 40 agents, as in paper B
+    assert "joblib" in cfg.hydra.launcher._target_.lower()
+    assert cfg.hydra.launcher.n_jobs == -1
+
+
+def test_paper_b_sweep_runs_in_parallel_into_one_directory(tmp_path: Path):
+    env = {k: v for k, v in os.environ.items() if k != "HYDRAULIC_HOP_RUN_ID"}
+    out = subprocess.run(
+        [sys.executable, "-m", "hydraulic_hop.train", "-m", "experiment=paper_b", "seed=0",
+         "task=pogo_single", "task.reward.kind=height,efficiency", "algo.total_frames=200",
+         "algo.init_random_frames=100", "algo.eval_every_frames=100", "algo.hidden_sizes=[16]"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "Joblib.Parallel" in out.stdout + out.stderr
+    runs = sorted(p.parent for p in tmp_path.glob("outputs/multirun/*/*/*/metrics.json"))
+    assert len(runs) == 2 and runs[0].parent == runs[1].parent, runs
