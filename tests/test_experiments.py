@@ -37,3 +37,38 @@ def test_paper_b_sweep_runs_in_parallel_into_one_directory(tmp_path: Path):
     assert "Joblib.Parallel" in out.stdout + out.stderr
     runs = sorted(p.parent for p in tmp_path.glob("outputs/multirun/*/*/*/metrics.json"))
     assert len(runs) == 2 and runs[0].parent == runs[1].parent, runs
+
+
+def _compose(*overrides):
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides), return_hydra_config=True)
+
+
+def test_slurm_launcher_replaces_the_local_one():
+    cfg = _compose("experiment=paper_b", "hydra/launcher=slurm")
+    assert "SlurmLauncher" in cfg.hydra.launcher._target_
+    assert cfg.hydra.launcher.cpus_per_task == 1
+    assert "n_jobs" not in cfg.hydra.launcher  # joblib's key does not leak into submitit's
+
+
+def test_tune_pogo_is_a_seeded_optuna_study():
+    cfg = _compose("experiment=tune_pogo")
+    sweeper = cfg.hydra.sweeper
+    assert "optuna" in sweeper._target_.lower()
+    assert sweeper.direction == "maximize" and sweeper.sampler.seed == 0
+    assert {"algo.exploration_noise", "algo.actor_lr", "algo.updates_per_batch"} <= set(
+        sweeper.params)
+
+
+def test_submitit_local_runs_a_job(tmp_path: Path):
+    """The submitit launcher (the one SLURM uses) runs a sweep job end to end on this machine."""
+    env = {k: v for k, v in os.environ.items() if k != "HYDRAULIC_HOP_RUN_ID"}
+    out = subprocess.run(
+        [sys.executable, "-m", "hydraulic_hop.train", "-m", "experiment=paper_b",
+         "hydra/launcher=submitit_local", "seed=0", "task=pogo_single",
+         "task.reward.kind=height", "algo.total_frames=200", "algo.init_random_frames=100",
+         "algo.eval_every_frames=100", "algo.hidden_sizes=[16]"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert len(list(tmp_path.glob("outputs/multirun/*/*/*/metrics.json"))) == 1

@@ -3,9 +3,9 @@
 #   python -m hydraulic_hop.train -m experiment=paper_b
 #   python -m hydraulic_hop.report outputs/multirun/<date>/<time>_<id>
 # Any key still overrides, e.g. `seed=0,1` for a smaller grid or algo=td3_paper_b for paper B's
-# exact TD3 settings and budget.
+# exact TD3 settings and budget; hydra/launcher=slurm sends the same sweep to a SLURM cluster.
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: parallel  # conf/hydra/launcher/: joblib, one job per core
 
 hydra:
   sweeper:
@@ -13,7 +13,5 @@ hydra:
       task: pogo_single,pogo_stutter
       task.reward.kind: height,efficiency
       seed: range(10)
-  launcher:
-    n_jobs: -1  # one job per core (each trains on one torch thread)
 
 progress: false  # one bar per job would interleave
