@@ -1,0 +1,237 @@
+"""Tests of hydraulic_hop.tools.report on a tiny fake sweep with numbers worked out by hand."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from hydraulic_hop.tools import report as rep
+
+REPO = Path(__file__).resolve().parent.parent
+REAL = REPO / "outputs" / "readme_remeasure"
+
+POGO_COLUMNS = ["frames", "episodes", "updates", "wall_time_s", "eval_return", "eval_apex",
+                "eval_steps", "eval_cumulative_power", "eval_apex_per_power", "eval_terminated",
+                "train_return", "loss_critic", "loss_actor"]
+TOTAL = 1000
+# The final evaluations of the fake runs: (return, apex [m], sum p [W]) per seed 0, 1, 2.
+HEIGHT = [(1.0, 0.010, 20.0), (2.0, 0.012, 22.0), (3.0, 0.014, 24.0)]
+EFFICIENCY = [(0.5, 0.008, 10.0), (0.7, 0.009, 11.0), (0.9, 0.010, 13.0)]
+T_975_2DOF = 4.302652729911275  # Student t, 97.5% quantile, 2 degrees of freedom (from tables)
+
+
+def _write_run(path: Path, *, task="pogo_single", reward="height", seed=0, system="pogo",
+               total=TOTAL, rows=None, columns=POGO_COLUMNS, log: str = "",
+               algo: str = "td3") -> Path:
+    (path / ".hydra").mkdir(parents=True)
+    reward_node = f"\n  reward:\n    kind: {reward}" if system == "pogo" else ""
+    (path / ".hydra" / "config.yaml").write_text(
+        f"task:\n  name: {task}\n  system: {system}{reward_node}\n"
+        f"algo:\n  name: {algo}\n  total_frames: {total}\nseed: {seed}\n")
+    (path / ".hydra" / "overrides.yaml").write_text(f"- task={task}\n- seed={seed}\n")
+    (path / "train.log").write_text(log)
+    if rows is not None:
+        lines = [",".join(columns)] + [",".join(str(row.get(c, "nan")) for c in columns)
+                                       for row in rows]
+        (path / "metrics.csv").write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _pogo_rows(ret, apex, sum_p, frames=TOTAL):
+    """An untrained first evaluation, then the final one."""
+    first = {"frames": 0, "eval_return": 0.0, "eval_apex": 0.0, "eval_cumulative_power": 2.0,
+             "eval_apex_per_power": 0.0}
+    last = {"frames": frames, "eval_return": ret, "eval_apex": apex,
+            "eval_cumulative_power": sum_p, "eval_apex_per_power": apex / sum_p}
+    return [first, {**first, "frames": frames // 2, "eval_return": ret / 2}, last]
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    """Two sweep dirs: pogo_single x {height, efficiency} x 3 seeds, four broken runs and a
+    scripted one; a leg run in a second dir."""
+    root = tmp_path / "sweep"
+    n = 0
+    for reward, finals in (("height", HEIGHT), ("efficiency", EFFICIENCY)):
+        for seed, final in enumerate(finals):
+            _write_run(root / f"{n}_pogo_single_seed{seed}", reward=reward, seed=seed,
+                       rows=_pogo_rows(*final))
+            n += 1
+    _write_run(root / f"{n}_pogo_single_seed3", seed=3, rows=_pogo_rows(9.0, 0.05, 30.0, 500))
+    _write_run(root / f"{n + 1}_pogo_single_seed4", seed=4)  # no metrics.csv
+    nan_rows = _pogo_rows(9.0, 0.05, 30.0)
+    nan_rows[1]["eval_return"] = "nan"
+    _write_run(root / f"{n + 2}_pogo_single_seed5", seed=5, rows=nan_rows)
+    _write_run(root / f"{n + 3}_pogo_single_seed6", seed=6, rows=_pogo_rows(9.0, 0.05, 30.0),
+               log="[2025-01-01][__main__][INFO] - start\nTraceback (most recent call last):\n"
+                   '  File "x.py", line 1\nRuntimeError: boom\n')
+    _write_run(root / f"{n + 4}_pogo_single_seed7", seed=7, algo="scripted",
+               rows=_pogo_rows(9.0, 0.05, 30.0, 0))
+    legs = tmp_path / "legs" / "leg_distance_seed0"
+    _write_run(legs, task="leg_distance", system="leg", rows=[
+        {"frames": 0, "eval_return": -13.5, "eval_apex": 0.02, "eval_landing_x": 0.13,
+         "eval_success": 0.0},
+        {"frames": TOTAL, "eval_return": -5.5, "eval_apex": 0.49, "eval_landing_x": 0.99,
+         "eval_success": 1.0}],
+        columns=["frames", "eval_return", "eval_apex", "eval_landing_x", "eval_success"])
+    return root, tmp_path / "legs"
+
+
+def _group(report, task, reward):
+    (group,) = [g for g in report["pogo"] if g["task"] == task and g["reward"] == reward]
+    return group
+
+
+def test_table_means_and_intervals_by_hand(sweep, tmp_path):
+    root, legs = sweep
+    report = rep.write_report([root, legs], out=tmp_path / "out")
+    height = _group(report, "pogo_single", "height")
+    assert height["n"] == 3 and height["seeds"] == [0, 1, 2]
+    # Returns 1, 2, 3: mean 2, s = 1, half width t * 1 / sqrt(3).
+    m = height["metrics"]["return"]
+    assert m["mean"] == pytest.approx(2.0)
+    assert m["low"] == pytest.approx(2.0 - T_975_2DOF / math.sqrt(3))
+    assert m["high"] == pytest.approx(2.0 + T_975_2DOF / math.sqrt(3))
+    # Apex 10, 12, 14 mm: mean 12, s = 2.
+    m = height["metrics"]["apex"]
+    assert m["mean"] == pytest.approx(12.0)
+    assert m["high"] - m["mean"] == pytest.approx(T_975_2DOF * 2 / math.sqrt(3))
+    # sum p 10, 11, 13 W: mean 34/3, s^2 = ((-4/3)^2 + (-1/3)^2 + (5/3)^2) / 2 = 7/3.
+    m = _group(report, "pogo_single", "efficiency")["metrics"]["sum_p"]
+    assert m["mean"] == pytest.approx(34 / 3)
+    assert m["high"] - m["mean"] == pytest.approx(T_975_2DOF * math.sqrt(7 / 3) / math.sqrt(3))
+    # Apex per power in mm/W, straight from the runs' eval_apex_per_power.
+    app = _group(report, "pogo_single", "efficiency")["metrics"]["apex_per_power"]
+    assert app["values"] == pytest.approx([0.8, 9 / 11, 10 / 13])
+    assert "return_pct_of_optimum" not in height["metrics"]  # no optimum given
+
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "| pogo_single | height | 3 | 2.00 [" in md
+    assert "95% confidence interval" in md and "Student t" in md
+
+
+def test_efficiency_gain_and_welch_p(sweep, tmp_path):
+    root, _ = sweep
+    report = rep.write_report([root], out=tmp_path / "out")
+    (gain,) = report["efficiency_gain"]
+    eff = [1e3 * a / p for _, a, p in EFFICIENCY]
+    hei = [1e3 * a / p for _, a, p in HEIGHT]
+    assert gain["gain"] == pytest.approx(np.mean(eff) / np.mean(hei) - 1)
+    assert gain["p_value"] == pytest.approx(stats.ttest_ind(eff, hei, equal_var=False).pvalue)
+    assert gain["paper_b"] == 0.154
+    assert gain["low"] <= gain["gain"] <= gain["high"]
+    # The bootstrap is seeded: the same data give the same interval, another seed another one.
+    again = rep.efficiency_gain(eff, hei)
+    assert (again["low"], again["high"]) == (gain["low"], gain["high"])
+    other = rep.efficiency_gain(eff, hei, seed=rep.BOOTSTRAP_SEED + 1)
+    assert (other["low"], other["high"]) != (gain["low"], gain["high"])
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert f"{100 * gain['gain']:+.1f}%" in md and "+15.4%" in md
+
+
+def test_failed_runs_are_listed_with_reasons(sweep, tmp_path):
+    root, legs = sweep
+    report = rep.write_report([root, legs], out=tmp_path / "out")
+    reasons = {f["seed"]: "; ".join(f["reasons"]) for f in report["failed"]}
+    assert set(reasons) == {3, 4, 5, 6, 7}
+    assert "unfinished: 500 of 1000 frames" in reasons[3]
+    assert "no metrics.csv" in reasons[4]
+    assert "NaN evaluation return (first at 500 frames)" in reasons[5]
+    assert "error in train.log: RuntimeError: boom" in reasons[6]
+    assert "algo=scripted: not a training run" in reasons[7]
+    assert _group(report, "pogo_single", "height")["n"] == 3  # none of them in the table
+    md = (tmp_path / "out" / "report.md").read_text()
+    for reason in reasons.values():
+        assert reason.split(";")[0] in md
+    # The leg run has its own table.
+    (leg,) = report["leg"]
+    assert leg["task"] == "leg_distance" and leg["landing_x"] == pytest.approx(0.99)
+    assert leg["successes"] == 1 and leg["evaluations"] == 2
+    assert "## Leg runs" in md and "| 0.490 | 0.990 | yes | 1 / 2 |" in md
+
+
+def _optimum(command, *, objective="return", ret=4.0, apex=0.020):
+    """An optimizer result (tools.optimize's optimize.json keys) with made-up figures."""
+    return {"task": "pogo_single", "reward_kind": "height", "objective": objective,
+            "parameterization": "bang_bang", "command": command, "return": ret, "apex": apex,
+            "apex_per_jump": [apex], "sum_p": 30.0, "apex_per_power": apex / 30.0,
+            "steps": len(command),
+            "pareto": [{"weight": w, "apex": apex * (1 - w), "sum_p": 30.0 * (1 - w) + 1,
+                        "return": ret * (1 - w), "command": command} for w in (0.0, 0.5, 0.9)]}
+
+
+def test_optimum_percentages_and_figures(sweep, tmp_path):
+    root, _ = sweep
+    command = [[1.0]] * 10 + [[-1.0]] * 10 + [[0.0]] * 20
+    # Two results for pogo_single / height, as tools.optimize writes them (optimize.json in a
+    # Hydra run dir): the best return is objective=return's, the best apex objective=apex's.
+    for objective, ret, apex in (("return", 4.0, 0.020), ("apex", 3.0, 0.025)):
+        run = root / "optimize" / f"pogo_single_height_{objective}"
+        (run / ".hydra").mkdir(parents=True)
+        (run / ".hydra" / "config.yaml").write_text("task:\n  name: pogo_single\n")
+        (run / "optimize.json").write_text(json.dumps(
+            _optimum(command, objective=objective, ret=ret, apex=apex)))
+    out = tmp_path / "out"
+    report = rep.write_report([root], optimum=[root / "optimize"], out=out)
+    assert report["counts"]["runs"] == 11  # 6 + 5 left out; the optimizer's run dirs are not training runs
+    m = _group(report, "pogo_single", "height")["metrics"]
+    assert m["return_pct_of_optimum"]["values"] == pytest.approx([25.0, 50.0, 75.0])  # of 4.0
+    assert m["apex_pct_of_optimum"]["values"] == pytest.approx([40.0, 48.0, 56.0])  # of 25 mm
+    # The efficiency runs: no return optimum for their reward, the task's best apex for apex.
+    m = _group(report, "pogo_single", "efficiency")["metrics"]
+    assert "return_pct_of_optimum" not in m
+    assert m["apex_pct_of_optimum"]["values"] == pytest.approx([32.0, 36.0, 40.0])
+    assert [o["objective"] for o in report["optima"]] == ["apex", "return"]
+    for entry in report["optima"]:
+        replay = entry["replay"]
+        assert "error" not in replay, replay
+        assert replay["steps"] <= len(command) and not replay["agrees"]  # made-up figures
+    for name in ("learning_curves.png", "pareto.png", "traces_pogo_single.png"):
+        assert (out / name).stat().st_size > 10_000, name
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (out / "report.md").read_text()
+    assert "(pareto.png)" in md and "(traces_pogo_single.png)" in md
+    assert "| 50.0 [" in md and "**differs from the file**" in md
+    assert json.loads((out / "report.json").read_text())["optima"][0]["task"] == "pogo_single"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["{tmp}/nowhere"], "no such directory: '{tmp}/nowhere'"),
+        (["{tmp}/empty"], "no training runs under '{tmp}/empty'"),
+        (["{sweep}", "optimum={tmp}/bad.json"], "'{tmp}/bad.json' is not valid JSON"),
+        (["{sweep}", "optimum={tmp}/partial.json"], "'{tmp}/partial.json' lacks ["),
+        (["{sweep}", "colour=red"], "unknown key 'colour'"),
+        ([], "usage:"),
+    ],
+)
+def test_cli_errors_are_one_line(sweep, tmp_path, capsys, args, message):
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "bad.json").write_text("{not json")
+    (tmp_path / "partial.json").write_text(json.dumps({"task": "pogo_single",
+                                                       "reward_kind": "height"}))
+    subst = {"tmp": str(tmp_path), "sweep": str(sweep[0])}
+    assert rep.main([a.format(**subst) for a in args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
+    assert message.format(**subst) in err
+
+
+@pytest.mark.skipif(not (REAL / "pogo_single").is_dir() or not (REAL / "pogo_stutter").is_dir(),
+                    reason="outputs/readme_remeasure is not here")
+def test_real_sweeps_end_to_end(tmp_path, capsys):
+    assert rep.main([str(REAL / "pogo_single"), str(REAL / "pogo_stutter"),
+                     f"out={tmp_path}"]) == 0
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert {(g["task"], g["reward"]) for g in report["pogo"]} == {
+        (t, w) for t in ("pogo_single", "pogo_stutter") for w in ("height", "efficiency")}
+    assert len(report["efficiency_gain"]) == 2
+    for name in ("learning_curves.png", "traces_pogo_single.png", "traces_pogo_stutter.png"):
+        assert (tmp_path / name).is_file()
+    assert "report.md" in capsys.readouterr().out
