@@ -7,6 +7,7 @@ defaults:
   - logger: rerun
   - _self_
   - experiment: null  # experiment=paper_b: a whole sweep (conf/experiment/)
+  - override hydra/job_logging: stdout  # Hydra's messages on the console, no empty train.log
 
 seed: 0
 device: cpu  # or cuda: networks and updates on the GPU, the simulations stay on the CPU

@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import logging
 import os
 import time
 from dataclasses import asdict
@@ -283,6 +284,8 @@ def _torchrl_logger(cfg: TrainConfig, run_dir: Path):
 
 
 register_configs()
+# torchrl announces its buffers at INFO level, with raw colour codes, on stdout
+logging.getLogger("torchrl").setLevel(logging.WARNING)
 
 
 # An absolute path: relative ones resolve against the calling module, which differs
