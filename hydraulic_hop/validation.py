@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
+import typing
+from typing import Any
+
+from omegaconf import OmegaConf
 
 
 class ConfigError(ValueError):
@@ -23,3 +29,34 @@ def check_range(name: str, value: float, low: float = -math.inf, high: float = m
 def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
     if value not in choices:
         raise ConfigError(f"{name}={value!r} is not one of {list(choices)}")
+
+
+def check_known_keys(node: Any, schema: type, prefix: str = "") -> None:
+    """Every key of the composed config ``node`` must be a field of the dataclass ``schema``
+    (recursively): a misspelled key, ``+algo.gama=0.9`` say, stops the run with the closest
+    valid names instead of running with the default silently kept."""
+    hints = typing.get_type_hints(schema)
+    names = [f.name for f in dataclasses.fields(schema)]
+    for key in node.keys():
+        path = f"{prefix}{key}"
+        if key not in hints:
+            close = difflib.get_close_matches(str(key), names, n=3, cutoff=0.6)
+            hint = (" (did you mean " + " or ".join(f"{prefix}{c}" for c in close) + "?)"
+                    if close else f"; the keys here are {', '.join(prefix + n for n in names)}")
+            raise ConfigError(f"unknown config key {path!r}{hint}")
+        child = _dataclass_of(hints[key])
+        if child is None or OmegaConf.is_missing(node, key):
+            continue
+        value = node[key]
+        if hasattr(value, "keys"):
+            check_known_keys(value, child, f"{path}.")
+
+
+def _dataclass_of(annotation: Any) -> type | None:
+    """The dataclass a field holds (``X`` or ``Optional[X]``), or None."""
+    if dataclasses.is_dataclass(annotation):
+        return annotation
+    for arg in typing.get_args(annotation):
+        if dataclasses.is_dataclass(arg):
+            return arg
+    return None

@@ -254,3 +254,23 @@ def test_runs_started_together_never_share_a_directory(tmp_path):
                   if "seed=" in line).split("=")[1] for run in runs}
     assert seeds == {"1", "2"}
     assert all((run / "leg_jump.rrd").exists() for run in runs)
+
+
+def test_cli_rejects_a_misspelled_key_with_the_closest_names(tmp_path):
+    """`+algo.gama=0.9` used to run with gamma unchanged and the typo saved beside it."""
+    out = _cli("+algo.gama=0.9", f"hydra.run.dir={tmp_path}", cwd=REPO)
+    assert out.returncode != 0
+    assert "unknown config key 'algo.gama' (did you mean algo.gamma?)" in out.stderr + out.stdout
+    assert not (tmp_path / "metrics.csv").exists()
+
+
+def test_known_keys_check_walks_nested_schemas():
+    from omegaconf import OmegaConf
+
+    from hydraulic_hop.config import TrainConfig
+    from hydraulic_hop.validation import check_known_keys
+
+    check_known_keys(OmegaConf.structured(TrainConfig), TrainConfig)  # the schema itself passes
+    bad = OmegaConf.create({"task": {"pogo": {"stifness": 1.0}}})
+    with pytest.raises(ConfigError, match=r"task\.pogo\.stifness"):
+        check_known_keys(bad, TrainConfig)

@@ -35,6 +35,7 @@ from tqdm.auto import tqdm
 
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
+from hydraulic_hop.validation import check_known_keys
 from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, TrainConfig,
                                   register_configs)
 from hydraulic_hop.envs.make import make_env_from_config
@@ -292,6 +293,7 @@ logging.getLogger("torchrl").setLevel(logging.WARNING)
 # between ``python -m hydraulic_hop.train`` and ``python -m hydraulic_hop.learn.train``.
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> float:
+    check_known_keys(cfg, TrainConfig)
     train_cfg: TrainConfig = OmegaConf.to_object(cfg)
     run = run_scripted if train_cfg.algo.name == "scripted" else run_training
     summary = run(train_cfg, HydraConfig.get().runtime.output_dir)
