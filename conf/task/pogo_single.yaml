@@ -4,3 +4,13 @@ system: pogo
 jumps: 1
 reward:
   kind: height        # or: efficiency  (task.reward.kind=efficiency)
+  # Paper B's normalization, computed by the open-loop optimizer in this physics:
+  # x_max = the highest reachable jump, its apex (34.665 mm; seeds 0 and 2: 34.639, 34.646 mm):
+  #   python -m hydraulic_hop.optimize task=pogo_single objective=apex seed=1 'pareto.weights=[]'
+  # (the round value before it: task.reward.height_max=0.05)
+  height_max: 0.034665
+  # e_max = the highest e_t = x_t / sum_{0..t} p found (0.0025140 m/W, a 6.6 mm hop; seeds 0-2:
+  # 0.002433, 0.001206, 0.002441): paper B's 0.002 is below it, so its reward saturated.
+  #   python -m hydraulic_hop.optimize task=pogo_single objective=efficiency task.reward.kind=efficiency seed=3 'pareto.weights=[]'
+  # (paper B's value: task.reward.efficiency_max=0.002)
+  efficiency_max: 0.002515

@@ -1,0 +1,664 @@
+"""The best open-loop command for a pogo task: ``python -m hydraulic_hop.optimize
+[task=pogo_single|pogo_stutter] [task.reward.kind=height|efficiency]
+[objective=return|apex|efficiency] ...``.
+
+From paper B's fixed start the physics is deterministic, so a policy's episode is fixed by its
+actions: the best open-loop command's return is the optimal policy's return, an upper bound for
+every agent. Commands are evaluated by the task's own env (``make_env_from_config``, batched
+engine: a whole population steps together in compiled code, with the agent's transform stack),
+so the return is exactly the agent's return for those actions.
+
+Objectives (``objective``):
+  return      the episode return (sum of the task's reward, ``task.reward.kind``), the default;
+  apex        the highest point of the foot in the episode (Vaughan 2013's criterion),
+              substep-exact (the env's ``apex``);
+  efficiency  the episode's highest e_t = x_t / sum_{0..t} p, the quantity the efficiency reward
+              divides by ``task.reward.efficiency_max`` (e_max): its optimum checks e_max.
+Parameterizations (``parameterization``), both searched with CMA-ES (the ``cma`` package):
+  bang_bang  Vaughan 2013's commands: the action is +1, -1, +1, ... in ``bang_bang.switches``
+             phases whose durations (0 .. ``bang_bang.max_phase`` s) are optimized, then 0 (the
+             actuator coasts; its controller brakes it before the stroke end). A control step
+             holding a switch gets the step's mean of the two levels, so the actuator's velocity
+             at every control step is the continuous-time command's (unless a limit acts).
+             CMA-ES starts from the best of ``bang_bang.random_samples`` random commands.
+  free       then free per-step actions in [-1, 1] for the bang-bang optimum's episode steps
+             (+ ``free.extra_steps``; action 0 after them), started from that optimum.
+The reported command is the best one evaluated in any stage (the Pareto sweep's included).
+BIPOP restarts (``*.restarts``) start from uniform random points; each stage stops at its
+``*.evaluations`` budget. Seeds of a task land within about 0.5 % of each other in apex
+(pogo_single 34.64-34.66 mm, pogo_stutter 138.3-138.9 mm), less tightly in efficiency.
+
+Pareto front (``pareto.*``): for each weight w, bang-bang CMA-ES maximizes
+(1 - w) apex / apex* - w sum_p / sum_p* (apex*, sum_p*: the run's optimum) from the run's
+bang-bang optimum; every command the run evaluates joins a non-dominated archive (apex up, sum p
+down), and each weight's point is the archive's best command for that weight. Being optima of
+one finite set, the points are monotone: more apex never comes with less sum p.
+
+Writes into ``out`` (default ``outputs/optimize/<task>_<reward>_<objective>_<id>/``, a random id
+per launch):
+  optimize.json        task, reward_kind, objective, parameterization, command (per-step actions,
+                       one per episode step), return, apex, apex_per_jump, sum_p, apex_per_power,
+                       steps, optimizer (library, settings, evaluations, wall_time_s, stages),
+                       pareto [{weight, apex, sum_p, return, command}], command_line, and the
+                       replay check (replay_return, replay_matches); also peak_efficiency (the
+                       command's highest e_t), best_apex_per_power (of every command evaluated),
+                       bang_bang_best, the task config
+  optimal_jump.rrd     Rerun recording of the optimal command replayed through ``make_env``
+                       (dm_control engine, the reference): the pogo in 3D and its signals on
+                       ``sim_time``; the stages' best objective per generation on ``step``
+Settings, types and ranges: ``OptimizeConfig`` in hydraulic_hop/config.py, defaults in
+conf/optimize.yaml.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import numpy as np
+import torch
+
+from hydraulic_hop.config import CONF_DIR, OptimizeConfig, TaskConfig, register_configs
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.learn.rollouts import pogo_episode_arrays, pogo_episode_metrics, run_episode
+
+JSON_NAME = "optimize.json"
+RECORDING_NAME = "optimal_jump"
+RECORDING_PREFIX = "optimal"
+OBJECTIVES = ("return", "apex", "efficiency")
+MIN_POWER = 1e-9  # rewards.PogoEfficiencyReward's: e_t is 0 before any power was spent
+
+
+# ----------------------------------------------------------------------------------------------
+# Commands
+
+
+def bang_bang_actions(durations: np.ndarray, steps: int, control_timestep: float) -> np.ndarray:
+    """Per-step actions (P, steps) of bang-bang commands with phase durations (P, n) in seconds.
+
+    Phase j has level +1 for even j, -1 for odd j; after the last phase the level is 0. A step's
+    action is the mean level over the step (exact for steps without a switch)."""
+    durations = np.atleast_2d(np.asarray(durations, dtype=np.float64))
+    count, phases = durations.shape
+    levels = np.where(np.arange(phases) % 2 == 0, 1.0, -1.0)
+    ends = np.cumsum(durations, axis=1)  # (P, n)
+    starts = ends - durations
+    grid = control_timestep * np.arange(steps + 1)  # (T + 1,) step boundaries
+    # integral of the level from 0 to each boundary: sum_j level_j * overlap([0, t], phase j)
+    overlap = np.clip(grid[None, :, None], starts[:, None, :], ends[:, None, :]) - starts[:, None, :]
+    integral = overlap @ levels  # (P, T + 1)
+    return np.clip(np.diff(integral, axis=1) / control_timestep, -1.0, 1.0).reshape(count, steps)
+
+
+def random_bang_bang(rng: np.random.Generator, count: int, switches: int,
+                     max_phase: float) -> np.ndarray:
+    """``count`` random bang-bang commands: phase durations (count, switches) uniform in
+    [0, max_phase] seconds."""
+    return rng.uniform(0.0, max_phase, size=(count, switches))
+
+
+# ----------------------------------------------------------------------------------------------
+# Evaluation
+
+
+@dataclass
+class Batch:
+    """Episodes of a batch of open-loop commands (one row each)."""
+
+    actions: np.ndarray  # (P, T) the commands as the env received them (its action dtype)
+    steps: np.ndarray  # (P,) episode length (the step that ended it, + 1)
+    returns: np.ndarray  # (P,) float64 sums of the env's float32 rewards
+    apex: np.ndarray  # (P,) the env's apex at the episode's end (highest foot height, substeps)
+    sum_p: np.ndarray  # (P,) paper B's sum p: cumulative power at the episode's end
+    peak_efficiency: np.ndarray  # (P,) the episode's highest e_t = x_t / sum_{0..t} p
+    rewards: np.ndarray  # (max_steps, P) float32 per-step rewards (0 after the episode)
+
+    def exact_return(self, i: int) -> float:
+        """Row i's return summed as the agent's evaluation sums it (rollouts.pogo_episode_metrics:
+        the float32 rewards of the episode, shape (steps, 1), ``.sum()``)."""
+        column = np.ascontiguousarray(self.rewards[: self.steps[i], i]).reshape(-1, 1)
+        return float(torch.from_numpy(column).sum())
+
+    def command(self, i: int) -> list[float]:
+        """Row i's actions for its episode's steps (action 0 past the stored ones)."""
+        actions = np.zeros(int(self.steps[i]), dtype=self.actions.dtype)
+        stored = min(actions.shape[0], self.actions.shape[1])
+        actions[:stored] = self.actions[i, :stored]
+        return [float(a) for a in actions]
+
+
+class PopulationEvaluator:
+    """Runs open-loop commands through the task's env (batched engine), each to its episode's
+    end: batches of up to ``max_envs`` commands step together, larger ones in chunks. The envs
+    of the last ``ENV_CACHE`` batch sizes are kept (about 0.5 MB per simulation)."""
+
+    ENV_CACHE = 4
+
+    def __init__(self, task_cfg: TaskConfig, seed: int = 0, max_envs: int = 256):
+        self.task_cfg, self.seed, self.max_envs = task_cfg, seed, max_envs
+        self.max_steps = task_cfg.pogo.max_steps
+        self.control_timestep = task_cfg.pogo.control_timestep
+        self._envs: dict[int, Any] = {}
+        self.evaluations = 0
+        self.action_dtype = self._env(1).action_spec.dtype
+
+    def _env(self, n: int):
+        env = self._envs.pop(n, None)
+        if env is None:
+            env = make_env_from_config(self.task_cfg, num_envs=n, seed=self.seed,
+                                       engine="batched")
+        self._envs[n] = env  # most recent last
+        while len(self._envs) > self.ENV_CACHE:
+            self._envs.pop(next(iter(self._envs)))
+        return env
+
+    def __call__(self, actions: np.ndarray) -> Batch:
+        actions = torch.as_tensor(np.atleast_2d(actions)).to(self.action_dtype)
+        actions = actions[:, : self.max_steps]
+        parts = [self._rollout(actions[i: i + self.max_envs])
+                 for i in range(0, actions.shape[0], self.max_envs)]
+        if len(parts) == 1:
+            return parts[0]
+        return Batch(*(np.concatenate([getattr(p, k) for p in parts]) for k in (
+            "actions", "steps", "returns", "apex", "sum_p", "peak_efficiency")),
+            np.concatenate([p.rewards for p in parts], axis=1))
+
+    def _rollout(self, actions: torch.Tensor) -> Batch:
+        from torchrl.envs.utils import step_mdp
+
+        count = actions.shape[0]
+        env = self._env(count)
+        rewards = np.zeros((self.max_steps, count), dtype=np.float32)
+        steps = np.zeros(count, dtype=np.int64)
+        apex = np.zeros(count)
+        sum_p = np.zeros(count)
+        peak = np.zeros(count)
+        zero = torch.zeros(count, 1, dtype=self.action_dtype)
+        with torch.no_grad():
+            td = env.reset()
+            for t in range(self.max_steps):
+                td.set("action", actions[:, t: t + 1] if t < actions.shape[1] else zero)
+                td = env.step(td)
+                nxt = td["next"]
+                running = steps == 0
+                rewards[t, running] = nxt["reward"].numpy()[running, 0]
+                # e_t as the efficiency reward computes it (rewards.PogoEfficiencyReward)
+                height = nxt["height"].numpy()[:, 0]
+                used = nxt["cumulative_power"].numpy()[:, 0]
+                spent = running & (used > MIN_POWER)
+                peak[spent] = np.maximum(peak[spent], height[spent] / used[spent])
+                ended = running & nxt["done"].numpy()[:, 0]
+                if ended.any():
+                    steps[ended] = t + 1
+                    apex[ended] = nxt["apex"].numpy()[ended, 0]
+                    sum_p[ended] = nxt["cumulative_power"].numpy()[ended, 0]
+                    if (steps > 0).all():
+                        break
+                td = step_mdp(td)
+        self.evaluations += count
+        return Batch(actions.numpy(), steps, rewards.sum(axis=0, dtype=np.float64), apex, sum_p,
+                     peak, rewards)
+
+
+class OpenLoopPolicy:
+    """A TorchRL policy that plays a fixed command (action 0 after its end), for one env."""
+
+    def __init__(self, command: list[float], dtype: torch.dtype):
+        self.actions = torch.tensor(command, dtype=dtype).reshape(-1, 1)
+        self.zero = torch.zeros(1, dtype=dtype)
+        self.t = 0
+
+    def __call__(self, td):
+        td.set("action", self.actions[self.t] if self.t < self.actions.shape[0] else self.zero)
+        self.t += 1
+        return td
+
+
+def replay(task_cfg: TaskConfig, command: list[float], *, engine: str = "dm", seed: int = 0):
+    """One episode of ``command`` through ``make_env_from_config`` (one env): the rollout
+    tensordict, as the agent's evaluation (rollouts.run_episode) runs it."""
+    env = make_env_from_config(task_cfg, seed=seed, engine=engine)
+    return run_episode(env, OpenLoopPolicy(command, env.action_spec.dtype))
+
+
+def apex_per_jump(height: np.ndarray, apex: np.ndarray) -> list[float]:
+    """The apex of every flight (control steps with height > 0) of an episode.
+
+    ``apex`` is the env's running maximum over physics substeps: where it rose during a flight
+    (from the end of the previous one), the flight's apex is that substep-exact value; a flight
+    lower than an earlier one gets its highest control-step height."""
+    height, apex = np.asarray(height).reshape(-1), np.asarray(apex).reshape(-1)
+    flying = height > 0.0
+    out, start, before = [], None, -np.inf
+    for t in range(height.shape[0] + 1):
+        if t < height.shape[0] and flying[t]:
+            start = t if start is None else start
+            continue
+        if start is not None:
+            best = float(apex[t - 1])
+            out.append(best if best > before else float(height[start:t].max()))
+            before = max(before, best)
+            start = None
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Search
+
+
+class ParetoArchive:
+    """The non-dominated commands (apex up, sum p down) of everything evaluated."""
+
+    def __init__(self):
+        self.apex = np.zeros(0)
+        self.sum_p = np.zeros(0)
+        self.commands: list[list[float]] = []
+
+    def add(self, batch: Batch) -> None:
+        apex = np.concatenate([self.apex, batch.apex])
+        sum_p = np.concatenate([self.sum_p, batch.sum_p])
+        old = len(self.commands)
+        # by sum p ascending, then apex descending: keep each point that rises above all before
+        order = np.lexsort((-apex, sum_p))
+        keep, best = [], -np.inf
+        for i in order:
+            if apex[i] > best:
+                keep.append(i)
+                best = apex[i]
+        commands = [self.commands[i] if i < old else batch.command(i - old) for i in keep]
+        self.apex, self.sum_p, self.commands = apex[keep], sum_p[keep], commands
+
+    def best(self, weight: float, apex_ref: float, sum_p_ref: float) -> int:
+        score = (1.0 - weight) * self.apex / apex_ref - weight * self.sum_p / sum_p_ref
+        return int(np.argmax(score))
+
+
+@dataclass
+class Best:
+    """The best command evaluated so far (by the run's objective)."""
+
+    value: float = -np.inf
+    batch: Optional[Batch] = None
+    row: int = 0
+    stage: str = ""
+    durations: Optional[np.ndarray] = None  # (n,) s, when a bang-bang command
+
+    def offer(self, values: np.ndarray, batch: Batch, stage: str,
+              durations: Optional[np.ndarray] = None) -> bool:
+        i = int(np.argmax(values))
+        if values[i] > self.value:
+            self.value, self.batch, self.row, self.stage = float(values[i]), batch, i, stage
+            self.durations = None if durations is None else np.array(durations[i])
+            return True
+        return False
+
+
+@dataclass
+class StageReport:
+    name: str
+    parameters: int
+    evaluations: int = 0
+    generations: int = 0
+    best_value: float = -np.inf
+    wall_time_s: float = 0.0
+    stop: str = ""
+    restarts: int = 0
+    history: list[float] = field(default_factory=list)
+
+
+def load_warm_start(sources: list[str]) -> list[tuple[str, np.ndarray]]:
+    """The commands of earlier runs: each source an optimize.json or a directory holding one;
+    also the commands of their Pareto fronts. ConfigError names a source that is neither."""
+    from hydraulic_hop.config import ConfigError
+
+    out = []
+    for k, source in enumerate(sources):
+        path = Path(source)
+        path = path / JSON_NAME if path.is_dir() else path
+        try:
+            data = json.loads(path.read_text())
+            commands = [data["command"]] + [p["command"] for p in data.get("pareto", [])]
+            arrays = [np.clip(np.asarray(c, dtype=np.float64), -1.0, 1.0) for c in commands]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ConfigError(f"warm_start[{k}]={source!r} is not an optimizer JSON (or a "
+                              f"directory holding {JSON_NAME}): {err}") from err
+        out += [(f"{path}" if j == 0 else f"{path}#pareto[{j - 1}]", a)
+                for j, a in enumerate(arrays) if a.ndim == 1 and np.isfinite(a).all()]
+    return out
+
+
+def objective_values(batch: Batch, objective: str) -> np.ndarray:
+    return {"return": batch.returns, "apex": batch.apex,
+            "efficiency": batch.peak_efficiency}[objective]
+
+
+def cma_stage(name: str, fitness: Callable[[np.ndarray], np.ndarray], x0: np.ndarray,
+              sigma: float, bounds: tuple[float, float], population: int, evaluations: int,
+              restarts: int, seed: int, on_evaluations: Callable[[int], None]) -> StageReport:
+    """Maximize ``fitness`` (a batch of parameter rows -> values, one batched rollout) with
+    CMA-ES (``cma.fmin2``, BIPOP restarts) from ``x0`` within ``bounds``, for at most
+    ``evaluations`` evaluations; a restart starts from a uniform random point."""
+    import cma
+
+    report = StageReport(name, int(x0.shape[0]))
+    start = time.perf_counter()
+    if evaluations <= 0:
+        return report
+    rng = np.random.default_rng(seed)
+    first = [np.asarray(x0, dtype=np.float64)]
+
+    def start_point() -> np.ndarray:  # cma.fmin2 asks before every run
+        return first.pop() if first else rng.uniform(bounds[0], bounds[1], size=x0.shape[0])
+
+    def parallel(xs: list) -> list:
+        batch = np.clip(np.array(xs), *bounds)
+        values = fitness(batch)
+        report.evaluations += batch.shape[0]
+        report.generations += 1
+        report.best_value = max(report.best_value, float(values.max()))
+        report.history.append(report.best_value)
+        on_evaluations(batch.shape[0])
+        return list(-values)  # cma minimizes
+
+    options = {"popsize": population, "bounds": list(bounds), "seed": seed,
+               "maxfevals": evaluations, "verbose": -9, "verb_log": 0, "verb_disp": 0}
+    _, es = cma.fmin2(None, start_point, sigma, options, parallel_objective=parallel,
+                      restarts=restarts, bipop=True)
+    report.restarts = max(0, int(getattr(es, "_irun", 1)) - 1)
+    report.stop = ", ".join(sorted(es.stop(check=False))) or "budget"
+    report.wall_time_s = time.perf_counter() - start
+    return report
+
+
+def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[str, Any]:
+    """Run the search; returns the result (the JSON's content, without replay or paths)."""
+    from tqdm.auto import tqdm
+
+    import cma
+
+    task = cfg.task
+    warm = load_warm_start(cfg.warm_start)
+    warm_values: list[float] = []
+    evaluator = PopulationEvaluator(task, seed=cfg.seed, max_envs=cfg.max_envs)
+    steps, dt = evaluator.max_steps, evaluator.control_timestep
+    bb, free, pareto = cfg.bang_bang, cfg.free, cfg.pareto
+    rng = np.random.default_rng(cfg.seed)
+    archive = ParetoArchive()
+    best = Best()  # by the objective, any command
+    bang = Best()  # by the objective, bang-bang commands only (their durations start CMA-ES)
+    stages: list[StageReport] = []
+    total = (bb.random_samples + bb.evaluations
+             + (free.evaluations if cfg.parameterization == "free" else 0)
+             + len(pareto.weights) * pareto.evaluations)
+    bar = tqdm(total=total, desc=f"optimize {task.name} {task.reward.kind} {cfg.objective}",
+               unit="eval", disable=not (cfg.progress if progress is None else progress),
+               dynamic_ncols=True)
+    start = time.perf_counter()
+
+    def tick(count: int) -> None:
+        bar.update(count)
+        label, unit = {"return": ("return", 1.0), "apex": ("apex_mm", 1e3),
+                       "efficiency": ("e_peak", 1.0)}[cfg.objective]
+        bar.set_postfix({label: f"{unit * best.value:.4g}", "evals": evaluator.evaluations})
+
+    def stage(report: StageReport, budget: int) -> None:
+        stages.append(report)
+        if budget > report.evaluations:  # a stage that stopped early: the bar moves on
+            bar.update(budget - report.evaluations)
+
+    def run_durations(durations: np.ndarray) -> Batch:
+        batch = evaluator(bang_bang_actions(durations, steps, dt))
+        archive.add(batch)
+        return batch
+
+    def bang_bang_fitness(stage: str) -> Callable[[np.ndarray], np.ndarray]:
+        def fitness(x: np.ndarray) -> np.ndarray:
+            durations = x * bb.max_phase
+            batch = run_durations(durations)
+            values = objective_values(batch, cfg.objective)
+            best.offer(values, batch, stage, durations)
+            bang.offer(values, batch, stage, durations)
+            return values
+        return fitness
+
+    try:
+        # 1. random bang-bang commands; the best starts CMA-ES
+        t0 = time.perf_counter()
+        durations = random_bang_bang(rng, bb.random_samples, bb.switches, bb.max_phase)
+        batch = run_durations(durations)
+        values = objective_values(batch, cfg.objective)
+        best.offer(values, batch, "random", durations)
+        bang.offer(values, batch, "random", durations)
+        stages.append(StageReport("random", bb.switches, bb.random_samples, 1,
+                                  float(values.max()), time.perf_counter() - t0, "samples",
+                                  history=[float(values.max())]))
+        tick(bb.random_samples)
+        # earlier runs' commands (warm_start), replayed in this task config
+        if warm:
+            t0 = time.perf_counter()
+            batch = evaluator(np.stack([np.pad(c, (0, steps - len(c))) for _, c in warm]))
+            archive.add(batch)
+            values = objective_values(batch, cfg.objective)
+            best.offer(values, batch, "warm_start")
+            warm_values = [float(v) for v in values]
+            stages.append(StageReport("warm_start", 0, len(warm), 1, float(values.max()),
+                                      time.perf_counter() - t0, "commands",
+                                      history=[float(values.max())]))
+        # 2. CMA-ES on the switch times
+        x0 = bang.durations / bb.max_phase
+        stage(cma_stage("bang_bang", bang_bang_fitness("bang_bang"), x0, bb.sigma, (0.0, 1.0),
+                        bb.population, bb.evaluations, bb.restarts, cfg.seed + 1, tick),
+              bb.evaluations)
+        bang_bang_best = (bang.durations.copy(), bang.batch, bang.row)
+        # 3. free per-step actions from the best command so far (bang-bang, or a warm start)
+        if cfg.parameterization == "free":
+            horizon = min(steps, int(best.batch.steps[best.row]) + free.extra_steps)
+            if best.durations is not None:
+                start_actions = bang_bang_actions(best.durations, horizon, dt)[0]
+            else:
+                start_actions = np.zeros(horizon)
+                known = min(horizon, best.batch.actions.shape[1])
+                start_actions[:known] = best.batch.actions[best.row, :known]
+
+            def free_fitness(x: np.ndarray) -> np.ndarray:
+                batch = evaluator(x)
+                archive.add(batch)
+                values = objective_values(batch, cfg.objective)
+                best.offer(values, batch, "free")
+                return values
+
+            stage(cma_stage("free", free_fitness, start_actions, free.sigma, (-1.0, 1.0),
+                            free.population, free.evaluations, free.restarts, cfg.seed + 2,
+                            tick), free.evaluations)
+        # 4. the Pareto sweep (bang-bang, from the run's bang-bang optimum)
+        b, i = best.batch, best.row
+        apex_ref, sum_p_ref = float(b.apex[i]), float(b.sum_p[i])
+        if apex_ref <= 0.0 or sum_p_ref <= 0.0:
+            apex_ref, sum_p_ref = float(np.max(archive.apex)), float(np.max(archive.sum_p))
+        x0 = bang_bang_best[0] / bb.max_phase
+        for k, weight in enumerate(pareto.weights):
+            def weighted(x: np.ndarray, weight: float = weight) -> np.ndarray:
+                batch = run_durations(x * bb.max_phase)
+                best.offer(objective_values(batch, cfg.objective), batch, "pareto",
+                           x * bb.max_phase)
+                return ((1.0 - weight) * batch.apex / apex_ref
+                        - weight * batch.sum_p / max(sum_p_ref, 1e-12))
+
+            stage(cma_stage(f"pareto_w{weight:g}", weighted, x0, pareto.sigma, (0.0, 1.0),
+                            pareto.population, pareto.evaluations, pareto.restarts,
+                            cfg.seed + 3 + k, tick), pareto.evaluations)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - start
+
+    b, i = best.batch, best.row
+    front = []
+    for weight in pareto.weights:
+        j = archive.best(weight, apex_ref, max(sum_p_ref, 1e-12))
+        front.append({"weight": float(weight), "apex": float(archive.apex[j]),
+                      "sum_p": float(archive.sum_p[j]), "command": archive.commands[j]})
+    apex, sum_p = float(b.apex[i]), float(b.sum_p[i])
+    efficiency = np.where(archive.sum_p > 0, archive.apex / np.maximum(archive.sum_p, 1e-12), 0.0)
+    k = int(np.argmax(efficiency))
+    settings = {"objective": cfg.objective, "parameterization": cfg.parameterization,
+                "seed": cfg.seed, "bang_bang": asdict(bb), "pareto": asdict(pareto)}
+    if cfg.parameterization == "free":
+        settings["free"] = asdict(free)
+    return {
+        "task": task.name,
+        "reward_kind": task.reward.kind,
+        "objective": cfg.objective,
+        "parameterization": cfg.parameterization,
+        "found_by": best.stage,
+        "command": b.command(i),
+        "return": b.exact_return(i),
+        "apex": apex,
+        "sum_p": sum_p,
+        "apex_per_power": apex / sum_p if sum_p > 0 else 0.0,
+        "steps": int(b.steps[i]),
+        "peak_efficiency": float(b.peak_efficiency[i]),
+        "bang_bang_durations": None if best.durations is None else
+        [float(d) for d in best.durations],
+        "bang_bang_best": {"durations": [float(d) for d in bang_bang_best[0]],
+                           "return": bang_bang_best[1].exact_return(bang_bang_best[2]),
+                           "apex": float(bang_bang_best[1].apex[bang_bang_best[2]]),
+                           "sum_p": float(bang_bang_best[1].sum_p[bang_bang_best[2]])},
+        "optimizer": {"library": f"cma {cma.__version__} (CMA-ES)", "settings": settings,
+                      "evaluations": evaluator.evaluations, "wall_time_s": wall,
+                      "stages": [{k: v for k, v in asdict(s).items() if k != "history"}
+                                 for s in stages]},
+        "pareto": front,
+        "warm_start": [{"source": source, cfg.objective: value}
+                       for (source, _), value in zip(warm, warm_values)],
+        "pareto_reference": {"apex": apex_ref, "sum_p": sum_p_ref},
+        # the most apex per sum p of every command evaluated (the archive holds the maximum)
+        "best_apex_per_power": {"apex_per_power": float(efficiency[k]),
+                                "apex": float(archive.apex[k]),
+                                "sum_p": float(archive.sum_p[k])},
+        "task_config": asdict(task),
+        "_histories": {s.name: s.history for s in stages},
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# Run: search, replay, recording, JSON
+
+
+def default_out_dir(cfg: OptimizeConfig) -> Path:
+    from hydraulic_hop.config import run_id
+
+    return (Path("outputs") / "optimize"
+            / f"{cfg.task.name}_{cfg.task.reward.kind}_{cfg.objective}_{run_id()}")
+
+
+def default_command_line(cfg: OptimizeConfig) -> str:
+    return (f"python -m hydraulic_hop.optimize task={cfg.task.name} "
+            f"task.reward.kind={cfg.task.reward.kind} objective={cfg.objective}")
+
+
+def run_optimization(cfg: OptimizeConfig, out_dir: str | Path | None = None, *,
+                     command_line: Optional[str] = None) -> dict[str, Any]:
+    """Search, replay the optimum through ``make_env`` (dm_control engine) for the recording and
+    the check, and write ``optimize.json`` and ``optimal_jump.rrd`` into ``out_dir`` (default:
+    ``cfg.out``, else ``default_out_dir``). Returns the JSON's content."""
+    from hydraulic_hop.recording import PogoGeometry, RerunLogger, default_blueprint, \
+        log_pogo_episode
+
+    torch.set_num_threads(cfg.torch_threads)
+    out = Path(out_dir or cfg.out or default_out_dir(cfg))
+    out.mkdir(parents=True, exist_ok=True)
+    result = optimize(cfg)
+    histories = result.pop("_histories")
+    task = cfg.task
+
+    episode = replay(task, result["command"], seed=cfg.seed)
+    metrics = pogo_episode_metrics(episode)
+    nxt = episode["next"]
+    result["apex_per_jump"] = apex_per_jump(nxt["height"].numpy(), nxt["apex"].numpy())
+    result["replay_return"] = metrics["return"]
+    result["replay_matches"] = (metrics["return"] == result["return"]
+                                and metrics["steps"] == result["steps"])
+    for entry in result["pareto"]:
+        entry["return"] = pogo_episode_metrics(replay(task, entry["command"], seed=cfg.seed)
+                                               )["return"]
+    result["command_line"] = command_line or default_command_line(cfg)
+
+    with RerunLogger(RECORDING_NAME, str(out),
+                     blueprint=default_blueprint(RECORDING_PREFIX)) as logger:
+        logger.log_hparams(asdict(cfg))
+        for name, history in histories.items():
+            for generation, value in enumerate(history):
+                measure = "weighted" if name.startswith("pareto") else cfg.objective
+                logger.log_scalar(f"best_{measure}_{name}", value, step=generation)
+        log_pogo_episode(logger.experiment,
+                         pogo_episode_arrays(episode, task.pogo.control_timestep),
+                         prefix=RECORDING_PREFIX, geometry=PogoGeometry.from_config(task.pogo))
+    result["recording"] = str(logger.path)
+
+    ordered = {key: result[key] for key in (
+        "task", "reward_kind", "objective", "parameterization", "command", "return", "apex",
+        "apex_per_jump", "sum_p", "apex_per_power", "steps", "optimizer", "pareto",
+        "command_line")}
+    ordered.update({k: v for k, v in result.items() if k not in ordered})
+    path = out / JSON_NAME
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(ordered, indent=2))
+    os.replace(tmp, path)
+    ordered["json"] = str(path)
+    return ordered
+
+
+# ----------------------------------------------------------------------------------------------
+# Hydra entry point
+
+
+def _register() -> None:
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    register_configs()  # the schemas and the ${run_id:} resolver
+    ConfigStore.instance().store(name="optimize_schema", node=OptimizeConfig)
+    # ${out_dir:${out},default}: the run's directory, out=DIR if given
+    OmegaConf.register_new_resolver("out_dir", lambda out, default: out or default, replace=True)
+
+
+_register()
+
+
+def _main(cfg) -> float:
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
+
+    from hydraulic_hop.validation import check_known_keys
+
+    check_known_keys(cfg, OptimizeConfig)  # a misspelled key stops the run, naming close ones
+    opt_cfg: OptimizeConfig = OmegaConf.to_object(cfg)
+    hydra_cfg = HydraConfig.get()
+    overrides = list(hydra_cfg.overrides.task)
+    command_line = "python -m hydraulic_hop.optimize" + "".join(
+        " " + shlex.quote(o) for o in overrides)
+    result = run_optimization(opt_cfg, opt_cfg.out or hydra_cfg.runtime.output_dir,
+                              command_line=command_line)
+    print(json.dumps({k: result[k] for k in ("task", "reward_kind", "objective", "return",
+                                             "apex", "apex_per_jump", "sum_p", "apex_per_power",
+                                             "steps", "replay_matches", "json", "recording")},
+                     indent=2))
+    print(f"wall time {result['optimizer']['wall_time_s']:.1f} s, "
+          f"{result['optimizer']['evaluations']} evaluations")
+    return result["return"] if opt_cfg.objective == "return" else result["apex"]
+
+
+def main() -> None:
+    import hydra
+
+    hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="optimize")(_main)()
+
+
+if __name__ == "__main__":
+    main()

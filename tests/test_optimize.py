@@ -1,0 +1,188 @@
+"""The open-loop optimizer (tools/optimize.py): small budgets, real physics, real checks."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import step_mdp
+
+from hydraulic_hop.config import (BangBangConfig, ConfigError, FreeActionsConfig,
+                                  OptimizeConfig, ParetoConfig, load_task_config)
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.learn.rollouts import pogo_episode_metrics
+from hydraulic_hop.tools import optimize as opt
+
+JSON_KEYS = ("task", "reward_kind", "objective", "parameterization", "command", "return", "apex",
+             "apex_per_jump", "sum_p", "apex_per_power", "steps", "optimizer", "pareto",
+             "command_line")
+
+
+def small_config(task="pogo_single", objective="apex", **task_overrides) -> OptimizeConfig:
+    """A budget of a few seconds: 1,000 random commands (a draw like the test's own), refined by
+    CMA-ES without restarts, so beating 1,000 random commands is CMA-ES's doing."""
+    return OptimizeConfig(
+        task=load_task_config(task, task_overrides),
+        objective=objective,
+        bang_bang=BangBangConfig(random_samples=1000, population=32, evaluations=1600,
+                                 restarts=0, sigma=0.05),
+        free=FreeActionsConfig(population=32, evaluations=320),
+        pareto=ParetoConfig(weights=[0.0, 0.3, 0.6, 0.9], population=16, evaluations=160),
+        progress=False)
+
+
+@pytest.fixture(scope="module")
+def single_apex(tmp_path_factory):
+    cfg = small_config()
+    out = tmp_path_factory.mktemp("optimize")
+    return cfg, opt.run_optimization(cfg, out), out
+
+
+def test_bang_bang_actions_are_step_means_of_the_levels():
+    # +1 for 15 ms, -1 for 10 ms, then 0; 10 ms steps
+    actions = opt.bang_bang_actions(np.array([[0.015, 0.010]]), 5, 0.01)
+    np.testing.assert_allclose(actions, [[1.0, 0.0, -0.5, 0.0, 0.0]], atol=1e-12)
+    # a zero-length first phase starts the command at -1
+    np.testing.assert_allclose(opt.bang_bang_actions(np.array([[0.0, 0.02]]), 3, 0.01),
+                               [[-1.0, -1.0, 0.0]], atol=1e-12)
+
+
+def test_chunked_evaluation_equals_one_batch():
+    task = load_task_config("pogo_stutter")
+    durations = opt.random_bang_bang(np.random.default_rng(3), 7, 8, 0.15)
+    actions = opt.bang_bang_actions(durations, 500, 0.01)
+    whole, chunked = opt.PopulationEvaluator(task)(actions), opt.PopulationEvaluator(
+        task, max_envs=3)(actions)
+    for key in ("steps", "returns", "apex", "sum_p", "peak_efficiency", "rewards"):
+        np.testing.assert_array_equal(getattr(whole, key), getattr(chunked, key))
+
+
+def test_apex_per_jump_uses_the_substep_apex_where_it_rose():
+    height = np.array([-0.002, 0.01, 0.02, 0.01, -0.001, 0.005, 0.004, -0.001])
+    apex = np.array([-0.002, 0.01, 0.021, 0.021, 0.021, 0.021, 0.021, 0.021])
+    assert opt.apex_per_jump(height, apex) == [0.021, 0.005]
+
+
+def test_beats_the_best_of_1000_random_bang_bang_commands(single_apex):
+    cfg, result, _ = single_apex
+    rng = np.random.default_rng(12345)  # not the optimizer's stream
+    durations = opt.random_bang_bang(rng, 1000, cfg.bang_bang.switches, cfg.bang_bang.max_phase)
+    evaluator = opt.PopulationEvaluator(cfg.task, max_envs=1000)  # one batched env, N = 1000
+    batch = evaluator(opt.bang_bang_actions(durations, evaluator.max_steps,
+                                            evaluator.control_timestep))
+    assert evaluator.evaluations == 1000
+    assert result["apex"] > batch.apex.max()
+    # the return objective beats their best return too (same small budget)
+    ret = opt.optimize(small_config(objective="return"))
+    assert ret["return"] > batch.returns.max()
+
+
+def test_replaying_the_command_through_make_env_reproduces_the_return(single_apex):
+    cfg, result, _ = single_apex
+    env = make_env_from_config(cfg.task, seed=0, engine="dm")  # one env, the dm_control task
+    command = torch.tensor(result["command"], dtype=env.action_spec.dtype).reshape(-1, 1)
+    td = env.reset()
+    steps = []
+    for action in command:
+        td["action"] = action
+        td = env.step(td)
+        steps.append(td["next"].clone())
+        td = step_mdp(td)
+    rewards = torch.stack([s["reward"] for s in steps])
+    assert steps[-1]["done"].item() and not any(s["done"].item() for s in steps[:-1])
+    assert rewards.sum().item() == result["return"]
+    assert steps[-1]["apex"].item() == result["apex"]
+    assert steps[-1]["cumulative_power"].item() == result["sum_p"]
+    assert result["replay_matches"] and result["replay_return"] == result["return"]
+    # the agent's own evaluation code agrees
+    episode = opt.replay(cfg.task, result["command"])
+    assert pogo_episode_metrics(episode)["return"] == result["return"]
+
+
+def test_json_and_recording(single_apex):
+    cfg, result, out = single_apex
+    saved = json.loads((out / "optimize.json").read_text())
+    for key in JSON_KEYS:
+        assert key in saved, key
+    assert len(saved["command"]) == saved["steps"]
+    assert saved["apex"] == pytest.approx(max(saved["apex_per_jump"]))
+    assert saved["apex_per_power"] == pytest.approx(saved["apex"] / saved["sum_p"])
+    for key in ("library", "settings", "evaluations", "wall_time_s"):
+        assert key in saved["optimizer"]
+    assert saved["command_line"].startswith("python -m hydraulic_hop.optimize")
+    for point in saved["pareto"]:
+        assert set(point) >= {"weight", "apex", "sum_p", "return", "command"}
+    from hydraulic_hop.recording import read_recording
+
+    rec = read_recording(out / "optimal_jump.rrd", "optimal/signals/height", timeline="sim_time")
+    times, heights = rec["series"]["optimal/signals/height"]
+    assert rec["has_footer"] and len(heights) == saved["steps"]
+    assert max(heights) == pytest.approx(max(saved["apex_per_jump"]), abs=2e-3)
+
+
+def test_pareto_front_is_monotone(single_apex):
+    _, result, _ = single_apex
+    front = sorted(result["pareto"], key=lambda p: (p["apex"], p["sum_p"]))
+    assert len({(p["apex"], p["sum_p"]) for p in front}) >= 2
+    for lower, higher in zip(front, front[1:]):
+        assert higher["sum_p"] >= lower["sum_p"]  # more apex costs more sum p
+    weights = [p["weight"] for p in result["pareto"]]
+    apexes = [p["apex"] for p in result["pareto"]]
+    assert apexes == sorted(apexes, reverse=True) and weights == sorted(weights)
+    assert result["pareto"][0]["apex"] == result["apex"]  # weight 0 is the apex optimum
+
+
+def test_warm_start_commands_join_the_search(single_apex, tmp_path):
+    _, earlier, out = single_apex
+    cfg = small_config(objective="return")
+    cfg.warm_start = [str(out)]
+    cfg.bang_bang = BangBangConfig(random_samples=16, population=8, evaluations=16, restarts=0)
+    cfg.free = FreeActionsConfig(population=8, evaluations=16)
+    cfg.pareto = ParetoConfig(weights=[])
+    result = opt.optimize(cfg)
+    sources = [w["source"] for w in result["warm_start"]]
+    assert sources[0] == str(out / "optimize.json") and len(sources) == 1 + len(earlier["pareto"])
+    assert result["warm_start"][0]["return"] == pytest.approx(earlier["return"])
+    assert result["return"] >= earlier["return"]
+
+
+@pytest.mark.parametrize("make, name", [
+    (lambda t: OptimizeConfig(task=t, objective="foo"), "objective='foo'"),
+    (lambda t: OptimizeConfig(task=t, parameterization="spline"), "parameterization='spline'"),
+    (lambda t: BangBangConfig(population=1), "bang_bang.population=1"),
+    (lambda t: BangBangConfig(switches=0), "bang_bang.switches=0"),
+    (lambda t: FreeActionsConfig(evaluations=-1), "free.evaluations=-1"),
+    (lambda t: BangBangConfig(max_phase=0.0), "bang_bang.max_phase=0.0"),
+    (lambda t: OptimizeConfig(task=t, max_envs=0), "max_envs=0"),
+    (lambda t: OptimizeConfig(task=t, warm_start=["/nonexistent/run"]), "warm_start[0]='/non"),
+    (lambda t: ParetoConfig(weights=[0.0, 1.5]), "pareto.weights[1]=1.5"),
+])
+def test_bad_values_raise_config_error_naming_them(make, name):
+    with pytest.raises(ConfigError, match=name.replace("[", r"\[").replace("]", r"\]")):
+        make(load_task_config("pogo_single"))
+
+
+def test_leg_task_is_refused():
+    with pytest.raises(ConfigError, match="task='leg_jump'"):
+        OptimizeConfig(task=load_task_config("leg_jump", {"target": [0.5]}))
+
+
+def test_hydra_config_composes_and_validates(tmp_path):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from hydraulic_hop.config import CONF_DIR
+
+    with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
+        cfg = compose("optimize", overrides=["task=pogo_stutter", "objective=apex",
+                                             "task.reward.kind=efficiency"],
+                      return_hydra_config=True)
+        assert "outputs/optimize/pogo_stutter_efficiency_apex_" in cfg.hydra.run.dir
+        out = compose("optimize", overrides=[f"out={tmp_path}"], return_hydra_config=True)
+        assert out.hydra.run.dir == str(tmp_path)
+        typed = OmegaConf.to_object(compose("optimize", overrides=[
+            "task=pogo_stutter", "objective=apex", "task.reward.kind=efficiency"]))
+        assert typed.task.jumps == 2 and typed.objective == "apex"
+        bad = compose("optimize", overrides=["objective=foo"])
+        with pytest.raises(ConfigError, match="objective='foo'"):
+            OmegaConf.to_object(bad)
