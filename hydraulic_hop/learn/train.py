@@ -241,12 +241,13 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 if np.isfinite(row[key]):
                     scalar_logger.log_scalar(key, row[key], step=frames)
             best = all(row["eval_return"] > r["eval_return"] for r in metrics.rows)
-            metrics.add(row, _summary(header, metrics.rows + [row]))
+            # the checkpoint first: a metrics row on disk always has its policy saved
             state = {"task": asdict(cfg.task), "algo": asdict(algo), "frames": frames,
                      "observation_dim": observation_dim, "agent": agent.state_dict()}
             save_checkpoint(run_dir / "checkpoint.pt", state)
             if best:  # TD3's evaluations swing (the leg's especially): keep the best policy too
                 save_checkpoint(run_dir / "best_checkpoint.pt", state)
+            metrics.add(row, _summary(header, metrics.rows + [row]))
             bar.set_postfix(eval_return=f"{row['eval_return']:.3f}",
                             apex_mm=f"{1e3 * row['eval_apex']:.1f}")
             if should_stop is not None and should_stop(row):
