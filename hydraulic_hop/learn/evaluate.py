@@ -102,15 +102,16 @@ def _algo_config(ckpt: Mapping[str, Any], path: Path) -> AlgoConfig:
 
 def _describe(task: str | None, overrides: Mapping[str, Any]) -> str:
     items = ([f"task={task}"] if task else []) + [f"task.{k}={v!r}" for k, v in
-                                                   _flatten(overrides).items()]
+                                                   flatten_keys(overrides).items()]
     return ", ".join(items) if items else "its own task config"
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_keys(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested mapping as {"a.b.c": value} (override and config keys as the CLI spells them)."""
     out: dict[str, Any] = {}
     for key, value in tree.items():
         if isinstance(value, Mapping):
-            out.update(_flatten(value, f"{prefix}{key}."))
+            out.update(flatten_keys(value, f"{prefix}{key}."))
         else:
             out[f"{prefix}{key}"] = value
     return out
@@ -321,7 +322,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         "system": task_cfg.system,
         "target": list(task_cfg.target),
         "task_override": task,
-        "overrides": _flatten(overrides),
+        "overrides": flatten_keys(overrides),
         "seed": seed,
         "record_every": record_every if leg else None,
         "trained_frames": _plain(ckpt.get("frames")),

@@ -276,20 +276,12 @@ def load_run(run_dir: str | Path) -> Run:
     return run
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 def _config_differences(runs: Sequence[Run]) -> list[str]:
     """Config keys (other than the seed) whose values differ within a group of runs: pooling
     runs of different recipes as seeds of one would be a silent mistake."""
-    flat = [_flatten(r.config) for r in runs]
+    from hydraulic_hop.learn.evaluate import flatten_keys  # lazy: evaluate pulls in torch
+
+    flat = [flatten_keys(r.config) for r in runs]
     keys = sorted(set().union(*flat) - {"seed"}) if flat else []
     return [k for k in keys if len({json.dumps(f.get(k), sort_keys=True, default=str)
                                     for f in flat}) > 1]
