@@ -99,7 +99,6 @@ def test_leg_one_env_equals_dm(task, reset):
     # Low targets, so that random pushes pass h + 0.05 (and d + 0.05) and the reset bites.
     overrides = {"target": [0.15, 0.2][: 2 if task == "leg_distance" else 1],
                  "leg": {"max_decisions": 4, "overshoot_reset": reset}}
-    env = make_env(task, num_envs=1, engine="batched", **overrides)
     singles = _assert_equal_to_single_envs(task, steps=14, seed=3, overrides=overrides,
                                            min_ends=2, n=1)
     apex = singles[0]["next", "apex"]

@@ -130,6 +130,10 @@ def test_pareto_front_is_monotone(single_apex):
     apexes = [p["apex"] for p in result["pareto"]]
     assert apexes == sorted(apexes, reverse=True) and weights == sorted(weights)
     assert result["pareto"][0]["apex"] == result["apex"]  # weight 0 is the apex optimum
+    archive = result["pareto_archive"]  # the whole non-dominated set: apex and sum p both rise
+    assert all(a["apex"] < b["apex"] and a["sum_p"] < b["sum_p"]
+               for a, b in zip(archive, archive[1:]))
+    assert {(p["apex"], p["sum_p"]) for p in front} <= {(a["apex"], a["sum_p"]) for a in archive}
 
 
 def test_warm_start_commands_join_the_search(single_apex, tmp_path):

@@ -42,6 +42,7 @@ per launch):
                        pareto [{weight, apex, sum_p, return, command}], command_line, and the
                        replay check (replay_return, replay_matches); also peak_efficiency (the
                        command's highest e_t), best_apex_per_power (of every command evaluated),
+                       pareto_archive (every non-dominated apex, sum p the run evaluated),
                        bang_bang_best, the task config
   optimal_jump.rrd     Rerun recording of the optimal command replayed through ``make_env``
                        (dm_control engine, the reference): the pogo in 3D and its signals on
@@ -55,7 +56,6 @@ from __future__ import annotations
 import json
 import os
 import shlex
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -537,6 +537,10 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
         "warm_start": [{"source": source, cfg.objective: value}
                        for (source, _), value in zip(warm, warm_values)],
         "pareto_reference": {"apex": apex_ref, "sum_p": sum_p_ref},
+        # every non-dominated (apex, sum p) of the run: the weighted sweep finds only the
+        # front's convex hull, this is the whole front the run saw
+        "pareto_archive": [{"apex": float(a), "sum_p": float(p)}
+                           for a, p in zip(archive.apex, archive.sum_p)],
         # the most apex per sum p of every command evaluated (the archive holds the maximum)
         "best_apex_per_power": {"apex_per_power": float(efficiency[k]),
                                 "apex": float(archive.apex[k]),
