@@ -13,6 +13,7 @@ seed: 0
 device: cpu  # or cuda: networks and updates on the GPU, the simulations stay on the CPU
 torch_threads: 1
 progress: true
+debug: false  # true: user errors show their traceback (HYDRA_FULL_ERROR=1 too)
 env:
   num_envs: 1  # env.num_envs=16: step 16 simulations together (batched engine)
   engine: batched  # or dm: the dm_control reference (same numbers, slower)

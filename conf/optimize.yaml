@@ -13,6 +13,7 @@ max_envs: 256               # simulations stepped together at most (~0.5 MB each
 warm_start: []              # earlier runs' optimize.json (or dirs): their commands join the search
 torch_threads: 1
 progress: true
+debug: false  # true: user errors show their traceback (HYDRA_FULL_ERROR=1 too)
 out: null                   # out=DIR: write there instead of outputs/optimize/<task>_<reward>_<objective>_<id>/
 
 bang_bang:                  # Vaughan 2013's commands: +1, -1, +1, ... for optimized durations, then 0

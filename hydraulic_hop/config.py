@@ -481,6 +481,10 @@ class LegTaskConfig:
                                   "with positive height and width")
 
 
+PAPER_B_OBSERVATION = ("height", "height_velocity", "actuator_position", "actuator_velocity")
+POGO_OBSERVABLE = PAPER_B_OBSERVATION + ("elapsed_time", "landings")
+
+
 @dataclass
 class TaskConfig:
     name: str = MISSING
@@ -488,8 +492,10 @@ class TaskConfig:
     jumps: int = 1  # pogo: landings that end the episode: 1 single jump, 2 stutter jump
     reward: RewardConfig = field(default_factory=RewardConfig)
     pogo: Optional[PogoConfig] = None
-    # Pogo observation scales (height, height velocity, actuator position, actuator velocity);
-    # the policy sees obs / scale.
+    # Pogo: the signals the policy sees, each divided by its observation_scale entry. Paper B's
+    # four are the state; "elapsed_time" (s since the rest state) and "landings" let a policy
+    # time its jump (the start is always the same, so the best jump is a function of time).
+    observation: list[str] = field(default_factory=lambda: list(PAPER_B_OBSERVATION))
     observation_scale: list[float] = field(default_factory=lambda: [0.01, 0.5, 0.0125, 0.5])
     leg: Optional[LegTaskConfig] = None
     # Leg targets: [h] (leg_jump) or [h, d] (leg_distance), m; or a preset name from ``presets``.
@@ -502,10 +508,16 @@ class TaskConfig:
         if self.system == "pogo":
             self.pogo = self.pogo or PogoConfig()
             check_range("task.jumps", self.jumps, 1, 10)
-            if len(self.observation_scale) != 4 or min(self.observation_scale) <= 0:
-                raise ConfigError(f"task.observation_scale={self.observation_scale} must be 4 "
-                                  "positive numbers (height, height velocity, actuator position, "
-                                  "actuator velocity)")
+            for key in self.observation:
+                check_choice("task.observation entry", key, POGO_OBSERVABLE)
+            if not self.observation or len(set(self.observation)) != len(self.observation):
+                raise ConfigError(f"task.observation={self.observation} must name distinct "
+                                  f"signals of {list(POGO_OBSERVABLE)}")
+            if (len(self.observation_scale) != len(self.observation)
+                    or min(self.observation_scale) <= 0):
+                raise ConfigError(f"task.observation_scale={self.observation_scale} must be "
+                                  f"{len(self.observation)} positive numbers, one per "
+                                  f"task.observation entry {self.observation}")
             return
         self.leg = self.leg or LegTaskConfig()
         if self.preset is not None:
@@ -560,6 +572,10 @@ class AlgoConfig:
     critic_lr: float = 1e-3
     policy_delay: int = 2
     exploration_noise: float = 0.1  # std of Gaussian noise on the normalised action
+    # "gaussian": the papers' i.i.d. noise and uniform random warm-up; "held": each random action
+    # and noise draw is held for 1..noise_hold_max control steps (learn/exploration.py)
+    exploration: str = "gaussian"
+    noise_hold_max: int = 8  # used by exploration=held
     target_policy_noise: float = 0.2
     target_noise_clip: float = 0.5
     hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
@@ -574,6 +590,8 @@ class AlgoConfig:
 
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))
+        check_choice("algo.exploration", self.exploration, ("gaussian", "held"))
+        check_range("algo.noise_hold_max", self.noise_hold_max, 1, 10**6)
         for name in ("total_frames", "frames_per_batch", "buffer_size", "batch_size",
                      "eval_every_frames", "eval_episodes", "policy_delay"):
             check_range(f"algo.{name}", getattr(self, name), 1, 10**9)
@@ -629,6 +647,7 @@ class TrainConfig:
     device: str = "cpu"
     torch_threads: int = 1  # the networks are tiny: more threads only add overhead
     progress: bool = True  # show a progress bar
+    debug: bool = False  # a user error shows its traceback (as HYDRA_FULL_ERROR=1 does)
 
     def __post_init__(self) -> None:
         check_range("seed", self.seed, 0, 2**32 - 1)
@@ -747,6 +766,7 @@ class OptimizeConfig:
     warm_start: list[str] = field(default_factory=list)
     torch_threads: int = 1
     progress: bool = True
+    debug: bool = False  # a user error shows its traceback (as HYDRA_FULL_ERROR=1 does)
     out: Optional[str] = None  # output directory; None: outputs/optimize/<task>_<reward>_<objective>_<id>
 
     def __post_init__(self) -> None:

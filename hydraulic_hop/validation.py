@@ -4,15 +4,64 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
+import os
+import shutil
+import sys
 import typing
-from typing import Any
+from pathlib import Path
+from typing import Any, Callable
 
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 
-class ConfigError(ValueError):
+class UserError(ValueError):
+    """Bad input (a config value, a file that is not what it should be): the command-line tools
+    report it in one line, without a traceback (``exit_on_user_error``)."""
+
+
+class ConfigError(UserError):
     """A configuration value is missing, unknown or out of range."""
+
+
+def wants_traceback(debug: bool = False) -> bool:
+    """``HYDRA_FULL_ERROR=1`` or ``debug=true``: user errors raise with their traceback."""
+    return debug or os.environ.get("HYDRA_FULL_ERROR", "") == "1"
+
+
+def exit_on_user_error(main: Callable[[DictConfig], Any]) -> Callable[[DictConfig], Any]:
+    """Wraps a Hydra task function: a UserError prints ``error: ...`` on one line, removes the
+    run directory Hydra made for the failed run (when it holds nothing but ``.hydra``) and exits
+    with status 2."""
+
+    @functools.wraps(main)
+    def run(cfg: DictConfig) -> Any:
+        try:
+            return main(cfg)
+        except UserError as err:
+            if wants_traceback(bool(cfg.get("debug", False))):
+                raise
+            _remove_empty_run_dir()
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+
+    return run
+
+
+def _remove_empty_run_dir() -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    try:
+        run_dir = Path(HydraConfig.get().runtime.output_dir)
+    except ValueError:  # called outside Hydra
+        return
+    if run_dir.is_dir() and {p.name for p in run_dir.iterdir()} <= {".hydra"}:
+        shutil.rmtree(run_dir)
+        try:
+            run_dir.parent.rmdir()  # outputs/<date>/ when this was its only run
+        except OSError:
+            pass
 
 
 def check_range(name: str, value: float, low: float = -math.inf, high: float = math.inf,

@@ -129,3 +129,24 @@ def test_networks_and_updates_sit_on_the_agent_device():
     assert {p.device.type for p in agent.actor.parameters()} == {"cpu"}
     trained = agent.loss.actor_network_params.values(True, True)
     assert acting.isdisjoint(p.data_ptr() for p in trained)
+
+
+def test_held_noise_holds_each_draw_and_starts_uniform():
+    from tensordict import TensorDict
+
+    from hydraulic_hop.learn.exploration import HeldNoise
+
+    noise = HeldNoise(torch.tensor([-1.0]), torch.tensor([1.0]), sigma=0.3, hold_max=5,
+                      random_frames=3 * 200, seed=0)
+    zeros = lambda: TensorDict({"action": torch.zeros(3, 1)}, batch_size=[3])  # noqa: E731
+    warmup = torch.stack([noise(zeros())["action"] for _ in range(200)])  # (200, 3, 1)
+    assert warmup.abs().max() <= 1.0 and warmup.std() > 0.4  # uniform in [-1, 1]: std 0.58
+    # held: runs of equal values of 1..5 steps, per env
+    changes = (warmup[1:] != warmup[:-1]).float().mean()
+    assert 1 / 5 < changes < 1 / 2  # a new draw every 3 steps on average
+    learning = torch.stack([noise(zeros())["action"] for _ in range(300)])
+    assert abs(float(learning.std()) - 0.3) < 0.05  # Gaussian noise of sigma 0.3 on action 0
+    assert (learning[1:] == learning[:-1]).float().mean() > 0.5
+    iid = HeldNoise(torch.tensor([-1.0]), torch.tensor([1.0]), 0.3, 1, 0, seed=0)
+    draws = torch.stack([iid(zeros())["action"] for _ in range(50)])
+    assert (draws[1:] != draws[:-1]).all()  # hold_max=1: a fresh draw every step

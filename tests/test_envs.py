@@ -5,6 +5,7 @@ import itertools
 
 import pytest
 import torch
+from tensordict.nn import TensorDictModule
 from torchrl.envs import (CatTensors, DoubleToFloat, ObservationNorm, RewardSum, StepCounter,
                           TransformedEnv)
 from torchrl.envs.utils import check_env_specs
@@ -38,6 +39,32 @@ def test_observation_is_scaled_physical_state():
                          -1)
     scale = torch.tensor(env.task_config.observation_scale)
     torch.testing.assert_close(td["next", "observation"], physical / scale)
+
+
+@pytest.mark.parametrize("num_envs", [1, 2])
+def test_time_and_landings_observation(num_envs):
+    """task.observation adds the time since the rest state and the landings so far."""
+    overrides = {"observation": ["height", "elapsed_time", "landings"],
+                 "observation_scale": [0.01, 0.5, 2.0]}
+    env = make_env("pogo_stutter", seed=0, num_envs=num_envs, engine="batched", **overrides)
+    assert env.observation_spec["observation"].shape[-1] == 3
+    push = TensorDictModule(lambda obs: torch.ones(*obs.shape[:-1], 1), in_keys=["observation"],
+                            out_keys=["action"])
+    td = env.rollout(200, push)  # a hop, its landing, the stutter's second hop
+    n = td.shape[-1]
+    steps = torch.arange(1, n + 1, dtype=torch.float32) * 0.01
+    obs = td["next", "observation"].reshape(-1, n, 3)
+    torch.testing.assert_close(obs[0, :, 1], steps / 0.5)
+    landings = td["next", "landings"].reshape(-1, n)[0]
+    assert landings[0] == 0 and landings[-1] == 2  # the episode ends at the second landing
+    torch.testing.assert_close(obs[0, :, 2], landings / 2.0)
+    dm = make_env("pogo_stutter", seed=0, engine="dm", **overrides)
+    reference = dm.rollout(200, push)
+    torch.testing.assert_close(reference["next", "observation"], obs[0])
+    with pytest.raises(ConfigError, match="'apex'"):
+        make_env("pogo_single", observation=["apex"], observation_scale=[1.0])
+    with pytest.raises(ConfigError, match="one per task.observation entry"):
+        make_env("pogo_single", observation=["height"])
 
 
 def test_height_reward_is_papers_normalised_height():

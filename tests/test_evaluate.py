@@ -8,6 +8,7 @@ from dataclasses import asdict
 import numpy as np
 import pytest
 import torch
+from torchrl.checkpoint import Checkpoint
 
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -151,11 +152,38 @@ def test_bad_path_and_corrupt_checkpoint_are_clear_errors(tmp_path, capsys):
     bad.write_bytes(b"\x00 definitely not a checkpoint")
     assert main([str(bad.parent)]) == 2
     err = capsys.readouterr().err
-    assert "checkpoint.pt" in err and "not a readable checkpoint" in err
+    assert "checkpoint.pt" in err and "is not a checkpoint" in err
+    assert len(err.strip().splitlines()) == 1 and "weights_only" not in err
+
+    csv = tmp_path / "metrics.csv"  # a run's other files, passed by mistake
+    csv.write_text("frames,eval_return\n0,0.0\n")
+    assert main([str(csv)]) == 2
+    assert "metrics.csv' is not a checkpoint" in capsys.readouterr().err
 
     save_checkpoint(bad, {"task": {"name": "pogo_single"}})  # ours, but incomplete
     with pytest.raises(CheckpointError, match="lacks"):
         evaluate(bad, progress=False)
+
+
+def test_a_scripted_run_or_another_version_says_what_it_is(tmp_path, capsys):
+    scripted = tmp_path / "scripted_run"
+    (scripted / ".hydra").mkdir(parents=True)
+    (scripted / ".hydra" / "config.yaml").write_text("algo:\n  name: scripted\n")
+    (scripted / "metrics.json").write_text("{}")
+    assert main([str(scripted)]) == 2
+    err = capsys.readouterr().err
+    assert "scripted run (algo=scripted)" in err and "metrics.json" in err
+
+    plain = tmp_path / "plain_run"
+    plain.mkdir()
+    (plain / "metrics.csv").write_text("")
+    with pytest.raises(CheckpointError, match=r"no checkpoint.pt in .*holds: metrics.csv"):
+        evaluate(plain, progress=False)
+
+    future = tmp_path / "future.pt"
+    Checkpoint(format="archive", frames=1).save(future, metadata={"format": "hydraulic_hop/td3/9"})
+    with pytest.raises(CheckpointError, match=r"another version.*td3/9.*td3/2"):
+        evaluate(future, progress=False)
 
 
 def test_a_checkpoint_from_another_task_is_a_clear_error(pogo_run, leg_checkpoint, capsys):

@@ -148,10 +148,10 @@ def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path):
     with pytest.raises(CheckpointError, match="nowhere"):
         load_checkpoint(tmp_path / "nowhere.pt")
     torch.save({"weights": torch.zeros(1)}, bad)
-    with pytest.raises(CheckpointError, match="not a hydraulic_hop"):
+    with pytest.raises(CheckpointError, match="not a hydraulic_hop/td3 checkpoint"):
         load_checkpoint(bad)
     Checkpoint(format="archive", weights={"w": 1}).save(bad)  # TorchRL's, but not ours
-    with pytest.raises(CheckpointError, match="not a hydraulic_hop"):
+    with pytest.raises(CheckpointError, match="TorchRL checkpoint, but not a hydraulic_hop one"):
         load_checkpoint(bad)
 
 
@@ -181,10 +181,16 @@ def test_cli_rejects_unknown_task(tmp_path):
     assert "pogo_triple" in out.stderr + out.stdout
 
 
-def test_cli_rejects_out_of_range_value(tmp_path):
-    out = _cli("algo.gamma=1.5", f"hydra.run.dir={tmp_path}", cwd=REPO)
-    assert out.returncode != 0
-    assert "algo.gamma=1.5" in out.stderr + out.stdout
+def test_cli_rejects_out_of_range_value_in_one_line_and_leaves_no_directory(tmp_path):
+    run_dir = tmp_path / "run"
+    out = _cli("algo.gamma=1.5", f"hydra.run.dir={run_dir}", cwd=REPO)
+    assert out.returncode == 2
+    assert out.stderr.strip() == "error: algo.gamma=1.5 is out of range [0.0, 1.0)"
+    assert "Traceback" not in out.stdout + out.stderr
+    assert not run_dir.exists()
+    # debug=true (or HYDRA_FULL_ERROR=1) shows where it came from
+    out = _cli("algo.gamma=1.5", "debug=true", f"hydra.run.dir={run_dir}", cwd=REPO)
+    assert out.returncode != 0 and "Traceback" in out.stderr
 
 
 def test_cli_short_run(tmp_path):
@@ -260,8 +266,8 @@ def test_cli_rejects_a_misspelled_key_with_the_closest_names(tmp_path):
     """`+algo.gama=0.9` used to run with gamma unchanged and the typo saved beside it."""
     out = _cli("+algo.gama=0.9", f"hydra.run.dir={tmp_path}", cwd=REPO)
     assert out.returncode != 0
-    assert "unknown config key 'algo.gama' (did you mean algo.gamma?)" in out.stderr + out.stdout
-    assert not (tmp_path / "metrics.csv").exists()
+    assert out.stderr.strip() == "error: unknown config key 'algo.gama' (did you mean algo.gamma?)"
+    assert not tmp_path.exists()
 
 
 def test_known_keys_check_walks_nested_schemas():

@@ -21,9 +21,10 @@ Transform stack for the leg tasks (DESIGN 3, 5), in order:
   StepCounter, RewardSum
 Transform stack for the pogo tasks, in order:
   TaskSignals              dm_control's float64 signals -> float32; paper B's height or
-                           efficiency reward (task.reward.kind); "observation" = height, height
-                           velocity, actuator position, velocity / task.observation_scale, so the
-                           networks see O(1) inputs
+                           efficiency reward (task.reward.kind); "observation" = the signals
+                           task.observation names (paper B's: height, height velocity, actuator
+                           position, velocity) / task.observation_scale, so the networks see
+                           O(1) inputs
   StepCounter, RewardSum   episode length and return, for logging
 TaskSignals gives what DoubleToFloat, the reward transform, CatTensors and ObservationNorm gave,
 bit for bit, at a fraction of their per-step cost. The physical signals (height, power,
@@ -45,7 +46,6 @@ from hydraulic_hop.tasks.leg import make_leg_environment
 from hydraulic_hop.tasks.pogo import make_pogo_environment
 from hydraulic_hop.tasks.rewards import LegJumpReward, pogo_reward_transform
 
-POGO_OBSERVATION_KEYS = ["height", "height_velocity", "actuator_position", "actuator_velocity"]
 # Paper A's S = [x, z, vx, vz, v_a1, v_a2], then the task context and the current reference.
 LEG_STATE_KEYS = ["foot_position", "foot_velocity", "cylinder_velocity"]
 LEG_EXTRA_KEYS = ["context", "reference_position", "reference_velocity"]
@@ -82,7 +82,7 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
 def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
     """float32, paper B's reward and the policy's observation."""
     scale = torch.tensor(cfg.observation_scale, dtype=torch.float32)
-    env.append_transform(TaskSignals(pogo_reward_transform(cfg.reward), POGO_OBSERVATION_KEYS,
+    env.append_transform(TaskSignals(pogo_reward_transform(cfg.reward), list(cfg.observation),
                                      scale))
 
 

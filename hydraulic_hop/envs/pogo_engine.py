@@ -73,7 +73,8 @@ class PogoEngine:
         return K.landed(self.state, self.jumps, check)
 
     _OBS_KEYS = ["height", "height_velocity", "actuator_position", "actuator_velocity",
-                 "actuator_acceleration", "power", "cumulative_power", "apex"]
+                 "actuator_acceleration", "power", "cumulative_power", "apex", "elapsed_time",
+                 "landings"]
 
     def observation_array(self, keys: list) -> np.ndarray:
         """``observation()``'s entries side by side in ``keys``' order, (N, len(keys))."""

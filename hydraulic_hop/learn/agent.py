@@ -26,6 +26,7 @@ from torchrl.modules import MLP, AdditiveGaussianModule, ValueOperator
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from hydraulic_hop.config import AlgoConfig
+from hydraulic_hop.learn.exploration import HeldNoise
 
 
 def make_actor(observation_dim: int, action_dim: int, hidden_sizes: list[int]) -> TensorDictModule:
@@ -115,7 +116,7 @@ class TD3Agent:
     """Owns the networks, the loss, the optimizers and the update schedule of TD3."""
 
     def __init__(self, action_spec: TensorSpec, observation_dim: int, cfg: AlgoConfig,
-                 device: str | torch.device = "cpu"):
+                 device: str | torch.device = "cpu", seed: int = 0):
         self.cfg = cfg
         self.device = torch.device(device)
         action_dim = action_spec.shape[-1]
@@ -133,9 +134,14 @@ class TD3Agent:
                                              lr=cfg.critic_lr)
         self.losses = FusedTD3Update(self.loss, cfg.gamma)
         self._policy_params = TensorDict.from_module(self.actor)  # the CPU actor's own tensors
-        self.exploration = AdditiveGaussianModule(
-            spec=action_spec, sigma_init=cfg.exploration_noise, sigma_end=cfg.exploration_noise,
-            annealing_num_steps=1)
+        if cfg.exploration == "held":  # it also draws the warm-up's random actions
+            self.exploration = HeldNoise(action_spec.space.low, action_spec.space.high,
+                                         cfg.exploration_noise, cfg.noise_hold_max,
+                                         cfg.init_random_frames, seed)
+        else:
+            self.exploration = AdditiveGaussianModule(
+                spec=action_spec, sigma_init=cfg.exploration_noise,
+                sigma_end=cfg.exploration_noise, annealing_num_steps=1)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         self.updates = 0
 

@@ -14,12 +14,14 @@ from typing import Any
 import torch
 from torchrl.checkpoint import Checkpoint
 
+from hydraulic_hop.validation import UserError
+
 FORMAT = "hydraulic_hop/td3/2"
 TORCH_SAVE_FORMAT = "hydraulic_hop/td3/1"  # a torch.save dict, written until TorchRL's format
 STATE_DICTS = ("agent",)  # payload entries that hold tensors; the others are JSON values
 
 
-class CheckpointError(ValueError):
+class CheckpointError(UserError):
     """A checkpoint is missing, unreadable, or not one of ours."""
 
 
@@ -50,6 +52,8 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     """The payload ``save_checkpoint`` wrote to ``path`` (a run dir: its checkpoint.pt), on CPU."""
     path = Path(path)
     if path.is_dir():
+        if not (path / "checkpoint.pt").is_file():
+            raise CheckpointError(_no_checkpoint_in(path))
         path = path / "checkpoint.pt"
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {str(path)!r}")
@@ -57,22 +61,51 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         return _load_torch_save(path)
     try:
         manifest = Checkpoint.manifest(path)
-        if manifest["metadata"].get("format") != FORMAT:
-            raise CheckpointError(f"{str(path)!r} is not a {FORMAT} checkpoint")
+        written_as = manifest["metadata"].get("format")
+        if not str(written_as).startswith("hydraulic_hop/"):
+            raise CheckpointError(f"{str(path)!r} is a TorchRL checkpoint, but not a "
+                                  "hydraulic_hop one")
+        if written_as != FORMAT:
+            raise CheckpointError(f"{str(path)!r} was written by another version of "
+                                  f"hydraulic_hop (format {written_as!r}; this one reads "
+                                  f"{FORMAT!r})")
         return {name: Checkpoint.read_component(path, name, map_location="cpu")
                 for name in manifest["components"]}
     except CheckpointError:
         raise
     except Exception as err:
-        raise CheckpointError(f"{str(path)!r} is not a readable checkpoint: {err}") from err
+        raise CheckpointError(f"{str(path)!r} is a damaged checkpoint ({_first_line(err)})"
+                              ) from err
+
+
+def _first_line(err: Exception) -> str:
+    return (str(err).strip().splitlines() or [type(err).__name__])[0][:200]
+
+
+def _no_checkpoint_in(run_dir: Path) -> str:
+    """What a run dir without checkpoint.pt holds instead."""
+    from omegaconf import OmegaConf
+
+    config = run_dir / ".hydra" / "config.yaml"
+    try:
+        algo = OmegaConf.load(config).algo.name if config.is_file() else None
+    except Exception:  # an unreadable config: say only what is missing
+        algo = None
+    if algo == "scripted":
+        return (f"{str(run_dir)!r} is a scripted run (algo=scripted): it has no policy to "
+                "evaluate; its jump is in metrics.json and its recording (.rrd)")
+    present = sorted(p.name for p in run_dir.iterdir() if not p.name.startswith("."))
+    return (f"no checkpoint.pt in {str(run_dir)!r} (it holds: {', '.join(present) or 'nothing'}); "
+            "a training run writes one at its first evaluation")
 
 
 def _load_torch_save(path: Path) -> dict[str, Any]:
     """A checkpoint from before TorchRL's format, less the ``algo.update`` key it had then."""
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:
-        raise CheckpointError(f"{str(path)!r} is not a readable checkpoint: {err}") from err
+    except Exception as err:  # torch's own text (weights_only advice, ...) would mislead here
+        raise CheckpointError(f"{str(path)!r} is not a checkpoint (a run's checkpoint.pt or "
+                              "best_checkpoint.pt, or its run directory)") from err
     if not isinstance(payload, dict) or payload.get("format") != TORCH_SAVE_FORMAT:
         raise CheckpointError(f"{str(path)!r} is not a hydraulic_hop/td3 checkpoint")
     if isinstance(payload.get("algo"), dict):

@@ -50,6 +50,7 @@ import numpy as np
 
 from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint
 from hydraulic_hop.config import AlgoConfig, ConfigError, TaskConfig, load_task_config, to_task_config
+from hydraulic_hop.validation import UserError
 
 __all__ = ["EvaluationError", "evaluate", "load_policy", "main", "parse_cli"]
 
@@ -61,7 +62,7 @@ _CLI_KEYS = ("episodes", "out", "seed", "progress", "task", "record_every")
 _TRAINING_COLUMNS = ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor")
 
 
-class EvaluationError(ValueError):
+class EvaluationError(UserError):
     """The checkpoint and the requested task do not fit together, or a bad argument."""
 
 
@@ -130,8 +131,8 @@ def load_policy(checkpoint: str | Path, *, task: str | None = None,
     from hydraulic_hop.learn.agent import TD3Agent
     from hydraulic_hop.envs.make import make_env_from_config
 
+    ckpt = load_checkpoint(checkpoint)  # a run dir: its checkpoint.pt, or what it has instead
     path = _checkpoint_path(checkpoint)
-    ckpt = load_checkpoint(path)
     missing = [k for k in _CHECKPOINT_KEYS if k not in ckpt]
     if missing:
         raise CheckpointError(f"{str(path)!r} lacks {missing}: not a training checkpoint")
@@ -264,7 +265,8 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
         raise EvaluationError(f"seed={seed!r} must be an integer in [0, 2**32)")
     overrides = dict(overrides or {})
-    task_cfg, env, actor, ckpt, path = load_policy(path, task=task, overrides=overrides, seed=seed)
+    task_cfg, env, actor, ckpt, path = load_policy(checkpoint, task=task, overrides=overrides,
+                                                   seed=seed)
     out_dir = path.parent if out is None else Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     leg = task_cfg.system == "leg"

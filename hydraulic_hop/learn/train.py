@@ -35,7 +35,7 @@ from tqdm.auto import tqdm
 
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
-from hydraulic_hop.validation import check_known_keys
+from hydraulic_hop.validation import check_known_keys, exit_on_user_error
 from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, TrainConfig,
                                   register_configs)
 from hydraulic_hop.envs.make import make_env_from_config
@@ -139,9 +139,10 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
 
 def make_collector(env, policy, algo: AlgoConfig) -> Collector:
     """Batches of ``frames_per_batch`` steps, uniform random actions for the first
-    ``init_random_frames``."""
+    ``init_random_frames`` (drawn by the policy's HeldNoise with ``exploration=held``)."""
+    random_frames = 0 if algo.exploration == "held" else algo.init_random_frames
     return Collector(env, policy, frames_per_batch=algo.frames_per_batch,
-                     total_frames=algo.total_frames, init_random_frames=algo.init_random_frames,
+                     total_frames=algo.total_frames, init_random_frames=random_frames,
                      auto_register_policy_transforms=False)
 
 
@@ -189,7 +190,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     eval_env = make_env_from_config(cfg.task, seed=cfg.seed + EVAL_SEED_OFFSET)
     observation_dim = env.observation_spec["observation"].shape[-1]
     agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo,  # per-env spec
-                     device=cfg.device)
+                     device=cfg.device, seed=cfg.seed)
     collector = make_collector(env, agent.exploration_policy, algo)
     buffer = make_replay_buffer(algo, cfg.device)
     recording = RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every)
@@ -293,6 +294,7 @@ logging.getLogger("torchrl").setLevel(logging.WARNING)
 # An absolute path: relative ones resolve against the calling module, which differs
 # between ``python -m hydraulic_hop.train`` and ``python -m hydraulic_hop.learn.train``.
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
+@exit_on_user_error  # one line, exit status 2, no run directory left behind
 def main(cfg: DictConfig) -> float:
     check_known_keys(cfg, TrainConfig)
     train_cfg: TrainConfig = OmegaConf.to_object(cfg)

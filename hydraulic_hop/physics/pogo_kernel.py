@@ -164,12 +164,13 @@ def control_step(model, table, active, state, params, n_substeps, instability_id
 def observe(table, state, out, columns):
     """PogoJump's observation of every simulation into ``out`` (N, len(columns)): the columns
     of [height, height velocity, actuator position, actuator velocity, actuator acceleration,
-    power, cumulative power, apex]; non-finite values (a diverged step) read as 0."""
+    power, cumulative power, apex, elapsed time, landings]; non-finite values (a diverged step)
+    read as 0."""
     for i in range(table.shape[0]):
         qpos, qvel = view(table[i, _QPOS], 2), view(table[i, _QVEL], 2)
         s = state[i]
         values = (qpos[0], qvel[0], qpos[1], qvel[1], s[ACCELERATION], s[POWER],
-                  s[CUMULATIVE_POWER], s[APEX])
+                  s[CUMULATIVE_POWER], s[APEX], view(table[i, _TIME], 1)[0], s[LANDINGS])
         for j in range(columns.shape[0]):
             v = values[columns[j]]
             out[i, j] = v if math.isfinite(v) else 0.0

@@ -139,6 +139,10 @@ class PogoJump(base.Task):
         obs["power"] = np.array([physics.power])
         obs["cumulative_power"] = np.array([physics.cumulative_power])
         obs["apex"] = np.array([physics.apex])
+        # Time since the rest state and landings so far: a policy that times the jump can see
+        # them (task.observation); paper B's policy does not.
+        obs["elapsed_time"] = np.array([physics.data.time])
+        obs["landings"] = np.array([physics.landings], dtype=np.float64)
         return obs
 
     def get_reward(self, physics: PogoPhysics) -> float:

@@ -661,7 +661,10 @@ def _main(cfg) -> float:
 def main() -> None:
     import hydra
 
-    hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="optimize")(_main)()
+    from hydraulic_hop.validation import exit_on_user_error
+
+    hydra.main(version_base="1.3", config_path=str(CONF_DIR),
+               config_name="optimize")(exit_on_user_error(_main))()
 
 
 if __name__ == "__main__":

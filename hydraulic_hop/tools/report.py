@@ -48,6 +48,8 @@ from typing import Any
 
 import numpy as np
 
+from hydraulic_hop.validation import UserError
+
 __all__ = ["ReportError", "Run", "Optimum", "find_runs", "load_run", "load_optima",
            "t_interval", "efficiency_gain", "write_report", "parse_cli", "main"]
 
@@ -92,7 +94,7 @@ DPI = 120
 MAX_SEED_LABELS = 10
 
 
-class ReportError(ValueError):
+class ReportError(UserError):
     """A bad argument or input file; the message names it."""
 
 

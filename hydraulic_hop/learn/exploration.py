@@ -1,0 +1,74 @@
+"""Temporally correlated exploration: random actions and noise held for several control steps.
+
+The pogo jumps by pumping its spring (11 Hz, 9 control steps a period). Uniform random actions
+drawn afresh every 10 ms average out before the actuator moves far, so TD3's random warm-up
+never fills the buffer with real jumps: of 100 uniform i.i.d. episodes the best pogo_single apex
+was 10.7 mm (median 1.2 mm), while 200 episodes of +-1 held for 1-9 steps reached 29.6 mm (the
+optimum is 34.7 mm). ``HeldNoise`` draws each env's random action (warm-up) or Gaussian noise
+(learning) and holds it for a random 1..``hold_max`` steps; ``hold_max=1`` is i.i.d. sampling.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+
+class HeldNoise(TensorDictModuleBase):
+    """Exploration module after the actor: ``action = clip(actor's action + noise)``.
+
+    For the first ``random_frames`` frames the action is replaced by a uniform random one in
+    [low, high]; after that Gaussian noise of std ``sigma`` is added. Each draw is held for a
+    random number of steps, uniform in 1..``hold_max``, per env (the leading batch dims).
+    """
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor, sigma: float, hold_max: int,
+                 random_frames: int, seed: int):
+        super().__init__()
+        self.in_keys = self.out_keys = ["action"]
+        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
+        self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
+        self.sigma, self.hold_max, self.random_frames = sigma, hold_max, random_frames
+        self.generator = torch.Generator().manual_seed(seed)
+        self.frames = 0
+        self._value: torch.Tensor | None = None  # the held draw per env
+        self._left: torch.Tensor | None = None  # steps it is still held for
+        self._random_phase = True
+
+    def _redraw(self, shape: torch.Size, random_phase: bool) -> None:
+        g = self.generator
+        fresh = (torch.rand(shape, generator=g) * (self.high - self.low) + self.low
+                 if random_phase else torch.randn(shape, generator=g) * self.sigma)
+        hold = torch.randint(1, self.hold_max + 1, shape[:-1], generator=g)
+        if self._value is None or self._value.shape != shape:
+            self._value, self._left = fresh, hold
+            return
+        expired = self._left <= 0
+        self._value = torch.where(expired.unsqueeze(-1), fresh, self._value)
+        self._left = torch.where(expired, hold, self._left)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action")
+        random_phase = self.frames < self.random_frames
+        if self._value is not None and self._random_phase != random_phase:
+            self._left = torch.zeros_like(self._left)  # the warm-up's draws end with it
+        self._random_phase = random_phase
+        self._redraw(action.shape, random_phase)
+        self._left = self._left - 1
+        self.frames += action.shape[:-1].numel()
+        value = self._value.to(action)
+        out = value if random_phase else action + value
+        tensordict.set("action", torch.maximum(torch.minimum(out, self.high), self.low))
+        return tensordict
+
+    def state_dict_extra(self) -> dict:
+        """What continuing the same noise stream needs (resume)."""
+        return {"generator": self.generator.get_state(), "frames": self.frames,
+                "value": self._value, "left": self._left,
+                "random_phase": self._random_phase}
+
+    def load_state_dict_extra(self, state: dict) -> None:
+        self.generator.set_state(state["generator"])
+        self.frames, self._value, self._left = state["frames"], state["value"], state["left"]
+        self._random_phase = state["random_phase"]
