@@ -14,6 +14,7 @@ device: cpu  # or cuda: networks and updates on the GPU, the simulations stay on
 torch_threads: 1
 progress: true
 debug: false  # true: user errors show their traceback (HYDRA_FULL_ERROR=1 too)
+resume: null  # resume=RUN_DIR continues a killed run where its last evaluation saved it
 env:
   num_envs: 1  # env.num_envs=16: step 16 simulations together (batched engine)
   engine: batched  # or dm: the dm_control reference (same numbers, slower)

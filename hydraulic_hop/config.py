@@ -648,6 +648,8 @@ class TrainConfig:
     torch_threads: int = 1  # the networks are tiny: more threads only add overhead
     progress: bool = True  # show a progress bar
     debug: bool = False  # a user error shows its traceback (as HYDRA_FULL_ERROR=1 does)
+    # resume=RUN_DIR: continue that (killed) run from its last evaluation (learn/resume.py)
+    resume: Optional[str] = None
 
     def __post_init__(self) -> None:
         check_range("seed", self.seed, 0, 2**32 - 1)

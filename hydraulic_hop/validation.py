@@ -7,6 +7,7 @@ import difflib
 import functools
 import math
 import os
+import re
 import shutil
 import sys
 import typing
@@ -58,10 +59,11 @@ def _remove_empty_run_dir() -> None:
         return
     if run_dir.is_dir() and {p.name for p in run_dir.iterdir()} <= {".hydra"}:
         shutil.rmtree(run_dir)
-        try:
-            run_dir.parent.rmdir()  # outputs/<date>/ when this was its only run
-        except OSError:
-            pass
+        if re.fullmatch(r"\d{4}-\d{2}-\d{2}", run_dir.parent.name):
+            try:
+                run_dir.parent.rmdir()  # outputs/<date>/ (conf/config.yaml), if now empty
+            except OSError:
+                pass
 
 
 def check_range(name: str, value: float, low: float = -math.inf, high: float = math.inf,

@@ -240,3 +240,29 @@ def test_decoder_coefficients_are_segment_from_states_bit_for_bit(batch):
         got = decoder.coefficients(td)
         assert got.dtype == torch.float64 and got.shape == want.shape
         assert torch.equal(got.view(torch.int64), want.view(torch.int64))
+
+
+@pytest.mark.parametrize("task", ["pogo_single", "leg_jump"])
+@pytest.mark.parametrize("num_envs,engine", [(1, "dm"), (1, "batched"), (3, "batched"),
+                                             (2, "dm")])
+def test_one_rule_for_bad_actions(task, num_envs, engine):
+    """Non-finite: ValueError naming the action and its env, nothing stepped; out of range:
+    clipped to the spec, so it steps exactly as the bound does."""
+    env = make_env(task, num_envs=num_envs, engine=engine, seed=0)
+    td = env.reset()
+    before = td.clone()
+    action = env.action_spec.zero()
+    action.view(-1)[-1] = float("nan")
+    td["action"] = action
+    with pytest.raises(ValueError, match=rf"action \[.*nan\] of env {num_envs - 1} "
+                                         rf"\(of {num_envs}\) is not finite"):
+        env.step(td)
+    assert (td["observation"] == before["observation"]).all()
+    high = env.action_spec.space.high
+    outs = []
+    for action in (high + 3.0, high):
+        td = env.reset()
+        td["action"] = action.expand_as(env.action_spec.zero()).clone()
+        outs.append(env.step(td)["next"])
+    for key in ("observation", "reward"):
+        torch.testing.assert_close(outs[0][key], outs[1][key])

@@ -104,10 +104,17 @@ def test_bad_input_is_a_clear_error():
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"shape \(2,\) does not match the action space \(1,\)"):
         env.step(np.zeros(2, np.float32))
-    with pytest.raises(ValueError, match=r"outside the normalised range \[-1, 1\]"):
-        env.step(np.array([1.5], np.float32))
-    with pytest.raises(ValueError, match="not finite"):
+    with pytest.raises(ValueError, match=r"action \[nan\] of env 0 \(of 1\) is not finite"):
         env.step(np.array([np.nan], np.float32))
+    # out of range: clipped, as in TorchRL, so 1.5 steps exactly as 1.0 does
+    clipped = HydraulicHopEnv("pogo_single")
+    clipped.reset(seed=0)
+    env.reset(seed=0)
+    terminated = False
+    while not terminated:  # a hop and its landing
+        a, b = env.step(np.array([1.5], np.float32)), clipped.step(np.array([1.0], np.float32))
+        assert a[0].tolist() == b[0].tolist() and a[1:4] == b[1:4]
+        terminated = a[2]
     with pytest.raises(ValueError, match="render"):
         HydraulicHopEnv("pogo_single", render_mode="human")
 

@@ -106,6 +106,21 @@ class BatchedEnv(EnvBase):
     def num_envs(self) -> int:
         return self.engine.num_envs
 
+    def runtime_state(self) -> dict:
+        """Everything the simulations carry between steps (MuJoCo's integration state, the
+        kernels' arrays, step counters, RNGs): ``set_runtime_state`` continues from it exactly
+        (a resumed training run, learn/resume.py)."""
+        return {"flags": {k: v.copy() for k, v in self._flags.items()},
+                "rngs": [rng.get_state() for rng in self.rngs],
+                "engine": self.engine.runtime_state()}
+
+    def set_runtime_state(self, state: dict) -> None:
+        for key, value in state["flags"].items():
+            self._flags[key][:] = value
+        for rng, rng_state in zip(self.rngs, state["rngs"], strict=True):
+            rng.set_state(rng_state)
+        self.engine.set_runtime_state(state["engine"])
+
     def _set_seed(self, seed: int | None):
         self.rngs = [np.random.RandomState(None if seed is None else seed + i)
                      for i in range(self.num_envs)]

@@ -22,9 +22,8 @@ longer ones float32 arrays.
 
 Actions are the policy's normalised ones, a float array of ``action_space.shape`` in [-1, 1]
 (pogo: the actuator's commanded acceleration / its limit; leg: paper A's decoded foot segment).
-A wrong shape, a non-finite value or one outside [-1, 1] raises ``ValueError``: the TorchRL env
-does not clip, so silently passing 1.3 would command a physically different thing than the
-policy's own tanh range allows. Wrap with ``gymnasium.wrappers.ClipAction`` to clip instead.
+A wrong shape raises ``ValueError``; so does a non-finite value, naming it, as every env of the
+project does (envs/actions.py); a finite value outside [-1, 1] is clipped to it, as in TorchRL.
 
 Seeding: ``reset(seed=s)`` seeds ``self.np_random`` (Gymnasium's convention) and the TorchRL env
 (``env.set_seed(s)``: the dm_control task's random state); ``reset()`` without a seed keeps
@@ -113,12 +112,7 @@ class HydraulicHopEnv(gymnasium.Env):
         if a.shape != self.action_space.shape:
             raise ValueError(f"action shape {a.shape} does not match the action space "
                              f"{self.action_space.shape} of {self.task}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action {a.tolist()} is not finite")
-        if np.any(np.abs(a) > 1.0):
-            raise ValueError(f"action {a.tolist()} is outside the normalised range [-1, 1] of "
-                             f"{self.task}; wrap the env in gymnasium.wrappers.ClipAction to clip")
-        return a
+        return a  # non-finite: the env's ActionGuard raises; out of range: it clips
 
     # -- gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):

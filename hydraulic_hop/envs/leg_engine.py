@@ -19,7 +19,7 @@ from hydraulic_hop.physics import hydraulics_kernel as hk
 from hydraulic_hop.physics import leg_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.hydraulics import HydraulicCylinders
-from hydraulic_hop.physics.mjc import DataPointers
+from hydraulic_hop.physics.mjc import DataPointers, mujoco_states, set_mujoco_states
 from hydraulic_hop.tasks.leg import KINDS, make_leg_environment
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -65,6 +65,20 @@ class LegEngine:
     @property
     def diverged(self) -> np.ndarray:
         return self.state[:, K.DIVERGED] != 0.0
+
+    def runtime_state(self) -> dict:
+        """What ``step`` carries from one call to the next (BatchedEnv.runtime_state)."""
+        return {"mujoco": mujoco_states(self.datas), "state": self.state.copy(),
+                "cylinders": self.cylinders.state.copy(),
+                "cylinder_outputs": self.cylinders.outputs.copy(),
+                "episodes": self.episodes.copy()}
+
+    def set_runtime_state(self, saved: dict) -> None:
+        set_mujoco_states(self.model, self.datas, saved["mujoco"])
+        self.state[:] = saved["state"]
+        self.cylinders.state[:] = saved["cylinders"]
+        self.cylinders.outputs[:] = saved["cylinder_outputs"]
+        self.episodes[:] = saved["episodes"]
 
     @property
     def segment(self) -> np.ndarray:

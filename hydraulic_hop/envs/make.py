@@ -26,6 +26,8 @@ Transform stack for the pogo tasks, in order:
                            position, velocity) / task.observation_scale, so the networks see
                            O(1) inputs
   StepCounter, RewardSum   episode length and return, for logging
+Both stacks end with ActionGuard (actions.py): a non-finite action raises ValueError naming it
+and its env, a finite one outside the action spec is clipped to it.
 TaskSignals gives what DoubleToFloat, the reward transform, CatTensors and ObservationNorm gave,
 bit for bit, at a fraction of their per-step cost. The physical signals (height, power,
 cumulative_power, apex, ...) stay in the tensordict.
@@ -40,6 +42,7 @@ from torchrl.envs import (DMControlWrapper, EnvBase, RewardSum, SerialEnv, StepC
                           TransformedEnv)
 
 from hydraulic_hop.config import TaskConfig, load_task_config
+from hydraulic_hop.envs.actions import ActionGuard
 from hydraulic_hop.envs.signals import TaskSignals
 from hydraulic_hop.tasks.decoder import QuinticActionDecoder
 from hydraulic_hop.tasks.leg import make_leg_environment
@@ -130,6 +133,8 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
     (_leg_transforms if cfg.system == "leg" else _pogo_transforms)(env, cfg)
     env.append_transform(StepCounter())
     env.append_transform(RewardSum())
+    spec = env.action_spec_unbatched
+    env.append_transform(ActionGuard(spec.space.low, spec.space.high))  # last: acts first
     if seed is not None:
         env.set_seed(seed)
     env.task_config = cfg

@@ -14,7 +14,7 @@ import numpy as np
 from hydraulic_hop.config import PogoConfig
 from hydraulic_hop.physics import pogo_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
-from hydraulic_hop.physics.mjc import DataPointers
+from hydraulic_hop.physics.mjc import DataPointers, mujoco_states, set_mujoco_states
 from hydraulic_hop.tasks.pogo import make_pogo_environment
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -46,6 +46,15 @@ class PogoEngine:
     @property
     def diverged(self) -> np.ndarray:
         return self._diverged
+
+    def runtime_state(self) -> dict:
+        """What ``step`` carries from one call to the next (BatchedEnv.runtime_state)."""
+        return {"mujoco": mujoco_states(self.datas), "state": self.state.copy()}
+
+    def set_runtime_state(self, saved: dict) -> None:
+        set_mujoco_states(self.model, self.datas, saved["mujoco"])
+        self.state[:] = saved["state"]
+        self._diverged = self.state[:, K.DIVERGED] != 0.0
 
 
     # -- episodes --------------------------------------------------------------------------------

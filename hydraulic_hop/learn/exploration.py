@@ -62,13 +62,13 @@ class HeldNoise(TensorDictModuleBase):
         tensordict.set("action", torch.maximum(torch.minimum(out, self.high), self.low))
         return tensordict
 
-    def state_dict_extra(self) -> dict:
+    def noise_state(self) -> dict:
         """What continuing the same noise stream needs (resume)."""
         return {"generator": self.generator.get_state(), "frames": self.frames,
                 "value": self._value, "left": self._left,
                 "random_phase": self._random_phase}
 
-    def load_state_dict_extra(self, state: dict) -> None:
+    def set_noise_state(self, state: dict) -> None:
         self.generator.set_state(state["generator"])
         self.frames, self._value, self._left = state["frames"], state["value"], state["left"]
         self._random_phase = state["random_phase"]

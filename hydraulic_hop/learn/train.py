@@ -19,6 +19,7 @@ import itertools
 import json
 import logging
 import os
+import shutil
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -33,6 +34,8 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from tqdm.auto import tqdm
 
+from hydraulic_hop.envs.batched import BatchedEnv
+from hydraulic_hop.learn import resume as resume_points
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
 from hydraulic_hop.validation import check_known_keys, exit_on_user_error
@@ -54,20 +57,29 @@ class MetricsWriter:
     """metrics.csv grows one flushed row per evaluation (columns from the first row);
     metrics.json (a summary and every row) is replaced atomically."""
 
-    def __init__(self, run_dir: Path):
+    def __init__(self, run_dir: Path, rows: list[dict[str, float]] | None = None):
+        """``rows``: a resumed run's rows so far; metrics.csv is rewritten with exactly them
+        (a row the killed run wrote after its last resume point is dropped: it comes again)."""
         self.csv_path = run_dir / "metrics.csv"
         self.json_path = run_dir / "metrics.json"
         self.rows: list[dict[str, float]] = []
-        self._file = open(self.csv_path, "w", newline="")
+        tmp = self.csv_path.with_name(".metrics.csv.tmp")
+        self._file = open(tmp, "w", newline="")
         self._writer: csv.DictWriter | None = None
+        for row in rows or []:
+            self._write_row(row)
+        os.replace(tmp, self.csv_path)  # the file stays open: appends go on in metrics.csv
 
-    def add(self, row: dict[str, float], summary: dict[str, Any]) -> None:
+    def _write_row(self, row: dict[str, float]) -> None:
         self.rows.append(row)
         if self._writer is None:
             self._writer = csv.DictWriter(self._file, fieldnames=list(row))
             self._writer.writeheader()
         self._writer.writerow({k: row.get(k, "") for k in self._writer.fieldnames})
         self._file.flush()
+
+    def add(self, row: dict[str, float], summary: dict[str, Any]) -> None:
+        self._write_row(row)
         self.write_summary(summary)
 
     def write_summary(self, summary: dict[str, Any]) -> None:
@@ -169,15 +181,16 @@ def _summary(header: dict[str, Any], rows: list[dict[str, float]]) -> dict[str, 
 
 
 def run_training(cfg: TrainConfig, run_dir: str | Path, *,
-                 should_stop: Callable[[dict[str, float]], bool] | None = None
-                 ) -> dict[str, Any]:
+                 should_stop: Callable[[dict[str, float]], bool] | None = None,
+                 resume: bool = False) -> dict[str, Any]:
     """Train TD3 as configured; returns the summary that is also written to metrics.json.
 
     The untrained policy is evaluated first, then every ``eval_every_frames`` and at the end.
     ``should_stop(row)``, if given, is called with each evaluation's metrics row (frames,
     wall_time_s, eval_return, ...; the one metrics.csv gets) right after it is written; True
     ends training there (``summary["stopped_early"]``), e.g. at a target return
-    (hydraulic_hop.tools.bench_training)."""
+    (hydraulic_hop.tools.bench_training). ``resume``: continue the run in ``run_dir`` from its
+    last resume point (learn/resume.py), exactly where it was saved."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     algo = cfg.algo
@@ -193,10 +206,19 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                      device=cfg.device, seed=cfg.seed)
     collector = make_collector(env, agent.exploration_policy, algo)
     buffer = make_replay_buffer(algo, cfg.device)
-    recording = RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every)
+    saved = None
+    if resume:
+        saved, buffer_dir = resume_points.load(run_dir)
+        buffer.loads(buffer_dir)
+    saves = isinstance(env.base_env, BatchedEnv)  # dm engine: no runtime state to save
+    # A resumed run records into a new segment beside the first, with the same recording id:
+    # the viewer shows the files it is given of one run as one recording.
+    name = cfg.task.name if saved is None else f"{cfg.task.name}.resumed_{saved['frames']}"
+    recording = RerunLogger(name, str(run_dir), flush_every=cfg.logger.flush_every,
+                            recording_id=None if saved is None else saved["recording_id"])
     scalar_logger = recording if cfg.logger.kind == "rerun" else _torchrl_logger(cfg, run_dir)
     recording.log_hparams(asdict(cfg))
-    metrics = MetricsWriter(run_dir)
+    metrics = MetricsWriter(run_dir, rows=None if saved is None else saved["rows"])
     bar = tqdm(total=algo.total_frames, desc=f"TD3 {cfg.task.name}", unit="frame",
                disable=not cfg.progress, dynamic_ncols=True)
     header: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed,
@@ -210,9 +232,14 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     losses: dict[str, list[float]] = {"loss_critic": [], "loss_actor": []}
     episode = None  # the latest evaluation episode, recorded at the end
     stopped = False
+    batches = itertools.chain([None], collector)  # None: the untrained policy's evaluation
+    if saved is not None:
+        frames, episodes, next_eval = saved["frames"], saved["episodes"], saved["next_eval"]
+        start -= saved["rows"][-1]["wall_time_s"]  # wall time goes on from the killed run's
+        _restore(saved, agent, env, eval_env, collector)
+        batches = iter(collector)
     try:
-        # None first: the untrained policy's evaluation starts the learning curve.
-        for data in itertools.chain([None], collector):
+        for data in batches:
             if data is not None:
                 data = data.reshape(-1)
                 buffer.extend(data.select(*REPLAY_KEYS).to(agent.device))
@@ -225,6 +252,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                         for key, value in agent.update(buffer.sample()).items():
                             losses[key].append(value)
                 bar.update(data.numel())
+                resume_points.fault_point("batch")
             if frames < next_eval and frames < algo.total_frames:  # evaluate on schedule, and last
                 continue
             next_eval += algo.eval_every_frames
@@ -249,6 +277,12 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             if best:  # TD3's evaluations swing (the leg's especially): keep the best policy too
                 save_checkpoint(run_dir / "best_checkpoint.pt", state)
             metrics.add(row, _summary(header, metrics.rows + [row]))
+            if saves and frames > 0:  # (at frame 0 there is nothing to continue from)
+                resume_points.save(run_dir, frames, {
+                    "frames": frames, "episodes": episodes, "next_eval": next_eval,
+                    "rows": list(metrics.rows), "recording_id": recording.recording_id,
+                    **_runtime_state(agent, env, collector)}, buffer)
+            resume_points.fault_point("evaluation")
             bar.set_postfix(eval_return=f"{row['eval_return']:.3f}",
                             apex_mm=f"{1e3 * row['eval_apex']:.1f}")
             if should_stop is not None and should_stop(row):
@@ -268,6 +302,55 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     summary["recording"] = str(recording.path)
     from hydraulic_hop.recording.plots import write_learning_curve
     summary["learning_curve"] = str(write_learning_curve(run_dir / "metrics.csv"))
+    return summary
+
+
+def _runtime_state(agent: TD3Agent, env, collector: Collector) -> dict[str, Any]:
+    """What continuing needs beyond the counters: the agent, the RNGs, the simulations, and the
+    collector's carried tensordict (the current observation, step counts, episode returns)."""
+    return {"agent": agent.state_dict(), "rng": resume_points.rng_states(),
+            "env": env.base_env.runtime_state(),
+            "exploration": getattr(agent.exploration, "noise_state", dict)(),
+            "collector": {"frames": collector._frames, "iter": collector._iter,
+                          "carrier": collector._carrier.clone()}}
+
+
+def _restore(saved: dict[str, Any], agent: TD3Agent, env, eval_env, collector: Collector
+             ) -> None:
+    agent.load_state_dict(saved["agent"])
+    env.base_env.set_runtime_state(saved["env"])
+    if saved["exploration"]:
+        agent.exploration.set_noise_state(saved["exploration"])
+    state = saved["collector"]
+    collector._frames, collector._iter = state["frames"], state["iter"]
+    collector._carrier.update(state["carrier"])
+    eval_env.reset()  # past its first episode, as in the killed run (the leg's first differs)
+    resume_points.set_rng_states(saved["rng"])  # last: everything above may draw numbers
+
+
+# What may be given beside resume=: everything else comes from the run being resumed.
+_RESUME_OVERRIDES = ("resume", "progress", "debug")
+
+
+def _resume(cfg: DictConfig) -> dict[str, Any]:
+    """``resume=RUN_DIR``: RUN_DIR's own config, continued in RUN_DIR; the directory Hydra made
+    for this invocation is removed."""
+    run_dir = Path(cfg.resume)
+    given = [o.split("=")[0].lstrip("+~") for o in HydraConfig.get().overrides.task]
+    extra = [o for o in given if o not in _RESUME_OVERRIDES]
+    if extra:
+        raise ConfigError(f"resume={str(run_dir)!r} continues that run with its own config; "
+                          f"drop {extra} (only {list(_RESUME_OVERRIDES[1:])} may change)")
+    resume_points.latest(run_dir)  # ResumeError, naming what is missing
+    saved = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+    saved.resume, saved.progress, saved.debug = None, cfg.progress, cfg.debug
+    check_known_keys(saved, TrainConfig)
+    train_cfg: TrainConfig = OmegaConf.to_object(
+        OmegaConf.merge(OmegaConf.structured(TrainConfig), saved))
+    summary = run_training(train_cfg, run_dir, resume=True)
+    own = Path(HydraConfig.get().runtime.output_dir)
+    if own.resolve() != run_dir.resolve() and {p.name for p in own.iterdir()} <= {".hydra"}:
+        shutil.rmtree(own)
     return summary
 
 
@@ -297,9 +380,12 @@ logging.getLogger("torchrl").setLevel(logging.WARNING)
 @exit_on_user_error  # one line, exit status 2, no run directory left behind
 def main(cfg: DictConfig) -> float:
     check_known_keys(cfg, TrainConfig)
-    train_cfg: TrainConfig = OmegaConf.to_object(cfg)
-    run = run_scripted if train_cfg.algo.name == "scripted" else run_training
-    summary = run(train_cfg, HydraConfig.get().runtime.output_dir)
+    if cfg.resume is not None:
+        summary = _resume(cfg)
+    else:
+        train_cfg: TrainConfig = OmegaConf.to_object(cfg)
+        run = run_scripted if train_cfg.algo.name == "scripted" else run_training
+        summary = run(train_cfg, HydraConfig.get().runtime.output_dir)
     print(json.dumps({k: summary[k] for k in ("task", "first_eval_return", "last_eval_return",
                                               "last_eval_apex", "wall_time_s", "recording")},
                      indent=2))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import glob
 import hashlib
 import os
+import pickle
 from pathlib import Path
 
 import llvmlite.binding as llvm
@@ -198,3 +199,20 @@ def _probe_offset(data: mujoco.MjData, name: str, dtype) -> int:
             raise RuntimeError(f"cannot locate mjData.{name} ({len(hits)} candidates)")
         _OFFSETS[name] = start + hits.pop()
     return _OFFSETS[name]
+
+
+
+def mujoco_states(datas) -> list[bytes]:
+    """Every ``MjData`` of ``datas``, whole (pickled): the derived quantities and the contact
+    list of the last substep included, which the kernels read before their next mj_step1, so
+    ``set_mujoco_states`` continues bit for bit (the integration state alone does not: the leg
+    drifted by 3% in a training return after a resume)."""
+    return [pickle.dumps(data) for data in datas]
+
+
+def set_mujoco_states(model, datas, saved: list[bytes]) -> None:
+    """Copy ``mujoco_states``' data into ``datas`` in place (the kernels hold their addresses)."""
+    if len(saved) != len(datas):
+        raise ValueError(f"{len(saved)} saved MuJoCo states for {len(datas)} simulations")
+    for data, blob in zip(datas, saved):
+        mujoco.mj_copyData(data, model, pickle.loads(blob))

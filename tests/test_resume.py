@@ -1,0 +1,155 @@
+"""resume=RUN_DIR: a run SIGKILLed at any point continues exactly (learn/resume.py), and every
+file a run rewrites is replaced atomically."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from torchrl.checkpoint import Checkpoint
+
+from hydraulic_hop.learn import resume as resume_points
+from hydraulic_hop.learn.checkpoint import load_checkpoint, save_checkpoint
+
+REPO = Path(__file__).resolve().parents[1]
+# Short, but past the random warm-up, with several evaluations (resume points) and updates.
+SHORT = ("algo.total_frames=700", "algo.init_random_frames=200", "algo.eval_every_frames=100",
+         "algo.frames_per_batch=50", "algo.updates_per_batch=10", "algo.hidden_sizes=[32,32]",
+         "progress=false")
+
+
+def _train(*overrides: str, fault: str | None = None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
+    env.pop("HYDRAULIC_HOP_FAULT", None)
+    if fault:
+        env["HYDRAULIC_HOP_FAULT"] = fault
+    return subprocess.run([sys.executable, "-m", "hydraulic_hop.train", *overrides], cwd=REPO,
+                          env=env, capture_output=True, text=True, timeout=600)
+
+
+def _rows(run_dir: Path) -> list[dict[str, str]]:
+    with open(run_dir / "metrics.csv") as f:
+        return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in csv.DictReader(f)]
+
+
+def _parameters(run_dir: Path) -> dict[str, torch.Tensor]:
+    return dict(load_checkpoint(run_dir)["agent"]["loss"])
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("whole") / "run"
+    out = _train(*SHORT, "algo.exploration=held", f"hydra.run.dir={run_dir}")
+    assert out.returncode == 0, out.stderr[-3000:]
+    return run_dir
+
+
+# Where the kill lands: in the collection between two evaluations (batch 7: frame 350), right
+# after an evaluation and its saves, and inside a resume save (its files written, LATEST not yet
+# moved on to them).
+@pytest.mark.parametrize("fault", ["batch:7", "evaluation:5", "resume_save:4"])
+def test_a_killed_run_resumes_exactly(tmp_path, uninterrupted, fault):
+    run_dir = tmp_path / "run"
+    killed = _train(*SHORT, "algo.exploration=held", f"hydra.run.dir={run_dir}", fault=fault)
+    assert killed.returncode == -9  # SIGKILL: nothing after the fault point ran
+    assert (run_dir / "resume" / "LATEST").is_file()
+    resumed = _train(f"resume={run_dir}", "progress=false",
+                     f"hydra.run.dir={tmp_path / 'invocation'}")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert not (tmp_path / "invocation").exists()  # the resumed run writes into its own dir
+    assert _rows(run_dir) == _rows(uninterrupted)
+    mine, reference = _parameters(run_dir), _parameters(uninterrupted)
+    assert mine.keys() == reference.keys()
+    for key in reference:
+        torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
+    assert list(run_dir.glob("pogo_single.resumed_*.rrd"))  # the recording's second segment
+    summary = json.loads((run_dir / "metrics.json").read_text())
+    assert summary["frames"] == 700 and len(summary["evaluations"]) == 8
+
+
+def test_resume_errors_name_the_problem(tmp_path):
+    out = _train(f"resume={tmp_path / 'nowhere'}", f"hydra.run.dir={tmp_path / 'x'}")
+    assert out.returncode == 2 and "is not a directory" in out.stderr
+    (tmp_path / "empty").mkdir()
+    out = _train(f"resume={tmp_path / 'empty'}", f"hydra.run.dir={tmp_path / 'x'}")
+    assert out.returncode == 2 and "holds no resume point" in out.stderr
+    out = _train(f"resume={tmp_path / 'empty'}", "seed=3", f"hydra.run.dir={tmp_path / 'x'}")
+    assert out.returncode == 2 and "drop ['seed']" in out.stderr
+    assert not (tmp_path / "x").exists()
+
+
+# ----------------------------------------------------------------------------------------------
+# Atomic writes: an exception in the middle of a write (as a kill would leave it) keeps the old
+# file whole.
+
+
+class _Killed(BaseException):
+    """Stands in for SIGKILL inside a write (not an Exception: nothing may catch it)."""
+
+
+def test_a_write_cut_off_leaves_the_previous_checkpoint(tmp_path, monkeypatch):
+    import importlib
+
+    path = tmp_path / "checkpoint.pt"
+    save_checkpoint(path, {"task": {"name": "first"}, "frames": 1})
+    checkpoint_module = importlib.import_module(Checkpoint.__module__)
+
+    def dies(*args, **kwargs):  # the components are written, the manifest is not
+        raise _Killed
+
+    monkeypatch.setattr(checkpoint_module.json, "dump", dies)
+    with pytest.raises(_Killed):
+        save_checkpoint(path, {"task": {"name": "second"}, "frames": 2})
+    monkeypatch.undo()
+    assert load_checkpoint(path)["frames"] == 1
+
+
+def test_a_write_cut_off_leaves_the_previous_text_and_resume_point(tmp_path, monkeypatch):
+    target = tmp_path / "metrics.json"
+    resume_points.atomic_write_text(target, '{"old": 1}')
+    real_fsync = os.fsync
+
+    def dies(fd):
+        raise _Killed
+
+    monkeypatch.setattr(os, "fsync", dies)
+    with pytest.raises(_Killed):
+        resume_points.atomic_write_text(target, '{"new": 2}')
+    monkeypatch.setattr(os, "fsync", real_fsync)
+    assert json.loads(target.read_text()) == {"old": 1}
+
+    class Buffer:
+        def dumps(self, path):
+            Path(path).mkdir()
+
+    first = resume_points.save(tmp_path, 100, {"frames": 100}, Buffer())
+    monkeypatch.setenv("HYDRAULIC_HOP_FAULT", "resume_save:1")
+    monkeypatch.setattr(resume_points.os, "kill", lambda pid, sig: (_ for _ in ()).throw(_Killed))
+    with pytest.raises(_Killed):
+        resume_points.save(tmp_path, 200, {"frames": 200}, Buffer())
+    assert resume_points.latest(tmp_path) == first  # the cut-off save is not used
+    payload, _ = resume_points.load(tmp_path)
+    assert payload["frames"] == 100
+
+
+def test_a_killed_leg_run_resumes_exactly(tmp_path):
+    """The leg's runtime state is larger (cylinders, pressures, spool states, episode counts)."""
+    leg = ("task=leg_jump", "algo=td3_leg", "algo.total_frames=60", "algo.init_random_frames=20",
+           "algo.eval_every_frames=20", "algo.frames_per_batch=10", "algo.updates_per_batch=5",
+           "algo.hidden_sizes=[16,16]", "progress=false")
+    whole = tmp_path / "whole"
+    assert _train(*leg, f"hydra.run.dir={whole}").returncode == 0
+    run_dir = tmp_path / "run"
+    assert _train(*leg, f"hydra.run.dir={run_dir}", fault="batch:3").returncode == -9
+    out = _train(f"resume={run_dir}", f"hydra.run.dir={tmp_path / 'invocation'}")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert _rows(run_dir) == _rows(whole)
+    mine, reference = _parameters(run_dir), _parameters(whole)
+    for key in reference:
+        torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
