@@ -583,6 +583,11 @@ class AlgoConfig:
     # flat, Adam walks the actor into tanh saturation, where its gradient vanishes for good:
     # without it pogo seeds 1 and 2 froze in a 1.5 mm hop, with 0.01 they reach 16-18 mm.
     actor_preactivation_penalty: float = 0.01
+    # Action search (beyond TD3): at each actor step, the best of this many uniform random
+    # actions per state under Q_1 pulls the actor toward it where it beats the actor's own
+    # action (agent.py); 0: TD3's actor loss alone. The weight scales that pull.
+    action_search_samples: int = 0
+    action_search_weight: float = 1.0
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
 
@@ -601,8 +606,9 @@ class AlgoConfig:
         check_range("algo.tau", self.tau, 0.0, 1.0, low_open=True)
         for name in ("actor_lr", "critic_lr"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
+        check_range("algo.action_search_samples", self.action_search_samples, 0, 10**4)
         for name in ("exploration_noise", "target_policy_noise", "target_noise_clip",
-                     "actor_preactivation_penalty"):
+                     "actor_preactivation_penalty", "action_search_weight"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 10.0)
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ConfigError(f"algo.hidden_sizes={self.hidden_sizes} must be positive widths")

@@ -111,6 +111,23 @@ class FusedTD3Update:
         q = _twin_q(critic_1, torch.cat([obs, torch.tanh(preactivation)], -1))
         return -q.mean(), preactivation
 
+    def searched_actions(self, obs: torch.Tensor, action: torch.Tensor, samples: int
+                         ) -> tuple[torch.Tensor, torch.Tensor]:
+        """For each state, the best of ``samples`` uniform random actions under Q_1, and whether
+        it beats the actor's own ``action`` there: (best (B, A), better (B, 1))."""
+        low, high = self.loss.min_action, self.loss.max_action
+        with torch.no_grad():
+            b, a = action.shape
+            candidates = torch.rand(b, samples, a, dtype=action.dtype) * (high - low) + low
+            critic_1 = [(w[:1], bias[:1]) for w, bias in self.critics]
+            tiled = obs.unsqueeze(1).expand(b, samples, obs.shape[-1])
+            q = _twin_q(critic_1, torch.cat([tiled, candidates], -1).reshape(b * samples, -1))
+            q = q.reshape(b, samples)
+            best = q.argmax(-1)
+            q_actor = _twin_q(critic_1, torch.cat([obs, action], -1))[0, :, 0]
+            better = (q.gather(-1, best[:, None])[:, 0] > q_actor).unsqueeze(-1)
+            return candidates[torch.arange(b), best], better
+
 
 class TD3Agent:
     """Owns the networks, the loss, the optimizers and the update schedule of TD3."""
@@ -156,6 +173,15 @@ class TD3Agent:
         out = {"loss_critic": critic_loss.item()}
         if self.updates % self.cfg.policy_delay == 0:
             actor_loss, preactivation = self.losses.actor_loss(batch)
+            if self.cfg.action_search_samples > 0:
+                # A deterministic actor climbs Q's gradient: it cannot cross a valley of Q(s, .)
+                # to a better action elsewhere (the pogo's counter-movement). Where a sampled
+                # action scores higher under Q_1, pull the actor toward it.
+                action = torch.tanh(preactivation)
+                best, better = self.losses.searched_actions(
+                    batch["observation"], action.detach(), self.cfg.action_search_samples)
+                actor_loss = actor_loss + self.cfg.action_search_weight * (
+                    (better * (action - best).pow(2)).sum(-1).mean())
             if self.cfg.actor_preactivation_penalty > 0:
                 actor_loss = actor_loss + self.cfg.actor_preactivation_penalty * (
                     preactivation.pow(2).mean())
