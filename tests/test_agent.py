@@ -150,3 +150,29 @@ def test_held_noise_holds_each_draw_and_starts_uniform():
     iid = HeldNoise(torch.tensor([-1.0]), torch.tensor([1.0]), 0.3, 1, 0, seed=0)
     draws = torch.stack([iid(zeros())["action"] for _ in range(50)])
     assert (draws[1:] != draws[:-1]).all()  # hold_max=1: a fresh draw every step
+
+
+def test_action_search_finds_the_best_sampled_action_under_q1():
+    from hydraulic_hop.learn.agent import _twin_q
+
+    torch.manual_seed(0)
+    env = make_env("pogo_single", seed=0)
+    agent = TD3Agent(env.action_spec, 4, AlgoConfig(hidden_sizes=[16, 16],
+                                                    action_search_samples=8))
+    obs, action = torch.randn(5, 4), torch.zeros(5, 1)
+    torch.manual_seed(1)
+    best, better = agent.losses.searched_actions(obs, action, 64)
+    torch.manual_seed(1)
+    candidates = torch.rand(5, 64, 1) * 2 - 1  # the same draws
+    critic_1 = [(w[:1], b[:1]) for w, b in agent.losses.critics]
+    q = torch.stack([_twin_q(critic_1, torch.cat([obs, candidates[:, k]], -1))[0, :, 0]
+                     for k in range(64)], -1)
+    torch.testing.assert_close(best[:, 0], candidates[torch.arange(5), q.argmax(-1), 0])
+    q_zero = _twin_q(critic_1, torch.cat([obs, action], -1))[0, :, 0]
+    assert better[:, 0].tolist() == (q.max(-1).values > q_zero).tolist()
+    # and the update runs with it (the pull is added to the actor's loss)
+    batch = env.rollout(40).reshape(-1)
+    for _ in range(4):
+        agent.update(batch.select("observation", "action", ("next", "observation"),
+                                  ("next", "reward"), ("next", "terminated")))
+    assert agent.updates == 4

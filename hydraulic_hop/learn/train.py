@@ -165,6 +165,46 @@ def make_replay_buffer(algo: AlgoConfig, device: str) -> TensorDictReplayBuffer:
     return TensorDictReplayBuffer(storage=storage, batch_size=algo.batch_size)
 
 
+class _ProgressBar:
+    """Two phases, one bar each: the random warm-up (fast: no updates), then learning, whose ETA
+    counts learning frames only (one bar over both would promise the warm-up's pace). The
+    postfix is the latest evaluation's return and apex ("ground": it never left it)."""
+
+    def __init__(self, cfg: TrainConfig):
+        self.cfg, self.algo = cfg, cfg.algo
+        self.warmup = self.algo.init_random_frames > 0
+        self.bar = self._open(0)
+        self.postfix: dict[str, str] = {}
+
+    def _open(self, frames: int):
+        algo, name = self.algo, self.cfg.task.name
+        if self.warmup:
+            total, desc = algo.init_random_frames, f"warm-up {name} (random actions)"
+        else:
+            total, desc = algo.total_frames, f"TD3 {name}"
+        return tqdm(total=total, initial=min(frames, total), desc=desc, unit="frame",
+                    disable=not self.cfg.progress, dynamic_ncols=True)
+
+    def update(self, frames: int) -> None:
+        if self.warmup and frames >= self.algo.init_random_frames:
+            self.bar.update(self.bar.total - self.bar.n)
+            self.bar.close()
+            self.warmup = False
+            self.bar = self._open(frames)
+            self.bar.set_postfix(self.postfix)
+            return
+        self.bar.update(min(frames, self.bar.total) - self.bar.n)
+
+    def evaluated(self, row: dict[str, float]) -> None:
+        apex = row["eval_apex"]
+        self.postfix = {"eval_return": f"{row['eval_return']:.3f}",
+                        "apex_mm": f"{1e3 * apex:.1f}" if apex > 0 else "ground"}
+        self.bar.set_postfix(self.postfix)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
 def _mean(values: list[float]) -> float:
     return float(np.mean(values)) if values else float("nan")
 
@@ -219,8 +259,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     scalar_logger = recording if cfg.logger.kind == "rerun" else _torchrl_logger(cfg, run_dir)
     recording.log_hparams(asdict(cfg))
     metrics = MetricsWriter(run_dir, rows=None if saved is None else saved["rows"])
-    bar = tqdm(total=algo.total_frames, desc=f"TD3 {cfg.task.name}", unit="frame",
-               disable=not cfg.progress, dynamic_ncols=True)
+    bar = _ProgressBar(cfg)
     header: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed,
                               "total_frames": algo.total_frames}
     if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
@@ -235,6 +274,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     batches = itertools.chain([None], collector)  # None: the untrained policy's evaluation
     if saved is not None:
         frames, episodes, next_eval = saved["frames"], saved["episodes"], saved["next_eval"]
+        bar.update(frames)
+        bar.evaluated(saved["rows"][-1])
         start -= saved["rows"][-1]["wall_time_s"]  # wall time goes on from the killed run's
         _restore(saved, agent, env, eval_env, collector)
         batches = iter(collector)
@@ -251,7 +292,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                     for _ in range(algo.updates_per_batch):
                         for key, value in agent.update(buffer.sample()).items():
                             losses[key].append(value)
-                bar.update(data.numel())
+                bar.update(frames)
                 resume_points.fault_point("batch")
             if frames < next_eval and frames < algo.total_frames:  # evaluate on schedule, and last
                 continue
@@ -283,8 +324,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                     "rows": list(metrics.rows), "recording_id": recording.recording_id,
                     **_runtime_state(agent, env, collector)}, buffer)
             resume_points.fault_point("evaluation")
-            bar.set_postfix(eval_return=f"{row['eval_return']:.3f}",
-                            apex_mm=f"{1e3 * row['eval_apex']:.1f}")
+            bar.evaluated(row)
             if should_stop is not None and should_stop(row):
                 stopped = True
                 break
