@@ -588,6 +588,9 @@ class AlgoConfig:
     # action (agent.py); 0: TD3's actor loss alone. The weight scales that pull.
     action_search_samples: int = 0
     action_search_weight: float = 1.0
+    # Critic targets over n steps of collected rewards, bootstrapped with gamma^n (TorchRL's
+    # MultiStep); 1: TD3's one-step target.
+    n_steps: int = 1
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
 
@@ -607,6 +610,7 @@ class AlgoConfig:
         for name in ("actor_lr", "critic_lr"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
         check_range("algo.action_search_samples", self.action_search_samples, 0, 10**4)
+        check_range("algo.n_steps", self.n_steps, 1, 1000)
         for name in ("exploration_noise", "target_policy_noise", "target_noise_clip",
                      "actor_preactivation_penalty", "action_search_weight"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 10.0)

@@ -99,7 +99,10 @@ class FusedTD3Update:
                            + noise).clamp(loss.min_action, loss.max_action)
             next_q = _twin_q(self.target_critics, torch.cat([next_obs, next_action], -1))
             alive = (~batch["next", "terminated"]).to(next_q.dtype)
-            target = batch["next", "reward"] + self.gamma * alive * next_q.min(0).values
+            # n-step batches carry gamma^k of their own k steps (train.py, MultiStep)
+            gamma = batch.get("gamma", None)
+            gamma = self.gamma if gamma is None else gamma
+            target = batch["next", "reward"] + gamma * alive * next_q.min(0).values
         q = _twin_q(self.critics, torch.cat([batch["observation"], action], -1))
         return (q - target).pow(2).sum(0).mean()
 

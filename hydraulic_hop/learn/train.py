@@ -32,6 +32,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.postprocs import MultiStep
 from tqdm.auto import tqdm
 
 from hydraulic_hop.envs.batched import BatchedEnv
@@ -245,6 +246,11 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo,  # per-env spec
                      device=cfg.device, seed=cfg.seed)
     collector = make_collector(env, agent.exploration_policy, algo)
+    # n-step targets (algo.n_steps > 1): TorchRL's MultiStep sums each batch's rewards over up
+    # to n steps and stores gamma^k ("gamma") for the bootstrap; a trajectory cut by the end of
+    # a batch gets fewer steps there.
+    multi_step = MultiStep(algo.gamma, algo.n_steps) if algo.n_steps > 1 else None
+    replay_keys = REPLAY_KEYS + (("gamma",) if multi_step is not None else ())
     buffer = make_replay_buffer(algo, cfg.device)
     saved = None
     if resume:
@@ -282,12 +288,14 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     try:
         for data in batches:
             if data is not None:
-                data = data.reshape(-1)
-                buffer.extend(data.select(*REPLAY_KEYS).to(agent.device))
-                frames += data.numel()
                 done = data["next", "done"].squeeze(-1)
                 episodes += int(done.sum())
                 train_returns.extend(data["next", "episode_reward"][done].reshape(-1).tolist())
+                if multi_step is not None:  # (N, T): each env's steps in order
+                    data = multi_step(data)
+                data = data.reshape(-1)
+                buffer.extend(data.select(*replay_keys).to(agent.device))
+                frames += data.numel()
                 if frames >= algo.init_random_frames:
                     for _ in range(algo.updates_per_batch):
                         for key, value in agent.update(buffer.sample()).items():
