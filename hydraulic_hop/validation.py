@@ -34,20 +34,52 @@ def wants_traceback(debug: bool = False) -> bool:
 def exit_on_user_error(main: Callable[[DictConfig], Any]) -> Callable[[DictConfig], Any]:
     """Wraps a Hydra task function: a UserError prints ``error: ...`` on one line, removes the
     run directory Hydra made for the failed run (when it holds nothing but ``.hydra``) and exits
-    with status 2."""
+    with status 2.
+
+    In a sweep (``-m``) a failing job must not take the others down: any error is written to
+    ``error.txt`` in the job's directory (what ``report`` lists it with), printed in one line,
+    and raised to Hydra, which records the job as failed while the launcher runs the rest."""
 
     @functools.wraps(main)
     def run(cfg: DictConfig) -> Any:
         try:
             return main(cfg)
-        except UserError as err:
-            if wants_traceback(bool(cfg.get("debug", False))):
+        except Exception as err:
+            if _in_sweep():
+                _write_job_error(err)
+                print(f"error in this job: {err}", file=sys.stderr)
+                raise
+            if not isinstance(err, UserError) or wants_traceback(bool(cfg.get("debug", False))):
                 raise
             _remove_empty_run_dir()
             print(f"error: {err}", file=sys.stderr)
             sys.exit(2)
 
     return run
+
+
+JOB_ERROR_FILE = "error.txt"
+
+
+def _in_sweep() -> bool:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    try:
+        return HydraConfig.get().mode == RunMode.MULTIRUN
+    except ValueError:  # called outside Hydra
+        return False
+
+
+def _write_job_error(err: Exception) -> None:
+    import traceback
+
+    from hydra.core.hydra_config import HydraConfig
+
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    text = f"{type(err).__name__}: {err}\n\n" + "".join(traceback.format_exception(err))
+    (run_dir / JOB_ERROR_FILE).write_text(text)
 
 
 def _remove_empty_run_dir() -> None:

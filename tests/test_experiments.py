@@ -72,3 +72,24 @@ def test_submitit_local_runs_a_job(tmp_path: Path):
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     assert len(list(tmp_path.glob("outputs/multirun/*/*/*/metrics.json"))) == 1
+
+
+def test_a_failing_job_does_not_stop_the_sweep_and_the_report_names_its_error(tmp_path: Path):
+    from hydraulic_hop.tools.report import write_report
+
+    sweep = tmp_path / "sweep"
+    out = subprocess.run(
+        [sys.executable, "-m", "hydraulic_hop.train", "-m", "hydra/launcher=parallel",
+         "algo.gamma=0.5,2.0,0.9", "algo.total_frames=200", "algo.init_random_frames=100",
+         "algo.eval_every_frames=100", "algo.hidden_sizes=[16]", "progress=false",
+         f"hydra.sweep.dir={sweep}"],
+        capture_output=True, text=True, timeout=600)
+    assert out.returncode != 0  # the sweep as a whole reports its failure
+    assert "algo.gamma=2.0 is out of range" in out.stderr
+    finished = sorted(p.parent.name for p in sweep.glob("*/metrics.json"))
+    assert finished == ["0_pogo_single_seed0", "2_pogo_single_seed0"]  # the others ran
+    assert (sweep / "1_pogo_single_seed0" / "error.txt").read_text().startswith(
+        "ConfigError: algo.gamma=2.0 is out of range")
+    write_report([sweep], out=tmp_path / "report")
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "failed: ConfigError: algo.gamma=2.0 is out of range" in text

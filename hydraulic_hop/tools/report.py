@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from hydraulic_hop.validation import UserError
+from hydraulic_hop.validation import JOB_ERROR_FILE, UserError
 
 __all__ = ["ReportError", "Run", "Optimum", "find_runs", "load_run", "load_optima",
            "t_interval", "efficiency_gain", "write_report", "parse_cli", "main"]
@@ -272,10 +272,21 @@ def load_run(run_dir: str | Path) -> Run:
             if bad.size:
                 at = run.metrics["frames"][bad[0]] if "frames" in run.metrics else math.nan
                 run.problems.append(f"NaN evaluation return (first at {at:.0f} frames)")
-    error = _log_error(run.path)
+    error = _job_error(run.path) or _log_error(run.path)
     if error:
         run.problems.append(error)
     return run
+
+
+def _job_error(run_dir: Path) -> str | None:
+    """The error a failed sweep job wrote (validation.JOB_ERROR_FILE): its first line."""
+    path = run_dir / JOB_ERROR_FILE
+    if not path.is_file():
+        return None
+    try:
+        return f"failed: {path.read_text(errors='replace').splitlines()[0][:300]}"
+    except (OSError, IndexError):
+        return "failed (unreadable error.txt)"
 
 
 def _config_differences(runs: Sequence[Run]) -> list[str]:
