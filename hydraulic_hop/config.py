@@ -573,9 +573,12 @@ class AlgoConfig:
     policy_delay: int = 2
     exploration_noise: float = 0.1  # std of Gaussian noise on the normalised action
     # "gaussian": the papers' i.i.d. noise and uniform random warm-up; "held": each random action
-    # and noise draw is held for 1..noise_hold_max control steps (learn/exploration.py)
+    # and noise draw is held for 1..noise_hold_max control steps; "ez_greedy": Gaussian noise,
+    # and with probability random_segment_probability per step a bang-bang random action held
+    # for 1..noise_hold_max steps (learn/exploration.py)
     exploration: str = "gaussian"
-    noise_hold_max: int = 8  # used by exploration=held
+    noise_hold_max: int = 8  # used by exploration=held and ez_greedy
+    random_segment_probability: float = 0.1  # used by exploration=ez_greedy
     target_policy_noise: float = 0.2
     target_noise_clip: float = 0.5
     hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
@@ -598,7 +601,8 @@ class AlgoConfig:
 
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))
-        check_choice("algo.exploration", self.exploration, ("gaussian", "held"))
+        check_choice("algo.exploration", self.exploration, ("gaussian", "held", "ez_greedy"))
+        check_range("algo.random_segment_probability", self.random_segment_probability, 0.0, 1.0)
         check_range("algo.noise_hold_max", self.noise_hold_max, 1, 10**6)
         for name in ("total_frames", "frames_per_batch", "buffer_size", "batch_size",
                      "eval_every_frames", "eval_episodes", "policy_delay"):

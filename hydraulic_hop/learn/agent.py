@@ -26,7 +26,7 @@ from torchrl.modules import MLP, AdditiveGaussianModule, ValueOperator
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from hydraulic_hop.config import AlgoConfig
-from hydraulic_hop.learn.exploration import HeldNoise
+from hydraulic_hop.learn.exploration import EzGreedyNoise, HeldNoise
 
 
 def make_actor(observation_dim: int, action_dim: int, hidden_sizes: list[int]) -> TensorDictModule:
@@ -154,10 +154,14 @@ class TD3Agent:
                                              lr=cfg.critic_lr)
         self.losses = FusedTD3Update(self.loss, cfg.gamma)
         self._policy_params = TensorDict.from_module(self.actor)  # the CPU actor's own tensors
+        low, high = action_spec.space.low, action_spec.space.high
         if cfg.exploration == "held":  # it also draws the warm-up's random actions
-            self.exploration = HeldNoise(action_spec.space.low, action_spec.space.high,
-                                         cfg.exploration_noise, cfg.noise_hold_max,
+            self.exploration = HeldNoise(low, high, cfg.exploration_noise, cfg.noise_hold_max,
                                          cfg.init_random_frames, seed)
+        elif cfg.exploration == "ez_greedy":  # likewise
+            self.exploration = EzGreedyNoise(low, high, cfg.exploration_noise,
+                                             cfg.noise_hold_max, cfg.random_segment_probability,
+                                             cfg.init_random_frames, seed)
         else:
             self.exploration = AdditiveGaussianModule(
                 spec=action_spec, sigma_init=cfg.exploration_noise,

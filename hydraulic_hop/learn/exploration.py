@@ -72,3 +72,60 @@ class HeldNoise(TensorDictModuleBase):
         self.generator.set_state(state["generator"])
         self.frames, self._value, self._left = state["frames"], state["value"], state["left"]
         self._random_phase = state["random_phase"]
+
+
+class EzGreedyNoise(TensorDictModuleBase):
+    """Temporally extended epsilon-greedy (Dabney, Ostrovski and Barreto 2021, "ez-greedy"),
+    with bang-bang segments: at each step an env not inside a random segment starts one with
+    probability ``epsilon``: a random corner of the action box (every entry at -1 or +1, the
+    shape of the pogo's optimal commands) held for 1..``hold_max`` steps; otherwise it takes the
+    actor's action plus Gaussian noise of std ``sigma``. The warm-up (``random_frames``) is
+    segments only.
+
+    Why: the pogo's learned single jump (19 mm) improves to 29 mm when its first two actions are
+    forced to -1 (a counter-movement) and the policy does the rest; Gaussian noise of 0.1 around
+    the policy's +1 never tries that, and the warm-up's random segments are followed by random
+    actions, not by the policy.
+    """
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor, sigma: float, hold_max: int,
+                 epsilon: float, random_frames: int, seed: int):
+        super().__init__()
+        self.in_keys = self.out_keys = ["action"]
+        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
+        self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
+        self.sigma, self.hold_max, self.epsilon = sigma, hold_max, epsilon
+        self.random_frames = random_frames
+        self.generator = torch.Generator().manual_seed(seed)
+        self.frames = 0
+        self._value: torch.Tensor | None = None  # the segment's action per env
+        self._left: torch.Tensor | None = None  # its steps still to come (0: no segment)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action")
+        g, shape = self.generator, action.shape
+        if self._value is None or self._value.shape != shape:
+            self._value = torch.zeros(shape)
+            self._left = torch.zeros(shape[:-1], dtype=torch.long)
+        start_p = 1.0 if self.frames < self.random_frames else self.epsilon
+        start = (self._left <= 0) & (torch.rand(shape[:-1], generator=g) < start_p)
+        corner = torch.where(torch.rand(shape, generator=g) < 0.5, self.low, self.high)
+        hold = torch.randint(1, self.hold_max + 1, shape[:-1], generator=g)
+        self._value = torch.where(start.unsqueeze(-1), corner, self._value)
+        self._left = torch.where(start, hold, self._left)
+        noisy = action + torch.randn(shape, generator=g).to(action) * self.sigma
+        inside = (self._left > 0).unsqueeze(-1)
+        out = torch.where(inside, self._value.to(action), noisy)
+        self._left = (self._left - 1).clamp_min(0)
+        self.frames += shape[:-1].numel()
+        tensordict.set("action", torch.maximum(torch.minimum(out, self.high), self.low))
+        return tensordict
+
+    def noise_state(self) -> dict:
+        """What continuing the same noise stream needs (resume)."""
+        return {"generator": self.generator.get_state(), "frames": self.frames,
+                "value": self._value, "left": self._left}
+
+    def set_noise_state(self, state: dict) -> None:
+        self.generator.set_state(state["generator"])
+        self.frames, self._value, self._left = state["frames"], state["value"], state["left"]

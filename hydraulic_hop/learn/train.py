@@ -152,8 +152,9 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
 
 def make_collector(env, policy, algo: AlgoConfig) -> Collector:
     """Batches of ``frames_per_batch`` steps, uniform random actions for the first
-    ``init_random_frames`` (drawn by the policy's HeldNoise with ``exploration=held``)."""
-    random_frames = 0 if algo.exploration == "held" else algo.init_random_frames
+    ``init_random_frames`` (drawn by the exploration module itself with ``exploration=held`` or
+    ``ez_greedy``)."""
+    random_frames = 0 if algo.exploration in ("held", "ez_greedy") else algo.init_random_frames
     return Collector(env, policy, frames_per_batch=algo.frames_per_batch,
                      total_frames=algo.total_frames, init_random_frames=random_frames,
                      auto_register_policy_transforms=False)
