@@ -88,7 +88,7 @@ def test_pogo_evaluation_agrees_with_the_env_and_writes_its_files(pogo_run, tmp_
     frames, returns = rec["series"]["train/eval_return"]  # the run's curve, from metrics.csv
     assert frames.tolist() == [0, 100, 200, 300]
     views = {v["name"] for v in rec["blueprints"][-1]["views"]}
-    assert {"pogo stick", "return"} <= views
+    assert {"pogo stick", "return (evaluation, training)"} <= views
 
 
 def test_leg_evaluation_agrees_with_the_env(leg_checkpoint, tmp_path):

@@ -272,10 +272,14 @@ def test_blueprint_is_stored_as_a_separate_store(tmp_path):
     (summary,) = read_recording(logger.path)["blueprints"]
     views = {(v["class_identifier"], v["origin"], v["name"]) for v in summary["views"]}
     assert ("3D", "/eval/world", "pogo stick") in views
-    assert ("TimeSeries", "/train", "return") in views
-    assert ("TimeSeries", "/train", "all scalars") in views
-    assert ("TimeSeries", "/eval/signals", "height") in views
-    assert sum(1 for v in views if v[0] == "TimeSeries" and v[1] == "/eval/signals") >= 3
+    assert ("TimeSeries", "/train", "return (evaluation, training)") in views
+    assert ("TimeSeries", "/train", "critic loss") in views  # one scale per view: no mixed
+    assert not any(v[2] == "all scalars" for v in views)     # "all scalars" view any more
+    assert ("TimeSeries", "/eval/signals", "foot height [m]") in views
+    # one unit per view: position, velocity and acceleration of the actuator apart
+    pogo = {v[2] for v in views if v[0] == "TimeSeries" and v[1] == "/eval/signals"}
+    assert {"actuator position [m]", "actuator velocity [m/s]",
+            "actuator acceleration [m/s²]"} <= pogo
 
 
 def test_blueprint_override(tmp_path):
@@ -552,7 +556,7 @@ def test_leg_episode_round_trip(tmp_path, leg_episode):
     for name in ("chamber pressures", "cylinder lengths", "cylinder velocities", "valve commands",
                  "supply flows", "reward terms", "cylinder forces", "foot and planned reference"):
         assert views[("TimeSeries", name)]["origin"] == "/eval/signals", name
-    assert ("TimeSeries", "return") in views  # the training tab
+    assert ("TimeSeries", "return (evaluation, training)") in views  # the training tab
 
 
 def _strip_points_ragged(path, entity: str) -> list:

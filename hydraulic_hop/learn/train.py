@@ -48,6 +48,10 @@ from hydraulic_hop.learn.rollouts import (episode_metrics, mean_metrics, pogo_ep
                                     run_episode)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
+# Training scalars logged at each evaluation (the recording's training tab, blueprint.py);
+# power for the pogo, energy for the leg
+LOGGED_SCALARS = ("eval_return", "eval_apex", "eval_cumulative_power", "eval_hydraulic_energy_j",
+                  "train_return", "loss_critic", "loss_actor")
 # What TD3Loss reads from a transition; the buffer stores only these (the env's ~30 physical
 # signals stay in the collected batch for logging), which makes sampling about 3x cheaper.
 REPLAY_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
@@ -316,8 +320,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             train_returns.clear()
             for v in losses.values():
                 v.clear()
-            for key in ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor"):
-                if np.isfinite(row[key]):
+            for key in LOGGED_SCALARS:
+                if key in row and np.isfinite(row[key]):
                     scalar_logger.log_scalar(key, row[key], step=frames)
             best = all(row["eval_return"] > r["eval_return"] for r in metrics.rows)
             # the checkpoint first: a metrics row on disk always has its policy saved

@@ -18,11 +18,28 @@ from hydraulic_hop.recording._util import SIM_TIMELINE, _clean_path
 
 
 #: Training scalars shown in the ``training`` tab, by view (the last view shows everything).
+#: One unit (and one scale) per view: the critic's loss and the actor's (-Q) differ by orders.
 TRAINING_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("return", ("eval_return", "train_return")),
-    ("apex", ("eval_apex",)),
-    ("losses", ("loss_critic", "loss_actor")),
+    ("return (evaluation, training)", ("eval_return", "train_return")),
+    ("apex [m]", ("eval_apex",)),
+    ("evaluation power sum p [W] / hydraulic energy [J]", ("eval_cumulative_power",
+                                                         "eval_hydraulic_energy_j")),
+    ("critic loss", ("loss_critic",)),
+    ("actor loss (-Q)", ("loss_actor",)),
 )
+#: Pogo episode views, one unit each: (view name, signal).
+POGO_VIEWS: tuple[tuple[str, str], ...] = (
+    ("foot height [m]", "height"),
+    ("reward", "reward"),
+    ("actuator position [m]", "actuator_position"),
+    ("actuator velocity [m/s]", "actuator_velocity"),
+    ("actuator acceleration [m/s²]", "actuator_acceleration"),
+    ("power [W]", "power"),
+    ("cumulative power sum p [W]", "cumulative_power"),
+)
+#: The pogo's 3D camera: a close side view of the foot's few centimetres of travel and the ruler
+#: beside it (recording/pogo.py), not the whole rod.
+POGO_EYE = ((0.22, -0.42, 0.12), (0.03, 0.0, 0.06))
 #: Leg time-series views: (view name, entity groups under ``<prefix>/signals``).
 LEG_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("foot and planned reference", ("foot", "foot_reference")),
@@ -69,40 +86,39 @@ def default_blueprint(
     else:
         raise ValueError(f"system={system!r} must be 'pogo' or 'leg'")
     training = rrb.Grid(
-        *(rrb.TimeSeriesView(name=name, origin="/train", contents=[f"$origin/{k}" for k in keys])
+        *(rrb.TimeSeriesView(name=name, origin="/train", contents=[f"$origin/{k}" for k in keys],
+                             plot_legend=_legend(len(keys)))
           for name, keys in TRAINING_VIEWS),
-        rrb.TimeSeriesView(name="all scalars", origin="/train", contents="$origin/**"),
         grid_columns=2,
         name="training",
     )
-    # Side panels collapsed (the top-right buttons open them): the views get the width.
+    # Side panels collapsed (the top-right buttons open them): the views get the width. The
+    # episode opens paused; the training tab needs the "step" timeline (one time panel serves
+    # every tab in the viewer).
     return rrb.Blueprint(rrb.Tabs(episode, training, name="hydraulic_hop"),
                          rrb.BlueprintPanel(state="collapsed"),
                          rrb.SelectionPanel(state="collapsed"),
-                         rrb.TimePanel(state="expanded", timeline=SIM_TIMELINE))
+                         rrb.TimePanel(state="expanded", timeline=SIM_TIMELINE,
+                                       play_state="paused"))
+
+
+def _legend(series: int) -> rrb.PlotLegend:
+    """A legend only where a view has several series (the view's name says the one), in the
+    top-left corner, where a jump's curves start low."""
+    return rrb.PlotLegend(corner=rrb.components.Corner2D.LeftTop, visible=series > 1)
 
 
 def _pogo_tab(prefix: str) -> rrb.Container:
     signals = f"/{prefix}/signals"
+    position, target = POGO_EYE
+    eye = rrb.EyeControls3D(position=position, look_target=target, eye_up=(0.0, 0.0, 1.0))
+    series = [rrb.TimeSeriesView(name=name, origin=signals, contents=f"$origin/{key}",
+                                 plot_legend=_legend(1))
+              for name, key in POGO_VIEWS]
     return rrb.Horizontal(
-        rrb.Spatial3DView(name="pogo stick", origin=f"/{prefix}/world"),
-        rrb.Vertical(
-            rrb.TimeSeriesView(name="height", origin=signals, contents="$origin/height"),
-            rrb.TimeSeriesView(
-                name="actuator",
-                origin=signals,
-                contents=[
-                    "$origin/actuator_position",
-                    "$origin/actuator_velocity",
-                    "$origin/actuator_acceleration",
-                ],
-            ),
-            rrb.TimeSeriesView(
-                name="power", origin=signals, contents=["$origin/power", "$origin/cumulative_power"]
-            ),
-            rrb.TimeSeriesView(name="reward", origin=signals, contents="$origin/reward"),
-        ),
-        column_shares=[3, 2],
+        rrb.Spatial3DView(name="pogo stick", origin=f"/{prefix}/world", eye_controls=eye),
+        rrb.Grid(*series, grid_columns=2),
+        column_shares=[2, 3],
         name=prefix,
     )
 
@@ -116,7 +132,8 @@ def _leg_tab(prefix: str, eye: tuple[Sequence[float], Sequence[float]] | None) -
     view3d = rrb.Spatial3DView(name="leg", origin=f"/{prefix}/world", eye_controls=controls)
     series = [
         rrb.TimeSeriesView(name=name, origin=signals,
-                           contents=[f"$origin/{group}/**" for group in groups])
+                           contents=[f"$origin/{group}/**" for group in groups],
+                           plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.LeftTop))
         for name, groups in LEG_VIEWS
     ]
     return rrb.Horizontal(view3d, rrb.Grid(*series, grid_columns=2), column_shares=[1, 1],

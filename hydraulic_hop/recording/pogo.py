@@ -205,6 +205,8 @@ def log_pogo_episode(
         columns=rr.LineStrips3D.columns(strips=strips, colors=colors),
     )
 
+    _log_ruler(rec, f"{world}/ruler", float(height.max()), geo)
+
     for key, unit in SIGNAL_UNITS.items():
         path = f"{prefix}/signals/{key}"
         label = f"{key} [{unit}]" if unit else key
@@ -248,3 +250,25 @@ def _zigzag(bottom: np.ndarray, top: np.ndarray, radius: float, coils: int) -> n
     pts[:, :, 0] = x
     pts[:, :, 2] = bottom[:, None] + (top - bottom)[:, None] * frac
     return pts
+
+
+def _log_ruler(rec: rr.RecordingStream, path: str, apex: float, geo: PogoGeometry) -> None:
+    """A millimetre ruler beside the rod's foot (z = 0: the foot's height at take-off) and a
+    line at the episode's apex: a 20 mm hop on a 0.5 m rod is hard to see without one."""
+    x = 2.5 * geo.mass_radius
+    top = max(apex, 0.0) + 0.01
+    marks = np.arange(0.0, top + 1e-9, 0.005)
+    major = np.isclose(np.mod(marks + 1e-9, 0.01), 0.0, atol=1e-6)
+    half = np.where(major, 0.012, 0.006)
+    strips = [[[x, 0.0, 0.0], [x, 0.0, top]]]
+    strips += [[[x - h, 0.0, z], [x, 0.0, z]] for z, h in zip(marks, half)]
+    rec.log(path, rr.LineStrips3D(strips, radii=0.0006, colors=[[30, 30, 30]]), static=True)
+    rec.log(f"{path}/labels", rr.Points3D([[x + 0.004, 0.0, z] for z in marks[major]],
+                                          radii=0.0005, labels=[f"{1e3 * z:.0f} mm"
+                                                                for z in marks[major]],
+                                          colors=[[30, 30, 30]]), static=True)
+    if apex > 0:
+        rec.log(f"{path}/apex", rr.LineStrips3D([[[-x, 0.0, apex], [x, 0.0, apex]]],
+                                                radii=0.0008, colors=[[200, 40, 40]],
+                                                labels=[f"apex {1e3 * apex:.1f} mm"]),
+                static=True)
