@@ -1,4 +1,5 @@
-"""Make the README's pictures from real runs: docs/images/rerun_leg.png, docs/images/learning_curve.png.
+"""Make the README's pictures from real runs: docs/images/rerun_leg.png, rerun_pogo.png and
+learning_curve.png.
 
     python scripts/readme_pictures.py [--images docs/images] [--work outputs/readme] [--wait 40]
 
@@ -180,6 +181,10 @@ def main(argv: list[str] | None = None) -> int:
         # The cursor at the apex (read back from the recording), not at the end.
         fraction = None if args.no_cursor else _apex_fraction(recording)
         screenshot(recording, out, wait=args.wait, apex_fraction=fraction)
+        print(f"screenshot {out}")
+        # The pogo run's recording as it opens: paused at the start, one unit per panel.
+        out = args.images / "rerun_pogo.png"
+        screenshot(Path(pogo["recording"]), out, wait=args.wait, apex_fraction=None)
         print(f"screenshot {out}")
     (args.work / "pictures.json").write_text(json.dumps(
         {"leg": leg, "pogo": pogo}, indent=2, default=str))

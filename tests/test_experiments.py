@@ -93,3 +93,24 @@ def test_a_failing_job_does_not_stop_the_sweep_and_the_report_names_its_error(tm
     write_report([sweep], out=tmp_path / "report")
     text = (tmp_path / "report" / "report.md").read_text()
     assert "failed: ConfigError: algo.gamma=2.0 is out of range" in text
+
+
+def test_td3_paper_b_is_paper_bs_exact_settings_whatever_the_default_recipe():
+    from omegaconf import OmegaConf
+
+    from hydraulic_hop.config import PAPER_B_OBSERVATION, TrainConfig
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        for task in ("pogo_single", "pogo_stutter"):
+            cfg = compose(config_name="config", overrides=[f"task={task}", "algo=td3_paper_b"])
+            train: TrainConfig = OmegaConf.to_object(cfg)
+            algo = train.algo
+            assert (algo.actor_lr, algo.critic_lr, algo.batch_size, algo.tau) == (1e-3, 1e-3,
+                                                                                  100, 0.005)
+            assert (algo.total_frames, algo.init_random_frames, algo.hidden_sizes) == (
+                500_000, 10_000, [400, 300])
+            assert algo.exploration == "gaussian" and algo.exploration_noise == 0.1
+            assert algo.action_search_samples == 0 and algo.n_steps == 1
+            assert algo.actor_preactivation_penalty == 0.0
+            assert tuple(train.task.observation) == PAPER_B_OBSERVATION
