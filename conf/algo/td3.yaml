@@ -1,7 +1,7 @@
-# TD3 sized so the default run finishes in a few minutes on a 2-core CPU.
-# Paper B's full settings: algo=td3_paper_b.
+# The default recipe: TD3 with three measured changes for the pogo, sized to finish in a few
+# minutes on a 2-core CPU (README, "Results"). Paper B's exact settings: algo=td3_paper_b.
 name: td3
-total_frames: 10000
+total_frames: 20000
 frames_per_batch: 100
 init_random_frames: 2000
 updates_per_batch: 100
@@ -9,13 +9,23 @@ buffer_size: 500000
 batch_size: 100
 gamma: 0.99
 tau: 0.005
-actor_lr: 0.0001  # papers: 1e-3, which freezes the pogo actor in tanh saturation
+actor_lr: 0.0003  # papers: 1e-3, which froze the pogo actor in tanh saturation (1e-4 before)
 critic_lr: 0.001
 policy_delay: 2
 exploration_noise: 0.1
+# ez-greedy: Gaussian noise, and per step a 10% chance of a bang-bang random action held for
+# 1-4 steps: the only exploration here that tries the single jump's counter-movement
+exploration: ez_greedy
+noise_hold_max: 4
+random_segment_probability: 0.1
+# pull the actor toward the best of 16 random actions under Q where it scores higher: the
+# critic rated the counter-movement best while the actor sat at a local maximum of Q (agent.py)
+action_search_samples: 16
+action_search_weight: 1.0
+n_steps: 1  # 3 was measured no better (README)
 target_policy_noise: 0.2
 target_noise_clip: 0.5
 hidden_sizes: [256, 256]
-actor_preactivation_penalty: 0.01  # keeps the tanh actor out of saturation (config.py)
+actor_preactivation_penalty: 0.001  # keeps the tanh actor out of saturation (config.py); 0.01 held its bang-bang at 0.93-0.98
 eval_every_frames: 1000
 eval_episodes: 1

@@ -14,3 +14,9 @@ reward:
   #   python -m hydraulic_hop.optimize task=pogo_single objective=efficiency task.reward.kind=efficiency seed=3 'pareto.weights=[]'
   # (paper B's value: task.reward.efficiency_max=0.002)
   efficiency_max: 0.002515
+# What the policy sees: paper B's four states, then the time since the rest state and the
+# landings so far, so that it can time its jump (the start is always the same; the best jump is
+# a function of time). Paper B's own: algo=td3_paper_b resets it to the four states.
+observation: [height, height_velocity, actuator_position, actuator_velocity, elapsed_time, landings]
+# divisors: 1 cm, 0.5 m/s, half the stroke, 0.5 m/s, 2 control steps (20 ms), 1 landing
+observation_scale: [0.01, 0.5, 0.0125, 0.5, 0.02, 1.0]
