@@ -157,9 +157,10 @@ def test_action_search_finds_the_best_sampled_action_under_q1():
 
     torch.manual_seed(0)
     env = make_env("pogo_single", seed=0)
-    agent = TD3Agent(env.action_spec, 4, AlgoConfig(hidden_sizes=[16, 16],
-                                                    action_search_samples=8))
-    obs, action = torch.randn(5, 4), torch.zeros(5, 1)
+    dim = env.observation_spec["observation"].shape[-1]
+    agent = TD3Agent(env.action_spec, dim, AlgoConfig(hidden_sizes=[16, 16],
+                                                      action_search_samples=8))
+    obs, action = torch.randn(5, dim), torch.zeros(5, 1)
     torch.manual_seed(1)
     best, better = agent.losses.searched_actions(obs, action, 64)
     torch.manual_seed(1)

@@ -38,8 +38,9 @@ def test_should_stop_ends_training_at_that_evaluation(tmp_path, train_pogo):
 
 def test_race_algo_config_is_td3_yaml():
     algo = race_algo_config()
-    assert algo.actor_lr == 1e-4 and algo.hidden_sizes == [256, 256]
-    assert algo.actor_preactivation_penalty == 0.01 and algo.eval_every_frames == 1000
+    assert algo.actor_lr == 3e-4 and algo.hidden_sizes == [256, 256]
+    assert algo.actor_preactivation_penalty == 0.001 and algo.eval_every_frames == 1000
+    assert algo.exploration == "ez_greedy" and algo.action_search_samples == 16
     assert race_algo_config(actor_preactivation_penalty=0.0).actor_preactivation_penalty == 0.0
     with pytest.raises(ConfigError, match="scripted"):
         race_algo_config("scripted")

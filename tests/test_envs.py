@@ -34,9 +34,7 @@ def test_check_env_specs_batched():
 def test_observation_is_scaled_physical_state():
     env = make_env("pogo_single", seed=0)
     td = env.rollout(20)
-    physical = torch.cat([td["next", k] for k in
-                          ("height", "height_velocity", "actuator_position", "actuator_velocity")],
-                         -1)
+    physical = torch.cat([td["next", k] for k in env.task_config.observation], -1)
     scale = torch.tensor(env.task_config.observation_scale)
     torch.testing.assert_close(td["next", "observation"], physical / scale)
 

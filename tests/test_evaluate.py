@@ -189,7 +189,7 @@ def test_a_scripted_run_or_another_version_says_what_it_is(tmp_path, capsys):
 def test_a_checkpoint_from_another_task_is_a_clear_error(pogo_run, leg_checkpoint, capsys):
     run_dir, _ = pogo_run
     # The pogo's policy (4 observations) on a leg task (11).
-    with pytest.raises(EvaluationError, match=r"takes 4 observation values.*leg_jump.*gives 11"):
+    with pytest.raises(EvaluationError, match=r"takes 6 observation values.*leg_jump.*gives 11"):
         evaluate(run_dir, task="leg_jump", progress=False)
     # A task override that changes the observation: paper A's bare state S (6 values).
     assert main([str(leg_checkpoint), "task.leg.bare_state=true", "progress=false"]) == 2

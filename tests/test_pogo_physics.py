@@ -162,16 +162,19 @@ def test_actuator_stays_in_stroke_and_speed_limit(speed_limit):
 
 
 def test_diverging_physics_ends_episode_without_nans():
-    # A non-finite action (e.g. from a broken policy) drives the state to NaN inside the step.
+    # A state gone non-finite inside the physics (a non-finite action can no longer get there:
+    # the env rejects it, tests/test_envs.py) ends the episode with a warning, no NaN out.
     env = make_env("pogo_single", seed=0)
+    physics = env.base_env._env.physics
 
-    def nan_after_three_steps(td):
-        nan = td["step_count"] >= 3
-        return td.set("action", torch.where(nan, torch.nan, torch.zeros_like(nan, dtype=torch.float32)))
+    def nan_state_after_three_steps(td):
+        if int(td["step_count"]) == 3:
+            physics.data.qvel[0] = np.nan
+        return td.set("action", torch.zeros(1))
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        td = env.rollout(50, nan_after_three_steps, break_when_any_done=True)
+        td = env.rollout(50, nan_state_after_three_steps, break_when_any_done=True)
     assert any("diverged" in str(w.message) for w in caught)
     assert td.shape[-1] == 4 and bool(td["next", "terminated"][-1])
     for key in ("height", "height_velocity", "observation", "reward", "cumulative_power"):

@@ -70,7 +70,7 @@ def test_replay_buffer_keeps_only_what_the_loss_reads():
     lean = data.select(*REPLAY_KEYS)
     assert set(lean.keys(True, True)) == set(REPLAY_KEYS)  # every key the loss reads exists
     agent_cfg = AlgoConfig(hidden_sizes=[16, 16])
-    agent = TD3Agent(env.action_spec, 4, agent_cfg)
+    agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], agent_cfg)
     agent.update(lean.expand(2, 3).reshape(-1).clone())  # and TD3Loss needs nothing else
 
 

@@ -143,6 +143,10 @@ class PogoJump(base.Task):
         # them (task.observation); paper B's policy does not.
         obs["elapsed_time"] = np.array([physics.data.time])
         obs["landings"] = np.array([physics.landings], dtype=np.float64)
+        # as pogo_kernel.observe does for the batched engine: a diverged state reads as 0 (the
+        # episode ends on it), never as NaN in the tensordict
+        for key, value in obs.items():
+            obs[key] = np.nan_to_num(value, nan=0.0, posinf=0.0, neginf=0.0)
         return obs
 
     def get_reward(self, physics: PogoPhysics) -> float:
