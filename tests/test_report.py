@@ -182,6 +182,8 @@ def test_optimum_percentages_and_figures(sweep, tmp_path):
     m = _group(report, "pogo_single", "height")["metrics"]
     assert m["return_pct_of_optimum"]["values"] == pytest.approx([25.0, 50.0, 75.0])  # of 4.0
     assert m["apex_pct_of_optimum"]["values"] == pytest.approx([40.0, 48.0, 56.0])  # of 25 mm
+    group = _group(report, "pogo_single", "height")  # issue 10's bar: >= 95% per seed
+    assert group["return_seeds_at_target"] == 0 and group["apex_seeds_at_target"] == 0
     # The efficiency runs: no return optimum for their reward, the task's best apex for apex.
     m = _group(report, "pogo_single", "efficiency")["metrics"]
     assert "return_pct_of_optimum" not in m
@@ -197,6 +199,7 @@ def test_optimum_percentages_and_figures(sweep, tmp_path):
     md = (out / "report.md").read_text()
     assert "(pareto.png)" in md and "(traces_pogo_single.png)" in md
     assert "| 50.0 [" in md and "**differs from the file**" in md
+    assert "| 0 of 3 / 0 of 3 |" in md
     assert json.loads((out / "report.json").read_text())["optima"][0]["task"] == "pogo_single"
 
 

@@ -89,6 +89,8 @@ CLI_KEYS = ("optimum", "out")
 USAGE = ("usage: python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] "
          "[optimum=DIR_OR_JSON ...] [out=DIR]")
 DPI = 120
+# Issue 10's bar for a learned jump: this share of the optimal return (and apex), per seed.
+TARGET_PCT_OF_OPTIMUM = 95.0
 # Learning-curve panels label each seed's line up to this many seeds; beyond, one "seeds" entry
 # (a legend of dozens of seeds would squeeze the axes away).
 MAX_SEED_LABELS = 10
@@ -773,6 +775,7 @@ def _pogo_group(task: str, reward: str, runs: Sequence[Run],
         group[f"optimum_{key}"] = {"value": best, "file": str(_best(pool, key).path)}
         values = [100 * r.final(column) / best if best else math.nan for r in runs]
         group["metrics"][f"{key}_pct_of_optimum"] = t_interval(values).as_dict(values)
+        group[f"{key}_seeds_at_target"] = sum(v >= TARGET_PCT_OF_OPTIMUM for v in values)
     return group
 
 
@@ -817,7 +820,8 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
         has_opt = any("optimum_apex" in g for g in report["pogo"])
         head = ["task", "reward", "n"] + [h for _, _, h, _ in POGO_METRICS]
         if has_opt:
-            head += ["return [% of optimum]", "apex [% of optimum]"]
+            head += ["return [% of optimum]", "apex [% of optimum]",
+                     f"seeds at >= {TARGET_PCT_OF_OPTIMUM:.0f}% (return, apex)"]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for g in report["pogo"]:
             cells = [g["task"], g["reward"], str(g["n"])]
@@ -828,6 +832,9 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
                 for key in ("return_pct_of_optimum", "apex_pct_of_optimum"):
                     iv = g["metrics"].get(key)
                     cells.append(_fmt_interval(iv, 1) if iv else "no optimum given")
+                cells.append(" / ".join(f"{g[k]} of {g['n']}" if k in g else "-"
+                                        for k in ("return_seeds_at_target",
+                                                  "apex_seeds_at_target")))
             lines.append("| " + " | ".join(cells) + " |")
         if has_opt:
             lines += ["", "Optima used (% of optimum):"]
