@@ -66,6 +66,10 @@ class LegConfig:
     joint_damping: float = 0.0  # N m s/rad at hip and knee (friction is in the hydraulics)
     joint_armature: float = 0.0  # kg m^2
     rig_damping: float = 0.0  # N s/m on both rig slides
+    # m, the x carriage's end stops about its start: a test rig's rail ends (the obstacle
+    # course's last box ends at 3.5 m); without them random hops ran the rig 29.5 m away (soak)
+    rail_min: float = -1.5
+    rail_max: float = 6.0
     # -- initial stance (crouch, foot under the hip, on the ground)
     # A deep crouch, foot 0.38 m below the hip: the jump can push at once.
     initial_hip_angle: float = math.radians(-57.0)  # q1
@@ -105,6 +109,9 @@ class LegConfig:
         check_range("leg.contact_width", self.contact_width, 0.0, 1.0, low_open=True)
         check_range("leg.gravity", self.gravity, 0.0, 100.0)
         check_choice("leg.integrator", self.integrator, _INTEGRATORS)
+        if not self.rail_min < 0.0 < self.rail_max:
+            raise ConfigError(f"leg.rail_min={self.rail_min} and leg.rail_max={self.rail_max} "
+                              "must enclose the start, 0")
         for name in ("joint_damping", "joint_armature", "rig_damping"):
             check_range(f"leg.{name}", getattr(self, name), 0.0, 1e6)
         for name in ("hip_cylinder_a", "hip_cylinder_b", "knee_cylinder_a", "knee_cylinder_b",

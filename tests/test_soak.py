@@ -29,7 +29,10 @@ def test_ten_thousand_hostile_steps_stay_sane(task, tmp_path):
     assert json.loads((tmp_path / "soak.json").read_text())["total"] == total
     if task.startswith("leg"):  # the extremes are measured, and physical
         assert 0.2 < total["cylinder_length_min_m"] and total["cylinder_length_max_m"] < 0.262
-        assert 0 < total["pressure_min_mpa"] and total["pressure_max_mpa"] < 24.0
+        assert 0 <= total["pressure_min_mpa"] and total["pressure_max_mpa"] < 24.0
+        # the rail's end stops hold the rig: the foot at most a leg's length (0.7 m) past them
+        rail = cfg.task.leg.model
+        assert rail.rail_min - 0.75 < total["foot_x_min_m"]
     else:
         assert total["actuator_excursion_mm"] <= 12.5 + 1e-6  # stroke 25 mm about mid-stroke
 

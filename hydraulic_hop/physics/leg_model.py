@@ -60,6 +60,7 @@ Stops: the joint ranges are kinematics.joint_range of each cylinder, and the ten
 to the stroke [l_min, l_max]; both describe the same end stop (redundant constraints, which
 MuJoCo's soft constraint solver handles), with the limit softness ``limit_timeconst`` (4 ms: a
 free swing driven into a stop by 3 kN overshoots the stroke by 1-3 mm, then rests within 0.01 mm).
+The x carriage's rail ends at ``rail_min`` / ``rail_max`` from the start, with the same softness.
 
 Contacts: only the foot collides with the ground; obstacle boxes collide with the foot, thigh and
 shank; no self-collisions (contype/conaffinity bits: foot 2, links 4; ground accepts 2, obstacles
@@ -197,7 +198,8 @@ def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
 {boxes}
     <camera name="side" pos="0 -2.5 0.6" xyaxes="1 0 0 0 0 1" mode="trackcom"/>
     <body name="rig_x">
-      <joint name="rig_x" type="slide" axis="1 0 0" damping="{cfg.rig_damping}"/>
+      <joint name="rig_x" type="slide" axis="1 0 0" damping="{cfg.rig_damping}"
+             limited="true" range="{cfg.rail_min} {cfg.rail_max}" {limit}/>
       <inertial pos="0 0 {h0:.17g}" mass="{cfg.rig_x_mass}"
                 diaginertia="{_floats(_box_inertia(cfg.rig_x_mass, _CARRIAGE_HALF_SIZE))}"/>
       <geom name="carriage" type="box" pos="0 0 {h0 + 0.1:.17g}" size="{_floats(_CARRIAGE_HALF_SIZE)}"/>
