@@ -45,7 +45,7 @@ def _parameters(run_dir: Path) -> dict[str, torch.Tensor]:
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("whole") / "run"
-    out = _train(*SHORT, "algo.exploration=held", f"hydra.run.dir={run_dir}")
+    out = _train(*SHORT, f"hydra.run.dir={run_dir}")  # the default recipe: ez-greedy, search
     assert out.returncode == 0, out.stderr[-3000:]
     return run_dir
 
@@ -56,7 +56,7 @@ def uninterrupted(tmp_path_factory):
 @pytest.mark.parametrize("fault", ["batch:7", "evaluation:5", "resume_save:4"])
 def test_a_killed_run_resumes_exactly(tmp_path, uninterrupted, fault):
     run_dir = tmp_path / "run"
-    killed = _train(*SHORT, "algo.exploration=held", f"hydra.run.dir={run_dir}", fault=fault)
+    killed = _train(*SHORT, f"hydra.run.dir={run_dir}", fault=fault)
     assert killed.returncode == -9  # SIGKILL: nothing after the fault point ran
     assert (run_dir / "resume" / "LATEST").is_file()
     resumed = _train(f"resume={run_dir}", "progress=false",
