@@ -8,6 +8,8 @@ reward:
   # x_max = the highest reachable jump, its apex (34.665 mm; seeds 0 and 2: 34.639, 34.646 mm):
   #   python -m hydraulic_hop.optimize task=pogo_single objective=apex seed=1 'pareto.weights=[]'
   # (the round value before it: task.reward.height_max=0.05)
+  # A local optimum: warm-started from random multi-cycle pumping the optimizer jumps 38.6 mm
+  # (README, "These optima are local"); x_max is still this value until it is recomputed.
   height_max: 0.034665
   # e_max = the highest e_t = x_t / sum_{0..t} p found (0.0025140 m/W, a 6.6 mm hop; seeds 0-2:
   # 0.002433, 0.001206, 0.002441): paper B's 0.002 is below it, so its reward saturated.
