@@ -177,3 +177,27 @@ def test_action_search_finds_the_best_sampled_action_under_q1():
         agent.update(batch.select("observation", "action", ("next", "observation"),
                                   ("next", "reward"), ("next", "terminated")))
     assert agent.updates == 4
+
+
+def test_ez_greedy_takes_bang_bang_segments_and_otherwise_the_noisy_actor():
+    from tensordict import TensorDict
+
+    from hydraulic_hop.learn.exploration import EzGreedyNoise
+
+    low, high = torch.tensor([-1.0]), torch.tensor([1.0])
+    actor = lambda: TensorDict({"action": torch.full((4, 1), 0.3)}, batch_size=[4])  # noqa: E731
+    warm = EzGreedyNoise(low, high, sigma=0.1, hold_max=4, epsilon=0.0, random_frames=4 * 50,
+                         seed=0)
+    segments = torch.stack([warm(actor())["action"] for _ in range(50)])
+    assert set(segments.unique().tolist()) == {-1.0, 1.0}  # the warm-up: corners only
+    after = torch.stack([warm(actor())["action"] for _ in range(200)])[4:]  # epsilon 0
+    assert abs(float(after.mean()) - 0.3) < 0.02 and abs(float(after.std()) - 0.1) < 0.02
+    greedy = EzGreedyNoise(low, high, 0.1, 4, epsilon=1.0, random_frames=0, seed=1)
+    always = torch.stack([greedy(actor())["action"] for _ in range(100)])
+    assert set(always.unique().tolist()) == {-1.0, 1.0}
+    runs = (always[1:] == always[:-1]).float().mean()  # held 1..4 steps: mean 2.5
+    assert 0.4 < runs < 0.8
+    state = greedy.noise_state()
+    nxt = greedy(actor())["action"]
+    greedy.set_noise_state(state)
+    assert torch.equal(greedy(actor())["action"], nxt)  # resume continues the same stream
