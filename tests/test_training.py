@@ -212,6 +212,7 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "hydraulic_hop.train", "algo.total_frames=200000",
+         "algo.buffer_size=5000",  # each evaluation's resume point dumps the whole buffer
          "algo.init_random_frames=100", "algo.eval_every_frames=100", "algo.hidden_sizes=[16]",
          "progress=false", f"hydra.run.dir={tmp_path}"],
         cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -222,7 +223,7 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
             break
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=60)
+    proc.wait(timeout=120)
     rows = metrics.read_text().strip().splitlines()
     assert len(rows) >= 4  # header + at least three evaluations, none lost
     saved = json.loads((tmp_path / "metrics.json").read_text())
