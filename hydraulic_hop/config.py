@@ -603,6 +603,9 @@ class AlgoConfig:
     n_steps: int = 1
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
+    # A resume point (learn/resume.py) at every this-many evaluations; 0: none. Each one dumps
+    # the whole preallocated replay storage (min(buffer_size, total_frames) transitions).
+    resume_every_evals: int = 1
 
     scripted: ScriptedJumpConfig = field(default_factory=ScriptedJumpConfig)
 
@@ -622,6 +625,7 @@ class AlgoConfig:
             check_range(f"algo.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
         check_range("algo.action_search_samples", self.action_search_samples, 0, 10**4)
         check_range("algo.n_steps", self.n_steps, 1, 1000)
+        check_range("algo.resume_every_evals", self.resume_every_evals, 0, 10**6)
         for name in ("exploration_noise", "target_policy_noise", "target_noise_clip",
                      "actor_preactivation_penalty", "action_search_weight"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 10.0)

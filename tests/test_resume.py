@@ -153,3 +153,14 @@ def test_a_killed_leg_run_resumes_exactly(tmp_path):
     mine, reference = _parameters(run_dir), _parameters(whole)
     for key in reference:
         torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
+
+
+def test_resume_points_every_k_evaluations(tmp_path):
+    every_second = tmp_path / "k2"
+    assert _train(*SHORT, "algo.resume_every_evals=2", f"hydra.run.dir={every_second}"
+                  ).returncode == 0
+    # evaluations at 0, 100, ..., 700 frames: points at the 2nd, 4th, 6th: the last at 600
+    assert (every_second / "resume" / "LATEST").read_text().strip() == "frames_000000000600"
+    none = tmp_path / "k0"
+    assert _train(*SHORT, "algo.resume_every_evals=0", f"hydra.run.dir={none}").returncode == 0
+    assert not (none / "resume").exists()

@@ -331,7 +331,9 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             if best:  # TD3's evaluations swing (the leg's especially): keep the best policy too
                 save_checkpoint(run_dir / "best_checkpoint.pt", state)
             metrics.add(row, _summary(header, metrics.rows + [row]))
-            if saves and frames > 0:  # (at frame 0 there is nothing to continue from)
+            evaluation = len(metrics.rows) - 1  # 0: the untrained policy's, nothing to continue
+            every = algo.resume_every_evals
+            if saves and evaluation > 0 and every > 0 and evaluation % every == 0:
                 resume_points.save(run_dir, frames, {
                     "frames": frames, "episodes": episodes, "next_eval": next_eval,
                     "rows": list(metrics.rows), "recording_id": recording.recording_id,
