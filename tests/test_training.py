@@ -215,7 +215,9 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
          "algo.buffer_size=5000",  # each evaluation's resume point dumps the whole buffer
          "algo.init_random_frames=100", "algo.eval_every_frames=100", "algo.hidden_sizes=[16]",
          "progress=false", f"hydra.run.dir={tmp_path}"],
-        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        # a shell's background job inherits SIGINT ignored, and Python then keeps it ignored
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     metrics = tmp_path / "metrics.csv"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
