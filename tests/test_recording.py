@@ -553,8 +553,10 @@ def test_leg_episode_round_trip(tmp_path, leg_episode):
     (bp,) = rec["blueprints"]
     views = {(v["class_identifier"], v["name"]): v for v in bp["views"]}
     assert views[("3D", "leg")]["origin"] == "/eval/world"
-    for name in ("chamber pressures", "cylinder lengths", "cylinder velocities", "valve commands",
-                 "supply flows", "reward terms", "cylinder forces", "foot and planned reference"):
+    for name in ("hip chamber pressures [MPa]", "knee chamber pressures [MPa]",
+                 "cylinder lengths [m]", "cylinder velocities [m/s]", "valve commands",
+                 "supply flows [L/s]", "reward terms: oil, goal", "cylinder forces [kN]",
+                 "foot height and reference [m]", "foot x and reference [m]"):
         assert views[("TimeSeries", name)]["origin"] == "/eval/signals", name
     assert ("TimeSeries", "return (evaluation, training)") in views  # the training tab
 

@@ -40,17 +40,22 @@ POGO_VIEWS: tuple[tuple[str, str], ...] = (
 #: The pogo's 3D camera: a close side view of the foot's few centimetres of travel and the ruler
 #: beside it (recording/pogo.py), not the whole rod.
 POGO_EYE = ((0.22, -0.42, 0.12), (0.03, 0.0, 0.06))
-#: Leg time-series views: (view name, entity groups under ``<prefix>/signals``).
+#: Leg time-series views: (view name, entity paths under ``<prefix>/signals``). One unit and at
+#: most two or three series a view, so that a legend fits beside the data.
 LEG_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("foot and planned reference", ("foot", "foot_reference")),
-    ("joint angles", ("joint_angle",)),
-    ("cylinder lengths", ("cylinder_length",)),
-    ("cylinder velocities", ("cylinder_velocity",)),
-    ("chamber pressures", ("pressure",)),
-    ("cylinder forces", ("cylinder_force",)),
-    ("valve commands", ("valve_command",)),
-    ("supply flows", ("supply_flow",)),
-    ("reward terms", ("reward",)),
+    ("foot height and reference [m]", ("foot/height", "foot_reference/height")),
+    ("foot x and reference [m]", ("foot/x", "foot_reference/x")),
+    ("joint angles [rad]", ("joint_angle/**",)),
+    ("cylinder lengths [m]", ("cylinder_length/**",)),
+    ("cylinder velocities [m/s]", ("cylinder_velocity/**",)),
+    ("cylinder forces [kN]", ("cylinder_force/**",)),
+    ("hip chamber pressures [MPa]", ("pressure/hip_a", "pressure/hip_b")),
+    ("knee chamber pressures [MPa]", ("pressure/knee_a", "pressure/knee_b")),
+    ("valve commands", ("valve_command/**",)),
+    ("supply flows [L/s]", ("supply_flow/**",)),
+    ("reward per decision", ("reward/total",)),
+    ("reward terms: height, distance", ("reward/height", "reward/distance")),
+    ("reward terms: oil, goal", ("reward/flow", "reward/goal")),
 )
 
 
@@ -132,9 +137,9 @@ def _leg_tab(prefix: str, eye: tuple[Sequence[float], Sequence[float]] | None) -
     view3d = rrb.Spatial3DView(name="leg", origin=f"/{prefix}/world", eye_controls=controls)
     series = [
         rrb.TimeSeriesView(name=name, origin=signals,
-                           contents=[f"$origin/{group}/**" for group in groups],
-                           plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.LeftTop))
-        for name, groups in LEG_VIEWS
+                           contents=[f"$origin/{path}" for path in paths],
+                           plot_legend=_legend(len(paths) + any(p.endswith("**") for p in paths)))
+        for name, paths in LEG_VIEWS
     ]
     return rrb.Horizontal(view3d, rrb.Grid(*series, grid_columns=2), column_shares=[1, 1],
                           name=prefix)
