@@ -14,6 +14,7 @@ import pytest
 import torch
 from torchrl.checkpoint import Checkpoint
 
+from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.learn import resume as resume_points
 from hydraulic_hop.learn.checkpoint import load_checkpoint, save_checkpoint
 
@@ -112,7 +113,7 @@ def test_a_write_cut_off_leaves_the_previous_checkpoint(tmp_path, monkeypatch):
 
 def test_a_write_cut_off_leaves_the_previous_text_and_resume_point(tmp_path, monkeypatch):
     target = tmp_path / "metrics.json"
-    resume_points.atomic_write_text(target, '{"old": 1}')
+    atomic_write_text(target, '{"old": 1}')
     real_fsync = os.fsync
 
     def dies(fd):
@@ -120,7 +121,7 @@ def test_a_write_cut_off_leaves_the_previous_text_and_resume_point(tmp_path, mon
 
     monkeypatch.setattr(os, "fsync", dies)
     with pytest.raises(_Killed):
-        resume_points.atomic_write_text(target, '{"new": 2}')
+        atomic_write_text(target, '{"new": 2}')
     monkeypatch.setattr(os, "fsync", real_fsync)
     assert json.loads(target.read_text()) == {"old": 1}
 

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict
@@ -50,6 +49,7 @@ import numpy as np
 
 from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint
 from hydraulic_hop.config import AlgoConfig, ConfigError, TaskConfig, load_task_config, to_task_config
+from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.validation import UserError
 
 __all__ = ["EvaluationError", "evaluate", "load_policy", "main", "parse_cli"]
@@ -334,9 +334,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         "recording": str(recording),
     }
     json_path = out_dir / f"{RECORDING_NAME}.json"
-    tmp = json_path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    os.replace(tmp, json_path)
+    atomic_write_text(json_path, json.dumps(result, indent=2))
     result["json"] = str(json_path)
     return result
 

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.validation import UserError
 
 SAVE_FORMAT = "hydraulic_hop/resume/1"
@@ -31,25 +32,6 @@ LATEST = "LATEST"
 
 class ResumeError(UserError):
     """A run directory that cannot be resumed (none saved, another task, a damaged save)."""
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """``path`` holds either its old content or ``text``, never a part of it."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def atomic_torch_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        torch.save(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def rng_states() -> dict[str, Any]:

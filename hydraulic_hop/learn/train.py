@@ -36,6 +36,7 @@ from torchrl.data.postprocs import MultiStep
 from tqdm.auto import tqdm
 
 from hydraulic_hop.envs.batched import BatchedEnv
+from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.learn import resume as resume_points
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
@@ -88,9 +89,8 @@ class MetricsWriter:
         self.write_summary(summary)
 
     def write_summary(self, summary: dict[str, Any]) -> None:
-        tmp = self.json_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps({**summary, "evaluations": self.rows}, indent=2))
-        os.replace(tmp, self.json_path)
+        atomic_write_text(self.json_path, json.dumps({**summary, "evaluations": self.rows},
+                                                     indent=2))
 
     def close(self) -> None:
         self._file.close()

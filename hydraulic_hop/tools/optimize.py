@@ -54,7 +54,6 @@ conf/optimize.yaml.
 from __future__ import annotations
 
 import json
-import os
 import shlex
 import time
 from dataclasses import asdict, dataclass, field
@@ -66,6 +65,7 @@ import torch
 
 from hydraulic_hop.config import CONF_DIR, OptimizeConfig, TaskConfig, register_configs
 from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.learn.rollouts import pogo_episode_arrays, pogo_episode_metrics, run_episode
 
 JSON_NAME = "optimize.json"
@@ -611,9 +611,7 @@ def run_optimization(cfg: OptimizeConfig, out_dir: str | Path | None = None, *,
         "command_line")}
     ordered.update({k: v for k, v in result.items() if k not in ordered})
     path = out / JSON_NAME
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(ordered, indent=2))
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(ordered, indent=2))
     ordered["json"] = str(path)
     return ordered
 

@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 
 from hydraulic_hop.config import SoakConfig
 from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.files import atomic_write_text
 
 # Gated: a NaN or a cylinder past its end stops is a defect. Reported only: pressures past the
 # relief setting (its valves are proportional: 22.2 MPa seen at 21 MPa relief) and the leg's foot
@@ -164,9 +165,7 @@ def run_soak(cfg: SoakConfig, out_dir: str | Path) -> dict[str, Any]:
               "must_be_zero": list(MUST_BE_ZERO),
               "passed": all(total.as_dict()[k] == 0 for k in MUST_BE_ZERO)}
     path = out_dir / "soak.json"
-    tmp = path.with_name(".soak.json.tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    tmp.replace(path)
+    atomic_write_text(path, json.dumps(result, indent=2))
     result["json"] = str(path)
     return result
 
