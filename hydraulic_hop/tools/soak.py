@@ -37,19 +37,33 @@ from hydraulic_hop.files import atomic_write_text
 MUST_BE_ZERO = ("non_finite", "stroke_violations")
 
 
+_COUNTS = ("steps", "non_finite", "diverged_episodes", "warnings", "stroke_violations",
+           "pressure_violations", "penetration_violations")
+
+
 class _Tally:
     """Running counts and extremes of one kind of action."""
 
     def __init__(self):
         self.steps = self.non_finite = self.diverged_episodes = self.warnings = 0
         self.stroke_violations = self.pressure_violations = self.penetration_violations = 0
-        self.extremes: dict[str, float] = {}
+        self.lows: dict[str, float] = {}
+        self.highs: dict[str, float] = {}
 
     def low(self, key: str, value: float) -> None:
-        self.extremes[key] = min(self.extremes.get(key, math.inf), value)
+        self.lows[key] = min(self.lows.get(key, math.inf), value)
 
     def high(self, key: str, value: float) -> None:
-        self.extremes[key] = max(self.extremes.get(key, -math.inf), value)
+        self.highs[key] = max(self.highs.get(key, -math.inf), value)
+
+    def merge(self, other: _Tally) -> None:
+        """Add ``other``'s counts and take the extremes of both."""
+        for key in _COUNTS:
+            setattr(self, key, getattr(self, key) + getattr(other, key))
+        for key, value in other.lows.items():
+            self.low(key, value)
+        for key, value in other.highs.items():
+            self.high(key, value)
 
     def as_dict(self) -> dict[str, Any]:
         per_million = 1e6 / max(self.steps, 1)
@@ -60,7 +74,7 @@ class _Tally:
                 "divergence_warnings": self.warnings,
                 "diverged_episodes": self.diverged_episodes,
                 "diverged_episodes_per_million_steps": self.diverged_episodes * per_million,
-                **self.extremes}
+                **self.lows, **self.highs}
 
 
 class _Actions:
@@ -152,13 +166,7 @@ def run_soak(cfg: SoakConfig, out_dir: str | Path) -> dict[str, Any]:
     bar.close()
     total = _Tally()
     for tally in tallies.values():
-        for key in ("steps", "non_finite", "diverged_episodes", "warnings",
-                    "stroke_violations", "pressure_violations", "penetration_violations"):
-            setattr(total, key, getattr(total, key) + getattr(tally, key))
-        for key, value in tally.extremes.items():
-            pick = min if key.endswith("_min_m") or key.endswith("_min_mpa") or \
-                key.startswith("deepest_spring") else max
-            total.extremes[key] = pick(total.extremes.get(key, value), value)
+        total.merge(tally)
     result = {"task": cfg.task.name, "num_envs": cfg.num_envs, "seed": cfg.seed,
               "wall_time_s": time.perf_counter() - start, "total": total.as_dict(),
               "kinds": {kind: t.as_dict() for kind, t in tallies.items()},
