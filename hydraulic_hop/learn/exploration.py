@@ -4,8 +4,10 @@ The pogo jumps by pumping its spring (11 Hz, 9 control steps a period). Uniform 
 drawn afresh every 10 ms average out before the actuator moves far, so TD3's random warm-up
 never fills the buffer with real jumps: of 100 uniform i.i.d. episodes the best pogo_single apex
 was 10.7 mm (median 1.2 mm), while 200 episodes of +-1 held for 1-9 steps reached 29.6 mm (the
-optimum is 34.7 mm). ``HeldNoise`` draws each env's random action (warm-up) or Gaussian noise
-(learning) and holds it for a random 1..``hold_max`` steps; ``hold_max=1`` is i.i.d. sampling.
+optimum first found was 34.7 mm). ``HeldNoise`` draws each env's random action (warm-up) or
+Gaussian noise (learning) and holds it for a random 1..``hold_max`` steps (``hold_max=1`` is
+i.i.d. sampling); ``EzGreedyNoise`` (the default recipe) takes held bang-bang segments now and
+then and the noisy actor otherwise.
 """
 
 from __future__ import annotations
@@ -15,13 +17,9 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 
-class HeldNoise(TensorDictModuleBase):
-    """Exploration module after the actor: ``action = clip(actor's action + noise)``.
-
-    For the first ``random_frames`` frames the action is replaced by a uniform random one in
-    [low, high]; after that Gaussian noise of std ``sigma`` is added. Each draw is held for a
-    random number of steps, uniform in 1..``hold_max``, per env (the leading batch dims).
-    """
+class _HeldDraws(TensorDictModuleBase):
+    """What both modules share: the action bounds, one torch generator, a frame count (the
+    warm-up's end) and, per env, the held draw and the steps it is still held for."""
 
     def __init__(self, low: torch.Tensor, high: torch.Tensor, sigma: float, hold_max: int,
                  random_frames: int, seed: int):
@@ -34,6 +32,31 @@ class HeldNoise(TensorDictModuleBase):
         self.frames = 0
         self._value: torch.Tensor | None = None  # the held draw per env
         self._left: torch.Tensor | None = None  # steps it is still held for
+
+    def _clip(self, action: torch.Tensor) -> torch.Tensor:
+        return torch.maximum(torch.minimum(action, self.high), self.low)
+
+    def noise_state(self) -> dict:
+        """What continuing the same noise stream needs (resume)."""
+        return {"generator": self.generator.get_state(), "frames": self.frames,
+                "value": self._value, "left": self._left}
+
+    def set_noise_state(self, state: dict) -> None:
+        self.generator.set_state(state["generator"])
+        self.frames, self._value, self._left = state["frames"], state["value"], state["left"]
+
+
+class HeldNoise(_HeldDraws):
+    """Exploration module after the actor: ``action = clip(actor's action + noise)``.
+
+    For the first ``random_frames`` frames the action is replaced by a uniform random one in
+    [low, high]; after that Gaussian noise of std ``sigma`` is added. Each draw is held for a
+    random number of steps, uniform in 1..``hold_max``, per env (the leading batch dims).
+    """
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor, sigma: float, hold_max: int,
+                 random_frames: int, seed: int):
+        super().__init__(low, high, sigma, hold_max, random_frames, seed)
         self._random_phase = True
 
     def _redraw(self, shape: torch.Size, random_phase: bool) -> None:
@@ -59,22 +82,18 @@ class HeldNoise(TensorDictModuleBase):
         self.frames += action.shape[:-1].numel()
         value = self._value.to(action)
         out = value if random_phase else action + value
-        tensordict.set("action", torch.maximum(torch.minimum(out, self.high), self.low))
+        tensordict.set("action", self._clip(out))
         return tensordict
 
     def noise_state(self) -> dict:
-        """What continuing the same noise stream needs (resume)."""
-        return {"generator": self.generator.get_state(), "frames": self.frames,
-                "value": self._value, "left": self._left,
-                "random_phase": self._random_phase}
+        return {**super().noise_state(), "random_phase": self._random_phase}
 
     def set_noise_state(self, state: dict) -> None:
-        self.generator.set_state(state["generator"])
-        self.frames, self._value, self._left = state["frames"], state["value"], state["left"]
+        super().set_noise_state(state)
         self._random_phase = state["random_phase"]
 
 
-class EzGreedyNoise(TensorDictModuleBase):
+class EzGreedyNoise(_HeldDraws):
     """Temporally extended epsilon-greedy (Dabney, Ostrovski and Barreto 2021, "ez-greedy"),
     with bang-bang segments: at each step an env not inside a random segment starts one with
     probability ``epsilon``: a random corner of the action box (every entry at -1 or +1, the
@@ -90,16 +109,8 @@ class EzGreedyNoise(TensorDictModuleBase):
 
     def __init__(self, low: torch.Tensor, high: torch.Tensor, sigma: float, hold_max: int,
                  epsilon: float, random_frames: int, seed: int):
-        super().__init__()
-        self.in_keys = self.out_keys = ["action"]
-        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
-        self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
-        self.sigma, self.hold_max, self.epsilon = sigma, hold_max, epsilon
-        self.random_frames = random_frames
-        self.generator = torch.Generator().manual_seed(seed)
-        self.frames = 0
-        self._value: torch.Tensor | None = None  # the segment's action per env
-        self._left: torch.Tensor | None = None  # its steps still to come (0: no segment)
+        super().__init__(low, high, sigma, hold_max, random_frames, seed)
+        self.epsilon = epsilon  # _left 0: no segment running
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action")
@@ -118,14 +129,5 @@ class EzGreedyNoise(TensorDictModuleBase):
         out = torch.where(inside, self._value.to(action), noisy)
         self._left = (self._left - 1).clamp_min(0)
         self.frames += shape[:-1].numel()
-        tensordict.set("action", torch.maximum(torch.minimum(out, self.high), self.low))
+        tensordict.set("action", self._clip(out))
         return tensordict
-
-    def noise_state(self) -> dict:
-        """What continuing the same noise stream needs (resume)."""
-        return {"generator": self.generator.get_state(), "frames": self.frames,
-                "value": self._value, "left": self._left}
-
-    def set_noise_state(self, state: dict) -> None:
-        self.generator.set_state(state["generator"])
-        self.frames, self._value, self._left = state["frames"], state["value"], state["left"]
