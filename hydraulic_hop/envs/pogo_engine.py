@@ -81,9 +81,7 @@ class PogoEngine:
         """PogoJump.get_termination (without the divergence case): the jumps-th landing."""
         return K.landed(self.state, self.jumps, check)
 
-    _OBS_KEYS = ["height", "height_velocity", "actuator_position", "actuator_velocity",
-                 "actuator_acceleration", "power", "cumulative_power", "apex", "elapsed_time",
-                 "landings"]
+    _OBS_KEYS = list(K.OBSERVATION)
 
     def observation_array(self, keys: list) -> np.ndarray:
         """``observation()``'s entries side by side in ``keys``' order, (N, len(keys))."""

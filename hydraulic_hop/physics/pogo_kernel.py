@@ -160,6 +160,13 @@ def control_step(model, table, active, state, params, n_substeps, instability_id
         s[CUMULATIVE_POWER] += s[POWER]
 
 
+# The signals ``observe`` reports, in its column order (the dm task and the batched engine both
+# report them all, under these names).
+OBSERVATION = ("height", "height_velocity", "actuator_position", "actuator_velocity",
+               "actuator_acceleration", "power", "cumulative_power", "apex", "elapsed_time",
+               "landings")
+
+
 @numba.njit(cache=True)
 def observe(table, state, out, columns):
     """PogoJump's observation of every simulation into ``out`` (N, len(columns)): the columns

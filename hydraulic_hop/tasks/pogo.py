@@ -103,6 +103,7 @@ class PogoPhysics(engine.Physics):
 
 
 _ACTIVE = np.ones(1, dtype=np.bool_)
+_ALL_COLUMNS = np.arange(len(pogo_kernel.OBSERVATION), dtype=np.int64)
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
 
 
@@ -129,25 +130,15 @@ class PogoJump(base.Task):
         physics.command = float(np.asarray(action).reshape(-1)[0]) * physics.cfg.actuator_accel_limit
 
     def get_observation(self, physics: PogoPhysics) -> collections.OrderedDict:
-        obs = collections.OrderedDict()
-        obs["height"] = np.array([physics.height()])
-        obs["height_velocity"] = np.array([physics.height_velocity()])
-        obs["actuator_position"] = np.array([physics.actuator_position()])
-        obs["actuator_velocity"] = np.array([physics.actuator_velocity()])
-        # Reported for rewards, logging and analysis; not part of the policy's input.
-        obs["actuator_acceleration"] = np.array([physics.actuator_acceleration])
-        obs["power"] = np.array([physics.power])
-        obs["cumulative_power"] = np.array([physics.cumulative_power])
-        obs["apex"] = np.array([physics.apex])
-        # Time since the rest state and landings so far: a policy that times the jump can see
-        # them (task.observation); paper B's policy does not.
-        obs["elapsed_time"] = np.array([physics.data.time])
-        obs["landings"] = np.array([physics.landings], dtype=np.float64)
-        # as pogo_kernel.observe does for the batched engine: a diverged state reads as 0 (the
-        # episode ends on it), never as NaN in the tensordict
-        for key, value in obs.items():
-            obs[key] = np.nan_to_num(value, nan=0.0, posinf=0.0, neginf=0.0)
-        return obs
+        """pogo_kernel.OBSERVATION, read by the kernel's own ``observe`` (the batched engine's
+        too): the four states the policy may see; the actuator's acceleration, power, summed
+        power and the apex, for rewards and logging; the time since the rest state and the
+        landings, which a policy that times its jump can see (task.observation). A diverged
+        state reads as 0, never as NaN."""
+        values = np.empty((1, len(pogo_kernel.OBSERVATION)))
+        pogo_kernel.observe(physics.pointers.table, physics.state, values, _ALL_COLUMNS)
+        return collections.OrderedDict(
+            (key, values[0, j:j + 1].copy()) for j, key in enumerate(pogo_kernel.OBSERVATION))
 
     def get_reward(self, physics: PogoPhysics) -> float:
         return 0.0
