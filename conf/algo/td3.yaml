@@ -22,10 +22,12 @@ random_segment_probability: 0.1
 # critic rated the counter-movement best while the actor sat at a local maximum of Q (agent.py)
 action_search_samples: 16
 action_search_weight: 1.0
-n_steps: 1  # 3 was measured no better (README)
+n_steps: 1  # 3 gave 3.98 against 4.04 on seed 0 at 10k frames (README); not pursued
 target_policy_noise: 0.2
 target_noise_clip: 0.5
 hidden_sizes: [256, 256]
-actor_preactivation_penalty: 0.001  # keeps the tanh actor out of saturation (config.py); 0.01 held its bang-bang at 0.93-0.98
+# keeps the tanh actor out of saturation (config.py); at 0.01 one seed's bang-bang actions
+# stopped at 0.93-0.98; 0.001 with lr 3e-4 reached 8.40 at 16k frames against 7.70 (seed 0)
+actor_preactivation_penalty: 0.001
 eval_every_frames: 1000
 eval_episodes: 1
