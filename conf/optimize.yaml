@@ -24,7 +24,10 @@ bang_bang:                  # Vaughan 2013's commands: +1, -1, +1, ... for optim
   evaluations: 40000        # budget of CMA-ES with its restarts
   restarts: 19              # BIPOP restarts (cma.fmin2) from random durations
   sigma: 0.2                # initial CMA-ES step, in units of max_phase
-free:                       # free per-step actions in [-1, 1] from the bang-bang optimum
+held:                       # random +-1 commands, each level held 1..max_hold steps: multi-cycle pumping
+  samples: 4096             # (0: none); the best, if better than the bang-bang optimum, starts free
+  max_hold: 6
+free:                       # free per-step actions in [-1, 1] from the best command so far
   extra_steps: 10           # steps beyond the bang-bang optimum's episode (action 0 after them)
   population: 64
   evaluations: 10000

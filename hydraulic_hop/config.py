@@ -739,10 +739,26 @@ class BangBangConfig:
 
 
 @dataclass
-class FreeActionsConfig:
-    """Free per-step actions in [-1, 1], started from the best bang-bang command."""
+class HeldActionsConfig:
+    """Random +-1 actions, each held for 1..max_hold control steps, over the whole episode:
+    commands that pump the spring for as many cycles as they like, which the bang-bang phases
+    (and free actions refined from them) do not reach. The best of them, if better, starts the
+    free stage."""
 
-    extra_steps: int = 10  # free steps beyond the bang-bang optimum's episode (then action 0)
+    samples: int = 4096  # random commands (0: no held stage)
+    max_hold: int = 6  # control steps a level is held at most (uniform in 1..max_hold)
+
+    def __post_init__(self) -> None:
+        check_range("held.samples", self.samples, 0, 1_000_000)
+        check_range("held.max_hold", self.max_hold, 1, 10_000)
+
+
+@dataclass
+class FreeActionsConfig:
+    """Free per-step actions in [-1, 1], started from the best command so far (bang-bang, held
+    or a warm start)."""
+
+    extra_steps: int = 10  # free steps beyond the starting command's episode (then action 0)
     population: int = 64
     evaluations: int = 10_000
     restarts: int = 0  # a local refinement: restarts start from the bang-bang optimum again
@@ -784,6 +800,7 @@ class OptimizeConfig:
     # "bang_bang": switch times only; "free": then free per-step actions from that optimum
     parameterization: str = "free"
     bang_bang: BangBangConfig = field(default_factory=BangBangConfig)
+    held: HeldActionsConfig = field(default_factory=HeldActionsConfig)
     free: FreeActionsConfig = field(default_factory=FreeActionsConfig)
     pareto: ParetoConfig = field(default_factory=ParetoConfig)
     seed: int = 0  # random commands and CMA-ES (the physics and the start are deterministic)

@@ -8,7 +8,8 @@ import torch
 from torchrl.envs.utils import step_mdp
 
 from hydraulic_hop.config import (BangBangConfig, ConfigError, FreeActionsConfig,
-                                  OptimizeConfig, ParetoConfig, load_task_config)
+                                  HeldActionsConfig, OptimizeConfig, ParetoConfig,
+                                  load_task_config)
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.learn.rollouts import pogo_episode_metrics
 from hydraulic_hop.tools import optimize as opt
@@ -26,6 +27,7 @@ def small_config(task="pogo_single", objective="apex", **task_overrides) -> Opti
         objective=objective,
         bang_bang=BangBangConfig(random_samples=1000, population=32, evaluations=1600,
                                  restarts=0, sigma=0.05),
+        held=HeldActionsConfig(samples=64),
         free=FreeActionsConfig(population=32, evaluations=320),
         pareto=ParetoConfig(weights=[0.0, 0.3, 0.6, 0.9], population=16, evaluations=160),
         progress=False)
@@ -45,6 +47,32 @@ def test_bang_bang_actions_are_step_means_of_the_levels():
     # a zero-length first phase starts the command at -1
     np.testing.assert_allclose(opt.bang_bang_actions(np.array([[0.0, 0.02]]), 3, 0.01),
                                [[-1.0, -1.0, 0.0]], atol=1e-12)
+
+
+def test_random_held_commands_hold_bang_bang_levels():
+    rng = np.random.default_rng(0)
+    held, fresh = opt.random_held(rng, 200, 60, 6), opt.random_held(rng, 200, 60, 1)
+    assert held.shape == (200, 60) and set(np.unique(held)) == {-1.0, 1.0}
+    # a level is redrawn after 1..6 steps (3.5 on average; a redraw keeps it half the time), so
+    # it changes about every 7 steps; drawn every step it changes every other step
+    changes = lambda a: (np.diff(a, axis=1) != 0).mean()
+    assert 1 / 8 < changes(held) < 1 / 6 and abs(changes(fresh) - 0.5) < 0.02
+
+
+def test_held_pumping_beats_the_bang_bang_phases_and_starts_the_free_stage():
+    """Random +-1 holds pump the spring for more cycles than 8 bang-bang phases: 512 of them
+    beat 512 random bang-bang commands refined by CMA-ES (pogo_single, return), and the free
+    stage refines the held optimum (at full budgets: 9.73 against 9.06, README)."""
+    cfg = small_config(objective="return")
+    cfg.bang_bang = BangBangConfig(random_samples=512, population=32, evaluations=512, restarts=0)
+    cfg.held = HeldActionsConfig(samples=512)
+    cfg.free = FreeActionsConfig(population=16, evaluations=64)
+    cfg.pareto = ParetoConfig(weights=[])
+    result = opt.optimize(cfg)
+    stages = {s["name"]: s["best_value"] for s in result["optimizer"]["stages"]}
+    assert stages["held"] > stages["bang_bang"]
+    # (the stage sums float64, the result as the agent's evaluation does, in float32)
+    assert result["found_by"] in ("held", "free") and result["return"] >= stages["held"] - 1e-5
 
 
 def test_chunked_evaluation_equals_one_batch():
@@ -156,6 +184,7 @@ def test_warm_start_commands_join_the_search(single_apex, tmp_path):
     (lambda t: BangBangConfig(population=1), "bang_bang.population=1"),
     (lambda t: BangBangConfig(switches=0), "bang_bang.switches=0"),
     (lambda t: FreeActionsConfig(evaluations=-1), "free.evaluations=-1"),
+    (lambda t: HeldActionsConfig(max_hold=0), "held.max_hold=0"),
     (lambda t: BangBangConfig(max_phase=0.0), "bang_bang.max_phase=0.0"),
     (lambda t: OptimizeConfig(task=t, max_envs=0), "max_envs=0"),
     (lambda t: OptimizeConfig(task=t, warm_start=["/nonexistent/run"]), "warm_start[0]='/non"),

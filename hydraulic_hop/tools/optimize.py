@@ -21,8 +21,11 @@ Parameterizations (``parameterization``), both searched with CMA-ES (the ``cma``
              holding a switch gets the step's mean of the two levels, so the actuator's velocity
              at every control step is the continuous-time command's (unless a limit acts).
              CMA-ES starts from the best of ``bang_bang.random_samples`` random commands.
-  free       then free per-step actions in [-1, 1] for the bang-bang optimum's episode steps
-             (+ ``free.extra_steps``; action 0 after them), started from that optimum.
+  free       then free per-step actions in [-1, 1] for the best command's episode steps
+             (+ ``free.extra_steps``; action 0 after them), started from that command: the
+             bang-bang optimum, or, where better, the best of ``held.samples`` random +-1
+             commands held 1..``held.max_hold`` steps (they pump the spring for more cycles
+             than the bang-bang phases reach) or a warm start.
 The reported command is the best one evaluated in any stage (the Pareto sweep's included).
 BIPOP restarts (``*.restarts``) start from uniform random points; each stage stops at its
 ``*.evaluations`` budget. Seeds of a task land within about 0.5 % of each other in apex
@@ -101,6 +104,19 @@ def random_bang_bang(rng: np.random.Generator, count: int, switches: int,
     """``count`` random bang-bang commands: phase durations (count, switches) uniform in
     [0, max_phase] seconds."""
     return rng.uniform(0.0, max_phase, size=(count, switches))
+
+
+def random_held(rng: np.random.Generator, count: int, steps: int, max_hold: int) -> np.ndarray:
+    """``count`` random commands of ``steps`` per-step actions: +1 or -1 (each level drawn
+    fairly), held for a duration uniform in 1..max_hold steps, then the next draw."""
+    actions = np.empty((count, steps))
+    for i in range(count):
+        t = 0
+        while t < steps:
+            hold = int(rng.integers(1, max_hold + 1))
+            actions[i, t: t + hold] = rng.choice((-1.0, 1.0))
+            t += hold
+    return actions
 
 
 # ----------------------------------------------------------------------------------------------
@@ -387,13 +403,14 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
     warm_values: list[float] = []
     evaluator = PopulationEvaluator(task, seed=cfg.seed, max_envs=cfg.max_envs)
     steps, dt = evaluator.max_steps, evaluator.control_timestep
-    bb, free, pareto = cfg.bang_bang, cfg.free, cfg.pareto
+    bb, held, free, pareto = cfg.bang_bang, cfg.held, cfg.free, cfg.pareto
     rng = np.random.default_rng(cfg.seed)
     archive = ParetoArchive()
     best = Best()  # by the objective, any command
     bang = Best()  # by the objective, bang-bang commands only (their durations start CMA-ES)
     stages: list[StageReport] = []
-    total = (bb.random_samples + bb.evaluations
+    use_free = cfg.parameterization == "free"
+    total = (bb.random_samples + bb.evaluations + (held.samples if use_free else 0)
              + (free.evaluations if cfg.parameterization == "free" else 0)
              + len(pareto.weights) * pareto.evaluations)
     bar = tqdm(total=total, desc=f"optimize {task.name} {task.reward.kind} {cfg.objective}",
@@ -456,8 +473,19 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
                         bb.population, bb.evaluations, bb.restarts, cfg.seed + 1, tick),
               bb.evaluations)
         bang_bang_best = (bang.durations.copy(), bang.batch, bang.row)
-        # 3. free per-step actions from the best command so far (bang-bang, or a warm start)
-        if cfg.parameterization == "free":
+        # 3. free per-step actions from the best command so far: bang-bang, random held +-1
+        #    (multi-cycle pumping), or a warm start
+        if use_free and held.samples > 0:
+            t0 = time.perf_counter()
+            batch = evaluator(random_held(rng, held.samples, steps, held.max_hold))
+            archive.add(batch)
+            values = objective_values(batch, cfg.objective)
+            best.offer(values, batch, "held")
+            stages.append(StageReport("held", 0, held.samples, 1, float(values.max()),
+                                      time.perf_counter() - t0, "samples",
+                                      history=[float(values.max())]))
+            tick(held.samples)
+        if use_free:
             horizon = min(steps, int(best.batch.steps[best.row]) + free.extra_steps)
             if best.durations is not None:
                 start_actions = bang_bang_actions(best.durations, horizon, dt)[0]
@@ -509,6 +537,7 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
     settings = {"objective": cfg.objective, "parameterization": cfg.parameterization,
                 "seed": cfg.seed, "bang_bang": asdict(bb), "pareto": asdict(pareto)}
     if cfg.parameterization == "free":
+        settings["held"] = asdict(held)
         settings["free"] = asdict(free)
     return {
         "task": task.name,
