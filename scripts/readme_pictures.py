@@ -1,5 +1,5 @@
-"""Make the README's pictures from real runs: docs/images/rerun_leg.png, rerun_pogo.png and
-learning_curve.png.
+"""Make the README's pictures from real runs: docs/images/rerun_leg.png, rerun_pogo.png,
+rerun_training.png and learning_curve.png.
 
     python scripts/readme_pictures.py [--images docs/images] [--work outputs/readme] [--wait 40]
 
@@ -185,6 +185,10 @@ def main(argv: list[str] | None = None) -> int:
         # The pogo run's recording as it opens: paused at the start, one unit per panel.
         out = args.images / "rerun_pogo.png"
         screenshot(Path(pogo["recording"]), out, wait=args.wait, apex_fraction=None)
+        print(f"screenshot {out}")
+        # Its training recording as it opens: on the step timeline, the whole run in view.
+        out = args.images / "rerun_training.png"
+        screenshot(Path(pogo["training_recording"]), out, wait=args.wait, apex_fraction=None)
         print(f"screenshot {out}")
     (args.work / "pictures.json").write_text(json.dumps(
         {"leg": leg, "pogo": pogo}, indent=2, default=str))

@@ -79,16 +79,16 @@ def test_pogo_evaluation_agrees_with_the_env_and_writes_its_files(pogo_run, tmp_
 
     saved = json.loads((out / "evaluation.json").read_text())
     assert saved["per_episode"] == result["per_episode"] and saved["mean"] == result["mean"]
-    rec = read_recording(out / "evaluation.rrd", ["eval/signals/height", "train/eval_return"])
+    rec = read_recording(out / "evaluation.rrd", "eval/signals/height")
     assert rec["has_footer"]
     assert {"eval/world/pogo/rod", "eval/world/pogo/spring"} <= set(rec["entity_paths"])
     t, height = rec["series"]["eval/signals/height"]
     steps = int(result["per_episode"][0]["steps"])
     assert t.size == 2 * steps and np.all(np.diff(t) > 0)  # two episodes, back to back
-    frames, returns = rec["series"]["train/eval_return"]  # the run's curve, from metrics.csv
-    assert frames.tolist() == [0, 100, 200, 300]
+    # the run's curve stays in the run's own training.rrd, not copied into the evaluation
+    assert not any(p.startswith("train/") for p in rec["entity_paths"])
     views = {v["name"] for v in rec["blueprints"][-1]["views"]}
-    assert {"pogo stick", "return (evaluation, training)"} <= views
+    assert "pogo stick" in views
 
 
 def test_leg_evaluation_agrees_with_the_env(leg_checkpoint, tmp_path):

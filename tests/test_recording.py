@@ -272,14 +272,28 @@ def test_blueprint_is_stored_as_a_separate_store(tmp_path):
     (summary,) = read_recording(logger.path)["blueprints"]
     views = {(v["class_identifier"], v["origin"], v["name"]) for v in summary["views"]}
     assert ("3D", "/eval/world", "pogo stick") in views
-    assert ("TimeSeries", "/train", "return (evaluation, training)") in views
-    assert ("TimeSeries", "/train", "critic loss") in views  # one scale per view: no mixed
-    assert not any(v[2] == "all scalars" for v in views)     # "all scalars" view any more
+    assert not any(v[1] == "/train" for v in views)  # training has a recording of its own
+    assert summary["timeline"] == "sim_time"
     assert ("TimeSeries", "/eval/signals", "foot height [m]") in views
     # one unit per view: position, velocity and acceleration of the actuator apart
     pogo = {v[2] for v in views if v[0] == "TimeSeries" and v[1] == "/eval/signals"}
     assert {"actuator position [m]", "actuator velocity [m/s]",
             "actuator acceleration [m/s²]"} <= pogo
+
+
+def test_training_blueprint_opens_on_step_one_unit_a_view(tmp_path):
+    from hydraulic_hop.recording import TRAINING_APPLICATION_ID, training_blueprint
+
+    with RerunLogger("training", tmp_path, application_id=TRAINING_APPLICATION_ID,
+                     blueprint=training_blueprint()) as logger:
+        logger.log_scalar("eval_return", 1.0, step=0)
+    (summary,) = read_recording(logger.path)["blueprints"]
+    assert summary["application_id"] == TRAINING_APPLICATION_ID and summary["timeline"] == "step"
+    views = {v["name"]: v for v in summary["views"]}
+    assert ("critic loss" in views and "actor loss (-Q)" in views  # one scale per view
+            and not any(name == "all scalars" for name in views))
+    assert all(v["origin"] == "/train" and v["class_identifier"] == "TimeSeries"
+               for v in views.values())
 
 
 def test_blueprint_override(tmp_path):
@@ -558,7 +572,7 @@ def test_leg_episode_round_trip(tmp_path, leg_episode):
                  "supply flows [L/s]", "reward terms: oil, goal", "cylinder forces [kN]",
                  "foot height and reference [m]", "foot x and reference [m]"):
         assert views[("TimeSeries", name)]["origin"] == "/eval/signals", name
-    assert ("TimeSeries", "return (evaluation, training)") in views  # the training tab
+    assert not any(name.startswith("return") for _, name in views)  # training: its own file
 
 
 def _strip_points_ragged(path, entity: str) -> list:

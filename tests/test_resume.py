@@ -69,7 +69,8 @@ def test_a_killed_run_resumes_exactly(tmp_path, uninterrupted, fault):
     assert mine.keys() == reference.keys()
     for key in reference:
         torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
-    assert list(run_dir.glob("pogo_single.resumed_*.rrd"))  # the recording's second segment
+    assert list(run_dir.glob("pogo_single.resumed_*.rrd"))  # the recordings' second segments
+    assert list(run_dir.glob("training.resumed_*.rrd"))
     summary = json.loads((run_dir / "metrics.json").read_text())
     assert summary["frames"] == 700 and len(summary["evaluations"]) == 8
 

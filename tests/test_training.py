@@ -17,7 +17,7 @@ from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, sav
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.config import (AlgoConfig, ConfigError, EnvConfig, TrainConfig,
                                   load_task_config)
-from hydraulic_hop.recording import read_recording
+from hydraulic_hop.recording import TRAINING_VIEWS, read_recording
 from hydraulic_hop.learn.rollouts import pogo_episode_metrics, run_episode
 
 REPO = Path(__file__).resolve().parent.parent
@@ -101,18 +101,28 @@ def test_num_envs_must_divide_the_batch():
 
 def test_run_writes_recording_checkpoint_and_metrics(short_run):
     run_dir, summary = short_run
-    rec = read_recording(run_dir / "pogo_single.rrd", entity=["train/eval_return",
-                                                              "eval/signals/height"])
+    rec = read_recording(run_dir / "pogo_single.rrd", entity="eval/signals/height")
     assert rec["has_footer"]
-    for path in ("train/eval_return", "train/loss_critic", "eval/world/pogo/rod",
-                 "eval/world/pogo/actuator", "eval/world/pogo/spring", "eval/signals/height",
-                 "eval/signals/power", "eval/signals/cumulative_power"):
+    for path in ("eval/world/pogo/rod", "eval/world/pogo/actuator", "eval/world/pogo/spring",
+                 "eval/signals/height", "eval/signals/power", "eval/signals/cumulative_power"):
         assert path in rec["entity_paths"], path
-    assert {"step", "sim_time"} <= set(rec["timelines"])
-    steps, returns = rec["series"]["train/eval_return"]
+    assert "sim_time" in rec["timelines"] and "step" not in rec["timelines"]
+    (episode_layout,) = rec["blueprints"]
+    # the training scalars: a recording of their own, on their own timeline and layout
+    training = read_recording(run_dir / "training.rrd", entity="train/eval_return")
+    assert training["has_footer"] and summary["training_recording"] == str(
+        run_dir / "training.rrd")
+    for path in ("train/eval_return", "train/loss_critic", "train/eval_cumulative_power"):
+        assert path in training["entity_paths"], path
+    assert "step" in training["timelines"] and "sim_time" not in training["timelines"]
+    steps, returns = training["series"]["train/eval_return"]
     assert len(returns) == 4 and steps[-1] == 3000  # evaluations at 0, 1000, 2000, 3000 frames
     assert returns[-1] == pytest.approx(summary["last_eval_return"])
-    assert rec["blueprints"]
+    (layout,) = training["blueprints"]
+    assert layout["application_id"] == "hydraulic_hop_training" != episode_layout[
+        "application_id"]
+    assert layout["timeline"] == "step" and episode_layout["timeline"] == "sim_time"
+    assert {v["name"] for v in layout["views"]} == {name for name, _ in TRAINING_VIEWS}
 
     rows = (run_dir / "metrics.csv").read_text().strip().splitlines()
     assert rows[0].startswith("frames,") and len(rows) == 5
@@ -231,9 +241,10 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert len(saved["evaluations"]) >= 3
     assert load_checkpoint(tmp_path)["frames"] >= 200
-    rec = read_recording(tmp_path / "pogo_single.rrd", entity="train/eval_return")
+    rec = read_recording(tmp_path / "training.rrd", entity="train/eval_return")
     assert rec["has_footer"]  # closed properly on the way out
     assert len(rec["series"]["train/eval_return"][1]) >= 3
+    assert read_recording(tmp_path / "pogo_single.rrd")["has_footer"]
 
 
 def test_csv_logger_writes_torchrl_scalars(tmp_path, train_pogo):
@@ -243,6 +254,7 @@ def test_csv_logger_writes_torchrl_scalars(tmp_path, train_pogo):
     assert len(rows) == 3  # evaluations at 0, 100 and 200 frames
     assert float(rows[-1].split(",")[-1]) == pytest.approx(summary["last_eval_return"])
     assert (tmp_path / "pogo_single.rrd").is_file()  # the episode still goes to the recording
+    assert not (tmp_path / "training.rrd").exists()  # the scalars went to TorchRL's logger
 
 
 def test_runs_started_together_never_share_a_directory(tmp_path):

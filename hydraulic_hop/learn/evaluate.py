@@ -7,8 +7,9 @@ deterministic episodes and writes
   <out>/evaluation.rrd    Rerun recording: the episodes in 3D with their signals on ``sim_time``
                           (the leg every 1 ms through ``recording.LegSubstepRecorder``, the pogo
                           every control step), played back to back (episode k starts one
-                          control period after k-1 ended); the run's training curves (from its
-                          metrics.csv) on ``step``; the leg's or the pogo's blueprint
+                          control period after k-1 ended); the leg's or the pogo's blueprint.
+                          The run's training curves stay in its own training.rrd
+                          (``rerun <run>/training.rrd <out>/evaluation.rrd`` opens both)
   <out>/evaluation.json   per episode and mean: the env's own episode statistics
                           (``rollouts.episode_metrics``) plus, for the leg, jumps and hydraulic
                           energy and supply volume per jump, apex / landing errors against the
@@ -58,8 +59,6 @@ EVAL_SEED_OFFSET = 10_000  # the same offset train.run_training gives its evalua
 RECORDING_NAME = "evaluation"
 _CHECKPOINT_KEYS = ("task", "algo", "observation_dim", "agent")
 _CLI_KEYS = ("episodes", "out", "seed", "progress", "task", "record_every")
-# Training scalars replayed from metrics.csv into the evaluation recording's training tab.
-_TRAINING_COLUMNS = ("eval_return", "eval_apex", "train_return", "loss_critic", "loss_actor")
 
 
 class EvaluationError(UserError):
@@ -307,7 +306,6 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         logger.log_hparams({"checkpoint": str(path), "seed": seed, "episodes": episodes,
                             "task_override": task, "overrides": overrides,
                             "task": asdict(task_cfg)})
-        _replay_training(logger, path.parent / "metrics.csv")
         offset = 0.0
         for data in arrays:
             if leg:
@@ -337,25 +335,6 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
     atomic_write_text(json_path, json.dumps(result, indent=2))
     result["json"] = str(json_path)
     return result
-
-
-def _replay_training(logger: Any, csv_path: Path) -> None:
-    """The run's evaluation curve and losses (metrics.csv) on ``step``, for the training tab."""
-    if not csv_path.is_file():
-        return
-    from hydraulic_hop.recording.plots import load_metrics
-
-    try:
-        columns = load_metrics(csv_path)
-    except (OSError, ValueError):
-        return
-    frames = columns.get("frames")
-    if frames is None:
-        return
-    for key in _TRAINING_COLUMNS:
-        for step, value in zip(frames, columns.get(key, ())):
-            if math.isfinite(step) and math.isfinite(value):
-                logger.log_scalar(key, float(value), step=int(step))
 
 
 # ----------------------------------------------------------------------------------------------

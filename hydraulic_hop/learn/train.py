@@ -1,8 +1,10 @@
 """Train TD3 on a task: ``python -m hydraulic_hop.train [task=...] [algo.total_frames=...]``.
 
 Every run writes into its Hydra output directory (outputs/<date>/<time>/ by default):
-  <task>.rrd          Rerun recording: training scalars (timeline "step") and the final
-                      deterministic evaluation episode (timeline "sim_time")
+  <task>.rrd          Rerun recording of the final deterministic evaluation episode (timeline
+                      "sim_time")
+  training.rrd        Rerun recording of the training scalars (timeline "step"), a recording
+                      of its own so that it opens on its own timeline (recording/blueprint.py)
   checkpoint.pt       actor, critics, target networks and optimizers, task and algo config: a
                       TorchRL Checkpoint archive (checkpoint.py), rewritten at every eval
   best_checkpoint.pt  the same, from the evaluation with the highest return so far
@@ -44,11 +46,13 @@ from hydraulic_hop.validation import check_known_keys, exit_on_user_error
 from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, TrainConfig,
                                   register_configs)
 from hydraulic_hop.envs.make import make_env_from_config
-from hydraulic_hop.recording import PogoGeometry, RerunLogger, log_pogo_episode
+from hydraulic_hop.recording import (TRAINING_APPLICATION_ID, PogoGeometry, RerunLogger,
+                                     log_pogo_episode, training_blueprint)
 from hydraulic_hop.learn.rollouts import (episode_metrics, mean_metrics, pogo_episode_arrays,
                                     run_episode)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
+TRAINING_RECORDING = "training"  # training.rrd: the scalars, on their own timeline
 # Training scalars logged at each evaluation (the recording's training tab, blueprint.py);
 # power for the pogo, energy for the leg
 LOGGED_SCALARS = ("eval_return", "eval_apex", "eval_cumulative_power", "eval_hydraulic_energy_j",
@@ -142,16 +146,28 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
                **{f"eval_{k}": v for k, v in result.items()},
                "last_eval_return": result["return"], "first_eval_return": result["return"],
                "last_eval_apex": result["apex"], "wall_time_s": time.perf_counter() - start}
-    with RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every) as logger:
+    with RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every) as logger, \
+            _training_recording(cfg, run_dir, TRAINING_RECORDING) as training:
         logger.log_hparams(asdict(cfg))
+        training.log_hparams(asdict(cfg))
         for key, value in result.items():
-            logger.log_scalar(f"eval_{key}", value, step=0)
+            training.log_scalar(f"eval_{key}", value, step=0)
         _record_episode(logger, episode, cfg.task)
         metrics = MetricsWriter(run_dir)
         metrics.add({"frames": 0, **summary}, summary)
         metrics.close()
     summary["recording"] = str(logger.path)
+    summary["training_recording"] = str(training.path)
     return summary
+
+
+def _training_recording(cfg: TrainConfig, run_dir: Path, name: str,
+                        recording_id: str | None = None) -> RerunLogger:
+    """The run's training scalars: ``<run_dir>/<name>.rrd``, its own application id and layout
+    (the ``step`` timeline), so the viewer opens it beside the episode on its own timeline."""
+    return RerunLogger(name, str(run_dir), application_id=TRAINING_APPLICATION_ID,
+                       blueprint=training_blueprint(), recording_id=recording_id,
+                       flush_every=cfg.logger.flush_every)
 
 
 def make_collector(env, policy, algo: AlgoConfig) -> Collector:
@@ -262,13 +278,19 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
         saved, buffer_dir = resume_points.load(run_dir)
         buffer.loads(buffer_dir)
     saves = isinstance(env.base_env, BatchedEnv)  # dm engine: no runtime state to save
-    # A resumed run records into a new segment beside the first, with the same recording id:
-    # the viewer shows the files it is given of one run as one recording.
-    name = cfg.task.name if saved is None else f"{cfg.task.name}.resumed_{saved['frames']}"
-    recording = RerunLogger(name, str(run_dir), flush_every=cfg.logger.flush_every,
+    # A resumed run records into new segments beside the first, with the same recording ids:
+    # the viewer shows the files it is given of one run as one recording each.
+    suffix = "" if saved is None else f".resumed_{saved['frames']}"
+    recording = RerunLogger(cfg.task.name + suffix, str(run_dir),
+                            flush_every=cfg.logger.flush_every,
                             recording_id=None if saved is None else saved["recording_id"])
-    scalar_logger = recording if cfg.logger.kind == "rerun" else _torchrl_logger(cfg, run_dir)
     recording.log_hparams(asdict(cfg))
+    training = None
+    if cfg.logger.kind == "rerun":
+        training = _training_recording(cfg, run_dir, TRAINING_RECORDING + suffix,
+                                       None if saved is None else saved.get("training_recording_id"))
+        training.log_hparams(asdict(cfg))
+    scalar_logger = training if training is not None else _torchrl_logger(cfg, run_dir)
     metrics = MetricsWriter(run_dir, rows=None if saved is None else saved["rows"])
     bar = _ProgressBar(cfg)
     header: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed,
@@ -337,6 +359,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 resume_points.save(run_dir, frames, {
                     "frames": frames, "episodes": episodes, "next_eval": next_eval,
                     "rows": list(metrics.rows), "recording_id": recording.recording_id,
+                    "training_recording_id": None if training is None else training.recording_id,
                     **_runtime_state(agent, env, collector)}, buffer)
             resume_points.fault_point("evaluation")
             bar.evaluated(row)
@@ -353,8 +376,12 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             if episode is not None:
                 _record_episode(recording, episode, cfg.task)
         finally:
-            recording.close()  # writes the recording's footer, whatever happened above
+            recording.close()  # writes the recordings' footers, whatever happened above
+            if training is not None:
+                training.close()
     summary["recording"] = str(recording.path)
+    if training is not None:
+        summary["training_recording"] = str(training.path)
     from hydraulic_hop.recording.plots import write_learning_curve
     summary["learning_curve"] = str(write_learning_curve(run_dir / "metrics.csv"))
     return summary

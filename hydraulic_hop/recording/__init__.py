@@ -6,7 +6,8 @@ Modules
 -------
 * :mod:`.logger`: :class:`RerunLogger`, the ``torchrl.record.loggers.Logger`` that writes
   ``<log_dir>/<exp_name>.rrd`` (training scalars, histograms, text, video, hyperparameters);
-* :mod:`.blueprint`: :func:`default_blueprint`, the viewer layout (episode and training tabs);
+* :mod:`.blueprint`: the viewer layouts, :func:`default_blueprint` (an episode) and
+  :func:`training_blueprint` (a run's training scalars, a recording of their own);
 * :mod:`.pogo`: :func:`log_pogo_episode` and :class:`PogoGeometry`;
 * :mod:`.leg`: :func:`log_leg_episode`, :class:`LegGeometry`, :func:`leg_episode_arrays`,
   :class:`LegSubstepRecorder`, :func:`replay_leg_substeps`, :func:`leg_view_eye`;
@@ -19,7 +20,8 @@ Everything is importable from ``hydraulic_hop.recording`` itself.
 from __future__ import annotations
 
 from hydraulic_hop.recording._util import SIM_TIMELINE, STEP_TIMELINE, VIDEO_FRAME_TIMELINE
-from hydraulic_hop.recording.blueprint import LEG_VIEWS, TRAINING_VIEWS, default_blueprint
+from hydraulic_hop.recording.blueprint import (LEG_VIEWS, TRAINING_APPLICATION_ID, TRAINING_VIEWS,
+                                              default_blueprint, training_blueprint)
 from hydraulic_hop.recording.leg import (
     LEG_REWARD_KEYS,
     LEG_STATE_KEYS,
@@ -43,7 +45,9 @@ __all__ = [
     "LegSubstepRecorder",
     "PogoGeometry",
     "RerunLogger",
+    "TRAINING_APPLICATION_ID",
     "default_blueprint",
+    "training_blueprint",
     "leg_episode_arrays",
     "leg_view_eye",
     "log_leg_episode",

@@ -1,4 +1,11 @@
-"""The Rerun viewer layout (:func:`default_blueprint`): an episode tab and a ``training`` tab.
+"""The Rerun viewer layouts: :func:`default_blueprint` for an episode recording (``sim_time``)
+and :func:`training_blueprint` for a run's training recording (``step``).
+
+Rerun 0.41 has one time panel per recording, shared by every tab of its layout, so a training
+curve on ``step`` and an episode on ``sim_time`` cannot both open in view in one recording. A
+run therefore writes two: ``<task>.rrd`` (the episode, application id ``hydraulic_hop``) and
+``training.rrd`` (the scalars, application id :data:`TRAINING_APPLICATION_ID`). The viewer keeps
+one layout per application id, so ``rerun <run>/*.rrd`` opens each on its own timeline.
 
 The blueprint travels in the same ``.rrd`` file as the data but in a *separate store*:
 ``RrdReader(path).blueprints()`` lists it as a ``StoreEntry`` of kind ``"blueprint"`` with the
@@ -14,10 +21,11 @@ from collections.abc import Sequence
 import numpy as np
 import rerun.blueprint as rrb
 
-from hydraulic_hop.recording._util import SIM_TIMELINE, _clean_path
+from hydraulic_hop.recording._util import SIM_TIMELINE, STEP_TIMELINE, _clean_path
 
-
-#: Training scalars shown in the ``training`` tab, by view (the last view shows everything).
+#: The training recording's application id: its own layout, on its own timeline.
+TRAINING_APPLICATION_ID = "hydraulic_hop_training"
+#: Training scalars shown by :func:`training_blueprint`, by view.
 #: One unit (and one scale) per view: the critic's loss and the actor's (-Q) differ by orders.
 TRAINING_VIEWS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("return (evaluation, training)", ("eval_return", "train_return")),
@@ -65,7 +73,7 @@ def default_blueprint(
     *,
     eye: tuple[Sequence[float], Sequence[float]] | None = None,
 ) -> rrb.Blueprint:
-    """The viewer layout: an episode tab and a ``training`` tab.
+    """The layout of an episode recording: its tab ``<prefix>``, on ``sim_time``.
 
     ``system="pogo"``, tab ``<prefix>``: a 3D view of ``<prefix>/world`` beside a vertical stack
     of time-series views of ``<prefix>/signals``: height; actuator position, velocity and
@@ -77,11 +85,8 @@ def default_blueprint(
     flows, reward terms). ``eye=(position, look_target)`` (world metres, z up) fixes the 3D
     camera (e.g. :func:`leg_view_eye` of an episode: a side view); ``None`` lets the viewer fit it.
 
-    Tab ``training``: time-series views of ``/train``: ``return`` (evaluation and training
-    return), ``apex``, ``losses`` and ``all scalars`` (``train/**``).
-
-    The blueprint and selection panels start collapsed, the time panel on ``sim_time`` (time
-    series are drawn against the selected timeline: the training tab needs ``step``).
+    The blueprint and selection panels start collapsed, the time panel on ``sim_time``, paused
+    at the start. The training scalars have a recording of their own (:func:`training_blueprint`).
     """
     prefix = _clean_path(prefix, "prefix")
     if system == "pogo":
@@ -90,6 +95,16 @@ def default_blueprint(
         episode = _leg_tab(prefix, eye)
     else:
         raise ValueError(f"system={system!r} must be 'pogo' or 'leg'")
+    # Side panels collapsed (the top-right buttons open them): the views get the width.
+    return rrb.Blueprint(episode, rrb.BlueprintPanel(state="collapsed"),
+                         rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="expanded", timeline=SIM_TIMELINE,
+                                       play_state="paused"))
+
+
+def training_blueprint() -> rrb.Blueprint:
+    """The layout of a training recording: the views of :data:`TRAINING_VIEWS` (``/train``),
+    one unit each, on the ``step`` timeline (environment frames), every step in view."""
     training = rrb.Grid(
         *(rrb.TimeSeriesView(name=name, origin="/train", contents=[f"$origin/{k}" for k in keys],
                              plot_legend=_legend(len(keys)))
@@ -97,13 +112,9 @@ def default_blueprint(
         grid_columns=2,
         name="training",
     )
-    # Side panels collapsed (the top-right buttons open them): the views get the width. The
-    # episode opens paused; the training tab needs the "step" timeline (one time panel serves
-    # every tab in the viewer).
-    return rrb.Blueprint(rrb.Tabs(episode, training, name="hydraulic_hop"),
-                         rrb.BlueprintPanel(state="collapsed"),
+    return rrb.Blueprint(training, rrb.BlueprintPanel(state="collapsed"),
                          rrb.SelectionPanel(state="collapsed"),
-                         rrb.TimePanel(state="expanded", timeline=SIM_TIMELINE,
+                         rrb.TimePanel(state="expanded", timeline=STEP_TIMELINE,
                                        play_state="paused"))
 
 

@@ -36,7 +36,7 @@ def read_recording(
       shows the last one sent as active): ``application_id``, ``recording_id``,
       ``entity_paths`` (``viewport``, ``container/<uuid>``, ``view/<uuid>``...) and ``views``, a
       list of ``{"class_identifier": "3D" | "TimeSeries" | ..., "name", "origin", "contents"}``
-      sorted by name;
+      sorted by name, and ``timeline``, the timeline its time panel opens on (``None``: unset);
     * ``series``: for each scalar ``entity`` asked for, ``(time, values)`` sorted by time;
       ``time`` is ``int64`` for a sequence timeline and float seconds for a duration or
       timestamp one; ``values`` is 1-D when each row holds one scalar (else 2-D).
@@ -147,6 +147,7 @@ def _read_blueprint(reader: Any, store: Any) -> dict[str, Any]:
     views: dict[str, dict[str, Any]] = {}
     queries: dict[str, Any] = {}
     first_row = b"\xff" * 16
+    timeline = None
     for chunk in reader.stream(store=store):
         path = chunk.entity_path.lstrip("/")
         paths.add(path)
@@ -159,6 +160,8 @@ def _read_blueprint(reader: Any, store: Any) -> dict[str, Any]:
                 "name": first(batch, "ViewBlueprint:display_name"),
                 "origin": first(batch, "ViewBlueprint:space_origin"),
             }
+        if "TimePanelBlueprint:timeline" in batch.schema.names:
+            timeline = first(batch, "TimePanelBlueprint:timeline")
         if "ViewContents:query" in batch.schema.names:
             queries[path.rsplit("/", 1)[0]] = batch.column("ViewContents:query").to_pylist()[-1]
     for path, view in views.items():
@@ -168,5 +171,6 @@ def _read_blueprint(reader: Any, store: Any) -> dict[str, Any]:
         "recording_id": store.recording_id,
         "entity_paths": sorted(paths),
         "views": sorted(views.values(), key=lambda v: (str(v["name"]), str(v["origin"]))),
+        "timeline": timeline,
         "_first_row": first_row,
     }
