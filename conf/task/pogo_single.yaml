@@ -5,12 +5,11 @@ jumps: 1
 reward:
   kind: height        # or: efficiency  (task.reward.kind=efficiency)
   # Paper B's normalization, computed by the open-loop optimizer in this physics:
-  # x_max = the highest reachable jump, its apex (34.665 mm; seeds 0 and 2: 34.639, 34.646 mm):
-  #   python -m hydraulic_hop.optimize task=pogo_single objective=apex seed=1 'pareto.weights=[]'
-  # (the round value before it: task.reward.height_max=0.05)
-  # A local optimum: warm-started from random multi-cycle pumping the optimizer jumps 38.6 mm
-  # (README, "These optima are local"); x_max is still this value until it is recomputed.
-  height_max: 0.034665
+  # x_max = the highest reachable jump, its apex: 38.638 mm, found by free actions refined from
+  # random +-1 holds that pump the spring twice (the bang-bang phases alone: 34.665 mm):
+  #   python -m hydraulic_hop.optimize task=pogo_single objective=apex 'pareto.weights=[]' free.evaluations=30000 held.samples=16384
+  # (before: task.reward.height_max=0.034665, the bang-bang optimum; 0.05, a round value)
+  height_max: 0.038638
   # e_max = the highest e_t = x_t / sum_{0..t} p found (0.0025140 m/W, a 6.6 mm hop; seeds 0-2:
   # 0.002433, 0.001206, 0.002441): paper B's 0.002 is below it, so its reward saturated.
   #   python -m hydraulic_hop.optimize task=pogo_single objective=efficiency task.reward.kind=efficiency seed=3 'pareto.weights=[]'

@@ -8,7 +8,8 @@ reward:
   # x_max = the highest reachable jump, the second jump's apex (138.925 mm; seeds 0 and 1:
   # 138.435, 138.270 mm):
   #   python -m hydraulic_hop.optimize task=pogo_stutter objective=apex seed=2 'pareto.weights=[]'
-  # (the round value before it: task.reward.height_max=0.05)
+  # (the random-hold stage does not beat it: 138.224 mm with held.samples=16384
+  # free.evaluations=30000, seed 0; the round value before: task.reward.height_max=0.05)
   height_max: 0.138925
   # e_max = the highest e_t = x_t / sum_{0..t} p found (0.0033869 m/W, a 62.5 mm second jump;
   # seeds 0, 2, 3: 0.002946, 0.002949, 0.002835): paper B's 0.002 is below it, so its reward
