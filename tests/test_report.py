@@ -155,6 +155,57 @@ def test_failed_runs_are_listed_with_reasons(sweep, tmp_path):
     assert "## Leg runs" in md and "| 0.490 | 0.990 | yes | 1 / 2 |" in md
 
 
+LEG_COLUMNS = ["frames", "episodes", "eval_return", "eval_apex", "eval_landing_x", "eval_success",
+               "eval_supply_volume_l", "eval_hydraulic_energy_j", "eval_peak_pressure_mpa"]
+
+
+def _leg_run(path: Path, seed: int, finals: list[tuple], *, printed: bool = False) -> None:
+    """A leg_distance run for target (0.5, 1.0): evaluations (episodes, apex, landing,
+    success), the last with oil 0.05 + seed/100 L, energy 800 + seed J, 20 MPa."""
+    switches = ("close_shaping: false\n    goal_weight: 0.0\n    overshoot_penalty: 0.0\n"
+                "    overshoot_reset: true" if printed else
+                "close_shaping: true\n    goal_weight: -10.0\n    overshoot_penalty: -2.0\n"
+                "    overshoot_reset: false")
+    (path / ".hydra").mkdir(parents=True)
+    (path / ".hydra" / "config.yaml").write_text(
+        f"task:\n  name: leg_distance\n  system: leg\n  target: [0.5, 1.0]\n  leg:\n    "
+        f"{switches}\nalgo:\n  name: td3\n  total_frames: {TOTAL}\nseed: {seed}\n")
+    rows = [{"frames": TOTAL * (k + 1) // len(finals), "episodes": episodes, "eval_return": -1.0,
+             "eval_apex": apex, "eval_landing_x": landing, "eval_success": float(success),
+             "eval_supply_volume_l": 0.05 + seed / 100, "eval_hydraulic_energy_j": 800 + seed,
+             "eval_peak_pressure_mpa": 20.0}
+            for k, (episodes, apex, landing, success) in enumerate(finals)]
+    lines = [",".join(LEG_COLUMNS)] + [",".join(str(r[c]) for c in LEG_COLUMNS) for r in rows]
+    (path / "metrics.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_paper_a_table_by_hand(tmp_path):
+    root = tmp_path / "legs"
+    _leg_run(root / "0", 0, [(100, 0.30, 0.6, 0), (240, 0.52, 1.03, 1), (400, 0.51, 0.98, 1)])
+    _leg_run(root / "1", 1, [(100, 0.40, 0.7, 0), (250, 0.45, 1.20, 0), (410, 0.47, 1.02, 1)])
+    _leg_run(root / "2", 2, [(100, 0.40, 0.7, 0), (250, 0.60, 1.20, 0), (390, 0.60, 1.30, 0)])
+    _leg_run(root / "3", 0, [(100, 0.56, 0.9, 0), (200, 0.56, 0.9, 0)], printed=True)
+    report = rep.write_report([root], out=tmp_path / "out")
+    goal, printed = report["paper_a"]  # sorted by reward label
+    assert (goal["reward"], printed["reward"]) == ("goal-directed", "paper A as printed")
+    assert goal["task"] == "leg_distance" and goal["target"] == [0.5, 1.0]
+    assert goal["seeds"] == 3 and goal["successes"] == 2 and printed["successes"] == 0
+    errors = [0.01, -0.03, 0.10]
+    assert goal["apex_error_m"]["values"] == pytest.approx(errors)
+    assert goal["apex_error_m"]["mean"] == pytest.approx(np.mean(errors))
+    assert goal["largest_apex_miss_m"] == pytest.approx(0.10)
+    assert goal["landing_error_m"]["values"] == pytest.approx([-0.02, 0.02, 0.30])
+    assert goal["first_success_episode"][:2] == [240, 410] and math.isnan(
+        goal["first_success_episode"][2])
+    assert goal["oil_l"]["mean"] == pytest.approx(0.06) and goal["energy_j"]["mean"] == 801
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## Paper A's table (leg)" in md
+    assert ("| leg_distance | 0.5, 1 | goal-directed | 2 of 3 | +2.7 [" in md
+            and "| 240, 410, never | 0.060 | 801 | 20.0 |" in md)
+    assert (tmp_path / "out" / "leg_curves.png").stat().st_size > 0
+    assert "leg_curves.png" in report["figures"]
+
+
 def _optimum(command, *, objective="return", ret=4.0, apex=0.020):
     """An optimizer result (tools.optimize's optimize.json keys) with made-up figures."""
     return {"task": "pogo_single", "reward_kind": "height", "objective": objective,

@@ -12,6 +12,8 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
                         vs sum-p front
   traces_<task>.png     the best agent's height, actuator position and power beside the optimal
                         command's, one column per reward
+  leg_curves.png        (leg runs) evaluation return against training episodes per target,
+                        successes marked, paper A's 250-episode mark
 
 Pogo table, per task x reward, over the seeds' final deterministic evaluations (the last row of
 each metrics.csv): return, apex, sum p (``eval_cumulative_power``, paper B's denominator) and apex
@@ -26,8 +28,10 @@ A run is left out of the statistics, and listed with the reason, when it has no 
 metrics.csv, stopped short of its config's ``algo.total_frames``, has a NaN evaluation return,
 lacks a needed column, or its job log (``*.log`` in the run dir) shows an error; scripted runs
 (``algo=scripted``, nothing trained) are listed the same way. Runs pooled as seeds of one
-task x reward that differ in other config values are flagged under the table. Leg runs get a
-short table of their own (final return, apex, landing, success).
+task x reward that differ in other config values are flagged under the table. Leg runs get
+paper A's table per task x target x reward (tools/leg_report.py: successes, misses, first
+success, oil, energy and peak pressure per jump), ``leg_curves.png`` (return against episodes)
+and a row per run (final return, apex, landing, success).
 
 A missing dir, a dir without runs, a malformed optimizer JSON or a bad argument stops with a
 one-line message naming it and exit status 2.
@@ -48,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from hydraulic_hop.tools import leg_report
 from hydraulic_hop.validation import JOB_ERROR_FILE, UserError
 
 __all__ = ["ReportError", "Run", "Optimum", "find_runs", "load_run", "load_optima",
@@ -952,9 +957,10 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
         lines.append("None.")
     lines.append("")
 
+    lines += leg_report.paper_a_markdown(report["paper_a"])
     if report["leg"]:
-        lines += ["## Leg runs", "", "Final deterministic evaluation from metrics.csv (a full leg "
-                  "table comes later).", "",
+        lines += ["## Leg runs", "", "Each run's final deterministic evaluation (metrics.csv).",
+                  "",
                   "| run | task | seed | frames | return | apex [m] | landing x [m] | success | "
                   "successes (all evaluations) |", "|---|---|---|---|---|---|---|---|---|"]
         for r in report["leg"]:
@@ -1066,6 +1072,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     }
     report["efficiency_gain"] = _gain_rows(groups)
     report["leg"] = [_leg_row(r, names[r.path]) for r in leg if r.metrics is not None]
+    report["paper_a"] = leg_report.paper_a_rows(leg, t_interval)
 
     # Each result replayed; the figure shows the command of each reward's best return.
     optimum_traces: dict[tuple[str, str], tuple[Optimum, dict[str, np.ndarray] | None]] = {}
@@ -1097,6 +1104,12 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
                                                     else ""))
         report["traces"].append({"task": task, "columns": [
             {k: c[k] for k in ("reward", "agent_source", "optimum_source")} for c in columns]})
+
+    if report["paper_a"]:
+        files.append(leg_report.leg_curves_figure(leg, out_dir / "leg_curves.png"))
+        report["figures"]["leg_curves.png"] = (
+            "Leg: evaluation return vs training episodes per target, successes marked, "
+            f"paper A's {leg_report.PAPER_A_EPISODES}-episode mark")
 
     md = out_dir / "report.md"
     md.write_text(_markdown(report, roots))

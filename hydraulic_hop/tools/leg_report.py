@@ -1,0 +1,175 @@
+"""Paper A's table for leg sweeps, part of ``python -m hydraulic_hop.report`` (tools/report.py).
+
+Leg runs are grouped by task, target and reward (the seeds of one cell); per cell, from each
+seed's final deterministic evaluation (the last row of its metrics.csv):
+
+  successes          seeds whose final evaluation hit the target (apex, and landing on
+                     leg_distance, within ``task.leg.success_tolerance``)
+  apex / landing error   final apex - h and landing x - d, mean and Student-t interval, and the
+                     largest miss
+  first success      the training episode of each seed's first successful evaluation (paper A:
+                     the return converges after about 250 of 400 episodes)
+  oil, energy, peak pressure   per jump: supply volume, hydraulic energy and the highest chamber
+                     pressure of the final evaluation (one jump per leg_jump / leg_distance
+                     episode; the course's hops are summed)
+
+The reward column says which reward trained the cell: ``goal-directed`` (the tasks' defaults:
+closed shaping, the goal term, no overshoot reset), ``paper A as printed``
+(``task.leg.close_shaping=false task.leg.goal_weight=0 task.leg.overshoot_penalty=0
+task.leg.overshoot_reset=true``), or the switches' values where they are neither.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# Paper A: "the reward converges after about 250 episodes" (of 400).
+PAPER_A_EPISODES = 250
+# The reward switches of task.leg: (name, goal-directed value, paper A's value as printed).
+REWARD_SWITCHES = (("close_shaping", True, False), ("goal_weight", -10.0, 0.0),
+                   ("overshoot_penalty", -2.0, 0.0), ("overshoot_reset", False, True))
+# Final-evaluation columns averaged per cell: (metrics.csv column, key, scale to the unit).
+PER_JUMP = (("eval_supply_volume_l", "oil_l", 1.0), ("eval_hydraulic_energy_j", "energy_j", 1.0),
+            ("eval_peak_pressure_mpa", "peak_pressure_mpa", 1.0))
+
+
+def reward_label(config: Mapping[str, Any]) -> str:
+    """Which reward a leg run trained on, from its ``task.leg`` switches."""
+    leg = (config.get("task") or {}).get("leg") or {}
+    values = [(name, leg.get(name, ours)) for name, ours, _ in REWARD_SWITCHES]
+    if all(v == ours for (_, v), (_, ours, _) in zip(values, REWARD_SWITCHES)):
+        return "goal-directed"
+    if all(v == paper for (_, v), (_, _, paper) in zip(values, REWARD_SWITCHES)):
+        return "paper A as printed"
+    return ", ".join(f"{name}={value}" for name, value in values)
+
+
+def _target(run: Any) -> tuple[float, ...]:
+    target = (run.config.get("task") or {}).get("target") or []
+    return tuple(round(float(t), 4) for t in target)
+
+
+def _first_success_episode(run: Any) -> float:
+    success = run.metrics.get("eval_success", np.array([]))
+    episodes = run.metrics.get("episodes", np.array([]))
+    hits = np.flatnonzero(success == 1)
+    if not hits.size or episodes.size <= hits[0]:
+        return math.nan
+    return float(episodes[hits[0]])
+
+
+def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
+    """One row per task x target x reward over the finished leg runs (``interval``: the
+    report's Student-t ``t_interval``)."""
+    cells: dict[tuple[str, tuple[float, ...], str], list[Any]] = {}
+    for run in runs:
+        if run.ok and run.metrics is not None:
+            cells.setdefault((run.task, _target(run), reward_label(run.config)), []).append(run)
+    rows = []
+    for (task, target, reward), members in sorted(cells.items()):
+        apex_error = [r.final("eval_apex") - target[0] for r in members] if target else []
+        landing_error = ([r.final("eval_landing_x") - target[1] for r in members]
+                         if task == "leg_distance" and len(target) > 1 else [])
+        first = [_first_success_episode(r) for r in members]
+        row = {"task": task, "target": list(target), "reward": reward, "seeds": len(members),
+               "seed_list": [r.seed for r in members],
+               "successes": sum(r.final("eval_success") == 1 for r in members),
+               "apex_error_m": interval(apex_error).as_dict(apex_error),
+               "largest_apex_miss_m": max((abs(e) for e in apex_error), default=math.nan),
+               "landing_error_m": interval(landing_error).as_dict(landing_error),
+               "largest_landing_miss_m": max((abs(e) for e in landing_error), default=math.nan),
+               "first_success_episode": first,
+               "episodes": [r.final("episodes") for r in members]}
+        for column, key, scale in PER_JUMP:
+            values = [scale * r.final(column) for r in members if column in r.metrics]
+            row[key] = interval(values).as_dict(values)
+        rows.append(row)
+    return rows
+
+
+def _cm(iv: Mapping[str, Any]) -> str:
+    if iv["n"] == 0:
+        return ""
+    mean = f"{100 * iv['mean']:+.1f}"
+    if iv["n"] < 2 or not math.isfinite(iv["low"]):
+        return mean
+    return f"{mean} [{100 * iv['low']:+.1f}, {100 * iv['high']:+.1f}]"
+
+
+def _plain(iv: Mapping[str, Any], digits: int) -> str:
+    if iv["n"] == 0 or not math.isfinite(iv["mean"]):
+        return "n/a"
+    return f"{iv['mean']:.{digits}f}"
+
+
+def paper_a_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The table's markdown lines (empty without leg cells)."""
+    if not rows:
+        return []
+    lines = ["## Paper A's table (leg)", "",
+             "Per task x target x reward, over the seeds' final deterministic evaluations: "
+             "successes (apex, and landing on leg_distance, within 5 cm), the misses in cm "
+             "(mean [95% Student-t interval]; largest), the episode of each seed's first "
+             f"successful evaluation (paper A: about {PAPER_A_EPISODES}), and per jump the oil "
+             "drawn from the supply, the hydraulic energy and the peak chamber pressure (means).",
+             "",
+             "| task | target [m] | reward | successes | apex miss [cm] | landing miss [cm] | "
+             "first success (episode) | oil [L] | energy [J] | peak pressure [MPa] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        target = ", ".join(f"{t:g}" for t in r["target"]) or "none"
+        apex = _cm(r["apex_error_m"])
+        if apex and math.isfinite(r["largest_apex_miss_m"]):
+            apex += f"; {100 * r['largest_apex_miss_m']:.1f}"
+        landing = _cm(r["landing_error_m"])
+        if landing and math.isfinite(r["largest_landing_miss_m"]):
+            landing += f"; {100 * r['largest_landing_miss_m']:.1f}"
+        first = ", ".join("never" if not math.isfinite(e) else f"{e:.0f}"
+                          for e in r["first_success_episode"])
+        lines.append(f"| {r['task']} | {target} | {r['reward']} | {r['successes']} of "
+                     f"{r['seeds']} | {apex or 'n/a'} | {landing or 'n/a'} | {first} | "
+                     f"{_plain(r['oil_l'], 3)} | {_plain(r['energy_j'], 0)} | "
+                     f"{_plain(r['peak_pressure_mpa'], 1)} |")
+    lines.append("")
+    return lines
+
+
+def leg_curves_figure(runs: Sequence[Any], path: Path) -> Path:
+    """Evaluation return against training episodes, one panel per task x target x reward:
+    each seed (its successful evaluations marked), with paper A's 250-episode mark."""
+    from hydraulic_hop.tools.report import DPI, _pyplot
+
+    plt = _pyplot()
+    cells: dict[tuple[str, tuple[float, ...], str], list[Any]] = {}
+    for run in runs:
+        if run.ok and run.metrics is not None and "episodes" in run.metrics:
+            cells.setdefault((run.task, _target(run), reward_label(run.config)), []).append(run)
+    keys = sorted(cells)
+    columns = min(3, max(1, len(keys)))
+    rows = max(1, math.ceil(len(keys) / columns))
+    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.6 * rows), squeeze=False,
+                             constrained_layout=True)
+    for ax in axes.flat[len(keys):]:
+        ax.set_visible(False)
+    for ax, key in zip(axes.flat, keys):
+        task, target, reward = key
+        for run in cells[key]:
+            episodes, returns = run.metrics["episodes"], run.metrics["eval_return"]
+            (line,) = ax.plot(episodes, returns, lw=0.9, alpha=0.7, label=f"seed {run.seed}")
+            hit = run.metrics.get("eval_success", np.zeros_like(returns)) == 1
+            ax.plot(episodes[hit], returns[hit], "o", ms=3.5, color=line.get_color())
+        ax.axvline(PAPER_A_EPISODES, color="tab:red", ls="--", lw=1,
+                   label=f"paper A: {PAPER_A_EPISODES} episodes")
+        ax.set_title(f"{task} {', '.join(f'{t:g}' for t in target)} m ({reward})", fontsize=9)
+        ax.set_xlabel("training episodes")
+        ax.set_ylabel("evaluation return (dots: success)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="lower right", framealpha=0.8)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
