@@ -45,6 +45,38 @@ def _compose(*overrides):
         return compose(config_name="config", overrides=list(overrides), return_hydra_config=True)
 
 
+PAPER_A_CELLS = {"jump_h0.5": ("leg_jump", [0.5]), "jump_h0.6": ("leg_jump", [0.6]),
+                 "jump_h0.7": ("leg_jump", [0.7]),
+                 "distance_h0.5_d1.0": ("leg_distance", [0.5, 1.0]),
+                 "distance_h0.6_d1.2": ("leg_distance", [0.6, 1.2]),
+                 "distance_h0.7_d1.4": ("leg_distance", [0.7, 1.4]),
+                 "obstacles": ("leg_obstacles", [])}
+
+
+def _typed(*overrides):
+    from omegaconf import OmegaConf
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return OmegaConf.to_object(compose(config_name="config", overrides=list(overrides)))
+
+
+def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
+    cfg = _compose("experiment=paper_a")
+    params = cfg.hydra.sweeper.params
+    assert params["paper_a_task"].split(",") == list(PAPER_A_CELLS) and params["seed"] == "range(5)"
+    assert "joblib" in cfg.hydra.launcher._target_.lower()
+    for cell, (task, target) in PAPER_A_CELLS.items():
+        typed = _typed("experiment=paper_a", f"paper_a_task={cell}")
+        assert (typed.task.name, typed.task.target) == (task, target), cell
+        assert typed.task.leg.decision_period == 0.25 and typed.algo.updates_per_batch == 100
+        # the course needs its 6 s; a single jump is over in 3-4 decisions of 8
+        assert typed.task.leg.max_decisions == (24 if task == "leg_obstacles" else 8)
+    # a key given on the command line still wins over the cell's
+    typed = _typed("experiment=paper_a", "paper_a_task=obstacles", "task.leg.max_decisions=30")
+    assert typed.task.leg.max_decisions == 30
+
+
 def test_slurm_launcher_replaces_the_local_one():
     cfg = _compose("experiment=paper_b", "hydra/launcher=slurm")
     assert "SlurmLauncher" in cfg.hydra.launcher._target_
