@@ -61,6 +61,40 @@ def exit_on_user_error(main: Callable[[DictConfig], Any]) -> Callable[[DictConfi
 JOB_ERROR_FILE = "error.txt"
 
 
+def check_group_choices(argv: list[str], conf_dir: Path) -> None:
+    """Config-group choices on a command line (``task=pogo_jump``, ``algo=td3,td3_leg``) that
+    name no file of ``conf_dir/<group>/``: ConfigError naming the value, the closest option and
+    all of them (Hydra's own message for this spans a dozen lines). Hydra's groups
+    (``hydra/...``) and sweep functions (``glob(*)``, ``range(3)``) are left to Hydra."""
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        key = key.lstrip("+~")
+        if not sep or arg.startswith("-") or key.startswith("hydra") or "." in key:
+            continue
+        group = conf_dir / key
+        if not group.is_dir() or "(" in value or "*" in value:
+            continue
+        known = sorted(p.stem for p in group.glob("*.yaml"))
+        for option in value.split(","):
+            if option and option != "null" and option not in known:
+                close = difflib.get_close_matches(option, known, n=1)
+                hint = f" (did you mean {close[0]}?)" if close else ""
+                raise ConfigError(f"unknown {key} {option!r}{hint}; known: {', '.join(known)}")
+
+
+def exit_on_unknown_choice(conf_dir: Path, argv: list[str] | None = None) -> None:
+    """``check_group_choices`` on ``sys.argv`` before Hydra composes: one line, exit status 2
+    (with ``HYDRA_FULL_ERROR=1`` or ``debug=true``, the traceback)."""
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        check_group_choices(argv, conf_dir)
+    except ConfigError as err:
+        if wants_traceback("debug=true" in argv):
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
 def _in_sweep() -> bool:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode

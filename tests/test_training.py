@@ -185,10 +185,14 @@ def _cli(*overrides: str, cwd: Path) -> subprocess.CompletedProcess:
                           cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
 
 
-def test_cli_rejects_unknown_task(tmp_path):
-    out = _cli("task=pogo_triple", f"hydra.run.dir={tmp_path}", cwd=REPO)
-    assert out.returncode != 0
-    assert "pogo_triple" in out.stderr + out.stdout
+def test_cli_names_an_unknown_task_in_one_line(tmp_path):
+    """Hydra's own message for `task=pogo_triple` was a dozen lines with its search path; a
+    sweep's comma list is checked option by option."""
+    out = _cli("-m", "task=pogo_single,pogo_stuter", cwd=tmp_path)
+    assert out.returncode == 2 and not (tmp_path / "outputs").exists()
+    assert out.stderr.strip() == (
+        "error: unknown task 'pogo_stuter' (did you mean pogo_stutter?); known: leg_distance, "
+        "leg_jump, leg_obstacles, pogo_single, pogo_stutter")
 
 
 def test_cli_rejects_out_of_range_value_in_one_line_and_leaves_no_directory(tmp_path):
@@ -283,6 +287,19 @@ def test_cli_rejects_a_misspelled_key_with_the_closest_names(tmp_path):
     assert out.returncode != 0
     assert out.stderr.strip() == "error: unknown config key 'algo.gama' (did you mean algo.gamma?)"
     assert not tmp_path.exists()
+
+
+def test_group_choice_check_leaves_hydra_groups_and_sweep_functions_to_hydra():
+    from hydraulic_hop.config import CONF_DIR
+    from hydraulic_hop.validation import check_group_choices
+
+    check_group_choices(["task=pogo_single,pogo_stutter", "hydra/launcher=joblib",
+                         "paper_a_task=glob(*)", "experiment=null", "seed=1", "algo.gamma=0.9",
+                         "+experiment=paper_a"], CONF_DIR)
+    with pytest.raises(ConfigError, match="unknown paper_a_task 'jump_h0.8'"):
+        check_group_choices(["paper_a_task=jump_h0.8"], CONF_DIR)
+    with pytest.raises(ConfigError, match="unknown experiment 'paper_c'"):
+        check_group_choices(["+experiment=paper_c"], CONF_DIR)
 
 
 def test_known_keys_check_walks_nested_schemas():

@@ -42,7 +42,8 @@ from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.learn import resume as resume_points
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
-from hydraulic_hop.validation import check_known_keys, exit_on_user_error
+from hydraulic_hop.validation import (check_known_keys, exit_on_unknown_choice,
+                                     exit_on_user_error)
 from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, TrainConfig,
                                   register_configs)
 from hydraulic_hop.envs.make import make_env_from_config
@@ -460,7 +461,7 @@ logging.getLogger("torchrl").setLevel(logging.WARNING)
 # between ``python -m hydraulic_hop.train`` and ``python -m hydraulic_hop.learn.train``.
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 @exit_on_user_error  # one line, exit status 2, no run directory left behind
-def main(cfg: DictConfig) -> float:
+def _main(cfg: DictConfig) -> float:
     check_known_keys(cfg, TrainConfig)
     if cfg.resume is not None:
         summary = _resume(cfg)
@@ -472,6 +473,13 @@ def main(cfg: DictConfig) -> float:
                                               "last_eval_apex", "wall_time_s", "recording")},
                      indent=2))
     return summary["last_eval_return"]  # lets Hydra sweepers optimise it
+
+
+def main() -> None:
+    """``python -m hydraulic_hop.train``: an unknown group choice (``task=pogo_jump``) stops in
+    one line before Hydra composes; then Hydra runs ``_main``."""
+    exit_on_unknown_choice(CONF_DIR)
+    _main()
 
 
 if __name__ == "__main__":
