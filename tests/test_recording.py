@@ -285,7 +285,7 @@ def test_training_blueprint_opens_on_step_one_unit_a_view(tmp_path):
     from hydraulic_hop.recording import TRAINING_APPLICATION_ID, training_blueprint
 
     with RerunLogger("training", tmp_path, application_id=TRAINING_APPLICATION_ID,
-                     blueprint=training_blueprint()) as logger:
+                     blueprint=training_blueprint(3000)) as logger:
         logger.log_scalar("eval_return", 1.0, step=0)
     (summary,) = read_recording(logger.path)["blueprints"]
     assert summary["application_id"] == TRAINING_APPLICATION_ID and summary["timeline"] == "step"

@@ -11,7 +11,8 @@ reward:
   # (before: task.reward.height_max=0.034665, the bang-bang optimum; 0.05, a round value)
   height_max: 0.038638
   # e_max = the highest e_t = x_t / sum_{0..t} p found (0.0025140 m/W, a 6.6 mm hop; seeds 0-2:
-  # 0.002433, 0.001206, 0.002441): paper B's 0.002 is below it, so its reward saturated.
+  # 0.002433, 0.001206, 0.002441; with the random-hold stage, seed 0: 0.002449): paper B's 0.002
+  # is below it, so its reward saturated.
   #   python -m hydraulic_hop.optimize task=pogo_single objective=efficiency task.reward.kind=efficiency seed=3 'pareto.weights=[]'
   # (paper B's value: task.reward.efficiency_max=0.002)
   efficiency_max: 0.002515

@@ -12,8 +12,8 @@ reward:
   # free.evaluations=30000, seed 0; the round value before: task.reward.height_max=0.05)
   height_max: 0.138925
   # e_max = the highest e_t = x_t / sum_{0..t} p found (0.0033869 m/W, a 62.5 mm second jump;
-  # seeds 0, 2, 3: 0.002946, 0.002949, 0.002835): paper B's 0.002 is below it, so its reward
-  # saturated.
+  # seeds 0, 2, 3: 0.002946, 0.002949, 0.002835; with the random-hold stage, seed 0: 0.002923):
+  # paper B's 0.002 is below it, so its reward saturated.
   #   python -m hydraulic_hop.optimize task=pogo_stutter objective=efficiency task.reward.kind=efficiency seed=1 'pareto.weights=[]'
   # (paper B's value: task.reward.efficiency_max=0.002)
   efficiency_max: 0.003387

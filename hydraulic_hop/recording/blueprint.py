@@ -102,12 +102,20 @@ def default_blueprint(
                                        play_state="paused"))
 
 
-def training_blueprint() -> rrb.Blueprint:
+def training_blueprint(total_frames: int) -> rrb.Blueprint:
     """The layout of a training recording: the views of :data:`TRAINING_VIEWS` (``/train``),
-    one unit each, on the ``step`` timeline (environment frames), every step in view."""
+    one unit each, on the ``step`` timeline (environment frames), each showing frames 0 to
+    ``total_frames``: the whole run in view (a view's own range otherwise follows the time
+    cursor). The time panel follows the data, so the cursor opens at the last evaluation and
+    each view's y range fits every value up to it (paused at the start, it fitted only the
+    first few)."""
+    whole_run = rrb.TimeAxis(
+        link=rrb.components.LinkAxis.Independent,
+        view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=0),
+                                 end=rrb.TimeRangeBoundary.absolute(seq=max(1, total_frames))))
     training = rrb.Grid(
         *(rrb.TimeSeriesView(name=name, origin="/train", contents=[f"$origin/{k}" for k in keys],
-                             plot_legend=_legend(len(keys)))
+                             plot_legend=_legend(len(keys)), axis_x=whole_run)
           for name, keys in TRAINING_VIEWS),
         grid_columns=2,
         name="training",
@@ -115,7 +123,7 @@ def training_blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(training, rrb.BlueprintPanel(state="collapsed"),
                          rrb.SelectionPanel(state="collapsed"),
                          rrb.TimePanel(state="expanded", timeline=STEP_TIMELINE,
-                                       play_state="paused"))
+                                       play_state="following"))
 
 
 def _legend(series: int) -> rrb.PlotLegend:
