@@ -206,6 +206,32 @@ def test_paper_a_table_by_hand(tmp_path):
     assert "leg_curves.png" in report["figures"]
 
 
+def test_leg_foot_paths_come_from_the_episode_recordings(tmp_path):
+    import rerun as rr
+
+    from hydraulic_hop.recording import RerunLogger
+    from hydraulic_hop.tools import leg_report
+
+    root = tmp_path / "legs"
+    _leg_run(root / "0", 0, [(100, 0.30, 0.6, 0), (240, 0.52, 1.03, 1)])
+    _leg_run(root / "1", 1, [(100, 0.40, 0.7, 0), (250, 0.45, 1.20, 0)])  # no recording
+    t = np.linspace(0.0, 0.8, 9)
+    x, z = 1.03 * t / 0.8, 0.52 * np.sin(np.pi * t / 0.8)
+    with RerunLogger("leg_distance", root / "0") as logger:
+        for ti, xi, zi in zip(t, x, z):
+            logger.experiment.set_time("sim_time", duration=float(ti))
+            logger.experiment.log("eval/signals/foot/x", rr.Scalars(float(xi)))
+            logger.experiment.log("eval/signals/foot/height", rr.Scalars(float(zi)))
+    runs = [rep.load_run(root / "0"), rep.load_run(root / "1")]
+    path = leg_report._foot_path(runs[0])
+    np.testing.assert_allclose(path[0], x)
+    np.testing.assert_allclose(path[1], z)
+    assert leg_report._foot_path(runs[1]) is None
+    report = rep.write_report([root], out=tmp_path / "out")
+    assert (tmp_path / "out" / "leg_foot_paths.png").stat().st_size > 0
+    assert "leg_foot_paths.png" in report["figures"]
+
+
 def _optimum(command, *, objective="return", ret=4.0, apex=0.020):
     """An optimizer result (tools.optimize's optimize.json keys) with made-up figures."""
     return {"task": "pogo_single", "reward_kind": "height", "objective": objective,

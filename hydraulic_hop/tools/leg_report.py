@@ -13,6 +13,9 @@ seed's final deterministic evaluation (the last row of its metrics.csv):
                      pressure of the final evaluation (one jump per leg_jump / leg_distance
                      episode; the course's hops are summed)
 
+Figures: ``leg_curves.png`` (return against episodes) and ``leg_foot_paths.png`` (each seed's
+final foot path, read from its episode recording, against the target and the obstacles).
+
 The reward column says which reward trained the cell: ``goal-directed`` (the tasks' defaults:
 closed shaping, the goal term, no overshoot reset), ``paper A as printed``
 (``task.leg.close_shaping=false task.leg.goal_weight=0 task.leg.overshoot_penalty=0
@@ -170,6 +173,78 @@ def leg_curves_figure(runs: Sequence[Any], path: Path) -> Path:
         ax.set_ylabel("evaluation return (dots: success)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, loc="lower right", framealpha=0.8)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _foot_path(run: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """The foot's (x from its start, height) [m] in the run's final evaluation, from the
+    episode recording ``<task>.rrd`` (recorded every 1 ms); None if the file has no path."""
+    from hydraulic_hop.recording.reader import read_recording
+
+    path = run.path / f"{run.task}.rrd"
+    if not path.is_file():
+        return None
+    entities = ["eval/signals/foot/x", "eval/signals/foot/height"]
+    try:
+        series = read_recording(path, entities)["series"]
+        x, z = series[entities[0]][1], series[entities[1]][1]
+    except (KeyError, ValueError, OSError, RuntimeError):
+        return None
+    n = min(len(x), len(z))
+    return np.asarray(x[:n], dtype=float), np.asarray(z[:n], dtype=float)
+
+
+def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
+    """The final evaluation's foot path (x-z) of every seed, one panel per task x target x
+    reward, against the target (apex height, landing distance) and the obstacles."""
+    from matplotlib.patches import Rectangle
+
+    from hydraulic_hop.tools.report import DPI, _pyplot
+
+    plt = _pyplot()
+    cells: dict[tuple[str, tuple[float, ...], str], list[Any]] = {}
+    for run in runs:
+        if run.ok and run.metrics is not None:
+            cells.setdefault((run.task, _target(run), reward_label(run.config)), []).append(run)
+    keys = sorted(cells)
+    columns = min(3, max(1, len(keys)))
+    rows = max(1, math.ceil(len(keys) / columns))
+    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.4 * rows), squeeze=False,
+                             constrained_layout=True)
+    for ax in axes.flat[len(keys):]:
+        ax.set_visible(False)
+    for ax, key in zip(axes.flat, keys):
+        task, target, reward = key
+        missing = 0
+        for run in cells[key]:
+            foot = _foot_path(run)
+            if foot is None:
+                missing += 1
+                continue
+            hit = run.final("eval_success") == 1
+            ax.plot(*foot, lw=1.1 if hit else 0.8, alpha=0.9 if hit else 0.5,
+                    label=f"seed {run.seed}" + (" (success)" if hit else ""))
+        if target:
+            ax.axhline(target[0], color="tab:red", ls="--", lw=1, label=f"apex target {target[0]:g} m")
+        if task == "leg_distance" and len(target) > 1:
+            ax.plot([target[1]], [0.0], "v", color="tab:red", ms=8,
+                    label=f"landing target {target[1]:g} m")
+        obstacles = ((cells[key][0].config.get("task") or {}).get("leg") or {}).get("obstacles")
+        for box in obstacles or []:
+            x, height, width = (float(v) for v in box)
+            ax.add_patch(Rectangle((x - width / 2, 0.0), width, height, color="0.6", alpha=0.6))
+        title = f"{task} {', '.join(f'{t:g}' for t in target)} m ({reward})".replace("  ", " ")
+        if missing:
+            title += f", {missing} without a recording"
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("foot x from its start [m]")
+        ax.set_ylabel("foot height [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:  # a run without target or recording has none
+            ax.legend(fontsize=6, loc="upper left", framealpha=0.8)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path

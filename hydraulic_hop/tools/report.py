@@ -14,6 +14,8 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
                         command's, one column per reward
   leg_curves.png        (leg runs) evaluation return against training episodes per target,
                         successes marked, paper A's 250-episode mark
+  leg_foot_paths.png    (leg runs) each seed's final foot path (x-z, from its <task>.rrd)
+                        against the target and the obstacles, one panel per target
 
 Pogo table, per task x reward, over the seeds' final deterministic evaluations (the last row of
 each metrics.csv): return, apex, sum p (``eval_cumulative_power``, paper B's denominator) and apex
@@ -1110,6 +1112,9 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
         report["figures"]["leg_curves.png"] = (
             "Leg: evaluation return vs training episodes per target, successes marked, "
             f"paper A's {leg_report.PAPER_A_EPISODES}-episode mark")
+        files.append(leg_report.foot_paths_figure(leg, out_dir / "leg_foot_paths.png"))
+        report["figures"]["leg_foot_paths.png"] = (
+            "Leg: each seed's final foot path (x-z) against its target and the obstacles")
 
     md = out_dir / "report.md"
     md.write_text(_markdown(report, roots))
