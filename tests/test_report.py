@@ -159,7 +159,8 @@ LEG_COLUMNS = ["frames", "episodes", "eval_return", "eval_apex", "eval_landing_x
                "eval_supply_volume_l", "eval_hydraulic_energy_j", "eval_peak_pressure_mpa"]
 
 
-def _leg_run(path: Path, seed: int, finals: list[tuple], *, printed: bool = False) -> None:
+def _leg_run(path: Path, seed: int, finals: list[tuple], *, printed: bool = False,
+             preset: str | None = None) -> None:
     """A leg_distance run for target (0.5, 1.0): evaluations (episodes, apex, landing,
     success), the last with oil 0.05 + seed/100 L, energy 800 + seed J, 20 MPa."""
     switches = ("close_shaping: false\n    goal_weight: 0.0\n    overshoot_penalty: 0.0\n"
@@ -168,7 +169,8 @@ def _leg_run(path: Path, seed: int, finals: list[tuple], *, printed: bool = Fals
                 "    overshoot_reset: false")
     (path / ".hydra").mkdir(parents=True)
     (path / ".hydra" / "config.yaml").write_text(
-        f"task:\n  name: leg_distance\n  system: leg\n  target: [0.5, 1.0]\n  leg:\n    "
+        f"task:\n  name: leg_distance\n  system: leg\n  target: [0.5, 1.0]\n"
+        f"  preset: {preset or 'null'}\n  presets: {{h0.6_d1.2: [0.6, 1.2]}}\n  leg:\n    "
         f"{switches}\nalgo:\n  name: td3\n  total_frames: {TOTAL}\nseed: {seed}\n")
     rows = [{"frames": TOTAL * (k + 1) // len(finals), "episodes": episodes, "eval_return": -1.0,
              "eval_apex": apex, "eval_landing_x": landing, "eval_success": float(success),
@@ -185,8 +187,12 @@ def test_paper_a_table_by_hand(tmp_path):
     _leg_run(root / "1", 1, [(100, 0.40, 0.7, 0), (250, 0.45, 1.20, 0), (410, 0.47, 1.02, 1)])
     _leg_run(root / "2", 2, [(100, 0.40, 0.7, 0), (250, 0.60, 1.20, 0), (390, 0.60, 1.30, 0)])
     _leg_run(root / "3", 0, [(100, 0.56, 0.9, 0), (200, 0.56, 0.9, 0)], printed=True)
+    # a preset's run: its saved config keeps the yaml's default target beside the preset's name
+    _leg_run(root / "4", 0, [(100, 0.61, 1.19, 1)], preset="h0.6_d1.2")
     report = rep.write_report([root], out=tmp_path / "out")
-    goal, printed = report["paper_a"]  # sorted by reward label
+    goal, printed, preset = report["paper_a"]  # sorted by target, then reward label
+    assert preset["target"] == [0.6, 1.2] and preset["apex_error_m"]["values"] == pytest.approx(
+        [0.01])
     assert (goal["reward"], printed["reward"]) == ("goal-directed", "paper A as printed")
     assert goal["task"] == "leg_distance" and goal["target"] == [0.5, 1.0]
     assert goal["seeds"] == 3 and goal["successes"] == 2 and printed["successes"] == 0

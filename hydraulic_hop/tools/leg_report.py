@@ -53,8 +53,12 @@ def reward_label(config: Mapping[str, Any]) -> str:
 
 
 def _target(run: Any) -> tuple[float, ...]:
-    target = (run.config.get("task") or {}).get("target") or []
-    return tuple(round(float(t), 4) for t in target)
+    """The run's target: its ``task.preset``'s (the saved config keeps the preset's name beside
+    the yaml's default target; the schema resolves it only at run time), else ``task.target``."""
+    task = run.config.get("task") or {}
+    preset = task.get("preset")
+    target = (task.get("presets") or {}).get(preset) if preset else task.get("target")
+    return tuple(round(float(t), 4) for t in target or [])
 
 
 def _first_success_episode(run: Any) -> float:
