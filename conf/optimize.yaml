@@ -28,7 +28,7 @@ held:                       # random +-1 commands, each level held 1..max_hold s
   samples: 4096             # (0: none); the best, if better than the bang-bang optimum, starts free
   max_hold: 6
 free:                       # free per-step actions in [-1, 1] from the best command so far
-  extra_steps: 10           # steps beyond the bang-bang optimum's episode (action 0 after them)
+  extra_steps: 10           # steps beyond the starting command's episode (action 0 after them)
   population: 64
   evaluations: 10000
   restarts: 0

@@ -410,8 +410,8 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
     bang = Best()  # by the objective, bang-bang commands only (their durations start CMA-ES)
     stages: list[StageReport] = []
     use_free = cfg.parameterization == "free"
-    total = (bb.random_samples + bb.evaluations + (held.samples if use_free else 0)
-             + (free.evaluations if cfg.parameterization == "free" else 0)
+    total = (bb.random_samples + bb.evaluations
+             + (held.samples + free.evaluations if use_free else 0)
              + len(pareto.weights) * pareto.evaluations)
     bar = tqdm(total=total, desc=f"optimize {task.name} {task.reward.kind} {cfg.objective}",
                unit="eval", disable=not (cfg.progress if progress is None else progress),
@@ -444,6 +444,18 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
             return values
         return fitness
 
+    def command_stage(name: str, actions: np.ndarray, stop: str) -> np.ndarray:
+        """Whole commands evaluated once (no search): into the archive, offered as the best,
+        reported as a stage; their objective values."""
+        t0 = time.perf_counter()
+        batch = evaluator(actions)
+        archive.add(batch)
+        values = objective_values(batch, cfg.objective)
+        best.offer(values, batch, name)
+        stages.append(StageReport(name, 0, actions.shape[0], 1, float(values.max()),
+                                  time.perf_counter() - t0, stop, history=[float(values.max())]))
+        return values
+
     try:
         # 1. random bang-bang commands; the best starts CMA-ES
         t0 = time.perf_counter()
@@ -458,15 +470,9 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
         tick(bb.random_samples)
         # earlier runs' commands (warm_start), replayed in this task config
         if warm:
-            t0 = time.perf_counter()
-            batch = evaluator(np.stack([np.pad(c, (0, steps - len(c))) for _, c in warm]))
-            archive.add(batch)
-            values = objective_values(batch, cfg.objective)
-            best.offer(values, batch, "warm_start")
+            values = command_stage("warm_start", np.stack(
+                [np.pad(c, (0, steps - len(c))) for _, c in warm]), "commands")
             warm_values = [float(v) for v in values]
-            stages.append(StageReport("warm_start", 0, len(warm), 1, float(values.max()),
-                                      time.perf_counter() - t0, "commands",
-                                      history=[float(values.max())]))
         # 2. CMA-ES on the switch times
         x0 = bang.durations / bb.max_phase
         stage(cma_stage("bang_bang", bang_bang_fitness("bang_bang"), x0, bb.sigma, (0.0, 1.0),
@@ -476,14 +482,8 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
         # 3. free per-step actions from the best command so far: bang-bang, random held +-1
         #    (multi-cycle pumping), or a warm start
         if use_free and held.samples > 0:
-            t0 = time.perf_counter()
-            batch = evaluator(random_held(rng, held.samples, steps, held.max_hold))
-            archive.add(batch)
-            values = objective_values(batch, cfg.objective)
-            best.offer(values, batch, "held")
-            stages.append(StageReport("held", 0, held.samples, 1, float(values.max()),
-                                      time.perf_counter() - t0, "samples",
-                                      history=[float(values.max())]))
+            command_stage("held", random_held(rng, held.samples, steps, held.max_hold),
+                          "samples")
             tick(held.samples)
         if use_free:
             horizon = min(steps, int(best.batch.steps[best.row]) + free.extra_steps)
@@ -536,7 +536,7 @@ def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[st
     k = int(np.argmax(efficiency))
     settings = {"objective": cfg.objective, "parameterization": cfg.parameterization,
                 "seed": cfg.seed, "bang_bang": asdict(bb), "pareto": asdict(pareto)}
-    if cfg.parameterization == "free":
+    if use_free:
         settings["held"] = asdict(held)
         settings["free"] = asdict(free)
     return {
