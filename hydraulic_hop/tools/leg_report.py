@@ -9,9 +9,9 @@ seed's final deterministic evaluation (the last row of its metrics.csv):
                      largest miss
   first success      the training episode of each seed's first successful evaluation (paper A:
                      the return converges after about 250 of 400 episodes)
-  oil, energy, peak pressure   per jump: supply volume, hydraulic energy and the highest chamber
-                     pressure of the final evaluation (one jump per leg_jump / leg_distance
-                     episode; the course's hops are summed)
+  oil, energy, peak pressure   supply volume, hydraulic energy and the highest chamber
+                     pressure of the final evaluation episode: per jump on leg_jump and
+                     leg_distance (one jump an episode); on the course, all its hops together
 
 Figures: ``leg_curves.png`` (return against episodes) and ``leg_foot_paths.png`` (each seed's
 final foot path, read from its episode recording, against the target and the obstacles).
@@ -36,9 +36,10 @@ PAPER_A_EPISODES = 250
 # The reward switches of task.leg: (name, goal-directed value, paper A's value as printed).
 REWARD_SWITCHES = (("close_shaping", True, False), ("goal_weight", -10.0, 0.0),
                    ("overshoot_penalty", -2.0, 0.0), ("overshoot_reset", False, True))
-# Final-evaluation columns averaged per cell: (metrics.csv column, key, scale to the unit).
-PER_JUMP = (("eval_supply_volume_l", "oil_l", 1.0), ("eval_hydraulic_energy_j", "energy_j", 1.0),
-            ("eval_peak_pressure_mpa", "peak_pressure_mpa", 1.0))
+# Final-evaluation columns averaged per cell: (metrics.csv column, key in the row).
+PER_JUMP = (("eval_supply_volume_l", "oil_l"), ("eval_hydraulic_energy_j", "energy_j"),
+            ("eval_peak_pressure_mpa", "peak_pressure_mpa"))
+Cell = tuple  # (task, target, reward label): the seeds of one row
 
 
 def reward_label(config: Mapping[str, Any]) -> str:
@@ -70,15 +71,37 @@ def _first_success_episode(run: Any) -> float:
     return float(episodes[hits[0]])
 
 
-def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
-    """One row per task x target x reward over the finished leg runs (``interval``: the
-    report's Student-t ``t_interval``)."""
-    cells: dict[tuple[str, tuple[float, ...], str], list[Any]] = {}
+def _cells(runs: Sequence[Any]) -> dict[Cell, list[Any]]:
+    """The finished leg runs by task x target x reward, in that order."""
+    cells: dict[Cell, list[Any]] = {}
     for run in runs:
         if run.ok and run.metrics is not None:
             cells.setdefault((run.task, _target(run), reward_label(run.config)), []).append(run)
+    return dict(sorted(cells.items()))
+
+
+def _cell_title(cell: Cell) -> str:
+    task, target, reward = cell
+    return f"{task} {', '.join(f'{t:g}' for t in target)} m ({reward})"
+
+
+def _panels(plt, count: int, height: float):
+    """A figure of ``count`` panels, three a row, and its axes in reading order (the spare
+    ones hidden)."""
+    columns = min(3, max(1, count))
+    rows = max(1, math.ceil(count / columns))
+    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, height * rows),
+                             squeeze=False, constrained_layout=True)
+    for ax in axes.flat[count:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:count])
+
+
+def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
+    """One row per task x target x reward over the finished leg runs (``interval``: the
+    report's Student-t ``t_interval``)."""
     rows = []
-    for (task, target, reward), members in sorted(cells.items()):
+    for (task, target, reward), members in _cells(runs).items():
         apex_error = [r.final("eval_apex") - target[0] for r in members] if target else []
         landing_error = ([r.final("eval_landing_x") - target[1] for r in members]
                          if task == "leg_distance" and len(target) > 1 else [])
@@ -92,8 +115,8 @@ def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
                "largest_landing_miss_m": max((abs(e) for e in landing_error), default=math.nan),
                "first_success_episode": first,
                "episodes": [r.final("episodes") for r in members]}
-        for column, key, scale in PER_JUMP:
-            values = [scale * r.final(column) for r in members if column in r.metrics]
+        for column, key in PER_JUMP:
+            values = [r.final(column) for r in members if column in r.metrics]
             row[key] = interval(values).as_dict(values)
         rows.append(row)
     return rows
@@ -152,27 +175,19 @@ def leg_curves_figure(runs: Sequence[Any], path: Path) -> Path:
     from hydraulic_hop.tools.report import DPI, _pyplot
 
     plt = _pyplot()
-    cells: dict[tuple[str, tuple[float, ...], str], list[Any]] = {}
-    for run in runs:
-        if run.ok and run.metrics is not None and "episodes" in run.metrics:
-            cells.setdefault((run.task, _target(run), reward_label(run.config)), []).append(run)
-    keys = sorted(cells)
-    columns = min(3, max(1, len(keys)))
-    rows = max(1, math.ceil(len(keys) / columns))
-    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.6 * rows), squeeze=False,
-                             constrained_layout=True)
-    for ax in axes.flat[len(keys):]:
-        ax.set_visible(False)
-    for ax, key in zip(axes.flat, keys):
-        task, target, reward = key
-        for run in cells[key]:
+    cells = _cells(runs)
+    fig, axes = _panels(plt, len(cells), 3.6)
+    for ax, (cell, members) in zip(axes, cells.items()):
+        for run in members:
+            if "episodes" not in run.metrics:
+                continue
             episodes, returns = run.metrics["episodes"], run.metrics["eval_return"]
             (line,) = ax.plot(episodes, returns, lw=0.9, alpha=0.7, label=f"seed {run.seed}")
             hit = run.metrics.get("eval_success", np.zeros_like(returns)) == 1
             ax.plot(episodes[hit], returns[hit], "o", ms=3.5, color=line.get_color())
         ax.axvline(PAPER_A_EPISODES, color="tab:red", ls="--", lw=1,
                    label=f"paper A: {PAPER_A_EPISODES} episodes")
-        ax.set_title(f"{task} {', '.join(f'{t:g}' for t in target)} m ({reward})", fontsize=9)
+        ax.set_title(_cell_title(cell), fontsize=9)
         ax.set_xlabel("training episodes")
         ax.set_ylabel("evaluation return (dots: success)")
         ax.grid(alpha=0.3)
@@ -208,21 +223,12 @@ def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
     from hydraulic_hop.tools.report import DPI, _pyplot
 
     plt = _pyplot()
-    cells: dict[tuple[str, tuple[float, ...], str], list[Any]] = {}
-    for run in runs:
-        if run.ok and run.metrics is not None:
-            cells.setdefault((run.task, _target(run), reward_label(run.config)), []).append(run)
-    keys = sorted(cells)
-    columns = min(3, max(1, len(keys)))
-    rows = max(1, math.ceil(len(keys) / columns))
-    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.4 * rows), squeeze=False,
-                             constrained_layout=True)
-    for ax in axes.flat[len(keys):]:
-        ax.set_visible(False)
-    for ax, key in zip(axes.flat, keys):
-        task, target, reward = key
+    cells = _cells(runs)
+    fig, axes = _panels(plt, len(cells), 3.4)
+    for ax, (cell, members) in zip(axes, cells.items()):
+        task, target, _ = cell
         missing = 0
-        for run in cells[key]:
+        for run in members:
             foot = _foot_path(run)
             if foot is None:
                 missing += 1
@@ -231,15 +237,16 @@ def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
             ax.plot(*foot, lw=1.1 if hit else 0.8, alpha=0.9 if hit else 0.5,
                     label=f"seed {run.seed}" + (" (success)" if hit else ""))
         if target:
-            ax.axhline(target[0], color="tab:red", ls="--", lw=1, label=f"apex target {target[0]:g} m")
+            ax.axhline(target[0], color="tab:red", ls="--", lw=1,
+                       label=f"apex target {target[0]:g} m")
         if task == "leg_distance" and len(target) > 1:
             ax.plot([target[1]], [0.0], "v", color="tab:red", ms=8,
                     label=f"landing target {target[1]:g} m")
-        obstacles = ((cells[key][0].config.get("task") or {}).get("leg") or {}).get("obstacles")
+        obstacles = ((members[0].config.get("task") or {}).get("leg") or {}).get("obstacles")
         for box in obstacles or []:
             x, height, width = (float(v) for v in box)
             ax.add_patch(Rectangle((x - width / 2, 0.0), width, height, color="0.6", alpha=0.6))
-        title = f"{task} {', '.join(f'{t:g}' for t in target)} m ({reward})".replace("  ", " ")
+        title = _cell_title(cell)
         if missing:
             title += f", {missing} without a recording"
         ax.set_title(title, fontsize=9)
