@@ -2,10 +2,11 @@
 # Schema (types and ranges): hydraulic_hop/config.py
 defaults:
   - train_schema
+  - _self_  # before the groups: a preset may set top-level keys (algo=td3_leg sets env.num_envs)
+  - algo: td3  # before task: a task may choose its own (the leg tasks choose td3_leg)
   - task: pogo_single
-  - algo: td3
+  - optional algo_task: ${algo}  # conf/algo_task/<algo>.yaml: what a preset changes in the task
   - logger: rerun
-  - _self_
   - experiment: null  # experiment=paper_b: a whole sweep (conf/experiment/)
   - override hydra/job_logging: stdout  # Hydra's messages on the console, no empty train.log
 

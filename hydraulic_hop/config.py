@@ -446,6 +446,7 @@ class LegTaskConfig:
     close_shaping: bool = False  # at the episode's end R1, R2 pay -(k1 z + k2 x): pure shaping
     goal_weight: float = 0.0  # <= 0, per m of |apex - h| (+ |x_end - d|), paid at the end
     overshoot_penalty: float = 0.0  # <= 0, paid when the overshoot reset ends the episode
+    fall_penalty: float = 0.0  # <= 0, paid when a fall (fall_hip_height) ends the episode
     overshoot_margin: float = 0.05  # m, paper A's reset rule z > h + 0.05 (x > d + 0.05)
     overshoot_reset: bool = True  # False: no reset, a jump flies on to its landing
     success_tolerance: float = 0.05  # m, apex and landing within this of the target
@@ -454,7 +455,11 @@ class LegTaskConfig:
     # Obstacles: [x, height, width] boxes (m); the course ends at course_end.
     obstacles: list[list[float]] = field(default_factory=list)
     course_end: float = 0.0
-    bare_state: bool = False  # True: the policy sees exactly paper A's S, no task context
+    bare_state: bool = False  # True: the policy sees exactly paper A's S (no context, no apex)
+    # The goal term pays |apex - h| at the landing, where the apex is history, not state: with
+    # this the policy and critic also see the highest foot height so far, so that reward is a
+    # function of what they observe (README, "Leg, TD3"). bare_state leaves it out.
+    observe_apex: bool = False
     # Observation scales: positions, velocities, cylinder velocities (m, m/s, m/s).
     position_scale: float = 0.5
     velocity_scale: float = 3.0
@@ -476,6 +481,7 @@ class LegTaskConfig:
         check_choice("task.leg.height_term", self.height_term, ("delta", "absolute"))
         check_range("task.leg.goal_weight", self.goal_weight, -1e3, 0.0)
         check_range("task.leg.overshoot_penalty", self.overshoot_penalty, -1e3, 0.0)
+        check_range("task.leg.fall_penalty", self.fall_penalty, -1e3, 0.0)
         if ((self.close_shaping or self.goal_weight or self.overshoot_penalty)
                 and self.height_term != "delta"):
             raise ConfigError("task.leg.close_shaping, goal_weight and overshoot_penalty need "
@@ -554,8 +560,14 @@ class ScriptedJumpConfig:
     swing_peak: float = -0.40  # m, z_p: the retracted foot in flight
     landing_x: float = 0.0  # m
     landing_z: float = -0.55  # m
+    # The formulas are sampled at every decision's end, so the jump runs at its own decision
+    # period in place of the task's (the leg tasks' 0.25 s for TD3 would miss a 0.15 s push);
+    # the episode keeps the task's time limit (learn/scripted.py, scripted_task_config).
+    decision_period: float = 0.05  # s
 
     def __post_init__(self) -> None:
+        check_range("algo.scripted.decision_period", self.decision_period, 0.0, 1.0,
+                    low_open=True)
         check_range("algo.scripted.push_time", self.push_time, 0.0, 2.0, low_open=True)
         check_range("algo.scripted.swing_time", self.swing_time, 0.0, 2.0, low_open=True)
         for name in ("push_depth", "swing_peak", "landing_z"):
@@ -579,6 +591,10 @@ class AlgoConfig:
     critic_lr: float = 1e-3
     policy_delay: int = 2
     exploration_noise: float = 0.1  # std of Gaussian noise on the normalised action
+    # exploration=gaussian: the std falls linearly from exploration_noise to this over the
+    # learning frames (init_random_frames to total_frames), so the last episodes, which the
+    # critic's values near the final policy come from, explore less; None: constant.
+    exploration_noise_final: Optional[float] = None
     # "gaussian": the papers' i.i.d. noise and uniform random warm-up; "held": each random action
     # and noise draw is held for 1..noise_hold_max control steps; "ez_greedy": Gaussian noise,
     # and with probability random_segment_probability per step a bang-bang random action held
@@ -601,6 +617,10 @@ class AlgoConfig:
     # Critic targets over n steps of collected rewards, bootstrapped with gamma^n (TorchRL's
     # MultiStep); 1: TD3's one-step target.
     n_steps: int = 1
+    # The policy that is evaluated, saved as the run's result and replayed by evaluate:
+    # "actor", TD3's actor as trained, or "target", its Polyak average (the target actor, tau):
+    # the same learning, without the last updates' jitter (README, "Leg, TD3").
+    deployed_policy: str = "actor"
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
     # A resume point (learn/resume.py) at every this-many evaluations; 0: none. Each one dumps
@@ -612,6 +632,13 @@ class AlgoConfig:
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))
         check_choice("algo.exploration", self.exploration, ("gaussian", "held", "ez_greedy"))
+        check_choice("algo.deployed_policy", self.deployed_policy, ("actor", "target"))
+        if self.exploration_noise_final is not None:
+            check_range("algo.exploration_noise_final", self.exploration_noise_final, 0.0,
+                        self.exploration_noise)
+            if self.exploration != "gaussian":
+                raise ConfigError(f"algo.exploration_noise_final={self.exploration_noise_final} "
+                                  f"anneals exploration=gaussian, not {self.exploration!r}")
         check_range("algo.random_segment_probability", self.random_segment_probability, 0.0, 1.0)
         check_range("algo.noise_hold_max", self.noise_hold_max, 1, 10**6)
         for name in ("total_frames", "frames_per_batch", "buffer_size", "batch_size",
@@ -892,7 +919,9 @@ def load_task_config(task: str, overrides: dict[str, Any] | None = None) -> Task
     if not path.is_file():
         known = sorted(p.stem for p in (CONF_DIR / "task").glob("*.yaml"))
         raise ConfigError(f"unknown task {task!r}; known tasks: {known}")
-    return to_task_config(OmegaConf.load(path), overrides)
+    node = OmegaConf.load(path)
+    node.pop("defaults", None)  # Hydra's defaults list (the task's algo preset), not task keys
+    return to_task_config(node, overrides)
 
 
 def to_task_config(node: DictConfig | dict, overrides: dict[str, Any] | None = None) -> TaskConfig:

@@ -112,6 +112,34 @@ def test_acting_actor_follows_the_trained_one():
                                acted, rtol=0, atol=0)
 
 
+def _target_actions(agent: TD3Agent, obs: torch.Tensor) -> torch.Tensor:
+    loss = agent.loss
+    with loss.target_actor_network_params.to_module(loss.actor_network):
+        return loss.actor_network(TensorDict({"observation": obs}, [len(obs)]))["action"].detach()
+
+
+@pytest.mark.parametrize("deployed", ["actor", "target"])
+def test_the_deployed_policy_is_the_chosen_actor(deployed):
+    env = make_env("pogo_single", seed=0)
+    obs_dim, act_dim = env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
+    cfg = AlgoConfig(hidden_sizes=[32, 24], deployed_policy=deployed, tau=0.1)
+    torch.manual_seed(0)
+    agent = TD3Agent(env.action_spec, obs_dim, cfg)
+    obs = torch.randn(8, obs_dim)
+    for step in range(6):  # three actor steps and target updates
+        agent.update(_batch(obs_dim, act_dim, seed=step))
+    run = agent.deployed(TensorDict({"observation": obs}, [8]))["action"].detach()
+    acting = agent.actor(TensorDict({"observation": obs}, [8]))["action"].detach()
+    average = _target_actions(agent, obs)
+    assert not torch.equal(acting, average)  # the Polyak average lags the actor
+    torch.testing.assert_close(run, acting if deployed == "actor" else average, rtol=0, atol=0)
+    # a checkpoint's agent deploys the same policy (evaluate.py)
+    fresh = TD3Agent(env.action_spec, obs_dim, cfg)
+    fresh.load_state_dict(copy.deepcopy(agent.state_dict()))
+    torch.testing.assert_close(fresh.deployed(TensorDict({"observation": obs}, [8]))["action"],
+                               run, rtol=0, atol=0)
+
+
 def test_networks_and_updates_sit_on_the_agent_device():
     env = make_env("pogo_single", seed=0)
     obs_dim = env.observation_spec["observation"].shape[-1]
@@ -201,3 +229,26 @@ def test_ez_greedy_takes_bang_bang_segments_and_otherwise_the_noisy_actor():
     nxt = greedy(actor())["action"]
     greedy.set_noise_state(state)
     assert torch.equal(greedy(actor())["action"], nxt)  # resume continues the same stream
+
+
+def test_annealed_gaussian_noise_falls_linearly_over_the_learning_frames():
+    env = make_env("pogo_single", seed=0)
+    obs_dim = env.observation_spec["observation"].shape[-1]
+    cfg = AlgoConfig(hidden_sizes=[16], exploration="gaussian", exploration_noise=0.2,
+                     exploration_noise_final=0.05, init_random_frames=100, total_frames=1100)
+    agent = TD3Agent(env.action_spec, obs_dim, cfg)
+    for frames, sigma in [(0, 0.2), (100, 0.2), (600, 0.125), (1100, 0.05), (5000, 0.05)]:
+        agent.anneal_exploration(frames)
+        assert agent.exploration.sigma.item() == pytest.approx(sigma, rel=1e-6)
+    # the noise the exploring policy adds has that std
+    agent.anneal_exploration(600)
+    td = TensorDict({"observation": torch.zeros(20000, obs_dim)}, [20000])
+    noisy = agent.exploration_policy(td.clone())["action"]
+    clean = agent.actor(td.clone())["action"]
+    inside = (clean.abs() < 0.5).all(-1)  # away from the clip at +-1
+    assert (noisy - clean)[inside].std().item() == pytest.approx(0.125, rel=0.05)
+    # constant without it
+    plain = TD3Agent(env.action_spec, obs_dim, AlgoConfig(hidden_sizes=[16],
+                                                          exploration="gaussian"))
+    plain.anneal_exploration(10**6)
+    assert plain.exploration.sigma.item() == pytest.approx(0.1)

@@ -91,6 +91,30 @@ def test_pogo_evaluation_agrees_with_the_env_and_writes_its_files(pogo_run, tmp_
     assert "pogo stick" in views
 
 
+def test_deployed_runs_the_checkpoints_actor_or_its_polyak_average(pogo_run, tmp_path):
+    run_dir, _ = pogo_run
+    ckpt = load_checkpoint(run_dir)
+    task = to_task_config(ckpt["task"])
+    runs = {which: evaluate(run_dir, seed=5, out=tmp_path / which, progress=False,
+                            deployed=which) for which in ("actor", "target")}
+    assert evaluate(run_dir, seed=5, out=tmp_path / "default", progress=False)["deployed"] == \
+        "actor"  # what the run deployed (algo.deployed_policy's default)
+    for which, result in runs.items():
+        assert result["deployed"] == which
+        env = make_env_from_config(task, seed=5)
+        agent = TD3Agent(env.action_spec, ckpt["observation_dim"],
+                         AlgoConfig(**{**ckpt["algo"], "deployed_policy": which}))
+        agent.load_state_dict(ckpt["agent"])
+        (got,) = result["per_episode"]
+        _same_metrics(got, episode_metrics(run_episode(env, agent.deployed), task))
+    obs = make_env_from_config(task, seed=5).reset().select("observation")
+    acts = [agent.actor(obs.clone())["action"], agent.deployed(obs.clone())["action"]]
+    assert not torch.equal(*acts)  # the trained actor has moved away from its average
+    assert parse_cli([str(run_dir), "deployed=target"])["deployed"] == "target"
+    with pytest.raises(EvaluationError, match="deployed='best' must be actor or target"):
+        evaluate(run_dir, out=tmp_path / "bad", progress=False, deployed="best")
+
+
 def test_leg_evaluation_agrees_with_the_env(leg_checkpoint, tmp_path):
     result = evaluate(leg_checkpoint / "checkpoint.pt", episodes=1, seed=5, out=tmp_path,
                       progress=False, overrides={"target": [0.6]})
@@ -188,15 +212,15 @@ def test_a_scripted_run_or_another_version_says_what_it_is(tmp_path, capsys):
 
 def test_a_checkpoint_from_another_task_is_a_clear_error(pogo_run, leg_checkpoint, capsys):
     run_dir, _ = pogo_run
-    # The pogo's policy (4 observations) on a leg task (11).
-    with pytest.raises(EvaluationError, match=r"takes 6 observation values.*leg_jump.*gives 11"):
+    # The pogo's policy (4 observations) on a leg task (12, the apex included).
+    with pytest.raises(EvaluationError, match=r"takes 6 observation values.*leg_jump.*gives 12"):
         evaluate(run_dir, task="leg_jump", progress=False)
     # A task override that changes the observation: paper A's bare state S (6 values).
     assert main([str(leg_checkpoint), "task.leg.bare_state=true", "progress=false"]) == 2
     err = capsys.readouterr().err
-    assert "task.leg.bare_state=True" in err and "11" in err and "6" in err
-    # leg_distance sees a 2-value target: 12 observations for an 11-input policy.
-    with pytest.raises(EvaluationError, match="gives 12"):
+    assert "task.leg.bare_state=True" in err and "12" in err and "6" in err
+    # leg_distance sees a 2-value target: 13 observations for a 12-input policy.
+    with pytest.raises(EvaluationError, match="gives 13"):
         evaluate(leg_checkpoint, task="leg_distance", progress=False)
 
 

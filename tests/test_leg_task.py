@@ -12,13 +12,20 @@ from hydraulic_hop.tasks.decoder import QuinticActionDecoder
 from hydraulic_hop.tasks.rewards import LegJumpReward
 from hydraulic_hop.tasks.leg import hold_segment
 from hydraulic_hop.learn.rollouts import leg_episode_metrics
-from hydraulic_hop.learn.scripted import scripted_policy_for
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.learn.scripted import scripted_policy_for, scripted_task_config
 from hydraulic_hop.physics.trajectory import QuinticSegment, minimum_jerk_blend
 
 LEG_TASKS = ["leg_jump", "leg_distance", "leg_obstacles"]
 # Scripted jumps (measured, see the closing note of the leg issue): a high one and a far one.
 HIGH_JUMP = ScriptedJumpConfig(push_x=-0.2)
 FAR_JUMP = ScriptedJumpConfig(push_x=-0.4, push_time=0.3, landing_x=0.4)
+
+
+def scripted_env(task, seed=None, **overrides):
+    """``make_env`` at the scripted jumps' decision period (0.05 s), the task's time limit."""
+    cfg = scripted_task_config(load_task_config(task, overrides), ScriptedJumpConfig())
+    return make_env_from_config(cfg, seed=seed)
 
 
 def evaluate_segment(coeffs, s, duration):
@@ -38,6 +45,47 @@ def test_check_env_specs(task):
 def test_bare_state_is_papers_six_numbers():
     env = make_env("leg_jump", seed=0, leg={"bare_state": True})
     assert env.observation_spec["observation"].shape[-1] == 6
+
+
+@pytest.mark.parametrize("engine", ["dm", "batched"])
+def test_observed_apex_is_the_highest_foot_height_so_far(engine):
+    leg = {"observe_apex": True, "decision_period": 0.25, "max_decisions": 8}
+    env = make_env("leg_distance", seed=0, engine=engine, leg=leg)
+    plain = make_env("leg_distance", seed=0, engine=engine, leg={**leg, "observe_apex": False})
+    scale = env.task_config.leg.position_scale
+    td = env.reset()
+    heights = [td["foot_position"][..., 1].item()]
+    for action in ([-1.0, -1.0, 1.0, -1.0], [0.0, 1.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]):
+        td["action"] = torch.tensor(action).reshape(env.action_spec.shape)
+        td = step_mdp(env.step(td))
+        heights.append(td["foot_position"][..., 1].item())
+        obs = td["observation"].reshape(-1)
+        # one column more than without it: the apex, scaled like the other positions
+        assert obs.shape[-1] == plain.observation_spec["observation"].shape[-1] + 1
+        assert obs[-1].item() == pytest.approx(td["apex"].item() / scale, rel=1e-6)
+        # the apex is a running maximum: never below any height seen at a decision
+        assert td["apex"].item() >= max(heights) - 1e-6
+        if td["done"].item():
+            break
+    assert td["apex"].item() > heights[0] + 0.05  # the push left the ground
+
+
+@pytest.mark.parametrize("fall_penalty", [-5.0, 0.0])
+def test_a_fall_pays_the_fall_penalty_once_at_its_end(fall_penalty):
+    # [1, 1, -1, -1] throws the foot forward and up while the hip drops: leg_jump's fall trap
+    # (README, "Leg, TD3"), over in one decision.
+    env = make_env("leg_jump", seed=0, leg={"fall_penalty": fall_penalty})
+    leg = env.task_config.leg
+    td = env.reset()
+    td["action"] = torch.tensor([1.0, 1.0, -1.0, -1.0])
+    nxt = env.step(td)["next"]
+    assert bool(nxt["done"]) and nxt["hip_position"][1].item() < leg.fall_hip_height
+    assert not physics_of(env).landed
+    miss = abs(nxt["apex"].item() - env.task_config.target[0])
+    assert nxt["reward_goal"].item() == pytest.approx(leg.goal_weight * miss + fall_penalty,
+                                                      rel=1e-5)
+    # leg_jump's default prices the fall
+    assert load_task_config("leg_jump").leg.fall_penalty < 0
 
 
 def test_standing_still_holds_with_pressures_between_tank_and_supply():
@@ -78,7 +126,9 @@ def test_decoder_boundary_conditions_and_papers_blend():
 
 
 def test_tracked_reference_is_c2_continuous_across_decisions():
-    env = make_env("leg_jump", seed=1, target=[2.0])
+    # short decisions: random ones of the recipe's 0.25 s end the episode in one or two
+    env = make_env("leg_jump", seed=1, target=[2.0], leg={"decision_period": 0.05,
+                                                          "max_decisions": 40})
     physics = physics_of(env)
     td = env.reset()
     torch.manual_seed(0)
@@ -104,7 +154,7 @@ def test_tracked_reference_is_c2_continuous_across_decisions():
 
 
 def test_reward_terms_are_papers_and_sum_to_the_reward():
-    env = make_env("leg_distance", seed=0, target=[2.0, 3.0],
+    env = scripted_env("leg_distance", seed=0, target=[2.0, 3.0],
                    leg={"close_shaping": False, "goal_weight": 0.0})  # paper A as printed
     td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
     nxt, leg = td["next"], env.task_config.leg
@@ -124,7 +174,7 @@ def test_reward_terms_are_papers_and_sum_to_the_reward():
 @pytest.mark.parametrize("target,lands", [([0.85, 1.9], True), ([0.7, 1.5], False)])
 def test_goal_directed_reward_closes_the_shaping_and_pays_the_miss(target, lands):
     # The task's default reward, with paper A's reset on.
-    env = make_env("leg_distance", seed=0, target=target, leg={"overshoot_reset": True})
+    env = scripted_env("leg_distance", seed=0, target=target, leg={"overshoot_reset": True})
     leg = env.task_config.leg
     assert leg.close_shaping and leg.goal_weight < 0
     td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
@@ -178,7 +228,7 @@ def test_papers_printed_reward_prefers_the_overshoot_the_variant_the_landed_jump
 
 
 def test_feasibility_high_jump():
-    env = make_env("leg_jump", seed=0, target=[3.0])
+    env = scripted_env("leg_jump", seed=0, target=[3.0])
     td = env.rollout(40, scripted_policy_for(env, HIGH_JUMP))
     metrics = leg_episode_metrics(td, env.task_config)
     assert metrics["apex"] >= 0.8
@@ -186,14 +236,14 @@ def test_feasibility_high_jump():
 
 
 def test_feasibility_far_jump():
-    env = make_env("leg_distance", seed=0, target=[3.0, 5.0])
+    env = scripted_env("leg_distance", seed=0, target=[3.0, 5.0])
     td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
     metrics = leg_episode_metrics(td, env.task_config)
     assert metrics["apex"] >= 0.75 and metrics["landing_x"] >= 1.5
 
 
 def test_cylinders_stay_in_stroke_pressures_bounded_nothing_is_nan():
-    env = make_env("leg_distance", seed=0, target=[3.0, 5.0])
+    env = scripted_env("leg_distance", seed=0, target=[3.0, 5.0])
     physics = physics_of(env)
     hydraulics = env.task_config.leg.hydraulics
     lengths, pressures, clips = [], [], []
@@ -223,7 +273,7 @@ def test_cylinders_stay_in_stroke_pressures_bounded_nothing_is_nan():
 
 def test_overshoot_ends_the_episode():
     # Paper A's reset rule: a jump aimed far above a 0.3 m target ends once z > 0.35.
-    env = make_env("leg_jump", seed=0, target=[0.3], leg={"overshoot_reset": True})
+    env = scripted_env("leg_jump", seed=0, target=[0.3], leg={"overshoot_reset": True})
     td = env.rollout(40, scripted_policy_for(env, HIGH_JUMP))
     assert bool(td["next", "terminated"][-1])
     # Checked every substep: the episode ends at the crossing, not at the end of the decision.
@@ -232,7 +282,7 @@ def test_overshoot_ends_the_episode():
 
 
 def test_without_the_reset_the_jump_flies_on_to_its_landing():
-    env = make_env("leg_jump", seed=0, target=[0.3], leg={"overshoot_reset": False})
+    env = scripted_env("leg_jump", seed=0, target=[0.3], leg={"overshoot_reset": False})
     td = env.rollout(40, scripted_policy_for(env, HIGH_JUMP))
     nxt = td["next"]
     assert physics_of(env).landed and bool(nxt["terminated"][-1])
@@ -243,7 +293,7 @@ def test_without_the_reset_the_jump_flies_on_to_its_landing():
 
 
 def test_obstacle_collision_ends_the_episode():
-    env = make_env("leg_obstacles", seed=0, leg={"obstacles": [[0.25, 0.3, 0.1]],
+    env = scripted_env("leg_obstacles", seed=0, leg={"obstacles": [[0.25, 0.3, 0.1]],
                                                   "course_end": 1.0})
     td = env.rollout(40, scripted_policy_for(env, ScriptedJumpConfig(push_x=-0.4)))
     assert float(td["next", "collided"][-1]) == 1.0

@@ -377,12 +377,14 @@ def test_killed_process_keeps_flushed_scalars(tmp_path):
 
 def _leg_scripted_episode():
     """Paper A's scripted jump on leg_jump (target 0.7 m: a whole jump, landing included)."""
-    from hydraulic_hop import make_env
-    from hydraulic_hop.config import ScriptedJumpConfig
-    from hydraulic_hop.learn.scripted import scripted_policy_for
+    from hydraulic_hop.config import ScriptedJumpConfig, load_task_config
+    from hydraulic_hop.envs.make import make_env_from_config
+    from hydraulic_hop.learn.scripted import scripted_policy_for, scripted_task_config
 
-    env = make_env("leg_jump", seed=0, target=[0.7])
-    return env, scripted_policy_for(env, ScriptedJumpConfig())
+    jump = ScriptedJumpConfig()
+    task = scripted_task_config(load_task_config("leg_jump", {"target": [0.7]}), jump)
+    env = make_env_from_config(task, seed=0)
+    return env, scripted_policy_for(env, jump)
 
 
 @pytest.fixture(scope="module")

@@ -321,3 +321,17 @@ def test_real_sweeps_end_to_end(tmp_path, capsys):
     for name in ("learning_curves.png", "traces_pogo_single.png", "traces_pogo_stutter.png"):
         assert (tmp_path / name).is_file()
     assert "report.md" in capsys.readouterr().out
+
+
+def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
+    from hydraulic_hop.tools.leg_report import reward_label
+
+    goal = {"close_shaping": True, "goal_weight": -10.0, "overshoot_penalty": -2.0,
+            "overshoot_reset": False}
+    printed = {"close_shaping": False, "goal_weight": 0.0, "overshoot_penalty": 0.0,
+               "overshoot_reset": True}
+    for fall in (0.0, -5.0):  # leg_distance's and leg_jump's defaults: both goal-directed
+        assert reward_label({"task": {"leg": {**goal, "fall_penalty": fall}}}) == "goal-directed"
+    assert reward_label({"task": {"leg": printed}}) == "paper A as printed"
+    mixed = reward_label({"task": {"leg": {**printed, "fall_penalty": -5.0}}})
+    assert mixed != "paper A as printed" and "fall_penalty=-5.0" in mixed

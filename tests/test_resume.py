@@ -142,7 +142,8 @@ def test_a_write_cut_off_leaves_the_previous_text_and_resume_point(tmp_path, mon
 
 def test_a_killed_leg_run_resumes_exactly(tmp_path):
     """The leg's runtime state is larger (cylinders, pressures, spool states, episode counts)."""
-    leg = ("task=leg_jump", "algo=td3_leg", "algo.total_frames=60", "algo.init_random_frames=20",
+    leg = ("task=leg_jump", "algo=td3_leg", "env.num_envs=1", "algo.total_frames=60",
+           "algo.init_random_frames=20",
            "algo.eval_every_frames=20", "algo.frames_per_batch=10", "algo.updates_per_batch=5",
            "algo.hidden_sizes=[16,16]", "progress=false")
     whole = tmp_path / "whole"

@@ -3,19 +3,13 @@
 # each, the jobs in parallel on every core:
 #   python -m hydraulic_hop.train -m experiment=paper_a
 #   python -m hydraulic_hop.report outputs/multirun/<date>/<time>_<id>
-# Every cell runs the leg recipe measured so far (README, "Leg, TD3"): td3_leg, one quintic
-# segment per 0.25 s, at most 8 decisions. Any key still overrides, e.g. seed=0,1 or
+# Every cell runs its task's default, the leg recipe (README, "Leg, TD3"): algo td3_leg, one
+# quintic segment per 0.25 s, the apex observed. Any key still overrides, e.g. seed=0,1 or
 # paper_a_task=jump_h0.6,obstacles; hydra/launcher=slurm sends the sweep to a SLURM cluster.
 defaults:
   - _self_  # first: a cell's own keys win over the shared ones below
   - /paper_a_task: jump_h0.5
-  - override /algo: td3_leg
   - override /hydra/launcher: parallel  # conf/hydra/launcher/: joblib, one job per core
-
-task:
-  leg:
-    decision_period: 0.25
-    max_decisions: 8
 
 hydra:
   sweeper:

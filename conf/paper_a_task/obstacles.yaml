@@ -3,6 +3,3 @@
 # experiment=paper_a).
 defaults:
   - override /task: leg_obstacles
-task:
-  leg:
-    max_decisions: 24  # the course's 6 s at 0.25 s a decision

@@ -1,10 +1,18 @@
 # Paper A: jump to a target apex height h and landing distance d (m); R1 + R2 + R3.
 # Ends at landing, or when the foot passes x > d + 0.05 or z > h + 0.05.
+defaults:
+  - override /algo@_global_.algo: td3_leg  # the leg recipe; algo=... still wins
+  - _self_
 name: leg_distance
 system: leg
 target: [0.5, 1.0]
 presets: {h0.5_d1.0: [0.5, 1.0], h0.6_d1.2: [0.6, 1.2], h0.7_d1.4: [0.7, 1.4]}
 leg:
+  # the recipe (README, "Leg, TD3"): a jump in 3-4 quintic segments of 0.25 s, and the apex so
+  # far observed, since the goal term pays its miss
+  decision_period: 0.25
+  max_decisions: 8
+  observe_apex: true
   height_term: delta
   use_distance_term: true
   # Paper A's R1 (+ R2) as printed reward the overshoot reset over any landed jump; closed as
@@ -14,6 +22,6 @@ leg:
   goal_weight: -10.0
   overshoot_penalty: -2.0
   # Paper A's reset at z > h + 0.05 (x > d + 0.05) ends a jump in mid-air, where its miss is
-  # only a lower bound: TD3 learned 1 of 3 seeds with it, 3 of 3 without (README, "Leg, TD3").
+  # only a lower bound, and seeds settle on the wrong side of that cliff (README, "Leg rewards").
   # task.leg.overshoot_reset=true restores it (then overshoot_penalty applies).
   overshoot_reset: false

@@ -17,7 +17,8 @@ Transform stack for the leg tasks (DESIGN 3, 5), in order:
                            the tensordict;
                            "observation" = S = foot position, velocity, cylinder velocities [+
                            task context + reference position and velocity, unless
-                           task.leg.bare_state] / the configured position and velocity scales
+                           task.leg.bare_state] [+ the apex so far, with
+                           task.leg.observe_apex] / the configured position and velocity scales
   StepCounter, RewardSum
 Transform stack for the pogo tasks, in order:
   TaskSignals              dm_control's float64 signals -> float32; paper B's height or
@@ -72,12 +73,16 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
                            close_shaping=leg.close_shaping, goal_weight=leg.goal_weight,
                            overshoot_penalty=leg.overshoot_penalty,
                            overshoot_margin=leg.overshoot_margin,
-                           overshoot_reset=leg.overshoot_reset)
+                           overshoot_reset=leg.overshoot_reset,
+                           fall_penalty=leg.fall_penalty, fall_hip_height=leg.fall_hip_height)
     keys = LEG_STATE_KEYS + ([] if leg.bare_state else LEG_EXTRA_KEYS)
+    if leg.observe_apex and not leg.bare_state:
+        keys = keys + ["apex"]
     sizes = {k: env.observation_spec[k].shape[-1] for k in keys}
     unit = {"foot_position": leg.position_scale, "foot_velocity": leg.velocity_scale,
             "cylinder_velocity": leg.cylinder_velocity_scale, "context": leg.position_scale,
-            "reference_position": leg.position_scale, "reference_velocity": leg.velocity_scale}
+            "reference_position": leg.position_scale, "reference_velocity": leg.velocity_scale,
+            "apex": leg.position_scale}
     scale = torch.cat([torch.full((sizes[k],), unit[k]) for k in keys])
     env.append_transform(TaskSignals(reward, keys, scale, in_keys=float_keys + ["reward"]))
 

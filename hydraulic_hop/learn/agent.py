@@ -154,6 +154,12 @@ class TD3Agent:
                                              lr=cfg.critic_lr)
         self.losses = FusedTD3Update(self.loss, cfg.gamma)
         self._policy_params = TensorDict.from_module(self.actor)  # the CPU actor's own tensors
+        # What evaluation runs and a checkpoint deploys: the acting actor, or a CPU copy of the
+        # target actor (algo.deployed_policy)
+        self.deployed = self.actor
+        if cfg.deployed_policy == "target":
+            self.deployed = copy.deepcopy(self.actor)
+            self._deployed_params = TensorDict.from_module(self.deployed)
         low, high = action_spec.space.low, action_spec.space.high
         if cfg.exploration == "held":  # it also draws the warm-up's random actions
             self.exploration = HeldNoise(low, high, cfg.exploration_noise, cfg.noise_hold_max,
@@ -168,6 +174,18 @@ class TD3Agent:
                 sigma_end=cfg.exploration_noise, annealing_num_steps=1)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         self.updates = 0
+
+    def anneal_exploration(self, frames: int) -> None:
+        """Set the Gaussian noise's std for the next batch from the frames collected so far
+        (algo.exploration_noise_final), a function of frames only, so a resumed run goes on
+        with the same std."""
+        cfg = self.cfg
+        if cfg.exploration_noise_final is None:
+            return
+        learning = max(1, cfg.total_frames - cfg.init_random_frames)
+        s = min(max((frames - cfg.init_random_frames) / learning, 0.0), 1.0)
+        self.exploration.sigma.fill_(cfg.exploration_noise
+                                     + s * (cfg.exploration_noise_final - cfg.exploration_noise))
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step on ``batch`` (on ``device``); every ``policy_delay`` steps also an
@@ -201,9 +219,12 @@ class TD3Agent:
         return out
 
     def _sync_actor(self) -> None:
-        """Copy the trained actor's parameters into ``actor``, the CPU copy that acts."""
+        """Copy the trained actor's parameters into ``actor``, the CPU copy that acts (and the
+        target actor's into ``deployed`` when that is what is deployed)."""
         with torch.no_grad():
             self._policy_params.update_(self.loss.actor_network_params.data)
+            if self.deployed is not self.actor:
+                self._deployed_params.update_(self.loss.target_actor_network_params.data)
 
     def state_dict(self) -> dict:
         return {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),

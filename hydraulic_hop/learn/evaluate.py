@@ -27,6 +27,8 @@ Keys (Hydra-style ``key=value``; values are parsed as YAML, e.g. lists ``[0.6,1.
   progress=BOOL     show the progress bar (default true)
   record_every=N    leg: record the state every N physics substeps (default 2, i.e. 1 ms;
                     0: only at the decisions, every 50 ms); the pogo is recorded every step
+  deployed=WHICH    actor or target: run TD3's actor or its Polyak average, the target actor
+                    (default: what the run deployed, its algo.deployed_policy)
   task=NAME         evaluate on conf/task/NAME.yaml instead of the checkpoint's own task
   task.KEY=VALUE    override the task config, e.g. ``task.target=[0.6,1.2]``,
                     ``task.leg.servo.position_gain=40`` (setting ``task.target`` clears a preset)
@@ -42,6 +44,7 @@ import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
+import dataclasses
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -58,7 +61,7 @@ __all__ = ["EvaluationError", "evaluate", "load_policy", "main", "parse_cli"]
 EVAL_SEED_OFFSET = 10_000  # the same offset train.run_training gives its evaluation env
 RECORDING_NAME = "evaluation"
 _CHECKPOINT_KEYS = ("task", "algo", "observation_dim", "agent")
-_CLI_KEYS = ("episodes", "out", "seed", "progress", "task", "record_every")
+_CLI_KEYS = ("episodes", "out", "seed", "progress", "task", "record_every", "deployed")
 
 
 class EvaluationError(UserError):
@@ -118,10 +121,12 @@ def flatten_keys(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def load_policy(checkpoint: str | Path, *, task: str | None = None,
-                overrides: Mapping[str, Any] | None = None, seed: int | None = None):
+                overrides: Mapping[str, Any] | None = None, seed: int | None = None,
+                deployed: str | None = None):
     """``(task_config, env, actor, checkpoint_dict, checkpoint_path)`` for ``checkpoint`` (a run
     dir or a ``checkpoint.pt``), on the checkpoint's task or ``task`` with nested ``overrides``
-    of the task config (``{"target": [0.6, 1.2]}``). The env is seeded with ``seed``.
+    of the task config (``{"target": [0.6, 1.2]}``). The env is seeded with ``seed``. The actor
+    is the run's deployed policy, or ``deployed`` ("actor" or "target") of its checkpoint.
 
     Raises ``CheckpointError`` (missing, unreadable or incomplete checkpoint), ``ConfigError``
     (a bad override, naming it) or :class:`EvaluationError` (the task's observation or action
@@ -138,6 +143,10 @@ def load_policy(checkpoint: str | Path, *, task: str | None = None,
     overrides = dict(overrides or {})
     task_cfg = _task_config(ckpt, path, task, overrides)
     algo = _algo_config(ckpt, path)
+    if deployed is not None:
+        if deployed not in ("actor", "target"):
+            raise EvaluationError(f"deployed={deployed!r} must be actor or target")
+        algo = dataclasses.replace(algo, deployed_policy=deployed)
     trained_on = ckpt["task"].get("name", "?") if isinstance(ckpt["task"], Mapping) else "?"
     env = make_env_from_config(task_cfg, seed=seed)
     observation_dim = int(env.observation_spec["observation"].shape[-1])
@@ -157,7 +166,7 @@ def load_policy(checkpoint: str | Path, *, task: str | None = None,
             f"the agent state in {str(path)!r} (trained on {trained_on}) does not fit "
             f"{task_cfg.name} with {_describe(task, overrides)} (action size {action_dim}, "
             f"observation size {observation_dim}): {str(err).splitlines()[0]}") from err
-    return task_cfg, env, agent.actor, ckpt, path
+    return task_cfg, env, agent.deployed, ckpt, path
 
 
 def _run_seed(run_dir: Path) -> int | None:
@@ -237,14 +246,15 @@ def _plain(value: Any) -> Any:
 def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | None = None,
              seed: int | None = None, task: str | None = None,
              overrides: Mapping[str, Any] | None = None, progress: bool = True,
-             record_every: int = 2) -> dict[str, Any]:
+             record_every: int = 2, deployed: str | None = None) -> dict[str, Any]:
     """Run ``episodes`` deterministic episodes of the policy in ``checkpoint``; write
     ``<out>/evaluation.rrd`` and ``<out>/evaluation.json``; return what the JSON holds.
 
     ``overrides`` are nested task-config values; ``task`` picks another task config by name;
     ``seed=None`` takes the run's seed + 10000 (see the module docstring); ``record_every``:
     leg states are recorded every that many physics substeps (``recording.LegSubstepRecorder``,
-    which leaves the episode bit-identical), 0 for the decision rate only.
+    which leaves the episode bit-identical), 0 for the decision rate only; ``deployed``: see
+    :func:`load_policy`.
     """
     from tqdm.auto import tqdm
 
@@ -265,7 +275,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         raise EvaluationError(f"seed={seed!r} must be an integer in [0, 2**32)")
     overrides = dict(overrides or {})
     task_cfg, env, actor, ckpt, path = load_policy(checkpoint, task=task, overrides=overrides,
-                                                   seed=seed)
+                                                   seed=seed, deployed=deployed)
     out_dir = path.parent if out is None else Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     leg = task_cfg.system == "leg"
@@ -323,6 +333,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         "target": list(task_cfg.target),
         "task_override": task,
         "overrides": flatten_keys(overrides),
+        "deployed": deployed or _algo_config(ckpt, path).deployed_policy,
         "seed": seed,
         "record_every": record_every if leg else None,
         "trained_frames": _plain(ckpt.get("frames")),
@@ -357,7 +368,8 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
     args = list(argv)
     if not args or "=" in args[0] or args[0] in ("-h", "--help"):
         raise EvaluationError("usage: python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT "
-                              "[episodes=K] [out=DIR] [seed=S] [progress=BOOL] [task=NAME] "
+                              "[episodes=K] [out=DIR] [seed=S] [progress=BOOL] [deployed=actor|target] "
+                              "[task=NAME] "
                               "[task.KEY=VALUE ...]")
     kwargs: dict[str, Any] = {"checkpoint": args[0]}
     task_items: list[str] = []
@@ -377,7 +389,7 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
             raise EvaluationError(f"{key}={text!r} must be an integer")
         if key == "progress" and not isinstance(value, bool):
             raise EvaluationError(f"progress={text!r} must be true or false")
-        if key in ("out", "task"):
+        if key in ("out", "task", "deployed"):
             value = str(text)
         kwargs[key] = value
     try:

@@ -12,11 +12,13 @@ loop as for TD3 execute it: what it reaches, a learned policy can reach.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from hydraulic_hop.config import LegTaskConfig, ScriptedJumpConfig
+from hydraulic_hop.config import LegTaskConfig, ScriptedJumpConfig, TaskConfig
 from hydraulic_hop.physics.trajectory import minimum_jerk_blend, stance_reference, swing_reference
 
 
@@ -56,9 +58,23 @@ class ScriptedJumpPolicy:
                               .reshape(*tensordict.batch_size, 4))
 
 
+def scripted_task_config(task: TaskConfig, cfg: ScriptedJumpConfig) -> TaskConfig:
+    """``task`` at the scripted jump's decision period, with the same episode time limit."""
+    leg = task.leg
+    decisions = max(1, round(leg.max_decisions * leg.decision_period / cfg.decision_period))
+    return dataclasses.replace(task, leg=dataclasses.replace(
+        leg, decision_period=cfg.decision_period, max_decisions=decisions))
+
+
 def scripted_policy_for(env, cfg: ScriptedJumpConfig) -> ScriptedJumpPolicy:
-    """The scripted policy for a leg env, starting from that env's crouch."""
+    """The scripted policy for a leg env, starting from that env's crouch. The env must decide
+    at ``cfg.decision_period`` (``scripted_task_config``)."""
     leg = env.task_config.leg
+    if abs(leg.decision_period - cfg.decision_period) > 1e-12:
+        raise ValueError(f"the scripted jump samples its formulas every algo.scripted."
+                         f"decision_period={cfg.decision_period} s, but this env decides every "
+                         f"task.leg.decision_period={leg.decision_period} s (build it from "
+                         "scripted_task_config)")
     td = env.reset()
     start = tuple(float(v) for v in td["reference_position"].reshape(-1, 2)[0])
     return ScriptedJumpPolicy(cfg, leg, start)

@@ -133,17 +133,19 @@ def _record_episode(logger: RerunLogger, episode, task_cfg) -> None:
 
 def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     """``algo=scripted``: evaluate paper A's scripted jump on a leg task, no learning."""
-    from hydraulic_hop.learn.scripted import scripted_policy_for
+    from hydraulic_hop.learn.scripted import scripted_policy_for, scripted_task_config
 
     if cfg.task.system != "leg":
         raise ConfigError(f"algo=scripted needs a leg task, not task={cfg.task.name!r}")
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    env = make_env_from_config(cfg.task, seed=cfg.seed)
+    task = scripted_task_config(cfg.task, cfg.algo.scripted)
+    env = make_env_from_config(task, seed=cfg.seed)
     policy = scripted_policy_for(env, cfg.algo.scripted)
     start = time.perf_counter()
     result, episode = _evaluate(env, policy, cfg.algo.eval_episodes)
     summary = {"task": cfg.task.name, "algo": "scripted", "target": list(cfg.task.target),
+               "decision_period": task.leg.decision_period,  # the jump's, not the task's
                **{f"eval_{k}": v for k, v in result.items()},
                "last_eval_return": result["return"], "first_eval_return": result["return"],
                "last_eval_apex": result["apex"], "wall_time_s": time.perf_counter() - start}
@@ -153,7 +155,7 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
         training.log_hparams(asdict(cfg))
         for key, value in result.items():
             training.log_scalar(f"eval_{key}", value, step=0)
-        _record_episode(logger, episode, cfg.task)
+        _record_episode(logger, episode, task)
         metrics = MetricsWriter(run_dir)
         metrics.add({"frames": 0, **summary}, summary)
         metrics.close()
@@ -313,6 +315,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
         bar.evaluated(saved["rows"][-1])
         start -= saved["rows"][-1]["wall_time_s"]  # wall time goes on from the killed run's
         _restore(saved, agent, env, eval_env, collector)
+        agent.anneal_exploration(frames)
         batches = iter(collector)
     try:
         for data in batches:
@@ -325,6 +328,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 data = data.reshape(-1)
                 buffer.extend(data.select(*replay_keys).to(agent.device))
                 frames += data.numel()
+                agent.anneal_exploration(frames)
                 if frames >= algo.init_random_frames:
                     for _ in range(algo.updates_per_batch):
                         for key, value in agent.update(buffer.sample()).items():
@@ -335,7 +339,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 continue
             next_eval += algo.eval_every_frames
 
-            result, episode = _evaluate(eval_env, agent.actor, algo.eval_episodes)
+            result, episode = _evaluate(eval_env, agent.deployed, algo.eval_episodes)
             row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
                    "wall_time_s": time.perf_counter() - start,
                    **{f"eval_{k}": float(v) for k, v in result.items()},

@@ -19,7 +19,8 @@ final foot path, read from its episode recording, against the target and the obs
 The reward column says which reward trained the cell: ``goal-directed`` (the tasks' defaults:
 closed shaping, the goal term, no overshoot reset), ``paper A as printed``
 (``task.leg.close_shaping=false task.leg.goal_weight=0 task.leg.overshoot_penalty=0
-task.leg.overshoot_reset=true``), or the switches' values where they are neither.
+task.leg.fall_penalty=0 task.leg.overshoot_reset=true``), or the switches' values where they
+are neither.
 """
 
 from __future__ import annotations
@@ -33,9 +34,11 @@ import numpy as np
 
 # Paper A: "the reward converges after about 250 episodes" (of 400).
 PAPER_A_EPISODES = 250
-# The reward switches of task.leg: (name, goal-directed value, paper A's value as printed).
+# The reward switches of task.leg: (name, goal-directed value, paper A's value as printed);
+# None: any value (the fall penalty is leg_jump's alone).
 REWARD_SWITCHES = (("close_shaping", True, False), ("goal_weight", -10.0, 0.0),
-                   ("overshoot_penalty", -2.0, 0.0), ("overshoot_reset", False, True))
+                   ("overshoot_penalty", -2.0, 0.0), ("overshoot_reset", False, True),
+                   ("fall_penalty", None, 0.0))
 # Final-evaluation columns averaged per cell: (metrics.csv column, key in the row).
 PER_JUMP = (("eval_supply_volume_l", "oil_l"), ("eval_hydraulic_energy_j", "energy_j"),
             ("eval_peak_pressure_mpa", "peak_pressure_mpa"))
@@ -45,8 +48,9 @@ Cell = tuple  # (task, target, reward label): the seeds of one row
 def reward_label(config: Mapping[str, Any]) -> str:
     """Which reward a leg run trained on, from its ``task.leg`` switches."""
     leg = (config.get("task") or {}).get("leg") or {}
-    values = [(name, leg.get(name, ours)) for name, ours, _ in REWARD_SWITCHES]
-    if all(v == ours for (_, v), (_, ours, _) in zip(values, REWARD_SWITCHES)):
+    values = [(name, leg.get(name, paper if ours is None else ours))
+              for name, ours, paper in REWARD_SWITCHES]
+    if all(ours is None or v == ours for (_, v), (_, ours, _) in zip(values, REWARD_SWITCHES)):
         return "goal-directed"
     if all(v == paper for (_, v), (_, _, paper) in zip(values, REWARD_SWITCHES)):
         return "paper A as printed"
