@@ -335,3 +335,12 @@ def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
     assert reward_label({"task": {"leg": printed}}) == "paper A as printed"
     mixed = reward_label({"task": {"leg": {**printed, "fall_penalty": -5.0}}})
     assert mixed != "paper A as printed" and "fall_penalty=-5.0" in mixed
+
+
+def test_leg_panel_titles_name_the_target_and_leave_the_course_bare():
+    from hydraulic_hop.tools.leg_report import _cell_title
+
+    assert _cell_title(("leg_distance", (0.5, 1.0), "goal-directed")) == \
+        "leg_distance 0.5, 1 m (goal-directed)"
+    assert _cell_title(("leg_obstacles", (), "paper A as printed")) == \
+        "leg_obstacles (paper A as printed)"

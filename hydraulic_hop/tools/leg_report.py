@@ -85,8 +85,10 @@ def _cells(runs: Sequence[Any]) -> dict[Cell, list[Any]]:
 
 
 def _cell_title(cell: Cell) -> str:
+    """"leg_distance 0.5, 1 m (goal-directed)"; the course has no target to name."""
     task, target, reward = cell
-    return f"{task} {', '.join(f'{t:g}' for t in target)} m ({reward})"
+    where = f" {', '.join(f'{t:g}' for t in target)} m" if target else ""
+    return f"{task}{where} ({reward})"
 
 
 def _panels(plt, count: int, height: float):
