@@ -80,6 +80,7 @@ def test_a_fall_pays_the_fall_penalty_once_at_its_end(fall_penalty):
     td["action"] = torch.tensor([1.0, 1.0, -1.0, -1.0])
     nxt = env.step(td)["next"]
     assert bool(nxt["done"]) and nxt["hip_position"][1].item() < leg.fall_hip_height
+    assert nxt["fell"].item() == 1.0  # the kernel's fall rule, which the reward reads
     assert not physics_of(env).landed
     miss = abs(nxt["apex"].item() - env.task_config.target[0])
     assert nxt["reward_goal"].item() == pytest.approx(leg.goal_weight * miss + fall_penalty,

@@ -74,7 +74,7 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
                            overshoot_penalty=leg.overshoot_penalty,
                            overshoot_margin=leg.overshoot_margin,
                            overshoot_reset=leg.overshoot_reset,
-                           fall_penalty=leg.fall_penalty, fall_hip_height=leg.fall_hip_height)
+                           fall_penalty=leg.fall_penalty)
     keys = LEG_STATE_KEYS + ([] if leg.bare_state else LEG_EXTRA_KEYS)
     if leg.observe_apex and not leg.bare_state:
         keys = keys + ["apex"]

@@ -195,12 +195,17 @@ def track_flight(s, row, ids, obstacle_geoms, p, stride):
 
 
 @numba.njit(cache=True)
+def fell(site, ids, p):
+    """The fall rule: the hip below fall_hip_height (``site``: the sites' world positions)."""
+    return site[3 * ids[I_HIP_SITE] + 2] < p[P_FALL]
+
+
+@numba.njit(cache=True)
 def episode_over(s, row, ids, p):
     """DESIGN 2's end rules: landing (past the course's end on leg_obstacles), collision, fall,
     or, with paper A's reset, the foot passing h + margin (or d + margin)."""
     site = view(row[_SITE_XPOS], 3 * ids[I_NSITE])
-    hip_z = site[3 * ids[I_HIP_SITE] + 2]
-    if s[COLLIDED] != 0.0 or hip_z < p[P_FALL]:
+    if s[COLLIDED] != 0.0 or fell(site, ids, p):
         return True
     x = site[3 * ids[I_FOOT_SITE]] - s[START_X]
     landed = s[LANDED] != 0.0
@@ -347,7 +352,7 @@ OBSERVATION = (("foot_position", 2), ("foot_velocity", 2), ("cylinder_velocity",
                ("pressure_b", 2), ("valve_command", 2), ("supply_flow", 2),
                ("hydraulic_power", 1), ("joint_angles", 2), ("hip_position", 2),
                ("supply_volume", 2), ("hydraulic_energy", 1), ("peak_pressure", 1), ("apex", 1),
-               ("landing_x", 1), ("collided", 1))  # context: 1 (leg_jump) or 2 values
+               ("landing_x", 1), ("collided", 1), ("fell", 1))  # context: 1 (leg_jump) or 2
 
 
 def observation_sizes(kind: int) -> list[tuple[str, int]]:
@@ -407,7 +412,8 @@ def observe(model, table, state, cyl_state, p, ids, obstacles, out):
                    qpos[ids[I_Q_HIP]], qpos[ids[I_Q_KNEE]], site[hs], site[hs + 2],
                    s[SUPPLY_VOLUME] * M3S_TO_LPS, s[SUPPLY_VOLUME + 1] * M3S_TO_LPS,
                    s[HYDRAULIC_ENERGY], s[PEAK_PRESSURE], s[APEX],
-                   s[LANDING_X] if s[LANDED] != 0.0 else 0.0, s[COLLIDED]]
+                   s[LANDING_X] if s[LANDED] != 0.0 else 0.0, s[COLLIDED],
+                   1.0 if fell(site, ids, p) else 0.0]
         for j in range(len(values)):
             v = values[j]
             out[i, j] = v if math.isfinite(v) else 0.0

@@ -97,20 +97,20 @@ class LegJumpReward(Transform):
                          ended (apex > h + margin or x_end > d + margin) also pays
                          ``overshoot_penalty``: its miss is only a lower bound of the jump's,
                          which had not landed yet;
-      ``fall_penalty``   an episode that ended in a fall (the hip below ``fall_hip_height``)
-                         also pays this: on leg_jump, whose goal term is the apex miss alone,
-                         a throw that flings the foot up as the leg falls is otherwise a cheap
-                         way to end an episode near the target (README, "Leg, TD3").
+      ``fall_penalty``   an episode that ended in a fall (the kernel's ``fell`` signal, its
+                         end rule: the hip below task.leg.fall_hip_height) also pays this. On
+                         leg_jump, whose goal term is the apex miss alone, a throw that flings
+                         the foot up as the leg falls is otherwise a cheap way to end an
+                         episode near the target (README, "Leg rewards").
     """
 
     def __init__(self, k1: float, k2: float, k3: float, k1_star: float, height_term: str,
                  use_distance: bool, target: list[float] | tuple[float, ...] = (),
                  close_shaping: bool = False, goal_weight: float = 0.0,
                  overshoot_penalty: float = 0.0, overshoot_margin: float = 0.05,
-                 overshoot_reset: bool = True, fall_penalty: float = 0.0,
-                 fall_hip_height: float = 0.2):
+                 overshoot_reset: bool = True, fall_penalty: float = 0.0):
         super().__init__(in_keys=["foot_position", "supply_flow"], out_keys=["reward"])
-        self.fall_penalty, self.fall_hip_height = fall_penalty, fall_hip_height
+        self.fall_penalty = fall_penalty
         self.k1, self.k2, self.k3, self.k1_star = k1, k2, k3, k1_star
         self.height_term, self.use_distance = height_term, use_distance
         self.close_shaping, self.goal_weight = close_shaping, goal_weight
@@ -155,8 +155,8 @@ class LegJumpReward(Transform):
                     over = over | (after[..., :1] > self.target[1] + self.overshoot_margin)
                 r_goal = r_goal + ended * over.to(r_goal.dtype) * self.overshoot_penalty
             if self.fall_penalty:
-                fell = next_tensordict["hip_position"][..., 1:] < self.fall_hip_height
-                r_goal = r_goal + ended * fell.to(r_goal.dtype) * self.fall_penalty
+                fell = next_tensordict["fell"].to(r_goal.dtype)
+                r_goal = r_goal + ended * fell * self.fall_penalty
         reward = next_tensordict["reward"]
         for key, term in zip(LEG_REWARD_TERMS, (r_height, r_distance, r_flow, r_goal)):
             next_tensordict.set(key, term.to(reward.dtype))
