@@ -574,6 +574,9 @@ class ScriptedJumpConfig:
             check_range(f"algo.scripted.{name}", getattr(self, name), -0.7, -0.3)
 
 
+DEPLOYED_POLICIES = ("actor", "target")  # algo.deployed_policy; evaluate's deployed=
+
+
 @dataclass
 class AlgoConfig:
     name: str = "td3"  # "td3", or "scripted": run the scripted jump, no learning
@@ -632,7 +635,7 @@ class AlgoConfig:
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))
         check_choice("algo.exploration", self.exploration, ("gaussian", "held", "ez_greedy"))
-        check_choice("algo.deployed_policy", self.deployed_policy, ("actor", "target"))
+        check_choice("algo.deployed_policy", self.deployed_policy, DEPLOYED_POLICIES)
         if self.exploration_noise_final is not None:
             check_range("algo.exploration_noise_final", self.exploration_noise_final, 0.0,
                         self.exploration_noise)

@@ -40,11 +40,11 @@ a message naming the path or the value and exit status 2.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
-import dataclasses
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -52,7 +52,8 @@ from typing import Any
 import numpy as np
 
 from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint
-from hydraulic_hop.config import AlgoConfig, ConfigError, TaskConfig, load_task_config, to_task_config
+from hydraulic_hop.config import (DEPLOYED_POLICIES, AlgoConfig, ConfigError, TaskConfig,
+                                  load_task_config, to_task_config)
 from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.validation import UserError
 
@@ -144,8 +145,9 @@ def load_policy(checkpoint: str | Path, *, task: str | None = None,
     task_cfg = _task_config(ckpt, path, task, overrides)
     algo = _algo_config(ckpt, path)
     if deployed is not None:
-        if deployed not in ("actor", "target"):
-            raise EvaluationError(f"deployed={deployed!r} must be actor or target")
+        if deployed not in DEPLOYED_POLICIES:
+            raise EvaluationError(f"deployed={deployed!r} must be "
+                                  f"{' or '.join(DEPLOYED_POLICIES)}")
         algo = dataclasses.replace(algo, deployed_policy=deployed)
     trained_on = ckpt["task"].get("name", "?") if isinstance(ckpt["task"], Mapping) else "?"
     env = make_env_from_config(task_cfg, seed=seed)
@@ -368,9 +370,8 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
     args = list(argv)
     if not args or "=" in args[0] or args[0] in ("-h", "--help"):
         raise EvaluationError("usage: python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT "
-                              "[episodes=K] [out=DIR] [seed=S] [progress=BOOL] [deployed=actor|target] "
-                              "[task=NAME] "
-                              "[task.KEY=VALUE ...]")
+                              "[episodes=K] [out=DIR] [seed=S] [progress=BOOL] "
+                              "[deployed=actor|target] [task=NAME] [task.KEY=VALUE ...]")
     kwargs: dict[str, Any] = {"checkpoint": args[0]}
     task_items: list[str] = []
     for item in args[1:]:
