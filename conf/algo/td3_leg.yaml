@@ -28,4 +28,4 @@ algo:
   eval_episodes: 1
 
 env:
-  num_envs: 8  # the 80 frames of a batch collected 8 simulations at a time: same data, faster
+  num_envs: 8  # each batch's 80 frames come from 8 simulations stepped together

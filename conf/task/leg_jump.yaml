@@ -22,9 +22,10 @@ leg:
   close_shaping: true
   goal_weight: -10.0
   overshoot_penalty: -2.0
-  # A fall ends the episode; without a price, 3 of 5 seeds learned to throw the foot to 0.31 m
-  # as the leg falls in one decision (a 1.9 miss, cheaper than learning to jump; README, "Leg,
-  # TD3"). -5 is a 0.5 m miss. leg_distance needs none: a fall's distance miss costs ~10.
+  # A fall ends the episode; without a price, 2 of 4 finished seeds (and a fifth, stopped early)
+  # learned to throw the foot to 0.31 m as the leg falls in one decision (a 1.9 miss, cheaper
+  # than learning to jump; README, "Leg rewards"). -5 is a 0.5 m miss. leg_distance needs none:
+  # a fall's distance miss costs ~10.
   fall_penalty: -5.0
   # Paper A's reset at z > h + 0.05 (x > d + 0.05) ends a jump in mid-air, where its miss is
   # only a lower bound, and seeds settle on the wrong side of that cliff (README, "Leg rewards").
