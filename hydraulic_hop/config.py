@@ -447,6 +447,7 @@ class LegTaskConfig:
     goal_weight: float = 0.0  # <= 0, per m of |apex - h| (+ |x_end - d|), paid at the end
     overshoot_penalty: float = 0.0  # <= 0, paid when the overshoot reset ends the episode
     fall_penalty: float = 0.0  # <= 0, paid when a fall (fall_hip_height) ends the episode
+    collision_penalty: float = 0.0  # <= 0, paid when hitting an obstacle ends the episode
     overshoot_margin: float = 0.05  # m, paper A's reset rule z > h + 0.05 (x > d + 0.05)
     overshoot_reset: bool = True  # False: no reset, a jump flies on to its landing
     success_tolerance: float = 0.05  # m, apex and landing within this of the target
@@ -482,6 +483,7 @@ class LegTaskConfig:
         check_range("task.leg.goal_weight", self.goal_weight, -1e3, 0.0)
         check_range("task.leg.overshoot_penalty", self.overshoot_penalty, -1e3, 0.0)
         check_range("task.leg.fall_penalty", self.fall_penalty, -1e3, 0.0)
+        check_range("task.leg.collision_penalty", self.collision_penalty, -1e3, 0.0)
         if ((self.close_shaping or self.goal_weight or self.overshoot_penalty)
                 and self.height_term != "delta"):
             raise ConfigError("task.leg.close_shaping, goal_weight and overshoot_penalty need "
@@ -493,6 +495,10 @@ class LegTaskConfig:
                 raise ConfigError(f"task.leg.obstacles[{i}]={box} must be [x, height, width] "
                                   "with positive height and width")
 
+
+# Values in a leg task's target: h (leg_jump); h and d (leg_distance and leg_goal, the
+# goal-conditioned leg_distance); none on the obstacle course.
+LEG_TARGET_SIZES = {"leg_jump": 1, "leg_distance": 2, "leg_goal": 2}
 
 PAPER_B_OBSERVATION = ("height", "height_velocity", "actuator_position", "actuator_velocity")
 POGO_OBSERVABLE = PAPER_B_OBSERVATION + ("elapsed_time", "landings")
@@ -511,10 +517,16 @@ class TaskConfig:
     observation: list[str] = field(default_factory=lambda: list(PAPER_B_OBSERVATION))
     observation_scale: list[float] = field(default_factory=lambda: [0.01, 0.5, 0.0125, 0.5])
     leg: Optional[LegTaskConfig] = None
-    # Leg targets: [h] (leg_jump) or [h, d] (leg_distance), m; or a preset name from ``presets``.
+    # Leg targets: [h] (leg_jump) or [h, d] (leg_distance, leg_goal), m; or a preset name from
+    # ``presets``. leg_goal: a target given here is every episode's (evaluating the one policy
+    # at one target); with none, each episode draws its own from ``target_range``.
     target: list[float] = field(default_factory=list)
     preset: Optional[str] = None
     presets: dict[str, list[float]] = field(default_factory=dict)
+    # leg_goal: [[h_low, h_high], [d_low, d_high]] (m), each episode's target drawn uniformly
+    # from it; evaluations run the target_grid x target_grid grid over it (endpoints included).
+    target_range: list[list[float]] = field(default_factory=list)
+    target_grid: int = 5
 
     def __post_init__(self) -> None:
         check_choice("task.system", self.system, ("pogo", "leg"))
@@ -538,11 +550,34 @@ class TaskConfig:
                 raise ConfigError(f"task.preset={self.preset!r} is not one of "
                                   f"{sorted(self.presets)}")
             self.target = list(self.presets[self.preset])
-        needed = {"leg_jump": 1, "leg_distance": 2}.get(self.name, 0)
-        if len(self.target) < needed:
+        needed = LEG_TARGET_SIZES.get(self.name, 0)
+        if self.name == "leg_goal":
+            if (len(self.target_range) != needed
+                    or any(len(r) != 2 or not 0.0 < r[0] < r[1] <= 5.0
+                           for r in self.target_range)):
+                raise ConfigError(f"task.target_range={self.target_range} must be [[h_low, "
+                                  "h_high], [d_low, d_high]] with 0 < low < high <= 5 m")
+            check_range("task.target_grid", self.target_grid, 2, 20)
+            if self.target and len(self.target) != needed:
+                raise ConfigError(f"task.target={self.target} needs {needed} values (or none: "
+                                  f"targets drawn from task.target_range) for {self.name}")
+        elif self.target_range:
+            raise ConfigError(f"task.target_range={self.target_range} applies to leg_goal, not "
+                              f"to {self.name}")
+        elif len(self.target) < needed:
             raise ConfigError(f"task.target={self.target} needs {needed} value(s) for {self.name}")
         for i, value in enumerate(self.target):
             check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
+
+    @property
+    def samples_targets(self) -> bool:
+        """Each episode draws its target from ``target_range`` (leg_goal without a target)."""
+        return bool(self.target_range) and not self.target
+
+    def target_grid_points(self) -> list[list[float]]:
+        """The evaluation grid over ``target_range``: every (h, d), h major."""
+        axes = [np.linspace(lo, hi, self.target_grid) for lo, hi in self.target_range]
+        return [[float(h), float(d)] for h in axes[0] for d in axes[1]]
 
 
 # --------------------------------------------------------------------------------------------

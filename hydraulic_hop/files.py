@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+GOAL_GRID_FILE = "goal_grid.json"  # leg_goal runs: the latest evaluation at every grid target
+
 
 def atomic_write_text(path: Path, text: str) -> None:
     """``path`` holds either its old content or ``text``, never a part of it: the text goes to a

@@ -87,6 +87,15 @@ def test_leg_distance_equals_single_envs():
                                  min_ends=6)
 
 
+@pytest.mark.parametrize("n", [1, 3])
+def test_leg_goal_equals_single_envs_target_draws_included(n):
+    # each env draws its episodes' targets with its own seed, as env k of seed + k does
+    singles = _assert_equal_to_single_envs("leg_goal", steps=14, seed=3, overrides=LEG_SHORT,
+                                           min_ends=2 if n == 1 else 6, n=n)
+    targets = torch.cat([td["next", "context"] for td in singles])
+    assert len(torch.unique(targets[:, 0])) > n  # new targets after the resets
+
+
 def test_leg_distance_without_the_overshoot_reset_equals_single_envs():
     overrides = {"leg": {"max_decisions": 4, "overshoot_reset": False}}
     _assert_equal_to_single_envs("leg_distance", steps=10, seed=3, overrides=overrides,

@@ -45,8 +45,8 @@ def _compose(*overrides):
         return compose(config_name="config", overrides=list(overrides), return_hydra_config=True)
 
 
-PAPER_A_CELLS = {"jump_h0.5": ("leg_jump", [0.5]), "jump_h0.6": ("leg_jump", [0.6]),
-                 "jump_h0.7": ("leg_jump", [0.7]),
+PAPER_A_CELLS = {"goal": ("leg_goal", []), "jump_h0.5": ("leg_jump", [0.5]),
+                 "jump_h0.6": ("leg_jump", [0.6]), "jump_h0.7": ("leg_jump", [0.7]),
                  "distance_h0.5_d1.0": ("leg_distance", [0.5, 1.0]),
                  "distance_h0.6_d1.2": ("leg_distance", [0.6, 1.2]),
                  "distance_h0.7_d1.4": ("leg_distance", [0.7, 1.4]),
@@ -72,6 +72,9 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         assert typed.task.leg.decision_period == 0.25 and typed.algo.updates_per_batch == 100
         # the course needs its 6 s; a single jump is over in 3-4 decisions of 8
         assert typed.task.leg.max_decisions == (24 if task == "leg_obstacles" else 8)
+        # the one policy for every target trains 5x longer than a per-target one
+        assert typed.algo.total_frames == (40000 if task == "leg_goal" else 8000)
+        assert typed.task.samples_targets == (task == "leg_goal")
     # a key given on the command line still wins over the cell's
     typed = _typed("experiment=paper_a", "paper_a_task=obstacles", "task.leg.max_decisions=30")
     assert typed.task.leg.max_decisions == 30

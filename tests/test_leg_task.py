@@ -199,14 +199,16 @@ def test_goal_directed_reward_closes_the_shaping_and_pays_the_miss(target, lands
                                                           rel=1e-4)
 
 
-def _episode_return(reward: LegJumpReward, heights, distances) -> float:
-    """Return of a foot path (no flow) under ``reward``; the last point ends the episode."""
+def _episode_return(reward: LegJumpReward, heights, distances, target=(0.0, 0.0)) -> float:
+    """Return of a foot path (no flow) under ``reward``; the last point ends the episode;
+    ``target`` is the observed context the goal terms read."""
     total = 0.0
     for i in range(1, len(heights)):
         before = TensorDict({"foot_position": torch.tensor([distances[i - 1], heights[i - 1]])})
         after = TensorDict({"foot_position": torch.tensor([distances[i], heights[i]]),
                             "supply_flow": torch.zeros(2), "reward": torch.zeros(1),
                             "apex": torch.tensor([max(heights[: i + 1])]),
+                            "context": torch.tensor(target, dtype=torch.float32),
                             "done": torch.tensor([i == len(heights) - 1])})
         total += reward._step(before, after)["reward"].item()
     return total
@@ -221,11 +223,11 @@ def test_papers_printed_reward_prefers_the_overshoot_the_variant_the_landed_jump
     overshoot = (4 * 0.9 * rising * (1 - rising), 0.5 * rising / rising[-1])
     assert overshoot[0][-1] > h + 0.05 and overshoot[1][-1] < d
     printed = LegJumpReward(10.0, 10.0, -0.5, -2.0, "delta", True)
-    variant = LegJumpReward(10.0, 10.0, -0.5, -2.0, "delta", True, target=[h, d],
+    variant = LegJumpReward(10.0, 10.0, -0.5, -2.0, "delta", True, target_size=2,
                             close_shaping=True, goal_weight=-10.0, overshoot_penalty=-2.0)
     assert _episode_return(printed, *overshoot) > _episode_return(printed, *landed) + 1.0
-    assert _episode_return(variant, *landed) == pytest.approx(0.0, abs=1e-6)
-    assert _episode_return(variant, *overshoot) < -5.0 - 2.0
+    assert _episode_return(variant, *landed, (h, d)) == pytest.approx(0.0, abs=1e-6)
+    assert _episode_return(variant, *overshoot, (h, d)) < -5.0 - 2.0
 
 
 def test_feasibility_high_jump():
@@ -325,3 +327,40 @@ def test_bad_leg_config_values_name_themselves(task, overrides, name):
 
 def test_presets_select_papers_targets():
     assert load_task_config("leg_distance", {"preset": "h0.6_d1.2"}).target == [0.6, 1.2]
+
+
+@pytest.mark.parametrize("collision_penalty", [-10.0, 0.0])
+def test_a_collision_pays_the_collision_penalty_once_at_its_end(collision_penalty):
+    # A box 5 cm ahead of the foot and as tall as the hip: a forward push runs into it.
+    leg = {"obstacles": [[0.1, 0.9, 0.1]], "course_end": 0.5, "max_decisions": 4,
+           "collision_penalty": collision_penalty}
+    env = make_env("leg_obstacles", seed=0, leg=leg)
+    td = env.reset()
+    for _ in range(4):
+        td["action"] = torch.tensor([1.0, -0.5, 1.0, 0.0])
+        td = env.step(td)
+        if td["next", "done"].item():
+            break
+        assert td["next", "reward_goal"].item() == 0.0
+        td = td["next"]
+    nxt = td["next"]
+    assert bool(nxt["done"]) and nxt["collided"].item() == 1.0
+    assert nxt["reward_goal"].item() == pytest.approx(collision_penalty)
+    assert nxt["reward"].item() == pytest.approx(
+        (nxt["reward_height"] + nxt["reward_distance"] + nxt["reward_flow"]).item()
+        + collision_penalty, abs=1e-5)
+
+
+def test_course_success_is_a_landing_past_its_end_without_a_collision():
+    # a one-box course that the scripted far jump (landing 1.93 m ahead) clears: its end at 1.5 m
+    course = {"obstacles": [[0.9, 0.3, 0.1]], "course_end": 1.5}
+    env = scripted_env("leg_obstacles", seed=0, leg=course)
+    td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
+    metrics = leg_episode_metrics(td, env.task_config)
+    assert bool(td["next", "terminated"][-1]) and metrics["collided"] == 0.0
+    assert metrics["success"] == 1.0
+    # the same jump with the box nearer, where the rising shank hits it: no success
+    env = scripted_env("leg_obstacles", seed=0, leg={**course, "obstacles": [[0.6, 0.3, 0.1]]})
+    td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
+    metrics = leg_episode_metrics(td, env.task_config)
+    assert metrics["collided"] == 1.0 and metrics["success"] == 0.0

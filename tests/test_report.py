@@ -212,6 +212,61 @@ def test_paper_a_table_by_hand(tmp_path):
     assert "leg_curves.png" in report["figures"]
 
 
+def _goal_run(path: Path, seed: int, grid: list[tuple]) -> None:
+    """A leg_goal run over h 0.5-0.6 m, d 1.0-1.2 m (a 2 x 2 grid): its final goal_grid.json
+    holds ``grid``'s (h, d, apex, landing) episodes; success within 5 cm of both."""
+    (path / ".hydra").mkdir(parents=True)
+    (path / ".hydra" / "config.yaml").write_text(
+        "task:\n  name: leg_goal\n  system: leg\n  target_range: [[0.5, 0.6], [1.0, 1.2]]\n"
+        "  target_grid: 2\n  leg:\n    close_shaping: true\n    goal_weight: -10.0\n"
+        "    overshoot_penalty: -2.0\n    overshoot_reset: false\n"
+        f"algo:\n  name: td3\n  total_frames: {TOTAL}\nseed: {seed}\n")
+    episodes = [{"target": [h, d], "apex": apex, "landing_x": landing,
+                 "success": float(abs(apex - h) <= 0.05 and abs(landing - d) <= 0.05)}
+                for h, d, apex, landing in grid]
+    row = {"frames": TOTAL, "episodes": 500, "eval_return": -1.0,
+           "eval_apex": np.mean([e["apex"] for e in episodes]),
+           "eval_landing_x": np.mean([e["landing_x"] for e in episodes]),
+           "eval_success": np.mean([e["success"] for e in episodes]),
+           "eval_supply_volume_l": 0.05, "eval_hydraulic_energy_j": 800,
+           "eval_peak_pressure_mpa": 20.0}
+    (path / "metrics.csv").write_text(",".join(LEG_COLUMNS) + "\n"
+                                      + ",".join(str(row[c]) for c in LEG_COLUMNS) + "\n")
+    (path / "goal_grid.json").write_text(json.dumps(
+        {"frames": TOTAL, "target_range": [[0.5, 0.6], [1.0, 1.2]], "success_tolerance": 0.05,
+         "episodes": episodes}))
+
+
+def test_goal_conditioned_section_by_hand(tmp_path):
+    root = tmp_path / "sweep"
+    _goal_run(root / "0", 0, [(0.5, 1.0, 0.51, 0.98), (0.5, 1.2, 0.52, 1.21),
+                              (0.6, 1.0, 0.62, 1.03), (0.6, 1.2, 0.70, 1.20)])  # 3 hits
+    _goal_run(root / "1", 1, [(0.5, 1.0, 0.40, 1.00), (0.5, 1.2, 0.50, 1.30),
+                              (0.6, 1.0, 0.50, 1.00), (0.6, 1.2, 0.61, 1.24)])  # 1 hit
+    _leg_run(root / "2", 0, [(100, 0.52, 1.03, 1)])  # a per-target policy at (0.5, 1.0)
+    report = rep.write_report([root], out=tmp_path / "out")
+    goal = report["leg_goal"]
+    assert [s["hits"] for s in goal["seeds"]] == [3, 1] and goal["targets"] == 4
+    assert goal["hit_rate"]["mean"] == pytest.approx(0.5)
+    half = stats.t.ppf(0.975, 1) * np.std([0.75, 0.25], ddof=1) / math.sqrt(2)
+    assert goal["hit_rate"]["high"] == pytest.approx(0.5 + half)
+    first, second, third = goal["paper_targets"]
+    assert first["target"] == [0.5, 1.0] and first["hits"] == 1 and first["seeds"] == 2
+    assert first["apex_error_m"]["values"] == pytest.approx([0.01, -0.10])
+    assert first["landing_error_m"]["values"] == pytest.approx([-0.02, 0.0])
+    assert first["per_target_policies"]["successes"] == 1
+    assert second["target"] == [0.6, 1.2] and second["hits"] == 1
+    assert second["per_target_policies"] is None
+    assert third["seeds"] == 0  # (0.7, 1.4) is not on this grid
+    # the per-target run keeps its own row in paper A's table; leg_goal has none there
+    assert [r["task"] for r in report["paper_a"]] == ["leg_distance"]
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## One policy for every target (leg_goal)" in md
+    assert "| 0 | 1000 | 3 of 4 (75%) |" in md and "Hit rate over seeds: 50%" in md
+    assert "| 0.5, 1 | 1 of 2 | -4.5 [" in md and "| 1 of 1 | +2.0 | +3.0 |" in md
+    assert (tmp_path / "out" / "leg_goal_grid.png").stat().st_size > 0
+
+
 def test_leg_foot_paths_come_from_the_episode_recordings(tmp_path):
     import rerun as rr
 

@@ -192,7 +192,7 @@ def test_cli_names_an_unknown_task_in_one_line(tmp_path):
     assert out.returncode == 2 and not (tmp_path / "outputs").exists()
     assert out.stderr.strip() == (
         "error: unknown task 'pogo_stuter' (did you mean pogo_stutter?); known: leg_distance, "
-        "leg_jump, leg_obstacles, pogo_single, pogo_stutter")
+        "leg_goal, leg_jump, leg_obstacles, pogo_single, pogo_stutter")
 
 
 def test_cli_rejects_out_of_range_value_in_one_line_and_leaves_no_directory(tmp_path):

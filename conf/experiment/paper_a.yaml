@@ -1,6 +1,6 @@
 # @package _global_
-# Paper A's experiment: its six targets and the obstacle course (conf/paper_a_task/), 5 seeds
-# each, the jobs in parallel on every core:
+# Paper A's experiment: its six targets, the obstacle course and one goal-conditioned policy for
+# every target (conf/paper_a_task/), 5 seeds each, the jobs in parallel on every core:
 #   python -m hydraulic_hop.train -m experiment=paper_a
 #   python -m hydraulic_hop.report outputs/multirun/<date>/<time>_<id>
 # Every cell runs its task's default, the leg recipe (README, "Leg, TD3"): algo td3_leg, one
@@ -14,7 +14,7 @@ defaults:
 hydra:
   sweeper:
     params:
-      paper_a_task: jump_h0.5,jump_h0.6,jump_h0.7,distance_h0.5_d1.0,distance_h0.6_d1.2,distance_h0.7_d1.4,obstacles
+      paper_a_task: goal,jump_h0.5,jump_h0.6,jump_h0.7,distance_h0.5_d1.0,distance_h0.6_d1.2,distance_h0.7_d1.4,obstacles  # the longest first
       seed: range(5)
 
 progress: false  # one bar per job would interleave

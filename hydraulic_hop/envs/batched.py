@@ -99,6 +99,8 @@ class BatchedEnv(EnvBase):
         self._flags = {"step_count": np.zeros(n, dtype=np.int64),
                        "terminated": np.zeros(n, dtype=bool), "truncated": np.zeros(n, dtype=bool)}
         self.rngs = [np.random.RandomState(None) for _ in range(n)]
+        if hasattr(engine, "rngs"):  # the engine draws with them (leg_goal's targets)
+            engine.rngs = self.rngs
         if seed is not None:
             self.set_seed(seed)
 
@@ -126,6 +128,10 @@ class BatchedEnv(EnvBase):
                      for i in range(self.num_envs)]
         if hasattr(self.engine, "rngs"):
             self.engine.rngs = self.rngs
+            if seed is not None:
+                # DMControlWrapper.set_seed resets its env, which draws a leg_goal target: so
+                # does the engine, and both go on drawing the same targets
+                self.engine.reset(None)
 
     def _observation_td(self, obs: dict) -> dict:
         return {k: torch.from_numpy(np.ascontiguousarray(obs[k])) for k in self._obs_keys}

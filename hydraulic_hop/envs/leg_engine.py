@@ -20,7 +20,7 @@ from hydraulic_hop.physics import leg_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.hydraulics import HydraulicCylinders
 from hydraulic_hop.physics.mjc import DataPointers, mujoco_states, set_mujoco_states
-from hydraulic_hop.tasks.leg import KINDS, make_leg_environment
+from hydraulic_hop.tasks.leg import KINDS, EpisodeTargets, make_leg_environment
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
@@ -57,6 +57,9 @@ class LegEngine:
         self._plan = self.cylinders.plan(m.opt.timestep)
         self.cylinders._match_substeps(int(self._plan[hk.L_N]))
         self.episodes = np.zeros(num_envs, dtype=np.int64)  # resets so far, per env
+        # each env's episode targets, drawn (leg_goal) with its own RNG; BatchedEnv seeds them
+        self.targets = [EpisodeTargets(task) for _ in range(num_envs)]
+        self.rngs = [np.random.RandomState(None) for _ in range(num_envs)]
         self._all = np.ones(num_envs, dtype=np.bool_)
         self._obs_sizes = K.observation_sizes(KINDS[task.name])
         self._no_samples = np.zeros((0, len(K.RECORD)))
@@ -102,6 +105,7 @@ class LegEngine:
             foot = data.site_xpos[self.ids[K.I_FOOT_SITE]]
             self.state[i, K.APEX] = foot[2] - self.cfg.model.foot_radius
             self.state[i, K.START_X] = foot[0]
+            self.state[i, K.TARGET:K.TARGET + 2] = self.targets[i].next(self.rngs[i])
 
     def step(self, action: np.ndarray) -> None:
         """One decision period: ``action`` (N, 12) quintic coefficients (the decoder's)."""

@@ -38,11 +38,12 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch
 from torchrl.envs import (DMControlWrapper, EnvBase, RewardSum, SerialEnv, StepCounter,
                           TransformedEnv)
 
-from hydraulic_hop.config import TaskConfig, load_task_config
+from hydraulic_hop.config import LEG_TARGET_SIZES, TaskConfig, load_task_config
 from hydraulic_hop.envs.actions import ActionGuard
 from hydraulic_hop.envs.signals import TaskSignals
 from hydraulic_hop.tasks.decoder import QuinticActionDecoder
@@ -69,12 +70,14 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
     float_keys = [k for k, spec in env.base_env.observation_spec.items()
                   if spec.dtype == torch.float64]
     reward = LegJumpReward(leg.k1, leg.k2, leg.k3, leg.k1_star, leg.height_term,
-                           leg.use_distance_term, target=cfg.target,
+                           leg.use_distance_term,
+                           target_size=LEG_TARGET_SIZES.get(cfg.name, 0),
                            close_shaping=leg.close_shaping, goal_weight=leg.goal_weight,
                            overshoot_penalty=leg.overshoot_penalty,
                            overshoot_margin=leg.overshoot_margin,
                            overshoot_reset=leg.overshoot_reset,
-                           fall_penalty=leg.fall_penalty)
+                           fall_penalty=leg.fall_penalty,
+                           collision_penalty=leg.collision_penalty)
     keys = LEG_STATE_KEYS + ([] if leg.bare_state else LEG_EXTRA_KEYS)
     if leg.observe_apex and not leg.bare_state:
         keys = keys + ["apex"]
@@ -156,3 +159,26 @@ def make_env(task: str, *, num_envs: int = 1, seed: int | None = None, engine: s
     """
     return make_env_from_config(load_task_config(task, overrides), num_envs=num_envs, seed=seed,
                                 engine=engine)
+
+
+def pin_targets(env: TransformedEnv, targets) -> None:
+    """Every later episode of ``env`` (a leg env from ``make_env``) gets these targets: one
+    [h, d] for all its simulations or one row per simulation; None goes back to the task's own
+    rule (leg_goal: a target drawn per episode). An evaluation grid pins each of its points."""
+    base = env.base_env
+    if isinstance(base, DMControlWrapper):
+        per_env = [base._env.task.targets]
+    elif hasattr(base, "engine") and hasattr(base.engine, "targets"):
+        per_env = base.engine.targets
+    else:
+        raise TypeError(f"pin_targets needs a leg env (dm or batched engine), got {type(base)}")
+    if targets is None:
+        rows = [None] * len(per_env)
+    else:
+        rows = np.atleast_2d(np.asarray(targets, dtype=np.float64))
+        if len(rows) == 1:
+            rows = np.repeat(rows, len(per_env), axis=0)
+    if len(rows) != len(per_env):
+        raise ValueError(f"pin_targets got {len(rows)} targets for {len(per_env)} simulations")
+    for episode_targets, row in zip(per_env, rows):
+        episode_targets.pin(row)

@@ -192,8 +192,8 @@ def _run_seed(run_dir: Path) -> int | None:
 # Metrics
 
 
-def _leg_extras(arrays: Mapping[str, np.ndarray], metrics: Mapping[str, Any], task_cfg: TaskConfig
-                ) -> dict[str, Any]:
+def _leg_extras(arrays: Mapping[str, np.ndarray], metrics: Mapping[str, Any], task_cfg: TaskConfig,
+                target: Sequence[float]) -> dict[str, Any]:
     """Jumps, per-jump hydraulic figures, target errors, obstacles passed.
 
     Jumps are counted as rises of the decision-rate foot height above ``takeoff_height``, and
@@ -211,10 +211,11 @@ def _leg_extras(arrays: Mapping[str, np.ndarray], metrics: Mapping[str, Any], ta
         "hydraulic_energy_per_jump_j": metrics["hydraulic_energy_j"] / jumps if jumps else None,
         "supply_volume_per_jump_l": metrics["supply_volume_l"] / jumps if jumps else None,
     }
-    target = list(task_cfg.target)
+    target = list(target)  # the episode's own (drawn for each episode on leg_goal)
     if target:
+        extras["target"] = target
         extras["apex_error_m"] = metrics["apex"] - target[0]
-    if task_cfg.name == "leg_distance" and len(target) > 1:
+    if len(target) > 1:
         extras["landing_error_m"] = metrics["landing_x"] - target[1]
     if leg.obstacles:
         reach = float(arrays["foot_position"][:, 0].max())
@@ -263,7 +264,8 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
     from hydraulic_hop.recording import (LegGeometry, LegSubstepRecorder, PogoGeometry,
                                          RerunLogger, default_blueprint, leg_episode_arrays,
                                          leg_view_eye, log_leg_episode, log_pogo_episode)
-    from hydraulic_hop.learn.rollouts import episode_metrics, pogo_episode_arrays, run_episode
+    from hydraulic_hop.learn.rollouts import (episode_metrics, episode_target,
+                                              pogo_episode_arrays, run_episode)
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise EvaluationError(f"episodes={episodes!r} must be a positive integer")
@@ -284,6 +286,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
 
     per_episode: list[dict[str, Any]] = []
     arrays: list[dict[str, np.ndarray]] = []
+    targets: list[list[float]] = []  # each leg episode's
     bar = tqdm(range(episodes), desc=f"evaluate {task_cfg.name}", unit="episode",
                disable=not progress or episodes == 1, dynamic_ncols=True)
     for _ in bar:
@@ -297,7 +300,8 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         metrics = episode_metrics(rollout, task_cfg)
         if leg:
             data = leg_episode_arrays(rollout, task_cfg.leg.decision_period, substeps=substeps)
-            metrics.update(_leg_extras(data, metrics, task_cfg))
+            targets.append(episode_target(rollout, task_cfg))
+            metrics.update(_leg_extras(data, metrics, task_cfg, targets[-1]))
         else:
             data = pogo_episode_arrays(rollout, task_cfg.pogo.control_timestep)
         arrays.append(data)
@@ -319,10 +323,10 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
                             "task_override": task, "overrides": overrides,
                             "task": asdict(task_cfg)})
         offset = 0.0
-        for data in arrays:
+        for i, data in enumerate(arrays):
             if leg:
                 log_leg_episode(logger, data, prefix="eval", geometry=geometry,
-                                target=task_cfg.target, time_offset=offset)
+                                target=targets[i], time_offset=offset)
             else:
                 log_pogo_episode(logger, {**data, "time": data["time"] + offset}, prefix="eval",
                                  geometry=PogoGeometry.from_config(task_cfg.pogo))

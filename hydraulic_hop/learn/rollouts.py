@@ -8,6 +8,8 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from hydraulic_hop.config import LEG_TARGET_SIZES
+from hydraulic_hop.envs.make import pin_targets
 from hydraulic_hop.tasks.rewards import LEG_REWARD_TERMS
 
 
@@ -37,16 +39,29 @@ def pogo_episode_metrics(episode: TensorDictBase) -> dict[str, float]:
     }
 
 
+def episode_target(episode: TensorDictBase, task_cfg) -> list[float]:
+    """The target of one leg episode, as its observed context reports it: [h] or [h, d] (drawn
+    for each episode on leg_goal); [] on the obstacle course."""
+    size = LEG_TARGET_SIZES.get(task_cfg.name, 0)
+    context = episode["next", "context"][-1, :size].double().tolist()
+    return [round(v, 6) for v in context]  # float32 in the tensordict: 0.6 reads 0.6000000238
+
+
 def leg_episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:
     """Return, apex, landing, success and hydraulic figures of one leg episode."""
     nxt = episode["next"]
     leg = task_cfg.leg
     apex = float(nxt["apex"][-1])
     landing = float(nxt["landing_x"][-1])
-    target = list(task_cfg.target)
+    target = episode_target(episode, task_cfg)
     success = bool(target) and abs(apex - target[0]) <= leg.success_tolerance
-    if task_cfg.name == "leg_distance":
+    if len(target) > 1:
         success = success and abs(landing - target[1]) <= leg.success_tolerance
+    if task_cfg.name == "leg_obstacles":  # the course's end rule, the one ending that is no
+        # failure: a landing past course_end, every box cleared (no collision, no fall)
+        success = (bool(nxt["terminated"][-1]) and not bool(nxt["collided"][-1])
+                   and not bool(nxt["fell"][-1])
+                   and float(nxt["foot_position"][-1, 0]) > leg.course_end)
     return {
         "return": float(nxt["reward"].sum()),
         "apex": apex,
@@ -59,6 +74,28 @@ def leg_episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:
         "collided": float(nxt["collided"][-1]),
         **{f"sum_{k}": float(nxt[k].sum()) for k in LEG_REWARD_TERMS},
     }
+
+
+def evaluation_targets(task_cfg) -> list[list[float]] | None:
+    """The targets an evaluation runs one episode each at: leg_goal's grid over its target range
+    when it draws targets; None for every other task (its own target, ``episodes`` times)."""
+    return task_cfg.target_grid_points() if task_cfg.samples_targets else None
+
+
+def evaluation_episodes(env: EnvBase, policy, episodes: int) -> list[TensorDictBase]:
+    """An evaluation's deterministic episodes: ``episodes`` of the task, or one per point of
+    leg_goal's target grid (``evaluation_targets``; then ``episodes`` is not used)."""
+    grid = evaluation_targets(env.task_config)
+    if grid is None:
+        return [run_episode(env, policy) for _ in range(episodes)]
+    rollouts = []
+    try:
+        for target in grid:
+            pin_targets(env, target)
+            rollouts.append(run_episode(env, policy))
+    finally:
+        pin_targets(env, None)
+    return rollouts
 
 
 def episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:

@@ -11,6 +11,7 @@ Every run writes into its Hydra output directory (outputs/<date>/<time>/ by defa
   metrics.csv         one row per evaluation, appended and flushed as training goes
   metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
   learning_curve.png  return, apex/power and losses against frames (plots.py), at the end
+  goal_grid.json      leg_goal: the latest evaluation's episode at each target of its grid
 Interrupting a run (Ctrl-C) keeps everything written so far and still closes the recording.
 """
 
@@ -38,7 +39,7 @@ from torchrl.data.postprocs import MultiStep
 from tqdm.auto import tqdm
 
 from hydraulic_hop.envs.batched import BatchedEnv
-from hydraulic_hop.files import atomic_write_text
+from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn import resume as resume_points
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
@@ -49,8 +50,8 @@ from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, TrainConfig
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.recording import (TRAINING_APPLICATION_ID, PogoGeometry, RerunLogger,
                                      log_pogo_episode, training_blueprint)
-from hydraulic_hop.learn.rollouts import (episode_metrics, mean_metrics, pogo_episode_arrays,
-                                    run_episode)
+from hydraulic_hop.learn.rollouts import (episode_metrics, episode_target, evaluation_episodes,
+                                          evaluation_targets, mean_metrics, pogo_episode_arrays)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
 TRAINING_RECORDING = "training"  # training.rrd: the scalars, on their own timeline
@@ -101,10 +102,22 @@ class MetricsWriter:
         self._file.close()
 
 
-def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], Any]:
-    rollouts = [run_episode(env, policy) for _ in range(episodes)]
+def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], list[dict], Any]:
+    """The evaluation's mean metrics, each episode's, and the episode to record (leg_goal's
+    grid: its middle point, the last episode otherwise)."""
+    rollouts = evaluation_episodes(env, policy, episodes)
     metrics = [episode_metrics(ep, env.task_config) for ep in rollouts]
-    return mean_metrics(metrics), rollouts[-1]
+    shown = len(rollouts) // 2 if evaluation_targets(env.task_config) else -1
+    return mean_metrics(metrics), metrics, rollouts[shown]
+
+
+def _write_goal_grid(run_dir: Path, task_cfg, episodes: list[dict], frames: int) -> None:
+    """goal_grid.json: the latest evaluation's episode at every grid target (leg_goal)."""
+    rows = [{"target": target, **{k: float(v) for k, v in ep.items()}}
+            for target, ep in zip(task_cfg.target_grid_points(), episodes, strict=True)]
+    atomic_write_text(run_dir / GOAL_GRID_FILE, json.dumps(
+        {"frames": frames, "target_range": task_cfg.target_range,
+         "success_tolerance": task_cfg.leg.success_tolerance, "episodes": rows}, indent=1))
 
 
 def _record_episode(logger: RerunLogger, episode, task_cfg) -> None:
@@ -126,7 +139,7 @@ def _record_episode(logger: RerunLogger, episode, task_cfg) -> None:
         arrays = leg_episode_arrays(episode, task_cfg.leg.decision_period,
                                     substeps=replay_leg_substeps(task_cfg, episode, every=2))
         log_leg_episode(logger.experiment, arrays, prefix="eval", geometry=geometry,
-                        target=task_cfg.target)
+                        target=episode_target(episode, task_cfg))
         logger.experiment.send_blueprint(default_blueprint(
             "eval", system="leg", eye=leg_view_eye(arrays, geometry)))
 
@@ -143,7 +156,7 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     env = make_env_from_config(task, seed=cfg.seed)
     policy = scripted_policy_for(env, cfg.algo.scripted)
     start = time.perf_counter()
-    result, episode = _evaluate(env, policy, cfg.algo.eval_episodes)
+    result, _, episode = _evaluate(env, policy, cfg.algo.eval_episodes)
     summary = {"task": cfg.task.name, "algo": "scripted", "target": list(cfg.task.target),
                "decision_period": task.leg.decision_period,  # the jump's, not the task's
                **{f"eval_{k}": v for k, v in result.items()},
@@ -339,7 +352,10 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 continue
             next_eval += algo.eval_every_frames
 
-            result, episode = _evaluate(eval_env, agent.deployed, algo.eval_episodes)
+            result, per_episode, episode = _evaluate(eval_env, agent.deployed,
+                                                     algo.eval_episodes)
+            if evaluation_targets(cfg.task):
+                _write_goal_grid(run_dir, cfg.task, per_episode, frames)
             row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
                    "wall_time_s": time.perf_counter() - start,
                    **{f"eval_{k}": float(v) for k, v in result.items()},

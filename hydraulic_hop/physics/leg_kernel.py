@@ -43,7 +43,10 @@ SEGMENT = 0  # 12 quintic coefficients: x's k0..k5, then z's (the decoder's layo
 (SEGMENT_TIME, VALVE_COMMAND, SUPPLY_FLOW, SUPPLY_VOLUME, HYDRAULIC_ENERGY, PEAK_PRESSURE,
  TOOK_OFF, LANDED, APEX, LANDING_X, START_X, COLLIDED, DIVERGED, OVER, SAMPLES) = (
     12, 13, 15, 17, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29)
-STATE_SIZE = 30
+# The episode's target (h, d) [m]: per simulation, since a goal-conditioned task (leg_goal)
+# draws one for every episode; set at each reset (tasks/leg.py, envs/leg_engine.py).
+TARGET = 30
+STATE_SIZE = 32
 # Task kinds.
 LEG_JUMP, LEG_DISTANCE, LEG_OBSTACLES = 0, 1, 2
 # Parameter vector (``tasks.leg.kernel_parameters``).
@@ -51,12 +54,12 @@ PARAMETERS = ("dt", "decision_period", "thigh", "shank", "hip_low", "hip_high", 
               "knee_high", "hip_a", "hip_b", "hip_phi0", "knee_a", "knee_b", "knee_phi0",
               "position_gain", "velocity_feedforward", "stroke_min", "supply_pressure",
               "foot_radius", "takeoff_height", "fall_hip_height", "touch_tolerance", "kind",
-              "overshoot_reset", "target_height", "target_distance", "overshoot_margin",
+              "overshoot_reset", "overshoot_margin",
               "course_end", "min_clamp_radius", "min_determinant")
 P = {name: i for i, name in enumerate(PARAMETERS)}
 (P_DT, P_T, P_L1, P_L2, P_HIP_LOW, P_HIP_HIGH, P_KNEE_LOW, P_KNEE_HIGH, P_HIP_A, P_HIP_B,
  P_HIP_PHI0, P_KNEE_A, P_KNEE_B, P_KNEE_PHI0, P_KP, P_KFF, P_LMIN, P_PS, P_FOOT_R, P_TAKEOFF,
- P_FALL, P_TOUCH, P_KIND, P_RESET, P_H, P_D, P_MARGIN, P_COURSE_END, P_MIN_RADIUS,
+ P_FALL, P_TOUCH, P_KIND, P_RESET, P_MARGIN, P_COURSE_END, P_MIN_RADIUS,
  P_MIN_DET) = range(len(PARAMETERS))
 # Model ids (int64 vector): tendons, actuators, joint qpos addresses, sites, geoms.
 IDS = ("hip_tendon", "knee_tendon", "hip_actuator", "knee_actuator", "hip_qpos", "knee_qpos",
@@ -215,9 +218,9 @@ def episode_over(s, row, ids, p):
         return True
     if p[P_RESET] == 0.0:
         return False
-    if site[3 * ids[I_FOOT_SITE] + 2] - p[P_FOOT_R] > p[P_H] + p[P_MARGIN]:
+    if site[3 * ids[I_FOOT_SITE] + 2] - p[P_FOOT_R] > s[TARGET] + p[P_MARGIN]:
         return True
-    return p[P_KIND] == LEG_DISTANCE and x > p[P_D] + p[P_MARGIN]
+    return p[P_KIND] == LEG_DISTANCE and x > s[TARGET + 1] + p[P_MARGIN]
 
 
 @numba.njit(cache=True)
@@ -389,10 +392,10 @@ def observe(model, table, state, cyl_state, p, ids, obstacles, out):
         values = [foot_x, site[fs + 2] - p[P_FOOT_R], foot_vx, foot_vz,
                   ten_velocity[ids[I_TEN_HIP]], ten_velocity[ids[I_TEN_KNEE]]]
         if kind == LEG_JUMP:
-            values.append(p[P_H])
+            values.append(s[TARGET])
         elif kind == LEG_DISTANCE:
-            values.append(p[P_H])
-            values.append(p[P_D])
+            values.append(s[TARGET])
+            values.append(s[TARGET + 1])
         else:  # the next obstacle ahead (distance, height), then the course's end
             ahead, height = p[P_COURSE_END] - foot_x, 0.0
             for k in range(obstacles.shape[0]):

@@ -44,7 +44,6 @@ def kernel_parameters(task: TaskConfig) -> np.ndarray:
     cfg, leg = task.leg, task.leg.model
     hip, knee = leg.hip_cylinder, leg.knee_cylinder
     kind = KINDS[task.name]
-    target = list(task.target) + [0.0, 0.0]
     values = {"dt": leg.physics_timestep, "decision_period": cfg.decision_period,
               "thigh": leg.thigh_length, "shank": leg.shank_length,
               "hip_low": leg.hip_range[0], "hip_high": leg.hip_range[1],
@@ -58,7 +57,6 @@ def kernel_parameters(task: TaskConfig) -> np.ndarray:
               "takeoff_height": cfg.takeoff_height, "fall_hip_height": cfg.fall_hip_height,
               "touch_tolerance": TOUCH_TOLERANCE, "kind": kind,
               "overshoot_reset": float(cfg.overshoot_reset and kind != K.LEG_OBSTACLES),
-              "target_height": target[0], "target_distance": target[1],
               "overshoot_margin": cfg.overshoot_margin, "course_end": cfg.course_end,
               "min_clamp_radius": kin._MIN_CLAMP_RADIUS,
               "min_determinant": kin._MIN_DETERMINANT}
@@ -117,6 +115,7 @@ class HydraulicLegPhysics(LegPhysics):
     start_x = _signal(K.START_X)
     collided = _signal(K.COLLIDED, bool)
     diverged = _signal(K.DIVERGED, bool)
+    target = _signal(K.TARGET, size=2)  # this episode's (h, d); unused entries 0
 
     # -- the reference ---------------------------------------------------------------------------
     def set_segment(self, coeffs: np.ndarray) -> None:
@@ -183,8 +182,42 @@ _ACTIVE = np.ones(1, dtype=np.bool_)
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
 
 
+def draw_target(rng: np.random.RandomState, target_range) -> np.ndarray:
+    """One episode's target, uniform over ``target_range`` ([[low, high], ...], one row per
+    value): the dm_control task and the batched engine both draw with this."""
+    return np.array([rng.uniform(low, high) for low, high in target_range])
+
+
+class EpisodeTargets:
+    """Which target each episode of one simulation gets: the task's own (``task.target``), a
+    draw from ``task.target_range`` (leg_goal), or one pinned by ``pin`` (an evaluation grid)."""
+
+    def __init__(self, task: TaskConfig):
+        self.fixed = np.array(list(task.target), dtype=np.float64)
+        self.target_range = [list(r) for r in task.target_range]
+        self.sampled = task.samples_targets
+        self.pinned: np.ndarray | None = None
+
+    def pin(self, target) -> None:
+        """Every later episode gets ``target`` (None: back to the task's rule)."""
+        self.pinned = None if target is None else np.asarray(target, dtype=np.float64)
+
+    def next(self, rng: np.random.RandomState) -> np.ndarray:
+        """The (h, d) columns of the next episode's target (unused ones 0)."""
+        if self.pinned is not None:
+            values = self.pinned
+        elif self.sampled:
+            values = draw_target(rng, self.target_range)
+        else:
+            values = self.fixed
+        out = np.zeros(2)
+        out[:len(values)] = values
+        return out
+
+
 class LegJumpTask(base.Task):
-    """leg_jump, leg_distance and leg_obstacles (DESIGN 2); which one is set by the config.
+    """leg_jump, leg_distance, leg_goal and leg_obstacles (DESIGN 2); which one is set by the
+    config.
 
     The action is the 12 quintic coefficients of the next foot-reference segment (what
     ``QuinticActionDecoder`` produces). ``get_reward`` is 0: paper A's reward terms are TorchRL
@@ -195,7 +228,7 @@ class LegJumpTask(base.Task):
         super().__init__(random=random)
         self.cfg = task.leg
         self.kind = task.name
-        self.target = list(task.target)
+        self.targets = EpisodeTargets(task)
         self._settled = None  # (MuJoCo state, cylinders): every episode starts from it
 
     def initialize_episode(self, physics: HydraulicLegPhysics) -> None:
@@ -216,6 +249,7 @@ class LegJumpTask(base.Task):
         physics.cylinders = copy.deepcopy(cylinders)
         physics.set_segment(hold_segment(reference))
         physics.reset_signals()
+        physics.target = self.targets.next(self.random)
         physics.check_end = True  # episodes end at the substep where a rule fires
 
     def action_spec(self, physics):
@@ -253,7 +287,9 @@ class LegJumpTask(base.Task):
         return 0.0 if physics.episode_over() else None
 
 
-KINDS = {"leg_jump": K.LEG_JUMP, "leg_distance": K.LEG_DISTANCE, "leg_obstacles": K.LEG_OBSTACLES}
+# leg_goal is leg_distance with a target drawn for each episode.
+KINDS = {"leg_jump": K.LEG_JUMP, "leg_distance": K.LEG_DISTANCE, "leg_goal": K.LEG_DISTANCE,
+         "leg_obstacles": K.LEG_OBSTACLES}
 
 
 def make_leg_environment(task_cfg: TaskConfig, seed: int | None = None) -> control.Environment:

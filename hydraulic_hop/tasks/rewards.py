@@ -93,6 +93,8 @@ class LegJumpReward(Transform):
                          rising and advancing step by step, but their episode sum is a constant;
       ``goal_weight``    at the episode's end ``reward_goal`` = goal_weight (|apex - h| [+ |x_end - d|
                          with the distance term]), the miss in metres that defines success;
+                         h and d are the episode's own, read from the observed ``context``
+                         (drawn per episode on leg_goal);
                          with ``overshoot_reset`` (the task's reset rule is on), an episode it
                          ended (apex > h + margin or x_end > d + margin) also pays
                          ``overshoot_penalty``: its miss is only a lower bound of the jump's,
@@ -102,15 +104,19 @@ class LegJumpReward(Transform):
                          leg_jump, whose goal term is the apex miss alone, a throw that flings
                          the foot up as the leg falls is otherwise a cheap way to end an
                          episode near the target (README, "Leg rewards").
+      ``collision_penalty``  an episode that ended in a collision with an obstacle also pays
+                         this. On the course paper A's R2 has paid for every metre before the
+                         box, so running into the last one costs only the distance not yet
+                         covered (README, "Leg rewards").
     """
 
     def __init__(self, k1: float, k2: float, k3: float, k1_star: float, height_term: str,
-                 use_distance: bool, target: list[float] | tuple[float, ...] = (),
-                 close_shaping: bool = False, goal_weight: float = 0.0,
+                 use_distance: bool, target_size: int = 0, close_shaping: bool = False, goal_weight: float = 0.0,
                  overshoot_penalty: float = 0.0, overshoot_margin: float = 0.05,
-                 overshoot_reset: bool = True, fall_penalty: float = 0.0):
+                 overshoot_reset: bool = True, fall_penalty: float = 0.0,
+                 collision_penalty: float = 0.0):
         super().__init__(in_keys=["foot_position", "supply_flow"], out_keys=["reward"])
-        self.fall_penalty = fall_penalty
+        self.fall_penalty, self.collision_penalty = fall_penalty, collision_penalty
         self.k1, self.k2, self.k3, self.k1_star = k1, k2, k3, k1_star
         self.height_term, self.use_distance = height_term, use_distance
         self.close_shaping, self.goal_weight = close_shaping, goal_weight
@@ -121,11 +127,10 @@ class LegJumpReward(Transform):
         if (close_shaping or goal_weight) and height_term != "delta":
             raise ValueError("close_shaping and goal_weight apply to R1 = k1 dz (height_term="
                              f"'delta'), not to height_term={height_term!r}")
-        if (goal_weight or overshoot_penalty) and len(target) < needed:
+        if (goal_weight or overshoot_penalty) and target_size < needed:
             raise ValueError(f"goal_weight={goal_weight} and overshoot_penalty="
-                             f"{overshoot_penalty} need a target of {needed} values, "
-                             f"got {list(target)}")
-        self.target = [float(t) for t in target]
+                             f"{overshoot_penalty} need a target of {needed} values in the "
+                             f"observed context, the task has {target_size}")
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         before, after = tensordict["foot_position"], next_tensordict["foot_position"]
@@ -138,25 +143,30 @@ class LegJumpReward(Transform):
             r_distance = torch.zeros_like(r_distance)
         r_flow = self.k3 * next_tensordict["supply_flow"].sum(-1, keepdim=True)
         r_goal = torch.zeros_like(r_flow)
-        if self.close_shaping or self.goal_weight or self.overshoot_penalty or self.fall_penalty:
+        if (self.close_shaping or self.goal_weight or self.overshoot_penalty or self.fall_penalty
+                or self.collision_penalty):
             ended = next_tensordict["done"].to(r_flow.dtype)
             if self.close_shaping:
                 r_height = r_height - ended * self.k1 * after[..., 1:]
                 if self.use_distance:
                     r_distance = r_distance - ended * self.k2 * after[..., :1]
+            target = next_tensordict["context"]  # this episode's (h[, d])
             if self.goal_weight:
-                miss = (next_tensordict["apex"] - self.target[0]).abs()
+                miss = (next_tensordict["apex"] - target[..., :1]).abs()
                 if self.use_distance:
-                    miss = miss + (after[..., :1] - self.target[1]).abs()
+                    miss = miss + (after[..., :1] - target[..., 1:2]).abs()
                 r_goal = ended * self.goal_weight * miss
             if self.overshoot_penalty:
-                over = next_tensordict["apex"] > self.target[0] + self.overshoot_margin
+                over = next_tensordict["apex"] > target[..., :1] + self.overshoot_margin
                 if self.use_distance:
-                    over = over | (after[..., :1] > self.target[1] + self.overshoot_margin)
+                    over = over | (after[..., :1] > target[..., 1:2] + self.overshoot_margin)
                 r_goal = r_goal + ended * over.to(r_goal.dtype) * self.overshoot_penalty
             if self.fall_penalty:
                 fell = next_tensordict["fell"].to(r_goal.dtype)
                 r_goal = r_goal + ended * fell * self.fall_penalty
+            if self.collision_penalty:
+                collided = next_tensordict["collided"].to(r_goal.dtype)
+                r_goal = r_goal + ended * collided * self.collision_penalty
         reward = next_tensordict["reward"]
         for key, term in zip(LEG_REWARD_TERMS, (r_height, r_distance, r_flow, r_goal)):
             next_tensordict.set(key, term.to(reward.dtype))

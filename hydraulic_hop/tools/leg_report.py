@@ -35,14 +35,19 @@ import numpy as np
 # Paper A: "the reward converges after about 250 episodes" (of 400).
 PAPER_A_EPISODES = 250
 # The reward switches of task.leg: (name, goal-directed value, paper A's value as printed);
-# None: any value (the fall penalty is leg_jump's alone).
+# None: any value (the fall penalty is leg_jump's alone, the collision penalty the course's).
 REWARD_SWITCHES = (("close_shaping", True, False), ("goal_weight", -10.0, 0.0),
                    ("overshoot_penalty", -2.0, 0.0), ("overshoot_reset", False, True),
-                   ("fall_penalty", None, 0.0))
+                   ("fall_penalty", None, 0.0), ("collision_penalty", None, 0.0))
 # Final-evaluation columns averaged per cell: (metrics.csv column, key in the row).
 PER_JUMP = (("eval_supply_volume_l", "oil_l"), ("eval_hydraulic_energy_j", "energy_j"),
             ("eval_peak_pressure_mpa", "peak_pressure_mpa"))
 Cell = tuple  # (task, target, reward label): the seeds of one row
+# The course's hops, read from the final evaluation's foot path (1 ms samples): the foot is in
+# the air above the takeoff height; a rise that stays below HOP_MIN_APEX is the foot settling
+# after a landing, not a hop.
+TAKEOFF_HEIGHT = 0.005  # m, task.leg.takeoff_height's default
+HOP_MIN_APEX = 0.02  # m
 
 
 def reward_label(config: Mapping[str, Any]) -> str:
@@ -78,8 +83,8 @@ def _first_success_episode(run: Any) -> float:
 def _cells(runs: Sequence[Any]) -> dict[Cell, list[Any]]:
     """The finished leg runs by task x target x reward, in that order."""
     cells: dict[Cell, list[Any]] = {}
-    for run in runs:
-        if run.ok and run.metrics is not None:
+    for run in runs:  # leg_goal has no one target: its grid has a section of its own
+        if run.ok and run.metrics is not None and run.task != "leg_goal":
             cells.setdefault((run.task, _target(run), reward_label(run.config)), []).append(run)
     return dict(sorted(cells.items()))
 
@@ -110,7 +115,7 @@ def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
     for (task, target, reward), members in _cells(runs).items():
         apex_error = [r.final("eval_apex") - target[0] for r in members] if target else []
         landing_error = ([r.final("eval_landing_x") - target[1] for r in members]
-                         if task == "leg_distance" and len(target) > 1 else [])
+                         if len(target) > 1 else [])
         first = [_first_success_episode(r) for r in members]
         row = {"task": task, "target": list(target), "reward": reward, "seeds": len(members),
                "seed_list": [r.seed for r in members],
@@ -245,7 +250,7 @@ def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
         if target:
             ax.axhline(target[0], color="tab:red", ls="--", lw=1,
                        label=f"apex target {target[0]:g} m")
-        if task == "leg_distance" and len(target) > 1:
+        if len(target) > 1:
             ax.plot([target[1]], [0.0], "v", color="tab:red", ms=8,
                     label=f"landing target {target[1]:g} m")
         obstacles = ((members[0].config.get("task") or {}).get("leg") or {}).get("obstacles")
@@ -265,3 +270,65 @@ def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
+
+
+def course_hops(x: np.ndarray, z: np.ndarray, obstacles: Sequence[Sequence[float]]
+                ) -> dict[str, list]:
+    """The course as the foot flew it: its clearance over each box (lowest foot height above the
+    box's top while over it; None where the foot never got over it) and each hop's apex."""
+    clearances = []
+    for bx, height, width in obstacles:
+        over = (x >= bx - width / 2) & (x <= bx + width / 2)
+        clearances.append(float(z[over].min() - height) if over.any() else None)
+    airborne = np.concatenate([[False], z > TAKEOFF_HEIGHT, [False]])
+    edges = np.flatnonzero(np.diff(airborne.astype(int)))
+    apexes = [float(z[a:b].max()) for a, b in zip(edges[::2], edges[1::2])]
+    return {"clearance_m": clearances, "hop_apex_m": [a for a in apexes if a >= HOP_MIN_APEX]}
+
+
+def course_rows(runs: Sequence[Any]) -> list[dict[str, Any]]:
+    """One row per finished leg_obstacles seed: success, clearance over each box, apex of each
+    hop, and oil and energy per hop of its final evaluation."""
+    rows = []
+    for (task, _, reward), members in _cells(runs).items():
+        if task != "leg_obstacles":
+            continue
+        for run in members:
+            obstacles = ((run.config.get("task") or {}).get("leg") or {}).get("obstacles") or []
+            foot = _foot_path(run)
+            hops = (course_hops(*foot, obstacles) if foot is not None
+                    else {"clearance_m": [None] * len(obstacles), "hop_apex_m": []})
+            count = len(hops["hop_apex_m"])
+            rows.append({"seed": run.seed, "reward": reward,
+                         "success": run.final("eval_success") == 1,
+                         "collided": run.final("eval_collided") == 1,
+                         "box_heights_m": [float(b[1]) for b in obstacles], **hops,
+                         "oil_per_hop_l": run.final("eval_supply_volume_l") / count
+                         if count else math.nan,
+                         "energy_per_hop_j": run.final("eval_hydraulic_energy_j") / count
+                         if count else math.nan,
+                         "recorded": foot is not None})
+    return rows
+
+
+def course_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The course's per-seed lines (empty without leg_obstacles runs)."""
+    if not rows:
+        return []
+    heights = ", ".join(f"{h:g}" for h in rows[0]["box_heights_m"])
+    lines = ["## The obstacle course, per seed", "",
+             f"Each seed's final evaluation: clearance over each box ({heights} m tall; the "
+             "foot's lowest height above the box's top while over it, cm; '-' where it never "
+             "got over), the apex of each hop, and oil and energy per hop.", "",
+             "| seed | reward | cleared the course | clearances [cm] | hop apexes [m] | "
+             "oil per hop [L] | energy per hop [J] |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        clear = ", ".join("-" if c is None else f"{100 * c:+.1f}" for c in r["clearance_m"])
+        if not r["recorded"]:
+            clear = "no recording"
+        apexes = ", ".join(f"{a:.2f}" for a in r["hop_apex_m"]) or "-"
+        done = "yes" if r["success"] else ("no (collision)" if r["collided"] else "no")
+        lines.append(f"| {r['seed']} | {r['reward']} | {done} | {clear} | {apexes} | "
+                     f"{r['oil_per_hop_l']:.3f} | {r['energy_per_hop_j']:.0f} |")
+    lines.append("")
+    return lines

@@ -16,6 +16,7 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
                         successes marked, paper A's 250-episode mark
   leg_foot_paths.png    (leg runs) each seed's final foot path (x-z, from its <task>.rrd)
                         against the target and the obstacles, one panel per target
+  leg_goal_grid.png     (leg_goal runs) the one policy's miss at every target of its grid
 
 Pogo table, per task x reward, over the seeds' final deterministic evaluations (the last row of
 each metrics.csv): return, apex, sum p (``eval_cumulative_power``, paper B's denominator) and apex
@@ -33,7 +34,9 @@ lacks a needed column, or its job log (``*.log`` in the run dir) shows an error;
 task x reward that differ in other config values are flagged under the table. Leg runs get
 paper A's table per task x target x reward (tools/leg_report.py: successes, misses, first
 success, oil, energy and peak pressure per jump), ``leg_curves.png`` (return against episodes)
-and a row per run (final return, apex, landing, success).
+and a row per run (final return, apex, landing, success). leg_goal runs (one policy for every
+target) get their own section (tools/goal_report.py): grid targets hit per seed, and the misses
+at paper A's targets beside the per-target policies'.
 
 A missing dir, a dir without runs, a malformed optimizer JSON or a bad argument stops with a
 one-line message naming it and exit status 2.
@@ -54,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from hydraulic_hop.tools import leg_report
+from hydraulic_hop.tools import goal_report, leg_report
 from hydraulic_hop.validation import JOB_ERROR_FILE, UserError
 
 __all__ = ["ReportError", "Run", "Optimum", "find_runs", "load_run", "load_optima",
@@ -960,6 +963,8 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
     lines.append("")
 
     lines += leg_report.paper_a_markdown(report["paper_a"])
+    lines += leg_report.course_markdown(report["course"])
+    lines += goal_report.goal_markdown(report["leg_goal"], leg_report._cm)
     if report["leg"]:
         lines += ["## Leg runs", "", "Each run's final deterministic evaluation (metrics.csv).",
                   "",
@@ -1075,6 +1080,8 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     report["efficiency_gain"] = _gain_rows(groups)
     report["leg"] = [_leg_row(r, names[r.path]) for r in leg if r.metrics is not None]
     report["paper_a"] = leg_report.paper_a_rows(leg, t_interval)
+    report["leg_goal"] = goal_report.goal_rows(leg, t_interval, report["paper_a"])
+    report["course"] = leg_report.course_rows(leg)
 
     # Each result replayed; the figure shows the command of each reward's best return.
     optimum_traces: dict[tuple[str, str], tuple[Optimum, dict[str, np.ndarray] | None]] = {}
@@ -1115,6 +1122,11 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
         files.append(leg_report.foot_paths_figure(leg, out_dir / "leg_foot_paths.png"))
         report["figures"]["leg_foot_paths.png"] = (
             "Leg: each seed's final foot path (x-z) against its target and the obstacles")
+
+    if report["leg_goal"]:
+        files.append(goal_report.goal_grid_figure(leg, out_dir / "leg_goal_grid.png"))
+        report["figures"]["leg_goal_grid.png"] = (
+            "leg_goal: one policy's larger miss at every target of the grid, seeds hitting it")
 
     md = out_dir / "report.md"
     md.write_text(_markdown(report, roots))

@@ -1,0 +1,23 @@
+# Beyond paper A: one policy for every target. Each episode draws its target (h, d) from
+# target_range and the policy sees it (the observation's context); the reward is leg_distance's
+# with the episode's own target. Evaluations run one episode at each point of the
+# target_grid x target_grid grid over the range, paper A's three (h, d) targets among them.
+# task.target=[h,d] pins one target for every episode (the policy evaluated there).
+defaults:
+  - override /algo@_global_.algo: td3_leg_goal  # the leg recipe, for longer
+  - _self_
+name: leg_goal
+system: leg
+target_range: [[0.4, 0.8], [0.8, 1.6]]
+target_grid: 5
+leg:
+  # leg_distance's recipe and goal-directed reward (conf/task/leg_distance.yaml says why)
+  decision_period: 0.25
+  max_decisions: 8
+  observe_apex: true
+  height_term: delta
+  use_distance_term: true
+  close_shaping: true
+  goal_weight: -10.0
+  overshoot_penalty: -2.0
+  overshoot_reset: false
