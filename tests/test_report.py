@@ -388,8 +388,11 @@ def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
     for fall in (0.0, -5.0):  # leg_distance's and leg_jump's defaults: both goal-directed
         assert reward_label({"task": {"leg": {**goal, "fall_penalty": fall}}}) == "goal-directed"
     assert reward_label({"task": {"leg": printed}}) == "paper A as printed"
-    mixed = reward_label({"task": {"leg": {**printed, "fall_penalty": -5.0}}})
-    assert mixed != "paper A as printed" and "fall_penalty=-5.0" in mixed
+    course = reward_label({"task": {"leg": {**printed, "fall_penalty": -5.0,
+                                            "collision_penalty": -10.0}}})
+    assert course == "paper A + fall_penalty=-5, collision_penalty=-10"
+    mixed = reward_label({"task": {"leg": {**printed, "goal_weight": -10.0}}})
+    assert mixed != "paper A as printed" and "goal_weight=-10.0" in mixed
 
 
 def test_leg_panel_titles_name_the_target_and_leave_the_course_bare():

@@ -227,6 +227,8 @@ def _leg_extras(arrays: Mapping[str, np.ndarray], metrics: Mapping[str, Any], ta
 def _mean(episodes: Sequence[Mapping[str, Any]]) -> dict[str, float | None]:
     out: dict[str, float | None] = {}
     for key in episodes[0]:
+        if isinstance(episodes[0][key], list):  # the episode's target: not averaged
+            continue
         values = [float(ep[key]) for ep in episodes if isinstance(ep.get(key), (int, float, bool))
                   and ep.get(key) is not None]
         values = [v for v in values if math.isfinite(v)]

@@ -59,6 +59,11 @@ def reward_label(config: Mapping[str, Any]) -> str:
         return "goal-directed"
     if all(v == paper for (_, v), (_, _, paper) in zip(values, REWARD_SWITCHES)):
         return "paper A as printed"
+    penalties = {name for name, ours, _ in REWARD_SWITCHES if ours is None}
+    changed = [(name, v) for (name, v), (_, _, paper) in zip(values, REWARD_SWITCHES)
+               if v != paper]
+    if all(name in penalties for name, _ in changed):  # paper A's reward plus penalties only
+        return "paper A + " + ", ".join(f"{name}={value:g}" for name, value in changed)
     return ", ".join(f"{name}={value}" for name, value in values)
 
 
