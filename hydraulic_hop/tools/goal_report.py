@@ -27,7 +27,9 @@ from hydraulic_hop.files import GOAL_GRID_FILE
 
 GOAL_TASK = "leg_goal"
 PAPER_TARGETS = ((0.5, 1.0), (0.6, 1.2), (0.7, 1.4))
-HEATMAP_MAX_CM = 20.0  # the colour scale's top: misses beyond it read as the darkest colour
+# The colour scale runs from 0 to twice the success tolerance, the tolerance at its middle
+# (green below, red above); larger misses read as the reddest colour.
+HEATMAP_SPAN = 2.0
 
 
 def read_grid(run: Any) -> dict[str, Any] | None:
@@ -146,22 +148,22 @@ def goal_grid_figure(runs: Sequence[Any], path: Path) -> Path:
             count[i, j] += 1
             hits[i, j] += bool(ep["success"])
     miss = np.where(count > 0, miss / np.maximum(count, 1), np.nan)
+    top = HEATMAP_SPAN * 100 * goal[0][1]["success_tolerance"]
     fig, ax = plt.subplots(figsize=(6.4, 5.0), constrained_layout=True)
-    image = ax.imshow(miss, origin="lower", cmap="viridis_r", vmin=0.0, vmax=HEATMAP_MAX_CM,
-                      aspect="auto")
+    image = ax.imshow(miss, origin="lower", cmap="RdYlGn_r", vmin=0.0, vmax=top, aspect="auto")
     for i in range(len(heights)):
         for j in range(len(distances)):
             if count[i, j]:
                 ax.text(j, i, f"{miss[i, j]:.1f}\n{hits[i, j]:.0f}/{count[i, j]:.0f}",
                         ha="center", va="center", fontsize=8,
-                        color="white" if miss[i, j] > HEATMAP_MAX_CM / 2 else "black")
+                        color="white" if miss[i, j] > 0.85 * top else "black")
     ax.set_xticks(range(len(distances)), [f"{d:g}" for d in distances])
     ax.set_yticks(range(len(heights)), [f"{h:g}" for h in heights])
     ax.set_xlabel("target landing distance d [m]")
     ax.set_ylabel("target apex height h [m]")
-    ax.set_title(f"leg_goal: one policy, {len(goal)} seed(s): larger miss [cm], seeds hitting",
-                 fontsize=9)
-    fig.colorbar(image, ax=ax, label="max(|apex miss|, |landing miss|) [cm], mean over seeds")
+    ax.set_title(f"leg_goal, {len(goal)} seed(s): max(|apex miss|, |landing miss|) [cm] and "
+                 "the seeds that hit", fontsize=8)
+    fig.colorbar(image, ax=ax, label="larger miss [cm], mean over seeds")
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path

@@ -973,10 +973,12 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
         for r in report["leg"]:
             failed = "" if r["ok"] else " (failed: see above)"
             seed = "" if r["seed"] is None else r["seed"]
+            success = "yes" if r["success"] == 1 else "no"
+            if r["task"] == goal_report.GOAL_TASK:  # a mean over the grid's episodes
+                success = f"{_fmt(100 * r['success'], 0)}% of the grid"
             lines.append(f"| `{r['run']}`{failed} | {r['task']} | {seed}"
                          f" | {_fmt(r['frames'], 0)} | {_fmt(r['return'], 3)} | "
-                         f"{_fmt(r['apex'], 3)} | {_fmt(r['landing_x'], 3)} | "
-                         f"{'yes' if r['success'] == 1 else 'no'} | "
+                         f"{_fmt(r['apex'], 3)} | {_fmt(r['landing_x'], 3)} | {success} | "
                          f"{r['successes']} / {r['evaluations']} |")
         lines.append("")
     return "\n".join(lines)
