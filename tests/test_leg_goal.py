@@ -82,7 +82,7 @@ def test_goal_term_pays_the_miss_of_the_episodes_own_target(target):
     pin_targets(env, target)
     td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
     nxt, leg = td["next"], cfg.leg
-    assert bool(nxt["done"][-1]) and episode_target(td, cfg) == target
+    assert bool(nxt["done"][-1]) and episode_target(td, cfg) == pytest.approx(target)
     metrics = leg_episode_metrics(td, cfg)
     miss = abs(metrics["apex"] - target[0]) + abs(nxt["foot_position"][-1, 0].item() - target[1])
     assert nxt["reward_goal"][-1].item() == pytest.approx(leg.goal_weight * miss, rel=1e-4)
@@ -94,7 +94,8 @@ def test_evaluation_runs_one_episode_per_grid_target():
     grid = evaluation_targets(env.task_config)
     assert grid == [[0.4, 0.8], [0.4, 1.6], [0.8, 0.8], [0.8, 1.6]]
     rollouts = evaluation_episodes(env, None, episodes=1)
-    assert [episode_target(ep, env.task_config) for ep in rollouts] == grid
+    assert [episode_target(ep, env.task_config) for ep in rollouts] == [pytest.approx(g)
+                                                                         for g in grid]
     assert env.base_env._env.task.targets.pinned is None  # training draws again afterwards
     assert evaluation_targets(load_task_config("leg_distance")) is None
 

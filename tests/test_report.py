@@ -402,3 +402,20 @@ def test_leg_panel_titles_name_the_target_and_leave_the_course_bare():
         "leg_distance 0.5, 1 m (goal-directed)"
     assert _cell_title(("leg_obstacles", (), "paper A as printed")) == \
         "leg_obstacles (paper A as printed)"
+
+
+def test_course_hops_reads_clearances_and_hop_apexes_from_a_foot_path():
+    from hydraulic_hop.tools.leg_report import course_hops
+
+    # two parabolic hops: x 0-1 m (apex 0.6 m) and 1-2 m (apex 0.3 m), over boxes at 0.5 m
+    # (0.4 tall) and 1.5 m (0.5 tall: the second hop passes below its top), and one at 3 m
+    x = np.linspace(0.0, 2.0, 2001)
+    s = np.mod(x, 1.0)
+    z = np.where(x < 1.0, 2.4, 1.2) * s * (1.0 - s)
+    hops = course_hops(x, z, [[0.5, 0.4, 0.1], [1.5, 0.5, 0.1], [3.0, 0.6, 0.1]],
+                       takeoff_height=0.005)
+    # lowest foot over the first box: at x = 0.45 (or 0.55), 2.4 * 0.45 * 0.55 = 0.594
+    assert hops["clearance_m"][0] == pytest.approx(0.594 - 0.4, abs=1e-3)
+    assert hops["clearance_m"][1] == pytest.approx(1.2 * 0.45 * 0.55 - 0.5, abs=1e-3)
+    assert hops["clearance_m"][2] is None  # the foot never got there
+    assert hops["hop_apex_m"] == pytest.approx([0.6, 0.3], abs=1e-3)

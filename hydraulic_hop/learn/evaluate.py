@@ -213,7 +213,7 @@ def _leg_extras(arrays: Mapping[str, np.ndarray], metrics: Mapping[str, Any], ta
     }
     target = list(target)  # the episode's own (drawn for each episode on leg_goal)
     if target:
-        extras["target"] = target
+        extras["target"] = [round(t, 6) for t in target]  # float32: 0.6 reads 0.6000000238
         extras["apex_error_m"] = metrics["apex"] - target[0]
     if len(target) > 1:
         extras["landing_error_m"] = metrics["landing_x"] - target[1]

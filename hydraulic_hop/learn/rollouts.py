@@ -43,8 +43,7 @@ def episode_target(episode: TensorDictBase, task_cfg) -> list[float]:
     """The target of one leg episode, as its observed context reports it: [h] or [h, d] (drawn
     for each episode on leg_goal); [] on the obstacle course."""
     size = LEG_TARGET_SIZES.get(task_cfg.name, 0)
-    context = episode["next", "context"][-1, :size].double().tolist()
-    return [round(v, 6) for v in context]  # float32 in the tensordict: 0.6 reads 0.6000000238
+    return episode["next", "context"][-1, :size].double().tolist()  # float32 values
 
 
 def leg_episode_metrics(episode: TensorDictBase, task_cfg) -> dict[str, float]:

@@ -51,7 +51,7 @@ from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.recording import (TRAINING_APPLICATION_ID, PogoGeometry, RerunLogger,
                                      log_pogo_episode, training_blueprint)
 from hydraulic_hop.learn.rollouts import (episode_metrics, episode_target, evaluation_episodes,
-                                          evaluation_targets, mean_metrics, pogo_episode_arrays)
+                                          mean_metrics, pogo_episode_arrays)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
 TRAINING_RECORDING = "training"  # training.rrd: the scalars, on their own timeline
@@ -107,7 +107,7 @@ def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], list[dict],
     grid: its middle point, the last episode otherwise)."""
     rollouts = evaluation_episodes(env, policy, episodes)
     metrics = [episode_metrics(ep, env.task_config) for ep in rollouts]
-    shown = len(rollouts) // 2 if evaluation_targets(env.task_config) else -1
+    shown = len(rollouts) // 2 if env.task_config.samples_targets else -1
     return mean_metrics(metrics), metrics, rollouts[shown]
 
 
@@ -354,7 +354,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
 
             result, per_episode, episode = _evaluate(eval_env, agent.deployed,
                                                      algo.eval_episodes)
-            if evaluation_targets(cfg.task):
+            if cfg.task.samples_targets:
                 _write_goal_grid(run_dir, cfg.task, per_episode, frames)
             row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
                    "wall_time_s": time.perf_counter() - start,

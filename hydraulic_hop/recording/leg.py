@@ -309,9 +309,8 @@ def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
     """
     import torch
 
-    from hydraulic_hop.config import LEG_TARGET_SIZES
     from hydraulic_hop.envs.make import make_env_from_config, pin_targets
-    from hydraulic_hop.learn.rollouts import run_episode
+    from hydraulic_hop.learn.rollouts import episode_target, run_episode
 
     actions = episode["action"].reshape(-1, episode["action"].shape[-1]).clone()
 
@@ -321,9 +320,9 @@ def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
 
     try:
         env = make_env_from_config(task_cfg)
-        size = LEG_TARGET_SIZES.get(task_cfg.name, 0)
-        if size:  # the episode's own target (leg_goal draws one per episode)
-            pin_targets(env, episode["next", "context"].reshape(-1, size)[-1].double().numpy())
+        target = episode_target(episode, task_cfg)
+        if target:  # the episode's own (leg_goal draws one per episode)
+            pin_targets(env, target)
         try:
             with LegSubstepRecorder(env, every=every) as recorder:
                 again = run_episode(env, replay, max_steps=int(actions.shape[0]))

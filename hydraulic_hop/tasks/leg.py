@@ -182,15 +182,10 @@ _ACTIVE = np.ones(1, dtype=np.bool_)
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
 
 
-def draw_target(rng: np.random.RandomState, target_range) -> np.ndarray:
-    """One episode's target, uniform over ``target_range`` ([[low, high], ...], one row per
-    value): the dm_control task and the batched engine both draw with this."""
-    return np.array([rng.uniform(low, high) for low, high in target_range])
-
-
 class EpisodeTargets:
     """Which target each episode of one simulation gets: the task's own (``task.target``), a
-    draw from ``task.target_range`` (leg_goal), or one pinned by ``pin`` (an evaluation grid)."""
+    draw from ``task.target_range`` (leg_goal), or one pinned by ``pin`` (an evaluation grid).
+    The dm_control task and the batched engine both draw through it, one per simulation."""
 
     def __init__(self, task: TaskConfig):
         self.fixed = np.array(list(task.target), dtype=np.float64)
@@ -207,7 +202,7 @@ class EpisodeTargets:
         if self.pinned is not None:
             values = self.pinned
         elif self.sampled:
-            values = draw_target(rng, self.target_range)
+            values = [rng.uniform(low, high) for low, high in self.target_range]
         else:
             values = self.fixed
         out = np.zeros(2)

@@ -111,7 +111,8 @@ class LegJumpReward(Transform):
     """
 
     def __init__(self, k1: float, k2: float, k3: float, k1_star: float, height_term: str,
-                 use_distance: bool, target_size: int = 0, close_shaping: bool = False, goal_weight: float = 0.0,
+                 use_distance: bool, target_size: int = 0, close_shaping: bool = False,
+                 goal_weight: float = 0.0,
                  overshoot_penalty: float = 0.0, overshoot_margin: float = 0.05,
                  overshoot_reset: bool = True, fall_penalty: float = 0.0,
                  collision_penalty: float = 0.0):

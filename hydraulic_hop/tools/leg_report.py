@@ -44,9 +44,8 @@ PER_JUMP = (("eval_supply_volume_l", "oil_l"), ("eval_hydraulic_energy_j", "ener
             ("eval_peak_pressure_mpa", "peak_pressure_mpa"))
 Cell = tuple  # (task, target, reward label): the seeds of one row
 # The course's hops, read from the final evaluation's foot path (1 ms samples): the foot is in
-# the air above the takeoff height; a rise that stays below HOP_MIN_APEX is the foot settling
-# after a landing, not a hop.
-TAKEOFF_HEIGHT = 0.005  # m, task.leg.takeoff_height's default
+# the air above the run's task.leg.takeoff_height; a rise that stays below HOP_MIN_APEX is the
+# foot settling after a landing, not a hop.
 HOP_MIN_APEX = 0.02  # m
 
 
@@ -277,15 +276,15 @@ def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
     return path
 
 
-def course_hops(x: np.ndarray, z: np.ndarray, obstacles: Sequence[Sequence[float]]
-                ) -> dict[str, list]:
+def course_hops(x: np.ndarray, z: np.ndarray, obstacles: Sequence[Sequence[float]],
+                takeoff_height: float) -> dict[str, list]:
     """The course as the foot flew it: its clearance over each box (lowest foot height above the
     box's top while over it; None where the foot never got over it) and each hop's apex."""
     clearances = []
     for bx, height, width in obstacles:
         over = (x >= bx - width / 2) & (x <= bx + width / 2)
         clearances.append(float(z[over].min() - height) if over.any() else None)
-    airborne = np.concatenate([[False], z > TAKEOFF_HEIGHT, [False]])
+    airborne = np.concatenate([[False], z > takeoff_height, [False]])
     edges = np.flatnonzero(np.diff(airborne.astype(int)))
     apexes = [float(z[a:b].max()) for a, b in zip(edges[::2], edges[1::2])]
     return {"clearance_m": clearances, "hop_apex_m": [a for a in apexes if a >= HOP_MIN_APEX]}
@@ -294,14 +293,18 @@ def course_hops(x: np.ndarray, z: np.ndarray, obstacles: Sequence[Sequence[float
 def course_rows(runs: Sequence[Any]) -> list[dict[str, Any]]:
     """One row per finished leg_obstacles seed: success, clearance over each box, apex of each
     hop, and oil and energy per hop of its final evaluation."""
+    from hydraulic_hop.config import LegTaskConfig
+
     rows = []
     for (task, _, reward), members in _cells(runs).items():
         if task != "leg_obstacles":
             continue
         for run in members:
-            obstacles = ((run.config.get("task") or {}).get("leg") or {}).get("obstacles") or []
+            leg = (run.config.get("task") or {}).get("leg") or {}
+            obstacles = leg.get("obstacles") or []
+            takeoff = leg.get("takeoff_height", LegTaskConfig.takeoff_height)
             foot = _foot_path(run)
-            hops = (course_hops(*foot, obstacles) if foot is not None
+            hops = (course_hops(*foot, obstacles, takeoff) if foot is not None
                     else {"clearance_m": [None] * len(obstacles), "hop_apex_m": []})
             count = len(hops["hop_apex_m"])
             rows.append({"seed": run.seed, "reward": reward,
