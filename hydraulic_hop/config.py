@@ -652,6 +652,11 @@ class AlgoConfig:
     # action (agent.py); 0: TD3's actor loss alone. The weight scales that pull.
     action_search_samples: int = 0
     action_search_weight: float = 1.0
+    # Target search (beyond TD3): the critic's target takes the best, under min(Q'_1, Q'_2), of
+    # the target actor's smoothed action and this many uniform random actions at s' (QT-Opt's
+    # max over sampled actions): values of actions better than the actor's propagate back
+    # without waiting for the actor to find them (agent.py); 0: TD3's target.
+    target_search_samples: int = 0
     # Critic targets over n steps of collected rewards, bootstrapped with gamma^n (TorchRL's
     # MultiStep); 1: TD3's one-step target.
     n_steps: int = 1
@@ -689,6 +694,7 @@ class AlgoConfig:
         for name in ("actor_lr", "critic_lr"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
         check_range("algo.action_search_samples", self.action_search_samples, 0, 10**4)
+        check_range("algo.target_search_samples", self.target_search_samples, 0, 10**4)
         check_range("algo.n_steps", self.n_steps, 1, 1000)
         check_range("algo.resume_every_evals", self.resume_every_evals, 0, 10**6)
         for name in ("exploration_noise", "target_policy_noise", "target_noise_clip",

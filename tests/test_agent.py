@@ -207,6 +207,33 @@ def test_action_search_finds_the_best_sampled_action_under_q1():
     assert agent.updates == 4
 
 
+def test_target_search_takes_the_best_of_the_actor_and_sampled_actions():
+    """The critic's target with target search is max over {pi'(s') (smoothed), K uniform
+    actions} of min(Q'_1, Q'_2), checked against a loop over the same draws; 0 samples is
+    TD3's own target."""
+    from hydraulic_hop.learn.agent import _twin_q
+
+    env = make_env("pogo_single", seed=0)
+    dim = env.observation_spec["observation"].shape[-1]
+    torch.manual_seed(0)
+    agent = TD3Agent(env.action_spec, dim, AlgoConfig(hidden_sizes=[16, 16],
+                                                      target_search_samples=32))
+    next_obs, next_action = torch.randn(7, dim), torch.rand(7, 1) * 2 - 1
+    torch.manual_seed(3)
+    value = agent.losses._next_value(next_obs, next_action)
+    torch.manual_seed(3)
+    candidates = torch.cat([next_action[:, None], torch.rand(7, 32, 1) * 2 - 1], 1)
+    q = torch.stack([_twin_q(agent.losses.target_critics,
+                             torch.cat([next_obs, candidates[:, k]], -1)).min(0).values[:, 0]
+                     for k in range(33)], -1)
+    torch.testing.assert_close(value[:, 0], q.max(-1).values)
+    plain = _twin_q(agent.losses.target_critics, torch.cat([next_obs, next_action], -1))
+    assert (value >= plain.min(0).values).all()
+    agent.losses.target_search_samples = 0
+    torch.testing.assert_close(agent.losses._next_value(next_obs, next_action),
+                               plain.min(0).values)
+
+
 def test_ez_greedy_takes_bang_bang_segments_and_otherwise_the_noisy_actor():
     from tensordict import TensorDict
 

@@ -76,8 +76,9 @@ class FusedTD3Update:
     TD3Loss draws it, so both consume the random stream alike.
     """
 
-    def __init__(self, loss: TD3Loss, gamma: float):
+    def __init__(self, loss: TD3Loss, gamma: float, target_search_samples: int = 0):
         self.loss, self.gamma = loss, gamma
+        self.target_search_samples = target_search_samples
         self.refresh()
 
     def refresh(self) -> None:
@@ -97,14 +98,29 @@ class FusedTD3Update:
             next_obs = batch["next", "observation"]
             next_action = (torch.tanh(_actor_preactivation(self.target_actor, next_obs))
                            + noise).clamp(loss.min_action, loss.max_action)
-            next_q = _twin_q(self.target_critics, torch.cat([next_obs, next_action], -1))
-            alive = (~batch["next", "terminated"]).to(next_q.dtype)
+            next_value = self._next_value(next_obs, next_action)
+            alive = (~batch["next", "terminated"]).to(next_value.dtype)
             # n-step batches carry gamma^k of their own k steps (train.py, MultiStep)
             gamma = batch.get("gamma", None)
             gamma = self.gamma if gamma is None else gamma
-            target = batch["next", "reward"] + gamma * alive * next_q.min(0).values
+            target = batch["next", "reward"] + gamma * alive * next_value
         q = _twin_q(self.critics, torch.cat([batch["observation"], action], -1))
         return (q - target).pow(2).sum(0).mean()
+
+    def _next_value(self, next_obs: torch.Tensor, next_action: torch.Tensor) -> torch.Tensor:
+        """min_i Q'_i(s', a') at the target actor's action, (B, 1); with target search, the
+        best of that and ``target_search_samples`` uniform random actions."""
+        samples = self.target_search_samples
+        if samples == 0:
+            return _twin_q(self.target_critics, torch.cat([next_obs, next_action], -1)).min(0).values
+        low, high = self.loss.min_action, self.loss.max_action
+        b, a = next_action.shape
+        candidates = torch.cat([next_action.unsqueeze(1), torch.rand(
+            b, samples, a, dtype=next_action.dtype) * (high - low) + low], 1)
+        tiled = next_obs.unsqueeze(1).expand(b, samples + 1, next_obs.shape[-1])
+        q = _twin_q(self.target_critics,
+                    torch.cat([tiled, candidates], -1).reshape(b * (samples + 1), -1))
+        return q.min(0).values.reshape(b, samples + 1).max(-1, keepdim=True).values
 
     def actor_loss(self, batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         """(-mean Q_1(s, pi(s)), the actor's pre-tanh activations)."""
@@ -152,7 +168,7 @@ class TD3Agent:
                                             lr=cfg.actor_lr)
         self.critic_optim = torch.optim.Adam(self.loss.qvalue_network_params.values(True, True),
                                              lr=cfg.critic_lr)
-        self.losses = FusedTD3Update(self.loss, cfg.gamma)
+        self.losses = FusedTD3Update(self.loss, cfg.gamma, cfg.target_search_samples)
         self._policy_params = TensorDict.from_module(self.actor)  # the CPU actor's own tensors
         # What evaluation runs and a checkpoint deploys: the acting actor, or a CPU copy of the
         # target actor (algo.deployed_policy)
