@@ -17,7 +17,10 @@ progress: true
 debug: false  # true: user errors show their traceback (HYDRA_FULL_ERROR=1 too)
 resume: null  # resume=RUN_DIR continues a killed run where its last evaluation saved it
 env:
-  num_envs: 1  # env.num_envs=16: step 16 simulations together (batched engine)
+  # simulations stepped together (batched engine), each batch split across them: 10 for the
+  # pogo gave the same returns as 1 (seeds 0, 1: 7.93, 7.70 at 20k frames) with a 25% shorter
+  # training loop (5000 frames: 31.8 s against 42.6 s). algo=td3_paper_b and td3_leg set their own.
+  num_envs: 10
   engine: batched  # or dm: the dm_control reference (same numbers, slower)
 
 hydra:
