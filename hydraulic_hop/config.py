@@ -640,6 +640,10 @@ class AlgoConfig:
     exploration: str = "gaussian"
     noise_hold_max: int = 8  # used by exploration=held and ez_greedy
     random_segment_probability: float = 0.1  # used by exploration=ez_greedy
+    # ez_greedy: with this probability an episode starts with 1..random_prefix_max_steps steps
+    # of back-to-back random segments before the actor takes over (exploration.py); 0: none
+    random_prefix_probability: float = 0.0
+    random_prefix_max_steps: int = 20
     target_policy_noise: float = 0.2
     target_noise_clip: float = 0.5
     hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
@@ -684,6 +688,11 @@ class AlgoConfig:
                                   f"anneals exploration=gaussian, not {self.exploration!r}")
         check_range("algo.random_segment_probability", self.random_segment_probability, 0.0, 1.0)
         check_range("algo.noise_hold_max", self.noise_hold_max, 1, 10**6)
+        check_range("algo.random_prefix_probability", self.random_prefix_probability, 0.0, 1.0)
+        check_range("algo.random_prefix_max_steps", self.random_prefix_max_steps, 1, 10**6)
+        if self.random_prefix_probability > 0 and self.exploration != "ez_greedy":
+            raise ConfigError(f"algo.random_prefix_probability={self.random_prefix_probability} "
+                              f"is part of exploration=ez_greedy, not {self.exploration!r}")
         for name in ("total_frames", "frames_per_batch", "buffer_size", "batch_size",
                      "eval_every_frames", "eval_episodes", "policy_delay"):
             check_range(f"algo.{name}", getattr(self, name), 1, 10**9)

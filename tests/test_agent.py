@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDict
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import AlgoConfig
+from hydraulic_hop.config import AlgoConfig, ConfigError
 from hydraulic_hop.learn.agent import FusedTD3Update, TD3Agent
 
 BATCH = 64
@@ -256,6 +256,40 @@ def test_ez_greedy_takes_bang_bang_segments_and_otherwise_the_noisy_actor():
     nxt = greedy(actor())["action"]
     greedy.set_noise_state(state)
     assert torch.equal(greedy(actor())["action"], nxt)  # resume continues the same stream
+
+
+def test_random_prefixes_play_segments_from_an_episodes_start_then_the_noisy_actor():
+    from tensordict import TensorDict
+
+    from hydraulic_hop.learn.exploration import EzGreedyNoise
+
+    low, high = torch.tensor([-1.0]), torch.tensor([1.0])
+    n = 64
+
+    def actor(step):  # every env at the same step of its episode
+        return TensorDict({"action": torch.full((n, 1), 0.3),
+                           "step_count": torch.full((n, 1), step)}, batch_size=[n])
+
+    noise = EzGreedyNoise(low, high, sigma=0.0, hold_max=3, epsilon=0.0, random_frames=0,
+                          seed=0, prefix_probability=0.5, prefix_max_steps=6)
+    episode = torch.stack([noise(actor(t))["action"][:, 0] for t in range(12)])  # (T, n)
+    bang = episode.abs() == 1.0
+    # each env: corners for its first k steps (k = 0 for about half), the actor's 0.3 after
+    # them, save a segment still held when the prefix ends (at most hold_max - 1 more steps)
+    lengths = bang.long().cumprod(0).sum(0)
+    assert 0.3 < float((lengths == 0).float().mean()) < 0.7
+    assert int(lengths.max()) <= 6 + 2 and int(lengths[lengths > 0].min()) >= 1
+    for i in range(n):
+        assert torch.all(episode[lengths[i]:, i] == 0.3)
+    # a new episode (step_count 0 again) draws a new prefix; 0 probability draws nothing extra
+    again = torch.stack([noise(actor(t))["action"][:, 0] for t in range(12)])
+    assert not torch.equal(again.abs() == 1.0, bang)
+    plain = EzGreedyNoise(low, high, 0.1, 3, epsilon=0.1, random_frames=0, seed=2)
+    without = EzGreedyNoise(low, high, 0.1, 3, epsilon=0.1, random_frames=0, seed=2,
+                            prefix_probability=0.0, prefix_max_steps=6)
+    assert torch.equal(plain(actor(0))["action"], without(actor(0))["action"])
+    with pytest.raises(ConfigError, match="random_prefix_probability"):
+        AlgoConfig(exploration="gaussian", random_prefix_probability=0.5)
 
 
 def test_annealed_gaussian_noise_falls_linearly_over_the_learning_frames():

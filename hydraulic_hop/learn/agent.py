@@ -183,7 +183,9 @@ class TD3Agent:
         elif cfg.exploration == "ez_greedy":  # likewise
             self.exploration = EzGreedyNoise(low, high, cfg.exploration_noise,
                                              cfg.noise_hold_max, cfg.random_segment_probability,
-                                             cfg.init_random_frames, seed)
+                                             cfg.init_random_frames, seed,
+                                             cfg.random_prefix_probability,
+                                             cfg.random_prefix_max_steps)
         else:
             self.exploration = AdditiveGaussianModule(
                 spec=action_spec, sigma_init=cfg.exploration_noise,

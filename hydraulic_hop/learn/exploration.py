@@ -108,9 +108,28 @@ class EzGreedyNoise(_HeldDraws):
     """
 
     def __init__(self, low: torch.Tensor, high: torch.Tensor, sigma: float, hold_max: int,
-                 epsilon: float, random_frames: int, seed: int):
+                 epsilon: float, random_frames: int, seed: int, prefix_probability: float = 0.0,
+                 prefix_max_steps: int = 1):
         super().__init__(low, high, sigma, hold_max, random_frames, seed)
         self.epsilon = epsilon  # _left 0: no segment running
+        # Random prefixes ("exploring starts" from states the fixed start really reaches): an
+        # episode begins, with this probability, with 1..prefix_max_steps steps of back-to-back
+        # segments, as in the warm-up, before the actor takes over. Episode starts are read
+        # from the env's step_count.
+        self.prefix_probability, self.prefix_max_steps = prefix_probability, prefix_max_steps
+        self._prefix: torch.Tensor | None = None  # prefix steps still to play, per env
+
+    def _prefix_running(self, tensordict: TensorDictBase, batch: torch.Size) -> torch.Tensor:
+        g = self.generator
+        if self._prefix is None or self._prefix.shape != batch:
+            self._prefix = torch.zeros(batch, dtype=torch.long)
+        fresh = tensordict.get("step_count").reshape(batch) == 0
+        begin = fresh & (torch.rand(batch, generator=g) < self.prefix_probability)
+        steps = torch.randint(1, self.prefix_max_steps + 1, batch, generator=g)
+        self._prefix = torch.where(begin, steps, torch.where(fresh, 0, self._prefix))
+        running = self._prefix > 0
+        self._prefix = (self._prefix - 1).clamp_min(0)
+        return running
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action")
@@ -119,6 +138,8 @@ class EzGreedyNoise(_HeldDraws):
             self._value = torch.zeros(shape)
             self._left = torch.zeros(shape[:-1], dtype=torch.long)
         start_p = 1.0 if self.frames < self.random_frames else self.epsilon
+        if self.prefix_probability > 0 and start_p < 1.0:  # no draws otherwise: same stream
+            start_p = torch.where(self._prefix_running(tensordict, shape[:-1]), 1.0, start_p)
         start = (self._left <= 0) & (torch.rand(shape[:-1], generator=g) < start_p)
         corner = torch.where(torch.rand(shape, generator=g) < 0.5, self.low, self.high)
         hold = torch.randint(1, self.hold_max + 1, shape[:-1], generator=g)
@@ -131,3 +152,10 @@ class EzGreedyNoise(_HeldDraws):
         self.frames += shape[:-1].numel()
         tensordict.set("action", self._clip(out))
         return tensordict
+
+    def noise_state(self) -> dict:
+        return {**super().noise_state(), "prefix": self._prefix}
+
+    def set_noise_state(self, state: dict) -> None:
+        super().set_noise_state(state)
+        self._prefix = state.get("prefix")
