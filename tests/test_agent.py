@@ -281,13 +281,15 @@ def test_random_prefixes_play_segments_from_an_episodes_start_then_the_noisy_act
     assert int(lengths.max()) <= 6 + 2 and int(lengths[lengths > 0].min()) >= 1
     for i in range(n):
         assert torch.all(episode[lengths[i]:, i] == 0.3)
-    # a new episode (step_count 0 again) draws a new prefix; 0 probability draws nothing extra
+    # a new episode (step_count 0 again) draws a new prefix
     again = torch.stack([noise(actor(t))["action"][:, 0] for t in range(12)])
     assert not torch.equal(again.abs() == 1.0, bang)
+    # without prefixes the module neither reads step_count nor draws for it
     plain = EzGreedyNoise(low, high, 0.1, 3, epsilon=0.1, random_frames=0, seed=2)
-    without = EzGreedyNoise(low, high, 0.1, 3, epsilon=0.1, random_frames=0, seed=2,
-                            prefix_probability=0.0, prefix_max_steps=6)
-    assert torch.equal(plain(actor(0))["action"], without(actor(0))["action"])
+    bare = TensorDict({"action": torch.full((n, 1), 0.3)}, batch_size=[n])  # no step_count
+    plain(bare)
+    with pytest.raises(KeyError, match="step_count"):
+        noise(TensorDict({"action": torch.full((n, 1), 0.3)}, batch_size=[n]))
     with pytest.raises(ConfigError, match="random_prefix_probability"):
         AlgoConfig(exploration="gaussian", random_prefix_probability=0.5)
 

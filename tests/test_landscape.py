@@ -5,6 +5,7 @@ they say on the real physics."""
 import json
 
 import numpy as np
+import pytest
 
 from hydraulic_hop.config import load_task_config
 from hydraulic_hop.tools import landscape
@@ -55,3 +56,6 @@ def test_interpolation_ends_are_the_two_commands_and_the_probe_reports_them(trai
     assert out["agent_open_loop_return"] == out["agent_return"]
     assert out["interpolation"][-1] == round(line[-1], 3)
     assert set(out["neighbourhood_best"]) == {str(s) for s in landscape.SIGMAS}
+    (tmp_path / "other.json").write_text(json.dumps({**optimum, "task": "pogo_stutter"}))
+    with pytest.raises(ValueError, match="pogo_stutter"):  # another task's optimum
+        landscape.probe(tmp_path / "run", tmp_path / "other.json", samples=16)

@@ -123,7 +123,11 @@ class EzGreedyNoise(_HeldDraws):
         g = self.generator
         if self._prefix is None or self._prefix.shape != batch:
             self._prefix = torch.zeros(batch, dtype=torch.long)
-        fresh = tensordict.get("step_count").reshape(batch) == 0
+        step_count = tensordict.get("step_count", None)
+        if step_count is None:
+            raise KeyError("random prefixes read episode starts from 'step_count', which this "
+                           "tensordict lacks (make_env's StepCounter writes it)")
+        fresh = step_count.reshape(batch) == 0
         begin = fresh & (torch.rand(batch, generator=g) < self.prefix_probability)
         steps = torch.randint(1, self.prefix_max_steps + 1, batch, generator=g)
         self._prefix = torch.where(begin, steps, torch.where(fresh, 0, self._prefix))

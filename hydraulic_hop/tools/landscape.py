@@ -30,6 +30,7 @@ import torch
 
 from hydraulic_hop.config import TaskConfig
 from hydraulic_hop.tools.optimize import PopulationEvaluator, random_held
+from hydraulic_hop.validation import UserError
 
 INTERPOLATION_POINTS = 21
 SIGMAS = (0.1, 0.3, 1.0)
@@ -43,7 +44,7 @@ def agent_command(run: str | Path) -> tuple[TaskConfig, list[float], float]:
 
     task_cfg, env, actor, _, _ = load_policy(run)
     if task_cfg.system != "pogo":
-        raise SystemExit(f"{str(run)!r} is a {task_cfg.name} run; the probe is for the pogo")
+        raise UserError(f"{str(run)!r} is a {task_cfg.name} run; the probe is for the pogo")
     with torch.no_grad():
         episode = run_episode(env, actor)
     actions = episode["action"].reshape(-1).tolist()
@@ -97,7 +98,7 @@ def probe(run: str | Path, optimum_json: str | Path, *, samples: int = 4096, see
     optimum = json.loads(Path(optimum_json).read_text())
     task_cfg, command, agent_return = agent_command(run)
     if optimum.get("task") != task_cfg.name or optimum.get("reward_kind") != task_cfg.reward.kind:
-        raise SystemExit(f"{str(optimum_json)!r} is the optimum of {optimum.get('task')} / "
+        raise UserError(f"{str(optimum_json)!r} is the optimum of {optimum.get('task')} / "
                          f"{optimum.get('reward_kind')}, the run is {task_cfg.name} / "
                          f"{task_cfg.reward.kind}")
     evaluator = PopulationEvaluator(task_cfg, max_envs=min(samples, 1024))
@@ -126,8 +127,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.samples < 1 or args.max_hold < 1:
         parser.error(f"--samples={args.samples} and --max-hold={args.max_hold} must be >= 1")
     torch.set_num_threads(1)
-    print(json.dumps(probe(args.run, args.optimum, samples=args.samples, seed=args.seed,
-                           max_hold=args.max_hold), indent=2))
+    try:
+        result = probe(args.run, args.optimum, samples=args.samples, seed=args.seed,
+                       max_hold=args.max_hold)
+    except (UserError, OSError) as err:  # a leg run, another task's optimum, a missing file
+        parser.error(str(err))
+    print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":
