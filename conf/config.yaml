@@ -17,9 +17,11 @@ progress: true
 debug: false  # true: user errors show their traceback (HYDRA_FULL_ERROR=1 too)
 resume: null  # resume=RUN_DIR continues a killed run where its last evaluation saved it
 env:
-  # simulations stepped together (batched engine), each batch split across them: 10 for the
-  # pogo gave the same returns as 1 (seeds 0, 1: 7.93, 7.70 at 20k frames) with a 25% shorter
-  # training loop (5000 frames: 31.8 s against 42.6 s). algo=td3_paper_b and td3_leg set their own.
+  # simulations stepped together (batched engine), each batch split across them. 10 for the
+  # pogo: paper B's grid gave the same returns as with 1 (pogo_single / height, 10 seeds:
+  # 7.82 [7.75, 7.88], against 7.78 [7.63, 7.94] over 6 seeds with 1; README "Results") and an
+  # 18% shorter training loop (5000 frames, three alternating pairs: 33.0 s against 40.4 s,
+  # medians; 0.82 in each pair). algo=td3_paper_b and td3_leg set their own.
   num_envs: 10
   engine: batched  # or dm: the dm_control reference (same numbers, slower)
 
