@@ -77,11 +77,12 @@ def test_sb3_side_gets_the_projects_learning_rates_and_penalty_gradient():
     from hydraulic_hop.envs.gym import HydraulicHopEnv
 
     algo = race_algo_config(hidden_sizes=[8], actor_preactivation_penalty=0.3)
-    model = _sb3_model(HydraulicHopEnv("pogo_single"), algo, seed=0, max_frames=100)
+    env = HydraulicHopEnv("pogo_single")
+    model = _sb3_model(env, algo, seed=0, max_frames=100)
     model._update_learning_rate(None)
     assert model.actor.optimizer.param_groups[0]["lr"] == algo.actor_lr
     assert model.critic.optimizer.param_groups[0]["lr"] == algo.critic_lr
-    obs = torch.randn(32, 4)
+    obs = torch.randn(32, env.observation_space.shape[0])
     model.actor.zero_grad()
     model.actor(obs).sum().backward()  # the hook adds the penalty's gradient
     hooked = [p.grad.clone() for p in model.actor.parameters()]
@@ -92,3 +93,56 @@ def test_sb3_side_gets_the_projects_learning_rates_and_penalty_gradient():
     (torch.tanh(z).sum() + 0.3 * z.pow(2).mean()).backward()  # agent.TD3Agent's actor loss term
     for got, want in zip(hooked, (p.grad for p in model.actor.parameters())):
         torch.testing.assert_close(got, want)
+
+
+def test_restated_race_sb3_gets_paper_b_settings_and_observation(tmp_path):
+    """The issue-10 race: the project's recipe on 2 simulations against SB3 with td3_paper_b's
+    hyperparameters and four-state observation, each to its own frame budget, both evaluated
+    on the project's schedule; the partial file holds SB3's curve as it goes."""
+    pytest.importorskip("stable_baselines3")
+    from hydraulic_hop.tools.bench_training import preset_task_overrides
+
+    paper_b = preset_task_overrides("td3_paper_b")
+    assert paper_b["observation"] == ["height", "height_velocity", "actuator_position",
+                                      "actuator_velocity"]
+    assert preset_task_overrides("td3") == {}
+    algo = race_algo_config(**TINY)
+    sb3 = race_algo_config("td3_paper_b", init_random_frames=100, frames_per_batch=50,
+                           updates_per_batch=50, hidden_sizes=[16])
+    assert sb3.actor_lr == sb3.critic_lr == 1e-3 and sb3.tau == 0.005 and sb3.batch_size == 100
+    partial = tmp_path / "partial.json"
+    result = training_race(100.0, 200, 0, algo=algo, sb3_algo=sb3, sb3_max_frames=300,
+                           num_envs=2, task_overrides={"reward": {"kind": "efficiency"}},
+                           sb3_task_overrides=paper_b, measure_step_costs=False,
+                           partial_path=partial)
+    assert [c["frames"] for c in result["project"]["curve"]] == [0, 100, 200]
+    assert [c["frames"] for c in result["sb3"]["curve"]] == [0, 100, 200, 300]
+    assert result["sb3_task_overrides"] == {"reward": {"kind": "efficiency"}, **paper_b}
+    assert result["sb3_algo"]["eval_every_frames"] == 100  # the project's schedule
+    assert result["sb3_algo"]["hidden_sizes"] == [16] and result["sb3_algo"]["actor_lr"] == 1e-3
+    best = max(result["sb3"]["curve"], key=lambda c: c["eval_return"])
+    assert result["sb3"]["best"]["eval_return"] == best["eval_return"]
+    saved = json.loads(partial.read_text())
+    assert not saved["finished"] and len(saved["sb3_curve"]) == 4
+
+
+def test_race_cli_takes_its_target_from_an_optimize_json(tmp_path):
+    from hydraulic_hop.tools.bench_training import _target
+
+    args = {"target": "", "optimum": "", "fraction": "0.95", "task": ""}
+    with pytest.raises(ConfigError, match="exactly one"):
+        _target(args)
+    assert _target({**args, "target": "2.5"}) == (2.5, "pogo_single", {})
+    opt = tmp_path / "optimize.json"
+    opt.write_text(json.dumps({"task": "pogo_stutter", "reward_kind": "efficiency",
+                               "objective": "return", "return": 20.0}))
+    target, task, overrides = _target({**args, "optimum": str(opt)})
+    assert (task, overrides) == ("pogo_stutter", {"reward": {"kind": "efficiency"}})
+    assert target == pytest.approx(19.0)
+    with pytest.raises(ConfigError, match="fraction=1.5"):
+        _target({**args, "optimum": str(opt), "fraction": "1.5"})
+    with pytest.raises(ConfigError, match="is for 'pogo_stutter'"):
+        _target({**args, "optimum": str(opt), "task": "pogo_single"})
+    opt.write_text("{not json")
+    with pytest.raises(ConfigError, match="not a readable optimize.json"):
+        _target({**args, "optimum": str(opt)})

@@ -1,14 +1,23 @@
 """Training race: wall time to a target evaluation return, this project's TD3 vs SB3's TD3.
 
-``python -m hydraulic_hop.tools.bench_training [target=2.0] [max_frames=10000] [seed=0]
-[task=pogo_single] [penalty=0.01]`` (needs the ``bench`` extra: ``pip install -e ".[bench]"``)
-prints a small table and writes the figures to outputs/bench/training_race_<date-time>.json.
+``python -m hydraulic_hop.tools.bench_training optimum=OPTIMIZE_JSON [fraction=0.95]
+[sb3_algo=td3_paper_b] [sb3_max_frames=500000] [max_frames=...] [num_envs=...] [seed=0]``
+(needs the ``bench`` extra: ``pip install -e ".[bench]"``) is issue 10's race: the project's
+default recipe (conf/algo/td3.yaml on conf/config.yaml's ``env.num_envs`` simulations, for its
+``total_frames``) against SB3's TD3 with paper B's settings (conf/algo/td3_paper_b.yaml and its
+four-state observation, conf/algo_task/td3_paper_b.yaml, for up to 500k steps), to ``fraction``
+of the optimal return of ``python -m hydraulic_hop.optimize ... objective=return`` (its task and
+reward). ``target=RETURN [task=...] [sb3_algo=td3]`` races to a fixed return instead; with the
+same ``algo`` on both sides (``sb3_algo=td3 num_envs=1``) it is the like-for-like race below.
+It prints a small table (each side's first evaluation at the target, else its last, and its
+best evaluation with when) and writes outputs/bench/training_race_<date-time>_<pid>.json,
+rewritten after each of SB3's evaluations while it runs.
 
-Both sides train on the same env: the project through ``train.run_training`` on the TorchRL env,
+Both sides train on the same physics: the project through ``train.run_training`` on the TorchRL env,
 Stable-Baselines3 through the Gymnasium adapter (hydraulic_hop.envs.gym) around that same TorchRL env,
-so the physics, observation, reward and episode ends are identical and only the learner and its
-per-step machinery differ. Hyperparameters come from one ``AlgoConfig`` (conf/algo/td3.yaml
-by default) and are mapped one to one onto SB3's TD3:
+so the physics, reward and episode ends are identical (the observation too, unless SB3's preset
+changes it) and only the learner and its per-step machinery differ. SB3's hyperparameters come
+from an ``AlgoConfig`` (``sb3_algo``), mapped one to one onto SB3's TD3:
 
   hidden_sizes         -> policy_kwargs net_arch pi = qf (ReLU, tanh actor output, 2 critics)
   actor_lr, critic_lr  -> the actor's and the critics' Adam (SB3 has one learning_rate: the
@@ -53,14 +62,15 @@ from contextlib import contextmanager
 from dataclasses import asdict, replace
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 from unittest import mock
 
 import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from hydraulic_hop.config import CONF_DIR, AlgoConfig, ConfigError, TrainConfig, load_task_config
+from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, EnvConfig, TrainConfig,
+                                  load_task_config)
 from hydraulic_hop.tools.timing import rate
 
 EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.learn.train
@@ -98,21 +108,29 @@ def _timed_project_evaluations(clock: dict):
 
 
 def _summarise(curve: list[dict], target: float) -> dict[str, Any]:
+    """The first evaluation reaching ``target`` (else the last), and the best one with when."""
     hit = next((row for row in curve if row["eval_return"] >= target), None)
     last = hit or curve[-1]
+    best = max(curve, key=lambda row: row["eval_return"])
     return {"reached": hit is not None, "frames": last["frames"], "updates": last["updates"],
             "wall_time_s": last["wall_time_s"], "eval_time_s": last["eval_time_s"],
             "train_time_s": last["wall_time_s"] - last["eval_time_s"],
-            "eval_return": last["eval_return"], "curve": curve}
+            "eval_return": last["eval_return"],
+            "best": {k: best[k] for k in ("eval_return", "frames", "wall_time_s")},
+            "curve": curve}
 
 
 def run_project(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
-                max_frames: int, run_dir: str | Path) -> dict[str, Any]:
-    """The project's TD3 (``train.run_training``) until the target return or ``max_frames``."""
+                max_frames: int, run_dir: str | Path, num_envs: int = 1,
+                task_overrides: dict | None = None) -> dict[str, Any]:
+    """The project's TD3 (``train.run_training``) until the target return or ``max_frames``,
+    collecting from ``num_envs`` simulations (the batched engine) as ``train`` does."""
     from hydraulic_hop.learn.train import run_training
 
-    cfg = TrainConfig(task=load_task_config(task), algo=replace(algo, total_frames=max_frames),
-                      seed=seed, progress=False, torch_threads=1)
+    cfg = TrainConfig(task=load_task_config(task, task_overrides),
+                      algo=replace(algo, total_frames=max_frames),
+                      env=EnvConfig(num_envs=num_envs), seed=seed, progress=False,
+                      torch_threads=1)
     clock = {"eval": 0.0, "eval_at": []}
     curve: list[dict] = []
 
@@ -202,15 +220,19 @@ def _sb3_model(env, algo: AlgoConfig, *, seed: int, max_frames: int):
 
 
 def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
-            max_frames: int) -> dict[str, Any]:
-    """SB3's TD3 on the Gymnasium adapter, same hyperparameters and evaluation protocol."""
+            max_frames: int, task_overrides: dict | None = None, progress: bool = False,
+            on_evaluation: Callable[[list[dict]], None] | None = None) -> dict[str, Any]:
+    """SB3's TD3 on the Gymnasium adapter (``task_overrides``: nested task config values, e.g.
+    paper B's observation), evaluated as the project is; ``progress``: a bar over frames;
+    ``on_evaluation(curve)`` after each evaluation (the CLI saves the curve so far)."""
     from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm.auto import tqdm
 
     from hydraulic_hop.envs.gym import HydraulicHopEnv
 
     torch.set_num_threads(1)
-    env = HydraulicHopEnv(task, seed=seed)
-    eval_env = HydraulicHopEnv(task, seed=seed + EVAL_SEED_OFFSET)
+    env = HydraulicHopEnv(task, seed=seed, **(task_overrides or {}))
+    eval_env = HydraulicHopEnv(task, seed=seed + EVAL_SEED_OFFSET, **(task_overrides or {}))
     eval_env.reset(seed=seed + EVAL_SEED_OFFSET)
     model = _sb3_model(env, algo, seed=seed, max_frames=max_frames)
     curve: list[dict] = []
@@ -232,14 +254,18 @@ def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
                           "eval_return": ret})
             self.next_eval += algo.eval_every_frames
             self.stop = ret >= target_return
+            if on_evaluation is not None:
+                on_evaluation(curve)
 
         def _on_training_start(self) -> None:
             self.start = time.perf_counter()
             self._evaluate()
 
         def _on_rollout_start(self) -> None:  # the previous batch's gradient steps are done
+            bar.update(self.num_timesteps - bar.n)
             if not self.stop and self.num_timesteps >= self.next_eval:
                 self._evaluate()
+                bar.set_postfix(eval_return=f"{curve[-1]['eval_return']:.3f}")
 
         def _on_step(self) -> bool:
             return not self.stop
@@ -248,19 +274,22 @@ def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
             if not self.stop and curve[-1]["frames"] != self.num_timesteps:
                 self._evaluate()
 
-    model.learn(max_frames, callback=EvaluateAndStop())
+    with tqdm(total=max_frames, desc="SB3 TD3", unit="frame", disable=not progress) as bar:
+        model.learn(max_frames, callback=EvaluateAndStop())
     env.close()
     eval_env.close()
     return _summarise(curve, target_return)
 
 
 def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
-               seconds: float = 1.0) -> dict[str, float]:
+               seconds: float = 1.0, *, sb3_algo: AlgoConfig | None = None,
+               sb3_task_overrides: dict | None = None) -> dict[str, float]:
     """Milliseconds per env step and per gradient step on each side: what bounds the race.
 
     ``torchrl_env_step``: the TorchRL env alone; ``gym_adapter_step``: the same through
-    hydraulic_hop.envs.gym; ``project_update`` / ``sb3_update``: one TD3 critic step (and every
-    ``policy_delay``-th an actor step and target update) on a batch of ``batch_size``."""
+    hydraulic_hop.envs.gym (with SB3's task overrides); ``project_update`` / ``sb3_update``: one
+    TD3 critic step (and every ``policy_delay``-th an actor step and target update) on a batch
+    of each side's ``batch_size`` with each side's networks."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
     from hydraulic_hop.learn.agent import TD3Agent
@@ -268,6 +297,7 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
     from hydraulic_hop.envs.gym import HydraulicHopEnv
 
     algo = algo or race_algo_config()
+    sb3_algo = sb3_algo or algo
     torch.set_num_threads(1)
     out: dict[str, float] = {}
     env = make_env(task, seed=0)
@@ -281,7 +311,7 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
         state["td"] = env.reset() if nxt["done"].any() else nxt
 
     out["torchrl_env_step_ms"] = 1e3 / rate(torchrl_step, seconds)
-    gym_env = HydraulicHopEnv(task, seed=0)
+    gym_env = HydraulicHopEnv(task, seed=0, **(sb3_task_overrides or {}))
     gym_env.reset()
     zero = np.zeros(gym_env.action_space.shape, np.float32)
 
@@ -299,42 +329,82 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
     buffer.extend(data.reshape(-1))
     out["project_update_ms"] = 1e3 / rate(lambda: agent.update(buffer.sample()), seconds)
 
-    small = replace(algo, init_random_frames=1, frames_per_batch=4 * algo.batch_size,
-                    updates_per_batch=0)
-    model = _sb3_model(gym_env, small, seed=0, max_frames=4 * algo.batch_size)
-    model.learn(4 * algo.batch_size)  # fills the buffer, no updates
+    fill = 4 * sb3_algo.batch_size
+    small = replace(sb3_algo, init_random_frames=1, frames_per_batch=fill, updates_per_batch=0)
+    model = _sb3_model(gym_env, small, seed=0, max_frames=fill)
+    model.learn(fill)  # fills the buffer, no updates
     out["sb3_update_ms"] = 1e3 / rate(lambda: model.train(gradient_steps=1,
-                                                          batch_size=algo.batch_size), seconds)
+                                                          batch_size=sb3_algo.batch_size),
+                                      seconds)
     env.close()
     gym_env.close()
     return out
 
 
+def preset_task_overrides(algo: str) -> dict[str, Any]:
+    """What ``algo=<algo>`` changes in the task under Hydra: the ``task`` section of
+    conf/algo_task/<algo>.yaml (td3_paper_b: paper B's four-state observation), else nothing."""
+    path = CONF_DIR / "algo_task" / f"{algo}.yaml"
+    if not path.is_file():
+        return {}
+    return OmegaConf.to_container(OmegaConf.load(path).get("task", {}))
+
+
 def training_race(target_return: float = 2.0, max_frames: int = 10_000, seed: int = 0, *,
                   task: str = "pogo_single", algo: AlgoConfig | None = None,
-                  run_dir: str | Path | None = None, measure_step_costs: bool = True
-                  ) -> dict[str, Any]:
-    """Race the project's TD3 against SB3's TD3 to ``target_return`` (evaluation return) on
-    ``task``; returns both sides' frames, wall times, curves and ``ratio`` =
-    SB3 wall time / project wall time (evaluations included; ``ratio_train_only`` without them).
-    A side that does not reach the target by ``max_frames`` has ``reached: False``; the ratio
-    then compares the times to ``max_frames`` and is flagged ``ratio_is_bound``.
-    ``step_costs_ms`` (measured after the race, ``step_costs``) says where the time goes."""
+                  sb3_algo: AlgoConfig | None = None, sb3_max_frames: int | None = None,
+                  task_overrides: dict | None = None, sb3_task_overrides: dict | None = None,
+                  num_envs: int = 1, run_dir: str | Path | None = None,
+                  measure_step_costs: bool = True, progress: bool = False,
+                  partial_path: str | Path | None = None) -> dict[str, Any]:
+    """Race the project's TD3 (``algo``, ``num_envs`` simulations, at most ``max_frames``)
+    against SB3's TD3 (``sb3_algo``, default ``algo``; at most ``sb3_max_frames``, default
+    ``max_frames``) to ``target_return`` (evaluation return) on ``task``. Both sides evaluate
+    on the project's schedule (``algo.eval_every_frames``, ``algo.eval_episodes``).
+    ``task_overrides`` apply to both sides, ``sb3_task_overrides`` on top for SB3 (paper B's
+    observation: ``preset_task_overrides("td3_paper_b")``).
+
+    Returns both sides' frames, wall times, curves, best evaluation and ``ratio`` = SB3 wall
+    time / project wall time (evaluations included; ``ratio_train_only`` without them). A side
+    that does not reach the target has ``reached: False``; the ratio then compares the times
+    to each side's last evaluation and is flagged ``ratio_is_bound``. ``step_costs_ms``
+    (measured after the race, ``step_costs``) says where the time goes. ``partial_path``: the
+    project's result and SB3's curve so far are rewritten there after each SB3 evaluation, so
+    an interrupted race (SB3's side can take an hour) keeps what it measured."""
     algo = algo or race_algo_config()
-    if max_frames < algo.eval_every_frames:
-        raise ConfigError(f"max_frames={max_frames} is below algo.eval_every_frames="
-                          f"{algo.eval_every_frames}: no evaluation would run")
+    sb3_algo = replace(sb3_algo or algo, eval_every_frames=algo.eval_every_frames,
+                       eval_episodes=algo.eval_episodes)
+    sb3_max_frames = max_frames if sb3_max_frames is None else sb3_max_frames
+    for name, frames in (("max_frames", max_frames), ("sb3_max_frames", sb3_max_frames)):
+        if frames < algo.eval_every_frames:
+            raise ConfigError(f"{name}={frames} is below algo.eval_every_frames="
+                              f"{algo.eval_every_frames}: no evaluation would run")
+    sb3_overrides = OmegaConf.to_container(OmegaConf.merge(task_overrides or {},
+                                                           sb3_task_overrides or {}))
     load_avg_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="race_") as tmp:
         project = run_project(task, algo, seed=seed, target_return=target_return,
-                              max_frames=max_frames, run_dir=run_dir or tmp)
-    sb3 = run_sb3(task, algo, seed=seed, target_return=target_return, max_frames=max_frames)
+                              max_frames=max_frames, run_dir=run_dir or tmp, num_envs=num_envs,
+                              task_overrides=task_overrides)
+
+    def save_partial(curve: list[dict]) -> None:
+        if partial_path is not None:
+            Path(partial_path).write_text(json.dumps(
+                {"finished": False, "target_return": target_return, "project": project,
+                 "sb3_curve": curve}, indent=2))
+
+    sb3 = run_sb3(task, sb3_algo, seed=seed, target_return=target_return,
+                  max_frames=sb3_max_frames, task_overrides=sb3_overrides, progress=progress,
+                  on_evaluation=save_partial)
     import stable_baselines3
 
-    costs = step_costs(task, algo, seconds=1.0) if measure_step_costs else {}
+    costs = step_costs(task, algo, seconds=1.0, sb3_algo=sb3_algo,
+                       sb3_task_overrides=sb3_overrides) if measure_step_costs else {}
     return {
         "task": task, "seed": seed, "target_return": target_return, "max_frames": max_frames,
-        "algo": asdict(algo),
+        "sb3_max_frames": sb3_max_frames, "num_envs": num_envs,
+        "task_overrides": task_overrides or {}, "sb3_task_overrides": sb3_overrides,
+        "algo": asdict(algo), "sb3_algo": asdict(sb3_algo),
         "timing": "wall time from the first evaluation to the end of the one reaching the "
                   "target, evaluations included; train_time_s excludes them",
         "project": project, "sb3": sb3,
@@ -353,14 +423,16 @@ def training_race(target_return: float = 2.0, max_frames: int = 10_000, seed: in
 
 def _print(result: dict) -> None:
     print(f"training race on {result['task']} (seed {result['seed']}): first evaluation return "
-          f">= {result['target_return']}, at most {result['max_frames']} frames")
+          f">= {result['target_return']:.4g}, at most {result['max_frames']} frames (project), "
+          f"{result['sb3_max_frames']} (SB3)")
     print(f"{'side':<8} {'reached':>7} {'frames':>7} {'updates':>8} {'wall s':>8} "
-          f"{'eval s':>7} {'train s':>8} {'return':>7}")
+          f"{'eval s':>7} {'train s':>8} {'return':>7}   best (frames, wall s)")
     for side in ("project", "sb3"):
-        r = result[side]
+        r, b = result[side], result[side]["best"]
         print(f"{side:<8} {str(r['reached']):>7} {r['frames']:>7} {r['updates']:>8} "
               f"{r['wall_time_s']:>8.1f} {r['eval_time_s']:>7.1f} {r['train_time_s']:>8.1f} "
-              f"{r['eval_return']:>7.3f}")
+              f"{r['eval_return']:>7.3f}   {b['eval_return']:.3f} ({b['frames']}, "
+              f"{b['wall_time_s']:.1f})")
     bound = " (a bound: a side did not reach the target)" if result["ratio_is_bound"] else ""
     print(f"SB3 / project wall time: {result['ratio']:.2f} (evaluations excluded: "
           f"{result['ratio_train_only']:.2f}){bound}")
@@ -369,28 +441,65 @@ def _print(result: dict) -> None:
                                           for k, v in result["step_costs_ms"].items()))
 
 
-_USAGE = ("usage: python -m hydraulic_hop.tools.bench_training [target=2.0] [max_frames=10000] "
-          "[seed=0] [task=pogo_single] [penalty=<td3.yaml's 0.01>]")
+_USAGE = ("usage: python -m hydraulic_hop.tools.bench_training optimum=OPTIMIZE_JSON "
+          "[fraction=0.95] | target=RETURN [task=pogo_single] [algo=td3] [sb3_algo=td3_paper_b] "
+          "[max_frames=<algo's total_frames>] [sb3_max_frames=500000] [num_envs=<conf/config.yaml's>] "
+          "[seed=0] [penalty=<algo's>]")
+
+
+def _target(args: dict[str, str]) -> tuple[float, str, dict]:
+    """(target return, task, task overrides) from ``target=`` or ``optimum=`` (a
+    ``python -m hydraulic_hop.optimize`` JSON: fraction x its return, on its task and reward)."""
+    if bool(args["target"]) == bool(args["optimum"]):
+        raise ConfigError("give exactly one of target=RETURN and optimum=OPTIMIZE_JSON (from "
+                          "python -m hydraulic_hop.optimize task=pogo_single objective=return)")
+    if args["target"]:
+        return float(args["target"]), args["task"] or "pogo_single", {}
+    path = Path(args["optimum"])
+    try:
+        optimum = json.loads(path.read_text())
+        fraction = float(args["fraction"])
+        task, kind, best = optimum["task"], optimum["reward_kind"], float(optimum["return"])
+    except (OSError, ValueError, KeyError) as err:
+        raise ConfigError(f"optimum={str(path)!r} is not a readable optimize.json: {err}") from err
+    if optimum.get("objective", "return") != "return":
+        raise ConfigError(f"optimum={str(path)!r} maximized {optimum['objective']!r}; the race "
+                          "needs objective=return")
+    if not 0.0 < fraction <= 1.0:
+        raise ConfigError(f"fraction={fraction} must be in (0, 1]")
+    if args["task"] and args["task"] != task:
+        raise ConfigError(f"task={args['task']!r} but optimum={str(path)!r} is for {task!r}")
+    return fraction * best, task, {"reward": {"kind": kind}}
 
 
 def main(argv: list[str]) -> dict:
-    args = {"target": "2.0", "max_frames": "10000", "seed": "0", "task": "pogo_single",
-            "penalty": ""}
+    args = {"target": "", "optimum": "", "fraction": "0.95", "task": "", "algo": "td3",
+            "sb3_algo": "td3_paper_b", "max_frames": "", "sb3_max_frames": "500000",
+            "num_envs": "", "seed": "0", "penalty": ""}
     for arg in argv:
         key, _, value = arg.partition("=")
         if key not in args or not value:
             raise SystemExit(f"unknown argument {arg!r}; {_USAGE}")
         args[key] = value
     try:
-        target, max_frames, seed = float(args["target"]), int(args["max_frames"]), int(args["seed"])
-        algo = race_algo_config(**({"actor_preactivation_penalty": float(args["penalty"])}
-                                   if args["penalty"] else {}))
+        target, task, overrides = _target(args)
+        algo = race_algo_config(args["algo"], **(
+            {"actor_preactivation_penalty": float(args["penalty"])} if args["penalty"] else {}))
+        sb3_algo = race_algo_config(args["sb3_algo"])
+        max_frames = int(args["max_frames"] or algo.total_frames)
+        sb3_max_frames, seed = int(args["sb3_max_frames"]), int(args["seed"])
+        num_envs = int(args["num_envs"] or OmegaConf.load(CONF_DIR / "config.yaml").env.num_envs)
     except (ValueError, ConfigError) as err:
         raise SystemExit(f"{err}; {_USAGE}") from err
-    result = training_race(target, max_frames, seed, task=args["task"], algo=algo)
-    _print(result)
-    out = Path("outputs") / "bench" / f"training_race_{datetime.now():%Y-%m-%d_%H-%M-%S}.json"
+    # the pid too: two races started in the same second never share a file
+    out = Path("outputs") / "bench" / (f"training_race_{datetime.now():%Y-%m-%d_%H-%M-%S}"
+                                       f"_{os.getpid()}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
+    result = training_race(target, max_frames, seed, task=task, algo=algo, sb3_algo=sb3_algo,
+                           sb3_max_frames=sb3_max_frames, task_overrides=overrides,
+                           sb3_task_overrides=preset_task_overrides(args["sb3_algo"]),
+                           num_envs=num_envs, progress=True, partial_path=out)
+    _print(result)
     out.write_text(json.dumps(result, indent=2))
     print(f"figures written to {out}")
     return result
