@@ -656,6 +656,10 @@ class AlgoConfig:
     # action (agent.py); 0: TD3's actor loss alone. The weight scales that pull.
     action_search_samples: int = 0
     action_search_weight: float = 1.0
+    # Which value ranks the sampled actions and the actor's: "first" (Q_1, as the actor loss),
+    # or "min" (min(Q_1, Q_2), TD3's clipped double-Q): a pull only where both critics agree,
+    # which the max over samples of one noisy critic overestimates less.
+    action_search_critic: str = "first"
     # Target search (beyond TD3): the critic's target takes the best, under min(Q'_1, Q'_2), of
     # the target actor's smoothed action and this many uniform random actions at s' (QT-Opt's
     # max over sampled actions): values of actions better than the actor's propagate back
@@ -680,6 +684,7 @@ class AlgoConfig:
         check_choice("algo.name", self.name, ("td3", "scripted"))
         check_choice("algo.exploration", self.exploration, ("gaussian", "held", "ez_greedy"))
         check_choice("algo.deployed_policy", self.deployed_policy, DEPLOYED_POLICIES)
+        check_choice("algo.action_search_critic", self.action_search_critic, ("first", "min"))
         if self.exploration_noise_final is not None:
             check_range("algo.exploration_noise_final", self.exploration_noise_final, 0.0,
                         self.exploration_noise)

@@ -207,6 +207,35 @@ def test_action_search_finds_the_best_sampled_action_under_q1():
     assert agent.updates == 4
 
 
+def test_action_search_under_min_critics_ranks_by_both():
+    """algo.action_search_critic=min ranks the samples and the actor's action by min(Q_1, Q_2)
+    (a loop over the same draws); it differs from Q_1's choice where the critics disagree."""
+    from hydraulic_hop.learn.agent import _twin_q
+
+    torch.manual_seed(0)
+    env = make_env("pogo_single", seed=0)
+    dim = env.observation_spec["observation"].shape[-1]
+    agent = TD3Agent(env.action_spec, dim, AlgoConfig(hidden_sizes=[16, 16],
+                                                      action_search_samples=8,
+                                                      action_search_critic="min"))
+    obs, action = torch.randn(50, dim), torch.zeros(50, 1)
+    torch.manual_seed(1)
+    best, better = agent.losses.searched_actions(obs, action, 64, "min")
+    torch.manual_seed(1)
+    candidates = torch.rand(50, 64, 1) * 2 - 1
+    twin = agent.losses.critics
+    q = torch.stack([_twin_q(twin, torch.cat([obs, candidates[:, k]], -1)).min(0).values[:, 0]
+                     for k in range(64)], -1)
+    torch.testing.assert_close(best[:, 0], candidates[torch.arange(50), q.argmax(-1), 0])
+    q_zero = _twin_q(twin, torch.cat([obs, action], -1)).min(0).values[:, 0]
+    assert better[:, 0].tolist() == (q.max(-1).values > q_zero).tolist()
+    torch.manual_seed(1)
+    best_first, _ = agent.losses.searched_actions(obs, action, 64, "first")
+    assert (best_first != best).any()  # two random critics disagree somewhere
+    with pytest.raises(ConfigError, match="action_search_critic"):
+        AlgoConfig(action_search_critic="mean")
+
+
 def test_target_search_takes_the_best_of_the_actor_and_sampled_actions():
     """The critic's target with target search is max over {pi'(s') (smoothed), K uniform
     actions} of min(Q'_1, Q'_2), checked against a loop over the same draws; 0 samples is

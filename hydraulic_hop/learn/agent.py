@@ -130,20 +130,26 @@ class FusedTD3Update:
         q = _twin_q(critic_1, torch.cat([obs, torch.tanh(preactivation)], -1))
         return -q.mean(), preactivation
 
-    def searched_actions(self, obs: torch.Tensor, action: torch.Tensor, samples: int
-                         ) -> tuple[torch.Tensor, torch.Tensor]:
-        """For each state, the best of ``samples`` uniform random actions under Q_1, and whether
-        it beats the actor's own ``action`` there: (best (B, A), better (B, 1))."""
+    def searched_actions(self, obs: torch.Tensor, action: torch.Tensor, samples: int,
+                         critic: str = "first") -> tuple[torch.Tensor, torch.Tensor]:
+        """For each state, the best of ``samples`` uniform random actions under Q_1 (``critic=
+        "first"``) or min(Q_1, Q_2) (``"min"``), and whether it beats the actor's own ``action``
+        there under the same value: (best (B, A), better (B, 1))."""
         low, high = self.loss.min_action, self.loss.max_action
+        critics = self.critics if critic == "min" else [(w[:1], bias[:1])
+                                                        for w, bias in self.critics]
+
+        def value(obs_action: torch.Tensor) -> torch.Tensor:
+            return _twin_q(critics, obs_action).min(0).values[:, 0]
+
         with torch.no_grad():
             b, a = action.shape
             candidates = torch.rand(b, samples, a, dtype=action.dtype) * (high - low) + low
-            critic_1 = [(w[:1], bias[:1]) for w, bias in self.critics]
             tiled = obs.unsqueeze(1).expand(b, samples, obs.shape[-1])
-            q = _twin_q(critic_1, torch.cat([tiled, candidates], -1).reshape(b * samples, -1))
+            q = value(torch.cat([tiled, candidates], -1).reshape(b * samples, -1))
             q = q.reshape(b, samples)
             best = q.argmax(-1)
-            q_actor = _twin_q(critic_1, torch.cat([obs, action], -1))[0, :, 0]
+            q_actor = value(torch.cat([obs, action], -1))
             better = (q.gather(-1, best[:, None])[:, 0] > q_actor).unsqueeze(-1)
             return candidates[torch.arange(b), best], better
 
@@ -222,7 +228,8 @@ class TD3Agent:
                 # action scores higher under Q_1, pull the actor toward it.
                 action = torch.tanh(preactivation)
                 best, better = self.losses.searched_actions(
-                    batch["observation"], action.detach(), self.cfg.action_search_samples)
+                    batch["observation"], action.detach(), self.cfg.action_search_samples,
+                    self.cfg.action_search_critic)
                 actor_loss = actor_loss + self.cfg.action_search_weight * (
                     (better * (action - best).pow(2)).sum(-1).mean())
             if self.cfg.actor_preactivation_penalty > 0:
