@@ -1,0 +1,56 @@
+"""The value-lag probe (tools/value_lag.py): the return-to-go is the discounted sum of the
+episode's rewards, and the critic values it reports are the checkpoint's critics, read through
+TorchRL's own Q-value module."""
+
+import json
+
+import pytest
+import torch
+
+from hydraulic_hop.tools import value_lag
+from hydraulic_hop.validation import UserError
+
+TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100, frames_per_batch=100,
+            updates_per_batch=5, hidden_sizes=[16, 16])
+
+
+def test_returns_to_go_is_the_discounted_tail_sum():
+    rewards = torch.tensor([1.0, 0.0, 2.0, 0.5])
+    g = value_lag.returns_to_go(rewards, 0.9)
+    for t in range(4):
+        assert g[t].item() == pytest.approx(sum(0.9 ** k * float(r)
+                                                for k, r in enumerate(rewards[t:])))
+
+
+def test_probe_reads_the_checkpoints_critics_and_the_episodes_value(train_pogo, tmp_path,
+                                                                     capsys):
+    from hydraulic_hop.learn.rollouts import run_episode
+
+    train_pogo(tmp_path / "a", **TINY)
+    train_pogo(tmp_path / "b", seed=1, **TINY)
+    out = value_lag.probe([tmp_path / "a", tmp_path / "b"])
+    assert out["gamma"] == 0.99 and len(out["episodes"]) == 2
+    label, _, env, actor, agent, gamma = value_lag.load_agent(tmp_path / "a")
+    with torch.no_grad():
+        episode = run_episode(env, actor)
+    rewards = episode["next", "reward"].reshape(-1)
+    first = out["episodes"][0]
+    assert first["policy"] == label == "a/checkpoint.pt"
+    assert first["steps"] == rewards.shape[0]
+    assert first["value_start"] == pytest.approx(sum(gamma ** k * float(r)
+                                                     for k, r in enumerate(rewards)))
+    # Q_1 at the start through TorchRL's Q-value module with the first critic's parameters
+    loss = agent.loss
+    td = episode[:1].select("observation", "action").clone()
+    with torch.no_grad(), loss.qvalue_network_params[0].to_module(loss.qvalue_network):
+        q1 = loss.qvalue_network(td)["state_action_value"]
+    assert first["critics"][label]["q1_start"] == pytest.approx(float(q1), rel=1e-5)
+    assert set(first["critics"]) == {"a/checkpoint.pt", "b/checkpoint.pt"}
+    assert first["critics"][label]["min_q_start"] <= first["critics"][label]["q1_start"]
+
+    value_lag.main([str(tmp_path / "a")])
+    assert json.loads(capsys.readouterr().out)["episodes"][0]["policy"] == "a/checkpoint.pt"
+    with pytest.raises(UserError, match="at least one"):
+        value_lag.probe([])
+    with pytest.raises(SystemExit):
+        value_lag.main([str(tmp_path / "missing")])
