@@ -37,6 +37,7 @@ def test_probe_reads_the_checkpoints_critics_and_the_episodes_value(train_pogo, 
     first = out["episodes"][0]
     assert first["policy"] == label == "a/checkpoint.pt"
     assert first["steps"] == rewards.shape[0]
+    assert first["terminated"] == bool(episode["next", "terminated"][-1])
     assert first["value_start"] == pytest.approx(sum(gamma ** k * float(r)
                                                      for k, r in enumerate(rewards)))
     # Q_1 at the start through TorchRL's Q-value module with the first critic's parameters

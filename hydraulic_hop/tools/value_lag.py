@@ -7,7 +7,8 @@ critic. For every policy, its deterministic episode from the task's fixed start;
 critic, along that episode, Q(s_t, a_t) (Q_1, which the actor climbs, and min(Q_1, Q_2), which
 the targets use) against the discounted return-to-go G_t = sum_k gamma^k r_{t+k} at the run's
 gamma. From the pogo's fixed start the physics is deterministic, so G_t is the deployed
-policy's exact value there.
+policy's exact value there, if the episode terminated: an episode cut by the time limit
+(``"terminated": false``) bootstraps past it in training, so its G_t leaves that value out.
 
 A one-step TD critic learns the value of a state T steps before the episode's rewards only as
 fast as its target network follows it (tau, every policy_delay updates): a long jump's early
@@ -88,7 +89,9 @@ def probe(checkpoints: Sequence[str | Path]) -> dict[str, Any]:
                 "q1_start": float(q1[0]), "min_q_start": float(qmin[0]),
                 "min_q_over_value_start": float(qmin[0] / g[0]) if g[0] != 0 else None,
                 "min_q_minus_value": {str(t): round(float(qmin[t] - g[t]), 4) for t in steps}}
+        terminated = bool(episode["next", "terminated"].reshape(-1)[-1])
         episodes.append({"policy": label, "steps": int(rewards.shape[0]),
+                         "terminated": terminated,
                          "return": float(rewards.sum()), "value_start": float(g[0]),
                          "critics": critics})
     task, kind = tasks.pop()
