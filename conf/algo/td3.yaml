@@ -1,4 +1,4 @@
-# The default recipe: TD3 with three measured changes for the pogo, sized to finish in a few
+# The default recipe: TD3 with four measured changes for the pogo, sized to finish in a few
 # minutes on a 2-core CPU (README, "Results"). Paper B's exact settings: algo=td3_paper_b.
 name: td3
 total_frames: 20000
