@@ -57,7 +57,7 @@ from hydraulic_hop.config import (DEPLOYED_POLICIES, AlgoConfig, ConfigError, Ta
 from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.validation import UserError
 
-__all__ = ["EvaluationError", "evaluate", "load_policy", "main", "parse_cli"]
+__all__ = ["EvaluationError", "evaluate", "load_agent", "load_policy", "main", "parse_cli"]
 
 EVAL_SEED_OFFSET = 10_000  # the same offset train.run_training gives its evaluation env
 RECORDING_NAME = "evaluation"
@@ -124,10 +124,21 @@ def flatten_keys(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 def load_policy(checkpoint: str | Path, *, task: str | None = None,
                 overrides: Mapping[str, Any] | None = None, seed: int | None = None,
                 deployed: str | None = None):
-    """``(task_config, env, actor, checkpoint_dict, checkpoint_path)`` for ``checkpoint`` (a run
+    """``(task_config, env, actor, checkpoint_dict, checkpoint_path)``: :func:`load_agent`'s,
+    with the agent's deployed actor in the agent's place."""
+    task_cfg, env, agent, ckpt, path = load_agent(checkpoint, task=task, overrides=overrides,
+                                                  seed=seed, deployed=deployed)
+    return task_cfg, env, agent.deployed, ckpt, path
+
+
+def load_agent(checkpoint: str | Path, *, task: str | None = None,
+               overrides: Mapping[str, Any] | None = None, seed: int | None = None,
+               deployed: str | None = None):
+    """``(task_config, env, agent, checkpoint_dict, checkpoint_path)`` for ``checkpoint`` (a run
     dir or a ``checkpoint.pt``), on the checkpoint's task or ``task`` with nested ``overrides``
-    of the task config (``{"target": [0.6, 1.2]}``). The env is seeded with ``seed``. The actor
-    is the run's deployed policy, or ``deployed`` ("actor" or "target") of its checkpoint.
+    of the task config (``{"target": [0.6, 1.2]}``). The env is seeded with ``seed``. The agent
+    (a TD3Agent with the checkpoint's networks, critics included) deploys the run's deployed
+    policy, or ``deployed`` ("actor" or "target") of its checkpoint.
 
     Raises ``CheckpointError`` (missing, unreadable or incomplete checkpoint), ``ConfigError``
     (a bad override, naming it) or :class:`EvaluationError` (the task's observation or action
@@ -168,7 +179,7 @@ def load_policy(checkpoint: str | Path, *, task: str | None = None,
             f"the agent state in {str(path)!r} (trained on {trained_on}) does not fit "
             f"{task_cfg.name} with {_describe(task, overrides)} (action size {action_dim}, "
             f"observation size {observation_dim}): {str(err).splitlines()[0]}") from err
-    return task_cfg, env, agent.deployed, ckpt, path
+    return task_cfg, env, agent, ckpt, path
 
 
 def _run_seed(run_dir: Path) -> int | None:

@@ -42,15 +42,11 @@ def returns_to_go(rewards: torch.Tensor, gamma: float) -> torch.Tensor:
 
 def load_agent(checkpoint: str | Path):
     """(label, task config, env, deployed actor, TD3Agent with the checkpoint's critics, gamma)."""
-    from hydraulic_hop.learn.agent import TD3Agent
-    from hydraulic_hop.learn.evaluate import _algo_config, load_policy
+    from hydraulic_hop.learn.evaluate import load_agent as load
 
-    task_cfg, env, actor, ckpt, path = load_policy(checkpoint)
-    algo = _algo_config(ckpt, path)
-    agent = TD3Agent(env.action_spec, int(ckpt["observation_dim"]), algo)
-    agent.load_state_dict(ckpt["agent"])
+    task_cfg, env, agent, _, path = load(checkpoint)
     label = f"{Path(path).parent.name}/{Path(path).name}"
-    return label, task_cfg, env, actor, agent, algo.gamma
+    return label, task_cfg, env, agent.deployed, agent, agent.cfg.gamma
 
 
 def critic_values(agent, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
