@@ -456,6 +456,11 @@ class LegTaskConfig:
     # Obstacles: [x, height, width] boxes (m); the course ends at course_end.
     obstacles: list[list[float]] = field(default_factory=list)
     course_end: float = 0.0
+    # Training curriculum (the course): each training episode's foot starts at a course
+    # position drawn from one of these [low, high] intervals (m; an interval picked uniformly,
+    # then a point in it), so that every hop is practised from the stance, not only the first;
+    # evaluations always start at 0. Empty: every episode starts at 0, as in paper A.
+    start_ranges: list[list[float]] = field(default_factory=list)
     bare_state: bool = False  # True: the policy sees exactly paper A's S (no context, no apex)
     # The goal term pays |apex - h| at the landing, where the apex is history, not state: with
     # this the policy and critic also see the highest foot height so far, so that reward is a
@@ -494,6 +499,23 @@ class LegTaskConfig:
             if len(box) != 3 or box[1] <= 0 or box[2] <= 0:
                 raise ConfigError(f"task.leg.obstacles[{i}]={box} must be [x, height, width] "
                                   "with positive height and width")
+        self._check_start_ranges()
+
+    def _check_start_ranges(self) -> None:
+        # The stance spans a thigh length behind the foot (the knee) to its radius ahead: a start
+        # with any of it inside a box would begin in a collision.
+        behind, ahead = self.model.thigh_length, self.model.foot_radius
+        for i, span in enumerate(self.start_ranges):
+            name = f"task.leg.start_ranges[{i}]={span}"
+            if len(span) != 2 or span[0] > span[1]:
+                raise ConfigError(f"{name} must be [low, high] with low <= high")
+            if span[0] < self.model.rail_min or span[1] > self.model.rail_max:
+                raise ConfigError(f"{name} leaves the rail [{self.model.rail_min}, "
+                                  f"{self.model.rail_max}] (task.leg.model.rail_min, rail_max)")
+            for x, _, width in self.obstacles:
+                if span[0] - behind < x + width / 2 and span[1] + ahead > x - width / 2:
+                    raise ConfigError(f"{name} puts the leg (a thigh length behind the foot) "
+                                      f"inside the box at x = {x}")
 
 
 # Values in a leg task's target: h (leg_jump); h and d (leg_distance and leg_goal, the

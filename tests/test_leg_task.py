@@ -309,6 +309,42 @@ def test_obstacle_context_is_next_box():
     np.testing.assert_allclose(td["context"].numpy(), [0.4, 0.35], atol=2e-3)
 
 
+COURSE_STARTS = [[0.0, 0.0], [0.85, 1.25], [2.35, 2.85]]
+
+
+def test_training_starts_move_the_stance_along_the_course_and_evaluation_starts_at_0():
+    cfg = load_task_config("leg_obstacles", {"leg": {"start_ranges": [[1.0, 1.0]]}})
+    shifted = make_env_from_config(cfg, seed=0, training_starts=True)
+    plain = make_env_from_config(cfg, seed=0)  # what evaluations build
+    tds = [env.reset() for env in (shifted, plain)]
+    assert tds[0]["foot_position"][0].item() == pytest.approx(1.0, abs=1e-6)
+    assert tds[1]["foot_position"][0].item() == pytest.approx(0.0, abs=1e-6)
+    # the box ahead is seen from where the foot stands: box 2 at 1.6 m, box 1 at 0.4 m
+    np.testing.assert_allclose(tds[0]["context"].numpy(), [0.6, 0.45], atol=2e-3)
+    np.testing.assert_allclose(tds[1]["context"].numpy(), [0.4, 0.35], atol=2e-3)
+    # flat ground: the shifted stance moves exactly as the unshifted one
+    for _ in range(3):
+        for i, env in enumerate((shifted, plain)):
+            tds[i]["action"] = torch.tensor([0.2, -0.3, 0.0, 0.0])
+            tds[i] = step_mdp(env.step(tds[i]))
+    dx = tds[0]["foot_position"][0] - tds[1]["foot_position"][0]
+    assert dx.item() == pytest.approx(1.0, abs=1e-6)
+    for key in ("foot_velocity", "cylinder_velocity", "pressure_a", "pressure_b"):
+        np.testing.assert_allclose(tds[0][key].numpy(), tds[1][key].numpy(), rtol=1e-6,
+                                   atol=1e-6)
+    assert tds[0]["foot_position"][1].item() == pytest.approx(
+        tds[1]["foot_position"][1].item(), abs=1e-6)
+
+
+def test_training_starts_are_drawn_from_every_range():
+    cfg = load_task_config("leg_obstacles", {"leg": {"start_ranges": COURSE_STARTS}})
+    env = make_env_from_config(cfg, seed=1, training_starts=True)
+    starts = np.array([env.reset()["foot_position"][0].item() for _ in range(60)])
+    inside = [(starts >= lo - 1e-6) & (starts <= hi + 1e-6) for lo, hi in COURSE_STARTS]
+    assert np.all(np.any(inside, axis=0))
+    assert all(mask.sum() >= 8 for mask in inside)  # 20 expected each of 60
+
+
 @pytest.mark.parametrize("task,overrides,name", [
     ("leg_jump", {"target": [-0.5]}, r"task\.target\[0\]"),
     ("leg_distance", {"target": [0.5]}, r"task\.target"),
@@ -319,6 +355,9 @@ def test_obstacle_context_is_next_box():
     ("leg_jump", {"leg": {"goal_weight": 10.0}}, r"task\.leg\.goal_weight=10\.0"),
     ("leg_distance", {"leg": {"overshoot_penalty": 1.0}}, "overshoot_penalty"),
     ("leg_obstacles", {"leg": {"close_shaping": True}}, "close_shaping"),
+    ("leg_obstacles", {"leg": {"start_ranges": [[0.5, 0.6]]}}, r"start_ranges\[0\].*x = 0\.4"),
+    ("leg_obstacles", {"leg": {"start_ranges": [[1.2, 1.0]]}}, r"start_ranges\[0\].*low <= high"),
+    ("leg_obstacles", {"leg": {"start_ranges": [[5.0, 7.0]]}}, r"start_ranges\[0\].*rail"),
 ])
 def test_bad_leg_config_values_name_themselves(task, overrides, name):
     with pytest.raises(ConfigError, match=name):

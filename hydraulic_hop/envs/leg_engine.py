@@ -20,7 +20,7 @@ from hydraulic_hop.physics import leg_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.hydraulics import HydraulicCylinders
 from hydraulic_hop.physics.mjc import DataPointers, mujoco_states, set_mujoco_states
-from hydraulic_hop.tasks.leg import KINDS, EpisodeTargets, make_leg_environment
+from hydraulic_hop.tasks.leg import KINDS, EpisodeStarts, EpisodeTargets, make_leg_environment
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
@@ -31,7 +31,9 @@ class LegEngine:
 
     system = "leg"
 
-    def __init__(self, task: TaskConfig, num_envs: int):
+    def __init__(self, task: TaskConfig, num_envs: int, training_starts: bool = False):
+        """``training_starts``: episodes start where ``task.leg.start_ranges`` says
+        (tasks/leg.py's EpisodeStarts); otherwise every episode starts at 0."""
         self.task, self.cfg, self.num_envs = task, task.leg, num_envs
         self.reference_env = env = make_leg_environment(task)
         physics = env.physics
@@ -49,6 +51,7 @@ class LegEngine:
         self._start_state = physics.state[0].copy()  # the settled hold segment and signals
         self._start_cylinders = copy.deepcopy(env.task._settled[1])
         self.params, self.ids = physics.params, physics.ids
+        self._rig_x = int(physics._qpos_rig[0])
         self.obstacle_geoms, self.obstacle_boxes = physics.obstacle_geoms, physics.obstacle_boxes
         self.datas = [mujoco.MjData(m) for _ in range(num_envs)]
         self.pointers = DataPointers(self.datas)
@@ -59,6 +62,7 @@ class LegEngine:
         self.episodes = np.zeros(num_envs, dtype=np.int64)  # resets so far, per env
         # each env's episode targets, drawn (leg_goal) with its own RNG; BatchedEnv seeds them
         self.targets = [EpisodeTargets(task) for _ in range(num_envs)]
+        self.starts = [EpisodeStarts(task, training_starts) for _ in range(num_envs)]
         self.rngs = [np.random.RandomState(None) for _ in range(num_envs)]
         self._all = np.ones(num_envs, dtype=np.bool_)
         self._obs_sizes = K.observation_sizes(KINDS[task.name])
@@ -97,15 +101,18 @@ class LegEngine:
             data = self.datas[i]
             row = self._first_row if self.episodes[i] == 0 else self._later_row
             self.episodes[i] += 1
+            target = self.targets[i].next(self.rngs[i])
+            offset = self.starts[i].next(self.rngs[i])
             mujoco.mj_setState(self.model, data, row, _STATE)
+            data.qpos[self._rig_x] += offset  # the carriage moves the whole leg
             mujoco.mj_forward(self.model, data)
             self.state[i] = self._start_state
             self.cylinders.state[2 * i:2 * i + 2] = settled.state
             self.cylinders.outputs[2 * i:2 * i + 2] = settled.outputs
             foot = data.site_xpos[self.ids[K.I_FOOT_SITE]]
             self.state[i, K.APEX] = foot[2] - self.cfg.model.foot_radius
-            self.state[i, K.START_X] = foot[0]
-            self.state[i, K.TARGET:K.TARGET + 2] = self.targets[i].next(self.rngs[i])
+            self.state[i, K.START_X] = foot[0] - offset  # course positions from the start
+            self.state[i, K.TARGET:K.TARGET + 2] = target
 
     def step(self, action: np.ndarray) -> None:
         """One decision period: ``action`` (N, 12) quintic coefficients (the decoder's)."""

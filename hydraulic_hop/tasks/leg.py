@@ -210,6 +210,22 @@ class EpisodeTargets:
         return out
 
 
+class EpisodeStarts:
+    """Where each training episode of one simulation starts on the course: an offset of the
+    whole settled stance along x, drawn from ``task.leg.start_ranges`` (an interval picked
+    uniformly, then a point in it), or 0 for every episode (evaluations, and no ranges). The
+    dm_control task and the batched engine both draw through it, after the target."""
+
+    def __init__(self, task: TaskConfig, training: bool):
+        self.ranges = [list(r) for r in task.leg.start_ranges] if training else []
+
+    def next(self, rng: np.random.RandomState) -> float:
+        if not self.ranges:
+            return 0.0
+        low, high = self.ranges[rng.randint(len(self.ranges))]
+        return float(rng.uniform(low, high))
+
+
 class LegJumpTask(base.Task):
     """leg_jump, leg_distance, leg_goal and leg_obstacles (DESIGN 2); which one is set by the
     config.
@@ -219,11 +235,12 @@ class LegJumpTask(base.Task):
     transforms (rewards.py) computed from the signals observed here.
     """
 
-    def __init__(self, task: TaskConfig, random=None):
+    def __init__(self, task: TaskConfig, random=None, training_starts: bool = False):
         super().__init__(random=random)
         self.cfg = task.leg
         self.kind = task.name
         self.targets = EpisodeTargets(task)
+        self.starts = EpisodeStarts(task, training_starts)
         self._settled = None  # (MuJoCo state, cylinders): every episode starts from it
 
     def initialize_episode(self, physics: HydraulicLegPhysics) -> None:
@@ -239,12 +256,16 @@ class LegJumpTask(base.Task):
             self._settled = (physics.get_state().copy(), copy.deepcopy(physics.cylinders),
                              physics.reference()[0])
         state, cylinders, reference = self._settled
+        target = self.targets.next(self.random)
+        offset = self.starts.next(self.random)
         physics.set_state(state)
+        physics.data.qpos[physics._qpos_rig[0]] += offset  # the carriage moves the whole leg
         physics.forward()  # step() relies on position/velocity quantities being current
         physics.cylinders = copy.deepcopy(cylinders)
         physics.set_segment(hold_segment(reference))
         physics.reset_signals()
-        physics.target = self.targets.next(self.random)
+        physics.start_x -= offset  # course positions stay measured from the unshifted start
+        physics.target = target
         physics.check_end = True  # episodes end at the substep where a rule fires
 
     def action_spec(self, physics):
@@ -287,10 +308,13 @@ KINDS = {"leg_jump": K.LEG_JUMP, "leg_distance": K.LEG_DISTANCE, "leg_goal": K.L
          "leg_obstacles": K.LEG_OBSTACLES}
 
 
-def make_leg_environment(task_cfg: TaskConfig, seed: int | None = None) -> control.Environment:
+def make_leg_environment(task_cfg: TaskConfig, seed: int | None = None,
+                         training_starts: bool = False) -> control.Environment:
+    """``training_starts``: episodes start where ``task.leg.start_ranges`` says (the env that
+    collects training data); otherwise every episode starts at 0."""
     cfg = task_cfg.leg
     physics = HydraulicLegPhysics.from_task_config(task_cfg)
-    task = LegJumpTask(task_cfg, random=seed)
+    task = LegJumpTask(task_cfg, random=seed, training_starts=training_starts)
     n_sub_steps = int(round(cfg.decision_period / cfg.model.physics_timestep))
     time_limit = (cfg.max_decisions - 0.5) * cfg.decision_period
     return control.Environment(physics, task, time_limit=time_limit, n_sub_steps=n_sub_steps)
