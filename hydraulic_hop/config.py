@@ -690,6 +690,9 @@ class AlgoConfig:
     # Critic targets over n steps of collected rewards, bootstrapped with gamma^n (TorchRL's
     # MultiStep); 1: TD3's one-step target.
     n_steps: int = 1
+    # Hindsight goals (HER's "final" strategy, learn/hindsight.py; goal-conditioned leg_goal
+    # only): each landed episode is also stored with the target it reached as its target.
+    hindsight_goals: bool = False
     # The policy that is evaluated, saved as the run's result and replayed by evaluate:
     # "actor", TD3's actor as trained, or "target", its Polyak average (the target actor, tau):
     # the same learning, without the last updates' jitter (README, "Leg, TD3").
@@ -732,6 +735,9 @@ class AlgoConfig:
         check_range("algo.action_search_samples", self.action_search_samples, 0, 10**4)
         check_range("algo.target_search_samples", self.target_search_samples, 0, 10**4)
         check_range("algo.n_steps", self.n_steps, 1, 1000)
+        if self.hindsight_goals and self.n_steps > 1:
+            raise ConfigError(f"algo.hindsight_goals=true relabels one-step transitions, not "
+                              f"algo.n_steps={self.n_steps}")
         check_range("algo.resume_every_evals", self.resume_every_evals, 0, 10**6)
         for name in ("exploration_noise", "target_policy_noise", "target_noise_clip",
                      "actor_preactivation_penalty", "action_search_weight"):
@@ -787,6 +793,14 @@ class TrainConfig:
         check_range("seed", self.seed, 0, 2**32 - 1)
         check_range("torch_threads", self.torch_threads, 1, 256)
         self._check_device()
+        if self.algo.hindsight_goals:
+            if not self.task.samples_targets:
+                raise ConfigError(f"algo.hindsight_goals=true needs a task whose episodes draw "
+                                  f"their target (leg_goal), not task={self.task.name}")
+            if self.task.leg.overshoot_reset:
+                raise ConfigError("algo.hindsight_goals=true needs task.leg.overshoot_reset="
+                                  "false: the reset ends an episode by its target, so a "
+                                  "relabelled copy would not be the episode it claims")
         for name in ("frames_per_batch", "init_random_frames"):
             value = getattr(self.algo, name)
             if value % self.env.num_envs:

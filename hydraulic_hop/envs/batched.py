@@ -99,7 +99,8 @@ class BatchedEnv(EnvBase):
         self._flags = {"step_count": np.zeros(n, dtype=np.int64),
                        "terminated": np.zeros(n, dtype=bool), "truncated": np.zeros(n, dtype=bool)}
         self.rngs = [np.random.RandomState(None) for _ in range(n)]
-        if hasattr(engine, "rngs"):  # the engine draws with them (leg_goal's targets, the course's training starts)
+        # the engine draws with them (leg_goal's targets, the course's training starts)
+        if hasattr(engine, "rngs"):
             engine.rngs = self.rngs
         if seed is not None:
             self.set_seed(seed)
