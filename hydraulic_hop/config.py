@@ -631,7 +631,7 @@ class ScriptedJumpConfig:
             check_range(f"algo.scripted.{name}", getattr(self, name), -0.7, -0.3)
 
 
-DEPLOYED_POLICIES = ("actor", "target")  # algo.deployed_policy; evaluate's deployed=
+DEPLOYED_POLICIES = ("actor", "target", "average")  # algo.deployed_policy; evaluate's deployed=
 
 
 @dataclass
@@ -696,7 +696,10 @@ class AlgoConfig:
     # The policy that is evaluated, saved as the run's result and replayed by evaluate:
     # "actor", TD3's actor as trained, or "target", its Polyak average (the target actor, tau):
     # the same learning, without the last updates' jitter (README, "Leg, TD3").
+    # "average", a slower Polyak average of the actor: deployed_average_tau per actor update
+    # (about 1/tau updates, against the target actor's 1/algo.tau), saved in the checkpoint.
     deployed_policy: str = "actor"
+    deployed_average_tau: float = 0.001  # read by deployed_policy=average only
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
     # A resume point (learn/resume.py) at every this-many evaluations; 0: none. Each one dumps
@@ -730,6 +733,8 @@ class AlgoConfig:
         check_range("algo.updates_per_batch", self.updates_per_batch, 0, 10**6)
         check_range("algo.gamma", self.gamma, 0.0, 1.0, high_open=True)
         check_range("algo.tau", self.tau, 0.0, 1.0, low_open=True)
+        check_range("algo.deployed_average_tau", self.deployed_average_tau, 0.0, 1.0,
+                    low_open=True)
         for name in ("actor_lr", "critic_lr"):
             check_range(f"algo.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
         check_range("algo.action_search_samples", self.action_search_samples, 0, 10**4)

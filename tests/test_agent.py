@@ -140,6 +140,33 @@ def test_the_deployed_policy_is_the_chosen_actor(deployed):
                                run, rtol=0, atol=0)
 
 
+def test_the_averaged_deployed_actor_is_the_polyak_average_of_the_acting_actors():
+    env = make_env("pogo_single", seed=0)
+    obs_dim, act_dim = env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
+    tau = 0.3
+    cfg = AlgoConfig(hidden_sizes=[32, 24], deployed_policy="average", deployed_average_tau=tau)
+    torch.manual_seed(0)
+    agent = TD3Agent(env.action_spec, obs_dim, cfg)
+    expected = TensorDict.from_module(agent.actor).clone()
+    for step in range(6):  # three actor steps
+        agent.update(_batch(obs_dim, act_dim, seed=step))
+        if agent.updates % cfg.policy_delay == 0:  # average <- (1 - tau) average + tau actor
+            acting = TensorDict.from_module(agent.actor)
+            expected = expected.apply(lambda e, a: (1 - tau) * e + tau * a, acting)
+    got = TensorDict.from_module(agent.deployed)
+    for key, value in expected.items(True, True):
+        torch.testing.assert_close(got[key], value, rtol=1e-6, atol=1e-7)
+    # the checkpoint keeps the average: it cannot be rebuilt from the networks
+    fresh = TD3Agent(env.action_spec, obs_dim, cfg)
+    fresh.load_state_dict(copy.deepcopy(agent.state_dict()))
+    obs = TensorDict({"observation": torch.randn(8, obs_dim)}, [8])
+    torch.testing.assert_close(fresh.deployed(obs.clone())["action"],
+                               agent.deployed(obs.clone())["action"], rtol=0, atol=0)
+    plain = TD3Agent(env.action_spec, obs_dim, AlgoConfig(hidden_sizes=[32, 24]))
+    with pytest.raises(KeyError, match="deployed_average"):
+        fresh.load_state_dict(plain.state_dict())
+
+
 def test_networks_and_updates_sit_on_the_agent_device():
     env = make_env("pogo_single", seed=0)
     obs_dim = env.observation_spec["observation"].shape[-1]

@@ -111,8 +111,12 @@ def test_deployed_runs_the_checkpoints_actor_or_its_polyak_average(pogo_run, tmp
     acts = [agent.actor(obs.clone())["action"], agent.deployed(obs.clone())["action"]]
     assert not torch.equal(*acts)  # the trained actor has moved away from its average
     assert parse_cli([str(run_dir), "deployed=target"])["deployed"] == "target"
-    with pytest.raises(EvaluationError, match="deployed='best' must be actor or target"):
+    with pytest.raises(EvaluationError, match="deployed='best' must be actor or target or "
+                                              "average"):
         evaluate(run_dir, out=tmp_path / "bad", progress=False, deployed="best")
+    with pytest.raises(EvaluationError, match="deployed=average: .* has no averaged actor .*"
+                                              "deployed_policy=actor"):
+        evaluate(run_dir, out=tmp_path / "bad", progress=False, deployed="average")
 
 
 def test_leg_evaluation_agrees_with_the_env(leg_checkpoint, tmp_path):

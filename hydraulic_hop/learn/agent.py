@@ -177,9 +177,9 @@ class TD3Agent:
         self.losses = FusedTD3Update(self.loss, cfg.gamma, cfg.target_search_samples)
         self._policy_params = TensorDict.from_module(self.actor)  # the CPU actor's own tensors
         # What evaluation runs and a checkpoint deploys: the acting actor, or a CPU copy of the
-        # target actor (algo.deployed_policy)
+        # target actor or of a slower average of the actor (algo.deployed_policy)
         self.deployed = self.actor
-        if cfg.deployed_policy == "target":
+        if cfg.deployed_policy != "actor":
             self.deployed = copy.deepcopy(self.actor)
             self._deployed_params = TensorDict.from_module(self.deployed)
         low, high = action_spec.space.low, action_spec.space.high
@@ -240,6 +240,10 @@ class TD3Agent:
             self.actor_optim.step()
             self.target_updater.step()
             self._sync_actor()
+            if self.cfg.deployed_policy == "average":
+                with torch.no_grad():
+                    self._deployed_params.lerp_(self._policy_params,
+                                                self.cfg.deployed_average_tau)
             out["loss_actor"] = actor_loss.item()
         return out
 
@@ -248,17 +252,27 @@ class TD3Agent:
         target actor's into ``deployed`` when that is what is deployed)."""
         with torch.no_grad():
             self._policy_params.update_(self.loss.actor_network_params.data)
-            if self.deployed is not self.actor:
+            if self.cfg.deployed_policy == "target":
                 self._deployed_params.update_(self.loss.target_actor_network_params.data)
 
     def state_dict(self) -> dict:
-        return {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),
-                "critic_optim": self.critic_optim.state_dict(), "updates": self.updates}
+        state = {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),
+                 "critic_optim": self.critic_optim.state_dict(), "updates": self.updates}
+        if self.cfg.deployed_policy == "average":  # not derivable from the networks
+            state["deployed_average"] = self._deployed_params.to_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
+        """Raises KeyError when ``deployed_policy=average`` and ``state`` has no average."""
         self.loss.load_state_dict(state["loss"])
         self.actor_optim.load_state_dict(state["actor_optim"])
         self.critic_optim.load_state_dict(state["critic_optim"])
         self.updates = state["updates"]
         self.losses.refresh()
         self._sync_actor()
+        if self.cfg.deployed_policy == "average":
+            if "deployed_average" not in state:
+                raise KeyError("deployed_average: the run did not average its actor "
+                               "(trained without algo.deployed_policy=average)")
+            with torch.no_grad():
+                self._deployed_params.update_(TensorDict(state["deployed_average"]))

@@ -27,7 +27,8 @@ Keys (Hydra-style ``key=value``; values are parsed as YAML, e.g. lists ``[0.6,1.
   progress=BOOL     show the progress bar (default true)
   record_every=N    leg: record the state every N physics substeps (default 2, i.e. 1 ms;
                     0: only at the decisions, every 50 ms); the pogo is recorded every step
-  deployed=WHICH    actor or target: run TD3's actor or its Polyak average, the target actor
+  deployed=WHICH    actor, target or average: run TD3's actor, its Polyak average (the target
+                    actor) or its slower average (runs trained with deployed_policy=average)
                     (default: what the run deployed, its algo.deployed_policy)
   task=NAME         evaluate on conf/task/NAME.yaml instead of the checkpoint's own task
   task.KEY=VALUE    override the task config, e.g. ``task.target=[0.6,1.2]``,
@@ -138,7 +139,7 @@ def load_agent(checkpoint: str | Path, *, task: str | None = None,
     dir or a ``checkpoint.pt``), on the checkpoint's task or ``task`` with nested ``overrides``
     of the task config (``{"target": [0.6, 1.2]}``). The env is seeded with ``seed``. The agent
     (a TD3Agent with the checkpoint's networks, critics included) deploys the run's deployed
-    policy, or ``deployed`` ("actor" or "target") of its checkpoint.
+    policy, or ``deployed`` ("actor", "target" or "average") of its checkpoint.
 
     Raises ``CheckpointError`` (missing, unreadable or incomplete checkpoint), ``ConfigError``
     (a bad override, naming it) or :class:`EvaluationError` (the task's observation or action
@@ -171,6 +172,10 @@ def load_agent(checkpoint: str | Path, *, task: str | None = None,
             f"{observation_dim}: a checkpoint from another task, or an override that changes "
             "the observation")
     agent = TD3Agent(env.action_spec, policy_dim, algo)
+    if algo.deployed_policy == "average" and "deployed_average" not in ckpt["agent"]:
+        trained = _algo_config(ckpt, path).deployed_policy
+        raise EvaluationError(f"deployed=average: {str(path)!r} has no averaged actor (its run "
+                              f"trained with algo.deployed_policy={trained})")
     try:
         agent.load_state_dict(ckpt["agent"])
     except (RuntimeError, KeyError, TypeError, ValueError) as err:
@@ -388,7 +393,8 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
     if not args or "=" in args[0] or args[0] in ("-h", "--help"):
         raise EvaluationError("usage: python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT "
                               "[episodes=K] [out=DIR] [seed=S] [progress=BOOL] "
-                              "[deployed=actor|target] [task=NAME] [task.KEY=VALUE ...]")
+                              "[deployed=actor|target|average] [task=NAME] "
+                              "[task.KEY=VALUE ...]")
     kwargs: dict[str, Any] = {"checkpoint": args[0]}
     task_items: list[str] = []
     for item in args[1:]:
