@@ -645,3 +645,35 @@ def test_recorder_rejects_a_pogo_env():
         LegSubstepRecorder(make_env("pogo_single"))
     with pytest.raises(TypeError, match="dm_control"):
         LegSubstepRecorder(object())
+
+
+def test_a_later_episode_of_an_env_replays_at_the_substep_rate():
+    """An env's first episode starts from the MuJoCo data its settling left, its later ones
+    (every episode of a seeded env: seeding resets it) from the reset data: on this hop sequence
+    (a trained course policy's) the foot ends about 5e-10 m apart. The replay must match both."""
+    from hydraulic_hop import make_env
+    from hydraulic_hop.config import load_task_config
+    from hydraulic_hop.learn.rollouts import run_episode
+    from hydraulic_hop.recording import replay_leg_substeps
+
+    actions = torch.tensor([
+        [-0.5358, -0.1775, 0.1953, 0.4218], [0.7887, 0.0435, 0.9997, -0.9830],
+        [0.1621, 0.9138, -0.5386, -0.0076], [0.1358, 0.9163, -0.2545, -0.3627],
+        [-0.6280, 0.9055, 0.5551, 0.9963], [0.9800, 0.0294, -0.9978, -0.8989],
+        [-0.1243, 0.6913, 0.3443, 0.1836], [0.0899, 0.9005, -0.4695, -0.6736],
+        [-0.8774, 0.9831, 0.2282, 0.9998], [0.8893, 0.4159, 0.6064, -0.6779],
+        [0.9935, -0.0243, 0.1742, -0.6920], [-0.2408, -0.7588, 0.4525, -0.0318]])
+
+    def policy(td):
+        return td.set("action", actions[min(int(td["step_count"].reshape(-1)[0]), 11)])
+
+    first = run_episode(make_env("leg_obstacles"), policy)
+    later = run_episode(make_env("leg_obstacles", seed=0), policy)
+    assert not torch.equal(first["next", "foot_position"], later["next", "foot_position"])
+    for episode in (first, later):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # no fall back to the decision rate
+            substeps = replay_leg_substeps(load_task_config("leg_obstacles"), episode)
+        at = np.searchsorted(substeps["time"], substeps["decision_time"])
+        np.testing.assert_allclose(substeps["foot_position"][at],
+                                   episode["next", "foot_position"].double().numpy(), atol=2e-6)

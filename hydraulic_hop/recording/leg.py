@@ -303,9 +303,12 @@ def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
                         ) -> dict[str, np.ndarray] | None:
     """Substep samples (:meth:`LegSubstepRecorder.arrays`) of a finished leg episode, by replaying
     its actions in a fresh env of ``task_cfg`` (a ``TaskConfig``): leg episodes start from the
-    same settled state, so the replay repeats the episode exactly. Returns ``None``, with a
-    ``RuntimeWarning``, when the replay does not reproduce the episode's observations and
-    rewards, or fails (then record at the decision rate).
+    same settled state, so the replay repeats the episode exactly. An env's first episode
+    starts with the MuJoCo data its settling left (warm start, time), its later ones from the
+    reset data, which moves the foot by about 1e-10 m: the replay runs as a first episode, then,
+    if that is not the episode, as a later one. Returns ``None``, with a ``RuntimeWarning``,
+    when neither reproduces the episode's observations and rewards, or the replay fails (then
+    record at the decision rate).
     """
     import torch
 
@@ -323,22 +326,23 @@ def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
         target = episode_target(episode, task_cfg)
         if target:  # the episode's own (leg_goal draws one per episode)
             pin_targets(env, target)
+        keys = [("next", k) for k in ("foot_position", "pressure_a", "pressure_b", "reward")]
         try:
-            with LegSubstepRecorder(env, every=every) as recorder:
-                again = run_episode(env, replay, max_steps=int(actions.shape[0]))
+            for _ in ("first episode", "later episode"):
+                with LegSubstepRecorder(env, every=every) as recorder:
+                    again = run_episode(env, replay, max_steps=int(actions.shape[0]))
+                if again.shape == episode.shape and all(torch.equal(again[k], episode[k])
+                                                        for k in keys):
+                    return recorder.arrays()
         finally:
             env.close()
     except Exception as err:  # the recording must not cost the run: fall back, say why
         warnings.warn(f"replaying the leg episode failed ({type(err).__name__}: {err}); "
                       "recording it at the decision rate", RuntimeWarning, stacklevel=2)
         return None
-    keys = [("next", k) for k in ("foot_position", "pressure_a", "pressure_b", "reward")]
-    same = again.shape == episode.shape and all(torch.equal(again[k], episode[k]) for k in keys)
-    if not same:
-        warnings.warn("replaying the leg episode did not reproduce it; recording it at the "
-                      "decision rate", RuntimeWarning, stacklevel=2)
-        return None
-    return recorder.arrays()
+    warnings.warn("replaying the leg episode did not reproduce it; recording it at the "
+                  "decision rate", RuntimeWarning, stacklevel=2)
+    return None
 
 
 def leg_episode_arrays(episode: Any, decision_period: float,
