@@ -75,9 +75,12 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         # the leg recipe: action search, the Polyak-averaged actor deployed
         assert typed.algo.action_search_samples == 16
         assert typed.algo.deployed_policy == "target"
-        # the one policy for every target trains 5x longer than a per-target one
-        assert typed.algo.total_frames == (40000 if task == "leg_goal" else 8000)
+        # the one policy for every target trains 5x longer than a per-target one, the course 4x
+        frames = {"leg_goal": 40000, "leg_obstacles": 32000}.get(task, 8000)
+        assert typed.algo.total_frames == frames
         assert typed.task.samples_targets == (task == "leg_goal")
+        # the course's curriculum: training episodes also start before the second and third box
+        assert len(typed.task.leg.start_ranges) == (3 if task == "leg_obstacles" else 0)
     # a key given on the command line still wins over the cell's
     typed = _typed("experiment=paper_a", "paper_a_task=obstacles", "task.leg.max_decisions=30")
     assert typed.task.leg.max_decisions == 30
