@@ -515,7 +515,8 @@ class LegTaskConfig:
             for x, _, width in self.obstacles:
                 if span[0] - behind < x + width / 2 and span[1] + ahead > x - width / 2:
                     raise ConfigError(f"{name} puts the leg (a thigh length behind the foot) "
-                                      f"inside the box at x = {x}")
+                                      f"inside the box at x = {x}: give this course its own "
+                                      "task.leg.start_ranges ([] for none)")
 
 
 # Values in a leg task's target: h (leg_jump); h and d (leg_distance and leg_goal, the

@@ -119,7 +119,7 @@ def test_leg_obstacles_equals_single_envs_incl_collisions_and_hops():
     # Boxes right in front of the foot: random pushes hit them (contacts read per env) or land
     # between them (the next hop starts: LegJumpTask.get_termination's side effect).
     overrides = {"leg": {"max_decisions": 5, "obstacles": [[0.05, 0.3, 0.1], [0.3, 0.2, 0.1]],
-                         "course_end": 0.5}}
+                         "course_end": 0.5, "start_ranges": []}}
     singles = _assert_equal_to_single_envs("leg_obstacles", steps=14, seed=3,
                                            overrides=overrides, min_ends=3)
     collided = torch.cat([td["next", "collided"] for td in singles])

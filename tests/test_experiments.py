@@ -72,9 +72,10 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         assert typed.task.leg.decision_period == 0.25 and typed.algo.updates_per_batch == 100
         # the course needs its 6 s; a single jump is over in 3-4 decisions of 8
         assert typed.task.leg.max_decisions == (24 if task == "leg_obstacles" else 8)
-        # the leg recipe: action search, the Polyak-averaged actor deployed
+        # the leg recipe: action search, the Polyak-averaged actor deployed (the course: the
+        # slower average)
         assert typed.algo.action_search_samples == 16
-        assert typed.algo.deployed_policy == "target"
+        assert typed.algo.deployed_policy == ("average" if task == "leg_obstacles" else "target")
         # the one policy for every target trains 5x longer than a per-target one, the course 4x
         frames = {"leg_goal": 40000, "leg_obstacles": 32000}.get(task, 8000)
         assert typed.algo.total_frames == frames

@@ -297,7 +297,7 @@ def test_without_the_reset_the_jump_flies_on_to_its_landing():
 
 def test_obstacle_collision_ends_the_episode():
     env = scripted_env("leg_obstacles", seed=0, leg={"obstacles": [[0.25, 0.3, 0.1]],
-                                                  "course_end": 1.0})
+                                                  "start_ranges": [], "course_end": 1.0})
     td = env.rollout(40, scripted_policy_for(env, ScriptedJumpConfig(push_x=-0.4)))
     assert float(td["next", "collided"][-1]) == 1.0
     assert bool(td["next", "terminated"][-1])
@@ -372,7 +372,7 @@ def test_presets_select_papers_targets():
 def test_a_collision_pays_the_collision_penalty_once_at_its_end(collision_penalty):
     # A box 5 cm ahead of the foot and as tall as the hip: a forward push runs into it.
     leg = {"obstacles": [[0.1, 0.9, 0.1]], "course_end": 0.5, "max_decisions": 4,
-           "collision_penalty": collision_penalty}
+           "start_ranges": [], "collision_penalty": collision_penalty}
     env = make_env("leg_obstacles", seed=0, leg=leg)
     td = env.reset()
     for _ in range(4):
@@ -392,7 +392,7 @@ def test_a_collision_pays_the_collision_penalty_once_at_its_end(collision_penalt
 
 def test_course_success_is_a_landing_past_its_end_without_a_collision():
     # a one-box course that the scripted far jump (landing 1.93 m ahead) clears: its end at 1.5 m
-    course = {"obstacles": [[0.9, 0.3, 0.1]], "course_end": 1.5}
+    course = {"obstacles": [[0.9, 0.3, 0.1]], "course_end": 1.5, "start_ranges": []}
     env = scripted_env("leg_obstacles", seed=0, leg=course)
     td = env.rollout(40, scripted_policy_for(env, FAR_JUMP))
     metrics = leg_episode_metrics(td, env.task_config)

@@ -1,11 +1,16 @@
 # @package _global_
 # td3_leg for the obstacle course (leg_obstacles): three hops in one episode of up to 24
-# decisions, so it trains for four times td3_leg's frames. With the task's training curriculum
-# and penalties, 5 seeds (README, "The obstacle course"): 4 seeds clear the course at some
-# evaluation (first after 12.8k-17.2k frames), 1 at the last; at 8k frames none had.
+# decisions, so it trains for four times td3_leg's frames, and deploys a slower average of the
+# actor. With the task's training curriculum and penalties, 5 seeds (README, "The obstacle
+# course"): 4 seeds clear the course at some evaluation (first after 12.8k-17.2k frames); at
+# the last, 2 with this average deployed, 1 with the target actor (the same training).
 defaults:
   - td3_leg
   - _self_
 
 algo:
   total_frames: 32000
+  # the course's policy flickers between clearing it and touching a box: of the 5 seeds' last
+  # 10 evaluations, 19 of 50 clear it with this average, 12 of 50 with the target actor
+  deployed_policy: average
+  deployed_average_tau: 0.001
