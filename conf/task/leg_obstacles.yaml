@@ -17,7 +17,7 @@ leg:
   use_distance_term: true
   obstacles: [[0.4, 0.35, 0.1], [1.6, 0.45, 0.1], [3.2, 0.60, 0.1]]
   course_end: 3.6
-  # a third of the training episodes start 0.35-0.7 m before each box (evaluations at 0): the
+  # a third of the training episodes start 0.3-0.8 m before each box (evaluations at 0): the
   # first sweep that cleared the course at all (the 12 runs before it: 0 of 332 evaluations)
   start_ranges: [[0.0, 0.0], [0.85, 1.25], [2.35, 2.85]]
   collision_penalty: -10.0  # paper A's R2 has already paid for the metres before the box
