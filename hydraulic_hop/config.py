@@ -807,6 +807,9 @@ class TrainConfig:
                 raise ConfigError("algo.hindsight_goals=true needs task.leg.overshoot_reset="
                                   "false: the reset ends an episode by its target, so a "
                                   "relabelled copy would not be the episode it claims")
+            if self.task.leg.bare_state:
+                raise ConfigError("algo.hindsight_goals=true needs the target in the "
+                                  "observation, not task.leg.bare_state=true")
         for name in ("frames_per_batch", "init_random_frames"):
             value = getattr(self.algo, name)
             if value % self.env.num_envs:

@@ -71,6 +71,12 @@ def test_only_landings_inside_the_target_range_are_copied():
     wide = HindsightGoals(load_task_config("leg_goal", WIDE), 3, slice(6, 8),
                           task.leg.position_scale, REPLAY_KEYS)
     assert len(_episodes(wide(data))) > len(reached)  # random hops mostly miss the range
+    # one simulation's (T,) batch (the dm engine) gives what its row of the (N, T) batch gives
+    alone = HindsightGoals(load_task_config("leg_goal", WIDE), 1, slice(6, 8),
+                           task.leg.position_scale, REPLAY_KEYS)
+    row = HindsightGoals(load_task_config("leg_goal", WIDE), 1, slice(6, 8),
+                         task.leg.position_scale, REPLAY_KEYS)
+    assert (alone(data[0]) == row(data[:1])).all()
 
 
 @pytest.mark.parametrize("task,overrides,algo,match", [
@@ -78,6 +84,7 @@ def test_only_landings_inside_the_target_range_are_copied():
     ("pogo_single", {}, {}, r"task=pogo_single"),
     ("leg_goal", {"leg": {"overshoot_reset": True}}, {}, r"overshoot_reset=false"),
     ("leg_goal", {}, {"n_steps": 3}, r"algo\.n_steps=3"),
+    ("leg_goal", {"leg": {"bare_state": True}}, {}, r"bare_state=true"),
 ])
 def test_hindsight_goals_name_what_they_cannot_work_with(task, overrides, algo, match):
     with pytest.raises(ConfigError, match=match):

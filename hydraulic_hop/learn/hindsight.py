@@ -3,8 +3,8 @@
 On leg_goal the target (h, d) changes only the reward, never the physics: without paper A's
 overshoot reset (``task.leg.overshoot_reset=false``, leg_goal's default) no end rule reads it.
 So every episode that lands is also a perfect episode for the target it reached: the same
-transitions, with the observed context set to its (apex, landing x) and the goal term recomputed
-for it. ``HindsightGoals`` keeps each simulation's episode in progress across collected batches
+transitions, with the observed context set to its (apex, landing x) and no goal term (a landed
+episode's ``reward_goal`` is its miss alone, which is 0 at the target it reached). ``HindsightGoals`` keeps each simulation's episode in progress across collected batches
 and returns those relabelled copies when the episode ends, for the replay buffer beside the
 real ones. Copies are made only for landings whose outcome lies in ``task.target_range``: the
 goals the policy is asked for.
@@ -13,9 +13,9 @@ goals the policy is asked for.
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 
-from hydraulic_hop.config import ConfigError, TaskConfig
+from hydraulic_hop.config import TaskConfig
 
 # What the collector's batch must carry (train.py's replay keys and the signals relabelling
 # reads); the copies carry the replay keys.
@@ -25,9 +25,6 @@ _SIGNALS = (("next", "apex"), ("next", "foot_position"), ("next", "reward_goal")
 
 def context_columns(observation_keys: list[str], sizes: dict[str, int]) -> slice:
     """Where ``context`` sits in the observation that concatenates ``observation_keys``."""
-    if "context" not in observation_keys:
-        raise ConfigError("algo.hindsight_goals needs the target in the observation "
-                          "(task.leg.bare_state=false)")
     start = sum(sizes[k] for k in observation_keys[:observation_keys.index("context")])
     return slice(start, start + sizes["context"])
 
@@ -36,8 +33,8 @@ class HindsightGoals:
     """Relabelled copies of the landed episodes in a stream of collected (N, T) batches.
 
     Args:
-        task: the goal-conditioned task (``task.samples_targets``, no overshoot reset: what
-            TrainConfig checks for ``algo.hindsight_goals``).
+        task: the goal-conditioned task (``task.samples_targets``, no overshoot reset, the
+            context observed: what TrainConfig checks for ``algo.hindsight_goals``).
         num_envs: N, the simulations the collector steps.
         columns: the context's columns in the observation (``context_columns``).
         scale: what the observation divides the context by (task.leg.position_scale).
@@ -46,7 +43,6 @@ class HindsightGoals:
 
     def __init__(self, task: TaskConfig, num_envs: int, columns: slice, scale: float,
                  replay_keys: tuple):
-        self.goal_weight = task.leg.goal_weight
         self.ranges = torch.tensor(task.target_range, dtype=torch.float32)  # (2, 2): h, d
         self.columns, self.scale = columns, scale
         self.keys = list(replay_keys) + [k for k in _SIGNALS if k not in replay_keys]
@@ -87,10 +83,8 @@ class HindsightGoals:
         copy = episode.select(*self.replay_keys).clone()
         for key in ("observation", ("next", "observation")):
             copy[key][:, self.columns] = reached / self.scale
-        # the goal term (rewards.LegJumpReward) for the reached target: 0 up to rounding
-        miss = (nxt["apex"] - reached[0]).abs() + (nxt["foot_position"][:1] - reached[1]).abs()
-        ended = copy["next", "done"].to(miss.dtype)
-        copy["next", "reward"] = (copy["next", "reward"] - episode["next", "reward_goal"]
-                                  + ended * self.goal_weight * miss)
+        # rewards.LegJumpReward's goal term for the target reached is 0; the other terms do not
+        # read the target (the test replays every copy through the env with that target)
+        copy["next", "reward"] = copy["next", "reward"] - episode["next", "reward_goal"]
         self.relabelled += 1
         return copy
