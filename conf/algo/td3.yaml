@@ -8,14 +8,14 @@ updates_per_batch: 100
 buffer_size: 500000
 batch_size: 100
 gamma: 0.99
-# 0.02, not the papers' 0.005: a one-step critic learns a state's value only as fast as its
-# target networks follow (tau, every policy_delay updates), and most of the stutter's return
-# comes in its second jump, 30-60 steps after the start. At 0.005 the critic rated the start of seed 8's best jump (20.7) at 0.82
-# for a true 13.57 (tools/value_lag), came to prefer a shorter 15.4 jump whose value had
-# arrived, and 18 of 20 stutter runs fell back to it. At 0.02 the stutter's finals rose from
-# 15.1-15.4 to 21.2-22.2 (seeds 0-9); pogo_single stayed at 7.76 / 7.95 (seeds 0, 1; 7.93 /
-# 7.70 before). 0.03 (seeds 1, 5): 15.32, 21.48; 0.05 (seed 0): 15.3 until 17k frames, 19.3
-# at the end.
+# 0.02, not the papers' 0.005: a one-step critic learns a state's value only as fast as its target
+# networks follow (tau, every policy_delay updates), and most of the stutter's return comes in its
+# second jump, 30-60 steps after the start. At 0.005 the critic rated the start of seed 8's best
+# jump (20.7) at 0.82 for a true 13.57 (tools/value_lag), came to prefer a shorter 15.4 jump whose
+# value had arrived, and 18 of 20 stutter runs fell back to it. At 0.02 the stutter's finals rose
+# from 15.1-15.4 to 21.2-22.2 (seeds 0-9); pogo_single stayed at 7.76 / 7.95 (seeds 0, 1; 7.93 /
+# 7.70 before). 0.03 (seeds 1, 5): 15.32, 21.48; 0.05 (seed 0): 15.3 until 17k frames, 19.3 at the
+# end.
 tau: 0.02
 actor_lr: 0.0003  # papers: 1e-3, which froze the pogo actor in tanh saturation (1e-4 before)
 critic_lr: 0.001

@@ -4,9 +4,10 @@ On leg_goal the target (h, d) changes only the reward, never the physics: withou
 overshoot reset (``task.leg.overshoot_reset=false``, leg_goal's default) no end rule reads it.
 So every episode that lands is also a perfect episode for the target it reached: the same
 transitions, with the observed context set to its (apex, landing x) and no goal term (a landed
-episode's ``reward_goal`` is its miss alone, which is 0 at the target it reached). ``HindsightGoals`` keeps each simulation's episode in progress across collected batches
-and returns those relabelled copies when the episode ends, for the replay buffer beside the
-real ones. Copies are made only for landings whose outcome lies in ``task.target_range``: the
+episode's ``reward_goal`` is its miss alone, which is 0 at the target it reached).
+``HindsightGoals`` keeps each simulation's episode in progress across collected batches and
+returns those relabelled copies when the episode ends, for the replay buffer beside the real
+ones. Copies are made only for landings whose outcome lies in ``task.target_range``: the
 goals the policy is asked for.
 """
 

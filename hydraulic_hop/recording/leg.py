@@ -305,10 +305,10 @@ def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
     its actions in a fresh env of ``task_cfg`` (a ``TaskConfig``): leg episodes start from the
     same settled state, so the replay repeats the episode exactly. An env's first episode
     starts with the MuJoCo data its settling left (warm start, time), its later ones from the
-    reset data, which moves the foot by about 1e-10 m: the replay runs as a first episode, then,
-    if that is not the episode, as a later one. Returns ``None``, with a ``RuntimeWarning``,
-    when neither reproduces the episode's observations and rewards, or the replay fails (then
-    record at the decision rate).
+    reset data (on the course the same actions end with the foot about 5e-10 m apart): the
+    replay runs as a first episode, then, if that is not the episode, as a later one. Returns
+    ``None``, with a ``RuntimeWarning``, when neither reproduces the episode's observations and
+    rewards, or the replay fails (then record at the decision rate).
     """
     import torch
 
