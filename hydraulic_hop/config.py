@@ -632,6 +632,7 @@ class ScriptedJumpConfig:
             check_range(f"algo.scripted.{name}", getattr(self, name), -0.7, -0.3)
 
 
+RESULTS = ("last", "best")  # algo.result
 DEPLOYED_POLICIES = ("actor", "target", "average")  # algo.deployed_policy; evaluate's deployed=
 
 
@@ -656,6 +657,10 @@ class AlgoConfig:
     # learning frames (init_random_frames to total_frames), so the last episodes, which the
     # critic's values near the final policy come from, explore less; None: constant.
     exploration_noise_final: Optional[float] = None
+    # actor_lr and critic_lr fall linearly over the learning frames to this fraction of
+    # themselves, so the last updates move a policy that TD3 keeps swinging between
+    # evaluations less; None: constant (the papers').
+    lr_final_fraction: Optional[float] = None
     # "gaussian": the papers' i.i.d. noise and uniform random warm-up; "held": each random action
     # and noise draw is held for 1..noise_hold_max control steps; "ez_greedy": Gaussian noise,
     # and with probability random_segment_probability per step a bang-bang random action held
@@ -701,6 +706,11 @@ class AlgoConfig:
     # (about 1/tau updates, against the target actor's 1/algo.tau), saved in the checkpoint.
     deployed_policy: str = "actor"
     deployed_average_tau: float = 0.001  # read by deployed_policy=average only
+    # Which evaluation's policy is the run's result (its recording, the report's row, evaluate's
+    # default checkpoint): "last", the final policy's; or "best", the policy of the evaluation
+    # with the highest return (best_checkpoint.pt). From a fixed start the physics and the
+    # deterministic policy are deterministic, so that evaluation is its policy's exact return.
+    result: str = "last"
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
     # A resume point (learn/resume.py) at every this-many evaluations; 0: none. Each one dumps
@@ -713,6 +723,7 @@ class AlgoConfig:
         check_choice("algo.name", self.name, ("td3", "scripted"))
         check_choice("algo.exploration", self.exploration, ("gaussian", "held", "ez_greedy"))
         check_choice("algo.deployed_policy", self.deployed_policy, DEPLOYED_POLICIES)
+        check_choice("algo.result", self.result, RESULTS)
         check_choice("algo.action_search_critic", self.action_search_critic, ("first", "min"))
         if self.exploration_noise_final is not None:
             check_range("algo.exploration_noise_final", self.exploration_noise_final, 0.0,
@@ -720,6 +731,8 @@ class AlgoConfig:
             if self.exploration != "gaussian":
                 raise ConfigError(f"algo.exploration_noise_final={self.exploration_noise_final} "
                                   f"anneals exploration=gaussian, not {self.exploration!r}")
+        if self.lr_final_fraction is not None:
+            check_range("algo.lr_final_fraction", self.lr_final_fraction, 0.0, 1.0)
         check_range("algo.random_segment_probability", self.random_segment_probability, 0.0, 1.0)
         check_range("algo.noise_hold_max", self.noise_hold_max, 1, 10**6)
         check_range("algo.random_prefix_probability", self.random_prefix_probability, 0.0, 1.0)

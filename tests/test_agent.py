@@ -357,10 +357,10 @@ def test_annealed_gaussian_noise_falls_linearly_over_the_learning_frames():
                      exploration_noise_final=0.05, init_random_frames=100, total_frames=1100)
     agent = TD3Agent(env.action_spec, obs_dim, cfg)
     for frames, sigma in [(0, 0.2), (100, 0.2), (600, 0.125), (1100, 0.05), (5000, 0.05)]:
-        agent.anneal_exploration(frames)
+        agent.anneal(frames)
         assert agent.exploration.sigma.item() == pytest.approx(sigma, rel=1e-6)
     # the noise the exploring policy adds has that std
-    agent.anneal_exploration(600)
+    agent.anneal(600)
     td = TensorDict({"observation": torch.zeros(20000, obs_dim)}, [20000])
     noisy = agent.exploration_policy(td.clone())["action"]
     clean = agent.actor(td.clone())["action"]
@@ -369,5 +369,34 @@ def test_annealed_gaussian_noise_falls_linearly_over_the_learning_frames():
     # constant without it
     plain = TD3Agent(env.action_spec, obs_dim, AlgoConfig(hidden_sizes=[16],
                                                           exploration="gaussian"))
-    plain.anneal_exploration(10**6)
+    plain.anneal(10**6)
     assert plain.exploration.sigma.item() == pytest.approx(0.1)
+
+
+def test_learning_rates_fall_linearly_to_their_final_fraction():
+    env = make_env("pogo_single", seed=0)
+    obs_dim = env.observation_spec["observation"].shape[-1]
+    cfg = AlgoConfig(hidden_sizes=[16], actor_lr=1e-3, critic_lr=2e-3, lr_final_fraction=0.0,
+                     init_random_frames=100, total_frames=1100, policy_delay=1)
+    agent = TD3Agent(env.action_spec, obs_dim, cfg)
+    for frames, scale in [(0, 1.0), (100, 1.0), (600, 0.5), (1100, 0.0), (5000, 0.0)]:
+        agent.anneal(frames)
+        assert agent.actor_optim.param_groups[0]["lr"] == pytest.approx(1e-3 * scale)
+        assert agent.critic_optim.param_groups[0]["lr"] == pytest.approx(2e-3 * scale)
+    # the optimizers step with it: at a learning rate of 0 an update moves no network
+    n = 64
+    batch = TensorDict({"observation": torch.randn(n, obs_dim),
+                        "action": torch.rand(n, 1) * 2 - 1,
+                        "next": {"observation": torch.randn(n, obs_dim),
+                                 "reward": torch.randn(n, 1),
+                                 "done": torch.zeros(n, 1, dtype=torch.bool),
+                                 "terminated": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
+    before = copy.deepcopy(agent.loss.state_dict())
+    agent.update(batch)
+    after = agent.loss.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+    agent.anneal(600)  # and at half of it they move
+    agent.update(batch)
+    assert not all(torch.equal(before[k], agent.loss.state_dict()[k]) for k in before)
+    with pytest.raises(ConfigError, match="lr_final_fraction"):
+        AlgoConfig(lr_final_fraction=1.5)

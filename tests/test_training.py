@@ -312,3 +312,36 @@ def test_known_keys_check_walks_nested_schemas():
     bad = OmegaConf.create({"task": {"pogo": {"stifness": 1.0}}})
     with pytest.raises(ConfigError, match=r"task\.pogo\.stifness"):
         check_known_keys(bad, TrainConfig)
+
+
+def test_result_best_is_the_runs_recording_report_row_and_evaluated_policy(tmp_path, train_pogo):
+    from hydraulic_hop.learn.evaluate import evaluate
+    from hydraulic_hop.recording.plots import load_metrics
+    from hydraulic_hop.tools.report import Run
+
+    summary = train_pogo(tmp_path, seed=2, result="best", **{**SHORT_RUN,
+                                                             "eval_every_frames": 500})
+    # measured: this seed's best of 7 evaluations is at 2000 frames, return 0.19 against the
+    # last's 0.02 (the test needs a best that is not the last)
+    assert summary["best_eval_frames"] < summary["frames"] == 3000
+    assert summary["best_eval_return"] > summary["last_eval_return"]
+    assert summary["result"] == "best"
+    # evaluate on the run dir loads best_checkpoint.pt, and its policy repeats that evaluation
+    evaluated = evaluate(tmp_path, out=tmp_path / "eval", progress=False)
+    assert Path(evaluated["checkpoint"]).name == "best_checkpoint.pt"
+    assert evaluated["trained_frames"] == summary["best_eval_frames"]
+    assert evaluated["mean"]["return"] == pytest.approx(summary["best_eval_return"], rel=1e-5)
+    # the run's recording holds that episode, not the last evaluation's
+    height = "eval/signals/height"
+    recorded = read_recording(tmp_path / "pogo_single.rrd", entity=height)["series"][height][1]
+    replayed = read_recording(tmp_path / "eval" / "evaluation.rrd",
+                              entity=height)["series"][height][1]
+    np.testing.assert_allclose(recorded, replayed, atol=1e-7)
+    # the report's row is the best evaluation's
+    run = Run(path=tmp_path, config={"algo": {"result": "best"}},
+              metrics=load_metrics(tmp_path / "metrics.csv"))
+    assert run.final("eval_return") == pytest.approx(summary["best_eval_return"])
+    assert run.final("frames") == summary["best_eval_frames"]
+    assert Run(path=tmp_path, metrics=run.metrics).final("frames") == 3000  # result=last
+    with pytest.raises(ConfigError, match="algo.result"):
+        AlgoConfig(result="first")

@@ -1,9 +1,10 @@
 # @package _global_
 # td3_leg for the obstacle course (leg_obstacles): three hops in one episode of up to 24
-# decisions, so it trains for four times td3_leg's frames, and deploys a slower average of the
-# actor. With the task's training curriculum and penalties, 5 seeds (README, "The obstacle
-# course"): 4 seeds clear the course at some evaluation (first after 12.8k-17.2k frames); at
-# the last, 2 with this average deployed, 1 with the target actor (the same training).
+# decisions, so it trains for four times td3_leg's frames, deploys a slower average of the
+# actor, and keeps its best evaluation. With the task's training curriculum and penalties, 5
+# seeds (README, "The obstacle course"): 4 clear the course at their best evaluation (first
+# after 12.8k-17.2k frames); at the last, 2 with this average deployed, 1 with the target actor
+# (the same training).
 defaults:
   - td3_leg
   - _self_
@@ -14,3 +15,7 @@ algo:
   # 10 evaluations, 19 of 50 clear it with this average, 12 of 50 with the target actor
   deployed_policy: average
   deployed_average_tau: 0.001
+  # the run's result is its best evaluation's policy: the course starts at one point and the
+  # physics is deterministic, so that evaluation is the policy's exact course; algo.result=last
+  # keeps the final policy (2 of 5 clear the course, against 4 of 5)
+  result: best

@@ -199,17 +199,22 @@ class TD3Agent:
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         self.updates = 0
 
-    def anneal_exploration(self, frames: int) -> None:
-        """Set the Gaussian noise's std for the next batch from the frames collected so far
-        (algo.exploration_noise_final), a function of frames only, so a resumed run goes on
-        with the same std."""
+    def anneal(self, frames: int) -> None:
+        """Set the next batch's Gaussian noise std (algo.exploration_noise_final) and learning
+        rates (algo.lr_final_fraction) from the frames collected so far: functions of frames
+        only, so a resumed run goes on with the same values."""
         cfg = self.cfg
-        if cfg.exploration_noise_final is None:
-            return
         learning = max(1, cfg.total_frames - cfg.init_random_frames)
         s = min(max((frames - cfg.init_random_frames) / learning, 0.0), 1.0)
-        self.exploration.sigma.fill_(cfg.exploration_noise
-                                     + s * (cfg.exploration_noise_final - cfg.exploration_noise))
+        if cfg.exploration_noise_final is not None:
+            self.exploration.sigma.fill_(cfg.exploration_noise
+                                         + s * (cfg.exploration_noise_final
+                                                - cfg.exploration_noise))
+        if cfg.lr_final_fraction is not None:
+            scale = 1.0 + s * (cfg.lr_final_fraction - 1.0)
+            for optim, lr in ((self.actor_optim, cfg.actor_lr), (self.critic_optim, cfg.critic_lr)):
+                for group in optim.param_groups:
+                    group["lr"] = lr * scale
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step on ``batch`` (on ``device``); every ``policy_delay`` steps also an

@@ -48,13 +48,28 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
     return checkpoint.save(path, metadata={"format": FORMAT})
 
 
+def result_checkpoint(run_dir: str | Path) -> Path:
+    """A run dir's result policy: its checkpoint.pt (the last evaluation's), or for a run
+    trained with ``algo.result=best`` its best_checkpoint.pt."""
+    run_dir = Path(run_dir)
+    last, best = run_dir / "checkpoint.pt", run_dir / "best_checkpoint.pt"
+    if not last.is_file():
+        raise CheckpointError(_no_checkpoint_in(run_dir))
+    if best.is_file() and _read(last).get("algo", {}).get("result") == "best":
+        return best
+    return last
+
+
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """The payload ``save_checkpoint`` wrote to ``path`` (a run dir: its checkpoint.pt), on CPU."""
+    """The payload ``save_checkpoint`` wrote to ``path`` (a run dir: its result checkpoint,
+    ``result_checkpoint``), on CPU."""
     path = Path(path)
     if path.is_dir():
-        if not (path / "checkpoint.pt").is_file():
-            raise CheckpointError(_no_checkpoint_in(path))
-        path = path / "checkpoint.pt"
+        path = result_checkpoint(path)
+    return _read(path)
+
+
+def _read(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {str(path)!r}")
     if not Checkpoint.is_checkpoint(path):

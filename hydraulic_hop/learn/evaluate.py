@@ -1,8 +1,9 @@
 """Evaluate a trained policy: ``python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT [key=value ...]``.
 
-Loads ``checkpoint.pt`` (a run directory or the file itself), rebuilds the task's env and the TD3
-actor from what the checkpoint stores (task and algo config, observation size, agent state), runs
-deterministic episodes and writes
+Loads a checkpoint (a run directory's result: its ``checkpoint.pt``, or ``best_checkpoint.pt``
+for a run trained with ``algo.result=best``; or the file itself), rebuilds the task's env and
+the TD3 actor from what the checkpoint stores (task and algo config, observation size, agent
+state), runs deterministic episodes and writes
 
   <out>/evaluation.rrd    Rerun recording: the episodes in 3D with their signals on ``sim_time``
                           (the leg every 1 ms through ``recording.LegSubstepRecorder``, the pogo
@@ -52,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint
+from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, result_checkpoint
 from hydraulic_hop.config import (DEPLOYED_POLICIES, AlgoConfig, ConfigError, TaskConfig,
                                   load_task_config, to_task_config)
 from hydraulic_hop.files import atomic_write_text
@@ -76,7 +77,7 @@ class EvaluationError(UserError):
 
 def _checkpoint_path(path: str | Path) -> Path:
     path = Path(path)
-    return path / "checkpoint.pt" if path.is_dir() else path
+    return result_checkpoint(path) if path.is_dir() else path
 
 
 def _task_config(ckpt: Mapping[str, Any], path: Path, task: str | None,

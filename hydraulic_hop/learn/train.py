@@ -1,8 +1,8 @@
 """Train TD3 on a task: ``python -m hydraulic_hop.train [task=...] [algo.total_frames=...]``.
 
 Every run writes into its Hydra output directory (outputs/<date>/<time>/ by default):
-  <task>.rrd          Rerun recording of the final deterministic evaluation episode (timeline
-                      "sim_time")
+  <task>.rrd          Rerun recording of the result's deterministic evaluation episode (timeline
+                      "sim_time"): the last evaluation's, or with algo.result=best the best's
   training.rrd        Rerun recording of the training scalars (timeline "step"), a recording
                       of its own so that it opens on its own timeline (recording/blueprint.py)
   checkpoint.pt       actor, critics, target networks and optimizers, task and algo config: a
@@ -11,7 +11,8 @@ Every run writes into its Hydra output directory (outputs/<date>/<time>/ by defa
   metrics.csv         one row per evaluation, appended and flushed as training goes
   metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
   learning_curve.png  return, apex/power and losses against frames (plots.py), at the end
-  goal_grid.json      leg_goal: the latest evaluation's episode at each target of its grid
+  goal_grid.json      leg_goal: the result evaluation's episode at each target of its grid (the
+                      latest, or with algo.result=best the best so far)
 Interrupting a run (Ctrl-C) keeps everything written so far and still closes the recording.
 """
 
@@ -314,7 +315,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     metrics = MetricsWriter(run_dir, rows=None if saved is None else saved["rows"])
     bar = _ProgressBar(cfg)
     header: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed,
-                              "total_frames": algo.total_frames}
+                              "total_frames": algo.total_frames, "result": algo.result}
     if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
         header["reward"] = cfg.task.reward.kind
 
@@ -322,16 +323,17 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     frames = episodes = next_eval = 0
     train_returns: list[float] = []
     losses: dict[str, list[float]] = {"loss_critic": [], "loss_actor": []}
-    episode = None  # the latest evaluation episode, recorded at the end
+    episode = None  # the result evaluation's episode (algo.result), recorded at the end
     stopped = False
     batches = itertools.chain([None], collector)  # None: the untrained policy's evaluation
     if saved is not None:
         frames, episodes, next_eval = saved["frames"], saved["episodes"], saved["next_eval"]
+        episode = saved.get("result_episode")
         bar.update(frames)
         bar.evaluated(saved["rows"][-1])
         start -= saved["rows"][-1]["wall_time_s"]  # wall time goes on from the killed run's
         _restore(saved, agent, env, eval_env, collector)
-        agent.anneal_exploration(frames)
+        agent.anneal(frames)
         batches = iter(collector)
     try:
         for data in batches:
@@ -347,7 +349,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 if copies is not None:  # not counted as frames: nothing new was simulated
                     buffer.extend(copies.to(agent.device))
                 frames += data.numel()
-                agent.anneal_exploration(frames)
+                agent.anneal(frames)
                 if frames >= algo.init_random_frames:
                     for _ in range(algo.updates_per_batch):
                         for key, value in agent.update(buffer.sample()).items():
@@ -358,9 +360,13 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 continue
             next_eval += algo.eval_every_frames
 
-            result, per_episode, episode = _evaluate(eval_env, agent.deployed,
-                                                     algo.eval_episodes)
-            if cfg.task.samples_targets:
+            result, per_episode, evaluated = _evaluate(eval_env, agent.deployed,
+                                                       algo.eval_episodes)
+            best = all(result["return"] > r["eval_return"] for r in metrics.rows)
+            is_result = algo.result == "last" or best
+            if is_result:
+                episode = evaluated
+            if cfg.task.samples_targets and is_result:
                 _write_goal_grid(run_dir, cfg.task, per_episode, frames)
             row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
                    "wall_time_s": time.perf_counter() - start,
@@ -373,7 +379,6 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             for key in LOGGED_SCALARS:
                 if key in row and np.isfinite(row[key]):
                     scalar_logger.log_scalar(key, row[key], step=frames)
-            best = all(row["eval_return"] > r["eval_return"] for r in metrics.rows)
             # the checkpoint first: a metrics row on disk always has its policy saved
             state = {"task": asdict(cfg.task), "algo": asdict(algo), "frames": frames,
                      "observation_dim": observation_dim, "agent": agent.state_dict()}
@@ -387,6 +392,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 resume_points.save(run_dir, frames, {
                     "frames": frames, "episodes": episodes, "next_eval": next_eval,
                     "rows": list(metrics.rows), "recording_id": recording.recording_id,
+                    "result_episode": episode,
                     "training_recording_id": None if training is None else training.recording_id,
                     **_runtime_state(agent, env, collector)}, buffer)
             resume_points.fault_point("evaluation")

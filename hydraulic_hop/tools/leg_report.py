@@ -1,7 +1,9 @@
 """Paper A's table for leg sweeps, part of ``python -m hydraulic_hop.report`` (tools/report.py).
 
 Leg runs are grouped by task, target and reward (the seeds of one cell); per cell, from each
-seed's final deterministic evaluation (the last row of its metrics.csv):
+seed's result evaluation: its final one (the last row of its metrics.csv), or with
+``algo.result=best`` the one with the highest return (then the reward column says "best
+evaluation"):
 
   successes          seeds whose final evaluation hit the target (apex, and landing on
                      leg_distance, within ``task.leg.success_tolerance``)
@@ -89,7 +91,10 @@ def _cells(runs: Sequence[Any]) -> dict[Cell, list[Any]]:
     cells: dict[Cell, list[Any]] = {}
     for run in runs:  # leg_goal has no one target: its grid has a section of its own
         if run.ok and run.metrics is not None and run.task != "leg_goal":
-            cells.setdefault((run.task, _target(run), reward_label(run.config)), []).append(run)
+            reward = reward_label(run.config)
+            if run.result == "best":
+                reward += "; best evaluation"
+            cells.setdefault((run.task, _target(run), reward), []).append(run)
     return dict(sorted(cells.items()))
 
 
@@ -157,7 +162,8 @@ def paper_a_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     if not rows:
         return []
     lines = ["## Paper A's table (leg)", "",
-             "Per task x target x reward, over the seeds' final deterministic evaluations: "
+             "Per task x target x reward, over the seeds' final deterministic evaluations (the "
+             "best ones where the reward column says so): "
              "successes (apex, and landing on leg_distance, within 5 cm), the misses in cm "
              "(mean [95% Student-t interval]; largest), the episode of each seed's first "
              f"successful evaluation (paper A: about {PAPER_A_EPISODES}), and per jump the oil "
@@ -325,7 +331,8 @@ def course_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
         return []
     heights = ", ".join(f"{h:g}" for h in rows[0]["box_heights_m"])
     lines = ["## The obstacle course, per seed", "",
-             f"Each seed's final evaluation: clearance over each box ({heights} m tall; the "
+             f"Each seed's result evaluation (its last, or its best where the reward says so): "
+             f"clearance over each box ({heights} m tall; the "
              "foot's lowest height above the box's top while over it, cm; '-' where it never "
              "got over), the apex of each hop, and oil and energy per hop.", "",
              "| seed | reward | cleared the course | clearances [cm] | hop apexes [m] | "

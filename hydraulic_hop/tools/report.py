@@ -133,10 +133,22 @@ class Run:
         return not self.problems
 
     def final(self, column: str) -> float:
-        """The column's value at the last evaluation (NaN if absent)."""
+        """The column's value at the run's result evaluation (NaN if absent): the last, or with
+        ``algo.result=best`` the first with the highest return (train.py's best_checkpoint.pt)."""
         if not self.metrics or column not in self.metrics or not self.metrics[column].size:
             return math.nan
-        return float(self.metrics[column][-1])
+        return float(self.metrics[column][self.result_row])
+
+    @property
+    def result(self) -> str:
+        """Which evaluation is the run's result (``algo.result``; runs from before it: last)."""
+        return str((self.config.get("algo") or {}).get("result", "last"))
+
+    @property
+    def result_row(self) -> int:
+        if self.result == "best" and self.metrics and "eval_return" in self.metrics:
+            return int(np.argmax(self.metrics["eval_return"]))  # NaN-free: checked on load
+        return -1
 
     def name(self, roots: Sequence[Path] = ()) -> str:
         """The run dir relative to the sweep dir it was found under (for tables)."""
@@ -274,7 +286,7 @@ def load_run(run_dir: str | Path) -> Run:
         if missing:
             run.problems.append(f"metrics.csv lacks columns {missing}")
         if "frames" in run.metrics:
-            frames = run.final("frames")
+            frames = float(run.metrics["frames"][-1])  # the last, whatever the result
             if run.total_frames is None:
                 run.problems.append("config has no algo.total_frames: cannot tell if finished")
             elif not frames >= run.total_frames:
