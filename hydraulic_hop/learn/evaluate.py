@@ -149,8 +149,8 @@ def load_agent(checkpoint: str | Path, *, task: str | None = None,
     from hydraulic_hop.learn.agent import TD3Agent
     from hydraulic_hop.envs.make import make_env_from_config
 
-    ckpt = load_checkpoint(checkpoint)  # a run dir: its checkpoint.pt, or what it has instead
-    path = _checkpoint_path(checkpoint)
+    path = _checkpoint_path(checkpoint)  # a run dir: its result checkpoint
+    ckpt = load_checkpoint(path)
     missing = [k for k in _CHECKPOINT_KEYS if k not in ckpt]
     if missing:
         raise CheckpointError(f"{str(path)!r} lacks {missing}: not a training checkpoint")
@@ -297,7 +297,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
         raise EvaluationError(f"seed={seed!r} must be an integer in [0, 2**32)")
     overrides = dict(overrides or {})
-    task_cfg, env, actor, ckpt, path = load_policy(checkpoint, task=task, overrides=overrides,
+    task_cfg, env, actor, ckpt, path = load_policy(path, task=task, overrides=overrides,
                                                    seed=seed, deployed=deployed)
     out_dir = path.parent if out is None else Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
