@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from torchrl.checkpoint import Checkpoint
@@ -167,3 +168,33 @@ def test_resume_points_every_k_evaluations(tmp_path):
     none = tmp_path / "k0"
     assert _train(*SHORT, "algo.resume_every_evals=0", f"hydra.run.dir={none}").returncode == 0
     assert not (none / "resume").exists()
+
+
+def test_a_killed_run_keeps_its_best_evaluation(tmp_path):
+    """algo.result=best: the result episode is carried across the kill, so the resumed run's
+    best checkpoint and recorded episode are the uninterrupted run's, even when the best came
+    before the kill and no later evaluation beats it."""
+    from hydraulic_hop.recording.reader import read_recording
+
+    best = (*SHORT, "algo.result=best", "seed=2")
+    whole = tmp_path / "whole"
+    assert _train(*best, f"hydra.run.dir={whole}").returncode == 0
+    summary = json.loads((whole / "metrics.json").read_text())
+    # measured: this seed's best is the 300-frame evaluation, before the kill below (at 400)
+    assert summary["best_eval_frames"] == 300 < summary["frames"] == 700
+    run_dir = tmp_path / "run"
+    assert _train(*best, f"hydra.run.dir={run_dir}", fault="evaluation:5").returncode == -9
+    out = _train(f"resume={run_dir}", "progress=false", f"hydra.run.dir={tmp_path / 'inv'}")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert _rows(run_dir) == _rows(whole)
+    assert json.loads((run_dir / "metrics.json").read_text())["best_eval_frames"] == 300
+    mine = dict(load_checkpoint(run_dir / "best_checkpoint.pt")["agent"]["loss"])
+    reference = dict(load_checkpoint(whole / "best_checkpoint.pt")["agent"]["loss"])
+    for key in reference:
+        torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
+    # the resumed segment records the carried best episode, as the uninterrupted run did
+    height = "eval/signals/height"
+    resumed, = run_dir.glob("pogo_single.resumed_*.rrd")
+    recorded = read_recording(resumed, entity=height)["series"][height][1]
+    reference_episode = read_recording(whole / "pogo_single.rrd", entity=height)["series"][height]
+    np.testing.assert_array_equal(recorded, reference_episode[1])
