@@ -661,6 +661,9 @@ class AlgoConfig:
     # themselves, so the last updates move a policy that TD3 keeps swinging between
     # evaluations less; None: constant (the papers').
     lr_final_fraction: Optional[float] = None
+    # the rates hold until this fraction of the learning frames, then fall: a target learned
+    # late still gets the full rates while it is being learned
+    lr_decay_start: float = 0.0
     # "gaussian": the papers' i.i.d. noise and uniform random warm-up; "held": each random action
     # and noise draw is held for 1..noise_hold_max control steps; "ez_greedy": Gaussian noise,
     # and with probability random_segment_probability per step a bang-bang random action held
@@ -733,6 +736,10 @@ class AlgoConfig:
                                   f"anneals exploration=gaussian, not {self.exploration!r}")
         if self.lr_final_fraction is not None:
             check_range("algo.lr_final_fraction", self.lr_final_fraction, 0.0, 1.0)
+        check_range("algo.lr_decay_start", self.lr_decay_start, 0.0, 0.99)
+        if self.lr_decay_start > 0 and self.lr_final_fraction is None:
+            raise ConfigError(f"algo.lr_decay_start={self.lr_decay_start} starts a decay that "
+                              "algo.lr_final_fraction=null turns off")
         check_range("algo.random_segment_probability", self.random_segment_probability, 0.0, 1.0)
         check_range("algo.noise_hold_max", self.noise_hold_max, 1, 10**6)
         check_range("algo.random_prefix_probability", self.random_prefix_probability, 0.0, 1.0)

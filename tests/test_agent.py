@@ -2,6 +2,7 @@
 networks and updates sit on its device, the acting actor is a CPU copy kept in step."""
 
 import copy
+from dataclasses import replace
 
 import pytest
 import torch
@@ -400,3 +401,12 @@ def test_learning_rates_fall_linearly_to_their_final_fraction():
     assert not all(torch.equal(before[k], agent.loss.state_dict()[k]) for k in before)
     with pytest.raises(ConfigError, match="lr_final_fraction"):
         AlgoConfig(lr_final_fraction=1.5)
+    # algo.lr_decay_start: the rates hold for that fraction of the learning frames, then fall
+    late = TD3Agent(env.action_spec, obs_dim, replace(cfg, lr_final_fraction=0.2,
+                                                      lr_decay_start=0.5))
+    for frames, scale in [(100, 1.0), (600, 1.0), (850, 0.6), (1100, 0.2)]:
+        late.anneal(frames)
+        assert late.actor_optim.param_groups[0]["lr"] == pytest.approx(1e-3 * scale)
+        assert late.critic_optim.param_groups[0]["lr"] == pytest.approx(2e-3 * scale)
+    with pytest.raises(ConfigError, match="lr_decay_start=0.5"):
+        AlgoConfig(lr_decay_start=0.5)  # without lr_final_fraction there is no decay

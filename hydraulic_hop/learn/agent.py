@@ -201,8 +201,9 @@ class TD3Agent:
 
     def anneal(self, frames: int) -> None:
         """Set the next batch's Gaussian noise std (algo.exploration_noise_final) and learning
-        rates (algo.lr_final_fraction) from the frames collected so far: functions of frames
-        only, so a resumed run goes on with the same values."""
+        rates (algo.lr_final_fraction, falling from algo.lr_decay_start on) from the frames
+        collected so far: functions of frames only, so a resumed run goes on with the same
+        values."""
         cfg = self.cfg
         learning = max(1, cfg.total_frames - cfg.init_random_frames)
         s = min(max((frames - cfg.init_random_frames) / learning, 0.0), 1.0)
@@ -211,7 +212,8 @@ class TD3Agent:
                                          + s * (cfg.exploration_noise_final
                                                 - cfg.exploration_noise))
         if cfg.lr_final_fraction is not None:
-            scale = 1.0 + s * (cfg.lr_final_fraction - 1.0)
+            decay = max(s - cfg.lr_decay_start, 0.0) / (1.0 - cfg.lr_decay_start)
+            scale = 1.0 + decay * (cfg.lr_final_fraction - 1.0)
             for optim, lr in ((self.actor_optim, cfg.actor_lr), (self.critic_optim, cfg.critic_lr)):
                 for group in optim.param_groups:
                     group["lr"] = lr * scale
