@@ -69,7 +69,9 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
     for cell, (task, target) in PAPER_A_CELLS.items():
         typed = _typed("experiment=paper_a", f"paper_a_task={cell}")
         assert (typed.task.name, typed.task.target) == (task, target), cell
-        assert typed.task.leg.decision_period == 0.25 and typed.algo.updates_per_batch == 100
+        assert typed.task.leg.decision_period == 0.25
+        # leg_distance's preset takes twice the gradient steps per frame
+        assert typed.algo.updates_per_batch == (200 if task == "leg_distance" else 100)
         # the course needs its 6 s; a single jump is over in 3-4 decisions of 8
         assert typed.task.leg.max_decisions == (24 if task == "leg_obstacles" else 8)
         # the leg recipe: action search, the Polyak-averaged actor deployed (the course: the

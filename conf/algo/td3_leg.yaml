@@ -6,7 +6,9 @@
 # actor deployed. Over paper A's six targets, 5 seeds each, final evaluation within 5 cm: 24 of
 # 30 (leg_jump 14 of 15); without action search and with the actor deployed, 16 of 30; the
 # first recipe (1000 frames, 10 updates a frame, noise 0.1) 1 of 5 on (0.5, 1.0). The leg tasks
-# select it (conf/task/leg_*.yaml); the global package lets it set env.num_envs too.
+# select it or a preset built on it (conf/task/leg_*.yaml: leg_distance td3_leg_distance,
+# leg_goal td3_leg_goal, leg_obstacles td3_leg_course); the global package lets it set
+# env.num_envs too.
 algo:
   name: td3
   total_frames: 8000

@@ -1,7 +1,7 @@
 # Paper A: jump to a target apex height h and landing distance d (m); R1 + R2 + R3.
 # Ends at landing, or when the foot passes x > d + 0.05 or z > h + 0.05.
 defaults:
-  - override /algo@_global_.algo: td3_leg  # the leg recipe; algo=... still wins
+  - override /algo@_global_.algo: td3_leg_distance  # the leg recipe, 2x the updates; algo=... wins
   - _self_
 name: leg_distance
 system: leg
