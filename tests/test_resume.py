@@ -188,13 +188,14 @@ def test_a_killed_run_keeps_its_best_evaluation(tmp_path):
     assert out.returncode == 0, out.stderr[-3000:]
     assert _rows(run_dir) == _rows(whole)
     assert json.loads((run_dir / "metrics.json").read_text())["best_eval_frames"] == 300
-    mine = dict(load_checkpoint(run_dir / "best_checkpoint.pt")["agent"]["loss"])
-    reference = dict(load_checkpoint(whole / "best_checkpoint.pt")["agent"]["loss"])
+    # a run dir's result checkpoint: best_checkpoint.pt for algo.result=best
+    assert load_checkpoint(run_dir)["frames"] == 300
+    mine, reference = _parameters(run_dir), _parameters(whole)
     for key in reference:
         torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
     # the resumed segment records the carried best episode, as the uninterrupted run did
     height = "eval/signals/height"
     resumed, = run_dir.glob("pogo_single.resumed_*.rrd")
     recorded = read_recording(resumed, entity=height)["series"][height][1]
-    reference_episode = read_recording(whole / "pogo_single.rrd", entity=height)["series"][height]
-    np.testing.assert_array_equal(recorded, reference_episode[1])
+    uninterrupted = read_recording(whole / "pogo_single.rrd", entity=height)["series"][height][1]
+    np.testing.assert_array_equal(recorded, uninterrupted)
