@@ -91,6 +91,27 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
     assert typed.task.leg.max_decisions == 30
 
 
+def test_paper_a_printed_trains_each_paper_task_on_paper_as_printed_reward():
+    from hydraulic_hop.tools.leg_report import reward_label
+
+    cfg = _compose("experiment=paper_a_printed")
+    params = cfg.hydra.sweeper.params
+    cells = params["paper_a_task"].split(",")
+    assert sorted(cells) == ["distance_h0.5_d1.0", "jump_h0.5", "obstacles"]
+    assert str(params["seed"]) == "0" and "joblib" in cfg.hydra.launcher._target_.lower()
+    for cell in cells:
+        task, target = PAPER_A_CELLS[cell]
+        typed = _typed("experiment=paper_a_printed", f"paper_a_task={cell}")
+        assert (typed.task.name, typed.task.target) == (task, target), cell
+        # the report's reward column reads these switches: the row is paper A's reward
+        leg = {"task": {"leg": vars(typed.task.leg)}}
+        assert reward_label(leg) == "paper A as printed", cell
+        assert typed.task.leg.start_ranges == [], cell  # the course without its curriculum
+        # the leg recipe otherwise: the task's own algo preset and decision period
+        assert typed.algo == _typed(f"task={task}").algo, cell
+        assert typed.task.leg.decision_period == 0.25
+
+
 def test_slurm_launcher_replaces_the_local_one():
     cfg = _compose("experiment=paper_b", "hydra/launcher=slurm")
     assert "SlurmLauncher" in cfg.hydra.launcher._target_
