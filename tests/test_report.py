@@ -196,6 +196,8 @@ def test_paper_a_table_by_hand(tmp_path):
     assert (goal["reward"], printed["reward"]) == ("goal-directed", "paper A as printed")
     assert goal["task"] == "leg_distance" and goal["target"] == [0.5, 1.0]
     assert goal["seeds"] == 3 and goal["successes"] == 2 and printed["successes"] == 0
+    # every evaluation of these short runs is among each seed's last 8: 2 + 1 + 0 of 3 each
+    assert (goal["late_successes"], goal["late_evaluations"]) == (3, 9)
     errors = [0.01, -0.03, 0.10]
     assert goal["apex_error_m"]["values"] == pytest.approx(errors)
     assert goal["apex_error_m"]["mean"] == pytest.approx(np.mean(errors))
@@ -206,7 +208,7 @@ def test_paper_a_table_by_hand(tmp_path):
     assert goal["oil_l"]["mean"] == pytest.approx(0.06) and goal["energy_j"]["mean"] == 801
     md = (tmp_path / "out" / "report.md").read_text()
     assert "## Paper A's table (leg)" in md
-    assert ("| leg_distance | 0.5, 1 | goal-directed | 2 of 3 | +2.7 [" in md
+    assert ("| leg_distance | 0.5, 1 | goal-directed | 2 of 3 | 3 of 9 | +2.7 [" in md
             and "| 240, 410, never | 0.060 | 801 | 20.0 |" in md)
     assert (tmp_path / "out" / "leg_curves.png").stat().st_size > 0
     assert "leg_curves.png" in report["figures"]
@@ -316,7 +318,8 @@ def test_optimum_percentages_and_figures(sweep, tmp_path):
             _optimum(command, objective=objective, ret=ret, apex=apex)))
     out = tmp_path / "out"
     report = rep.write_report([root], optimum=[root / "optimize"], out=out)
-    assert report["counts"]["runs"] == 11  # 6 + 5 left out; the optimizer's run dirs are not training runs
+    # 6 + 5 left out; the optimizer's run dirs are not training runs
+    assert report["counts"]["runs"] == 11
     m = _group(report, "pogo_single", "height")["metrics"]
     assert m["return_pct_of_optimum"]["values"] == pytest.approx([25.0, 50.0, 75.0])  # of 4.0
     assert m["apex_pct_of_optimum"]["values"] == pytest.approx([40.0, 48.0, 56.0])  # of 25 mm

@@ -7,6 +7,9 @@ evaluation"):
 
   successes          seeds whose final evaluation hit the target (apex, and landing on
                      leg_distance, within ``task.leg.success_tolerance``)
+  last 8 evaluations successes among each seed's last ``LATE_EVALUATIONS`` evaluations,
+                     summed over seeds: how reliably a cell holds its target, since the
+                     evaluations of one seed flicker across the tolerance
   apex / landing error   final apex - h and landing x - d, mean and Student-t interval, and the
                      largest miss
   first success      the training episode of each seed's first successful evaluation (paper A:
@@ -36,6 +39,9 @@ import numpy as np
 
 # Paper A: "the reward converges after about 250 episodes" (of 400).
 PAPER_A_EPISODES = 250
+# A TD3 policy's evaluations flicker across the 5 cm line, so one final evaluation a seed is a
+# noisy score: the table also counts the successes among each seed's last this many.
+LATE_EVALUATIONS = 8
 # The reward switches of task.leg: (name, goal-directed value, paper A's value as printed);
 # None: any value (the fall penalty is leg_jump's alone, the collision penalty the course's).
 REWARD_SWITCHES = (("close_shaping", True, False), ("goal_weight", -10.0, 0.0),
@@ -126,9 +132,12 @@ def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
         landing_error = ([r.final("eval_landing_x") - target[1] for r in members]
                          if len(target) > 1 else [])
         first = [_first_success_episode(r) for r in members]
+        late = [r.metrics.get("eval_success", np.array([]))[-LATE_EVALUATIONS:] for r in members]
         row = {"task": task, "target": list(target), "reward": reward, "seeds": len(members),
                "seed_list": [r.seed for r in members],
                "successes": sum(r.final("eval_success") == 1 for r in members),
+               "late_successes": int(sum(np.sum(s == 1) for s in late)),
+               "late_evaluations": int(sum(s.size for s in late)),
                "apex_error_m": interval(apex_error).as_dict(apex_error),
                "largest_apex_miss_m": max((abs(e) for e in apex_error), default=math.nan),
                "landing_error_m": interval(landing_error).as_dict(landing_error),
@@ -164,14 +173,16 @@ def paper_a_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     lines = ["## Paper A's table (leg)", "",
              "Per task x target x reward, over the seeds' final deterministic evaluations (the "
              "best ones where the reward column says so): "
-             "successes (apex, and landing on leg_distance, within 5 cm), the misses in cm "
+             "successes (apex, and landing on leg_distance, within 5 cm), the successes "
+             f"among each seed's last {LATE_EVALUATIONS} evaluations, the misses in cm "
              "(mean [95% Student-t interval]; largest), the episode of each seed's first "
              f"successful evaluation (paper A: about {PAPER_A_EPISODES}), and per jump the oil "
              "drawn from the supply, the hydraulic energy and the peak chamber pressure (means).",
              "",
-             "| task | target [m] | reward | successes | apex miss [cm] | landing miss [cm] | "
-             "first success (episode) | oil [L] | energy [J] | peak pressure [MPa] |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             f"| task | target [m] | reward | successes | last {LATE_EVALUATIONS} evaluations | "
+             "apex miss [cm] | landing miss [cm] | first success (episode) | oil [L] | "
+             "energy [J] | peak pressure [MPa] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         target = ", ".join(f"{t:g}" for t in r["target"]) or "none"
         apex = _cm(r["apex_error_m"])
@@ -183,7 +194,8 @@ def paper_a_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
         first = ", ".join("never" if not math.isfinite(e) else f"{e:.0f}"
                           for e in r["first_success_episode"])
         lines.append(f"| {r['task']} | {target} | {r['reward']} | {r['successes']} of "
-                     f"{r['seeds']} | {apex or 'n/a'} | {landing or 'n/a'} | {first} | "
+                     f"{r['seeds']} | {r['late_successes']} of {r['late_evaluations']} | "
+                     f"{apex or 'n/a'} | {landing or 'n/a'} | {first} | "
                      f"{_plain(r['oil_l'], 3)} | {_plain(r['energy_j'], 0)} | "
                      f"{_plain(r['peak_pressure_mpa'], 1)} |")
     lines.append("")
