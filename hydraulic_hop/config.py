@@ -464,7 +464,7 @@ class LegTaskConfig:
     bare_state: bool = False  # True: the policy sees exactly paper A's S (no context, no apex)
     # The goal term pays |apex - h| at the landing, where the apex is history, not state: with
     # this the policy and critic also see the highest foot height so far, so that reward is a
-    # function of what they observe (README, "Leg, TD3"). bare_state leaves it out.
+    # function of what they observe (README, Results). bare_state leaves it out.
     observe_apex: bool = False
     # Observation scales: positions, velocities, cylinder velocities (m, m/s, m/s).
     position_scale: float = 0.5
@@ -704,7 +704,7 @@ class AlgoConfig:
     hindsight_goals: bool = False
     # The policy that is evaluated, saved as the run's result and replayed by evaluate:
     # "actor", TD3's actor as trained, or "target", its Polyak average (the target actor, tau):
-    # the same learning, without the last updates' jitter (README, "Leg, TD3").
+    # the same learning, without the last updates' jitter (README, Results).
     # "average", a slower Polyak average of the actor: deployed_average_tau per actor update
     # (about 1/tau updates, against the target actor's 1/algo.tau), saved in the checkpoint.
     deployed_policy: str = "actor"

@@ -1,5 +1,5 @@
 # @package _global_
-# The leg recipe (README, "Leg, TD3"): paper A's TD3 (gamma 0.99, soft update 0.01, lr 1e-3 for
+# The leg recipe (README, Results): paper A's TD3 (gamma 0.99, soft update 0.01, lr 1e-3 for
 # actor and critic, batch 256, target policy noise 0.2) with exploration noise 0.2 and 1.25
 # gradient steps per collected frame over 8000 frames (about 2,500 jumps, 2-3 minutes), action
 # search (the best of 16 random actions under Q also pulls the actor) and the Polyak-averaged

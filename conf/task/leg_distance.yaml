@@ -8,7 +8,7 @@ system: leg
 target: [0.5, 1.0]
 presets: {h0.5_d1.0: [0.5, 1.0], h0.6_d1.2: [0.6, 1.2], h0.7_d1.4: [0.7, 1.4]}
 leg:
-  # the recipe (README, "Leg, TD3"): a jump in 3-4 quintic segments of 0.25 s, and the apex so
+  # the recipe (README, Results): a jump in 3-4 quintic segments of 0.25 s, and the apex so
   # far observed, since the goal term pays its miss
   decision_period: 0.25
   max_decisions: 8

@@ -8,7 +8,7 @@ system: leg
 target: [0.5]
 presets: {h0.5: [0.5], h0.6: [0.6], h0.7: [0.7]}
 leg:
-  # the recipe (README, "Leg, TD3"): a jump in 3-4 quintic segments of 0.25 s, and the apex so
+  # the recipe (README, Results): a jump in 3-4 quintic segments of 0.25 s, and the apex so
   # far observed, since the goal term pays its miss
   decision_period: 0.25
   max_decisions: 8

@@ -9,7 +9,7 @@ defaults:
 name: leg_obstacles
 system: leg
 leg:
-  # the leg recipe's 0.25 s quintic segments (README, "Leg, TD3"), 6 s for the course
+  # the leg recipe's 0.25 s quintic segments (README, Results), 6 s for the course
   decision_period: 0.25
   max_decisions: 24
   observe_apex: true  # as in the leg recipe; the course's reward does not use it
