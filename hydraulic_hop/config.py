@@ -461,6 +461,11 @@ class LegTaskConfig:
     # then a point in it), so that every hop is practised from the stance, not only the first;
     # evaluations always start at 0. Empty: every episode starts at 0, as in paper A.
     start_ranges: list[list[float]] = field(default_factory=list)
+    # Training curriculum (leg_jump, leg_distance): each training episode's target is drawn
+    # uniformly within this many m of the task's target, each value (h, d) on its own, and the
+    # policy sees it in the observed context, as on leg_goal; evaluations keep the target. 0:
+    # every episode at the target, as in paper A.
+    target_jitter: float = 0.0
     bare_state: bool = False  # True: the policy sees exactly paper A's S (no context, no apex)
     # The goal term pays |apex - h| at the landing, where the apex is history, not state: with
     # this the policy and critic also see the highest foot height so far, so that reward is a
@@ -591,6 +596,20 @@ class TaskConfig:
             raise ConfigError(f"task.target={self.target} needs {needed} value(s) for {self.name}")
         for i, value in enumerate(self.target):
             check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
+        self._check_target_jitter()
+
+    def _check_target_jitter(self) -> None:
+        jitter = self.leg.target_jitter
+        check_range("task.leg.target_jitter", jitter, 0.0, 1.0)
+        if jitter and self.name not in ("leg_jump", "leg_distance"):
+            raise ConfigError(f"task.leg.target_jitter={jitter} draws targets around a task's "
+                              f"one target (leg_jump, leg_distance), not on {self.name}")
+        if jitter and self.leg.bare_state:
+            raise ConfigError(f"task.leg.target_jitter={jitter} needs the target in the "
+                              "observation: task.leg.bare_state=true leaves it out")
+        if jitter and min(self.target) <= jitter:
+            raise ConfigError(f"task.leg.target_jitter={jitter} would draw targets at or "
+                              f"below 0 around task.target={self.target}")
 
     @property
     def samples_targets(self) -> bool:

@@ -60,15 +60,15 @@ def test_reference_equals_quintic_segment():
             assert K.reference(flat, t, period) == pytest.approx(want, rel=1e-12, abs=1e-12)
 
 
-def _dm_and_engine(task: str, n: int, training_starts: bool = False, **overrides):
+def _dm_and_engine(task: str, n: int, training: bool = False, **overrides):
     from hydraulic_hop.envs.leg_engine import LegEngine
     from hydraulic_hop.tasks.leg import make_leg_environment
 
     cfg = load_task_config(task, overrides)
-    singles = [make_leg_environment(cfg, training_starts=training_starts) for _ in range(n)]
+    singles = [make_leg_environment(cfg, training=training) for _ in range(n)]
     for env in singles:
         env.reset()
-    return singles, LegEngine(cfg, n, training_starts=training_starts)
+    return singles, LegEngine(cfg, n, training=training)
 
 
 @pytest.mark.parametrize("task,n,starts", [("leg_jump", 1, []), ("leg_distance", 3, []),
@@ -77,7 +77,7 @@ def _dm_and_engine(task: str, n: int, training_starts: bool = False, **overrides
 def test_engine_state_equals_dm_task_in_float64(task, n, starts):
     """Identical kernel state, MuJoCo state and cylinder state, bit for bit, step by step
     (also from a training start moved along the course)."""
-    singles, engine = _dm_and_engine(task, n, training_starts=bool(starts),
+    singles, engine = _dm_and_engine(task, n, training=bool(starts),
                                      leg={"max_decisions": 6, "start_ranges": starts})
     rng = np.random.default_rng(3)
     hold = engine.segment.reshape(n, 12)

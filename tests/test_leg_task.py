@@ -314,7 +314,7 @@ COURSE_STARTS = [[0.0, 0.0], [0.85, 1.25], [2.35, 2.85]]
 
 def test_training_starts_move_the_stance_along_the_course_and_evaluation_starts_at_0():
     cfg = load_task_config("leg_obstacles", {"leg": {"start_ranges": [[1.0, 1.0]]}})
-    shifted = make_env_from_config(cfg, seed=0, training_starts=True)
+    shifted = make_env_from_config(cfg, seed=0, training=True)
     plain = make_env_from_config(cfg, seed=0)  # what evaluations build
     tds = [env.reset() for env in (shifted, plain)]
     assert tds[0]["foot_position"][0].item() == pytest.approx(1.0, abs=1e-6)
@@ -338,14 +338,51 @@ def test_training_starts_move_the_stance_along_the_course_and_evaluation_starts_
 
 def test_training_starts_are_drawn_from_every_range():
     cfg = load_task_config("leg_obstacles", {"leg": {"start_ranges": COURSE_STARTS}})
-    env = make_env_from_config(cfg, seed=1, training_starts=True)
+    env = make_env_from_config(cfg, seed=1, training=True)
     starts = np.array([env.reset()["foot_position"][0].item() for _ in range(60)])
     inside = [(starts >= lo - 1e-6) & (starts <= hi + 1e-6) for lo, hi in COURSE_STARTS]
     assert np.all(np.any(inside, axis=0))
     assert all(mask.sum() >= 8 for mask in inside)  # 20 expected each of 60
 
 
+@pytest.mark.parametrize("engine", ["dm", "batched"])
+def test_target_jitter_draws_training_targets_around_the_target_and_evaluations_keep_it(engine):
+    cfg = load_task_config("leg_distance", {"preset": "h0.7_d1.4",
+                                            "leg": {"target_jitter": 0.05}})
+    training = make_env_from_config(cfg, seed=2, engine=engine, training=True)
+    contexts = np.array([training.reset()["context"].reshape(-1).tolist() for _ in range(40)])
+    offsets = contexts - np.array([0.7, 1.4])
+    assert np.abs(offsets).max() <= 0.05 + 1e-6  # float32 contexts
+    # uniform on [-0.05, 0.05], each value on its own: std 0.029, the two uncorrelated
+    assert 0.02 < offsets.std(0).min() and offsets.std(0).max() < 0.04
+    assert abs(np.corrcoef(offsets.T)[0, 1]) < 0.5
+    # the same draws from the other engine (the same per-env RNG), none in evaluations
+    other = make_env_from_config(cfg, seed=2, engine="dm" if engine == "batched" else "batched",
+                                 training=True)
+    assert np.allclose([other.reset()["context"].reshape(-1).tolist() for _ in range(40)],
+                       contexts)
+    evaluation = make_env_from_config(cfg, seed=2, engine=engine)
+    for _ in range(3):
+        np.testing.assert_allclose(evaluation.reset()["context"].reshape(-1).numpy(),
+                                   [0.7, 1.4], atol=1e-6)
+
+
+def test_target_jitter_0_draws_nothing_so_runs_without_it_keep_their_random_stream():
+    cfg = load_task_config("leg_jump", {"leg": {"target_jitter": 0.0}})
+    env = make_env_from_config(cfg, seed=5, engine="batched", training=True)
+    env.reset()
+    rng = env.base_env.engine.rngs[0]
+    _, keys, position, *_ = rng.get_state()
+    env.reset()
+    assert np.array_equal(rng.get_state()[1], keys) and rng.get_state()[2] == position
+
+
 @pytest.mark.parametrize("task,overrides,name", [
+    ("leg_goal", {"leg": {"target_jitter": 0.05}}, r"target_jitter=0\.05.*leg_goal"),
+    ("leg_obstacles", {"leg": {"target_jitter": 0.05}}, r"target_jitter=0\.05.*leg_obstacles"),
+    ("leg_jump", {"leg": {"target_jitter": -0.1}}, r"task\.leg\.target_jitter"),
+    ("leg_jump", {"leg": {"target_jitter": 0.6}}, r"target_jitter=0\.6.*below 0"),
+    ("leg_jump", {"leg": {"target_jitter": 0.05, "bare_state": True}}, r"bare_state"),
     ("leg_jump", {"target": [-0.5]}, r"task\.target\[0\]"),
     ("leg_distance", {"target": [0.5]}, r"task\.target"),
     ("leg_jump", {"preset": "h9.9"}, "h9.9"),

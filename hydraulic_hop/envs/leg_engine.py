@@ -31,9 +31,10 @@ class LegEngine:
 
     system = "leg"
 
-    def __init__(self, task: TaskConfig, num_envs: int, training_starts: bool = False):
-        """``training_starts``: episodes start where ``task.leg.start_ranges`` says
-        (tasks/leg.py's EpisodeStarts); otherwise every episode starts at 0."""
+    def __init__(self, task: TaskConfig, num_envs: int, training: bool = False):
+        """``training``: episodes start where ``task.leg.start_ranges`` says and draw targets
+        within ``task.leg.target_jitter`` (tasks/leg.py's EpisodeStarts, EpisodeTargets);
+        otherwise every episode starts at 0 at the task's target."""
         self.task, self.cfg, self.num_envs = task, task.leg, num_envs
         self.reference_env = env = make_leg_environment(task)
         physics = env.physics
@@ -60,9 +61,10 @@ class LegEngine:
         self._plan = self.cylinders.plan(m.opt.timestep)
         self.cylinders._match_substeps(int(self._plan[hk.L_N]))
         self.episodes = np.zeros(num_envs, dtype=np.int64)  # resets so far, per env
-        # each env's episode targets, drawn (leg_goal) with its own RNG; BatchedEnv seeds them
-        self.targets = [EpisodeTargets(task) for _ in range(num_envs)]
-        self.starts = [EpisodeStarts(task, training_starts) for _ in range(num_envs)]
+        # each env's episode targets, drawn (leg_goal, jitter) with its own RNG; BatchedEnv
+        # seeds them
+        self.targets = [EpisodeTargets(task, training) for _ in range(num_envs)]
+        self.starts = [EpisodeStarts(task, training) for _ in range(num_envs)]
         self.rngs = [np.random.RandomState(None) for _ in range(num_envs)]
         self._all = np.ones(num_envs, dtype=np.bool_)
         self._obs_sizes = K.observation_sizes(KINDS[task.name])

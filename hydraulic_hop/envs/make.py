@@ -56,10 +56,10 @@ LEG_STATE_KEYS = ["foot_position", "foot_velocity", "cylinder_velocity"]
 LEG_EXTRA_KEYS = ["context", "reference_position", "reference_velocity"]
 
 
-def _base_env(cfg: TaskConfig, seed: int | None, training_starts: bool) -> EnvBase:
+def _base_env(cfg: TaskConfig, seed: int | None, training: bool) -> EnvBase:
     if cfg.system == "leg":
         return DMControlWrapper(make_leg_environment(cfg, seed=seed,
-                                                     training_starts=training_starts))
+                                                     training=training))
     return DMControlWrapper(make_pogo_environment(cfg.pogo, cfg.jumps, seed=seed))
 
 
@@ -99,13 +99,13 @@ def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
 
 
 def _batched_env(cfg: TaskConfig, num_envs: int, seed: int | None,
-                 training_starts: bool) -> EnvBase:
+                 training: bool) -> EnvBase:
     from hydraulic_hop.envs.batched import BatchedEnv
 
     if cfg.system == "leg":
         from hydraulic_hop.envs.leg_engine import LegEngine
 
-        engine = LegEngine(cfg, num_envs, training_starts=training_starts)
+        engine = LegEngine(cfg, num_envs, training=training)
     else:
         from hydraulic_hop.envs.pogo_engine import PogoEngine
 
@@ -117,15 +117,16 @@ ENGINES = ("auto", "batched", "dm")
 
 
 def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None = None,
-                         engine: str = "auto", training_starts: bool = False) -> TransformedEnv:
+                         engine: str = "auto", training: bool = False) -> TransformedEnv:
     """Build the env for an already validated ``TaskConfig`` (what Hydra runs use).
 
     ``engine``: "dm" wraps the dm_control task (DMControlWrapper; N > 1 as a SerialEnv),
     "batched" steps all N simulations together (batched.py; same values, much faster, at N = 1
     too: its Python-float path), "auto" (default) is "dm" for one env -- the reference, whose
     physics recordings and tests reach through ``env.base_env._env.physics`` -- and "batched"
-    for several. ``training_starts``: leg episodes start where ``task.leg.start_ranges`` says
-    (the curriculum of the env that collects training data); otherwise every one starts at 0.
+    for several. ``training``: the env that collects training data, whose leg episodes start
+    where ``task.leg.start_ranges`` says and draw targets within ``task.leg.target_jitter``
+    (curricula); otherwise every one starts at 0 at the task's target.
     """
     if not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
@@ -134,12 +135,12 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
     if engine == "auto":
         engine = "dm" if num_envs == 1 else "batched"
     if engine == "batched":
-        base = _batched_env(cfg, num_envs, seed, training_starts)
+        base = _batched_env(cfg, num_envs, seed, training)
     elif num_envs == 1:
-        base = _base_env(cfg, seed, training_starts)
+        base = _base_env(cfg, seed, training)
     else:
         base = SerialEnv(num_envs, [lambda i=i: _base_env(cfg, None if seed is None else seed + i,
-                                                          training_starts)
+                                                          training)
                                     for i in range(num_envs)])
     env = TransformedEnv(base)
     (_leg_transforms if cfg.system == "leg" else _pogo_transforms)(env, cfg)

@@ -281,7 +281,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     torch.set_num_threads(cfg.torch_threads)
 
     env = make_env_from_config(cfg.task, seed=cfg.seed, num_envs=cfg.env.num_envs,
-                               engine=cfg.env.engine, training_starts=True)
+                               engine=cfg.env.engine, training=True)
     eval_env = make_env_from_config(cfg.task, seed=cfg.seed + EVAL_SEED_OFFSET)
     observation_dim = env.observation_spec["observation"].shape[-1]
     agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo,  # per-env spec

@@ -185,12 +185,15 @@ _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
 class EpisodeTargets:
     """Which target each episode of one simulation gets: the task's own (``task.target``), a
     draw from ``task.target_range`` (leg_goal), or one pinned by ``pin`` (an evaluation grid).
-    The dm_control task and the batched engine both draw through it, one per simulation."""
+    In the env that collects training data (``training``), a fixed target is drawn each
+    episode within ``task.leg.target_jitter`` of itself. The dm_control task and the batched
+    engine both draw through it, one per simulation."""
 
-    def __init__(self, task: TaskConfig):
+    def __init__(self, task: TaskConfig, training: bool = False):
         self.fixed = np.array(list(task.target), dtype=np.float64)
         self.target_range = [list(r) for r in task.target_range]
         self.sampled = task.samples_targets
+        self.jitter = task.leg.target_jitter if training and not self.sampled else 0.0
         self.pinned: np.ndarray | None = None
 
     def pin(self, target) -> None:
@@ -203,6 +206,8 @@ class EpisodeTargets:
             values = self.pinned
         elif self.sampled:
             values = [rng.uniform(low, high) for low, high in self.target_range]
+        elif self.jitter:  # no draw without it: runs without jitter keep their random stream
+            values = self.fixed + rng.uniform(-self.jitter, self.jitter, len(self.fixed))
         else:
             values = self.fixed
         out = np.zeros(2)
@@ -235,12 +240,12 @@ class LegJumpTask(base.Task):
     transforms (rewards.py) computed from the signals observed here.
     """
 
-    def __init__(self, task: TaskConfig, random=None, training_starts: bool = False):
+    def __init__(self, task: TaskConfig, random=None, training: bool = False):
         super().__init__(random=random)
         self.cfg = task.leg
         self.kind = task.name
-        self.targets = EpisodeTargets(task)
-        self.starts = EpisodeStarts(task, training_starts)
+        self.targets = EpisodeTargets(task, training)
+        self.starts = EpisodeStarts(task, training)
         self._settled = None  # (MuJoCo state, cylinders): every episode starts from it
 
     def initialize_episode(self, physics: HydraulicLegPhysics) -> None:
@@ -309,12 +314,13 @@ KINDS = {"leg_jump": K.LEG_JUMP, "leg_distance": K.LEG_DISTANCE, "leg_goal": K.L
 
 
 def make_leg_environment(task_cfg: TaskConfig, seed: int | None = None,
-                         training_starts: bool = False) -> control.Environment:
-    """``training_starts``: episodes start where ``task.leg.start_ranges`` says (the env that
-    collects training data); otherwise every episode starts at 0."""
+                         training: bool = False) -> control.Environment:
+    """``training``: the env that collects training data, whose episodes start where
+    ``task.leg.start_ranges`` says and draw targets within ``task.leg.target_jitter``;
+    otherwise every episode starts at 0 at the task's target."""
     cfg = task_cfg.leg
     physics = HydraulicLegPhysics.from_task_config(task_cfg)
-    task = LegJumpTask(task_cfg, random=seed, training_starts=training_starts)
+    task = LegJumpTask(task_cfg, random=seed, training=training)
     n_sub_steps = int(round(cfg.decision_period / cfg.model.physics_timestep))
     time_limit = (cfg.max_decisions - 0.5) * cfg.decision_period
     return control.Environment(physics, task, time_limit=time_limit, n_sub_steps=n_sub_steps)
