@@ -394,6 +394,8 @@ def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
     course = reward_label({"task": {"leg": {**printed, "fall_penalty": -5.0,
                                             "collision_penalty": -10.0}}})
     assert course == "paper A + fall_penalty=-5, collision_penalty=-10"
+    steeper = reward_label({"task": {"leg": {**goal, "goal_weight": -30.0}}})
+    assert steeper == "goal-directed, goal_weight=-30"
     mixed = reward_label({"task": {"leg": {**printed, "goal_weight": -10.0}}})
     assert mixed != "paper A as printed" and "goal_weight=-10.0" in mixed
 

@@ -69,7 +69,7 @@ def goal_rows(runs: Sequence[Any], interval, paper_a: Sequence[Mapping[str, Any]
                       "targets": len(hits), "hit_rate": float(np.mean(hits))})
     rates = [s["hit_rate"] for s in seeds]
     per_target = {tuple(r["target"]): r for r in paper_a
-                  if r["task"] == "leg_distance" and r["reward"] == "goal-directed"}
+                  if r["task"] == "leg_distance" and r["reward"].startswith("goal-directed")}
     paper = []
     for target in PAPER_TARGETS:
         apex, landing, hits = [], [], 0

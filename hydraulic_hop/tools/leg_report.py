@@ -21,8 +21,9 @@ evaluation"):
 Figures: ``leg_curves.png`` (return against episodes) and ``leg_foot_paths.png`` (each seed's
 final foot path, read from its episode recording, against the target and the obstacles).
 
-The reward column says which reward trained the cell: ``goal-directed`` (the tasks' defaults:
-closed shaping, the goal term, no overshoot reset), ``paper A as printed``
+The reward column says which reward trained the cell: ``goal-directed`` (closed shaping, the
+goal term at -10 per m, no overshoot reset; ``goal-directed, goal_weight=-30`` with another
+weight), ``paper A as printed``
 (``task.leg.close_shaping=false task.leg.goal_weight=0 task.leg.overshoot_penalty=0
 task.leg.fall_penalty=0 task.leg.overshoot_reset=true``), or the switches' values where they
 are neither.
@@ -62,8 +63,13 @@ def reward_label(config: Mapping[str, Any]) -> str:
     leg = (config.get("task") or {}).get("leg") or {}
     values = [(name, leg.get(name, paper if ours is None else ours))
               for name, ours, paper in REWARD_SWITCHES]
-    if all(ours is None or v == ours for (_, v), (_, ours, _) in zip(values, REWARD_SWITCHES)):
+    ours_except_weight = all(ours is None or v == ours or name == "goal_weight"
+                             for (name, v), (_, ours, _) in zip(values, REWARD_SWITCHES))
+    weight, ours_weight = dict(values)["goal_weight"], REWARD_SWITCHES[1][1]
+    if ours_except_weight and weight == ours_weight:
         return "goal-directed"
+    if ours_except_weight and weight < 0:  # the same reward with another goal weight
+        return f"goal-directed, goal_weight={weight:g}"
     if all(v == paper for (_, v), (_, _, paper) in zip(values, REWARD_SWITCHES)):
         return "paper A as printed"
     penalties = {name for name, ours, _ in REWARD_SWITCHES if ours is None}
