@@ -106,7 +106,8 @@ def test_paper_a_printed_trains_each_paper_task_on_paper_as_printed_reward():
         # the report's reward column reads these switches: the row is paper A's reward
         leg = {"task": {"leg": vars(typed.task.leg)}}
         assert reward_label(leg) == "paper A as printed", cell
-        assert typed.task.leg.start_ranges == [], cell  # the course without its curriculum
+        # without the curricula: the course's training starts, leg_distance's target jitter
+        assert typed.task.leg.start_ranges == [] and typed.task.leg.target_jitter == 0, cell
         # the leg recipe otherwise: the task's own algo preset and decision period
         assert typed.algo == _typed(f"task={task}").algo, cell
         assert typed.task.leg.decision_period == 0.25

@@ -4,7 +4,8 @@
 #   python -m hydraulic_hop.train -m experiment=paper_a_printed  # 3 runs, 11.5 min on 2 cores
 #   python -m hydraulic_hop.report <the paper_a sweep> <this sweep>
 # The leg recipe otherwise (decision period, algo preset); the course also without its
-# curriculum and its collision and fall penalties. seed=0,1,2 gives a row more seeds.
+# curriculum and its collision and fall penalties, leg_distance without its target jitter.
+# seed=0,1,2 gives a row more seeds.
 defaults:
   - _self_  # first: a cell's own keys (its task and target) win over the shared ones below
   - /paper_a_task: jump_h0.5
@@ -19,6 +20,7 @@ task:
     collision_penalty: 0.0
     overshoot_reset: true
     start_ranges: []
+    target_jitter: 0.0
 
 hydra:
   sweeper:

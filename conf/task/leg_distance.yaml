@@ -19,9 +19,13 @@ leg:
   # potential-based shaping plus a miss-at-the-end goal term they are goal-directed (README,
   # "Leg rewards"). close_shaping=false goal_weight=0 overshoot_penalty=0 is paper A as printed.
   close_shaping: true
-  goal_weight: -10.0
+  # -30 with the target jitter below (README, Results): -10 without it
+  goal_weight: -30.0
   overshoot_penalty: -2.0
   # Paper A's reset at z > h + 0.05 (x > d + 0.05) ends a jump in mid-air, where its miss is
   # only a lower bound, and seeds settle on the wrong side of that cliff (README, "Leg rewards").
   # task.leg.overshoot_reset=true restores it (then overshoot_penalty applies).
   overshoot_reset: false
+  # each training episode's target drawn within 5 cm (the success line) of the task's, observed:
+  # on (0.7, 1.4) 5 of 5 final successes against 3 of 5 without it (README, Results)
+  target_jitter: 0.05
