@@ -48,6 +48,7 @@ LATE_EVALUATIONS = 8
 REWARD_SWITCHES = (("close_shaping", True, False), ("goal_weight", -10.0, 0.0),
                    ("overshoot_penalty", -2.0, 0.0), ("overshoot_reset", False, True),
                    ("fall_penalty", None, 0.0), ("collision_penalty", None, 0.0))
+GOAL_WEIGHT = dict((name, ours) for name, ours, _ in REWARD_SWITCHES)["goal_weight"]
 # Final-evaluation columns averaged per cell: (metrics.csv column, key in the row).
 PER_JUMP = (("eval_supply_volume_l", "oil_l"), ("eval_hydraulic_energy_j", "energy_j"),
             ("eval_peak_pressure_mpa", "peak_pressure_mpa"))
@@ -63,13 +64,11 @@ def reward_label(config: Mapping[str, Any]) -> str:
     leg = (config.get("task") or {}).get("leg") or {}
     values = [(name, leg.get(name, paper if ours is None else ours))
               for name, ours, paper in REWARD_SWITCHES]
-    ours_except_weight = all(ours is None or v == ours or name == "goal_weight"
-                             for (name, v), (_, ours, _) in zip(values, REWARD_SWITCHES))
-    weight, ours_weight = dict(values)["goal_weight"], REWARD_SWITCHES[1][1]
-    if ours_except_weight and weight == ours_weight:
-        return "goal-directed"
-    if ours_except_weight and weight < 0:  # the same reward with another goal weight
-        return f"goal-directed, goal_weight={weight:g}"
+    ours_but_weight = all(ours is None or v == ours or name == "goal_weight"
+                          for (name, v), (_, ours, _) in zip(values, REWARD_SWITCHES))
+    weight = dict(values)["goal_weight"]
+    if ours_but_weight and weight < 0:  # the goal-directed reward; say its weight if not ours
+        return "goal-directed" + ("" if weight == GOAL_WEIGHT else f", goal_weight={weight:g}")
     if all(v == paper for (_, v), (_, _, paper) in zip(values, REWARD_SWITCHES)):
         return "paper A as printed"
     penalties = {name for name, ours, _ in REWARD_SWITCHES if ours is None}
