@@ -19,7 +19,8 @@ leg:
   # potential-based shaping plus a miss-at-the-end goal term they are goal-directed (README,
   # "Leg rewards"). close_shaping=false goal_weight=0 overshoot_penalty=0 is paper A as printed.
   close_shaping: true
-  # -30 with the target jitter below (README, Results): -10 without it
+  # -30, with the target jitter below, is what was measured on all three targets (README,
+  # Results); with the jitter, -10 did as well on (0.7, 1.4). The recipe before: -10.
   goal_weight: -30.0
   overshoot_penalty: -2.0
   # Paper A's reset at z > h + 0.05 (x > d + 0.05) ends a jump in mid-air, where its miss is

@@ -61,8 +61,7 @@ class LegEngine:
         self._plan = self.cylinders.plan(m.opt.timestep)
         self.cylinders._match_substeps(int(self._plan[hk.L_N]))
         self.episodes = np.zeros(num_envs, dtype=np.int64)  # resets so far, per env
-        # each env's episode targets, drawn (leg_goal, jitter) with its own RNG; BatchedEnv
-        # seeds them
+        # each env's targets and starts, drawn with its own RNG (BatchedEnv seeds them)
         self.targets = [EpisodeTargets(task, training) for _ in range(num_envs)]
         self.starts = [EpisodeStarts(task, training) for _ in range(num_envs)]
         self.rngs = [np.random.RandomState(None) for _ in range(num_envs)]

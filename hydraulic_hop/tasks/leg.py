@@ -193,7 +193,7 @@ class EpisodeTargets:
         self.fixed = np.array(list(task.target), dtype=np.float64)
         self.target_range = [list(r) for r in task.target_range]
         self.sampled = task.samples_targets
-        self.jitter = task.leg.target_jitter if training and not self.sampled else 0.0
+        self.jitter = task.leg.target_jitter if training else 0.0  # 0 on leg_goal (config)
         self.pinned: np.ndarray | None = None
 
     def pin(self, target) -> None:
