@@ -555,6 +555,11 @@ class TaskConfig:
     # from it; evaluations run the target_grid x target_grid grid over it (endpoints included).
     target_range: list[list[float]] = field(default_factory=list)
     target_grid: int = 5
+    # leg_goal: each evaluation also runs the (target_grid - 1)^2 validation targets halfway
+    # between the grid's points (none on the grid), logged as val_return and val_success; with
+    # algo.result=best the evaluation with the highest val_return is the run's result, so the
+    # grid that scores the policy does not also pick it.
+    validation_grid: bool = False
 
     def __post_init__(self) -> None:
         check_choice("task.system", self.system, ("pogo", "leg"))
@@ -592,6 +597,9 @@ class TaskConfig:
         elif self.target_range:
             raise ConfigError(f"task.target_range={self.target_range} applies to leg_goal, not "
                               f"to {self.name}")
+        elif self.validation_grid:
+            raise ConfigError(f"task.validation_grid=true validates over leg_goal's target "
+                              f"range, which {self.name} does not have")
         elif len(self.target) < needed:
             raise ConfigError(f"task.target={self.target} needs {needed} value(s) for {self.name}")
         for i, value in enumerate(self.target):
@@ -620,6 +628,12 @@ class TaskConfig:
         """The evaluation grid over ``target_range``: every (h, d), h major."""
         axes = [np.linspace(lo, hi, self.target_grid) for lo, hi in self.target_range]
         return [[float(h), float(d)] for h in axes[0] for d in axes[1]]
+
+    def validation_points(self) -> list[list[float]]:
+        """The validation targets: the middle of each cell of the evaluation grid, h major."""
+        axes = [np.linspace(lo, hi, self.target_grid) for lo, hi in self.target_range]
+        mids = [(a[1:] + a[:-1]) / 2 for a in axes]
+        return [[float(h), float(d)] for h in mids[0] for d in mids[1]]
 
 
 # --------------------------------------------------------------------------------------------
@@ -732,6 +746,7 @@ class AlgoConfig:
     # default checkpoint): "last", the final policy's; or "best", the policy of the evaluation
     # with the highest return (best_checkpoint.pt). From a fixed start the physics and the
     # deterministic policy are deterministic, so that evaluation is its policy's exact return.
+    # leg_goal picks by its validation targets' return instead (task.validation_grid).
     result: str = "last"
     eval_every_frames: int = 1_000
     eval_episodes: int = 1
@@ -849,6 +864,11 @@ class TrainConfig:
             if self.task.leg.bare_state:
                 raise ConfigError("algo.hindsight_goals=true needs the target in the "
                                   "observation, not task.leg.bare_state=true")
+        if (self.algo.result == "best" and self.task.samples_targets
+                and not self.task.validation_grid):
+            raise ConfigError("algo.result=best on leg_goal would let the grid that scores the "
+                              "policy also pick it: set task.validation_grid=true to pick it "
+                              "by the validation targets between the grid's points")
         for name in ("frames_per_batch", "init_random_frames"):
             value = getattr(self.algo, name)
             if value % self.env.num_envs:

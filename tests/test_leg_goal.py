@@ -118,3 +118,75 @@ def test_training_on_leg_goal_writes_the_grid_result(tmp_path):
     last = json.loads((tmp_path / "metrics.json").read_text())["evaluations"][-1]
     assert last["eval_apex"] == pytest.approx(np.mean([row["apex"] for row in episodes]))
     assert last["eval_success"] == pytest.approx(np.mean([row["success"] for row in episodes]))
+
+
+def test_validation_targets_are_the_grid_cells_middles_none_on_the_grid():
+    cfg = load_task_config("leg_goal", {"validation_grid": True})
+    points = np.array(cfg.validation_points())
+    assert points.shape == (16, 2)  # (5 - 1)^2
+    assert np.allclose(np.unique(points[:, 0]), [0.45, 0.55, 0.65, 0.75])
+    assert np.allclose(np.unique(points[:, 1]), [0.9, 1.1, 1.3, 1.5])
+    grid = np.array(cfg.target_grid_points())
+    assert np.abs(points[:, None] - grid[None]).max(-1).min() > 0.04  # no validation target on it
+    with pytest.raises(ConfigError, match="task.validation_grid=true .* leg_distance"):
+        load_task_config("leg_distance", {"validation_grid": True})
+
+
+def _tiny_goal_training(tmp_path, validation: bool):
+    from hydraulic_hop.learn.train import run_training
+
+    task = load_task_config("leg_goal", {"target_grid": 3, "validation_grid": validation,
+                                         "leg": {"max_decisions": 3}})
+    algo = AlgoConfig(total_frames=72, frames_per_batch=24, init_random_frames=24,
+                      updates_per_batch=2, batch_size=16, eval_every_frames=24,
+                      result="best" if validation else "last")
+    cfg = TrainConfig(task=task, algo=algo, logger=LoggerConfig(kind="csv"),
+                      env=EnvConfig(num_envs=4), seed=0, progress=False)
+    run_training(cfg, tmp_path)
+    return task, json.loads((tmp_path / "metrics.json").read_text())["evaluations"]
+
+
+def test_validation_picks_the_result_without_changing_training_or_the_grid(tmp_path):
+    import hydraulic_hop.learn.checkpoint as checkpoint
+    from hydraulic_hop.files import GOAL_GRID_FILE
+
+    _, plain = _tiny_goal_training(tmp_path / "plain", validation=False)
+    _, validated = _tiny_goal_training(tmp_path / "validated", validation=True)
+    # the validation episodes run in the evaluation env only: training and the grid's scores
+    # are the same, row for row
+    assert len(plain) == len(validated) == 4
+    for a, b in zip(plain, validated):
+        assert {k: v for k, v in a.items() if k != "wall_time_s"} == {
+            k: v for k, v in b.items() if k != "wall_time_s" and not k.startswith("val_")}
+        assert "val_return" not in a and {"val_return", "val_success"} <= set(b)
+        assert 0.0 <= b["val_success"] <= 1.0
+    # the result is the evaluation with the highest validation return (the first of equals)
+    picked = int(np.argmax([row["val_return"] for row in validated]))
+    run = tmp_path / "validated"
+    assert json.loads((run / GOAL_GRID_FILE).read_text())["frames"] == validated[picked]["frames"]
+    assert checkpoint.load_checkpoint(run / "best_checkpoint.pt")["frames"] == (
+        validated[picked]["frames"])
+    # the report takes the same row, and its leg_goal table shows the last evaluation beside it
+    from hydraulic_hop.recording.plots import load_metrics
+    from hydraulic_hop.tools import goal_report, leg_report
+    from hydraulic_hop.tools.report import Run, t_interval
+
+    result = Run(path=run, task="leg_goal", system="leg", seed=0,
+                 config={"algo": {"result": "best"}}, metrics=load_metrics(run / "metrics.csv"))
+    assert result.final("frames") == validated[picked]["frames"]
+    summary = goal_report.goal_rows([result], t_interval, [])
+    hits = round(validated[picked]["eval_success"] * 9)
+    last = round(validated[-1]["eval_success"] * 9)
+    assert summary["seeds"][0]["hits"] == hits and summary["seeds"][0]["last_hits"] == last
+    md = goal_report.goal_markdown(summary, leg_report._cm)
+    assert "highest return over the validation targets" in " ".join(md)
+    assert f"| 0 | {validated[picked]['frames']} | {hits} of 9 " in "\n".join(md)
+    assert f"| {last} of 9 |" in "\n".join(md)
+
+
+def test_best_result_on_leg_goal_needs_validation_targets():
+    task = load_task_config("leg_goal")
+    with pytest.raises(ConfigError, match="algo.result=best on leg_goal .*task.validation_grid=true"):
+        TrainConfig(task=task, algo=AlgoConfig(result="best"))
+    TrainConfig(task=load_task_config("leg_goal", {"validation_grid": True}),
+                algo=AlgoConfig(result="best"))

@@ -87,9 +87,14 @@ def evaluation_episodes(env: EnvBase, policy, episodes: int) -> list[TensorDictB
     grid = evaluation_targets(env.task_config)
     if grid is None:
         return [run_episode(env, policy) for _ in range(episodes)]
+    return target_episodes(env, policy, grid)
+
+
+def target_episodes(env: EnvBase, policy, targets: list[list[float]]) -> list[TensorDictBase]:
+    """One deterministic episode at each (h, d) of ``targets``; the env draws its own after."""
     rollouts = []
     try:
-        for target in grid:
+        for target in targets:
             pin_targets(env, target)
             rollouts.append(run_episode(env, policy))
     finally:

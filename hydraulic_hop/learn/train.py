@@ -7,7 +7,8 @@ Every run writes into its Hydra output directory (outputs/<date>/<time>/ by defa
                       of its own so that it opens on its own timeline (recording/blueprint.py)
   checkpoint.pt       actor, critics, target networks and optimizers, task and algo config: a
                       TorchRL Checkpoint archive (checkpoint.py), rewritten at every eval
-  best_checkpoint.pt  the same, from the evaluation with the highest return so far
+  best_checkpoint.pt  the same, from the evaluation with the highest return so far (leg_goal
+                      with task.validation_grid: the highest validation return)
   metrics.csv         one row per evaluation, appended and flushed as training goes
   metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
   learning_curve.png  return, apex/power and losses against frames (plots.py), at the end
@@ -54,9 +55,10 @@ from hydraulic_hop.envs.signals import TaskSignals
 from hydraulic_hop.recording import (TRAINING_APPLICATION_ID, PogoGeometry, RerunLogger,
                                      log_pogo_episode, training_blueprint)
 from hydraulic_hop.learn.rollouts import (episode_metrics, episode_target, evaluation_episodes,
-                                          mean_metrics, pogo_episode_arrays)
+                                          mean_metrics, pogo_episode_arrays, target_episodes)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
+VALIDATION_COLUMNS = ("return", "success")  # what metrics.csv keeps of a validation (val_*)
 TRAINING_RECORDING = "training"  # training.rrd: the scalars, on their own timeline
 # Training scalars logged at each evaluation (the recording's training tab, blueprint.py);
 # power for the pogo, energy for the leg
@@ -112,6 +114,16 @@ def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], list[dict],
     metrics = [episode_metrics(ep, env.task_config) for ep in rollouts]
     shown = len(rollouts) // 2 if env.task_config.samples_targets else -1
     return mean_metrics(metrics), metrics, rollouts[shown]
+
+
+def _validate(env, policy) -> dict[str, float]:
+    """leg_goal's validation evaluation (task.validation_grid): val_return and val_success,
+    the means over one episode at each validation target."""
+    task_cfg = env.task_config
+    metrics = [episode_metrics(ep, task_cfg)
+               for ep in target_episodes(env, policy, task_cfg.validation_points())]
+    means = mean_metrics(metrics)
+    return {f"val_{key}": means[key] for key in VALIDATION_COLUMNS}
 
 
 def _write_goal_grid(run_dir: Path, task_cfg, episodes: list[dict], frames: int) -> None:
@@ -319,6 +331,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
         header["reward"] = cfg.task.reward.kind
 
+    validating = cfg.task.validation_grid and cfg.task.samples_targets
+    selected_by = "val_return" if validating else "eval_return"
     start = time.perf_counter()
     frames = episodes = next_eval = 0
     train_returns: list[float] = []
@@ -362,15 +376,18 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
 
             result, per_episode, evaluated = _evaluate(eval_env, agent.deployed,
                                                        algo.eval_episodes)
-            best = all(result["return"] > r["eval_return"] for r in metrics.rows)
+            scores = {f"eval_{k}": float(v) for k, v in result.items()}
+            if validating:
+                scores.update(_validate(eval_env, agent.deployed))
+            # the best so far: by the validation targets' return where there are some
+            best = all(scores[selected_by] > r[selected_by] for r in metrics.rows)
             is_result = algo.result == "last" or best
             if is_result:
                 episode = evaluated
             if cfg.task.samples_targets and is_result:
                 _write_goal_grid(run_dir, cfg.task, per_episode, frames)
             row = {"frames": frames, "episodes": episodes, "updates": agent.updates,
-                   "wall_time_s": time.perf_counter() - start,
-                   **{f"eval_{k}": float(v) for k, v in result.items()},
+                   "wall_time_s": time.perf_counter() - start, **scores,
                    "train_return": _mean(train_returns),
                    **{k: _mean(v) for k, v in losses.items()}}
             train_returns.clear()

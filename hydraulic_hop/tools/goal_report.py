@@ -1,8 +1,9 @@
 """The goal-conditioned leg (leg_goal) in ``python -m hydraulic_hop.report``: one policy for
 every target, scored over its evaluation grid.
 
-Each leg_goal run writes ``goal_grid.json`` (learn/train.py): its latest evaluation's episode
-at every target of the task's grid. From each seed's final one:
+Each leg_goal run writes ``goal_grid.json`` (learn/train.py): its result evaluation's episode
+at every target of the task's grid (the latest; with algo.result=best the one picked by the
+validation targets). From each seed's:
 
   grid hits      the grid targets hit within task.leg.success_tolerance (apex and landing), per
                  seed, and the hit rate's mean with a Student-t interval over seeds
@@ -65,8 +66,10 @@ def goal_rows(runs: Sequence[Any], interval, paper_a: Sequence[Mapping[str, Any]
     seeds = []
     for run, grid in goal:
         hits = [bool(ep["success"]) for ep in grid["episodes"]]
+        last = run.metrics["eval_success"][-1]  # the grid's hit rate at the last evaluation
         seeds.append({"seed": run.seed, "frames": grid["frames"], "hits": int(sum(hits)),
-                      "targets": len(hits), "hit_rate": float(np.mean(hits))})
+                      "targets": len(hits), "hit_rate": float(np.mean(hits)),
+                      "result": run.result, "last_hits": int(round(last * len(hits)))})
     rates = [s["hit_rate"] for s in seeds]
     per_target = {tuple(r["target"]): r for r in paper_a
                   if r["task"] == "leg_distance" and r["reward"].startswith("goal-directed")}
@@ -104,14 +107,20 @@ def goal_markdown(summary: Mapping[str, Any] | None, cm) -> list[str]:
     band = (f" [{100 * rate['low']:.0f}%, {100 * rate['high']:.0f}%]"
             if rate["n"] > 1 and math.isfinite(rate["low"]) else "")
     tol = 100 * summary["success_tolerance"]
+    picked = any(s["result"] == "best" for s in summary["seeds"])
+    which = ("result evaluation (the last, or with algo.result=best the one with the highest "
+             "return over the validation targets between the grid's points)" if picked
+             else "final evaluation")
     lines = ["## One policy for every target (leg_goal)", "",
              f"Targets drawn per episode from h {h_low:g}-{h_high:g} m, d {d_low:g}-{d_high:g} m; "
-             f"each seed's final evaluation at the {summary['targets']} targets of the grid "
+             f"each seed's {which} at the {summary['targets']} targets of the grid "
              f"(hit: apex and landing within {tol:g} cm).", "",
-             "| seed | frames | grid targets hit |", "|---|---|---|"]
+             "| seed | frames | grid targets hit |" + (" at the last evaluation |" if picked else ""),
+             "|---|---|---|" + ("---|" if picked else "")]
     for s in summary["seeds"]:
+        last = f" {s['last_hits']} of {s['targets']} |" if picked else ""
         lines.append(f"| {s['seed']} | {s['frames']} | {s['hits']} of {s['targets']} "
-                     f"({100 * s['hit_rate']:.0f}%) |")
+                     f"({100 * s['hit_rate']:.0f}%) |{last}")
     lines += ["", f"Hit rate over seeds: {100 * rate['mean']:.0f}%{band}.", "",
               "Paper A's targets, the one policy beside the per-target policies (misses in cm: "
               "mean [95% interval]):", "",

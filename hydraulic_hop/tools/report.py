@@ -134,7 +134,8 @@ class Run:
 
     def final(self, column: str) -> float:
         """The column's value at the run's result evaluation (NaN if absent): the last, or with
-        ``algo.result=best`` the first with the highest return (train.py's best_checkpoint.pt)."""
+        ``algo.result=best`` the first with the highest return, or validation return where there
+        is one (train.py's best_checkpoint.pt)."""
         if not self.metrics or column not in self.metrics or not self.metrics[column].size:
             return math.nan
         return float(self.metrics[column][self.result_row])
@@ -146,8 +147,10 @@ class Run:
 
     @property
     def result_row(self) -> int:
-        if self.result == "best" and self.metrics and "eval_return" in self.metrics:
-            return int(np.argmax(self.metrics["eval_return"]))  # NaN-free: checked on load
+        if self.result == "best" and self.metrics:
+            for column in ("val_return", "eval_return"):  # what train.py picks the best by
+                if column in self.metrics:
+                    return int(np.argmax(self.metrics[column]))  # NaN-free: checked on load
         return -1
 
     def name(self, roots: Sequence[Path] = ()) -> str:
@@ -291,11 +294,11 @@ def load_run(run_dir: str | Path) -> Run:
                 run.problems.append("config has no algo.total_frames: cannot tell if finished")
             elif not frames >= run.total_frames:
                 run.problems.append(f"unfinished: {frames:.0f} of {run.total_frames} frames")
-        if "eval_return" in run.metrics:
-            bad = np.flatnonzero(~np.isfinite(run.metrics["eval_return"]))
+        for column, what in (("eval_return", "evaluation"), ("val_return", "validation")):
+            bad = np.flatnonzero(~np.isfinite(run.metrics.get(column, np.zeros(0))))
             if bad.size:
                 at = run.metrics["frames"][bad[0]] if "frames" in run.metrics else math.nan
-                run.problems.append(f"NaN evaluation return (first at {at:.0f} frames)")
+                run.problems.append(f"NaN {what} return (first at {at:.0f} frames)")
     error = _job_error(run.path) or _log_error(run.path)
     if error:
         run.problems.append(error)
