@@ -81,9 +81,12 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         # the one policy for every target trains 8x longer than a per-target one, the course 4x
         frames = {"leg_goal": 64000, "leg_obstacles": 32000}.get(task, 8000)
         assert typed.algo.total_frames == frames
-        # the course keeps its best evaluation as its result, the others their last
-        assert typed.algo.result == ("best" if task == "leg_obstacles" else "last")
+        # the course keeps its best evaluation as its result, leg_goal the one its validation
+        # targets pick, the others their last
+        best = task in ("leg_obstacles", "leg_goal")
+        assert typed.algo.result == ("best" if best else "last")
         assert typed.task.samples_targets == (task == "leg_goal")
+        assert typed.task.validation_grid == (task == "leg_goal")
         # the course's curriculum: training episodes also start before the second and third box
         assert len(typed.task.leg.start_ranges) == (3 if task == "leg_obstacles" else 0)
     # a key given on the command line still wins over the cell's

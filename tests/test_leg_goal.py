@@ -121,7 +121,7 @@ def test_training_on_leg_goal_writes_the_grid_result(tmp_path):
 
 
 def test_validation_targets_are_the_grid_cells_middles_none_on_the_grid():
-    cfg = load_task_config("leg_goal", {"validation_grid": True})
+    cfg = load_task_config("leg_goal")
     points = np.array(cfg.validation_points())
     assert points.shape == (16, 2)  # (5 - 1)^2
     assert np.allclose(np.unique(points[:, 0]), [0.45, 0.55, 0.65, 0.75])
@@ -185,8 +185,8 @@ def test_validation_picks_the_result_without_changing_training_or_the_grid(tmp_p
 
 
 def test_best_result_on_leg_goal_needs_validation_targets():
-    task = load_task_config("leg_goal")
+    task = load_task_config("leg_goal", {"validation_grid": False})
     with pytest.raises(ConfigError, match="algo.result=best on leg_goal .*task.validation_grid=true"):
         TrainConfig(task=task, algo=AlgoConfig(result="best"))
-    TrainConfig(task=load_task_config("leg_goal", {"validation_grid": True}),
-                algo=AlgoConfig(result="best"))
+    assert load_task_config("leg_goal").validation_grid  # the default, with result=best
+    TrainConfig(task=load_task_config("leg_goal"), algo=AlgoConfig(result="best"))

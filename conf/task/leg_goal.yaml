@@ -10,6 +10,9 @@ name: leg_goal
 system: leg
 target_range: [[0.4, 0.8], [0.8, 1.6]]
 target_grid: 5
+# 16 targets between the grid's points pick the result evaluation (algo.result=best in
+# td3_leg_goal), so the grid that scores the policy does not also pick it
+validation_grid: true
 leg:
   # leg_distance's recipe and goal-directed reward (conf/task/leg_distance.yaml says why)
   decision_period: 0.25
