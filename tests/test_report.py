@@ -266,6 +266,8 @@ def test_goal_conditioned_section_by_hand(tmp_path):
     assert "## One policy for every target (leg_goal)" in md
     assert "| 0 | 1000 | 3 of 4 (75%) |" in md and "Hit rate over seeds: 50%" in md
     assert "| 0.5, 1 | 1 of 2 | -4.5 [" in md and "| 1 of 1 | +2.0 | +3.0 |" in md
+    # its run row: the share of the grid hit, and no evaluation that hit all of it
+    assert "| 75% of the grid | 0 / 1 hit the whole grid |" in md
     assert (tmp_path / "out" / "leg_goal_grid.png").stat().st_size > 0
 
 

@@ -989,12 +989,14 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
             failed = "" if r["ok"] else " (failed: see above)"
             seed = "" if r["seed"] is None else r["seed"]
             success = "yes" if r["success"] == 1 else "no"
+            successes = f"{r['successes']} / {r['evaluations']}"
             if r["task"] == goal_report.GOAL_TASK:  # a mean over the grid's episodes
                 success = f"{_fmt(100 * r['success'], 0)}% of the grid"
+                successes += " hit the whole grid"
             lines.append(f"| `{r['run']}`{failed} | {r['task']} | {seed}"
                          f" | {_fmt(r['frames'], 0)} | {_fmt(r['return'], 3)} | "
                          f"{_fmt(r['apex'], 3)} | {_fmt(r['landing_x'], 3)} | {success} | "
-                         f"{r['successes']} / {r['evaluations']} |")
+                         f"{successes} |")
         lines.append("")
     return "\n".join(lines)
 
