@@ -868,7 +868,8 @@ class TrainConfig:
                 and not self.task.validation_grid):
             raise ConfigError("algo.result=best on leg_goal would let the grid that scores the "
                               "policy also pick it: set task.validation_grid=true to pick it "
-                              "by the validation targets between the grid's points")
+                              "by the validation targets between the grid's points, or "
+                              "algo.result=last to keep the final policy")
         for name in ("frames_per_batch", "init_random_frames"):
             value = getattr(self.algo, name)
             if value % self.env.num_envs:

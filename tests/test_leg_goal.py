@@ -186,7 +186,8 @@ def test_validation_picks_the_result_without_changing_training_or_the_grid(tmp_p
 
 def test_best_result_on_leg_goal_needs_validation_targets():
     task = load_task_config("leg_goal", {"validation_grid": False})
-    with pytest.raises(ConfigError, match="algo.result=best on leg_goal .*task.validation_grid=true"):
+    with pytest.raises(ConfigError, match="algo.result=best on leg_goal .*task.validation_grid=true"
+                       ".* or algo.result=last"):
         TrainConfig(task=task, algo=AlgoConfig(result="best"))
     assert load_task_config("leg_goal").validation_grid  # the default, with result=best
     TrainConfig(task=load_task_config("leg_goal"), algo=AlgoConfig(result="best"))

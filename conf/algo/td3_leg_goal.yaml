@@ -1,7 +1,7 @@
 # @package _global_
 # td3_leg for the goal-conditioned leg_goal: one policy learns the whole target range, so it
 # trains for longer; each evaluation runs the whole target grid (25 episodes), so less often.
-# 64k frames against 40k: the final policy hits 23, 23, 24, 16 and 22 of the 25 grid targets
+# 64k frames against 40k: the last evaluation hits 23, 23, 24, 16 and 22 of the 25 grid targets
 # (5 seeds) against 16, 17, 22, 9 and 22 (docs/how_the_recipes_were_found.md).
 defaults:
   - td3_leg
