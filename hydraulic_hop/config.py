@@ -554,6 +554,10 @@ class TaskConfig:
     # leg_goal: [[h_low, h_high], [d_low, d_high]] (m), each episode's target drawn uniformly
     # from it; evaluations run the target_grid x target_grid grid over it (endpoints included).
     target_range: list[list[float]] = field(default_factory=list)
+    # leg_goal: a wider range for the training episodes' draws (empty: target_range), so the
+    # grid's edges are not also the edges of what the policy trains on; evaluations and
+    # validation stay on target_range.
+    training_target_range: list[list[float]] = field(default_factory=list)
     target_grid: int = 5
     # leg_goal: each evaluation also runs the (target_grid - 1)^2 validation targets halfway
     # between the grid's points (none on the grid), logged as val_return and val_success; with
@@ -591,12 +595,14 @@ class TaskConfig:
                 raise ConfigError(f"task.target_range={self.target_range} must be [[h_low, "
                                   "h_high], [d_low, d_high]] with 0 < low < high <= 5 m")
             check_range("task.target_grid", self.target_grid, 2, 20)
+            self._check_training_target_range()
             if self.target and len(self.target) != needed:
                 raise ConfigError(f"task.target={self.target} needs {needed} values (or none: "
                                   f"targets drawn from task.target_range) for {self.name}")
-        elif self.target_range:
-            raise ConfigError(f"task.target_range={self.target_range} applies to leg_goal, not "
-                              f"to {self.name}")
+        elif self.target_range or self.training_target_range:
+            key, value = (("target_range", self.target_range) if self.target_range
+                          else ("training_target_range", self.training_target_range))
+            raise ConfigError(f"task.{key}={value} applies to leg_goal, not to {self.name}")
         elif self.validation_grid:
             raise ConfigError(f"task.validation_grid=true validates over leg_goal's target "
                               f"range, which {self.name} does not have")
@@ -605,6 +611,17 @@ class TaskConfig:
         for i, value in enumerate(self.target):
             check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
         self._check_target_jitter()
+
+    def _check_training_target_range(self) -> None:
+        wide = self.training_target_range
+        if not wide:
+            return
+        if (len(wide) != len(self.target_range) or any(len(r) != 2 for r in wide)
+                or any(not 0.0 < w[0] <= r[0] or not r[1] <= w[1] <= 5.0
+                       for w, r in zip(wide, self.target_range))):
+            raise ConfigError(f"task.training_target_range={wide} must be [[h_low, h_high], "
+                              f"[d_low, d_high]] containing task.target_range="
+                              f"{self.target_range}, within 0 < low and high <= 5 m")
 
     def _check_target_jitter(self) -> None:
         jitter = self.leg.target_jitter
@@ -623,6 +640,11 @@ class TaskConfig:
     def samples_targets(self) -> bool:
         """Each episode draws its target from ``target_range`` (leg_goal without a target)."""
         return bool(self.target_range) and not self.target
+
+    @property
+    def training_range(self) -> list[list[float]]:
+        """The range training episodes draw their targets from (leg_goal)."""
+        return self.training_target_range or self.target_range
 
     def target_grid_points(self) -> list[list[float]]:
         """The evaluation grid over ``target_range``: every (h, d), h major."""

@@ -191,3 +191,32 @@ def test_best_result_on_leg_goal_needs_validation_targets():
         TrainConfig(task=task, algo=AlgoConfig(result="best"))
     assert load_task_config("leg_goal").validation_grid  # the default, with result=best
     TrainConfig(task=load_task_config("leg_goal"), algo=AlgoConfig(result="best"))
+
+
+@pytest.mark.parametrize("engine", ["dm", "batched"])
+def test_training_draws_from_the_wider_training_range_evaluation_from_the_grids(engine):
+    wide = [[0.35, 0.85], [0.7, 1.7]]
+    cfg = load_task_config("leg_goal", {"training_target_range": wide})
+    assert cfg.training_range == wide and cfg.target_grid_points()[0] == [0.4, 0.8]
+    training = make_env_from_config(cfg, seed=3, engine=engine, training=True)
+    drawn = np.array([training.reset()["context"].reshape(-1).tolist() for _ in range(60)])
+    for axis, ((low, high), (inner_low, inner_high)) in enumerate(zip(wide, cfg.target_range)):
+        assert (drawn[:, axis] >= low).all() and (drawn[:, axis] <= high).all()
+        # about a fifth of the 60 draws lie outside the evaluation range on each axis
+        outside = (drawn[:, axis] < inner_low) | (drawn[:, axis] > inner_high)
+        assert 3 <= outside.sum() <= 25
+    evaluation = make_env_from_config(cfg, seed=3, engine=engine)
+    drawn = np.array([evaluation.reset()["context"].reshape(-1).tolist() for _ in range(30)])
+    for axis, (low, high) in enumerate(cfg.target_range):
+        assert (drawn[:, axis] >= low).all() and (drawn[:, axis] <= high).all()
+    # without it, training draws from target_range as before
+    assert load_task_config("leg_goal").training_range == cfg.target_range
+
+
+def test_training_target_range_must_contain_the_target_range():
+    for bad in ([[0.45, 0.85], [0.7, 1.7]], [[0.35, 0.75], [0.7, 1.7]], [[0.35, 0.85]],
+                [[0.0, 0.85], [0.7, 1.7]], [[0.35, 0.85], [0.7, 5.5]]):
+        with pytest.raises(ConfigError, match=r"task.training_target_range=.*containing"):
+            load_task_config("leg_goal", {"training_target_range": bad})
+    with pytest.raises(ConfigError, match="task.training_target_range=.* leg_distance"):
+        load_task_config("leg_distance", {"training_target_range": [[0.35, 0.85], [0.7, 1.7]]})

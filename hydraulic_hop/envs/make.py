@@ -126,7 +126,8 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
     physics recordings and tests reach through ``env.base_env._env.physics`` -- and "batched"
     for several. ``training``: the env that collects training data, whose leg episodes start
     where ``task.leg.start_ranges`` says and draw targets within ``task.leg.target_jitter``
-    (curricula); otherwise every one starts at 0 at the task's target.
+    (curricula) or, on leg_goal, from ``task.training_range``; otherwise every one starts at 0
+    at the task's target (or a draw from ``task.target_range``).
     """
     if not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs={num_envs!r} must be a positive integer")

@@ -7,8 +7,8 @@ transitions, with the observed context set to its (apex, landing x) and no goal 
 episode's ``reward_goal`` is its miss alone, which is 0 at the target it reached).
 ``HindsightGoals`` keeps each simulation's episode in progress across collected batches and
 returns those relabelled copies when the episode ends, for the replay buffer beside the real
-ones. Copies are made only for landings whose outcome lies in ``task.target_range``: the
-goals the policy is asked for.
+ones. Copies are made only for landings whose outcome lies in the range training draws its
+targets from (``task.training_range``): the goals the policy is asked for.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ class HindsightGoals:
 
     def __init__(self, task: TaskConfig, num_envs: int, columns: slice, scale: float,
                  replay_keys: tuple):
-        self.ranges = torch.tensor(task.target_range, dtype=torch.float32)  # (2, 2): h, d
+        self.ranges = torch.tensor(task.training_range, dtype=torch.float32)  # (2, 2): h, d
         self.columns, self.scale = columns, scale
         self.keys = list(replay_keys) + [k for k in _SIGNALS if k not in replay_keys]
         self.replay_keys = list(replay_keys)

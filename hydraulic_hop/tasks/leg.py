@@ -186,12 +186,14 @@ class EpisodeTargets:
     """Which target each episode of one simulation gets: the task's own (``task.target``), a
     draw from ``task.target_range`` (leg_goal), or one pinned by ``pin`` (an evaluation grid).
     In the env that collects training data (``training``), a fixed target is drawn each
-    episode within ``task.leg.target_jitter`` of itself. The dm_control task and the batched
+    episode within ``task.leg.target_jitter`` of itself, and leg_goal draws from
+    ``task.training_range``. The dm_control task and the batched
     engine both draw through it, one per simulation."""
 
     def __init__(self, task: TaskConfig, training: bool = False):
         self.fixed = np.array(list(task.target), dtype=np.float64)
-        self.target_range = [list(r) for r in task.target_range]
+        self.target_range = [list(r) for r in (task.training_range if training
+                                               else task.target_range)]
         self.sampled = task.samples_targets
         self.jitter = task.leg.target_jitter if training else 0.0  # 0 on leg_goal (config)
         self.pinned: np.ndarray | None = None
