@@ -187,13 +187,13 @@ class EpisodeTargets:
     draw from ``task.target_range`` (leg_goal), or one pinned by ``pin`` (an evaluation grid).
     In the env that collects training data (``training``), a fixed target is drawn each
     episode within ``task.leg.target_jitter`` of itself, and leg_goal draws from
-    ``task.training_range``. The dm_control task and the batched
-    engine both draw through it, one per simulation."""
+    ``task.training_range``. The dm_control task and the batched engine both draw through it,
+    one per simulation."""
 
     def __init__(self, task: TaskConfig, training: bool = False):
         self.fixed = np.array(list(task.target), dtype=np.float64)
-        self.target_range = [list(r) for r in (task.training_range if training
-                                               else task.target_range)]
+        self.draw_range = [list(r) for r in (task.training_range if training
+                                             else task.target_range)]
         self.sampled = task.samples_targets
         self.jitter = task.leg.target_jitter if training else 0.0  # 0 on leg_goal (config)
         self.pinned: np.ndarray | None = None
@@ -207,7 +207,7 @@ class EpisodeTargets:
         if self.pinned is not None:
             values = self.pinned
         elif self.sampled:
-            values = [rng.uniform(low, high) for low, high in self.target_range]
+            values = [rng.uniform(low, high) for low, high in self.draw_range]
         elif self.jitter:  # no draw without it: runs without jitter keep their random stream
             values = self.fixed + rng.uniform(-self.jitter, self.jitter, len(self.fixed))
         else:
