@@ -554,10 +554,10 @@ class TaskConfig:
     # leg_goal: [[h_low, h_high], [d_low, d_high]] (m), each episode's target drawn uniformly
     # from it; evaluations run the target_grid x target_grid grid over it (endpoints included).
     target_range: list[list[float]] = field(default_factory=list)
-    # leg_goal: a wider range for the training episodes' draws (empty: target_range), so the
-    # grid's edges are not also the edges of what the policy trains on; evaluations and
-    # validation stay on target_range.
-    training_target_range: list[list[float]] = field(default_factory=list)
+    # leg_goal: [h_margin, d_margin] (m) by which the training episodes' draws reach past
+    # target_range on each side (empty: none), so the grid's edges are not also the edges of
+    # what the policy trains on; evaluations and validation stay on target_range.
+    training_target_margin: list[float] = field(default_factory=list)
     target_grid: int = 5
     # leg_goal: each evaluation also runs the (target_grid - 1)^2 validation targets halfway
     # between the grid's points (none on the grid), logged as val_return and val_success; with
@@ -595,13 +595,13 @@ class TaskConfig:
                 raise ConfigError(f"task.target_range={self.target_range} must be [[h_low, "
                                   "h_high], [d_low, d_high]] with 0 < low < high <= 5 m")
             check_range("task.target_grid", self.target_grid, 2, 20)
-            self._check_training_target_range()
+            self._check_training_target_margin()
             if self.target and len(self.target) != needed:
                 raise ConfigError(f"task.target={self.target} needs {needed} values (or none: "
                                   f"targets drawn from task.target_range) for {self.name}")
-        elif self.target_range or self.training_target_range:
+        elif self.target_range or self.training_target_margin:
             key, value = (("target_range", self.target_range) if self.target_range
-                          else ("training_target_range", self.training_target_range))
+                          else ("training_target_margin", self.training_target_margin))
             raise ConfigError(f"task.{key}={value} applies to leg_goal, not to {self.name}")
         elif self.validation_grid:
             raise ConfigError(f"task.validation_grid=true validates over leg_goal's target "
@@ -612,16 +612,17 @@ class TaskConfig:
             check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
         self._check_target_jitter()
 
-    def _check_training_target_range(self) -> None:
-        wide = self.training_target_range
-        if not wide:
+    def _check_training_target_margin(self) -> None:
+        margin = self.training_target_margin
+        if not margin:
             return
-        if (len(wide) != len(self.target_range) or any(len(r) != 2 for r in wide)
-                or any(not 0.0 < w[0] <= r[0] or not r[1] <= w[1] <= 5.0
-                       for w, r in zip(wide, self.target_range))):
-            raise ConfigError(f"task.training_target_range={wide} must be [[h_low, h_high], "
-                              f"[d_low, d_high]] containing task.target_range="
-                              f"{self.target_range}, within 0 < low and high <= 5 m")
+        if len(margin) != len(self.target_range) or min(margin) < 0:
+            raise ConfigError(f"task.training_target_margin={margin} must be [h_margin, "
+                              "d_margin], each >= 0 m")
+        wide = self.training_range
+        if any(not (0.0 < low and high <= 5.0) for low, high in wide):
+            raise ConfigError(f"task.training_target_margin={margin} widens task.target_range="
+                              f"{self.target_range} to {wide}, outside 0 < low and high <= 5 m")
 
     def _check_target_jitter(self) -> None:
         jitter = self.leg.target_jitter
@@ -643,8 +644,11 @@ class TaskConfig:
 
     @property
     def training_range(self) -> list[list[float]]:
-        """The range training episodes draw their targets from (leg_goal)."""
-        return self.training_target_range or self.target_range
+        """The range training episodes draw their targets from (leg_goal): target_range
+        widened by training_target_margin on each side."""
+        margins = self.training_target_margin or [0.0] * len(self.target_range)
+        return [[round(low - m, 9), round(high + m, 9)]
+                for (low, high), m in zip(self.target_range, margins)]
 
     def target_grid_points(self) -> list[list[float]]:
         """The evaluation grid over ``target_range``: every (h, d), h major."""

@@ -195,8 +195,8 @@ def test_best_result_on_leg_goal_needs_validation_targets():
 
 @pytest.mark.parametrize("engine", ["dm", "batched"])
 def test_training_draws_from_the_wider_training_range_evaluation_from_the_grids(engine):
-    wide = [[0.35, 0.85], [0.7, 1.7]]
-    cfg = load_task_config("leg_goal", {"training_target_range": wide})
+    wide = [[0.35, 0.85], [0.7, 1.7]]  # target_range [[0.4, 0.8], [0.8, 1.6]], widened
+    cfg = load_task_config("leg_goal", {"training_target_margin": [0.05, 0.1]})
     assert cfg.training_range == wide and cfg.target_grid_points()[0] == [0.4, 0.8]
     training = make_env_from_config(cfg, seed=3, engine=engine, training=True)
     drawn = np.array([training.reset()["context"].reshape(-1).tolist() for _ in range(60)])
@@ -210,13 +210,21 @@ def test_training_draws_from_the_wider_training_range_evaluation_from_the_grids(
     for axis, (low, high) in enumerate(cfg.target_range):
         assert (drawn[:, axis] >= low).all() and (drawn[:, axis] <= high).all()
     # without it, training draws from target_range as before
-    assert load_task_config("leg_goal").training_range == cfg.target_range
+    bare = load_task_config("leg_goal", {"training_target_margin": []})
+    assert bare.training_range == bare.target_range
 
 
-def test_training_target_range_must_contain_the_target_range():
-    for bad in ([[0.45, 0.85], [0.7, 1.7]], [[0.35, 0.75], [0.7, 1.7]], [[0.35, 0.85]],
-                [[0.0, 0.85], [0.7, 1.7]], [[0.35, 0.85], [0.7, 5.5]]):
-        with pytest.raises(ConfigError, match=r"task.training_target_range=.*containing"):
-            load_task_config("leg_goal", {"training_target_range": bad})
-    with pytest.raises(ConfigError, match="task.training_target_range=.* leg_distance"):
-        load_task_config("leg_distance", {"training_target_range": [[0.35, 0.85], [0.7, 1.7]]})
+def test_the_training_margin_follows_the_target_range():
+    narrow = {"target_range": [[0.5, 0.6], [1.0, 1.2]], "training_target_margin": [0.05, 0.1]}
+    assert load_task_config("leg_goal", narrow).training_range == [[0.45, 0.65], [0.9, 1.3]]
+
+
+def test_training_target_margin_must_be_two_margins_inside_the_physical_range():
+    for bad in ([0.05], [0.05, 0.1, 0.1], [-0.01, 0.1]):
+        with pytest.raises(ConfigError, match=r"task.training_target_margin=.*each >= 0 m"):
+            load_task_config("leg_goal", {"training_target_margin": bad})
+    for bad in ([0.4, 0.1], [0.05, 3.5]):  # h down to 0 m; d up to 5.1 m
+        with pytest.raises(ConfigError, match=r"task.training_target_margin=.* widens .* to "):
+            load_task_config("leg_goal", {"training_target_margin": bad})
+    with pytest.raises(ConfigError, match="task.training_target_margin=.* leg_distance"):
+        load_task_config("leg_distance", {"training_target_margin": [0.05, 0.1]})

@@ -10,11 +10,11 @@ name: leg_goal
 system: leg
 target_range: [[0.4, 0.8], [0.8, 1.6]]
 target_grid: 5
-# Training episodes draw their targets from target_range; a range half a grid cell wider
-# ([[0.35, 0.85], [0.7, 1.7]]), so the grid's edges are not the training draws' edges, hit 111
-# of 125 against 109 with goal_weight -30 (5 seeds; one slow seed swings more), under the 90%
-# bar either way (docs/how_the_recipes_were_found.md, "a wider training range").
-training_target_range: []
+# Training episodes draw their targets from target_range widened by [h, d] margins (m) on each
+# side; half a grid cell ([0.05, 0.1]), so the grid's edges are not the training draws' edges,
+# hit 111 of 125 against 109 with goal_weight -30 (5 seeds; one slow seed swings more), under
+# the 90% bar either way (docs/how_the_recipes_were_found.md, "a wider training range").
+training_target_margin: []
 # 16 targets between the grid's points pick the result evaluation (algo.result=best in
 # td3_leg_goal), so the grid that scores the policy does not also pick it
 validation_grid: true
