@@ -9,8 +9,10 @@ from hydraulic_hop.envs.make import pin_targets
 from hydraulic_hop.learn.hindsight import HindsightGoals
 from hydraulic_hop.learn.train import REPLAY_KEYS, _hindsight
 
-# A range wide enough that random segments land inside it: every landing gets a copy.
-WIDE = {"target_range": [[0.01, 3.0], [0.01, 5.0]], "leg": {"max_decisions": 6}}
+# A range wide enough that random segments land inside it: every landing gets a copy (no
+# training margin: it would reach below 0 m).
+WIDE = {"target_range": [[0.01, 3.0], [0.01, 5.0]], "training_target_margin": [],
+        "leg": {"max_decisions": 6}}
 
 
 def _random_rollout(env, steps: int, seed: int):
@@ -57,8 +59,8 @@ def test_a_relabelled_episode_is_the_episode_run_for_the_target_it_reached():
         assert nxt["reward_goal"].item() == pytest.approx(0.0, abs=1e-6)
 
 
-def test_only_landings_inside_the_target_range_are_copied():
-    task = load_task_config("leg_goal", {"leg": {"max_decisions": 6}})  # h 0.4-0.8, d 0.8-1.6
+def test_only_landings_inside_the_training_range_are_copied():
+    task = load_task_config("leg_goal", {"leg": {"max_decisions": 6}})
     env = make_env("leg_goal", num_envs=3, seed=2, leg={"max_decisions": 6})
     relabel = _hindsight(TrainConfig(task=task, algo=AlgoConfig(hindsight_goals=True)), env,
                          REPLAY_KEYS)
@@ -66,8 +68,9 @@ def test_only_landings_inside_the_target_range_are_copied():
     copies = relabel(data)
     reached = [] if copies is None else [
         e["observation"][0, 6:8] * task.leg.position_scale for e in _episodes(copies)]
+    (h_low, h_high), (d_low, d_high) = task.training_range  # the goals training asks for
     for h, d in reached:
-        assert 0.4 <= h <= 0.8 and 0.8 <= d <= 1.6
+        assert h_low <= h <= h_high and d_low <= d <= d_high
     wide = HindsightGoals(load_task_config("leg_goal", WIDE), 3, slice(6, 8),
                           task.leg.position_scale, REPLAY_KEYS)
     assert len(_episodes(wide(data))) > len(reached)  # random hops mostly miss the range

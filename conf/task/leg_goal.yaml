@@ -10,11 +10,12 @@ name: leg_goal
 system: leg
 target_range: [[0.4, 0.8], [0.8, 1.6]]
 target_grid: 5
-# Training episodes draw their targets from target_range widened by [h, d] margins (m) on each
-# side; half a grid cell ([0.05, 0.1]), so the grid's edges are not the training draws' edges,
-# hit 111 of 125 against 109 with goal_weight -30 (5 seeds; one slow seed swings more), under
-# the 90% bar either way (docs/how_the_recipes_were_found.md, "a wider training range").
-training_target_margin: []
+# Training episodes draw their targets from target_range widened by these [h, d] margins (m) on
+# each side, half a grid cell, so the grid's edges are not the training draws' edges. With
+# goal_weight -30 (below) the grid hits 229 of 250 (92%, 10 seeds; seeds 0-4 111 against 109
+# without the margin and 108 for the recipe before, -10 and none). [] trains on target_range
+# (docs/how_the_recipes_were_found.md, "a wider training range").
+training_target_margin: [0.05, 0.1]
 # 16 targets between the grid's points pick the result evaluation (algo.result=best in
 # td3_leg_goal), so the grid that scores the policy does not also pick it
 validation_grid: true
@@ -26,6 +27,7 @@ leg:
   height_term: delta
   use_distance_term: true
   close_shaping: true
-  goal_weight: -10.0
+  # leg_distance's -30 (the recipe before: -10; 109 of 125 against 108 without the margin)
+  goal_weight: -30.0
   overshoot_penalty: -2.0
   overshoot_reset: false
