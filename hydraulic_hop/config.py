@@ -647,6 +647,7 @@ class TaskConfig:
         """The range training episodes draw their targets from (leg_goal): target_range
         widened by training_target_margin on each side."""
         margins = self.training_target_margin or [0.0] * len(self.target_range)
+        # rounded so that 0.4 - 0.05 is 0.35, the range a user would write, not 0.35000000000000003
         return [[round(low - m, 9), round(high + m, 9)]
                 for (low, high), m in zip(self.target_range, margins)]
 
