@@ -70,16 +70,18 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         typed = _typed("experiment=paper_a", f"paper_a_task={cell}")
         assert (typed.task.name, typed.task.target) == (task, target), cell
         assert typed.task.leg.decision_period == 0.25
-        # leg_distance's preset takes twice the gradient steps per frame
+        # leg_distance's preset takes twice the gradient steps per frame, on 128 x 128 networks
         assert typed.algo.updates_per_batch == (200 if task == "leg_distance" else 100)
+        assert typed.algo.hidden_sizes == ([128, 128] if task == "leg_distance" else [256, 256])
         # the course needs its 6 s; a single jump is over in 3-4 decisions of 8
         assert typed.task.leg.max_decisions == (24 if task == "leg_obstacles" else 8)
         # the leg recipe: action search, the Polyak-averaged actor deployed (the course: the
         # slower average)
         assert typed.algo.action_search_samples == 16
         assert typed.algo.deployed_policy == ("average" if task == "leg_obstacles" else "target")
-        # the one policy for every target trains 8x longer than a per-target one, the course 4x
-        frames = {"leg_goal": 64000, "leg_obstacles": 32000}.get(task, 8000)
+        # the one policy for every target trains 8x longer than a leg_jump one, the course 4x,
+        # leg_distance 1.5x
+        frames = {"leg_goal": 64000, "leg_obstacles": 32000, "leg_distance": 12000}.get(task, 8000)
         assert typed.algo.total_frames == frames
         # the course keeps its best evaluation as its result, leg_goal the one its validation
         # targets pick, the others their last
