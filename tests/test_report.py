@@ -155,6 +155,38 @@ def test_failed_runs_are_listed_with_reasons(sweep, tmp_path):
     assert "## Leg runs" in md and "| 0.490 | 0.990 | yes | 1 / 2 |" in md
 
 
+def test_result_best_scores_every_run_at_its_best_evaluation(tmp_path):
+    """Two runs trained with algo.result=last whose best evaluation is not their last: by
+    default the table takes their last rows, with result=best their best ones; the traces then
+    skip the recording (it holds the last evaluation) for the best checkpoint."""
+    root = tmp_path / "sweep"
+    # (return, apex [m], sum p [W]) per evaluation; seed 0 peaks in the middle, seed 1 last.
+    evaluations = {0: [(0.0, 0.0, 2.0), (5.0, 0.030, 40.0), (3.0, 0.020, 30.0)],
+                   1: [(0.0, 0.0, 2.0), (4.0, 0.025, 35.0), (4.5, 0.027, 36.0)]}
+    for seed, evals in evaluations.items():
+        rows = [{"frames": TOTAL * k // 2, "eval_return": r, "eval_apex": a,
+                 "eval_cumulative_power": p, "eval_apex_per_power": a / p}
+                for k, (r, a, p) in enumerate(evals)]
+        run = _write_run(root / f"{seed}_pogo_single_seed{seed}", seed=seed, rows=rows)
+        (run / "pogo_single.rrd").write_bytes(b"not read")
+    last = _group(rep.write_report([root], out=tmp_path / "last"), "pogo_single", "height")
+    assert last["metrics"]["return"]["values"] == pytest.approx([3.0, 4.5])
+    assert last["results"] == ["last"]
+    report = rep.write_report([root], out=tmp_path / "best", result="best")
+    best = _group(report, "pogo_single", "height")
+    assert best["metrics"]["return"]["values"] == pytest.approx([5.0, 4.5])
+    assert best["metrics"]["apex"]["values"] == pytest.approx([30.0, 27.0])
+    assert best["results"] == ["best"] and report["result"] == "best"
+    assert "scored at its best evaluation (`result=best`)" in (
+        tmp_path / "best" / "report.md").read_text()
+    run = rep.load_run(root / "0_pogo_single_seed0")
+    run.result_override = "best"
+    arrays, why = rep.agent_traces(run)
+    assert arrays is None and why == "pogo_single.rrd holds the last evaluation"
+    with pytest.raises(rep.ReportError, match="result='first'"):
+        rep.write_report([root], result="first")
+
+
 LEG_COLUMNS = ["frames", "episodes", "eval_return", "eval_apex", "eval_landing_x", "eval_success",
                "eval_supply_volume_l", "eval_hydraulic_energy_j", "eval_peak_pressure_mpa"]
 
@@ -354,6 +386,7 @@ def test_optimum_percentages_and_figures(sweep, tmp_path):
         (["{sweep}", "optimum={tmp}/bad.json"], "'{tmp}/bad.json' is not valid JSON"),
         (["{sweep}", "optimum={tmp}/partial.json"], "'{tmp}/partial.json' lacks ["),
         (["{sweep}", "colour=red"], "unknown key 'colour'"),
+        (["{sweep}", "result=median"], "'result=median': expected result= one of ['last', "),
         ([], "usage:"),
     ],
 )

@@ -128,6 +128,7 @@ def test_run_writes_recording_checkpoint_and_metrics(short_run):
     assert rows[0].startswith("frames,") and len(rows) == 5
     saved = json.loads((run_dir / "metrics.json").read_text())
     assert saved["last_eval_return"] == pytest.approx(summary["last_eval_return"])
+    assert summary["result_eval_return"] == summary["last_eval_return"]  # algo.result=last
 
     ckpt = load_checkpoint(run_dir)
     assert ckpt["task"]["name"] == "pogo_single" and ckpt["frames"] == 3000
@@ -244,7 +245,9 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
     assert len(rows) >= 4  # header + at least three evaluations, none lost
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert len(saved["evaluations"]) >= 3
-    assert load_checkpoint(tmp_path)["frames"] >= 200
+    # the latest checkpoint (a run dir's load_checkpoint is its result's: with the pogo's
+    # algo.result=best maybe the untrained policy's, if nothing beat it yet)
+    assert load_checkpoint(tmp_path / "checkpoint.pt")["frames"] >= 200
     rec = read_recording(tmp_path / "training.rrd", entity="train/eval_return")
     assert rec["has_footer"]  # closed properly on the way out
     assert len(rec["series"]["train/eval_return"][1]) >= 3
@@ -326,6 +329,8 @@ def test_result_best_is_the_runs_recording_report_row_and_evaluated_policy(tmp_p
     assert summary["best_eval_frames"] < summary["frames"] == 3000
     assert summary["best_eval_return"] > summary["last_eval_return"]
     assert summary["result"] == "best"
+    # the value `python -m hydraulic_hop.train` returns to a sweeper (tune_pogo) is the result's
+    assert summary["result_eval_return"] == summary["best_eval_return"]
     # evaluate on the run dir loads best_checkpoint.pt, and its policy repeats that evaluation
     evaluated = evaluate(tmp_path, out=tmp_path / "eval", progress=False)
     assert Path(evaluated["checkpoint"]).name == "best_checkpoint.pt"

@@ -39,3 +39,10 @@ hidden_sizes: [256, 256]
 actor_preactivation_penalty: 0.001
 eval_every_frames: 1000
 eval_episodes: 1
+# The run delivers its best evaluation's policy (best_checkpoint.pt), as the obstacle course does:
+# from paper B's fixed start the physics and the deterministic policy are deterministic, so that
+# evaluation is the policy's exact return, not a lucky sample. The stutter's evaluations swing by
+# about +-0.4 between checkpoints: with the height reward 5 of 10 seeds end at >= 95% of the
+# optimal return at the last evaluation, 8 of 10 at the best (README, Results). Training is the
+# same either way; algo.result=last delivers the last.
+result: best

@@ -264,10 +264,15 @@ def _mean(values: list[float]) -> float:
 
 
 def _summary(header: dict[str, Any], rows: list[dict[str, float]]) -> dict[str, Any]:
-    """The run so far: ``header``, the first, last and best (first highest) evaluation."""
+    """The run so far: ``header``, the first, last and best (first highest) evaluation, and the
+    return of the result's (``algo.result``; best by the validation return where there is one,
+    as best_checkpoint.pt)."""
     best = max(rows, key=lambda r: r["eval_return"])
     last = rows[-1]
+    picked_by = "val_return" if "val_return" in last else "eval_return"
+    result = max(rows, key=lambda r: r[picked_by]) if header.get("result") == "best" else last
     return {**header, "first_eval_return": rows[0]["eval_return"],
+            "result_eval_return": result["eval_return"],
             "last_eval_return": last["eval_return"], "last_eval_apex": last["eval_apex"],
             "frames": last["frames"], "episodes": last["episodes"],
             "wall_time_s": last["wall_time_s"], "best_eval_return": best["eval_return"],
@@ -532,7 +537,8 @@ def _main(cfg: DictConfig) -> float:
     print(json.dumps({k: summary[k] for k in ("task", "first_eval_return", "last_eval_return",
                                               "last_eval_apex", "wall_time_s", "recording")},
                      indent=2))
-    return summary["last_eval_return"]  # lets Hydra sweepers optimise it
+    # the delivered policy's return (algo.result): what Hydra sweepers (tune_pogo) optimise
+    return summary.get("result_eval_return", summary["last_eval_return"])
 
 
 def main() -> None:

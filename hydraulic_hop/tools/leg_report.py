@@ -236,12 +236,13 @@ def leg_curves_figure(runs: Sequence[Any], path: Path) -> Path:
 
 
 def _foot_path(run: Any) -> tuple[np.ndarray, np.ndarray] | None:
-    """The foot's (x from its start, height) [m] in the run's final evaluation, from the
-    episode recording ``<task>.rrd`` (recorded every 1 ms); None if the file has no path."""
+    """The foot's (x from its start, height) [m] in the run's result evaluation, from the
+    episode recording ``<task>.rrd`` (recorded every 1 ms); None if the file has no path, or
+    holds another evaluation than the one the report scores (its ``result=``)."""
     from hydraulic_hop.recording.reader import read_recording
 
     path = run.path / f"{run.task}.rrd"
-    if not path.is_file():
+    if not path.is_file() or run.result != run.own_result:
         return None
     entities = ["eval/signals/foot/x", "eval/signals/foot/height"]
     try:

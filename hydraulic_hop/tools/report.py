@@ -1,4 +1,4 @@
-"""Sweep report: ``python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] [out=DIR]``.
+"""Sweep report: ``python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] [out=DIR] [result=last|best]``.
 
 Reads the runs of one or more training sweeps (Hydra multirun dirs, single run dirs, or any dir
 above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writes into ``out``
@@ -18,8 +18,8 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
                         against the target and the obstacles, one panel per target
   leg_goal_grid.png     (leg_goal runs) the one policy's miss at every target of its grid
 
-Pogo table, per task x reward, over the seeds' final deterministic evaluations (the last row of
-each metrics.csv): return, apex, sum p (``eval_cumulative_power``, paper B's denominator) and apex
+Pogo table, per task x reward, over the seeds' result evaluations (one deterministic episode
+each: the last row of each metrics.csv, or with ``algo.result=best`` the best; see below): return, apex, sum p (``eval_cumulative_power``, paper B's denominator) and apex
 per power as mean and Student-t confidence interval, and, given the optimizer's JSON for that task
 and reward (``hydraulic_hop.tools.optimize``), return and apex as % of the optimal command's.
 
@@ -37,6 +37,13 @@ success, oil, energy and peak pressure per jump), ``leg_curves.png`` (return aga
 and a row per run (final return, apex, landing, success). leg_goal runs (one policy for every
 target) get their own section (tools/goal_report.py): grid targets hit per seed, and the misses
 at paper A's targets beside the per-target policies'.
+
+Each run is scored at its result evaluation (``algo.result``: its last, or its best).
+``result=last|best`` scores every run at that one instead: training does not depend on
+``algo.result`` (it only picks the evaluation a run delivers, and every run saves both
+policies), so the same sweep gives both tables. Figures drawn from a run's recording, which holds
+its own result's episode, then replay the matching checkpoint (pogo traces) or leave the run out
+(leg foot paths).
 
 A missing dir, a dir without runs, a malformed optimizer JSON or a bad argument stops with a
 one-line message naming it and exit status 2.
@@ -57,6 +64,7 @@ from typing import Any
 
 import numpy as np
 
+from hydraulic_hop.config import RESULTS
 from hydraulic_hop.tools import goal_report, leg_report
 from hydraulic_hop.validation import JOB_ERROR_FILE, UserError
 
@@ -95,9 +103,9 @@ TRACES = (("height", "height [mm]", 1e3), ("actuator_position", "actuator positi
           ("power", "power p [W]", 1.0))
 OPTIMIZER_JSON = "optimize.json"  # what tools.optimize writes into its (Hydra) run dir
 OPTIMUM_KEYS = ("task", "reward_kind", "return", "apex", "sum_p", "command")
-CLI_KEYS = ("optimum", "out")
+CLI_KEYS = ("optimum", "out", "result")
 USAGE = ("usage: python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] "
-         "[optimum=DIR_OR_JSON ...] [out=DIR]")
+         "[optimum=DIR_OR_JSON ...] [out=DIR] [result=last|best]")
 DPI = 120
 # Issue 10's bar for a learned jump: this share of the optimal return (and apex), per seed.
 TARGET_PCT_OF_OPTIMUM = 95.0
@@ -127,6 +135,7 @@ class Run:
     config: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, np.ndarray] | None = None
     problems: list[str] = field(default_factory=list)
+    result_override: str | None = None  # the report's result=: score at this evaluation
 
     @property
     def ok(self) -> bool:
@@ -141,9 +150,15 @@ class Run:
         return float(self.metrics[column][self.result_row])
 
     @property
-    def result(self) -> str:
-        """Which evaluation is the run's result (``algo.result``; runs from before it: last)."""
+    def own_result(self) -> str:
+        """Which evaluation the run delivered (``algo.result``; runs from before it: last): the
+        one its recording holds."""
         return str((self.config.get("algo") or {}).get("result", "last"))
+
+    @property
+    def result(self) -> str:
+        """Which evaluation the report scores: the report's ``result=``, else the run's own."""
+        return self.result_override or self.own_result
 
     @property
     def result_row(self) -> int:
@@ -545,13 +560,15 @@ def replay_command(task_cfg, command: Sequence[Any]) -> tuple[dict[str, np.ndarr
 
 
 def agent_traces(run: Run) -> tuple[dict[str, np.ndarray] | None, str]:
-    """The run's final evaluation episode: from its recording ``<task>.rrd`` (train.py records
-    the last evaluation there), else replayed from its final ``checkpoint.pt`` (the policy of
-    that evaluation; ``best_checkpoint.pt`` if there is no final one). ``(None, why)`` if neither
-    works."""
+    """The run's result evaluation episode: from its recording ``<task>.rrd`` (train.py records
+    its own result's evaluation there) where that is the result scored, else replayed from the
+    result's checkpoint: the final ``checkpoint.pt`` (``best_checkpoint.pt`` if there is no final
+    one), or with result best ``best_checkpoint.pt``. ``(None, why)`` if neither works."""
     rrd = run.path / f"{run.task}.rrd"
     why = f"no {rrd.name}"
-    if rrd.is_file():
+    if run.result != run.own_result:
+        why = f"{rrd.name} holds the {run.own_result} evaluation"
+    elif rrd.is_file():
         try:
             from hydraulic_hop.recording.reader import read_recording
 
@@ -564,7 +581,9 @@ def agent_traces(run: Run) -> tuple[dict[str, np.ndarray] | None, str]:
             return arrays, f"recording {rrd.name}"
         except (KeyError, ValueError, OSError, RuntimeError) as err:
             why = f"{rrd.name} unreadable or incomplete ({_first_line(err)})"
-    for name in ("checkpoint.pt", "best_checkpoint.pt"):
+    names = ("best_checkpoint.pt",) if run.result == "best" else ("checkpoint.pt",
+                                                                    "best_checkpoint.pt")
+    for name in names:
         ckpt = run.path / name
         if not ckpt.is_file():
             continue
@@ -787,6 +806,7 @@ def _pogo_group(task: str, reward: str, runs: Sequence[Run],
     group: dict[str, Any] = {"task": task, "reward": reward, "n": len(runs),
                              "seeds": [r.seed for r in runs],
                              "runs": [names[r.path] for r in runs], "metrics": {},
+                             "results": sorted({r.result for r in runs}),
                              "config_differences": _config_differences(runs)}
     for key, column, _, factor in POGO_METRICS:
         values = [factor * r.final(column) for r in runs]
@@ -840,6 +860,13 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
     lines.append("")
 
     lines += ["## Pogo: final deterministic evaluation", ""]
+    scored = sorted({r for g in report["pogo"] for r in g.get("results", [])})
+    if report["result"] is not None:
+        lines += [f"Every run scored at its {report['result']} evaluation (`result="
+                  f"{report['result']}`), whatever its own `algo.result`.", ""]
+    elif scored:
+        lines += ["Each run scored at its own result evaluation (`algo.result`: "
+                  + " and ".join(scored) + ").", ""]
     conf = f"{report['confidence']:.0%}"
     if report["pogo"]:
         has_opt = any("optimum_apex" in g for g in report["pogo"])
@@ -878,9 +905,9 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
             for n in sorted({g["n"] for g in report["pogo"]}) if n >= 2)
         lines += ["", f"Mean [{conf} confidence interval] over seeds, the interval Student t "
                   "with n - 1 degrees of freedom (mean +- t * s / sqrt(n), s the sample standard "
-                  f"deviation; {t_values or 'no group has two seeds'}). Each run's last "
-                  "evaluation (one deterministic episode). sum p is the actuator power "
-                  "p_t = |m_a xa'' xa'| summed over the episode's steps (metrics.csv "
+                  f"deviation; {t_values or 'no group has two seeds'}). Each run's result "
+                  "evaluation (one deterministic episode; which one: above the table). sum p "
+                  "is the actuator power p_t = |m_a xa'' xa'| summed over the episode's steps (metrics.csv "
                   "eval_cumulative_power, paper B's denominator)."]
         for g in report["pogo"]:
             if g["config_differences"]:
@@ -1058,11 +1085,14 @@ def _trace_columns(task: str, groups: Mapping[tuple[str, str], Sequence[Run]],
 
 
 def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (),
-                 out: str | Path | None = None) -> dict[str, Any]:
+                 out: str | Path | None = None, result: str | None = None) -> dict[str, Any]:
     """Read the sweeps, write report.md, report.json and the figures into ``out``; returns the
-    report dict (``report["files"]``: what was written)."""
+    report dict (``report["files"]``: what was written). ``result`` ("last" or "best") scores
+    every run at that evaluation instead of its own ``algo.result``."""
     if not sweeps:
         raise ReportError(USAGE)
+    if result is not None and result not in RESULTS:
+        raise ReportError(f"result={result!r}: expected one of {list(RESULTS)}")
     roots, run_dirs = find_runs(sweeps)
     optima = load_optima(optimum)
     out_dir = Path(out) if out is not None else Path(sweeps[0])
@@ -1072,6 +1102,8 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
         raise ReportError(f"out={str(out_dir)!r}: cannot create it ({err.strerror})") from None
 
     runs = [load_run(d) for d in run_dirs]
+    for run in runs:
+        run.result_override = result
     runs.sort(key=lambda r: (r.system, r.task, _reward_rank(r.reward), str(r.reward),
                              -1 if r.seed is None else r.seed, str(r.path)))
     names = {r.path: r.name(roots) for r in runs}
@@ -1082,7 +1114,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
         groups.setdefault((r.task, str(r.reward)), []).append(r)
 
     report: dict[str, Any] = {
-        "sweeps": [str(r) for r in roots], "confidence": CONFIDENCE,
+        "sweeps": [str(r) for r in roots], "result": result, "confidence": CONFIDENCE,
         "interval": "Student t over seeds (n - 1 degrees of freedom)",
         "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "seed": BOOTSTRAP_SEED,
                       "method": "percentile, groups resampled independently"},
@@ -1119,7 +1151,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
             f"Evaluation return vs frames: seeds, mean, {CONFIDENCE:.0%} Student-t band")
     if optima:
         files.append(pareto_figure(pogo, optima, out_dir / "pareto.png"))
-        report["figures"]["pareto.png"] = ("Agents' final evaluations on the optimal apex vs "
+        report["figures"]["pareto.png"] = ("Agents' result evaluations on the optimal apex vs "
                                            "sum p front")
     for task in sorted({t for t, _ in groups} | {t for t, _ in optima}):
         columns = _trace_columns(task, groups, optima, optimum_traces, names)
@@ -1127,7 +1159,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
             name = f"traces_{task}.png"
             files.append(traces_figure(task, columns, out_dir / name))
             has_opt = any(c["optimum"] is not None for c in columns)
-            report["figures"][name] = (f"{task}: the best agent's final evaluation (highest "
+            report["figures"][name] = (f"{task}: the best agent's result evaluation (highest "
                                        "return)" + (" and the optimal command" if has_opt
                                                     else ""))
         report["traces"].append({"task": task, "columns": [
@@ -1160,11 +1192,12 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
 
 
 def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
-    """``[SWEEP_DIR ..., optimum=PATH ..., out=DIR]`` -> keyword arguments of write_report."""
+    """``[SWEEP_DIR ..., optimum=PATH ..., out=DIR, result=last|best]`` -> keyword arguments of
+    write_report."""
     args = list(argv)
     if not args or any(a in ("-h", "--help") for a in args):
         raise ReportError(USAGE)
-    kwargs: dict[str, Any] = {"sweeps": [], "optimum": [], "out": None}
+    kwargs: dict[str, Any] = {"sweeps": [], "optimum": [], "out": None, "result": None}
     for item in args:
         key, sep, value = item.partition("=")
         if not sep:
@@ -1173,8 +1206,12 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
         if key not in CLI_KEYS:
             raise ReportError(f"unknown key {key!r} in {item!r}; known: {list(CLI_KEYS)}")
         if not value:
-            raise ReportError(f"{item!r}: {key}= needs a path")
-        if key == "optimum":
+            raise ReportError(f"{item!r}: {key}= needs a value")
+        if key == "result":
+            if value not in RESULTS:
+                raise ReportError(f"{item!r}: expected result= one of {list(RESULTS)}")
+            kwargs["result"] = value
+        elif key == "optimum":
             kwargs["optimum"].append(value)
         elif kwargs["out"] is not None:
             raise ReportError(f"out= given twice ({kwargs['out']!r} and {value!r})")
