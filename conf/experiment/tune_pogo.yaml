@@ -1,7 +1,7 @@
 # @package _global_
 # The TD3 recipe search for the pogo (issue 10, item 3), reproducible: Optuna's TPE sampler
-# (seeded) maximizes the final deterministic evaluation return of each trial, the value
-# `python -m hydraulic_hop.train` returns.
+# (seeded) maximizes each trial's delivered deterministic evaluation return (algo.result: the
+# pogo's best evaluation), the value `python -m hydraulic_hop.train` returns.
 #   python -m hydraulic_hop.train -m experiment=tune_pogo [task=pogo_stutter]
 #       [task.reward.kind=efficiency] [hydra.sweeper.n_trials=40]
 # The study's trials land in one sweep directory; python -m hydraulic_hop.report reads it.
