@@ -386,7 +386,7 @@ def test_optimum_percentages_and_figures(sweep, tmp_path):
         (["{sweep}", "optimum={tmp}/bad.json"], "'{tmp}/bad.json' is not valid JSON"),
         (["{sweep}", "optimum={tmp}/partial.json"], "'{tmp}/partial.json' lacks ["),
         (["{sweep}", "colour=red"], "unknown key 'colour'"),
-        (["{sweep}", "result=median"], "'result=median': expected result= one of ['last', "),
+        (["{sweep}", "result=median"], "result='median': expected one of ['last', 'best']"),
         ([], "usage:"),
     ],
 )

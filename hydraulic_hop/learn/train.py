@@ -176,7 +176,8 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
                "decision_period": task.leg.decision_period,  # the jump's, not the task's
                **{f"eval_{k}": v for k, v in result.items()},
                "last_eval_return": result["return"], "first_eval_return": result["return"],
-               "last_eval_apex": result["apex"], "wall_time_s": time.perf_counter() - start}
+               "result_eval_return": result["return"], "last_eval_apex": result["apex"],
+               "wall_time_s": time.perf_counter() - start}
     with RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every) as logger, \
             _training_recording(cfg, run_dir, TRAINING_RECORDING) as training:
         logger.log_hparams(asdict(cfg))
@@ -263,14 +264,14 @@ def _mean(values: list[float]) -> float:
     return float(np.mean(values)) if values else float("nan")
 
 
-def _summary(header: dict[str, Any], rows: list[dict[str, float]]) -> dict[str, Any]:
+def _summary(header: dict[str, Any], rows: list[dict[str, float]],
+             selected_by: str) -> dict[str, Any]:
     """The run so far: ``header``, the first, last and best (first highest) evaluation, and the
-    return of the result's (``algo.result``; best by the validation return where there is one,
-    as best_checkpoint.pt)."""
+    return of the result's (``header["result"]``; best by ``selected_by``, as
+    best_checkpoint.pt)."""
     best = max(rows, key=lambda r: r["eval_return"])
     last = rows[-1]
-    picked_by = "val_return" if "val_return" in last else "eval_return"
-    result = max(rows, key=lambda r: r[picked_by]) if header.get("result") == "best" else last
+    result = max(rows, key=lambda r: r[selected_by]) if header["result"] == "best" else last
     return {**header, "first_eval_return": rows[0]["eval_return"],
             "result_eval_return": result["eval_return"],
             "last_eval_return": last["eval_return"], "last_eval_apex": last["eval_apex"],
@@ -407,7 +408,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             save_checkpoint(run_dir / "checkpoint.pt", state)
             if best:  # TD3's evaluations swing (the leg's especially): keep the best policy too
                 save_checkpoint(run_dir / "best_checkpoint.pt", state)
-            metrics.add(row, _summary(header, metrics.rows + [row]))
+            metrics.add(row, _summary(header, metrics.rows + [row], selected_by))
             evaluation = len(metrics.rows) - 1  # 0: the untrained policy's, nothing to continue
             every = algo.resume_every_evals
             if saves and evaluation > 0 and every > 0 and evaluation % every == 0:
@@ -422,7 +423,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             if should_stop is not None and should_stop(row):
                 stopped = True
                 break
-        summary = {**_summary(header, metrics.rows), "stopped_early": stopped}
+        summary = {**_summary(header, metrics.rows, selected_by), "stopped_early": stopped}
         metrics.write_summary(summary)
     finally:
         bar.close()
@@ -538,7 +539,7 @@ def _main(cfg: DictConfig) -> float:
                                               "last_eval_apex", "wall_time_s", "recording")},
                      indent=2))
     # the delivered policy's return (algo.result): what Hydra sweepers (tune_pogo) optimise
-    return summary.get("result_eval_return", summary["last_eval_return"])
+    return summary["result_eval_return"]
 
 
 def main() -> None:

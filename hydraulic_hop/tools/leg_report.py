@@ -287,7 +287,7 @@ def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
             ax.add_patch(Rectangle((x - width / 2, 0.0), width, height, color="0.6", alpha=0.6))
         title = _cell_title(cell)
         if missing:
-            title += f", {missing} without a recording"
+            title += f", {missing} without a recording of this evaluation"
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("foot x from its start [m]")
         ax.set_ylabel("foot height [m]")

@@ -19,9 +19,10 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
   leg_goal_grid.png     (leg_goal runs) the one policy's miss at every target of its grid
 
 Pogo table, per task x reward, over the seeds' result evaluations (one deterministic episode
-each: the last row of each metrics.csv, or with ``algo.result=best`` the best; see below): return, apex, sum p (``eval_cumulative_power``, paper B's denominator) and apex
-per power as mean and Student-t confidence interval, and, given the optimizer's JSON for that task
-and reward (``hydraulic_hop.tools.optimize``), return and apex as % of the optimal command's.
+each: the last row of each metrics.csv, or with ``algo.result=best`` the best; see below):
+return, apex, sum p (``eval_cumulative_power``, paper B's denominator) and apex per power as mean
+and Student-t confidence interval, and, given the optimizer's JSON for that task and reward
+(``hydraulic_hop.tools.optimize``), return and apex as % of the optimal command's.
 
 Efficiency gain, per task: mean apex-per-power of the efficiency-rewarded agents over the
 height-rewarded ones, minus 1, with a bootstrap interval over seeds (fixed RNG seed: the same
@@ -907,8 +908,8 @@ def _markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
                   "with n - 1 degrees of freedom (mean +- t * s / sqrt(n), s the sample standard "
                   f"deviation; {t_values or 'no group has two seeds'}). Each run's result "
                   "evaluation (one deterministic episode; which one: above the table). sum p "
-                  "is the actuator power p_t = |m_a xa'' xa'| summed over the episode's steps (metrics.csv "
-                  "eval_cumulative_power, paper B's denominator)."]
+                  "is the actuator power p_t = |m_a xa'' xa'| summed over the episode's steps "
+                  "(metrics.csv eval_cumulative_power, paper B's denominator)."]
         for g in report["pogo"]:
             if g["config_differences"]:
                 lines.append(f"\n**Note:** the {g['task']} / {g['reward']} runs differ in more "
@@ -1207,9 +1208,7 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
             raise ReportError(f"unknown key {key!r} in {item!r}; known: {list(CLI_KEYS)}")
         if not value:
             raise ReportError(f"{item!r}: {key}= needs a value")
-        if key == "result":
-            if value not in RESULTS:
-                raise ReportError(f"{item!r}: expected result= one of {list(RESULTS)}")
+        if key == "result":  # checked by write_report
             kwargs["result"] = value
         elif key == "optimum":
             kwargs["optimum"].append(value)
