@@ -50,7 +50,8 @@ def test_training_race_runs_both_sides_with_matching_schedules():
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("gymnasium")
     algo = race_algo_config(**TINY)
-    result = training_race(100.0, 300, 0, algo=algo)  # unreachable: both run to 300 frames
+    # unreachable: both run to 300 frames
+    result = training_race(100.0, 300, 0, algo=algo, milestone_returns=[-1.0, 50.0])
     for side in ("project", "sb3"):
         r = result[side]
         assert not r["reached"] and r["frames"] == 300
@@ -60,9 +61,13 @@ def test_training_race_runs_both_sides_with_matching_schedules():
     assert ([c["updates"] for c in result["project"]["curve"]]
             == [c["updates"] for c in result["sb3"]["curve"]] == [0, 50, 150, 250])
     assert result["ratio_is_bound"] and result["ratio"] > 0
+    low, high = result["milestones"]  # -1.0 at the frame-0 evaluations, 50.0 never
+    assert low["project"]["frames"] == low["sb3"]["frames"] == 0 and low["ratio"] > 0
+    assert high["project"] is None and high["sb3"] is None and high["ratio"] is None
     assert set(result["step_costs_ms"]) == {"torchrl_env_step_ms", "gym_adapter_step_ms",
                                             "project_update_ms", "sb3_update_ms"}
-    reached = training_race(-1.0, 300, 0, algo=algo, measure_step_costs=False)  # reached at the frame-0 evaluation
+    # reached at the frame-0 evaluation
+    reached = training_race(-1.0, 300, 0, algo=algo, measure_step_costs=False)
     assert reached["project"]["reached"] and reached["sb3"]["reached"]
     assert reached["project"]["frames"] == reached["sb3"]["frames"] == 0
     with pytest.raises(ConfigError, match="max_frames"):
@@ -146,3 +151,40 @@ def test_race_cli_takes_its_target_from_an_optimize_json(tmp_path):
     opt.write_text("{not json")
     with pytest.raises(ConfigError, match="not a readable optimize.json"):
         _target({**args, "optimum": str(opt)})
+
+
+def test_milestones_time_each_level_both_sides_reach():
+    from hydraulic_hop.tools.bench_training import milestones
+
+    def curve(*points):
+        return [{"frames": f, "wall_time_s": t, "eval_return": r} for f, t, r in points]
+
+    project = curve((0, 1.0, 0.0), (1000, 10.0, 5.0), (2000, 20.0, 8.0))
+    sb3 = curve((0, 2.0, 0.0), (1000, 40.0, 3.0), (2000, 80.0, 6.0), (3000, 120.0, 6.5))
+    out = milestones(project, sb3, [3.0, 5.0, 7.0])
+    assert [m["return"] for m in out] == [3.0, 5.0, 7.0]
+    # 3.0: the project's first evaluation at or above it is 1000 frames (5.0), SB3's is 1000 (3.0)
+    assert out[0]["project"] == {"frames": 1000, "wall_time_s": 10.0}
+    assert out[0]["sb3"] == {"frames": 1000, "wall_time_s": 40.0}
+    assert out[0]["ratio"] == pytest.approx(4.0)
+    assert out[1]["sb3"] == {"frames": 2000, "wall_time_s": 80.0}
+    assert out[1]["ratio"] == pytest.approx(8.0)
+    # 7.0: SB3 never gets there, so there is no ratio (not a bound passed off as one)
+    assert out[2]["project"] == {"frames": 2000, "wall_time_s": 20.0}
+    assert out[2]["sb3"] is None and out[2]["ratio"] is None
+
+
+def test_race_cli_milestones_are_fractions_below_the_target(tmp_path):
+    from hydraulic_hop.tools.bench_training import _milestone_returns
+
+    args = {"target": "", "optimum": str(tmp_path / "optimize.json"), "fraction": "0.95",
+            "milestones": "0.5,0.9"}
+    # With an optimum the fractions are of its return: target 9.5 at 0.95 is an optimum of 10.
+    assert _milestone_returns(args, 9.5) == pytest.approx([5.0, 9.0])
+    # With target= they are of the target.
+    assert _milestone_returns({**args, "optimum": "", "target": "4.0"}, 4.0) == pytest.approx(
+        [2.0, 3.6])
+    with pytest.raises(ConfigError, match="0.97 must be in"):
+        _milestone_returns({**args, "milestones": "0.5,0.97"}, 9.5)
+    with pytest.raises(ConfigError, match="milestones='half'"):
+        _milestone_returns({**args, "milestones": "half"}, 9.5)

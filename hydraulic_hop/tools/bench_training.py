@@ -1,7 +1,8 @@
 """Training race: wall time to a target evaluation return, this project's TD3 vs SB3's TD3.
 
 ``python -m hydraulic_hop.tools.bench_training optimum=OPTIMIZE_JSON [fraction=0.95]
-[sb3_algo=td3_paper_b] [sb3_max_frames=500000] [max_frames=...] [num_envs=...] [seed=0]``
+[sb3_algo=td3_paper_b] [sb3_max_frames=500000] [max_frames=...] [num_envs=...] [seed=0]
+[milestones=0.5,0.75,0.9]``
 (needs the ``bench`` extra: ``pip install -e ".[bench]"``) is issue 10's race: the project's
 default recipe (conf/algo/td3.yaml on conf/config.yaml's ``env.num_envs`` simulations, for its
 ``total_frames``) against SB3's TD3 with paper B's settings (conf/algo/td3_paper_b.yaml and its
@@ -10,14 +11,16 @@ of the optimal return of ``python -m hydraulic_hop.optimize ... objective=return
 reward). ``target=RETURN [task=...] [sb3_algo=td3]`` races to a fixed return instead; with the
 same ``algo`` on both sides (``sb3_algo=td3 num_envs=1``) it is the like-for-like race below.
 It prints a small table (each side's first evaluation at the target, else its last, and its
-best evaluation with when) and writes outputs/bench/training_race_<date-time>_<pid>.json,
+best evaluation with when), the same race at each of ``milestones`` (fractions of the optimal
+return, or of ``target=``: when one side never reaches the target, the levels both reach still
+give a measured ratio) and writes outputs/bench/training_race_<date-time>_<pid>.json,
 rewritten after each of SB3's evaluations while it runs.
 
-Both sides train on the same physics: the project through ``train.run_training`` on the TorchRL env,
-Stable-Baselines3 through the Gymnasium adapter (hydraulic_hop.envs.gym) around that same TorchRL env,
-so the physics, reward and episode ends are identical (the observation too, unless SB3's preset
-changes it) and only the learner and its per-step machinery differ. SB3's hyperparameters come
-from an ``AlgoConfig`` (``sb3_algo``), mapped one to one onto SB3's TD3:
+Both sides train on the same physics: the project through ``train.run_training`` on the TorchRL
+env, Stable-Baselines3 through the Gymnasium adapter (hydraulic_hop.envs.gym) around that same
+TorchRL env, so the physics, reward and episode ends are identical (the observation too, unless
+SB3's preset changes it) and only the learner and its per-step machinery differ. SB3's
+hyperparameters come from an ``AlgoConfig`` (``sb3_algo``), mapped one to one onto SB3's TD3:
 
   hidden_sizes         -> policy_kwargs net_arch pi = qf (ReLU, tanh actor output, 2 critics)
   actor_lr, critic_lr  -> the actor's and the critics' Adam (SB3 has one learning_rate: the
@@ -118,6 +121,26 @@ def _summarise(curve: list[dict], target: float) -> dict[str, Any]:
             "eval_return": last["eval_return"],
             "best": {k: best[k] for k in ("eval_return", "frames", "wall_time_s")},
             "curve": curve}
+
+
+def milestones(project_curve: list[dict], sb3_curve: list[dict],
+               returns: list[float]) -> list[dict[str, Any]]:
+    """The race at each return in ``returns``, from the two curves of one race: each side's first
+    evaluation at or above it (frames and wall time, or None where it never got there) and SB3's
+    wall time over the project's where both did. A race to a target neither side reaches still
+    times the levels both reach."""
+    def first(curve: list[dict], level: float) -> dict | None:
+        row = next((row for row in curve if row["eval_return"] >= level), None)
+        return None if row is None else {"frames": row["frames"],
+                                         "wall_time_s": row["wall_time_s"]}
+
+    out = []
+    for level in returns:
+        project, sb3 = first(project_curve, level), first(sb3_curve, level)
+        ratio = (sb3["wall_time_s"] / project["wall_time_s"]
+                 if project is not None and sb3 is not None else None)
+        out.append({"return": level, "project": project, "sb3": sb3, "ratio": ratio})
+    return out
 
 
 def run_project(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
@@ -356,7 +379,8 @@ def training_race(target_return: float = 2.0, max_frames: int = 10_000, seed: in
                   task_overrides: dict | None = None, sb3_task_overrides: dict | None = None,
                   num_envs: int = 1, run_dir: str | Path | None = None,
                   measure_step_costs: bool = True, progress: bool = False,
-                  partial_path: str | Path | None = None) -> dict[str, Any]:
+                  partial_path: str | Path | None = None,
+                  milestone_returns: list[float] = ()) -> dict[str, Any]:
     """Race the project's TD3 (``algo``, ``num_envs`` simulations, at most ``max_frames``)
     against SB3's TD3 (``sb3_algo``, default ``algo``; at most ``sb3_max_frames``, default
     ``max_frames``) to ``target_return`` (evaluation return) on ``task``. Both sides evaluate
@@ -370,7 +394,9 @@ def training_race(target_return: float = 2.0, max_frames: int = 10_000, seed: in
     to each side's last evaluation and is flagged ``ratio_is_bound``. ``step_costs_ms``
     (measured after the race, ``step_costs``) says where the time goes. ``partial_path``: the
     project's result and SB3's curve so far are rewritten there after each SB3 evaluation, so
-    an interrupted race (SB3's side can take an hour) keeps what it measured."""
+    an interrupted race (SB3's side can take an hour) keeps what it measured.
+    ``milestone_returns``: the race at each of those returns too (``milestones``), so a target
+    that one side never reaches still leaves a measured ratio at the levels both reach."""
     algo = algo or race_algo_config()
     sb3_algo = replace(sb3_algo or algo, eval_every_frames=algo.eval_every_frames,
                        eval_episodes=algo.eval_episodes)
@@ -412,6 +438,7 @@ def training_race(target_return: float = 2.0, max_frames: int = 10_000, seed: in
         "ratio_train_only": sb3["train_time_s"] / project["train_time_s"],
         "ratio_is_bound": not (project["reached"] and sb3["reached"]),
         "frames_ratio": sb3["frames"] / max(project["frames"], 1),
+        "milestones": milestones(project["curve"], sb3["curve"], list(milestone_returns)),
         "seconds_per_frame": {side: r["wall_time_s"] / max(r["frames"], 1)
                               for side, r in (("project", project), ("sb3", sb3))},
         "step_costs_ms": costs,
@@ -436,6 +463,13 @@ def _print(result: dict) -> None:
     bound = " (a bound: a side did not reach the target)" if result["ratio_is_bound"] else ""
     print(f"SB3 / project wall time: {result['ratio']:.2f} (evaluations excluded: "
           f"{result['ratio_train_only']:.2f}){bound}")
+    if result["milestones"]:
+        print("first evaluation at each level (frames, wall s); SB3 / project wall time:")
+        for m in result["milestones"]:
+            sides = [f"{m[side]['frames']:>7} {m[side]['wall_time_s']:>8.1f}"
+                     if m[side] else f"{'never':>16}" for side in ("project", "sb3")]
+            ratio = f"{m['ratio']:.2f}" if m["ratio"] is not None else "-"
+            print(f"  return {m['return']:>7.3f}: project {sides[0]}, SB3 {sides[1]}, {ratio}")
     if result["step_costs_ms"]:
         print("ms per step: " + ", ".join(f"{k.removesuffix('_ms')} {v:.2f}"
                                           for k, v in result["step_costs_ms"].items()))
@@ -443,8 +477,9 @@ def _print(result: dict) -> None:
 
 _USAGE = ("usage: python -m hydraulic_hop.tools.bench_training optimum=OPTIMIZE_JSON "
           "[fraction=0.95] | target=RETURN [task=pogo_single] [algo=td3] [sb3_algo=td3_paper_b] "
-          "[max_frames=<algo's total_frames>] [sb3_max_frames=500000] [num_envs=<conf/config.yaml's>] "
-          "[seed=0] [penalty=<algo's>]")
+          "[max_frames=<algo's total_frames>] [sb3_max_frames=500000] "
+          "[num_envs=<conf/config.yaml's>] "
+          "[seed=0] [penalty=<algo's>] [milestones=0.5,0.75,0.9]")
 
 
 def _target(args: dict[str, str]) -> tuple[float, str, dict]:
@@ -472,10 +507,28 @@ def _target(args: dict[str, str]) -> tuple[float, str, dict]:
     return fraction * best, task, {"reward": {"kind": kind}}
 
 
+def _milestone_returns(args: dict[str, str], target: float) -> list[float]:
+    """``milestones=`` (fractions of the optimum's return, or of ``target=`` without one) as
+    returns, each below the race's target: a side stops at the target, so no level above it is
+    measured."""
+    reference = target / float(args["fraction"]) if args["optimum"] else target
+    try:
+        fractions = [float(f) for f in args["milestones"].split(",")]
+    except ValueError as err:
+        raise ConfigError(f"milestones={args['milestones']!r} is not a comma-separated list of "
+                          "fractions") from err
+    top = float(args["fraction"]) if args["optimum"] else 1.0
+    for fraction in fractions:
+        if not 0.0 < fraction < top:
+            raise ConfigError(f"milestones: {fraction} must be in (0, {top:g}), below the "
+                              "race's target")
+    return [fraction * reference for fraction in fractions]
+
+
 def main(argv: list[str]) -> dict:
     args = {"target": "", "optimum": "", "fraction": "0.95", "task": "", "algo": "td3",
             "sb3_algo": "td3_paper_b", "max_frames": "", "sb3_max_frames": "500000",
-            "num_envs": "", "seed": "0", "penalty": ""}
+            "num_envs": "", "seed": "0", "penalty": "", "milestones": "0.5,0.75,0.9"}
     for arg in argv:
         key, _, value = arg.partition("=")
         if key not in args or not value:
@@ -483,6 +536,7 @@ def main(argv: list[str]) -> dict:
         args[key] = value
     try:
         target, task, overrides = _target(args)
+        levels = _milestone_returns(args, target)
         algo = race_algo_config(args["algo"], **(
             {"actor_preactivation_penalty": float(args["penalty"])} if args["penalty"] else {}))
         sb3_algo = race_algo_config(args["sb3_algo"])
@@ -498,7 +552,8 @@ def main(argv: list[str]) -> dict:
     result = training_race(target, max_frames, seed, task=task, algo=algo, sb3_algo=sb3_algo,
                            sb3_max_frames=sb3_max_frames, task_overrides=overrides,
                            sb3_task_overrides=preset_task_overrides(args["sb3_algo"]),
-                           num_envs=num_envs, progress=True, partial_path=out)
+                           num_envs=num_envs, progress=True, partial_path=out,
+                           milestone_returns=levels)
     _print(result)
     out.write_text(json.dumps(result, indent=2))
     print(f"figures written to {out}")
