@@ -110,9 +110,14 @@ def _timed_project_evaluations(clock: dict):
         yield
 
 
+def _first_at(curve: list[dict], level: float) -> dict | None:
+    """The curve's first evaluation whose return reaches ``level``, or None."""
+    return next((row for row in curve if row["eval_return"] >= level), None)
+
+
 def _summarise(curve: list[dict], target: float) -> dict[str, Any]:
     """The first evaluation reaching ``target`` (else the last), and the best one with when."""
-    hit = next((row for row in curve if row["eval_return"] >= target), None)
+    hit = _first_at(curve, target)
     last = hit or curve[-1]
     best = max(curve, key=lambda row: row["eval_return"])
     return {"reached": hit is not None, "frames": last["frames"], "updates": last["updates"],
@@ -130,7 +135,7 @@ def milestones(project_curve: list[dict], sb3_curve: list[dict],
     wall time over the project's where both did. A race to a target neither side reaches still
     times the levels both reach."""
     def first(curve: list[dict], level: float) -> dict | None:
-        row = next((row for row in curve if row["eval_return"] >= level), None)
+        row = _first_at(curve, level)
         return None if row is None else {"frames": row["frames"],
                                          "wall_time_s": row["wall_time_s"]}
 
