@@ -79,9 +79,9 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         # slower average)
         assert typed.algo.action_search_samples == 16
         assert typed.algo.deployed_policy == ("average" if task == "leg_obstacles" else "target")
-        # the one policy for every target trains 8x longer than a leg_jump one, the course 4x,
+        # the one policy for every target trains 8x longer than a leg_jump one, the course 2x,
         # leg_distance 1.75x
-        frames = {"leg_goal": 64000, "leg_obstacles": 32000, "leg_distance": 14000}.get(task, 8000)
+        frames = {"leg_goal": 64000, "leg_obstacles": 16000, "leg_distance": 14000}.get(task, 8000)
         assert typed.algo.total_frames == frames
         # the course keeps its best evaluation as its result, leg_goal the one its validation
         # targets pick, the others their last

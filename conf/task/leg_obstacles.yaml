@@ -4,7 +4,7 @@
 # boxes (start_ranges) and a collision or a fall costs 10. Paper A's course as printed:
 #   task.leg.start_ranges=[] task.leg.collision_penalty=0 task.leg.fall_penalty=0
 defaults:
-  - override /algo@_global_.algo: td3_leg_course  # the leg recipe, for 32k frames
+  - override /algo@_global_.algo: td3_leg_course  # the leg recipe, for 16k frames
   - _self_
 name: leg_obstacles
 system: leg
