@@ -13,10 +13,12 @@ defaults:
 algo:
   total_frames: 16000
   # the course's policy flickers between clearing it and touching a box: of the 5 seeds' last
-  # 10 evaluations, 19 of 50 clear it with this average, 12 of 50 with the target actor
+  # 10 evaluations of 32k frames, 19 of 50 clear it with this average, 12 of 50 with the target
+  # actor
   deployed_policy: average
   deployed_average_tau: 0.001
   # the run's result is its best evaluation's policy: the course starts at one point and the
   # physics is deterministic, so that evaluation is the policy's exact course; algo.result=last
-  # keeps the final policy (2 of 5 clear the course, against 4 of 5)
+  # keeps the final policy (none of 5 clears the course at 16k frames, 2 of 5 at 32k, against
+  # 4 of 5 at the best)
   result: best
