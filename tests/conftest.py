@@ -2,20 +2,28 @@
 
 import pytest
 
-from hydraulic_hop.config import (AlgoConfig, EnvConfig, LoggerConfig, TrainConfig,
-                                  load_task_config)
+
+def hydra_value(value) -> str:
+    """A Python value as a Hydra command-line override's value."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(hydra_value(v) for v in value) + "]"
+    return "null" if value is None else str(value)
 
 
 @pytest.fixture(scope="session")
 def train_pogo():
     """``train_pogo(run_dir, seed=0, logger="rerun", num_envs=1, **algo)``: a short real TD3 run on
-    pogo_single with the given AlgoConfig fields; returns its summary."""
+    pogo_single, composed as ``python -m hydraulic_hop.train`` composes it (the default recipe)
+    with the given ``algo.*`` values; returns its summary."""
+    from hydraulic_hop.config import compose_train_config
     from hydraulic_hop.learn.train import run_training
 
     def run(run_dir, *, seed: int = 0, logger: str = "rerun", num_envs: int = 1, **algo):
-        cfg = TrainConfig(task=load_task_config("pogo_single"), algo=AlgoConfig(**algo),
-                          logger=LoggerConfig(kind=logger), env=EnvConfig(num_envs=num_envs),
-                          seed=seed, progress=False)
-        return run_training(cfg, run_dir)
+        overrides = [f"seed={seed}", f"logger={logger}", f"env.num_envs={num_envs}",
+                     "progress=false"]
+        overrides += [f"algo.{key}={hydra_value(value)}" for key, value in algo.items()]
+        return run_training(compose_train_config(overrides), run_dir)
 
     return run

@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDict
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import AlgoConfig, ConfigError
+from hydraulic_hop.config import AlgoConfig
 from hydraulic_hop.learn.agent import FusedTD3Update, TD3Agent
 
 BATCH = 64
@@ -187,27 +187,6 @@ def test_networks_and_updates_sit_on_the_agent_device():
     assert acting.isdisjoint(p.data_ptr() for p in trained)
 
 
-def test_held_noise_holds_each_draw_and_starts_uniform():
-    from tensordict import TensorDict
-
-    from hydraulic_hop.learn.exploration import HeldNoise
-
-    noise = HeldNoise(torch.tensor([-1.0]), torch.tensor([1.0]), sigma=0.3, hold_max=5,
-                      random_frames=3 * 200, seed=0)
-    zeros = lambda: TensorDict({"action": torch.zeros(3, 1)}, batch_size=[3])  # noqa: E731
-    warmup = torch.stack([noise(zeros())["action"] for _ in range(200)])  # (200, 3, 1)
-    assert warmup.abs().max() <= 1.0 and warmup.std() > 0.4  # uniform in [-1, 1]: std 0.58
-    # held: runs of equal values of 1..5 steps, per env
-    changes = (warmup[1:] != warmup[:-1]).float().mean()
-    assert 1 / 5 < changes < 1 / 2  # a new draw every 3 steps on average
-    learning = torch.stack([noise(zeros())["action"] for _ in range(300)])
-    assert abs(float(learning.std()) - 0.3) < 0.05  # Gaussian noise of sigma 0.3 on action 0
-    assert (learning[1:] == learning[:-1]).float().mean() > 0.5
-    iid = HeldNoise(torch.tensor([-1.0]), torch.tensor([1.0]), 0.3, 1, 0, seed=0)
-    draws = torch.stack([iid(zeros())["action"] for _ in range(50)])
-    assert (draws[1:] != draws[:-1]).all()  # hold_max=1: a fresh draw every step
-
-
 def test_action_search_finds_the_best_sampled_action_under_q1():
     from hydraulic_hop.learn.agent import _twin_q
 
@@ -235,62 +214,6 @@ def test_action_search_finds_the_best_sampled_action_under_q1():
     assert agent.updates == 4
 
 
-def test_action_search_under_min_critics_ranks_by_both():
-    """algo.action_search_critic=min ranks the samples and the actor's action by min(Q_1, Q_2)
-    (a loop over the same draws); it differs from Q_1's choice where the critics disagree."""
-    from hydraulic_hop.learn.agent import _twin_q
-
-    torch.manual_seed(0)
-    env = make_env("pogo_single", seed=0)
-    dim = env.observation_spec["observation"].shape[-1]
-    agent = TD3Agent(env.action_spec, dim, AlgoConfig(hidden_sizes=[16, 16],
-                                                      action_search_samples=8,
-                                                      action_search_critic="min"))
-    obs, action = torch.randn(50, dim), torch.zeros(50, 1)
-    torch.manual_seed(1)
-    best, better = agent.losses.searched_actions(obs, action, 64, "min")
-    torch.manual_seed(1)
-    candidates = torch.rand(50, 64, 1) * 2 - 1
-    twin = agent.losses.critics
-    q = torch.stack([_twin_q(twin, torch.cat([obs, candidates[:, k]], -1)).min(0).values[:, 0]
-                     for k in range(64)], -1)
-    torch.testing.assert_close(best[:, 0], candidates[torch.arange(50), q.argmax(-1), 0])
-    q_zero = _twin_q(twin, torch.cat([obs, action], -1)).min(0).values[:, 0]
-    assert better[:, 0].tolist() == (q.max(-1).values > q_zero).tolist()
-    torch.manual_seed(1)
-    best_first, _ = agent.losses.searched_actions(obs, action, 64, "first")
-    assert (best_first != best).any()  # two random critics disagree somewhere
-    with pytest.raises(ConfigError, match="action_search_critic"):
-        AlgoConfig(action_search_critic="mean")
-
-
-def test_target_search_takes_the_best_of_the_actor_and_sampled_actions():
-    """The critic's target with target search is max over {pi'(s') (smoothed), K uniform
-    actions} of min(Q'_1, Q'_2), checked against a loop over the same draws; 0 samples is
-    TD3's own target."""
-    from hydraulic_hop.learn.agent import _twin_q
-
-    env = make_env("pogo_single", seed=0)
-    dim = env.observation_spec["observation"].shape[-1]
-    torch.manual_seed(0)
-    agent = TD3Agent(env.action_spec, dim, AlgoConfig(hidden_sizes=[16, 16],
-                                                      target_search_samples=32))
-    next_obs, next_action = torch.randn(7, dim), torch.rand(7, 1) * 2 - 1
-    torch.manual_seed(3)
-    value = agent.losses._next_value(next_obs, next_action)
-    torch.manual_seed(3)
-    candidates = torch.cat([next_action[:, None], torch.rand(7, 32, 1) * 2 - 1], 1)
-    q = torch.stack([_twin_q(agent.losses.target_critics,
-                             torch.cat([next_obs, candidates[:, k]], -1)).min(0).values[:, 0]
-                     for k in range(33)], -1)
-    torch.testing.assert_close(value[:, 0], q.max(-1).values)
-    plain = _twin_q(agent.losses.target_critics, torch.cat([next_obs, next_action], -1))
-    assert (value >= plain.min(0).values).all()
-    agent.losses.target_search_samples = 0
-    torch.testing.assert_close(agent.losses._next_value(next_obs, next_action),
-                               plain.min(0).values)
-
-
 def test_ez_greedy_takes_bang_bang_segments_and_otherwise_the_noisy_actor():
     from tensordict import TensorDict
 
@@ -313,100 +236,3 @@ def test_ez_greedy_takes_bang_bang_segments_and_otherwise_the_noisy_actor():
     nxt = greedy(actor())["action"]
     greedy.set_noise_state(state)
     assert torch.equal(greedy(actor())["action"], nxt)  # resume continues the same stream
-
-
-def test_random_prefixes_play_segments_from_an_episodes_start_then_the_noisy_actor():
-    from tensordict import TensorDict
-
-    from hydraulic_hop.learn.exploration import EzGreedyNoise
-
-    low, high = torch.tensor([-1.0]), torch.tensor([1.0])
-    n = 64
-
-    def actor(step):  # every env at the same step of its episode
-        return TensorDict({"action": torch.full((n, 1), 0.3),
-                           "step_count": torch.full((n, 1), step)}, batch_size=[n])
-
-    noise = EzGreedyNoise(low, high, sigma=0.0, hold_max=3, epsilon=0.0, random_frames=0,
-                          seed=0, prefix_probability=0.5, prefix_max_steps=6)
-    episode = torch.stack([noise(actor(t))["action"][:, 0] for t in range(12)])  # (T, n)
-    bang = episode.abs() == 1.0
-    # each env: corners for its first k steps (k = 0 for about half), the actor's 0.3 after
-    # them, save a segment still held when the prefix ends (at most hold_max - 1 more steps)
-    lengths = bang.long().cumprod(0).sum(0)
-    assert 0.3 < float((lengths == 0).float().mean()) < 0.7
-    assert int(lengths.max()) <= 6 + 2 and int(lengths[lengths > 0].min()) >= 1
-    for i in range(n):
-        assert torch.all(episode[lengths[i]:, i] == 0.3)
-    # a new episode (step_count 0 again) draws a new prefix
-    again = torch.stack([noise(actor(t))["action"][:, 0] for t in range(12)])
-    assert not torch.equal(again.abs() == 1.0, bang)
-    # without prefixes the module neither reads step_count nor draws for it
-    plain = EzGreedyNoise(low, high, 0.1, 3, epsilon=0.1, random_frames=0, seed=2)
-    bare = TensorDict({"action": torch.full((n, 1), 0.3)}, batch_size=[n])  # no step_count
-    plain(bare)
-    with pytest.raises(KeyError, match="step_count"):
-        noise(TensorDict({"action": torch.full((n, 1), 0.3)}, batch_size=[n]))
-    with pytest.raises(ConfigError, match="random_prefix_probability"):
-        AlgoConfig(exploration="gaussian", random_prefix_probability=0.5)
-
-
-def test_annealed_gaussian_noise_falls_linearly_over_the_learning_frames():
-    env = make_env("pogo_single", seed=0)
-    obs_dim = env.observation_spec["observation"].shape[-1]
-    cfg = AlgoConfig(hidden_sizes=[16], exploration="gaussian", exploration_noise=0.2,
-                     exploration_noise_final=0.05, init_random_frames=100, total_frames=1100)
-    agent = TD3Agent(env.action_spec, obs_dim, cfg)
-    for frames, sigma in [(0, 0.2), (100, 0.2), (600, 0.125), (1100, 0.05), (5000, 0.05)]:
-        agent.anneal(frames)
-        assert agent.exploration.sigma.item() == pytest.approx(sigma, rel=1e-6)
-    # the noise the exploring policy adds has that std
-    agent.anneal(600)
-    td = TensorDict({"observation": torch.zeros(20000, obs_dim)}, [20000])
-    noisy = agent.exploration_policy(td.clone())["action"]
-    clean = agent.actor(td.clone())["action"]
-    inside = (clean.abs() < 0.5).all(-1)  # away from the clip at +-1
-    assert (noisy - clean)[inside].std().item() == pytest.approx(0.125, rel=0.05)
-    # constant without it
-    plain = TD3Agent(env.action_spec, obs_dim, AlgoConfig(hidden_sizes=[16],
-                                                          exploration="gaussian"))
-    plain.anneal(10**6)
-    assert plain.exploration.sigma.item() == pytest.approx(0.1)
-
-
-def test_learning_rates_fall_linearly_to_their_final_fraction():
-    env = make_env("pogo_single", seed=0)
-    obs_dim = env.observation_spec["observation"].shape[-1]
-    cfg = AlgoConfig(hidden_sizes=[16], actor_lr=1e-3, critic_lr=2e-3, lr_final_fraction=0.0,
-                     init_random_frames=100, total_frames=1100, policy_delay=1)
-    agent = TD3Agent(env.action_spec, obs_dim, cfg)
-    for frames, scale in [(0, 1.0), (100, 1.0), (600, 0.5), (1100, 0.0), (5000, 0.0)]:
-        agent.anneal(frames)
-        assert agent.actor_optim.param_groups[0]["lr"] == pytest.approx(1e-3 * scale)
-        assert agent.critic_optim.param_groups[0]["lr"] == pytest.approx(2e-3 * scale)
-    # the optimizers step with it: at a learning rate of 0 an update moves no network
-    n = 64
-    batch = TensorDict({"observation": torch.randn(n, obs_dim),
-                        "action": torch.rand(n, 1) * 2 - 1,
-                        "next": {"observation": torch.randn(n, obs_dim),
-                                 "reward": torch.randn(n, 1),
-                                 "done": torch.zeros(n, 1, dtype=torch.bool),
-                                 "terminated": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
-    before = copy.deepcopy(agent.loss.state_dict())
-    agent.update(batch)
-    after = agent.loss.state_dict()
-    assert all(torch.equal(before[k], after[k]) for k in before)
-    agent.anneal(600)  # and at half of it they move
-    agent.update(batch)
-    assert not all(torch.equal(before[k], agent.loss.state_dict()[k]) for k in before)
-    with pytest.raises(ConfigError, match="lr_final_fraction"):
-        AlgoConfig(lr_final_fraction=1.5)
-    # algo.lr_decay_start: the rates hold for that fraction of the learning frames, then fall
-    late = TD3Agent(env.action_spec, obs_dim, replace(cfg, lr_final_fraction=0.2,
-                                                      lr_decay_start=0.5))
-    for frames, scale in [(100, 1.0), (600, 1.0), (850, 0.6), (1100, 0.2)]:
-        late.anneal(frames)
-        assert late.actor_optim.param_groups[0]["lr"] == pytest.approx(1e-3 * scale)
-        assert late.critic_optim.param_groups[0]["lr"] == pytest.approx(2e-3 * scale)
-    with pytest.raises(ConfigError, match="lr_decay_start=0.5"):
-        AlgoConfig(lr_decay_start=0.5)  # without lr_final_fraction there is no decay

@@ -289,3 +289,19 @@ def test_learning_curve_of_a_leg_run_and_bad_inputs(tmp_path):
         write_learning_curve(csv_path)
     with pytest.raises(FileNotFoundError, match="nowhere"):
         write_learning_curve(tmp_path / "nowhere")
+
+
+def test_a_checkpoint_with_a_retired_switch_loads_when_it_was_off(leg_checkpoint, tmp_path):
+    """Checkpoints store every algo key of their version: a switch since retired loads when it
+    was off (the same recipe), and is named when it was on."""
+    ckpt = load_checkpoint(leg_checkpoint)
+    for value, loads in ((None, True), (0.5, False)):
+        run_dir = tmp_path / f"retired_{value}"
+        save_checkpoint(run_dir / "checkpoint.pt", {
+            **ckpt, "algo": {**ckpt["algo"], "lr_final_fraction": value,
+                             "random_prefix_max_steps": 20}})
+        if loads:
+            assert evaluate(run_dir, out=tmp_path / "out", progress=False)["episodes"] == 1
+        else:
+            with pytest.raises(CheckpointError, match="algo.lr_final_fraction on"):
+                evaluate(run_dir, out=tmp_path / "out2", progress=False)

@@ -1,26 +1,15 @@
 # Paper B (Stable-Baselines3 TD3): lr 1e-3, buffer 5e5, learning starts 1e4, batch 100,
 # tau 0.005, gamma 0.99, policy delay 2, target noise 0.2 clipped at 0.5, 5e5 steps; i.i.d.
 # Gaussian exploration, one-step targets, and paper B's observation (the four states, no clock).
-# Its four-state observation is conf/algo_task/td3_paper_b.yaml (merged after the task's).
-name: td3
+# Its four-state observation is conf/algo_task/td3_paper_b.yaml (merged after the task's); what
+# it does not set is the default recipe's (config/algo.py).
 total_frames: 500000
-frames_per_batch: 100
 init_random_frames: 10000
-updates_per_batch: 100
-buffer_size: 500000
-batch_size: 100
-gamma: 0.99
 tau: 0.005
 actor_lr: 0.001
-critic_lr: 0.001
-policy_delay: 2
-exploration_noise: 0.1
 exploration: gaussian
 action_search_samples: 0
-n_steps: 1
-target_policy_noise: 0.2
-target_noise_clip: 0.5
 actor_preactivation_penalty: 0.0  # the papers' plain TD3
 hidden_sizes: [400, 300]
 eval_every_frames: 10000
-eval_episodes: 1
+result: last

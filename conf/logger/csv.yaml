@@ -1,3 +1,2 @@
 # Scalars through TorchRL's CSVLogger (<run dir>/<task>/scalars/); episodes still go to the .rrd.
 kind: csv
-flush_every: 50

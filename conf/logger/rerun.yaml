@@ -1,3 +1,2 @@
 # Scalars and episodes into <run dir>/<task>.rrd; open with `rerun <file>.rrd`.
 kind: rerun
-flush_every: 50

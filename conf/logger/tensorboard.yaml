@@ -1,3 +1,2 @@
 # Scalars through TorchRL's tensorboard logger (needs: pip install tensorboard); episodes still go to the .rrd.
 kind: tensorboard
-flush_every: 50

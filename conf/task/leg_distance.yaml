@@ -13,7 +13,6 @@ leg:
   decision_period: 0.25
   max_decisions: 8
   observe_apex: true
-  height_term: delta
   use_distance_term: true
   # Paper A's R1 (+ R2) as printed reward the overshoot reset over any landed jump; closed as
   # potential-based shaping plus a miss-at-the-end goal term they are goal-directed (README,

@@ -9,7 +9,6 @@ defaults:
 name: leg_goal
 system: leg
 target_range: [[0.4, 0.8], [0.8, 1.6]]
-target_grid: 5
 # Training episodes draw their targets from target_range widened by these [h, d] margins (m) on
 # each side, half a grid cell, so the grid's edges are not the training draws' edges. With
 # goal_weight -30 (below) the grid hits 229 of 250 (92%, 10 seeds; seeds 0-4 111 against 109
@@ -24,7 +23,6 @@ leg:
   decision_period: 0.25
   max_decisions: 8
   observe_apex: true
-  height_term: delta
   use_distance_term: true
   close_shaping: true
   # leg_distance's -30 (the recipe before: -10; 109 of 125 against 108 without the margin)

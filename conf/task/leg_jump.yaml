@@ -13,8 +13,6 @@ leg:
   decision_period: 0.25
   max_decisions: 8
   observe_apex: true
-  height_term: delta
-  use_distance_term: false
   # Paper A's R1 (+ R2) as printed reward the overshoot reset over any landed jump; closed as
   # potential-based shaping plus a miss-at-the-end goal term they are goal-directed (README,
   # "Leg rewards"). close_shaping=false goal_weight=0 overshoot_penalty=0 fall_penalty=0 is

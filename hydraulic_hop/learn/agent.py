@@ -26,7 +26,7 @@ from torchrl.modules import MLP, AdditiveGaussianModule, ValueOperator
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from hydraulic_hop.config import AlgoConfig
-from hydraulic_hop.learn.exploration import EzGreedyNoise, HeldNoise
+from hydraulic_hop.learn.exploration import EzGreedyNoise
 
 
 def make_actor(observation_dim: int, action_dim: int, hidden_sizes: list[int]) -> TensorDictModule:
@@ -76,9 +76,8 @@ class FusedTD3Update:
     TD3Loss draws it, so both consume the random stream alike.
     """
 
-    def __init__(self, loss: TD3Loss, gamma: float, target_search_samples: int = 0):
+    def __init__(self, loss: TD3Loss, gamma: float):
         self.loss, self.gamma = loss, gamma
-        self.target_search_samples = target_search_samples
         self.refresh()
 
     def refresh(self) -> None:
@@ -98,7 +97,8 @@ class FusedTD3Update:
             next_obs = batch["next", "observation"]
             next_action = (torch.tanh(_actor_preactivation(self.target_actor, next_obs))
                            + noise).clamp(loss.min_action, loss.max_action)
-            next_value = self._next_value(next_obs, next_action)
+            next_value = _twin_q(self.target_critics,
+                                 torch.cat([next_obs, next_action], -1)).min(0).values
             alive = (~batch["next", "terminated"]).to(next_value.dtype)
             # n-step batches carry gamma^k of their own k steps (train.py, MultiStep)
             gamma = batch.get("gamma", None)
@@ -106,21 +106,6 @@ class FusedTD3Update:
             target = batch["next", "reward"] + gamma * alive * next_value
         q = _twin_q(self.critics, torch.cat([batch["observation"], action], -1))
         return (q - target).pow(2).sum(0).mean()
-
-    def _next_value(self, next_obs: torch.Tensor, next_action: torch.Tensor) -> torch.Tensor:
-        """min_i Q'_i(s', a') at the target actor's action, (B, 1); with target search, the
-        best of that and ``target_search_samples`` uniform random actions."""
-        samples = self.target_search_samples
-        if samples == 0:
-            return _twin_q(self.target_critics, torch.cat([next_obs, next_action], -1)).min(0).values
-        low, high = self.loss.min_action, self.loss.max_action
-        b, a = next_action.shape
-        candidates = torch.cat([next_action.unsqueeze(1), torch.rand(
-            b, samples, a, dtype=next_action.dtype) * (high - low) + low], 1)
-        tiled = next_obs.unsqueeze(1).expand(b, samples + 1, next_obs.shape[-1])
-        q = _twin_q(self.target_critics,
-                    torch.cat([tiled, candidates], -1).reshape(b * (samples + 1), -1))
-        return q.min(0).values.reshape(b, samples + 1).max(-1, keepdim=True).values
 
     def actor_loss(self, batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         """(-mean Q_1(s, pi(s)), the actor's pre-tanh activations)."""
@@ -130,14 +115,12 @@ class FusedTD3Update:
         q = _twin_q(critic_1, torch.cat([obs, torch.tanh(preactivation)], -1))
         return -q.mean(), preactivation
 
-    def searched_actions(self, obs: torch.Tensor, action: torch.Tensor, samples: int,
-                         critic: str = "first") -> tuple[torch.Tensor, torch.Tensor]:
-        """For each state, the best of ``samples`` uniform random actions under Q_1 (``critic=
-        "first"``) or min(Q_1, Q_2) (``"min"``), and whether it beats the actor's own ``action``
-        there under the same value: (best (B, A), better (B, 1))."""
+    def searched_actions(self, obs: torch.Tensor, action: torch.Tensor, samples: int
+                         ) -> tuple[torch.Tensor, torch.Tensor]:
+        """For each state, the best of ``samples`` uniform random actions under Q_1, and whether
+        it beats the actor's own ``action`` there under Q_1: (best (B, A), better (B, 1))."""
         low, high = self.loss.min_action, self.loss.max_action
-        critics = self.critics if critic == "min" else [(w[:1], bias[:1])
-                                                        for w, bias in self.critics]
+        critics = [(w[:1], bias[:1]) for w, bias in self.critics]
 
         def value(obs_action: torch.Tensor) -> torch.Tensor:
             return _twin_q(critics, obs_action).min(0).values[:, 0]
@@ -174,7 +157,7 @@ class TD3Agent:
                                             lr=cfg.actor_lr)
         self.critic_optim = torch.optim.Adam(self.loss.qvalue_network_params.values(True, True),
                                              lr=cfg.critic_lr)
-        self.losses = FusedTD3Update(self.loss, cfg.gamma, cfg.target_search_samples)
+        self.losses = FusedTD3Update(self.loss, cfg.gamma)
         self._policy_params = TensorDict.from_module(self.actor)  # the CPU actor's own tensors
         # What evaluation runs and a checkpoint deploys: the acting actor, or a CPU copy of the
         # target actor or of a slower average of the actor (algo.deployed_policy)
@@ -183,40 +166,16 @@ class TD3Agent:
             self.deployed = copy.deepcopy(self.actor)
             self._deployed_params = TensorDict.from_module(self.deployed)
         low, high = action_spec.space.low, action_spec.space.high
-        if cfg.exploration == "held":  # it also draws the warm-up's random actions
-            self.exploration = HeldNoise(low, high, cfg.exploration_noise, cfg.noise_hold_max,
-                                         cfg.init_random_frames, seed)
-        elif cfg.exploration == "ez_greedy":  # likewise
+        if cfg.exploration == "ez_greedy":  # it also draws the warm-up's random actions
             self.exploration = EzGreedyNoise(low, high, cfg.exploration_noise,
                                              cfg.noise_hold_max, cfg.random_segment_probability,
-                                             cfg.init_random_frames, seed,
-                                             cfg.random_prefix_probability,
-                                             cfg.random_prefix_max_steps)
+                                             cfg.init_random_frames, seed)
         else:
             self.exploration = AdditiveGaussianModule(
                 spec=action_spec, sigma_init=cfg.exploration_noise,
                 sigma_end=cfg.exploration_noise, annealing_num_steps=1)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         self.updates = 0
-
-    def anneal(self, frames: int) -> None:
-        """Set the next batch's Gaussian noise std (algo.exploration_noise_final) and learning
-        rates (algo.lr_final_fraction, falling from algo.lr_decay_start on) from the frames
-        collected so far: functions of frames only, so a resumed run goes on with the same
-        values."""
-        cfg = self.cfg
-        learning = max(1, cfg.total_frames - cfg.init_random_frames)
-        s = min(max((frames - cfg.init_random_frames) / learning, 0.0), 1.0)
-        if cfg.exploration_noise_final is not None:
-            self.exploration.sigma.fill_(cfg.exploration_noise
-                                         + s * (cfg.exploration_noise_final
-                                                - cfg.exploration_noise))
-        if cfg.lr_final_fraction is not None:
-            decay = max(s - cfg.lr_decay_start, 0.0) / (1.0 - cfg.lr_decay_start)
-            scale = 1.0 + decay * (cfg.lr_final_fraction - 1.0)
-            for optim, lr in ((self.actor_optim, cfg.actor_lr), (self.critic_optim, cfg.critic_lr)):
-                for group in optim.param_groups:
-                    group["lr"] = lr * scale
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step on ``batch`` (on ``device``); every ``policy_delay`` steps also an
@@ -235,8 +194,7 @@ class TD3Agent:
                 # action scores higher under Q_1, pull the actor toward it.
                 action = torch.tanh(preactivation)
                 best, better = self.losses.searched_actions(
-                    batch["observation"], action.detach(), self.cfg.action_search_samples,
-                    self.cfg.action_search_critic)
+                    batch["observation"], action.detach(), self.cfg.action_search_samples)
                 actor_loss = actor_loss + self.cfg.action_search_weight * (
                     (better * (action - best).pow(2)).sum(-1).mean())
             if self.cfg.actor_preactivation_penalty > 0:

@@ -96,11 +96,33 @@ def _task_config(ckpt: Mapping[str, Any], path: Path, task: str | None,
     return to_task_config(ckpt["task"], overrides)
 
 
+# Switches that training no longer has, each at the value that left it off: a checkpoint that
+# stores one at that value was trained by a recipe this version still runs.
+RETIRED_ALGO_SWITCHES = {"exploration_noise_final": None, "lr_final_fraction": None,
+                         "lr_decay_start": 0.0, "random_prefix_probability": 0.0,
+                         "action_search_critic": "first", "target_search_samples": 0,
+                         "hindsight_goals": False}
+RETIRED_ALGO_KEYS = ("random_prefix_max_steps",)  # read only by a retired switch
+
+
+def _current_algo(algo: Mapping[str, Any], path: Path) -> dict[str, Any]:
+    """``algo`` less the retired switches; a switch that was on is an error naming it."""
+    algo = dict(algo)
+    for key, off in RETIRED_ALGO_SWITCHES.items():
+        if key in algo and algo.pop(key) != off:
+            raise CheckpointError(f"{str(path)!r} was trained with algo.{key} on, a switch this "
+                                  "version no longer has")
+    for key in RETIRED_ALGO_KEYS:
+        algo.pop(key, None)
+    return algo
+
+
 def _algo_config(ckpt: Mapping[str, Any], path: Path) -> AlgoConfig:
     from omegaconf import OmegaConf
 
+    algo = _current_algo(ckpt["algo"], path)
     try:
-        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(AlgoConfig), ckpt["algo"]))
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(AlgoConfig), algo))
     except Exception as err:
         raise CheckpointError(f"{str(path)!r}: the algo config it stores is invalid: {err}"
                               ) from err

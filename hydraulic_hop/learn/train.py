@@ -45,13 +45,11 @@ from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn import resume as resume_points
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
-from hydraulic_hop.learn.hindsight import HindsightGoals, context_columns
 from hydraulic_hop.validation import (check_known_keys, exit_on_unknown_choice,
                                      exit_on_user_error)
 from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, TrainConfig,
                                   register_configs)
 from hydraulic_hop.envs.make import make_env_from_config
-from hydraulic_hop.envs.signals import TaskSignals
 from hydraulic_hop.recording import (TRAINING_APPLICATION_ID, PogoGeometry, RerunLogger,
                                      log_pogo_episode, training_blueprint)
 from hydraulic_hop.learn.rollouts import (episode_metrics, episode_target, evaluation_episodes,
@@ -205,9 +203,8 @@ def _training_recording(cfg: TrainConfig, run_dir: Path, name: str,
 
 def make_collector(env, policy, algo: AlgoConfig) -> Collector:
     """Batches of ``frames_per_batch`` steps, uniform random actions for the first
-    ``init_random_frames`` (drawn by the exploration module itself with ``exploration=held`` or
-    ``ez_greedy``)."""
-    random_frames = 0 if algo.exploration in ("held", "ez_greedy") else algo.init_random_frames
+    ``init_random_frames`` (drawn by the exploration module itself with ``exploration=ez_greedy``)."""
+    random_frames = 0 if algo.exploration == "ez_greedy" else algo.init_random_frames
     return Collector(env, policy, frames_per_batch=algo.frames_per_batch,
                      total_frames=algo.total_frames, init_random_frames=random_frames,
                      auto_register_policy_transforms=False)
@@ -310,7 +307,6 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     # a batch gets fewer steps there.
     multi_step = MultiStep(algo.gamma, algo.n_steps) if algo.n_steps > 1 else None
     replay_keys = REPLAY_KEYS + (("gamma",) if multi_step is not None else ())
-    hindsight = _hindsight(cfg, env, replay_keys) if algo.hindsight_goals else None
     buffer = make_replay_buffer(algo, cfg.device)
     saved = None
     if resume:
@@ -353,7 +349,6 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
         bar.evaluated(saved["rows"][-1])
         start -= saved["rows"][-1]["wall_time_s"]  # wall time goes on from the killed run's
         _restore(saved, agent, env, eval_env, collector)
-        agent.anneal(frames)
         batches = iter(collector)
     try:
         for data in batches:
@@ -363,13 +358,9 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 train_returns.extend(data["next", "episode_reward"][done].reshape(-1).tolist())
                 if multi_step is not None:  # (N, T): each env's steps in order
                     data = multi_step(data)
-                copies = hindsight(data) if hindsight is not None else None
                 data = data.reshape(-1)
                 buffer.extend(data.select(*replay_keys).to(agent.device))
-                if copies is not None:  # not counted as frames: nothing new was simulated
-                    buffer.extend(copies.to(agent.device))
                 frames += data.numel()
-                agent.anneal(frames)
                 if frames >= algo.init_random_frames:
                     for _ in range(algo.updates_per_batch):
                         for key, value in agent.update(buffer.sample()).items():
@@ -442,16 +433,6 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     from hydraulic_hop.recording.plots import write_learning_curve
     summary["learning_curve"] = str(write_learning_curve(run_dir / "metrics.csv"))
     return summary
-
-
-def _hindsight(cfg: TrainConfig, env, replay_keys: tuple) -> HindsightGoals:
-    """algo.hindsight_goals' relabeller, reading the context's columns off the env's
-    observation transform."""
-    signals = next(t for t in env.transform if isinstance(t, TaskSignals))
-    sizes = {k: env.observation_spec[k].shape[-1] for k in signals.observation_keys}
-    columns = context_columns(signals.observation_keys, sizes)
-    return HindsightGoals(cfg.task, cfg.env.num_envs, columns, cfg.task.leg.position_scale,
-                          replay_keys)
 
 
 def _runtime_state(agent: TD3Agent, env, collector: Collector) -> dict[str, Any]:

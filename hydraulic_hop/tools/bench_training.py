@@ -73,19 +73,17 @@ import torch
 from omegaconf import OmegaConf
 
 from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, EnvConfig, TrainConfig,
-                                  load_task_config)
+                                  compose_train_config, load_task_config)
 from hydraulic_hop.tools.timing import rate
 
 EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.learn.train
 
 
 def race_algo_config(algo: str = "td3", **overrides: Any) -> AlgoConfig:
-    """``conf/algo/<algo>.yaml`` as an ``AlgoConfig``, with ``overrides``."""
-    path = CONF_DIR / "algo" / f"{algo}.yaml"
-    if not path.is_file():
-        raise ConfigError(f"unknown algo config {algo!r} ({path})")
-    node = OmegaConf.merge(OmegaConf.structured(AlgoConfig), OmegaConf.load(path), overrides)
-    cfg: AlgoConfig = OmegaConf.to_object(node)
+    """``algo=<algo>`` as ``python -m hydraulic_hop.train`` composes it, with ``overrides``."""
+    if not (CONF_DIR / "algo" / f"{algo}.yaml").is_file():
+        raise ConfigError(f"unknown algo config {algo!r} ({CONF_DIR / 'algo'})")
+    cfg = replace(compose_train_config([f"algo={algo}"]).algo, **overrides)
     if cfg.name != "td3":
         raise ConfigError(f"the race needs a td3 algo config, not {algo!r}")
     return cfg
@@ -547,7 +545,7 @@ def main(argv: list[str]) -> dict:
         sb3_algo = race_algo_config(args["sb3_algo"])
         max_frames = int(args["max_frames"] or algo.total_frames)
         sb3_max_frames, seed = int(args["sb3_max_frames"]), int(args["seed"])
-        num_envs = int(args["num_envs"] or OmegaConf.load(CONF_DIR / "config.yaml").env.num_envs)
+        num_envs = int(args["num_envs"] or EnvConfig().num_envs)
     except (ValueError, ConfigError) as err:
         raise SystemExit(f"{err}; {_USAGE}") from err
     # the pid too: two races started in the same second never share a file

@@ -1,0 +1,1 @@
+# Hydra configs, shipped inside the package as hydraulic_hop.conf (pyproject.toml).

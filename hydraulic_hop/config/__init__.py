@@ -1,0 +1,34 @@
+"""Typed configuration schemas (Hydra structured configs) and their range checks, one module a
+group: the leg (leg.py), the pogo (pogo.py), a task (task.py), the learner (algo.py), a training
+run (train.py), the optimizer (optimize.py), the soak test (soak.py), and composing them
+(compose.py).
+
+The defaults of a training run are these schemas' own defaults: conf/*.yaml says only what a task
+or a preset changes. Range checks run in ``__post_init__``, i.e. when a composed config is turned
+into these dataclasses with ``OmegaConf.to_object``; a bad value fails with a ``ConfigError``
+naming it.
+"""
+
+from hydraulic_hop.config.algo import (DEPLOYED_POLICIES, EXPLORATIONS, RESULTS, AlgoConfig,
+                                       ScriptedJumpConfig)
+from hydraulic_hop.config.compose import (CONF_DIR, compose_train_config, load_task_config,
+                                          register_configs, run_id, to_task_config)
+from hydraulic_hop.config.leg import HydraulicConfig, LegConfig, LegTaskConfig, ServoConfig
+from hydraulic_hop.config.optimize import (BangBangConfig, FreeActionsConfig,
+                                           HeldActionsConfig, OptimizeConfig, ParetoConfig)
+from hydraulic_hop.config.pogo import PogoConfig, RewardConfig
+from hydraulic_hop.config.soak import SoakConfig
+from hydraulic_hop.config.task import (LEG_TARGET_SIZES, PAPER_B_OBSERVATION, POGO_OBSERVABLE,
+                                       TaskConfig)
+from hydraulic_hop.config.train import EnvConfig, LoggerConfig, TrainConfig
+from hydraulic_hop.validation import ConfigError, check_choice, check_range
+
+__all__ = [
+    "AlgoConfig", "BangBangConfig", "CONF_DIR", "ConfigError", "DEPLOYED_POLICIES", "EnvConfig",
+    "EXPLORATIONS", "FreeActionsConfig", "HeldActionsConfig", "HydraulicConfig",
+    "LEG_TARGET_SIZES", "LegConfig", "LegTaskConfig", "LoggerConfig", "OptimizeConfig",
+    "PAPER_B_OBSERVATION", "POGO_OBSERVABLE", "ParetoConfig", "PogoConfig", "RESULTS",
+    "RewardConfig", "ScriptedJumpConfig", "ServoConfig", "SoakConfig", "TaskConfig",
+    "TrainConfig", "check_choice", "check_range", "compose_train_config", "load_task_config",
+    "register_configs", "run_id", "to_task_config",
+]
