@@ -85,3 +85,37 @@ def test_no_task_restates_a_schema_default(task):
     base[system] = _schema_defaults(LegTaskConfig if system == "leg" else PogoConfig)
     identity = {"name", "system", "target"}  # what names the task, not a default it restates
     assert _restated({k: v for k, v in node.items() if k not in identity}, base, "task.") == []
+
+
+def test_the_stroke_is_one_key_that_every_part_of_the_leg_follows():
+    """task.leg.model.cylinder_min_length / cylinder_max_length are the cylinder's lengths: the
+    hydraulics' stroke and chamber volumes, the MuJoCo tendon end stops, the joint ranges and the
+    tracking kernel's piston extension all follow one change of them."""
+    import mujoco
+
+    from hydraulic_hop.config import load_task_config
+    from hydraulic_hop.physics import kinematics
+    from hydraulic_hop.physics.leg_model import LegPhysics
+    from hydraulic_hop.tasks.leg import kernel_parameters
+    from hydraulic_hop.physics import leg_kernel
+
+    nominal = load_task_config("leg_jump")
+    longer = load_task_config("leg_jump", {"leg": {"model": {"cylinder_max_length": 0.265}}})
+    hyd = longer.leg.hydraulics
+    assert (hyd.stroke_min, hyd.stroke_max) == (0.201, 0.265)
+    assert hyd.stroke == pytest.approx(0.064) and nominal.leg.hydraulics.stroke == pytest.approx(0.060)
+    # the rod-side chamber at full retraction holds the annulus times the whole stroke
+    _, vb = hyd.chamber_volumes(0.0)
+    assert vb == pytest.approx(hyd.dead_volume_b + hyd.AB * 0.064)
+    physics = LegPhysics.from_config(longer.leg.model)
+    for tendon in ("hip_cylinder", "knee_cylinder"):
+        tid = mujoco.mj_name2id(physics.model.ptr, mujoco.mjtObj.mjOBJ_TENDON, tendon)
+        assert physics.model.tendon_range[tid].tolist() == pytest.approx([0.201, 0.265])
+    assert longer.leg.model.knee_range == kinematics.joint_range(longer.leg.model.knee_cylinder)
+    assert longer.leg.model.knee_range != nominal.leg.model.knee_range
+    params = dict(zip(leg_kernel.PARAMETERS, kernel_parameters(longer)))
+    assert params["stroke_min"] == 0.201 and params["knee_high"] == longer.leg.model.knee_range[1]
+    shorter = load_task_config("leg_jump", {"leg": {"model": {"cylinder_min_length": 0.199}}})
+    assert shorter.leg.hydraulics.stroke_min == 0.199
+    params = dict(zip(leg_kernel.PARAMETERS, kernel_parameters(shorter)))
+    assert params["stroke_min"] == 0.199

@@ -74,8 +74,9 @@ def test_pogo_evaluation_agrees_with_the_env_and_writes_its_files(pogo_run, tmp_
     for key in ("apex", "cumulative_power", "apex_per_power", "return"):
         assert result["mean"][key] == pytest.approx(
             np.mean([ep[key] for ep in result["per_episode"]]))
-    # Same numbers as training's last evaluation (same policy, same start state).
-    assert result["mean"]["return"] == pytest.approx(summary["last_eval_return"], rel=1e-6)
+    # Same numbers as training's evaluation of the run's result (algo.result: the same policy,
+    # the same start state).
+    assert result["mean"]["return"] == pytest.approx(summary["result_eval_return"], rel=1e-6)
 
     saved = json.loads((out / "evaluation.json").read_text())
     assert saved["per_episode"] == result["per_episode"] and saved["mean"] == result["mean"]

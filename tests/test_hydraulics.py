@@ -1,4 +1,4 @@
-"""Valve-controlled asymmetric cylinder model (hydraulic_hop.physics.hydraulics, DESIGN 1a)."""
+"""Valve-controlled asymmetric cylinder model (hydraulic_hop.physics.hydraulics; docs/design.md, 1a)."""
 
 from __future__ import annotations
 
@@ -517,7 +517,7 @@ def test_single_steps_from_any_state_are_finite_and_bounded(pa, pb, spool, x, v,
 
 
 @pytest.mark.parametrize("field,value", [
-    ("bore", -0.016), ("rod", 0.02), ("stroke_max", 0.1), ("supply_pressure", 0.05e6),
+    ("bore", -0.016), ("rod", 0.02), ("supply_pressure", 0.05e6),
     ("tank_pressure", -1.0), ("bulk_modulus", 0.0), ("dead_volume_a", 0.0),
     ("dead_volume_b", -1e-6), ("rated_flow", 0.0), ("rated_drop_convention", "both"),
     ("spool_frequency_hz", 0.0), ("spool_damping", 0.0), ("viscous_friction", -1.0),

@@ -1,4 +1,4 @@
-"""Tests for hydraulic_hop.physics.kinematics (leg FK/IK, Jacobian, cylinder <-> joint maps; DESIGN 1a)."""
+"""Tests for hydraulic_hop.physics.kinematics (leg FK/IK, Jacobian, cylinder <-> joint maps; docs/design.md, 1a)."""
 
 import math
 
@@ -33,7 +33,7 @@ from hydraulic_hop.physics.kinematics import (
 FAST = settings(max_examples=150, deadline=None)
 LINKS = [(THIGH_LENGTH, SHANK_LENGTH), (0.40, 0.25), (0.25, 0.40)]
 GEOMS = {"hip": HIP_CYLINDER, "knee": KNEE_CYLINDER}
-MIN_MOMENT_ARM = 0.015  # DESIGN 1a: moment arm never below about 15 mm
+MIN_MOMENT_ARM = 0.015  # docs/design.md, 1a: moment arm never below about 15 mm
 ATOL = 1e-9
 
 

@@ -1,4 +1,4 @@
-"""Pogo stick physics (DESIGN 1b) against its equations and an independent ODE solution."""
+"""Pogo stick physics (docs/design.md, 1b) against its equations and an independent ODE solution."""
 
 import math
 import warnings
@@ -31,7 +31,7 @@ def settle(physics: PogoPhysics, x0: float, seconds: float, command: float = 0.0
 def test_parameters_match_design():
     cfg = PogoConfig()
     assert cfg.total_mass == pytest.approx(1.178)
-    assert cfg.stiffness == pytest.approx(5761, rel=1e-3)  # DESIGN 1b: about 5761 N/m
+    assert cfg.stiffness == pytest.approx(5761, rel=1e-3)  # docs/design.md, 1b: about 5761 N/m
     assert cfg.damping == pytest.approx(2 * 0.01 * 2 * math.pi * 11.13 * 1.178)
 
 

@@ -1,4 +1,4 @@
-"""Tests for hydraulic_hop.physics.trajectory (quintic segments, paper A's swing and stance; DESIGN 3)."""
+"""Tests for hydraulic_hop.physics.trajectory (quintic segments, paper A's swing and stance; docs/design.md, 3)."""
 
 import math
 

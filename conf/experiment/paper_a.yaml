@@ -3,7 +3,7 @@
 # every target (conf/paper_a_task/), 5 seeds each, the jobs in parallel on every core:
 #   python -m hydraulic_hop.train -m experiment=paper_a
 #   python -m hydraulic_hop.report outputs/multirun/<date>/<time>_<id>
-# Every cell runs its task's default, the leg recipe (README, Results): one quintic segment
+# Every cell runs its task's default, the leg recipe (docs/results.md): one quintic segment
 # per 0.25 s, the apex observed, and the task's algo preset (td3_leg for leg_jump; its variants
 # td3_leg_distance, td3_leg_course and td3_leg_goal). Any key still overrides, e.g. seed=0,1 or
 # paper_a_task=jump_h0.6,obstacles; hydra/launcher=slurm sends the sweep to a SLURM cluster.

@@ -1,5 +1,5 @@
 # @package _global_
-# Paper A's reward and reset exactly as printed (README, "Leg rewards and resets"), one seed on
+# Paper A's reward and reset exactly as printed (docs/models.md, "Leg rewards and resets"), one seed on
 # each of paper A's tasks, so that the report keeps a printed row beside the goal-directed ones:
 #   python -m hydraulic_hop.train -m experiment=paper_a_printed  # 3 runs, 11.5 min on 2 cores
 #   python -m hydraulic_hop.report <the paper_a sweep> <this sweep>

@@ -1,5 +1,5 @@
 # @package _global_
-# The TD3 recipe search for the pogo (issue 10, item 3), reproducible: Optuna's TPE sampler
+# The TD3 recipe search for the pogo, reproducible: Optuna's TPE sampler
 # (seeded) maximizes each trial's delivered deterministic evaluation return (algo.result: the
 # pogo's best evaluation), the value `python -m hydraulic_hop.train` returns.
 #   python -m hydraulic_hop.train -m experiment=tune_pogo [task=pogo_stutter]

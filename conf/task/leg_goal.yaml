@@ -10,10 +10,8 @@ name: leg_goal
 system: leg
 target_range: [[0.4, 0.8], [0.8, 1.6]]
 # Training episodes draw their targets from target_range widened by these [h, d] margins (m) on
-# each side, half a grid cell, so the grid's edges are not the training draws' edges. With
-# goal_weight -30 (below) the grid hits 229 of 250 (92%, 10 seeds; seeds 0-4 111 against 109
-# without the margin and 108 for the recipe before, -10 and none). [] trains on target_range
-# (docs/how_the_recipes_were_found.md, "a wider training range").
+# each side, half a grid cell, so the grid's edges are not the training draws' edges. [] trains
+# on target_range (docs/how_the_recipes_were_found.md, "a wider training range").
 training_target_margin: [0.05, 0.1]
 # 16 targets between the grid's points pick the result evaluation (algo.result=best in
 # td3_leg_goal), so the grid that scores the policy does not also pick it
@@ -25,7 +23,7 @@ leg:
   observe_apex: true
   use_distance_term: true
   close_shaping: true
-  # leg_distance's -30 (the recipe before: -10; 109 of 125 against 108 without the margin)
+  # leg_distance's weight
   goal_weight: -30.0
   overshoot_penalty: -2.0
   overshoot_reset: false

@@ -1,5 +1,6 @@
 # Paper A: jump the hydraulic leg's foot to a target apex height h (m); R1 + R3.
-# Ends at the landing after the apex, or when the foot passes h + 0.05 (paper A's reset rule).
+# Ends at the landing after the apex (or, with task.leg.overshoot_reset=true, paper A's reset
+# when the foot passes h + 0.05).
 defaults:
   - override /algo@_global_.algo: td3_leg  # the leg recipe; algo=... still wins
   - _self_
@@ -8,24 +9,22 @@ system: leg
 target: [0.5]
 presets: {h0.5: [0.5], h0.6: [0.6], h0.7: [0.7]}
 leg:
-  # the recipe (README, Results): a jump in 3-4 quintic segments of 0.25 s, and the apex so
-  # far observed, since the goal term pays its miss
+  # the recipe: a jump in 3-4 quintic segments of 0.25 s, and the apex so far observed, since
+  # the goal term pays its miss
   decision_period: 0.25
   max_decisions: 8
   observe_apex: true
   # Paper A's R1 (+ R2) as printed reward the overshoot reset over any landed jump; closed as
-  # potential-based shaping plus a miss-at-the-end goal term they are goal-directed (README,
-  # "Leg rewards"). close_shaping=false goal_weight=0 overshoot_penalty=0 fall_penalty=0 is
-  # paper A as printed.
+  # potential-based shaping plus a miss-at-the-end goal term they are goal-directed
+  # (docs/models.md, "Leg rewards and resets"). Paper A as printed: close_shaping=false
+  # goal_weight=0 overshoot_penalty=0 fall_penalty=0 overshoot_reset=true.
   close_shaping: true
   goal_weight: -10.0
   overshoot_penalty: -2.0
-  # A fall ends the episode; without a price, 2 of 4 finished seeds (and a fifth, stopped early)
-  # learned to throw the foot to 0.31 m as the leg falls in one decision (a 1.9 miss, cheaper
-  # than learning to jump; README, "Leg rewards"). -5 is a 0.5 m miss. leg_distance needs none:
-  # a fall's distance miss costs ~10.
+  # A fall ends the episode; without a price, throwing the foot up as the leg falls is a cheaper
+  # way to end near the target than learning to jump. -5 is a 0.5 m miss. leg_distance needs
+  # none: a fall's distance miss costs ~10.
   fall_penalty: -5.0
-  # Paper A's reset at z > h + 0.05 (x > d + 0.05) ends a jump in mid-air, where its miss is
-  # only a lower bound, and seeds settle on the wrong side of that cliff (README, "Leg rewards").
-  # task.leg.overshoot_reset=true restores it (then overshoot_penalty applies).
+  # Paper A's reset at z > h + 0.05 ends a jump in mid-air, where its miss is only a lower
+  # bound, and policies settle on the wrong side of that cliff.
   overshoot_reset: false

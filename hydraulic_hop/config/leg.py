@@ -19,7 +19,7 @@ _INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")  # MuJoCo's, for leg
 
 @dataclass
 class LegConfig:
-    """Single hydraulic leg on an x/z rig (DESIGN 1a). Lengths m, masses kg, angles rad."""
+    """Single hydraulic leg on an x/z rig (docs/design.md, 1a). Lengths m, masses kg, angles rad."""
 
     # -- links
     thigh_length: float = kinematics.THIGH_LENGTH  # L1
@@ -156,16 +156,13 @@ class LegConfig:
 
 @dataclass
 class HydraulicConfig:
-    """HyQ-class valve + cylinder parameters (DESIGN 1a). SI units throughout."""
+    """HyQ-class valve + cylinder parameters (docs/design.md, 1a). SI units throughout."""
 
     bore: float = 0.016  # m, piston diameter
     rod: float = 0.010  # m, rod diameter
-    stroke_min: float = STROKE_MIN  # m, cylinder length fully retracted
-    stroke_max: float = STROKE_MAX  # m, cylinder length fully extended
     supply_pressure: float = 16.0e6  # Pa, ps
     tank_pressure: float = 0.1e6  # Pa, pt
     bulk_modulus: float = 1.4e9  # Pa, beta
-    oil_density: float = 800.0  # kg/m^3 (only for the equivalent orifice area)
     dead_volume_a: float = 2.0e-6  # m^3, V0A: clearance + manifold passages + line, A side
     dead_volume_b: float = 2.0e-6  # m^3, V0B, B (rod) side
     rated_flow: float = 7.5 / 60000.0  # m^3/s (7.5 L/min) at full spool opening
@@ -192,13 +189,10 @@ class HydraulicConfig:
         p = "hydraulics."
         check_range(p + "bore", self.bore, 1e-3, 0.5)
         check_range(p + "rod", self.rod, 0.0, self.bore, low_open=True, high_open=True)
-        check_range(p + "stroke_min", self.stroke_min, 0.0, 10.0, low_open=True)
-        check_range(p + "stroke_max", self.stroke_max, self.stroke_min, 10.0, low_open=True)
         check_range(p + "tank_pressure", self.tank_pressure, 0.0, 1e8)
         check_range(p + "supply_pressure", self.supply_pressure, self.tank_pressure, 1e8,
                     low_open=True)
         check_range(p + "bulk_modulus", self.bulk_modulus, 1e7, 1e11)
-        check_range(p + "oil_density", self.oil_density, 100.0, 5000.0)
         check_range(p + "dead_volume_a", self.dead_volume_a, 1e-9, 1e-2)
         check_range(p + "dead_volume_b", self.dead_volume_b, 1e-9, 1e-2)
         check_range(p + "rated_flow", self.rated_flow, 0.0, 1.0, low_open=True)
@@ -227,7 +221,27 @@ class HydraulicConfig:
         check_range(p + "substeps", self.substeps, 1, 10000)
         check_range(p + "max_substep", self.max_substep, 1e-7, 0.1)
 
+        # The cylinder's lengths are the leg model's (task.leg.model.cylinder_min_length,
+        # cylinder_max_length, the one key of each): LegTaskConfig hands them over
+        # (use_stroke); alone, this is paper A's cylinder.
+        self.use_stroke(STROKE_MIN, STROKE_MAX)
+
+    def use_stroke(self, length_min: float, length_max: float) -> None:
+        """Set the cylinder's fully retracted and extended lengths [m], which every derived
+        quantity below (chamber volumes, oil stiffness, extensions) reads."""
+        self._stroke_min, self._stroke_max = float(length_min), float(length_max)
+
     # ---- derived quantities
+    @property
+    def stroke_min(self) -> float:
+        """Cylinder length fully retracted [m] (the leg model's cylinder_min_length)."""
+        return self._stroke_min
+
+    @property
+    def stroke_max(self) -> float:
+        """Cylinder length fully extended [m] (the leg model's cylinder_max_length)."""
+        return self._stroke_max
+
     @property
     def stroke(self) -> float:
         """S = stroke_max - stroke_min [m]."""
@@ -254,11 +268,6 @@ class HydraulicConfig:
     def Kv(self) -> float:
         """Valve coefficient [m^3/(s Pa^0.5)]: Q = Kv xv sqrt(dp_edge)."""
         return self.rated_flow / math.sqrt(self.edge_rated_drop)
-
-    @property
-    def orifice_area(self) -> float:
-        """Equivalent full-open metering area per edge with Cd = 0.61 [m^2] (information)."""
-        return self.Kv / (0.61 * math.sqrt(2.0 / self.oil_density))
 
     @property
     def spool_omega(self) -> float:
@@ -310,7 +319,7 @@ class ServoConfig:
 def _scaled_hydraulics() -> HydraulicConfig:
     # HyQ's class (bore 16 mm, 7.5 L/min valve) lifts the foot only 0.39 m in the scripted jump:
     # the valve and then the relief pressure cap the push. A 20 mm bore and a 30 L/min valve
-    # (same 16 MPa supply) reach 0.98 m, so every target of DESIGN 2 is physically reachable.
+    # (same 16 MPa supply) reach 0.98 m, so every target of the tasks (docs/design.md, 2) is reachable.
     # Relief and anti-cavitation valves grow with the 4x valve: at HyQ's sizes landing impacts
     # still drove chambers to the 0 and 24 MPa safety clip.
     return HydraulicConfig(bore=0.020, rated_flow=30.0 / 60000.0, relief_conductance=5e-10,
@@ -366,7 +375,7 @@ class LegTaskConfig:
     bare_state: bool = False  # True: the policy sees exactly paper A's S (no context, no apex)
     # The goal term pays |apex - h| at the landing, where the apex is history, not state: with
     # this the policy and critic also see the highest foot height so far, so that reward is a
-    # function of what they observe (README, Results). bare_state leaves it out.
+    # function of what they observe. bare_state leaves it out.
     observe_apex: bool = False
     # Observation scales: positions, velocities, cylinder velocities (m, m/s, m/s).
     position_scale: float = 0.5
@@ -374,6 +383,7 @@ class LegTaskConfig:
     cylinder_velocity_scale: float = 0.5
 
     def __post_init__(self) -> None:
+        self.hydraulics.use_stroke(self.model.cylinder_min_length, self.model.cylinder_max_length)
         check_range("task.leg.decision_period", self.decision_period,
                     self.model.physics_timestep, 1.0)
         ratio = self.decision_period / self.model.physics_timestep

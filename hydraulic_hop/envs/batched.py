@@ -1,4 +1,4 @@
-"""A batched TorchRL env: N simulations of one task stepped together (issue 4).
+"""A batched TorchRL env: N simulations of one task stepped together.
 
 ``BatchedEnv`` is an ``EnvBase`` of batch size [N] that emits exactly what N independent
 ``DMControlWrapper`` envs of the dm_control tasks (tasks/pogo.py, tasks/leg.py) emit, stacked: the

@@ -9,7 +9,7 @@ the N = 1 default because it has no dm_control Physics to reach: recording.LegSu
 (evaluate.py, train.py's recorded episodes) hooks HydraulicLegPhysics.on_substep and tests
 drive ``env.base_env._env.physics`` directly, so ``engine="auto"`` keeps dm_control at N = 1.
 
-Transform stack for the leg tasks (DESIGN 3, 5), in order:
+Transform stack for the leg tasks (docs/design.md, 3, 5), in order:
   QuinticActionDecoder     the policy's [-1, 1]^4 action -> the quintic segment the env tracks
   TaskSignals              (signals.py) in one pass:
                            float64 signals -> float32 (the decoder re-reads them in float64);
@@ -64,7 +64,7 @@ def _base_env(cfg: TaskConfig, seed: int | None, training: bool) -> EnvBase:
 
 
 def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
-    """Decoder, then float32, paper A's reward and the policy's observation (DESIGN 3)."""
+    """Decoder, then float32, paper A's reward and the policy's observation (docs/design.md, 3)."""
     leg = cfg.leg
     env.append_transform(QuinticActionDecoder(leg.action_low, leg.action_high,
                                               leg.decision_period))

@@ -1,4 +1,4 @@
-"""Valve-controlled asymmetric hydraulic cylinders (DESIGN 1a), vectorized over a batch.
+"""Valve-controlled asymmetric hydraulic cylinders (docs/design.md, 1a), vectorized over a batch.
 
 One servo valve + one single-rod cylinder per joint (HyQ class).  Per cylinder:
 
@@ -13,7 +13,7 @@ One servo valve + one single-rod cylinder per joint (HyQ class).  Per cylinder:
 x is the piston extension from fully retracted (x = length - stroke_min, in [0, S]) and x' its
 rate; both come from the rigid-body simulation, x' is held over one physics step.  QA is the
 valve flow *into* chamber A, QB the valve flow *out of* chamber B (so both are positive when the
-cylinder extends), as in DESIGN 1a.
+cylinder extends), as in docs/design.md, 1a.
 
 Modelling choices (all numbers are ``HydraulicConfig`` fields, defaults below):
 

@@ -1,4 +1,4 @@
-"""Planar 2-link leg kinematics and cylinder <-> joint maps (paper A, DESIGN 1a).
+"""Planar 2-link leg kinematics and cylinder <-> joint maps (paper A; docs/design.md, 1a).
 
 Frame: foot end relative to the hip, x forward, z up. q1 is hip flexion (q1 = 0: thigh straight
 down, q1 > 0 swings the thigh forward), q2 is knee flexion relative to the thigh (q2 = 0: straight
@@ -12,7 +12,7 @@ Inverse kinematics uses paper A's formulas in atan2 form on the q2 >= 0 branch
 hip angle between thigh and hip-foot line), so it is right in every quadrant, foot above the hip
 included.
 
-Each joint is driven by a linear cylinder (law of cosines, DESIGN 1a):
+Each joint is driven by a linear cylinder (law of cosines; docs/design.md, 1a):
     l(q) = sqrt(a^2 + b^2 - 2 a b cos(q + phi0)),   r(q) = a b sin(q + phi0) / l = dl/dq.
 Sign convention: on the operating branch q + phi0 in (0, pi) the map is monotonic and increasing, so
 r > 0 means *extending the cylinder increases the joint angle*; joint torque = r * F for a cylinder
@@ -194,7 +194,7 @@ class UnreachableTargetError(ValueError):
 
 
 def forward_kinematics(q1, q2, *, l1: float = THIGH_LENGTH, l2: float = SHANK_LENGTH):
-    """Foot position (x, z) relative to the hip from hip/knee angles [rad] (paper A, DESIGN 1a)."""
+    """Foot position (x, z) relative to the hip from hip/knee angles [rad] (paper A; docs/design.md, 1a)."""
     ops, (q1, q2) = _backend(q1, q2)
     q12 = q1 + q2
     x = l1 * ops.sin(q1) + l2 * ops.sin(q12)
@@ -276,7 +276,7 @@ def joint_velocity(q1, q2, vx, vz, *, l1: float = THIGH_LENGTH, l2: float = SHAN
 # ----------------------------------------------------------------------------- cylinders
 @dataclass(frozen=True)
 class CylinderGeometry:
-    """Cylinder mounting (DESIGN 1a): a joint->cylinder base [m], b joint->rod eye [m],
+    """Cylinder mounting (docs/design.md, 1a): a joint->cylinder base [m], b joint->rod eye [m],
     phi0 angle offset [rad] (included angle at the joint is q + phi0), stroke l_min..l_max [m]."""
 
     a: float
@@ -311,7 +311,7 @@ KNEE_CYLINDER = CylinderGeometry(a=_BASE_A, b=_LEVER_B, phi0=_KNEE_PHI0)
 
 
 def cylinder_length(q, geom: CylinderGeometry):
-    """Cylinder length l(q) = sqrt(a^2 + b^2 - 2ab cos(q + phi0)) [m] (law of cosines, DESIGN 1a)."""
+    """Cylinder length l(q) = sqrt(a^2 + b^2 - 2ab cos(q + phi0)) [m] (law of cosines; docs/design.md, 1a)."""
     ops, (q,) = _backend(q)
     a, b = geom.a, geom.b
     return ops.out(ops.sqrt(a * a + b * b - 2.0 * a * b * ops.cos(q + geom.phi0)))

@@ -1,4 +1,4 @@
-"""The single hydraulic leg of paper A (DESIGN 1a) as MJCF + a dm_control Physics.
+"""The single hydraulic leg of paper A (docs/design.md, 1a) as MJCF + a dm_control Physics.
 
 No task and no hydraulics here: the cylinders are force actuators along spatial tendons, and the
 hydraulic model (valves, chambers) later computes the forces and applies them with
@@ -31,7 +31,7 @@ drawing radius r about its centre (COM at mid-length): I_pitch = m (3 r^2 + L^2)
 I_axial = m r^2 / 2 (thigh: I_pitch = 0.0274 kg m^2, shank 0.0090 kg m^2). Rig bodies
 only translate, their rotational inertia is irrelevant (a box formula keeps MuJoCo happy).
 
-Cylinder mounting (law of cosines, DESIGN 1a)
+Cylinder mounting (law of cosines; docs/design.md, 1a)
 ---------------------------------------------
 l = sqrt(a^2 + b^2 - 2ab cos(q + phi0)) is the distance between a point at radius a on the
 proximal body and a point at radius b on the distal body, both in the joint's (x, z) plane, when

@@ -1,4 +1,4 @@
-"""The pogo stick's physics between MuJoCo substeps (DESIGN 1b), compiled: the only copy.
+"""The pogo stick's physics between MuJoCo substeps (docs/design.md, 1b), compiled: the only copy.
 
 Every engine runs ``control_step``: the dm_control task (tasks/pogo.py, one simulation) and the
 batched engine (envs/pogo_engine.py, N). Per substep, in this order:

@@ -1,4 +1,4 @@
-"""Fifth-order (quintic) foot-reference segments and paper A's swing / stance formulas (DESIGN 3).
+"""Fifth-order (quintic) foot-reference segments and paper A's swing / stance formulas (docs/design.md, 3).
 
 A :class:`QuinticSegment` joins a start state (p0, v0, a0) to an end state (p1, v1, a1) over a
 duration T (closed-form coefficients, normalized time s = t / T). With zero boundary velocities and
@@ -187,7 +187,7 @@ class QuinticSegment:
 
 
 def segment_from_state(p, v, a, p_end, v_end, duration, *, a_end=None, out_of_range: str = "clip"):
-    """Decoder helper (DESIGN 3): segment from the current reference state (p, v, a) to
+    """Decoder helper (docs/design.md, 3): segment from the current reference state (p, v, a) to
     (p_end, v_end, a_end) over ``duration``; a_end defaults to zero. Evaluate with .sample(times)."""
     if a_end is None:
         a_end = 0.0 * a

@@ -234,7 +234,7 @@ class EpisodeStarts:
 
 
 class LegJumpTask(base.Task):
-    """leg_jump, leg_distance, leg_goal and leg_obstacles (DESIGN 2); which one is set by the
+    """leg_jump, leg_distance, leg_goal and leg_obstacles (docs/design.md, 2); which one is set by the
     config.
 
     The action is the 12 quintic coefficients of the next foot-reference segment (what
@@ -305,8 +305,8 @@ class LegJumpTask(base.Task):
         if physics.diverged:
             warn_diverged("leg")
             return 0.0
-        # DESIGN 2's end rules (leg_kernel.end_of_step; on the obstacle course a landing
-        # before the end starts the next hop)
+        # the end rules (docs/design.md, 2; leg_kernel.end_of_step): on the obstacle course a
+        # landing before the end starts the next hop
         return 0.0 if physics.episode_over() else None
 
 

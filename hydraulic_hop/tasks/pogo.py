@@ -1,4 +1,4 @@
-"""The flexible pogo stick of paper B (DESIGN 1b) as a dm_control Physics/Task pair.
+"""The flexible pogo stick of paper B (docs/design.md, 1b) as a dm_control Physics/Task pair.
 
 The rod slides vertically (joint ``height``: the foot's height x, negative while the spring is
 compressed); the actuator mass slides along the rod (joint ``actuator``: x_a about mid-stroke).
@@ -25,14 +25,6 @@ from hydraulic_hop.physics import pogo_kernel
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS, warn_diverged
 from hydraulic_hop.physics.mjc import DataPointers
 from hydraulic_hop.physics.pogo_model import pogo_mjcf
-
-def limit_actuator_acceleration(command: float, position: float, velocity: float, dt: float,
-                                cfg: PogoConfig) -> float:
-    """The acceleration the actuator really gets for ``command`` (m/s^2) over one substep
-    (``pogo_kernel.limited_acceleration``, the one the physics applies)."""
-    return pogo_kernel.limited_acceleration(float(command), float(position), float(velocity),
-                                            dt, cfg.actuator_accel_limit, cfg.stroke / 2.0,
-                                            cfg.actuator_speed_limit)
 
 
 def _signal(column: int, kind=float):

@@ -103,11 +103,11 @@ class LegJumpReward(Transform):
                          end rule: the hip below task.leg.fall_hip_height) also pays this. On
                          leg_jump, whose goal term is the apex miss alone, a throw that flings
                          the foot up as the leg falls is otherwise a cheap way to end an
-                         episode near the target (README, "Leg rewards").
+                         episode near the target (docs/models.md, "Leg rewards and resets").
       ``collision_penalty``  an episode that ended in a collision with an obstacle also pays
                          this. On the course paper A's R2 has paid for every metre before the
                          box, so running into the last one costs only the distance not yet
-                         covered (README, "Leg rewards").
+                         covered (docs/models.md, "Leg rewards and resets").
     """
 
     def __init__(self, k1: float, k2: float, k3: float, k1_star: float, height_term: str,
