@@ -9,9 +9,14 @@ import math
 
 import numpy as np
 
-from hydraulic_hop.physics.hydraulics import (HydraulicConfig, HydraulicCylinders,
-                                              MassLoadResult, _RECORDED, _as_callable,
-                                              valve_flows)
+from hydraulic_hop.physics.hydraulics import (
+    _RECORDED,
+    HydraulicConfig,
+    HydraulicCylinders,
+    MassLoadResult,
+    _as_callable,
+    valve_flows,
+)
 
 
 def simulate_mass_load_radau(cfg: HydraulicConfig, mass: float, command_fn, t_end: float,

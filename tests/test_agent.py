@@ -2,7 +2,6 @@
 networks and updates sit on its device, the acting actor is a CPU copy kept in step."""
 
 import copy
-from dataclasses import replace
 
 import pytest
 import torch

@@ -7,8 +7,16 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from hydraulic_hop.config import (CONF_DIR, AlgoConfig, EnvConfig, LegTaskConfig, PogoConfig,
-                                  TaskConfig, TrainConfig, compose_train_config)
+from hydraulic_hop.config import (
+    CONF_DIR,
+    AlgoConfig,
+    EnvConfig,
+    LegTaskConfig,
+    PogoConfig,
+    TaskConfig,
+    TrainConfig,
+    compose_train_config,
+)
 
 
 def test_the_default_command_trains_the_schemas_defaults():
@@ -94,10 +102,9 @@ def test_the_stroke_is_one_key_that_every_part_of_the_leg_follows():
     import mujoco
 
     from hydraulic_hop.config import load_task_config
-    from hydraulic_hop.physics import kinematics
+    from hydraulic_hop.physics import kinematics, leg_kernel
     from hydraulic_hop.physics.leg_model import LegPhysics
     from hydraulic_hop.tasks.leg import kernel_parameters
-    from hydraulic_hop.physics import leg_kernel
 
     nominal = load_task_config("leg_jump")
     longer = load_task_config("leg_jump", {"leg": {"model": {"cylinder_max_length": 0.265}}})

@@ -10,15 +10,27 @@ import pytest
 import torch
 from torchrl.checkpoint import Checkpoint
 
+from hydraulic_hop.config import (
+    AlgoConfig,
+    ConfigError,
+    LoggerConfig,
+    TrainConfig,
+    load_task_config,
+    to_task_config,
+)
+from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from hydraulic_hop.config import (AlgoConfig, ConfigError, LoggerConfig, TrainConfig,
-                                  load_task_config, to_task_config)
-from hydraulic_hop.envs.make import make_env_from_config
-from hydraulic_hop.learn.evaluate import EVAL_SEED_OFFSET, EvaluationError, evaluate, main, parse_cli
-from hydraulic_hop.recording.plots import load_metrics, write_learning_curve
-from hydraulic_hop.recording import read_recording
+from hydraulic_hop.learn.evaluate import (
+    EVAL_SEED_OFFSET,
+    EvaluationError,
+    evaluate,
+    main,
+    parse_cli,
+)
 from hydraulic_hop.learn.rollouts import episode_metrics, run_episode
+from hydraulic_hop.recording import read_recording
+from hydraulic_hop.recording.plots import load_metrics, write_learning_curve
 
 # A few seconds of TD3 on the pogo: enough for a real checkpoint, metrics.csv and curve.
 TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100,

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from hydraulics_reference import simulate_mass_load_radau
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq, fsolve
 
-from hydraulic_hop.validation import ConfigError
 from hydraulic_hop.physics.hydraulics import (
     HydraulicConfig,
     HydraulicCylinders,
@@ -20,7 +20,7 @@ from hydraulic_hop.physics.hydraulics import (
     valve_flows,
 )
 from hydraulic_hop.physics.kinematics import STROKE_MAX, STROKE_MIN
-from hydraulics_reference import simulate_mass_load_radau
+from hydraulic_hop.validation import ConfigError
 
 CFG = HydraulicConfig()
 DT = 5e-4  # s, the physics step the environment uses

@@ -9,17 +9,37 @@ into these dataclasses with ``OmegaConf.to_object``; a bad value fails with a ``
 naming it.
 """
 
-from hydraulic_hop.config.algo import (DEPLOYED_POLICIES, EXPLORATIONS, RESULTS, AlgoConfig,
-                                       ScriptedJumpConfig)
-from hydraulic_hop.config.compose import (CONF_DIR, compose_train_config, load_task_config,
-                                          register_configs, run_id, to_task_config)
+from hydraulic_hop.config.algo import (
+                                       DEPLOYED_POLICIES,
+                                       EXPLORATIONS,
+                                       RESULTS,
+                                       AlgoConfig,
+                                       ScriptedJumpConfig,
+)
+from hydraulic_hop.config.compose import (
+                                       CONF_DIR,
+                                       compose_train_config,
+                                       load_task_config,
+                                       register_configs,
+                                       run_id,
+                                       to_task_config,
+)
 from hydraulic_hop.config.leg import HydraulicConfig, LegConfig, LegTaskConfig, ServoConfig
-from hydraulic_hop.config.optimize import (BangBangConfig, FreeActionsConfig,
-                                           HeldActionsConfig, OptimizeConfig, ParetoConfig)
+from hydraulic_hop.config.optimize import (
+                                       BangBangConfig,
+                                       FreeActionsConfig,
+                                       HeldActionsConfig,
+                                       OptimizeConfig,
+                                       ParetoConfig,
+)
 from hydraulic_hop.config.pogo import PogoConfig, RewardConfig
 from hydraulic_hop.config.soak import SoakConfig
-from hydraulic_hop.config.task import (LEG_TARGET_SIZES, PAPER_B_OBSERVATION, POGO_OBSERVABLE,
-                                       TaskConfig)
+from hydraulic_hop.config.task import (
+                                       LEG_TARGET_SIZES,
+                                       PAPER_B_OBSERVATION,
+                                       POGO_OBSERVABLE,
+                                       TaskConfig,
+)
 from hydraulic_hop.config.train import EnvConfig, LoggerConfig, TrainConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 

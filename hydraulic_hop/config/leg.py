@@ -13,7 +13,6 @@ from hydraulic_hop.physics import kinematics
 from hydraulic_hop.physics.kinematics import STROKE_MAX, STROKE_MIN, CylinderGeometry
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
-
 _INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")  # MuJoCo's, for leg.integrator
 
 

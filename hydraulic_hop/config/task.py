@@ -12,7 +12,6 @@ from hydraulic_hop.config.leg import LegTaskConfig
 from hydraulic_hop.config.pogo import PogoConfig, RewardConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
-
 # Values in a leg task's target: h (leg_jump); h and d (leg_distance and leg_goal, the
 # goal-conditioned leg_distance); none on the obstacle course.
 LEG_TARGET_SIZES = {"leg_jump": 1, "leg_distance": 2, "leg_goal": 2}

@@ -32,7 +32,6 @@ from torchrl.envs import DMControlWrapper, EnvBase
 
 from hydraulic_hop.physics.divergence import warn_diverged
 
-
 if hasattr(TensorDict, "_new_unsafe"):
     def _new_td(source: dict, batch_size: torch.Size) -> TensorDict:
         """``TensorDict(source, batch_size)`` without its per-entry checks (``source``'s

@@ -40,8 +40,14 @@ from typing import Any
 
 import numpy as np
 import torch
-from torchrl.envs import (DMControlWrapper, EnvBase, RewardSum, SerialEnv, StepCounter,
-                          TransformedEnv)
+from torchrl.envs import (
+    DMControlWrapper,
+    EnvBase,
+    RewardSum,
+    SerialEnv,
+    StepCounter,
+    TransformedEnv,
+)
 
 from hydraulic_hop.config import LEG_TARGET_SIZES, TaskConfig, load_task_config
 from hydraulic_hop.envs.actions import ActionGuard

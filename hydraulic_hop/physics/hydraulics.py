@@ -103,8 +103,8 @@ from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from hydraulic_hop.physics import hydraulics_kernel as hk
 from hydraulic_hop.config import HydraulicConfig
+from hydraulic_hop.physics import hydraulics_kernel as hk
 
 __all__ = [
     "HydraulicConfig",

@@ -28,8 +28,15 @@ import numpy as np
 
 from hydraulic_hop.physics import hydraulics_kernel as hk
 from hydraulic_hop.physics.divergence import N_WARNINGS
-from hydraulic_hop.physics.mjc import COLUMN, as_pointer, int_view, mj_jacSite, mj_step1, mj_step2, \
-    view
+from hydraulic_hop.physics.mjc import (
+    COLUMN,
+    as_pointer,
+    int_view,
+    mj_jacSite,
+    mj_step1,
+    mj_step2,
+    view,
+)
 from hydraulic_hop.physics.pogo_kernel import instability_count
 
 _DATA, _QPOS, _QVEL, _CTRL = COLUMN["data"], COLUMN["qpos"], COLUMN["qvel"], COLUMN["ctrl"]

@@ -20,9 +20,17 @@ import math
 import numba
 import numpy as np
 
-from hydraulic_hop.physics.mjc import COLUMN, as_pointer, instability_count, mj_forward, \
-    mj_solveM, mj_step1, mj_step2, view
 from hydraulic_hop.physics.divergence import N_WARNINGS
+from hydraulic_hop.physics.mjc import (
+    COLUMN,
+    as_pointer,
+    instability_count,
+    mj_forward,
+    mj_solveM,
+    mj_step1,
+    mj_step2,
+    view,
+)
 
 _DATA, _QPOS, _QVEL = COLUMN["data"], COLUMN["qpos"], COLUMN["qvel"]
 _APPLIED, _PASSIVE, _BIAS = COLUMN["qfrc_applied"], COLUMN["qfrc_passive"], COLUMN["qfrc_bias"]
