@@ -1,7 +1,7 @@
-"""``python -m hydraulic_hop.report``: runs ``hydraulic_hop.tools.report``."""
+"""``python -m hydraulic_hop.report``: runs ``hydraulic_hop.analysis.report``."""
 import sys
 
-from hydraulic_hop.tools.report import main
+from hydraulic_hop.analysis.report import main
 
 if __name__ == "__main__":
     sys.exit(main())

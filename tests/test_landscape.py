@@ -1,4 +1,4 @@
-"""The landscape probe (tools/landscape.py): a trained agent's deterministic episode is one
+"""The landscape probe (analysis/landscape.py): a trained agent's deterministic episode is one
 open-loop command whose replay gives its return exactly, and the probe's pieces measure what
 they say on the real physics."""
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hydraulic_hop.config import load_task_config
-from hydraulic_hop.tools import landscape
+from hydraulic_hop.analysis import landscape
 from hydraulic_hop.tools.optimize import PopulationEvaluator, random_held
 
 TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100, frames_per_batch=100,

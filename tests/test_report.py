@@ -1,4 +1,4 @@
-"""Tests of hydraulic_hop.tools.report on a tiny fake sweep with numbers worked out by hand."""
+"""Tests of hydraulic_hop.analysis.report on a tiny fake sweep with numbers worked out by hand."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hydraulic_hop.tools import report as rep
+from hydraulic_hop.analysis import report as rep
 
 REPO = Path(__file__).resolve().parent.parent
 REAL = REPO / "outputs" / "readme_remeasure"
@@ -307,7 +307,7 @@ def test_leg_foot_paths_come_from_the_episode_recordings(tmp_path):
     import rerun as rr
 
     from hydraulic_hop.recording import RerunLogger
-    from hydraulic_hop.tools import leg_report
+    from hydraulic_hop.analysis import leg_report
 
     root = tmp_path / "legs"
     _leg_run(root / "0", 0, [(100, 0.30, 0.6, 0), (240, 0.52, 1.03, 1)])
@@ -417,7 +417,7 @@ def test_real_sweeps_end_to_end(tmp_path, capsys):
 
 
 def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
-    from hydraulic_hop.tools.leg_report import reward_label
+    from hydraulic_hop.analysis.leg_report import reward_label
 
     goal = {"close_shaping": True, "goal_weight": -10.0, "overshoot_penalty": -2.0,
             "overshoot_reset": False}
@@ -436,7 +436,7 @@ def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
 
 
 def test_leg_panel_titles_name_the_target_and_leave_the_course_bare():
-    from hydraulic_hop.tools.leg_report import _cell_title
+    from hydraulic_hop.analysis.leg_report import _cell_title
 
     assert _cell_title(("leg_distance", (0.5, 1.0), "goal-directed")) == \
         "leg_distance 0.5, 1 m (goal-directed)"
@@ -445,7 +445,7 @@ def test_leg_panel_titles_name_the_target_and_leave_the_course_bare():
 
 
 def test_course_hops_reads_clearances_and_hop_apexes_from_a_foot_path():
-    from hydraulic_hop.tools.leg_report import course_hops
+    from hydraulic_hop.analysis.leg_report import course_hops
 
     # two parabolic hops: x 0-1 m (apex 0.6 m) and 1-2 m (apex 0.3 m), over boxes at 0.5 m
     # (0.4 tall) and 1.5 m (0.5 tall: the second hop passes below its top), and one at 3 m

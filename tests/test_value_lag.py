@@ -1,4 +1,4 @@
-"""The value-lag probe (tools/value_lag.py): the return-to-go is the discounted sum of the
+"""The value-lag probe (analysis/value_lag.py): the return-to-go is the discounted sum of the
 episode's rewards, and the critic values it reports are the checkpoint's critics, read through
 TorchRL's own Q-value module."""
 
@@ -7,7 +7,7 @@ import json
 import pytest
 import torch
 
-from hydraulic_hop.tools import value_lag
+from hydraulic_hop.analysis import value_lag
 from hydraulic_hop.validation import UserError
 
 TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100, frames_per_batch=100,

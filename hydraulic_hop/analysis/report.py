@@ -33,10 +33,10 @@ metrics.csv, stopped short of its config's ``algo.total_frames``, has a NaN eval
 lacks a needed column, or its job log (``*.log`` in the run dir) shows an error; scripted runs
 (``algo=scripted``, nothing trained) are listed the same way. Runs pooled as seeds of one
 task x reward that differ in other config values are flagged under the table. Leg runs get
-paper A's table per task x target x reward (tools/leg_report.py: successes, misses, first
+paper A's table per task x target x reward (analysis/leg_report.py: successes, misses, first
 success, oil, energy and peak pressure per jump), ``leg_curves.png`` (return against episodes)
 and a row per run (final return, apex, landing, success). leg_goal runs (one policy for every
-target) get their own section (tools/goal_report.py): grid targets hit per seed, and the misses
+target) get their own section (analysis/goal_report.py): grid targets hit per seed, and the misses
 at paper A's targets beside the per-target policies'.
 
 Each run is scored at its result evaluation (``algo.result``: its last, or its best).
@@ -66,7 +66,7 @@ from typing import Any
 import numpy as np
 
 from hydraulic_hop.config import RESULTS
-from hydraulic_hop.tools import goal_report, leg_report
+from hydraulic_hop.analysis import goal_report, leg_report
 from hydraulic_hop.validation import JOB_ERROR_FILE, UserError
 
 __all__ = ["ReportError", "Run", "Optimum", "find_runs", "load_run", "load_optima",

@@ -141,7 +141,7 @@ def goal_markdown(summary: Mapping[str, Any] | None, cm) -> list[str]:
 def goal_grid_figure(runs: Sequence[Any], path: Path) -> Path:
     """The heatmap: at each grid target, max(|apex miss|, |landing miss|) in cm, mean over the
     seeds, with the number of seeds that hit it."""
-    from hydraulic_hop.tools.report import DPI, _pyplot
+    from hydraulic_hop.analysis.report import DPI, _pyplot
 
     plt = _pyplot()
     goal = _goal_runs(runs)

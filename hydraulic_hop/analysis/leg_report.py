@@ -1,4 +1,4 @@
-"""Paper A's table for leg sweeps, part of ``python -m hydraulic_hop.report`` (tools/report.py).
+"""Paper A's table for leg sweeps, part of ``python -m hydraulic_hop.report`` (analysis/report.py).
 
 Leg runs are grouped by task, target and reward (the seeds of one cell); per cell, from each
 seed's result evaluation: its final one (the last row of its metrics.csv), or with
@@ -210,7 +210,7 @@ def paper_a_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 def leg_curves_figure(runs: Sequence[Any], path: Path) -> Path:
     """Evaluation return against training episodes, one panel per task x target x reward:
     each seed (its successful evaluations marked), with paper A's 250-episode mark."""
-    from hydraulic_hop.tools.report import DPI, _pyplot
+    from hydraulic_hop.analysis.report import DPI, _pyplot
 
     plt = _pyplot()
     cells = _cells(runs)
@@ -259,7 +259,7 @@ def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
     reward, against the target (apex height, landing distance) and the obstacles."""
     from matplotlib.patches import Rectangle
 
-    from hydraulic_hop.tools.report import DPI, _pyplot
+    from hydraulic_hop.analysis.report import DPI, _pyplot
 
     plt = _pyplot()
     cells = _cells(runs)

@@ -1,6 +1,6 @@
 """Where a trained pogo agent stands among open-loop commands, in the project's own physics.
 
-    python -m hydraulic_hop.tools.landscape RUN_DIR OPTIMIZE_JSON [--samples 4096] [--seed 0]
+    python -m hydraulic_hop.analysis.landscape RUN_DIR OPTIMIZE_JSON [--samples 4096] [--seed 0]
 
 From paper B's fixed start the physics is deterministic, so the agent's deterministic episode
 is one open-loop command (its actions replayed open loop give its return exactly). This probe

@@ -1,6 +1,6 @@
 """How far a trained agent's critic lags the true value of its own (or another run's) jump.
 
-    python -m hydraulic_hop.tools.value_lag CHECKPOINT [CHECKPOINT ...]
+    python -m hydraulic_hop.analysis.value_lag CHECKPOINT [CHECKPOINT ...]
 
 Each CHECKPOINT (a run dir, its checkpoint.pt or best_checkpoint.pt) gives a policy and a
 critic. For every policy, its deterministic episode from the task's fixed start; for every
