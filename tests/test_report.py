@@ -10,7 +10,12 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hydraulic_hop.analysis import report as rep
+from hydraulic_hop.analysis import leg_report
+from hydraulic_hop.analysis.leg_report import _cell_title, course_hops, reward_label
+from hydraulic_hop.analysis.replay import agent_traces
+from hydraulic_hop.analysis.report import main, write_report
+from hydraulic_hop.analysis.runs import ReportError, load_run
+from hydraulic_hop.analysis.stats import BOOTSTRAP_SEED, efficiency_gain
 
 REPO = Path(__file__).resolve().parent.parent
 REAL = REPO / "outputs" / "readme_remeasure"
@@ -89,7 +94,7 @@ def _group(report, task, reward):
 
 def test_table_means_and_intervals_by_hand(sweep, tmp_path):
     root, legs = sweep
-    report = rep.write_report([root, legs], out=tmp_path / "out")
+    report = write_report([root, legs], out=tmp_path / "out")
     height = _group(report, "pogo_single", "height")
     assert height["n"] == 3 and height["seeds"] == [0, 1, 2]
     # Returns 1, 2, 3: mean 2, s = 1, half width t * 1 / sqrt(3).
@@ -117,7 +122,7 @@ def test_table_means_and_intervals_by_hand(sweep, tmp_path):
 
 def test_efficiency_gain_and_welch_p(sweep, tmp_path):
     root, _ = sweep
-    report = rep.write_report([root], out=tmp_path / "out")
+    report = write_report([root], out=tmp_path / "out")
     (gain,) = report["efficiency_gain"]
     eff = [1e3 * a / p for _, a, p in EFFICIENCY]
     hei = [1e3 * a / p for _, a, p in HEIGHT]
@@ -126,9 +131,9 @@ def test_efficiency_gain_and_welch_p(sweep, tmp_path):
     assert gain["paper_b"] == 0.154
     assert gain["low"] <= gain["gain"] <= gain["high"]
     # The bootstrap is seeded: the same data give the same interval, another seed another one.
-    again = rep.efficiency_gain(eff, hei)
+    again = efficiency_gain(eff, hei)
     assert (again["low"], again["high"]) == (gain["low"], gain["high"])
-    other = rep.efficiency_gain(eff, hei, seed=rep.BOOTSTRAP_SEED + 1)
+    other = efficiency_gain(eff, hei, seed=BOOTSTRAP_SEED + 1)
     assert (other["low"], other["high"]) != (gain["low"], gain["high"])
     md = (tmp_path / "out" / "report.md").read_text()
     assert f"{100 * gain['gain']:+.1f}%" in md and "+15.4%" in md
@@ -136,7 +141,7 @@ def test_efficiency_gain_and_welch_p(sweep, tmp_path):
 
 def test_failed_runs_are_listed_with_reasons(sweep, tmp_path):
     root, legs = sweep
-    report = rep.write_report([root, legs], out=tmp_path / "out")
+    report = write_report([root, legs], out=tmp_path / "out")
     reasons = {f["seed"]: "; ".join(f["reasons"]) for f in report["failed"]}
     assert set(reasons) == {3, 4, 5, 6, 7}
     assert "unfinished: 500 of 1000 frames" in reasons[3]
@@ -169,22 +174,22 @@ def test_result_best_scores_every_run_at_its_best_evaluation(tmp_path):
                 for k, (r, a, p) in enumerate(evals)]
         run = _write_run(root / f"{seed}_pogo_single_seed{seed}", seed=seed, rows=rows)
         (run / "pogo_single.rrd").write_bytes(b"not read")
-    last = _group(rep.write_report([root], out=tmp_path / "last"), "pogo_single", "height")
+    last = _group(write_report([root], out=tmp_path / "last"), "pogo_single", "height")
     assert last["metrics"]["return"]["values"] == pytest.approx([3.0, 4.5])
     assert last["results"] == ["last"]
-    report = rep.write_report([root], out=tmp_path / "best", result="best")
+    report = write_report([root], out=tmp_path / "best", result="best")
     best = _group(report, "pogo_single", "height")
     assert best["metrics"]["return"]["values"] == pytest.approx([5.0, 4.5])
     assert best["metrics"]["apex"]["values"] == pytest.approx([30.0, 27.0])
     assert best["results"] == ["best"] and report["result"] == "best"
     assert "scored at its best evaluation (`result=best`)" in (
         tmp_path / "best" / "report.md").read_text()
-    run = rep.load_run(root / "0_pogo_single_seed0")
+    run = load_run(root / "0_pogo_single_seed0")
     run.result_override = "best"
-    arrays, why = rep.agent_traces(run)
+    arrays, why = agent_traces(run)
     assert arrays is None and why == "pogo_single.rrd holds the last evaluation"
-    with pytest.raises(rep.ReportError, match="result='first'"):
-        rep.write_report([root], result="first")
+    with pytest.raises(ReportError, match="result='first'"):
+        write_report([root], result="first")
 
 
 LEG_COLUMNS = ["frames", "episodes", "eval_return", "eval_apex", "eval_landing_x", "eval_success",
@@ -221,7 +226,7 @@ def test_paper_a_table_by_hand(tmp_path):
     _leg_run(root / "3", 0, [(100, 0.56, 0.9, 0), (200, 0.56, 0.9, 0)], printed=True)
     # a preset's run: its saved config keeps the yaml's default target beside the preset's name
     _leg_run(root / "4", 0, [(100, 0.61, 1.19, 1)], preset="h0.6_d1.2")
-    report = rep.write_report([root], out=tmp_path / "out")
+    report = write_report([root], out=tmp_path / "out")
     goal, printed, preset = report["paper_a"]  # sorted by target, then reward label
     assert preset["target"] == [0.6, 1.2] and preset["apex_error_m"]["values"] == pytest.approx(
         [0.01])
@@ -278,7 +283,7 @@ def test_goal_conditioned_section_by_hand(tmp_path):
     _goal_run(root / "1", 1, [(0.5, 1.0, 0.40, 1.00), (0.5, 1.2, 0.50, 1.30),
                               (0.6, 1.0, 0.50, 1.00), (0.6, 1.2, 0.61, 1.24)])  # 1 hit
     _leg_run(root / "2", 0, [(100, 0.52, 1.03, 1)])  # a per-target policy at (0.5, 1.0)
-    report = rep.write_report([root], out=tmp_path / "out")
+    report = write_report([root], out=tmp_path / "out")
     goal = report["leg_goal"]
     assert [s["hits"] for s in goal["seeds"]] == [3, 1] and goal["targets"] == 4
     assert goal["hit_rate"]["mean"] == pytest.approx(0.5)
@@ -307,7 +312,6 @@ def test_leg_foot_paths_come_from_the_episode_recordings(tmp_path):
     import rerun as rr
 
     from hydraulic_hop.recording import RerunLogger
-    from hydraulic_hop.analysis import leg_report
 
     root = tmp_path / "legs"
     _leg_run(root / "0", 0, [(100, 0.30, 0.6, 0), (240, 0.52, 1.03, 1)])
@@ -319,12 +323,12 @@ def test_leg_foot_paths_come_from_the_episode_recordings(tmp_path):
             logger.experiment.set_time("sim_time", duration=float(ti))
             logger.experiment.log("eval/signals/foot/x", rr.Scalars(float(xi)))
             logger.experiment.log("eval/signals/foot/height", rr.Scalars(float(zi)))
-    runs = [rep.load_run(root / "0"), rep.load_run(root / "1")]
+    runs = [load_run(root / "0"), load_run(root / "1")]
     path = leg_report._foot_path(runs[0])
     np.testing.assert_allclose(path[0], x)
     np.testing.assert_allclose(path[1], z)
     assert leg_report._foot_path(runs[1]) is None
-    report = rep.write_report([root], out=tmp_path / "out")
+    report = write_report([root], out=tmp_path / "out")
     assert (tmp_path / "out" / "leg_foot_paths.png").stat().st_size > 0
     assert "leg_foot_paths.png" in report["figures"]
 
@@ -351,7 +355,7 @@ def test_optimum_percentages_and_figures(sweep, tmp_path):
         (run / "optimize.json").write_text(json.dumps(
             _optimum(command, objective=objective, ret=ret, apex=apex)))
     out = tmp_path / "out"
-    report = rep.write_report([root], optimum=[root / "optimize"], out=out)
+    report = write_report([root], optimum=[root / "optimize"], out=out)
     # 6 + 5 left out; the optimizer's run dirs are not training runs
     assert report["counts"]["runs"] == 11
     m = _group(report, "pogo_single", "height")["metrics"]
@@ -396,7 +400,7 @@ def test_cli_errors_are_one_line(sweep, tmp_path, capsys, args, message):
     (tmp_path / "partial.json").write_text(json.dumps({"task": "pogo_single",
                                                        "reward_kind": "height"}))
     subst = {"tmp": str(tmp_path), "sweep": str(sweep[0])}
-    assert rep.main([a.format(**subst) for a in args]) == 2
+    assert main([a.format(**subst) for a in args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
     assert message.format(**subst) in err
@@ -405,7 +409,7 @@ def test_cli_errors_are_one_line(sweep, tmp_path, capsys, args, message):
 @pytest.mark.skipif(not (REAL / "pogo_single").is_dir() or not (REAL / "pogo_stutter").is_dir(),
                     reason="outputs/readme_remeasure is not here")
 def test_real_sweeps_end_to_end(tmp_path, capsys):
-    assert rep.main([str(REAL / "pogo_single"), str(REAL / "pogo_stutter"),
+    assert main([str(REAL / "pogo_single"), str(REAL / "pogo_stutter"),
                      f"out={tmp_path}"]) == 0
     report = json.loads((tmp_path / "report.json").read_text())
     assert {(g["task"], g["reward"]) for g in report["pogo"]} == {
@@ -417,8 +421,6 @@ def test_real_sweeps_end_to_end(tmp_path, capsys):
 
 
 def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
-    from hydraulic_hop.analysis.leg_report import reward_label
-
     goal = {"close_shaping": True, "goal_weight": -10.0, "overshoot_penalty": -2.0,
             "overshoot_reset": False}
     printed = {"close_shaping": False, "goal_weight": 0.0, "overshoot_penalty": 0.0,
@@ -436,8 +438,6 @@ def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
 
 
 def test_leg_panel_titles_name_the_target_and_leave_the_course_bare():
-    from hydraulic_hop.analysis.leg_report import _cell_title
-
     assert _cell_title(("leg_distance", (0.5, 1.0), "goal-directed")) == \
         "leg_distance 0.5, 1 m (goal-directed)"
     assert _cell_title(("leg_obstacles", (), "paper A as printed")) == \
@@ -445,8 +445,6 @@ def test_leg_panel_titles_name_the_target_and_leave_the_course_bare():
 
 
 def test_course_hops_reads_clearances_and_hop_apexes_from_a_foot_path():
-    from hydraulic_hop.analysis.leg_report import course_hops
-
     # two parabolic hops: x 0-1 m (apex 0.6 m) and 1-2 m (apex 0.3 m), over boxes at 0.5 m
     # (0.4 tall) and 1.5 m (0.5 tall: the second hop passes below its top), and one at 3 m
     x = np.linspace(0.0, 2.0, 2001)

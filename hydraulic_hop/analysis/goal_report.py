@@ -141,9 +141,9 @@ def goal_markdown(summary: Mapping[str, Any] | None, cm) -> list[str]:
 def goal_grid_figure(runs: Sequence[Any], path: Path) -> Path:
     """The heatmap: at each grid target, max(|apex miss|, |landing miss|) in cm, mean over the
     seeds, with the number of seeds that hit it."""
-    from hydraulic_hop.analysis.report import DPI, _pyplot
+    from hydraulic_hop.analysis.plotting import DPI, pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     goal = _goal_runs(runs)
     heights = sorted({ep["target"][0] for _, g in goal for ep in g["episodes"]})
     distances = sorted({ep["target"][1] for _, g in goal for ep in g["episodes"]})

@@ -210,9 +210,9 @@ def paper_a_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 def leg_curves_figure(runs: Sequence[Any], path: Path) -> Path:
     """Evaluation return against training episodes, one panel per task x target x reward:
     each seed (its successful evaluations marked), with paper A's 250-episode mark."""
-    from hydraulic_hop.analysis.report import DPI, _pyplot
+    from hydraulic_hop.analysis.plotting import DPI, pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     cells = _cells(runs)
     fig, axes = _panels(plt, len(cells), 3.6)
     for ax, (cell, members) in zip(axes, cells.items()):
@@ -259,9 +259,9 @@ def foot_paths_figure(runs: Sequence[Any], path: Path) -> Path:
     reward, against the target (apex height, landing distance) and the obstacles."""
     from matplotlib.patches import Rectangle
 
-    from hydraulic_hop.analysis.report import DPI, _pyplot
+    from hydraulic_hop.analysis.plotting import DPI, pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     cells = _cells(runs)
     fig, axes = _panels(plt, len(cells), 3.4)
     for ax, (cell, members) in zip(axes, cells.items()):
