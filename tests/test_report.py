@@ -391,7 +391,12 @@ def test_optimum_percentages_and_figures(sweep, tmp_path):
         (["{sweep}", "optimum={tmp}/partial.json"], "'{tmp}/partial.json' lacks ["),
         (["{sweep}", "colour=red"], "unknown key 'colour'"),
         (["{sweep}", "result=median"], "result='median': expected one of ['last', 'best']"),
-        ([], "usage:"),
+        (["{sweep}", "out="], "'out=': out= needs a value"),
+        (["{sweep}", "out={tmp}/a", "result=last", "result=best"],
+         "result= given twice ('last' and 'best')"),
+        (["{sweep}", "--colour"], "unrecognized arguments: --colour; usage: python -m "),
+        (["out={tmp}/a"], "no SWEEP_DIR given; usage: python -m hydraulic_hop.report SWEEP_DIR"),
+        ([], "no SWEEP_DIR given; usage:"),
     ],
 )
 def test_cli_errors_are_one_line(sweep, tmp_path, capsys, args, message):
@@ -404,6 +409,23 @@ def test_cli_errors_are_one_line(sweep, tmp_path, capsys, args, message):
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
     assert message.format(**subst) in err
+
+
+def test_cli_takes_key_value_items_and_prints_a_usage(sweep, tmp_path, capsys):
+    root, legs = sweep
+    out = tmp_path / "out"
+    assert main([str(root), f"out={out}", str(legs), "result=best"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["result"] == "best" and report["counts"]["leg"] == 1  # both dirs read
+    assert f"  {out / 'report.md'}" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0
+    help_text = capsys.readouterr().out
+    assert help_text.startswith("usage: python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...]"
+                                " [optimum=DIR_OR_JSON ...] [out=DIR] [result=last|best]\n")
+    for item in ("optimum=DIR_OR_JSON", "out=DIR", "result=last|best"):
+        assert f"\n  {item} " in help_text
 
 
 @pytest.mark.skipif(not (REAL / "pogo_single").is_dir() or not (REAL / "pogo_stutter").is_dir(),

@@ -1,4 +1,7 @@
-"""Sweep report: ``python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] [out=DIR] [result=last|best]``.
+"""Sweep report: the tables and figures of one or more training sweeps.
+
+    python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] [out=DIR]
+        [result=last|best]
 
 Reads the runs of one or more training sweeps (Hydra multirun dirs, single run dirs, or any dir
 above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writes into ``out``
@@ -52,9 +55,11 @@ one-line message naming it and exit status 2.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -71,9 +76,17 @@ from hydraulic_hop.analysis.runs import ReportError, Run, find_runs, load_run, r
 from hydraulic_hop.analysis.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, t_interval
 from hydraulic_hop.config import RESULTS
 
-CLI_KEYS = ("optimum", "out", "result")
-USAGE = ("usage: python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] "
-         "[optimum=DIR_OR_JSON ...] [out=DIR] [result=last|best]")
+USAGE = ("python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] "
+         "[out=DIR] [result=last|best]")
+# The key=value items of the command line (each a keyword of write_report) and their --help.
+CLI_KEYS = {
+    "optimum": ("optimum=DIR_OR_JSON", "the optimizer's results: optimize.json files, or dirs "
+                "searched for them (tools.optimize's run dirs); may be repeated"),
+    "out": ("out=DIR", "where report.md, report.json and the figures go (default: the first "
+            "SWEEP_DIR)"),
+    "result": ("result=last|best", "score every run at that evaluation instead of its own "
+               "algo.result"),
+}
 
 
 def _json_safe(value: Any) -> Any:
@@ -96,7 +109,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     report dict (``report["files"]``: what was written). ``result`` ("last" or "best") scores
     every run at that evaluation instead of its own ``algo.result``."""
     if not sweeps:
-        raise ReportError(USAGE)
+        raise ReportError(f"no SWEEP_DIR given; usage: {USAGE}")
     if result is not None and result not in RESULTS:
         raise ReportError(f"result={result!r}: expected one of {list(RESULTS)}")
     roots, run_dirs = find_runs(sweeps)
@@ -229,32 +242,52 @@ def _leg_figures(report: dict[str, Any], runs: Sequence[Run], out_dir: Path) -> 
 # Command line
 
 
+class _Parser(argparse.ArgumentParser):
+    """Its errors are ReportErrors: one line naming the bad value, exit status 2 from main."""
+
+    def error(self, message: str):
+        raise ReportError(f"{message}; usage: {USAGE}")
+
+
+def _epilog() -> str:
+    lines = ["key=value items:"]
+    for item, text in CLI_KEYS.values():
+        first, *rest = textwrap.wrap(text, 70)
+        lines += [f"  {item:<21}{first}"] + [" " * 23 + line for line in rest]
+    return "\n".join(lines)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m hydraulic_hop.report", usage=USAGE,
+                     description=__doc__.split("\n\n")[0],
+                     epilog=_epilog(),
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("items", nargs="*", metavar="SWEEP_DIR | key=value",
+                        help="sweep or run dirs (every dir below one holding .hydra/config.yaml "
+                             "is a run), and the key=value items below")
+    return parser
+
+
 def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
-    """``[SWEEP_DIR ..., optimum=PATH ..., out=DIR, result=last|best]`` -> keyword arguments of
-    write_report."""
-    args = list(argv)
-    if not args or any(a in ("-h", "--help") for a in args):
-        raise ReportError(USAGE)
+    """The command line -> keyword arguments of write_report: each ``key=value`` item is the
+    keyword ``key``, every other one a SWEEP_DIR."""
     kwargs: dict[str, Any] = {"sweeps": [], "optimum": [], "out": None, "result": None}
-    for item in args:
+    for item in _parser().parse_args(argv).items:
         key, sep, value = item.partition("=")
         if not sep:
             kwargs["sweeps"].append(item)
-            continue
-        if key not in CLI_KEYS:
+        elif key not in CLI_KEYS:
             raise ReportError(f"unknown key {key!r} in {item!r}; known: {list(CLI_KEYS)}")
-        if not value:
+        elif not value:
             raise ReportError(f"{item!r}: {key}= needs a value")
-        if key == "result":  # checked by write_report
-            kwargs["result"] = value
         elif key == "optimum":
             kwargs["optimum"].append(value)
-        elif kwargs["out"] is not None:
-            raise ReportError(f"out= given twice ({kwargs['out']!r} and {value!r})")
+        elif kwargs[key] is not None:
+            raise ReportError(f"{key}= given twice ({kwargs[key]!r} and {value!r})")
         else:
-            kwargs["out"] = value
+            kwargs[key] = value  # result= is checked by write_report
     if not kwargs["sweeps"]:
-        raise ReportError(f"no SWEEP_DIR given; {USAGE}")
+        raise ReportError(f"no SWEEP_DIR given; usage: {USAGE}")
     return kwargs
 
 
