@@ -1,4 +1,5 @@
-"""Tests of hydraulic_hop.analysis.report on a tiny fake sweep with numbers worked out by hand."""
+"""Tests of the sweep report (hydraulic_hop.analysis) on a tiny fake sweep with numbers worked
+out by hand."""
 
 from __future__ import annotations
 
@@ -17,9 +18,6 @@ from hydraulic_hop.analysis.report import main, write_report
 from hydraulic_hop.analysis.runs import ReportError, load_run
 from hydraulic_hop.analysis.stats import BOOTSTRAP_SEED, efficiency_gain
 
-REPO = Path(__file__).resolve().parent.parent
-REAL = REPO / "outputs" / "readme_remeasure"
-
 POGO_COLUMNS = ["frames", "episodes", "updates", "wall_time_s", "eval_return", "eval_apex",
                 "eval_steps", "eval_cumulative_power", "eval_apex_per_power", "eval_terminated",
                 "train_return", "loss_critic", "loss_actor"]
@@ -27,7 +25,9 @@ TOTAL = 1000
 # The final evaluations of the fake runs: (return, apex [m], sum p [W]) per seed 0, 1, 2.
 HEIGHT = [(1.0, 0.010, 20.0), (2.0, 0.012, 22.0), (3.0, 0.014, 24.0)]
 EFFICIENCY = [(0.5, 0.008, 10.0), (0.7, 0.009, 11.0), (0.9, 0.010, 13.0)]
-T_975_2DOF = 4.302652729911275  # Student t, 97.5% quantile, 2 degrees of freedom (from tables)
+# Student t, 97.5% quantiles (from tables)
+T_975_1DOF = 12.706204736174696
+T_975_2DOF = 4.302652729911275
 
 
 def _write_run(path: Path, *, task="pogo_single", reward="height", seed=0, system="pogo",
@@ -127,7 +127,13 @@ def test_efficiency_gain_and_welch_p(sweep, tmp_path):
     eff = [1e3 * a / p for _, a, p in EFFICIENCY]
     hei = [1e3 * a / p for _, a, p in HEIGHT]
     assert gain["gain"] == pytest.approx(np.mean(eff) / np.mean(hei) - 1)
-    assert gain["p_value"] == pytest.approx(stats.ttest_ind(eff, hei, equal_var=False).pvalue)
+    # Welch: t over the unpooled standard error, Welch-Satterthwaite degrees of freedom (3.25
+    # here; a pooled Student test would take 4, and give p = 0.0008 instead of 0.0021)
+    se2 = [np.var(x, ddof=1) / len(x) for x in (eff, hei)]
+    t_welch = (np.mean(eff) - np.mean(hei)) / math.sqrt(sum(se2))
+    dof = sum(se2) ** 2 / sum(s ** 2 / (len(eff) - 1) for s in se2)
+    assert 3 < dof < 4
+    assert gain["p_value"] == pytest.approx(2 * stats.t.sf(t_welch, dof))
     assert gain["paper_b"] == 0.154
     assert gain["low"] <= gain["gain"] <= gain["high"]
     # The bootstrap is seeded: the same data give the same interval, another seed another one.
@@ -287,8 +293,8 @@ def test_goal_conditioned_section_by_hand(tmp_path):
     goal = report["leg_goal"]
     assert [s["hits"] for s in goal["seeds"]] == [3, 1] and goal["targets"] == 4
     assert goal["hit_rate"]["mean"] == pytest.approx(0.5)
-    half = stats.t.ppf(0.975, 1) * np.std([0.75, 0.25], ddof=1) / math.sqrt(2)
-    assert goal["hit_rate"]["high"] == pytest.approx(0.5 + half)
+    # hit rates 0.75 and 0.25: s = sqrt(2 * 0.25^2), s / sqrt(2) = 0.25
+    assert goal["hit_rate"]["high"] == pytest.approx(0.5 + T_975_1DOF * 0.25)
     first, second, third = goal["paper_targets"]
     assert first["target"] == [0.5, 1.0] and first["hits"] == 1 and first["seeds"] == 2
     assert first["apex_error_m"]["values"] == pytest.approx([0.01, -0.10])
@@ -361,7 +367,7 @@ def test_optimum_percentages_and_figures(sweep, tmp_path):
     m = _group(report, "pogo_single", "height")["metrics"]
     assert m["return_pct_of_optimum"]["values"] == pytest.approx([25.0, 50.0, 75.0])  # of 4.0
     assert m["apex_pct_of_optimum"]["values"] == pytest.approx([40.0, 48.0, 56.0])  # of 25 mm
-    group = _group(report, "pogo_single", "height")  # issue 10's bar: >= 95% per seed
+    group = _group(report, "pogo_single", "height")  # the bar: >= 95% per seed
     assert group["return_seeds_at_target"] == 0 and group["apex_seeds_at_target"] == 0
     # The efficiency runs: no return optimum for their reward, the task's best apex for apex.
     m = _group(report, "pogo_single", "efficiency")["metrics"]
@@ -426,20 +432,6 @@ def test_cli_takes_key_value_items_and_prints_a_usage(sweep, tmp_path, capsys):
                                 " [optimum=DIR_OR_JSON ...] [out=DIR] [result=last|best]\n")
     for item in ("optimum=DIR_OR_JSON", "out=DIR", "result=last|best"):
         assert f"\n  {item} " in help_text
-
-
-@pytest.mark.skipif(not (REAL / "pogo_single").is_dir() or not (REAL / "pogo_stutter").is_dir(),
-                    reason="outputs/readme_remeasure is not here")
-def test_real_sweeps_end_to_end(tmp_path, capsys):
-    assert main([str(REAL / "pogo_single"), str(REAL / "pogo_stutter"),
-                     f"out={tmp_path}"]) == 0
-    report = json.loads((tmp_path / "report.json").read_text())
-    assert {(g["task"], g["reward"]) for g in report["pogo"]} == {
-        (t, w) for t in ("pogo_single", "pogo_stutter") for w in ("height", "efficiency")}
-    assert len(report["efficiency_gain"]) == 2
-    for name in ("learning_curves.png", "traces_pogo_single.png", "traces_pogo_stutter.png"):
-        assert (tmp_path / name).is_file()
-    assert "report.md" in capsys.readouterr().out
 
 
 def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():

@@ -15,11 +15,9 @@ TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100, fra
 
 
 def test_returns_to_go_is_the_discounted_tail_sum():
-    rewards = torch.tensor([1.0, 0.0, 2.0, 0.5])
-    g = value_lag.returns_to_go(rewards, 0.9)
-    for t in range(4):
-        assert g[t].item() == pytest.approx(sum(0.9 ** k * float(r)
-                                                for k, r in enumerate(rewards[t:])))
+    g = value_lag.returns_to_go(torch.tensor([1.0, 0.0, 2.0, 0.5]), 0.9)
+    # from the end: 0.5; 2 + 0.9 * 0.5; 0.9 * 2.45; 1 + 0.9 * 2.205
+    assert g.tolist() == pytest.approx([2.9845, 2.205, 2.45, 0.5])
 
 
 def test_probe_reads_the_checkpoints_critics_and_the_episodes_value(train_pogo, tmp_path,
