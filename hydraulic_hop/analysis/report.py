@@ -90,6 +90,8 @@ CLI_KEYS = {
 
 
 def _json_safe(value: Any) -> Any:
+    """A value report.json can hold: NaN and infinities as null, numpy scalars and paths as
+    plain values."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, Mapping):
