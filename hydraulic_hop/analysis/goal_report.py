@@ -115,7 +115,8 @@ def goal_markdown(summary: Mapping[str, Any] | None, cm) -> list[str]:
              f"Targets drawn per episode from h {h_low:g}-{h_high:g} m, d {d_low:g}-{d_high:g} m; "
              f"each seed's {which} at the {summary['targets']} targets of the grid "
              f"(hit: apex and landing within {tol:g} cm).", "",
-             "| seed | frames | grid targets hit |" + (" at the last evaluation |" if picked else ""),
+             "| seed | frames | grid targets hit |"
+             + (" at the last evaluation |" if picked else ""),
              "|---|---|---|" + ("---|" if picked else "")]
     for s in summary["seeds"]:
         last = f" {s['last_hits']} of {s['targets']} |" if picked else ""

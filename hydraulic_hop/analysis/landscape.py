@@ -68,8 +68,9 @@ def interpolation(evaluator: PopulationEvaluator, start: Sequence[float], end: S
     return [batch.exact_return(i) for i in range(points)]
 
 
-def neighbourhood(evaluator: PopulationEvaluator, command: Sequence[float], sigmas: Sequence[float],
-                  samples: int, rng: np.random.Generator, extra_steps: int = 20) -> dict[str, float]:
+def neighbourhood(evaluator: PopulationEvaluator, command: Sequence[float],
+                  sigmas: Sequence[float], samples: int, rng: np.random.Generator,
+                  extra_steps: int = 20) -> dict[str, float]:
     """Per sigma, the best return of ``samples`` commands ``clip(command + N(0, sigma))`` over
     the command's steps and ``extra_steps`` more."""
     steps = min(len(command) + extra_steps, evaluator.max_steps)
@@ -117,7 +118,8 @@ def probe(run: str | Path, optimum_json: str | Path, *, samples: int = 4096, see
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m hydraulic_hop.analysis.landscape",
+                                     description=__doc__.split("\n\n")[0])
     parser.add_argument("run", help="a pogo training run directory (or its checkpoint.pt)")
     parser.add_argument("optimum", help="optimize.json of the same task and reward")
     parser.add_argument("--samples", type=int, default=4096)

@@ -95,7 +95,8 @@ def probe(checkpoints: Sequence[str | Path]) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m hydraulic_hop.analysis.value_lag",
+                                     description=__doc__.split("\n\n")[0])
     parser.add_argument("checkpoints", nargs="+",
                         help="run dirs, checkpoint.pt or best_checkpoint.pt files")
     args = parser.parse_args(argv)
