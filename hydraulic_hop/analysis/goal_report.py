@@ -115,7 +115,8 @@ def goal_markdown(summary: Mapping[str, Any] | None, cm) -> list[str]:
              f"Targets drawn per episode from h {h_low:g}-{h_high:g} m, d {d_low:g}-{d_high:g} m; "
              f"each seed's {which} at the {summary['targets']} targets of the grid "
              f"(hit: apex and landing within {tol:g} cm).", "",
-             "| seed | frames | grid targets hit |" + (" at the last evaluation |" if picked else ""),
+             "| seed | frames | grid targets hit |"
+             + (" at the last evaluation |" if picked else ""),
              "|---|---|---|" + ("---|" if picked else "")]
     for s in summary["seeds"]:
         last = f" {s['last_hits']} of {s['targets']} |" if picked else ""
@@ -141,9 +142,9 @@ def goal_markdown(summary: Mapping[str, Any] | None, cm) -> list[str]:
 def goal_grid_figure(runs: Sequence[Any], path: Path) -> Path:
     """The heatmap: at each grid target, max(|apex miss|, |landing miss|) in cm, mean over the
     seeds, with the number of seeds that hit it."""
-    from hydraulic_hop.tools.report import DPI, _pyplot
+    from hydraulic_hop.analysis.plotting import DPI, pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     goal = _goal_runs(runs)
     heights = sorted({ep["target"][0] for _, g in goal for ep in g["episodes"]})
     distances = sorted({ep["target"][1] for _, g in goal for ep in g["episodes"]})
