@@ -97,7 +97,7 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
 
 
 def test_paper_a_printed_trains_each_paper_task_on_paper_as_printed_reward():
-    from hydraulic_hop.tools.leg_report import reward_label
+    from hydraulic_hop.analysis.leg_report import reward_label
 
     cfg = _compose("experiment=paper_a_printed")
     params = cfg.hydra.sweeper.params
@@ -148,7 +148,7 @@ def test_submitit_local_runs_a_job(tmp_path: Path):
 
 
 def test_a_failing_job_does_not_stop_the_sweep_and_the_report_names_its_error(tmp_path: Path):
-    from hydraulic_hop.tools.report import write_report
+    from hydraulic_hop.analysis.report import write_report
 
     sweep = tmp_path / "sweep"
     out = subprocess.run(

@@ -167,9 +167,10 @@ def test_validation_picks_the_result_without_changing_training_or_the_grid(tmp_p
     assert checkpoint.load_checkpoint(run / "best_checkpoint.pt")["frames"] == (
         validated[picked]["frames"])
     # the report takes the same row, and its leg_goal table shows the last evaluation beside it
+    from hydraulic_hop.analysis import goal_report, leg_report
+    from hydraulic_hop.analysis.runs import Run
+    from hydraulic_hop.analysis.stats import t_interval
     from hydraulic_hop.recording.plots import load_metrics
-    from hydraulic_hop.tools import goal_report, leg_report
-    from hydraulic_hop.tools.report import Run, t_interval
 
     result = Run(path=run, task="leg_goal", system="leg", seed=0,
                  config={"algo": {"result": "best"}}, metrics=load_metrics(run / "metrics.csv"))

@@ -318,9 +318,9 @@ def test_known_keys_check_walks_nested_schemas():
 
 
 def test_result_best_is_the_runs_recording_report_row_and_evaluated_policy(tmp_path, train_pogo):
+    from hydraulic_hop.analysis.runs import Run
     from hydraulic_hop.learn.evaluate import evaluate
     from hydraulic_hop.recording.plots import load_metrics
-    from hydraulic_hop.tools.report import Run
 
     summary = train_pogo(tmp_path, seed=2, result="best", **{**SHORT_RUN,
                                                              "eval_every_frames": 500})

@@ -54,7 +54,7 @@ class AlgoConfig:
     # Soft target update; 0.02, not the papers' 0.005: a one-step critic learns a state's value
     # only as fast as its target networks follow, and most of the stutter's return comes in its
     # second jump, 30-60 steps after the start; at 0.005 the critic's lagging values led most
-    # stutter runs back to a lower jump whose value had arrived (tools/value_lag).
+    # stutter runs back to a lower jump whose value had arrived (analysis/value_lag).
     tau: float = 0.02
     # 3e-4, not the papers' 1e-3, which froze the pogo actor in tanh saturation
     actor_lr: float = 3e-4
