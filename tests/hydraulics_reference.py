@@ -15,6 +15,7 @@ from hydraulic_hop.physics.hydraulics import (
     HydraulicCylinders,
     MassLoadResult,
     _as_callable,
+    balanced_pressures,
     valve_flows,
 )
 
@@ -44,7 +45,7 @@ def _simulate_radau(cfg, m, command_fn, n_steps, dt, gravity, fext, x0, v0, load
     ps, cl, beta = cfg.supply_pressure, cfg.leakage, cfg.bulk_modulus
     w, z = cfg.spool_omega, cfg.spool_damping
     c_stop = 2.0 * math.sqrt(k_stop * mass)
-    pa0, pb0 = cfg.balanced_pressures(load)
+    pa0, pb0 = balanced_pressures(cfg, load)
     probe = HydraulicCylinders(cfg, ())
 
     def relief(p):
@@ -64,7 +65,8 @@ def _simulate_radau(cfg, m, command_fn, n_steps, dt, gravity, fext, x0, v0, load
     def rhs(t, y):
         xv, vv, pa, pb, x, v = y
         u, qa, qb, leak, qr, force = parts(y, t)
-        va, vb = cfg.chamber_volumes(x)
+        xc = min(max(x, 0.0), S)  # the chambers' own law, not the model's function
+        va, vb = cfg.dead_volume_a + aa * xc, cfg.dead_volume_b + ab * (S - xc)
         dpa = beta / float(va) * (qa - aa * v - leak - qr[0])
         dpb = beta / float(vb) * (-qb + ab * v + leak - qr[1])
         stop = 0.0

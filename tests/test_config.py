@@ -103,6 +103,7 @@ def test_the_stroke_is_one_key_that_every_part_of_the_leg_follows():
 
     from hydraulic_hop.config import load_task_config
     from hydraulic_hop.physics import kinematics, leg_kernel
+    from hydraulic_hop.physics.hydraulics import chamber_volumes
     from hydraulic_hop.physics.leg_model import LegPhysics
     from hydraulic_hop.tasks.leg import kernel_parameters
 
@@ -112,7 +113,7 @@ def test_the_stroke_is_one_key_that_every_part_of_the_leg_follows():
     assert (hyd.stroke_min, hyd.stroke_max) == (0.201, 0.265)
     assert hyd.stroke == pytest.approx(0.064) and nominal.leg.hydraulics.stroke == pytest.approx(0.060)
     # the rod-side chamber at full retraction holds the annulus times the whole stroke
-    _, vb = hyd.chamber_volumes(0.0)
+    _, vb = chamber_volumes(hyd, 0.0)
     assert vb == pytest.approx(hyd.dead_volume_b + hyd.AB * 0.064)
     physics = LegPhysics.from_config(longer.leg.model)
     for tendon in ("hip_cylinder", "knee_cylinder"):

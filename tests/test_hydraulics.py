@@ -14,6 +14,9 @@ from scipy.optimize import brentq, fsolve
 from hydraulic_hop.physics.hydraulics import (
     HydraulicConfig,
     HydraulicCylinders,
+    balanced_pressures,
+    chamber_volumes,
+    hydraulic_stiffness,
     min_stable_mass,
     signed_sqrt,
     simulate_mass_load,
@@ -90,7 +93,7 @@ def test_signed_sqrt_is_regularized_only_near_zero():
 
 
 def test_balanced_reset_pressures():
-    pa, pb = CFG.balanced_pressures(0.0)
+    pa, pb = balanced_pressures(CFG, 0.0)
     assert float(pa + pb) == pytest.approx(CFG.supply_pressure + CFG.tank_pressure)
     assert float(pa * CFG.AA - pb * CFG.AB) == pytest.approx(0.0, abs=1e-6)
     assert CFG.tank_pressure < pa < pb < CFG.supply_pressure  # 6.10 / 10.00 MPa
@@ -105,7 +108,7 @@ def test_balanced_reset_pressures():
     assert np.allclose(cyl.pressure_a[[0, 2]], 1e6) and np.allclose(cyl.spool[[0, 2]], 0.3)
     assert np.allclose(cyl.force[1], load[1], atol=1e-6) and np.all(cyl.spool[1] == 0.0)
     # a load beyond what the areas can hold is clamped to the pressure range
-    pa, pb = CFG.balanced_pressures(1e5)
+    pa, pb = balanced_pressures(CFG, 1e5)
     assert float(pa) == CFG.supply_pressure and float(pb) == CFG.tank_pressure
 
 
@@ -244,7 +247,7 @@ def test_closed_valve_with_leakage_equalizes_pressures():
     assert res.pressure_a[-1] == pytest.approx(p_hold, rel=0.01)
     assert res.pressure_b[-1] == pytest.approx(p_hold, rel=0.01)
     # the oil that decompresses pushes the piston out: dx (AA - AB) = sum V dp / beta
-    va, vb = CFG.chamber_volumes(0.03)
+    va, vb = chamber_volumes(CFG, 0.03)
     dv = (va * (res.pressure_a[0] - p_hold) + vb * (res.pressure_b[0] - p_hold)) / CFG.bulk_modulus
     assert res.x[-1] - res.x[0] == pytest.approx(dv / (CFG.AA - CFG.AB), rel=0.03)
     assert res.clip_count == 0
@@ -274,7 +277,7 @@ def _pressure_reference(cfg, xv, v, x0, p0, t_end):
         x = x0 + v * t
         qa, qb = valve_flows(cfg, xv, p[0], p[1])
         leak = cfg.leakage * (p[0] - p[1])
-        va, vb = cfg.chamber_volumes(x)
+        va, vb = chamber_volumes(cfg, x)
         return [cfg.bulk_modulus / va * (qa - cfg.AA * v - leak),
                 cfg.bulk_modulus / vb * (-qb + cfg.AB * v + leak)]
     sol = solve_ivp(rhs, (0.0, t_end), p0, method="Radau", rtol=1e-11, atol=1e-3)
@@ -284,7 +287,7 @@ def _pressure_reference(cfg, xv, v, x0, p0, t_end):
 def test_pressure_integrators_converge_at_their_order():
     # kinematic motion, spool held: the only error left is the pressure integrator's
     xv, v, x0, t_end = 0.3, 0.1, 0.01, 4e-3
-    p0 = [float(p) for p in CFG.balanced_pressures(0.0)]
+    p0 = [float(p) for p in balanced_pressures(CFG, 0.0)]
     ref = _pressure_reference(CFG, xv, v, x0, p0, t_end)
     errors = {}
     for integrator in ("ros2", "euler"):
@@ -324,7 +327,7 @@ def test_fine_step_matches_stiff_reference_solution():
 def _compressibility(res, chamber):
     """sum V(x_mid)/beta dp over the steps (the volume the oil's compression took up)."""
     x_mid = 0.5 * (res.x[1:] + res.x[:-1])
-    va, vb = CFG.chamber_volumes(x_mid)
+    va, vb = chamber_volumes(CFG, x_mid)
     p = res.pressure_a if chamber == "a" else res.pressure_b
     return float(np.sum((va if chamber == "a" else vb) * np.diff(p)) / CFG.bulk_modulus)
 
@@ -486,7 +489,7 @@ def test_heavy_load_valve_reversal_is_caught_by_relief_and_check_valves():
     # the oil balance still closes, relief / check-valve flows included
     dt = res.dt
     x_mid = 0.5 * (res.x[1:] + res.x[:-1])
-    va, vb = CFG.chamber_volumes(x_mid)
+    va, vb = chamber_volumes(CFG, x_mid)
     net_in = (res.flow_a[1:] - res.flow_b[1:] - res.relief_flow[1:]).sum() * dt
     stored = ((CFG.AA - CFG.AB) * (res.x[-1] - res.x[0])
               + ((va * np.diff(res.pressure_a)).sum() + (vb * np.diff(res.pressure_b)).sum())
@@ -540,7 +543,7 @@ def test_bad_step_arguments():
 
 
 def test_min_stable_mass_and_stiffness():
-    k_mid = float(CFG.hydraulic_stiffness(0.03))
+    k_mid = float(hydraulic_stiffness(CFG, 0.03))
     assert k_mid == pytest.approx(1.075e7, rel=0.01)
     f_5kg = math.sqrt(k_mid / 5.0) / (2 * math.pi)
     assert 200.0 < f_5kg < 300.0  # "a few hundred Hz"

@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
-
-import numpy as np
 
 from hydraulic_hop.physics import kinematics
 from hydraulic_hop.physics.kinematics import STROKE_MAX, STROKE_MIN, CylinderGeometry
@@ -271,34 +268,6 @@ class HydraulicConfig:
     @property
     def spool_omega(self) -> float:
         return 2.0 * math.pi * self.spool_frequency_hz
-
-    def extension(self, length: Any) -> np.ndarray:
-        """Piston extension x = length - stroke_min."""
-        return np.asarray(length, dtype=float) - self.stroke_min
-
-    def chamber_volumes(self, extension: Any) -> tuple[np.ndarray, np.ndarray]:
-        """(VA, VB) [m^3] at extension x (clipped to [0, S])."""
-        x = np.clip(np.asarray(extension, dtype=float), 0.0, self.stroke)
-        return self.dead_volume_a + self.AA * x, self.dead_volume_b + self.AB * (self.stroke - x)
-
-    def hydraulic_stiffness(self, extension: Any) -> np.ndarray:
-        """Oil-column stiffness beta (AA^2/VA + AB^2/VB) [N/m] (closed valve)."""
-        va, vb = self.chamber_volumes(extension)
-        return self.bulk_modulus * (self.AA ** 2 / va + self.AB ** 2 / vb)
-
-    def balanced_pressures(self, load_force: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Rest pressures that produce ``load_force`` (N, extending) with pA + pB = ps + pt.
-
-        pA + pB = ps + pt is the null condition of a zero-lapped valve whose two edges leak alike:
-        at zero load both chambers sit 'mid-level' (pA = 6.10 MPa, pB = 10.00 MPa for the default
-        areas; pA AA = pB AB).  Forces beyond what [pt, ps] can produce are clamped.
-        """
-        ps, pt, aa, ab = self.supply_pressure, self.tank_pressure, self.AA, self.AB
-        f = np.asarray(load_force, dtype=float)
-        pa = np.clip(((ps + pt) * ab + f) / (aa + ab), pt, ps)
-        # = ps + pt - pa unless pa was clamped; then re-balance as far as [pt, ps] allows
-        pb = np.clip((pa * aa - f) / ab, pt, ps)
-        return pa, pb
 
 
 @dataclass

@@ -110,6 +110,9 @@ __all__ = [
     "HydraulicConfig",
     "HydraulicCylinders",
     "MassLoadResult",
+    "balanced_pressures",
+    "chamber_volumes",
+    "hydraulic_stiffness",
     "signed_sqrt",
     "valve_flows",
     "min_stable_mass",
@@ -147,13 +150,41 @@ def valve_flows(cfg: HydraulicConfig, spool: ArrayLike, pressure_a: ArrayLike,
     return qa, qb
 
 
+def chamber_volumes(cfg: HydraulicConfig, extension: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """(VA, VB) [m^3] at piston extension x (clipped to [0, S])."""
+    x = np.clip(np.asarray(extension, dtype=float), 0.0, cfg.stroke)
+    return cfg.dead_volume_a + cfg.AA * x, cfg.dead_volume_b + cfg.AB * (cfg.stroke - x)
+
+
+def hydraulic_stiffness(cfg: HydraulicConfig, extension: ArrayLike) -> np.ndarray:
+    """Oil-column stiffness beta (AA^2/VA + AB^2/VB) [N/m] at extension x (closed valve)."""
+    va, vb = chamber_volumes(cfg, extension)
+    return cfg.bulk_modulus * (cfg.AA ** 2 / va + cfg.AB ** 2 / vb)
+
+
+def balanced_pressures(cfg: HydraulicConfig, load_force: ArrayLike = 0.0
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Rest pressures that produce ``load_force`` (N, extending) with pA + pB = ps + pt.
+
+    pA + pB = ps + pt is the null condition of a zero-lapped valve whose two edges leak alike:
+    at zero load both chambers sit 'mid-level' (pA = 6.10 MPa, pB = 10.00 MPa for the default
+    areas; pA AA = pB AB).  Forces beyond what [pt, ps] can produce are clamped.
+    """
+    ps, pt, aa, ab = cfg.supply_pressure, cfg.tank_pressure, cfg.AA, cfg.AB
+    f = np.asarray(load_force, dtype=float)
+    pa = np.clip(((ps + pt) * ab + f) / (aa + ab), pt, ps)
+    # = ps + pt - pa unless pa was clamped; then re-balance as far as [pt, ps] allows
+    pb = np.clip((pa * aa - f) / ab, pt, ps)
+    return pa, pb
+
+
 def min_stable_mass(cfg: HydraulicConfig, dt: float) -> float:
     """Smallest reflected mass [kg] for which the explicit rigid-body coupling at step dt is stable.
 
     Symplectic-Euler stability of m x'' = -k x - c x' with explicit damping: h^2 k + 2 h c < 4 m,
     with k the largest oil stiffness over the stroke and c = fv + Fc/vc.
     """
-    k = float(np.max(cfg.hydraulic_stiffness(np.linspace(0.0, cfg.stroke, 61))))
+    k = float(np.max(hydraulic_stiffness(cfg, np.linspace(0.0, cfg.stroke, 61))))
     c = cfg.viscous_friction + cfg.coulomb_friction / cfg.coulomb_velocity
     return (dt * dt * k + 2.0 * dt * c) / 4.0
 
@@ -276,12 +307,12 @@ class HydraulicCylinders:
         mask: boolean, ``batch_shape`` or a prefix of it (e.g. (num_envs,)).
         load_force: the force [N, extending positive] the cylinder must produce to hold the
             static load (e.g. required joint torque / moment arm); default 0.  The pressures are
-            ``HydraulicConfig.balanced_pressures(load_force)``: pA AA - pB AB = load_force with
+            ``balanced_pressures(cfg, load_force)``: pA AA - pB AB = load_force with
             pA + pB = ps + pt (mid-level chambers).
         """
         shape = self.batch_shape
         full = lambda val: np.broadcast_to(np.asarray(val, dtype=float), shape).reshape(-1)
-        pa, pb = self.cfg.balanced_pressures(0.0 if load_force is None else load_force)
+        pa, pb = balanced_pressures(self.cfg, 0.0 if load_force is None else load_force)
         pa, pb = full(pa), full(pb)
         rows = slice(None)
         if mask is not None:
