@@ -157,6 +157,7 @@ def _as_obstacles(obstacles: Iterable) -> list[Obstacle]:
     return out
 
 
+# Over 80 lines: one MJCF document, kept whole so that it reads as the model it is.
 def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
     """MJCF of the leg on its x/z rig; ``obstacles``: (x, height, width) boxes ``obstacle_<i>``."""
     l1, l2 = cfg.thigh_length, cfg.shank_length
