@@ -50,12 +50,13 @@ per launch):
   optimal_jump.rrd     Rerun recording of the optimal command replayed through ``make_env``
                        (dm_control engine, the reference): the pogo in 3D and its signals on
                        ``sim_time``; the stages' best objective per generation on ``step``
-Settings, types and ranges: ``OptimizeConfig`` in hydraulic_hop/config.py, defaults in
+Settings, types and ranges: ``OptimizeConfig`` in hydraulic_hop/config/optimize.py, defaults in
 conf/optimize.yaml.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shlex
 import time
@@ -66,202 +67,17 @@ from typing import Any, Callable, Optional
 import numpy as np
 import torch
 
-from hydraulic_hop.config import CONF_DIR, OptimizeConfig, TaskConfig, register_configs
-from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.config import CONF_DIR, OptimizeConfig, register_configs
 from hydraulic_hop.files import atomic_write_text
-from hydraulic_hop.learn.rollouts import pogo_episode_arrays, pogo_episode_metrics, run_episode
+from hydraulic_hop.learn.rollouts import pogo_episode_arrays, pogo_episode_metrics
+from hydraulic_hop.tools.open_loop import (Batch, PopulationEvaluator, apex_per_jump,
+                                           bang_bang_actions, random_bang_bang, random_held,
+                                           replay)
 
 JSON_NAME = "optimize.json"
 RECORDING_NAME = "optimal_jump"
 RECORDING_PREFIX = "optimal"
 OBJECTIVES = ("return", "apex", "efficiency")
-MIN_POWER = 1e-9  # rewards.PogoEfficiencyReward's: e_t is 0 before any power was spent
-
-
-# ----------------------------------------------------------------------------------------------
-# Commands
-
-
-def bang_bang_actions(durations: np.ndarray, steps: int, control_timestep: float) -> np.ndarray:
-    """Per-step actions (P, steps) of bang-bang commands with phase durations (P, n) in seconds.
-
-    Phase j has level +1 for even j, -1 for odd j; after the last phase the level is 0. A step's
-    action is the mean level over the step (exact for steps without a switch)."""
-    durations = np.atleast_2d(np.asarray(durations, dtype=np.float64))
-    count, phases = durations.shape
-    levels = np.where(np.arange(phases) % 2 == 0, 1.0, -1.0)
-    ends = np.cumsum(durations, axis=1)  # (P, n)
-    starts = ends - durations
-    grid = control_timestep * np.arange(steps + 1)  # (T + 1,) step boundaries
-    # integral of the level from 0 to each boundary: sum_j level_j * overlap([0, t], phase j)
-    overlap = np.clip(grid[None, :, None], starts[:, None, :], ends[:, None, :]) - starts[:, None, :]
-    integral = overlap @ levels  # (P, T + 1)
-    return np.clip(np.diff(integral, axis=1) / control_timestep, -1.0, 1.0).reshape(count, steps)
-
-
-def random_bang_bang(rng: np.random.Generator, count: int, switches: int,
-                     max_phase: float) -> np.ndarray:
-    """``count`` random bang-bang commands: phase durations (count, switches) uniform in
-    [0, max_phase] seconds."""
-    return rng.uniform(0.0, max_phase, size=(count, switches))
-
-
-def random_held(rng: np.random.Generator, count: int, steps: int, max_hold: int) -> np.ndarray:
-    """``count`` random commands of ``steps`` per-step actions: +1 or -1 (each level drawn
-    fairly), held for a duration uniform in 1..max_hold steps, then the next draw."""
-    actions = np.empty((count, steps))
-    for i in range(count):
-        t = 0
-        while t < steps:
-            hold = int(rng.integers(1, max_hold + 1))
-            actions[i, t: t + hold] = rng.choice((-1.0, 1.0))
-            t += hold
-    return actions
-
-
-# ----------------------------------------------------------------------------------------------
-# Evaluation
-
-
-@dataclass
-class Batch:
-    """Episodes of a batch of open-loop commands (one row each)."""
-
-    actions: np.ndarray  # (P, T) the commands as the env received them (its action dtype)
-    steps: np.ndarray  # (P,) episode length (the step that ended it, + 1)
-    returns: np.ndarray  # (P,) float64 sums of the env's float32 rewards
-    apex: np.ndarray  # (P,) the env's apex at the episode's end (highest foot height, substeps)
-    sum_p: np.ndarray  # (P,) paper B's sum p: cumulative power at the episode's end
-    peak_efficiency: np.ndarray  # (P,) the episode's highest e_t = x_t / sum_{0..t} p
-    rewards: np.ndarray  # (max_steps, P) float32 per-step rewards (0 after the episode)
-
-    def exact_return(self, i: int) -> float:
-        """Row i's return summed as the agent's evaluation sums it (rollouts.pogo_episode_metrics:
-        the float32 rewards of the episode, shape (steps, 1), ``.sum()``)."""
-        column = np.ascontiguousarray(self.rewards[: self.steps[i], i]).reshape(-1, 1)
-        return float(torch.from_numpy(column).sum())
-
-    def command(self, i: int) -> list[float]:
-        """Row i's actions for its episode's steps (action 0 past the stored ones)."""
-        actions = np.zeros(int(self.steps[i]), dtype=self.actions.dtype)
-        stored = min(actions.shape[0], self.actions.shape[1])
-        actions[:stored] = self.actions[i, :stored]
-        return [float(a) for a in actions]
-
-
-class PopulationEvaluator:
-    """Runs open-loop commands through the task's env (batched engine), each to its episode's
-    end: batches of up to ``max_envs`` commands step together, larger ones in chunks. The envs
-    of the last ``ENV_CACHE`` batch sizes are kept (about 0.5 MB per simulation)."""
-
-    ENV_CACHE = 4
-
-    def __init__(self, task_cfg: TaskConfig, seed: int = 0, max_envs: int = 256):
-        self.task_cfg, self.seed, self.max_envs = task_cfg, seed, max_envs
-        self.max_steps = task_cfg.pogo.max_steps
-        self.control_timestep = task_cfg.pogo.control_timestep
-        self._envs: dict[int, Any] = {}
-        self.evaluations = 0
-        self.action_dtype = self._env(1).action_spec.dtype
-
-    def _env(self, n: int):
-        env = self._envs.pop(n, None)
-        if env is None:
-            env = make_env_from_config(self.task_cfg, num_envs=n, seed=self.seed,
-                                       engine="batched")
-        self._envs[n] = env  # most recent last
-        while len(self._envs) > self.ENV_CACHE:
-            self._envs.pop(next(iter(self._envs)))
-        return env
-
-    def __call__(self, actions: np.ndarray) -> Batch:
-        actions = torch.as_tensor(np.atleast_2d(actions)).to(self.action_dtype)
-        actions = actions[:, : self.max_steps]
-        parts = [self._rollout(actions[i: i + self.max_envs])
-                 for i in range(0, actions.shape[0], self.max_envs)]
-        if len(parts) == 1:
-            return parts[0]
-        return Batch(*(np.concatenate([getattr(p, k) for p in parts]) for k in (
-            "actions", "steps", "returns", "apex", "sum_p", "peak_efficiency")),
-            np.concatenate([p.rewards for p in parts], axis=1))
-
-    def _rollout(self, actions: torch.Tensor) -> Batch:
-        from torchrl.envs.utils import step_mdp
-
-        count = actions.shape[0]
-        env = self._env(count)
-        rewards = np.zeros((self.max_steps, count), dtype=np.float32)
-        steps = np.zeros(count, dtype=np.int64)
-        apex = np.zeros(count)
-        sum_p = np.zeros(count)
-        peak = np.zeros(count)
-        zero = torch.zeros(count, 1, dtype=self.action_dtype)
-        with torch.no_grad():
-            td = env.reset()
-            for t in range(self.max_steps):
-                td.set("action", actions[:, t: t + 1] if t < actions.shape[1] else zero)
-                td = env.step(td)
-                nxt = td["next"]
-                running = steps == 0
-                rewards[t, running] = nxt["reward"].numpy()[running, 0]
-                # e_t as the efficiency reward computes it (rewards.PogoEfficiencyReward)
-                height = nxt["height"].numpy()[:, 0]
-                used = nxt["cumulative_power"].numpy()[:, 0]
-                spent = running & (used > MIN_POWER)
-                peak[spent] = np.maximum(peak[spent], height[spent] / used[spent])
-                ended = running & nxt["done"].numpy()[:, 0]
-                if ended.any():
-                    steps[ended] = t + 1
-                    apex[ended] = nxt["apex"].numpy()[ended, 0]
-                    sum_p[ended] = nxt["cumulative_power"].numpy()[ended, 0]
-                    if (steps > 0).all():
-                        break
-                td = step_mdp(td)
-        self.evaluations += count
-        return Batch(actions.numpy(), steps, rewards.sum(axis=0, dtype=np.float64), apex, sum_p,
-                     peak, rewards)
-
-
-class OpenLoopPolicy:
-    """A TorchRL policy that plays a fixed command (action 0 after its end), for one env."""
-
-    def __init__(self, command: list[float], dtype: torch.dtype):
-        self.actions = torch.tensor(command, dtype=dtype).reshape(-1, 1)
-        self.zero = torch.zeros(1, dtype=dtype)
-        self.t = 0
-
-    def __call__(self, td):
-        td.set("action", self.actions[self.t] if self.t < self.actions.shape[0] else self.zero)
-        self.t += 1
-        return td
-
-
-def replay(task_cfg: TaskConfig, command: list[float], *, engine: str = "dm", seed: int = 0):
-    """One episode of ``command`` through ``make_env_from_config`` (one env): the rollout
-    tensordict, as the agent's evaluation (rollouts.run_episode) runs it."""
-    env = make_env_from_config(task_cfg, seed=seed, engine=engine)
-    return run_episode(env, OpenLoopPolicy(command, env.action_spec.dtype))
-
-
-def apex_per_jump(height: np.ndarray, apex: np.ndarray) -> list[float]:
-    """The apex of every flight (control steps with height > 0) of an episode.
-
-    ``apex`` is the env's running maximum over physics substeps: where it rose during a flight
-    (from the end of the previous one), the flight's apex is that substep-exact value; a flight
-    lower than an earlier one gets its highest control-step height."""
-    height, apex = np.asarray(height).reshape(-1), np.asarray(apex).reshape(-1)
-    flying = height > 0.0
-    out, start, before = [], None, -np.inf
-    for t in range(height.shape[0] + 1):
-        if t < height.shape[0] and flying[t]:
-            start = t if start is None else start
-            continue
-        if start is not None:
-            best = float(apex[t - 1])
-            out.append(best if best > before else float(height[start:t].max()))
-            before = max(before, best)
-            start = None
-    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -392,191 +208,252 @@ def cma_stage(name: str, fitness: Callable[[np.ndarray], np.ndarray], x0: np.nda
     return report
 
 
-def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[str, Any]:
-    """Run the search; returns the result (the JSON's content, without replay or paths)."""
-    from tqdm.auto import tqdm
+class OpenLoopSearch:
+    """One run of the search: its evaluator, the best commands so far, the Pareto archive, the
+    stage reports and the progress bar, with one method per stage in the order :func:`optimize`
+    runs them (each stage starts from what the ones before found)."""
 
-    import cma
+    def __init__(self, cfg: OptimizeConfig, progress: Optional[bool] = None):
+        from tqdm.auto import tqdm
 
-    task = cfg.task
-    warm = load_warm_start(cfg.warm_start)
-    warm_values: list[float] = []
-    evaluator = PopulationEvaluator(task, seed=cfg.seed, max_envs=cfg.max_envs)
-    steps, dt = evaluator.max_steps, evaluator.control_timestep
-    bb, held, free, pareto = cfg.bang_bang, cfg.held, cfg.free, cfg.pareto
-    rng = np.random.default_rng(cfg.seed)
-    archive = ParetoArchive()
-    best = Best()  # by the objective, any command
-    bang = Best()  # by the objective, bang-bang commands only (their durations start CMA-ES)
-    stages: list[StageReport] = []
-    use_free = cfg.parameterization == "free"
-    total = (bb.random_samples + bb.evaluations
-             + (held.samples + free.evaluations if use_free else 0)
-             + len(pareto.weights) * pareto.evaluations)
-    bar = tqdm(total=total, desc=f"optimize {task.name} {task.reward.kind} {cfg.objective}",
-               unit="eval", disable=not (cfg.progress if progress is None else progress),
-               dynamic_ncols=True)
-    start = time.perf_counter()
+        self.cfg = cfg
+        self.warm = load_warm_start(cfg.warm_start)
+        self.warm_values: list[float] = []
+        self.evaluator = PopulationEvaluator(cfg.task, seed=cfg.seed, max_envs=cfg.max_envs)
+        self.steps, self.dt = self.evaluator.max_steps, self.evaluator.control_timestep
+        self.rng = np.random.default_rng(cfg.seed)
+        self.archive = ParetoArchive()
+        self.best = Best()  # by the objective, any command
+        # by the objective, bang-bang commands only (their durations start CMA-ES)
+        self.bang = Best()
+        self.bang_bang_best = Best()  # the bang-bang optimum: where the Pareto sweep starts
+        self.pareto_reference = (0.0, 0.0)  # (apex*, sum_p*) of the weighted objective
+        self.stages: list[StageReport] = []
+        self.use_free = cfg.parameterization == "free"
+        bb, held, free, pareto = cfg.bang_bang, cfg.held, cfg.free, cfg.pareto
+        total = (bb.random_samples + bb.evaluations
+                 + (held.samples + free.evaluations if self.use_free else 0)
+                 + len(pareto.weights) * pareto.evaluations)
+        self.bar = tqdm(total=total, unit="eval", dynamic_ncols=True,
+                        desc=f"optimize {cfg.task.name} {cfg.task.reward.kind} {cfg.objective}",
+                        disable=not (cfg.progress if progress is None else progress))
 
-    def tick(count: int) -> None:
-        bar.update(count)
+    # -- bookkeeping shared by the stages ----------------------------------------------------------
+    def _tick(self, count: int) -> None:
+        self.bar.update(count)
         label, unit = {"return": ("return", 1.0), "apex": ("apex_mm", 1e3),
-                       "efficiency": ("e_peak", 1.0)}[cfg.objective]
-        bar.set_postfix({label: f"{unit * best.value:.4g}", "evals": evaluator.evaluations})
+                       "efficiency": ("e_peak", 1.0)}[self.cfg.objective]
+        self.bar.set_postfix({label: f"{unit * self.best.value:.4g}",
+                              "evals": self.evaluator.evaluations})
 
-    def stage(report: StageReport, budget: int) -> None:
-        stages.append(report)
+    def _add_stage(self, report: StageReport, budget: int) -> None:
+        self.stages.append(report)
         if budget > report.evaluations:  # a stage that stopped early: the bar moves on
-            bar.update(budget - report.evaluations)
+            self.bar.update(budget - report.evaluations)
 
-    def run_durations(durations: np.ndarray) -> Batch:
-        batch = evaluator(bang_bang_actions(durations, steps, dt))
-        archive.add(batch)
+    def _run_durations(self, durations: np.ndarray) -> Batch:
+        batch = self.evaluator(bang_bang_actions(durations, self.steps, self.dt))
+        self.archive.add(batch)
         return batch
 
-    def bang_bang_fitness(stage: str) -> Callable[[np.ndarray], np.ndarray]:
+    def _bang_bang_fitness(self, stage: str) -> Callable[[np.ndarray], np.ndarray]:
         def fitness(x: np.ndarray) -> np.ndarray:
-            durations = x * bb.max_phase
-            batch = run_durations(durations)
-            values = objective_values(batch, cfg.objective)
-            best.offer(values, batch, stage, durations)
-            bang.offer(values, batch, stage, durations)
+            durations = x * self.cfg.bang_bang.max_phase
+            batch = self._run_durations(durations)
+            values = objective_values(batch, self.cfg.objective)
+            self.best.offer(values, batch, stage, durations)
+            self.bang.offer(values, batch, stage, durations)
             return values
         return fitness
 
-    def command_stage(name: str, actions: np.ndarray, stop: str) -> np.ndarray:
+    def _command_stage(self, name: str, actions: np.ndarray, stop: str) -> np.ndarray:
         """Whole commands evaluated once (no search): into the archive, offered as the best,
         reported as a stage; their objective values."""
         t0 = time.perf_counter()
-        batch = evaluator(actions)
-        archive.add(batch)
-        values = objective_values(batch, cfg.objective)
-        best.offer(values, batch, name)
-        stages.append(StageReport(name, 0, actions.shape[0], 1, float(values.max()),
-                                  time.perf_counter() - t0, stop, history=[float(values.max())]))
+        batch = self.evaluator(actions)
+        self.archive.add(batch)
+        values = objective_values(batch, self.cfg.objective)
+        self.best.offer(values, batch, name)
+        self.stages.append(StageReport(name, 0, actions.shape[0], 1, float(values.max()),
+                                       time.perf_counter() - t0, stop,
+                                       history=[float(values.max())]))
         return values
 
-    try:
-        # 1. random bang-bang commands; the best starts CMA-ES
+    # -- the stages --------------------------------------------------------------------------------
+    def random_stage(self) -> None:
+        """Random bang-bang commands; the best starts CMA-ES."""
+        bb = self.cfg.bang_bang
         t0 = time.perf_counter()
-        durations = random_bang_bang(rng, bb.random_samples, bb.switches, bb.max_phase)
-        batch = run_durations(durations)
-        values = objective_values(batch, cfg.objective)
-        best.offer(values, batch, "random", durations)
-        bang.offer(values, batch, "random", durations)
-        stages.append(StageReport("random", bb.switches, bb.random_samples, 1,
-                                  float(values.max()), time.perf_counter() - t0, "samples",
-                                  history=[float(values.max())]))
-        tick(bb.random_samples)
-        # earlier runs' commands (warm_start), replayed in this task config
-        if warm:
-            values = command_stage("warm_start", np.stack(
-                [np.pad(c, (0, steps - len(c))) for _, c in warm]), "commands")
-            warm_values = [float(v) for v in values]
-        # 2. CMA-ES on the switch times
-        x0 = bang.durations / bb.max_phase
-        stage(cma_stage("bang_bang", bang_bang_fitness("bang_bang"), x0, bb.sigma, (0.0, 1.0),
-                        bb.population, bb.evaluations, bb.restarts, cfg.seed + 1, tick),
-              bb.evaluations)
-        bang_bang_best = (bang.durations.copy(), bang.batch, bang.row)
-        # 3. free per-step actions from the best command so far: bang-bang, random held +-1
-        #    (multi-cycle pumping), or a warm start
-        if use_free and held.samples > 0:
-            command_stage("held", random_held(rng, held.samples, steps, held.max_hold),
-                          "samples")
-            tick(held.samples)
-        if use_free:
-            horizon = min(steps, int(best.batch.steps[best.row]) + free.extra_steps)
-            if best.durations is not None:
-                start_actions = bang_bang_actions(best.durations, horizon, dt)[0]
-            else:
-                start_actions = np.zeros(horizon)
-                known = min(horizon, best.batch.actions.shape[1])
-                start_actions[:known] = best.batch.actions[best.row, :known]
+        durations = random_bang_bang(self.rng, bb.random_samples, bb.switches, bb.max_phase)
+        batch = self._run_durations(durations)
+        values = objective_values(batch, self.cfg.objective)
+        self.best.offer(values, batch, "random", durations)
+        self.bang.offer(values, batch, "random", durations)
+        self.stages.append(StageReport("random", bb.switches, bb.random_samples, 1,
+                                       float(values.max()), time.perf_counter() - t0, "samples",
+                                       history=[float(values.max())]))
+        self._tick(bb.random_samples)
 
-            def free_fitness(x: np.ndarray) -> np.ndarray:
-                batch = evaluator(x)
-                archive.add(batch)
-                values = objective_values(batch, cfg.objective)
-                best.offer(values, batch, "free")
-                return values
+    def warm_start_stage(self) -> None:
+        """Earlier runs' commands (``warm_start``), replayed in this task config."""
+        if self.warm:
+            values = self._command_stage("warm_start", np.stack(
+                [np.pad(c, (0, self.steps - len(c))) for _, c in self.warm]), "commands")
+            self.warm_values = [float(v) for v in values]
 
-            stage(cma_stage("free", free_fitness, start_actions, free.sigma, (-1.0, 1.0),
-                            free.population, free.evaluations, free.restarts, cfg.seed + 2,
-                            tick), free.evaluations)
-        # 4. the Pareto sweep (bang-bang, from the run's bang-bang optimum)
-        b, i = best.batch, best.row
+    def bang_bang_stage(self) -> None:
+        """CMA-ES on the switch times, from the best bang-bang command so far."""
+        bb = self.cfg.bang_bang
+        x0 = self.bang.durations / bb.max_phase
+        self._add_stage(cma_stage("bang_bang", self._bang_bang_fitness("bang_bang"), x0, bb.sigma,
+                                  (0.0, 1.0), bb.population, bb.evaluations, bb.restarts,
+                                  self.cfg.seed + 1, self._tick), bb.evaluations)
+        self.bang_bang_best = dataclasses.replace(self.bang, durations=self.bang.durations.copy())
+
+    def held_stage(self) -> None:
+        """Random +-1 commands held a few steps (multi-cycle pumping), a start for free actions."""
+        held = self.cfg.held
+        if held.samples > 0:
+            self._command_stage("held", random_held(self.rng, held.samples, self.steps,
+                                                    held.max_hold), "samples")
+            self._tick(held.samples)
+
+    def free_stage(self) -> None:
+        """CMA-ES on free per-step actions from the best command so far: bang-bang, random held
+        +-1 or a warm start."""
+        free, best = self.cfg.free, self.best
+        horizon = min(self.steps, int(best.batch.steps[best.row]) + free.extra_steps)
+        if best.durations is not None:
+            start_actions = bang_bang_actions(best.durations, horizon, self.dt)[0]
+        else:
+            start_actions = np.zeros(horizon)
+            known = min(horizon, best.batch.actions.shape[1])
+            start_actions[:known] = best.batch.actions[best.row, :known]
+
+        def fitness(x: np.ndarray) -> np.ndarray:
+            batch = self.evaluator(x)
+            self.archive.add(batch)
+            values = objective_values(batch, self.cfg.objective)
+            best.offer(values, batch, "free")
+            return values
+
+        self._add_stage(cma_stage("free", fitness, start_actions, free.sigma, (-1.0, 1.0),
+                                  free.population, free.evaluations, free.restarts,
+                                  self.cfg.seed + 2, self._tick), free.evaluations)
+
+    def pareto_stage(self) -> None:
+        """The Pareto sweep: bang-bang CMA-ES on each weight's objective, from the run's
+        bang-bang optimum, against the reference (apex*, sum_p*) of the run's best command."""
+        bb, pareto, b, i = self.cfg.bang_bang, self.cfg.pareto, self.best.batch, self.best.row
         apex_ref, sum_p_ref = float(b.apex[i]), float(b.sum_p[i])
         if apex_ref <= 0.0 or sum_p_ref <= 0.0:
-            apex_ref, sum_p_ref = float(np.max(archive.apex)), float(np.max(archive.sum_p))
-        x0 = bang_bang_best[0] / bb.max_phase
+            apex_ref = float(np.max(self.archive.apex))
+            sum_p_ref = float(np.max(self.archive.sum_p))
+        self.pareto_reference = (apex_ref, sum_p_ref)
+        x0 = self.bang_bang_best.durations / bb.max_phase
         for k, weight in enumerate(pareto.weights):
             def weighted(x: np.ndarray, weight: float = weight) -> np.ndarray:
-                batch = run_durations(x * bb.max_phase)
-                best.offer(objective_values(batch, cfg.objective), batch, "pareto",
-                           x * bb.max_phase)
+                batch = self._run_durations(x * bb.max_phase)
+                self.best.offer(objective_values(batch, self.cfg.objective), batch, "pareto",
+                                x * bb.max_phase)
                 return ((1.0 - weight) * batch.apex / apex_ref
                         - weight * batch.sum_p / max(sum_p_ref, 1e-12))
 
-            stage(cma_stage(f"pareto_w{weight:g}", weighted, x0, pareto.sigma, (0.0, 1.0),
-                            pareto.population, pareto.evaluations, pareto.restarts,
-                            cfg.seed + 3 + k, tick), pareto.evaluations)
-    finally:
-        bar.close()
-    wall = time.perf_counter() - start
+            self._add_stage(cma_stage(f"pareto_w{weight:g}", weighted, x0, pareto.sigma,
+                                      (0.0, 1.0), pareto.population, pareto.evaluations,
+                                      pareto.restarts, self.cfg.seed + 3 + k, self._tick),
+                            pareto.evaluations)
 
-    b, i = best.batch, best.row
-    front = []
-    for weight in pareto.weights:
-        j = archive.best(weight, apex_ref, max(sum_p_ref, 1e-12))
-        front.append({"weight": float(weight), "apex": float(archive.apex[j]),
-                      "sum_p": float(archive.sum_p[j]), "command": archive.commands[j]})
-    apex, sum_p = float(b.apex[i]), float(b.sum_p[i])
-    efficiency = np.where(archive.sum_p > 0, archive.apex / np.maximum(archive.sum_p, 1e-12), 0.0)
-    k = int(np.argmax(efficiency))
-    settings = {"objective": cfg.objective, "parameterization": cfg.parameterization,
-                "seed": cfg.seed, "bang_bang": asdict(bb), "pareto": asdict(pareto)}
-    if use_free:
-        settings["held"] = asdict(held)
-        settings["free"] = asdict(free)
-    return {
-        "task": task.name,
-        "reward_kind": task.reward.kind,
-        "objective": cfg.objective,
-        "parameterization": cfg.parameterization,
-        "found_by": best.stage,
-        "command": b.command(i),
-        "return": b.exact_return(i),
-        "apex": apex,
-        "sum_p": sum_p,
-        "apex_per_power": apex / sum_p if sum_p > 0 else 0.0,
-        "steps": int(b.steps[i]),
-        "peak_efficiency": float(b.peak_efficiency[i]),
-        "bang_bang_durations": None if best.durations is None else
-        [float(d) for d in best.durations],
-        "bang_bang_best": {"durations": [float(d) for d in bang_bang_best[0]],
-                           "return": bang_bang_best[1].exact_return(bang_bang_best[2]),
-                           "apex": float(bang_bang_best[1].apex[bang_bang_best[2]]),
-                           "sum_p": float(bang_bang_best[1].sum_p[bang_bang_best[2]])},
-        "optimizer": {"library": f"cma {cma.__version__} (CMA-ES)", "settings": settings,
-                      "evaluations": evaluator.evaluations, "wall_time_s": wall,
-                      "stages": [{k: v for k, v in asdict(s).items() if k != "history"}
-                                 for s in stages]},
-        "pareto": front,
-        "warm_start": [{"source": source, cfg.objective: value}
-                       for (source, _), value in zip(warm, warm_values)],
-        "pareto_reference": {"apex": apex_ref, "sum_p": sum_p_ref},
-        # every non-dominated (apex, sum p) of the run: the weighted sweep finds only the
-        # front's convex hull, this is the whole front the run saw
-        "pareto_archive": [{"apex": float(a), "sum_p": float(p)}
-                           for a, p in zip(archive.apex, archive.sum_p)],
-        # the most apex per sum p of every command evaluated (the archive holds the maximum)
-        "best_apex_per_power": {"apex_per_power": float(efficiency[k]),
-                                "apex": float(archive.apex[k]),
-                                "sum_p": float(archive.sum_p[k])},
-        "task_config": asdict(task),
-        "_histories": {s.name: s.history for s in stages},
-    }
+    # -- the result --------------------------------------------------------------------------------
+    def _pareto_front(self) -> list[dict[str, Any]]:
+        """Each weight's point: the archive's best command for that weight."""
+        apex_ref, sum_p_ref = self.pareto_reference
+        front = []
+        for weight in self.cfg.pareto.weights:
+            j = self.archive.best(weight, apex_ref, max(sum_p_ref, 1e-12))
+            front.append({"weight": float(weight), "apex": float(self.archive.apex[j]),
+                          "sum_p": float(self.archive.sum_p[j]),
+                          "command": self.archive.commands[j]})
+        return front
+
+    def _optimizer_report(self, wall: float) -> dict[str, Any]:
+        import cma
+
+        cfg = self.cfg
+        settings = {"objective": cfg.objective, "parameterization": cfg.parameterization,
+                    "seed": cfg.seed, "bang_bang": asdict(cfg.bang_bang),
+                    "pareto": asdict(cfg.pareto)}
+        if self.use_free:
+            settings["held"] = asdict(cfg.held)
+            settings["free"] = asdict(cfg.free)
+        return {"library": f"cma {cma.__version__} (CMA-ES)", "settings": settings,
+                "evaluations": self.evaluator.evaluations, "wall_time_s": wall,
+                "stages": [{k: v for k, v in asdict(s).items() if k != "history"}
+                           for s in self.stages]}
+
+    def result(self, wall: float) -> dict[str, Any]:
+        """The JSON's content (without replay or paths) and ``_histories``, each stage's best
+        value per generation; ``wall``: the search's wall time, s."""
+        cfg, task, archive = self.cfg, self.cfg.task, self.archive
+        b, i, best = self.best.batch, self.best.row, self.best
+        bang = self.bang_bang_best
+        apex, sum_p = float(b.apex[i]), float(b.sum_p[i])
+        efficiency = np.where(archive.sum_p > 0,
+                              archive.apex / np.maximum(archive.sum_p, 1e-12), 0.0)
+        k = int(np.argmax(efficiency))
+        apex_ref, sum_p_ref = self.pareto_reference
+        return {
+            "task": task.name,
+            "reward_kind": task.reward.kind,
+            "objective": cfg.objective,
+            "parameterization": cfg.parameterization,
+            "found_by": best.stage,
+            "command": b.command(i),
+            "return": b.exact_return(i),
+            "apex": apex,
+            "sum_p": sum_p,
+            "apex_per_power": apex / sum_p if sum_p > 0 else 0.0,
+            "steps": int(b.steps[i]),
+            "peak_efficiency": float(b.peak_efficiency[i]),
+            "bang_bang_durations": None if best.durations is None else
+            [float(d) for d in best.durations],
+            "bang_bang_best": {"durations": [float(d) for d in bang.durations],
+                               "return": bang.batch.exact_return(bang.row),
+                               "apex": float(bang.batch.apex[bang.row]),
+                               "sum_p": float(bang.batch.sum_p[bang.row])},
+            "optimizer": self._optimizer_report(wall),
+            "pareto": self._pareto_front(),
+            "warm_start": [{"source": source, cfg.objective: value}
+                           for (source, _), value in zip(self.warm, self.warm_values)],
+            "pareto_reference": {"apex": apex_ref, "sum_p": sum_p_ref},
+            # every non-dominated (apex, sum p) of the run: the weighted sweep finds only the
+            # front's convex hull, this is the whole front the run saw
+            "pareto_archive": [{"apex": float(a), "sum_p": float(p)}
+                               for a, p in zip(archive.apex, archive.sum_p)],
+            # the most apex per sum p of every command evaluated (the archive holds the maximum)
+            "best_apex_per_power": {"apex_per_power": float(efficiency[k]),
+                                    "apex": float(archive.apex[k]),
+                                    "sum_p": float(archive.sum_p[k])},
+            "task_config": asdict(task),
+            "_histories": {s.name: s.history for s in self.stages},
+        }
+
+
+def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[str, Any]:
+    """Run the search; returns the result (the JSON's content, without replay or paths)."""
+    search = OpenLoopSearch(cfg, progress)
+    start = time.perf_counter()
+    try:
+        search.random_stage()
+        search.warm_start_stage()
+        search.bang_bang_stage()
+        if search.use_free:
+            search.held_stage()
+            search.free_stage()
+        search.pareto_stage()
+    finally:
+        search.bar.close()
+    return search.result(time.perf_counter() - start)
 
 
 # ----------------------------------------------------------------------------------------------
