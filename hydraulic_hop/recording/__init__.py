@@ -10,7 +10,9 @@ Modules
   :func:`training_blueprint` (a run's training scalars, a recording of their own);
 * :mod:`.pogo`: :func:`log_pogo_episode` and :class:`PogoGeometry`;
 * :mod:`.leg`: :func:`log_leg_episode`, :class:`LegGeometry`, :func:`leg_episode_arrays`,
-  :class:`LegSubstepRecorder`, :func:`replay_leg_substeps`, :func:`leg_view_eye`;
+  :func:`leg_view_eye`;
+* :mod:`.leg_substeps`: :class:`LegSubstepRecorder`, :func:`replay_leg_substeps`, the leg's
+  physics sampled between decisions;
 * :mod:`.reader`: :func:`read_recording`, which summarises an ``.rrd`` file;
 * :mod:`._util`: timeline names and small helpers shared by the others.
 
@@ -26,13 +28,12 @@ from hydraulic_hop.recording.leg import (
     LEG_REWARD_KEYS,
     LEG_STATE_KEYS,
     LegGeometry,
-    LegSubstepRecorder,
     force_colors,
     leg_episode_arrays,
     leg_view_eye,
     log_leg_episode,
-    replay_leg_substeps,
 )
+from hydraulic_hop.recording.leg_substeps import LegSubstepRecorder, replay_leg_substeps
 from hydraulic_hop.recording.logger import RerunLogger
 from hydraulic_hop.recording.pogo import EPISODE_KEYS, SIGNAL_UNITS, PogoGeometry, log_pogo_episode
 from hydraulic_hop.recording.reader import read_recording

@@ -1,18 +1,15 @@
-"""Hydraulic-leg episodes: geometry, episode arrays, substep sampling, drawing.
+"""Hydraulic-leg episodes: geometry, episode arrays, drawing.
 
 :func:`log_leg_episode` draws a hydraulic-leg episode (rig, thigh, shank, foot, both cylinders
 coloured by force, obstacles, ground, planned reference and foot path; cylinder, pressure, valve,
 flow and reward-term series) on the duration timeline ``sim_time``, from the arrays
-:func:`leg_episode_arrays` takes out of a rollout. The leg env reports its signals once per
-decision (50 ms by default); :class:`LegSubstepRecorder` samples its physics between decisions
-(every 1 ms by default) without changing the episode, and :func:`replay_leg_substeps` does so for
-an episode that has already run, by replaying its actions.
+:func:`leg_episode_arrays` takes out of a rollout: at the env's decision rate, or at the substep
+rate that :mod:`.leg_substeps` samples between decisions.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -20,8 +17,6 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from hydraulic_hop.physics.leg_kernel import M3S_TO_LPS as _M3S_TO_LPS
-from hydraulic_hop.physics.leg_kernel import RECORD
 from hydraulic_hop.recording._util import _as_stream, _clean_path, _sim_time, _to_numpy
 
 
@@ -148,203 +143,6 @@ class LegGeometry:
                 - np.asarray(pressure_b, dtype=np.float64) * self.area_b)
 
 
-# the kernel's recorded columns (leg_kernel.RECORD) behind each recorded signal
-_RECORDED_PAIRS = {"hip_position": ("hip_x", "hip_z"), "joint_angles": ("q1", "q2"),
-                   "foot_position": ("foot_x", "foot_height"),
-                   "reference_position": ("reference_x", "reference_z"),
-                   "cylinder_length": ("length_hip", "length_knee"),
-                   "cylinder_velocity": ("velocity_hip", "velocity_knee"),
-                   "pressure_a": ("pressure_a_hip", "pressure_a_knee"),
-                   "pressure_b": ("pressure_b_hip", "pressure_b_knee"),
-                   "valve_command": ("command_hip", "command_knee"),
-                   "supply_flow": ("supply_hip", "supply_knee"),
-                   "cylinder_force": ("force_hip", "force_knee")}
-
-
-class LegSubstepRecorder:
-    """Samples a leg env's physics every ``every`` physics substeps while episodes run.
-
-    The leg env reports its signals once per decision (every 50 ms by default); this records
-    them between decisions too, without changing what the env computes::
-
-        with LegSubstepRecorder(env, every=2) as recorder:   # every 2 x 0.5 ms
-            rollout = run_episode(env, policy)
-        arrays = leg_episode_arrays(rollout, decision_period, substeps=recorder.arrays())
-
-    While installed it wraps the env's dm_control ``Environment.reset`` / ``step`` (to mark
-    episodes and decisions) and sets ``HydraulicLegPhysics.record_every``: the compiled tracking
-    loop (physics/leg_kernel.py) then writes a sample after every ``every``-th substep. It only
-    observes, so the observations, rewards and metrics are bit-identical to an unrecorded
-    rollout (tests check it). Substeps outside ``Environment.step`` (the settling in the first
-    reset) are not sampled. Samples restart at every reset; :meth:`arrays` holds those of the
-    last episode: ``time`` (s since its reset, from MuJoCo's clock), the :data:`LEG_STATE_KEYS`
-    (instantaneous supply flows), ``cylinder_force`` (the force applied to MuJoCo, friction
-    included) and ``decision_time`` (the end of each decision: an episode ends at the substep
-    where a rule fires, so the last one is short).
-    """
-
-    def __init__(self, env: Any, every: int = 2) -> None:
-        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-            raise ValueError(f"every={every!r} must be a positive number of physics substeps")
-        self.every = every
-        self.environment = _dm_environment(env)
-        self.physics = self.environment.physics
-        for name in ("cylinders", "record_every", "recorded", "reference", "foot_height"):
-            if not hasattr(self.physics, name):
-                raise TypeError(f"{type(self.physics).__name__} is not the hydraulic leg's physics"
-                                f" (no {name!r})")
-        self._installed = False
-        self._originals: tuple[Any, Any] | None = None
-        self._clear(0.0)
-
-    # -- install / remove ------------------------------------------------------------------------
-    def __enter__(self) -> LegSubstepRecorder:
-        self.install()
-        return self
-
-    def __exit__(self, *exc_info: object) -> None:
-        self.remove()
-
-    def install(self) -> None:
-        if self._installed:
-            return
-        env = self.environment
-        self._originals = (env.reset, env.step)
-        env.reset, env.step = self._reset, self._step
-        self._installed = True
-
-    def remove(self) -> None:
-        if not self._installed:
-            return
-        for name in ("reset", "step"):
-            self.environment.__dict__.pop(name, None)
-        self.physics.record_every = 0
-        self._installed = False
-
-    # -- the shadowing methods ---------------------------------------------------------------------
-    def _reset(self, *args: Any, **kwargs: Any) -> Any:
-        self.physics.record_every = 0  # not the settling of the first reset
-        timestep = self._originals[0](*args, **kwargs)
-        self._clear(float(self.physics.data.time))
-        self.physics.record_count = 0
-        self.physics.record_t0 = self._t0
-        self._sample()
-        return timestep
-
-    def _step(self, action: Any) -> Any:
-        self.physics.record_every = self.every
-        try:
-            timestep = self._originals[1](action)
-        finally:
-            self.physics.record_every = 0
-        for row in self.physics.recorded():
-            self._append(dict(zip(RECORD, row)))
-        now = float(self.physics.data.time) - self._t0
-        if not self._samples["time"] or self._samples["time"][-1] != now:
-            self._sample()
-        self._decision_time.append(now)
-        return timestep
-
-    # -- samples -----------------------------------------------------------------------------------
-    def _clear(self, t0: float) -> None:
-        self._t0 = t0
-        self._samples: dict[str, list[Any]] = {k: [] for k in ("time", *LEG_STATE_KEYS,
-                                                               "cylinder_force")}
-        self._decision_time: list[float] = []
-
-    def _sample(self) -> None:
-        """A sample of the physics now (at resets and decision ends), as the kernel records."""
-        p = self.physics
-        foot, hip, q = p.foot_position(), p.hip_position(), p.joint_angles()
-        ref, lengths, rates = p.reference()[0], p.cylinder_lengths(), p.cylinder_velocities()
-        pa, pb, command = p.cylinders.pressure_a, p.cylinders.pressure_b, p.valve_command
-        supply = np.maximum(p.cylinders.supply_flow, 0.0) * _M3S_TO_LPS
-        force = p.cylinder_forces()
-        self._append(dict(zip(RECORD, (
-            float(p.data.time) - self._t0, hip[0], hip[1], q[0], q[1], foot[0] - p.start_x,
-            p.foot_height(), ref[0], ref[1], lengths[0], lengths[1], rates[0], rates[1], pa[0],
-            pa[1], pb[0], pb[1], command[0], command[1], supply[0], supply[1], force[0],
-            force[1]))))
-
-    def _append(self, values: dict[str, float]) -> None:
-        s = self._samples
-        s["time"].append(float(values["time"]))
-        for key, (first, second) in _RECORDED_PAIRS.items():
-            s[key].append(np.array([values[first], values[second]], dtype=np.float64))
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The last episode's samples (see the class docstring)."""
-        out = {"time": np.array(self._samples["time"], dtype=np.float64)}
-        for key, values in self._samples.items():
-            if key != "time":
-                out[key] = np.array(values, dtype=np.float64).reshape(-1, 2)
-        out["decision_time"] = np.array(self._decision_time, dtype=np.float64)
-        return out
-
-
-def _dm_environment(env: Any) -> Any:
-    """The dm_control ``Environment`` under a TorchRL env (``TransformedEnv`` / ``DMControlWrapper``)."""
-    from dm_control.rl.control import Environment
-
-    seen = env
-    for _ in range(16):
-        if isinstance(seen, Environment):
-            return seen
-        inner = getattr(seen, "base_env", None)  # TransformedEnv
-        if inner is None or inner is seen:
-            inner = getattr(seen, "_env", None)  # DMControlWrapper
-        if inner is None:
-            break
-        seen = inner
-    raise TypeError(f"{type(env).__name__} does not wrap a dm_control environment")
-
-
-def replay_leg_substeps(task_cfg: Any, episode: Any, every: int = 2
-                        ) -> dict[str, np.ndarray] | None:
-    """Substep samples (:meth:`LegSubstepRecorder.arrays`) of a finished leg episode, by replaying
-    its actions in a fresh env of ``task_cfg`` (a ``TaskConfig``): leg episodes start from the
-    same settled state, so the replay repeats the episode exactly. An env's first episode
-    starts with the MuJoCo data its settling left (warm start, time), its later ones from the
-    reset data (on the course the same actions end with the foot about 5e-10 m apart): the
-    replay runs as a first episode, then, if that is not the episode, as a later one. Returns
-    ``None``, with a ``RuntimeWarning``, when neither reproduces the episode's observations and
-    rewards, or the replay fails (then record at the decision rate).
-    """
-    import torch
-
-    from hydraulic_hop.envs.make import make_env_from_config, pin_targets
-    from hydraulic_hop.learn.rollouts import episode_target, run_episode
-
-    actions = episode["action"].reshape(-1, episode["action"].shape[-1]).clone()
-
-    def replay(td: Any) -> Any:
-        k = int(td["step_count"].reshape(-1)[0])
-        return td.set("action", actions[min(k, actions.shape[0] - 1)])
-
-    try:
-        env = make_env_from_config(task_cfg)
-        target = episode_target(episode, task_cfg)
-        if target:  # the episode's own (leg_goal draws one per episode)
-            pin_targets(env, target)
-        keys = [("next", k) for k in ("foot_position", "pressure_a", "pressure_b", "reward")]
-        try:
-            for _ in ("first episode", "later episode"):
-                with LegSubstepRecorder(env, every=every) as recorder:
-                    again = run_episode(env, replay, max_steps=int(actions.shape[0]))
-                if again.shape == episode.shape and all(torch.equal(again[k], episode[k])
-                                                        for k in keys):
-                    return recorder.arrays()
-        finally:
-            env.close()
-    except Exception as err:  # the recording must not cost the run: fall back, say why
-        warnings.warn(f"replaying the leg episode failed ({type(err).__name__}: {err}); "
-                      "recording it at the decision rate", RuntimeWarning, stacklevel=2)
-        return None
-    warnings.warn("replaying the leg episode did not reproduce it; recording it at the "
-                  "decision rate", RuntimeWarning, stacklevel=2)
-    return None
-
-
 def leg_episode_arrays(episode: Any, decision_period: float,
                        substeps: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
     """The arrays :func:`log_leg_episode` draws, from a leg rollout tensordict (``run_episode``).
@@ -353,8 +151,8 @@ def leg_episode_arrays(episode: Any, decision_period: float,
     observation followed by the ``n`` step observations, at ``time = decision_period * [0, 1,
     ..., n]``: the env's own decision rate (the last step of an episode may really be shorter:
     episodes end at the substep where a rule fires). With ``substeps`` (a
-    :meth:`LegSubstepRecorder.arrays` of the same episode) the states are its samples, at their
-    own times. Either way the reward terms (:data:`LEG_REWARD_KEYS`, ``(n,)``) come from the
+    :meth:`.leg_substeps.LegSubstepRecorder.arrays` of the same episode) the states are its
+    samples, at their own times. Either way the reward terms (:data:`LEG_REWARD_KEYS`, ``(n,)``) come from the
     rollout, one per decision, at ``reward_time``.
     """
     n = int(episode.shape[-1])
@@ -464,16 +262,36 @@ def log_leg_episode(
     geo = LegGeometry() if geometry is None else geometry
     data = _validate_leg_episode(episode)
     t = data["time"] + float(time_offset)
-    n = t.shape[0]
     states = [_sim_time(t)]
     decisions = [_sim_time(data["reward_time"] + float(time_offset))]
     world = f"{prefix}/world"
     pts = geo.points(data["hip_position"], data["joint_angles"])
+    forces = data.get("cylinder_force")
+    if forces is None:
+        forces = geo.cylinder_forces(data["pressure_a"], data["pressure_b"])  # (m, 2)
+    reference = pts["hip"] + data["reference_position"]
 
-    def xyz(xz: np.ndarray, y: float = 0.0) -> np.ndarray:
-        return np.stack([xz[:, 0], np.full(xz.shape[0], y), xz[:, 1]], axis=1)
+    _log_leg_scene(rec, world, pts, geo, target)
+    _log_leg_links(rec, f"{world}/leg", pts, geo, states)
+    _log_leg_cylinders(rec, f"{world}/leg", pts, geo, forces, states)
+    _log_leg_paths(rec, world, reference, pts["foot"], states,
+                   _path_rows(data["time"], path_period), t)
+    for path, label, values, index in _leg_signal_series(data, geo, pts["foot"], reference,
+                                                         forces, states, decisions):
+        rec.log(f"{prefix}/signals/{path}", rr.SeriesLines(names=label), static=True)
+        rec.send_columns(f"{prefix}/signals/{path}", indexes=index,
+                         columns=rr.Scalars.columns(scalars=values))
 
-    # -- static scene
+
+def _xyz(xz: np.ndarray, y: float = 0.0) -> np.ndarray:
+    """World (x, y, z) of (x, z) points in the plane at ``y``."""
+    return np.stack([xz[:, 0], np.full(xz.shape[0], y), xz[:, 1]], axis=1)
+
+
+def _log_leg_scene(rec: rr.RecordingStream, world: str, pts: dict[str, np.ndarray],
+                   geo: LegGeometry, target: Sequence[float]) -> None:
+    """The static scene: the view coordinates, the ground over the episode's x range, the
+    obstacles and the target (an apex line; for ``[h, d]`` also a landing mark)."""
     rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     xs = np.concatenate([pts["foot"][:, 0], pts["hip_cylinder_base"][:, 0],
                          [x + s * w / 2 for x, _, w in geo.obstacles for s in (-1, 1)]])
@@ -498,66 +316,76 @@ def log_leg_episode(
         rec.log(f"{world}/target", rr.LineStrips3D(strips, radii=0.004, colors=[[40, 170, 70]],
                                                    labels=labels), static=True)
 
-    # -- the leg
+
+def _log_leg_links(rec: rr.RecordingStream, leg: str, pts: dict[str, np.ndarray],
+                   geo: LegGeometry, states: list[Any]) -> None:
+    """The rig (carriage and hip boxes, the slide between them), thigh, shank, joints and foot."""
     hip, knee, foot = pts["hip"], pts["knee"], pts["foot"]
+    n = hip.shape[0]
     carriage = np.stack([hip[:, 0], np.full(n, geo.carriage_height)], axis=1)
-    rec.log(f"{world}/leg/rig", rr.Boxes3D.from_fields(
+    rec.log(f"{leg}/rig", rr.Boxes3D.from_fields(
         half_sizes=[geo.carriage_half_size, geo.hip_half_size],
         colors=[[150, 150, 165], [75, 75, 130]], fill_mode="solid"), static=True)
-    rec.send_columns(f"{world}/leg/rig", indexes=states, columns=rr.Boxes3D.columns(
-        centers=np.stack([xyz(carriage), xyz(hip)], axis=1).reshape(2 * n, 3)).partition(
+    rec.send_columns(f"{leg}/rig", indexes=states, columns=rr.Boxes3D.columns(
+        centers=np.stack([_xyz(carriage), _xyz(hip)], axis=1).reshape(2 * n, 3)).partition(
         np.full(n, 2)))
-    rec.log(f"{world}/leg/slider", rr.LineStrips3D.from_fields(radii=[0.006],
-                                                               colors=[[150, 150, 165]]),
+    rec.log(f"{leg}/slider", rr.LineStrips3D.from_fields(radii=[0.006],
+                                                         colors=[[150, 150, 165]]),
             static=True)
-    rec.send_columns(f"{world}/leg/slider", indexes=states, columns=rr.LineStrips3D.columns(
-        strips=np.stack([xyz(carriage), xyz(hip)], axis=1)))
+    rec.send_columns(f"{leg}/slider", indexes=states, columns=rr.LineStrips3D.columns(
+        strips=np.stack([_xyz(carriage), _xyz(hip)], axis=1)))
     for name, a, b, radius, color in (("thigh", hip, knee, geo.thigh_radius, [150, 155, 180]),
                                       ("shank", knee, foot, geo.shank_radius, [120, 125, 150])):
-        rec.log(f"{world}/leg/{name}", rr.LineStrips3D.from_fields(radii=[radius], colors=[color]),
+        rec.log(f"{leg}/{name}", rr.LineStrips3D.from_fields(radii=[radius], colors=[color]),
                 static=True)
-        rec.send_columns(f"{world}/leg/{name}", indexes=states, columns=rr.LineStrips3D.columns(
-            strips=np.stack([xyz(a), xyz(b)], axis=1)))
-    rec.log(f"{world}/leg/joints", rr.Points3D.from_fields(radii=[0.012], colors=[[40, 40, 40]]),
+        rec.send_columns(f"{leg}/{name}", indexes=states, columns=rr.LineStrips3D.columns(
+            strips=np.stack([_xyz(a), _xyz(b)], axis=1)))
+    rec.log(f"{leg}/joints", rr.Points3D.from_fields(radii=[0.012], colors=[[40, 40, 40]]),
             static=True)
-    rec.send_columns(f"{world}/leg/joints", indexes=states, columns=rr.Points3D.columns(
-        positions=np.stack([xyz(hip, -0.03), xyz(knee, -0.03)], axis=1).reshape(2 * n, 3)
+    rec.send_columns(f"{leg}/joints", indexes=states, columns=rr.Points3D.columns(
+        positions=np.stack([_xyz(hip, -0.03), _xyz(knee, -0.03)], axis=1).reshape(2 * n, 3)
     ).partition(np.full(n, 2)))
-    rec.log(f"{world}/leg/foot", rr.Points3D.from_fields(radii=[geo.foot_radius],
-                                                         colors=[[25, 25, 25]]), static=True)
-    rec.send_columns(f"{world}/leg/foot", indexes=states,
-                     columns=rr.Points3D.columns(positions=xyz(foot)))
+    rec.log(f"{leg}/foot", rr.Points3D.from_fields(radii=[geo.foot_radius],
+                                                   colors=[[25, 25, 25]]), static=True)
+    rec.send_columns(f"{leg}/foot", indexes=states,
+                     columns=rr.Points3D.columns(positions=_xyz(foot)))
 
-    forces = data.get("cylinder_force")
-    if forces is None:
-        forces = geo.cylinder_forces(data["pressure_a"], data["pressure_b"])  # (m, 2)
+
+def _log_leg_cylinders(rec: rr.RecordingStream, leg: str, pts: dict[str, np.ndarray],
+                       geo: LegGeometry, forces: np.ndarray, states: list[Any]) -> None:
+    """Both cylinders, base -> rod eye in front of the links, coloured by their force (m, 2)."""
     scale = geo.supply_pressure * geo.area_a
     for j, joint in enumerate(_JOINTS):
-        entity = f"{world}/leg/{joint}_cylinder"
-        base = xyz(pts[f"{joint}_cylinder_base"], geo.cylinder_offset_y)
-        eye = xyz(pts[f"{joint}_cylinder_eye"], geo.cylinder_offset_y)
+        entity = f"{leg}/{joint}_cylinder"
+        base = _xyz(pts[f"{joint}_cylinder_base"], geo.cylinder_offset_y)
+        eye = _xyz(pts[f"{joint}_cylinder_eye"], geo.cylinder_offset_y)
         rec.log(entity, rr.LineStrips3D.from_fields(radii=[geo.cylinder_radius]), static=True)
         rec.send_columns(entity, indexes=states, columns=rr.LineStrips3D.columns(
             strips=np.stack([base, eye], axis=1), colors=force_colors(forces[:, j], scale)))
 
-    # -- planned reference and paths
-    reference = hip + data["reference_position"]
+
+def _log_leg_paths(rec: rr.RecordingStream, world: str, reference: np.ndarray, foot: np.ndarray,
+                   states: list[Any], rows: np.ndarray, t: np.ndarray) -> None:
+    """The planned foot position, and the planned and actual foot paths up to each time,
+    redrawn at the sample ``rows`` (``t``: the samples' times on ``sim_time``)."""
     rec.log(f"{world}/foot_reference", rr.Points3D.from_fields(radii=[0.012],
                                                                colors=[[40, 170, 70]]), static=True)
     rec.send_columns(f"{world}/foot_reference", indexes=states,
-                     columns=rr.Points3D.columns(positions=xyz(reference, -0.01)))
-    rows = _path_rows(data["time"], path_period)
+                     columns=rr.Points3D.columns(positions=_xyz(reference, -0.01)))
     path_times = [_sim_time(t[rows])]
     for name, path, color in (("reference_path", reference, [40, 170, 70]),
                               ("foot_path", foot, [230, 150, 30])):
-        points = xyz(path, -0.01)[rows]
+        points = _xyz(path, -0.01)[rows]
         rec.log(f"{world}/{name}", rr.LineStrips3D.from_fields(radii=[0.004], colors=[color]),
                 static=True)
         rec.send_columns(f"{world}/{name}", indexes=path_times, columns=rr.LineStrips3D.columns(
             strips=[points[: k + 1] for k in range(rows.size)]))
 
-    # -- time series
-    signals = f"{prefix}/signals"
+
+def _leg_signal_series(data: dict[str, np.ndarray], geo: LegGeometry, foot: np.ndarray,
+                       reference: np.ndarray, forces: np.ndarray, states: list[Any],
+                       decisions: list[Any]) -> list[tuple[str, str, np.ndarray, list[Any]]]:
+    """The plotted signals: ``(path under signals/, series name, values, time index)`` each."""
     x0 = float(foot[0, 0]) - float(data["foot_position"][0, 0])  # the env's start x
     reference_height = reference[:, 1] - geo.foot_radius
     series: list[tuple[str, str, np.ndarray, list[Any]]] = [
@@ -583,10 +411,7 @@ def log_leg_episode(
     for key in LEG_REWARD_KEYS:
         name = "total" if key == "reward" else key.removeprefix("reward_")
         series.append((f"reward/{name}", f"reward {name}", data[key], decisions))
-    for path, label, values, index in series:
-        rec.log(f"{signals}/{path}", rr.SeriesLines(names=label), static=True)
-        rec.send_columns(f"{signals}/{path}", indexes=index,
-                         columns=rr.Scalars.columns(scalars=values))
+    return series
 
 
 def force_colors(force: Any, scale: float) -> np.ndarray:
