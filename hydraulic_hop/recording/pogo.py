@@ -118,17 +118,29 @@ def log_pogo_episode(
     prefix = _clean_path(prefix, "prefix")
     geo = PogoGeometry() if geometry is None else geometry
     data = _validate_episode(episode)
-    n = data["time"].shape[0]
     times = [_sim_time(data["time"])]
-
     world = f"{prefix}/world"
-    rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    height = data["height"]
 
-    ground_top = -geo.spring_free_length
+    _log_scene(rec, world, geo)
+    _log_rod_and_actuator(rec, f"{world}/pogo", height, data["actuator_position"], geo, times)
+    _log_stroke_ticks(rec, f"{world}/pogo/stroke", height, geo, times)
+    _log_spring(rec, f"{world}/pogo/spring", height, geo, times)
+    _log_ruler(rec, f"{world}/ruler", float(height.max()), geo)
+    for key, unit in SIGNAL_UNITS.items():
+        path = f"{prefix}/signals/{key}"
+        label = f"{key} [{unit}]" if unit else key
+        rec.log(path, rr.SeriesLines(names=label), static=True)
+        rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=data[key]))
+
+
+def _log_scene(rec: rr.RecordingStream, world: str, geo: PogoGeometry) -> None:
+    """The view coordinates and the ground, whose top face is at ``z = -spring_free_length``."""
+    rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(
         f"{world}/ground",
         rr.Boxes3D(
-            centers=[[0.0, 0.0, ground_top - geo.ground_thickness / 2]],
+            centers=[[0.0, 0.0, -geo.spring_free_length - geo.ground_thickness / 2]],
             sizes=[[geo.ground_size, geo.ground_size, geo.ground_thickness]],
             colors=[[110, 110, 110]],
             fill_mode="solid",
@@ -136,11 +148,14 @@ def log_pogo_episode(
         static=True,
     )
 
-    height = data["height"]
-    zeros = np.zeros(n)
 
+def _log_rod_and_actuator(rec: rr.RecordingStream, pogo: str, height: np.ndarray,
+                          actuator_position: np.ndarray, geo: PogoGeometry,
+                          times: list[Any]) -> None:
+    """The rod from the foot up and the actuator box at its middle + ``actuator_position``."""
+    zeros = np.zeros(height.shape[0])
     # Rod: a capsule's length is between its cap centres, so it starts one radius above the foot.
-    rod = f"{world}/pogo/rod"
+    rod = f"{pogo}/rod"
     rec.log(
         rod,
         rr.Capsules3D.from_fields(
@@ -159,7 +174,7 @@ def log_pogo_episode(
     )
 
     mid = height + geo.rod_length / 2
-    actuator = f"{world}/pogo/actuator"
+    actuator = f"{pogo}/actuator"
     rec.log(
         actuator,
         rr.Boxes3D.from_fields(
@@ -173,13 +188,19 @@ def log_pogo_episode(
         actuator,
         indexes=times,
         columns=rr.Boxes3D.columns(
-            centers=np.stack([zeros, zeros, mid + data["actuator_position"]], axis=1)
+            centers=np.stack([zeros, zeros, mid + actuator_position], axis=1)
         ),
     )
 
-    # Stroke limits: two horizontal ticks through the rod, moving with it.
+
+def _log_stroke_ticks(rec: rr.RecordingStream, stroke: str, height: np.ndarray,
+                      geo: PogoGeometry, times: list[Any]) -> None:
+    """Stroke limits: two horizontal ticks through the rod at mid-stroke +- ``stroke / 2``,
+    moving with it."""
+    n = height.shape[0]
+    zeros = np.zeros(n)
+    mid = height + geo.rod_length / 2
     tick = 1.5 * geo.mass_radius
-    stroke = f"{world}/pogo/stroke"
     rec.log(stroke, rr.LineStrips3D.from_fields(radii=[0.001], colors=[[40, 40, 40]]), static=True)
     ticks = np.empty((n, 2, 2, 3))
     for j, sign in enumerate((-1.0, 1.0)):
@@ -192,11 +213,14 @@ def log_pogo_episode(
         columns=rr.LineStrips3D.columns(strips=ticks.reshape(2 * n, 2, 3)).partition(np.full(n, 2)),
     )
 
-    # Spring: bottom on the ground in contact, hanging at free length in flight.
+
+def _log_spring(rec: rr.RecordingStream, spring: str, height: np.ndarray, geo: PogoGeometry,
+                times: list[Any]) -> None:
+    """The spring under the foot: bottom on the ground in contact (orange), hanging at its free
+    length in flight (grey)."""
     contact = height <= 0.0
-    bottom = np.where(contact, ground_top, height - geo.spring_free_length)
+    bottom = np.where(contact, -geo.spring_free_length, height - geo.spring_free_length)
     strips = _zigzag(bottom, height, geo.spring_radius, geo.spring_coils)
-    spring = f"{world}/pogo/spring"
     rec.log(spring, rr.LineStrips3D.from_fields(radii=[0.0015]), static=True)
     colors = np.where(contact[:, None], [[240, 140, 20]], [[150, 150, 150]]).astype(np.uint8)
     rec.send_columns(
@@ -204,14 +228,6 @@ def log_pogo_episode(
         indexes=times,
         columns=rr.LineStrips3D.columns(strips=strips, colors=colors),
     )
-
-    _log_ruler(rec, f"{world}/ruler", float(height.max()), geo)
-
-    for key, unit in SIGNAL_UNITS.items():
-        path = f"{prefix}/signals/{key}"
-        label = f"{key} [{unit}]" if unit else key
-        rec.log(path, rr.SeriesLines(names=label), static=True)
-        rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=data[key]))
 
 
 def _validate_episode(episode: Mapping[str, Any]) -> dict[str, np.ndarray]:
