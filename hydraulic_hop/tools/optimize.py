@@ -6,7 +6,8 @@ From paper B's fixed start the physics is deterministic, so a policy's episode i
 actions: the best open-loop command's return is the optimal policy's return, an upper bound for
 every agent. Commands are evaluated by the task's own env (``make_env_from_config``, batched
 engine: a whole population steps together in compiled code, with the agent's transform stack),
-so the return is exactly the agent's return for those actions.
+so the return is exactly the agent's return for those actions (the command families and that
+evaluator: tools/open_loop.py).
 
 Objectives (``objective``):
   return      the episode return (sum of the task's reward, ``task.reward.kind``), the default;
