@@ -1,6 +1,6 @@
 # python -m hydraulic_hop.optimize [task=pogo_stutter] [task.reward.kind=efficiency] [objective=apex] ...
 # The best open-loop command for a pogo task (hydraulic_hop/tools/optimize.py).
-# Schema (types and ranges): OptimizeConfig in hydraulic_hop/config.py.
+# Schema (types and ranges): OptimizeConfig in hydraulic_hop/config/optimize.py.
 defaults:
   - optimize_schema
   - task: pogo_single

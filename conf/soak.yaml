@@ -1,7 +1,7 @@
 # python -m hydraulic_hop.soak task=leg_obstacles steps=1000000
 # Drives a task's batched envs with random, bang-bang and extreme actions and counts NaNs,
 # stroke and pressure excursions, ground penetration and divergences (hydraulic_hop/tools/soak.py).
-# Schema (types and ranges): SoakConfig in hydraulic_hop/config.py.
+# Schema (types and ranges): SoakConfig in hydraulic_hop/config/soak.py.
 defaults:
   - soak_schema
   - task: pogo_single

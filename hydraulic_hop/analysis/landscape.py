@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from hydraulic_hop.config import TaskConfig
-from hydraulic_hop.tools.optimize import PopulationEvaluator, random_held
+from hydraulic_hop.tools.open_loop import PopulationEvaluator, random_held
 from hydraulic_hop.validation import UserError
 
 INTERPOLATION_POINTS = 21
