@@ -14,7 +14,7 @@ asks why TD3 stops short of the optimizer's command (``python -m hydraulic_hop.o
                   many leave the ground in each window of steps, and their best return: how
                   often undirected exploration even visits the late take-offs of a pumped jump
 
-It prints one JSON object. Both commands run through ``optimize.PopulationEvaluator``, the
+It prints one JSON object. Both commands run through ``open_loop.PopulationEvaluator``, the
 batched engine of the task's env (the one physics).
 """
 
