@@ -2,7 +2,8 @@
 
 Equality is exact (torch.equal): the batched engine runs MuJoCo's own substeps (mujoco.batch,
 same stage order) and the same numpy arithmetic, elementwise over the batch, as the dm tasks; at
-N = 1 the same operations in Python floats (the n=1 cases).
+N = 1 the same operations in Python floats. Every task's default config at N = 1 is compared in
+tests/test_conformance.py; here N > 1, and at N = 1 what the defaults leave out (paper A's reset).
 """
 
 import numpy as np
@@ -60,11 +61,6 @@ def test_pogo_equals_single_envs(task):
     _assert_equal_to_single_envs(task, steps=300, seed=11, overrides={}, min_ends=6)
 
 
-@pytest.mark.parametrize("task", ["pogo_single", "pogo_stutter"])
-def test_pogo_one_env_equals_dm(task):
-    _assert_equal_to_single_envs(task, steps=300, seed=11, overrides={}, min_ends=2, n=1)
-
-
 def test_pogo_equals_single_envs_through_truncation():
     # A zero push never lands: every env is truncated at its 30-step limit, then reset.
     overrides = {"pogo": {"max_steps": 30}}
@@ -87,32 +83,26 @@ def test_leg_distance_equals_single_envs():
                                  min_ends=6)
 
 
-@pytest.mark.parametrize("n", [1, 3])
-def test_leg_goal_equals_single_envs_target_draws_included(n):
+def test_leg_goal_equals_single_envs_target_draws_included():
     # each env draws its episodes' targets with its own seed, as env k of seed + k does
     singles = _assert_equal_to_single_envs("leg_goal", steps=14, seed=3, overrides=LEG_SHORT,
-                                           min_ends=2 if n == 1 else 6, n=n)
+                                           min_ends=6)
     targets = torch.cat([td["next", "context"] for td in singles])
-    assert len(torch.unique(targets[:, 0])) > n  # new targets after the resets
+    assert len(torch.unique(targets[:, 0])) > 3  # new targets after the resets
 
 
-def test_leg_distance_without_the_overshoot_reset_equals_single_envs():
-    overrides = {"leg": {"max_decisions": 4, "overshoot_reset": False}}
-    _assert_equal_to_single_envs("leg_distance", steps=10, seed=3, overrides=overrides,
-                                 min_ends=3)
-
-
-@pytest.mark.parametrize("reset", [False, True])
+@pytest.mark.parametrize("n", [1, 3])
 @pytest.mark.parametrize("task", ["leg_distance", "leg_jump"])
-def test_leg_one_env_equals_dm(task, reset):
-    # Low targets, so that random pushes pass h + 0.05 (and d + 0.05) and the reset bites.
+def test_leg_with_the_overshoot_reset_equals_single_envs(task, n):
+    # Paper A's reset (off in the tasks' configs), with low targets, so that random pushes pass
+    # h + 0.05 (and d + 0.05) and the reset bites.
     overrides = {"target": [0.15, 0.2][: 2 if task == "leg_distance" else 1],
-                 "leg": {"max_decisions": 4, "overshoot_reset": reset}}
+                 "leg": {"max_decisions": 4, "overshoot_reset": True}}
     singles = _assert_equal_to_single_envs(task, steps=14, seed=3, overrides=overrides,
-                                           min_ends=2, n=1)
-    apex = singles[0]["next", "apex"]
-    if reset:  # some episode was ended by the reset in mid-air, above h + 0.05
-        assert (apex > overrides["target"][0] + 0.05).any()
+                                           min_ends=2 * n, n=n)
+    apex = torch.cat([td["next", "apex"] for td in singles])
+    # some episode was ended by the reset in mid-air, above h + 0.05
+    assert (apex > overrides["target"][0] + 0.05).any()
 
 
 def test_leg_obstacles_equals_single_envs_incl_collisions_and_hops():
@@ -165,13 +155,13 @@ def test_leg_partial_reset_uses_settled_state():
     assert not torch.equal(out["pressure_a"][0], start[0])
 
 
-@pytest.mark.parametrize("n", [1, 4])
 @pytest.mark.parametrize("task", ["pogo_single", "leg_distance"])
-def test_check_env_specs_batched_engine(task, n):
-    env = make_env(task, num_envs=n, seed=0, engine="batched", **(LEG_SHORT if "leg" in task
-                                                                    else {}))
+def test_check_env_specs_batched_engine(task):
+    # N = 1: test_conformance.py
+    env = make_env(task, num_envs=4, seed=0, engine="batched", **(LEG_SHORT if "leg" in task
+                                                                   else {}))
     check_env_specs(env)
-    assert env.batch_size == torch.Size([n])
+    assert env.batch_size == torch.Size([4])
 
 
 @pytest.mark.parametrize("task", ["pogo_single", "leg_jump"])

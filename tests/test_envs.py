@@ -1,4 +1,8 @@
-"""make_env: specs, transform stack, rewards against paper B's formulas, batching, bad input."""
+"""make_env: transform stack, rewards against paper B's formulas, bad input.
+
+The contract every task keeps on every engine (specs, episode limits, determinism, the engines'
+agreement) is tests/test_conformance.py's; batched envs against single ones, test_batched.py's.
+"""
 
 import copy
 import itertools
@@ -20,15 +24,9 @@ TASKS = ["pogo_single", "pogo_stutter"]
 
 
 @pytest.mark.parametrize("task", TASKS)
-@pytest.mark.parametrize("reward", ["height", "efficiency"])
-def test_check_env_specs(task, reward):
-    check_env_specs(make_env(task, seed=0, reward={"kind": reward}))
-
-
-def test_check_env_specs_batched():
-    env = make_env("pogo_single", num_envs=3, seed=0)
-    check_env_specs(env)
-    assert env.batch_size == torch.Size([3])
+def test_efficiency_reward_env_meets_its_specs(task):
+    # the default (height) reward's env: test_conformance.py
+    check_env_specs(make_env(task, seed=0, reward={"kind": "efficiency"}))
 
 
 def test_observation_is_scaled_physical_state():
@@ -99,27 +97,6 @@ def test_episode_ends_at_the_papers_landing(task, jumps):
     assert bool(nxt["terminated"][-1]) and not bool(nxt["truncated"][-1])
     assert landings == jumps
     assert td.shape[-1] < 500
-
-
-def test_time_limit_truncates_at_500_steps():
-    env = make_env("pogo_single", seed=0)
-    td = env.rollout(600, lambda td: td.set("action", torch.zeros(1)), break_when_any_done=True)
-    assert td.shape[-1] == 500
-    assert bool(td["next", "truncated"][-1]) and not bool(td["next", "terminated"][-1])
-
-
-def test_batched_envs_match_single_envs():
-    batched = make_env("pogo_single", num_envs=2, seed=5)
-    actions = torch.rand(30, 2, 1) * 2 - 1
-    i = iter(range(30))
-    td_b = batched.rollout(30, lambda td: td.set("action", actions[next(i)]),
-                           break_when_any_done=False)
-    for k in range(2):
-        single = make_env("pogo_single", seed=5 + k)
-        j = iter(range(30))
-        td_s = single.rollout(30, lambda td: td.set("action", actions[next(j), k]),
-                              break_when_any_done=False)
-        torch.testing.assert_close(td_b["next", "height"][k], td_s["next", "height"])
 
 
 def test_unknown_task_names_it():

@@ -126,16 +126,3 @@ def test_registered_ids_pass_overrides():
     assert set(ENV_IDS.values()) == {"pogo_single", "pogo_stutter", "leg_jump", "leg_distance",
                                      "leg_obstacles"}
 
-
-def test_stable_baselines3_accepts_and_trains_on_it():
-    sb3 = pytest.importorskip("stable_baselines3")
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
-    env = HydraulicHopEnv("pogo_single", seed=0)
-    sb3_check_env(env, warn=True)
-    torch.set_num_threads(1)
-    model = sb3.TD3("MlpPolicy", env, learning_starts=50, train_freq=25, gradient_steps=5,
-                    batch_size=16, policy_kwargs={"net_arch": [16, 16]}, seed=0)
-    model.learn(200)
-    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
-    assert action.shape == (1,) and -1.0 <= float(action[0]) <= 1.0

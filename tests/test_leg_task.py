@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
-from torchrl.envs.utils import check_env_specs, step_mdp
+from torchrl.envs.utils import step_mdp
 
 from hydraulic_hop import make_env
 from hydraulic_hop.config import ConfigError, ScriptedJumpConfig, load_task_config
@@ -14,10 +14,10 @@ from hydraulic_hop.tasks.leg import hold_segment
 from hydraulic_hop.learn.rollouts import leg_episode_metrics
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.learn.scripted import scripted_policy_for, scripted_task_config
+from hydraulic_hop.physics import leg_kernel as K
 from hydraulic_hop.physics.trajectory import QuinticSegment, minimum_jerk_blend
 
-LEG_TASKS = ["leg_jump", "leg_distance", "leg_obstacles"]
-# Scripted jumps (measured, see the closing note of the leg issue): a high one and a far one.
+# Scripted jumps: a high one and a far one (what they reach: test_feasibility_* below).
 HIGH_JUMP = ScriptedJumpConfig(push_x=-0.2)
 FAR_JUMP = ScriptedJumpConfig(push_x=-0.4, push_time=0.3, landing_x=0.4)
 
@@ -37,9 +37,11 @@ def physics_of(env):
     return env.base_env._env.physics
 
 
-@pytest.mark.parametrize("task", LEG_TASKS)
-def test_check_env_specs(task):
-    check_env_specs(make_env(task, seed=0))
+def foot_on_the_ground(physics) -> bool:
+    """The compiled kernel's own contact rule (leg_kernel.contacts) on MuJoCo's contact list."""
+    on_ground, _ = K.contacts(physics.pointers.table[0], physics.ids, physics.obstacle_geoms,
+                              physics.params[K.P_TOUCH], physics.pointers.contact_stride)
+    return on_ground
 
 
 def test_bare_state_is_papers_six_numbers():
@@ -101,7 +103,7 @@ def test_standing_still_holds_with_pressures_between_tank_and_supply():
     pressures = np.concatenate([physics.cylinders.pressure_a, physics.cylinders.pressure_b])
     assert np.all(pressures > cfg.tank_pressure) and np.all(pressures < cfg.supply_pressure)
     assert np.abs(physics.hip_position() - hip0).max() < 2e-3
-    assert abs(physics.foot_height()) < 2e-3 and physics.foot_in_contact()
+    assert abs(physics.foot_height()) < 2e-3 and foot_on_the_ground(physics)
     assert np.abs(physics.foot_velocity()).max() < 1e-2
 
 
