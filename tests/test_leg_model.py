@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 
 from hydraulic_hop.physics import kinematics as K
-from hydraulic_hop.config import ConfigError
+from hydraulic_hop.physics import leg_kernel
+from hydraulic_hop.config import ConfigError, load_task_config
 from hydraulic_hop.physics.leg_model import LegConfig, LegPhysics, leg_mjcf
+from hydraulic_hop.physics.mjc import DataPointers
+from hydraulic_hop.tasks.leg import kernel_ids, kernel_parameters
 
 TOL = 1e-6
 
@@ -52,6 +55,20 @@ def joint_samples(cfg: LegConfig, n_grid: int = 25, n_random: int = 200, seed: i
 def put(physics: LegPhysics, q1, q2, hip_x=0.0, hip_z=2.0, **velocities):
     """Place the leg (default: hanging in the air) and update all position-dependent fields."""
     physics.set_leg_state(float(q1), float(q2), hip_x=hip_x, hip_z=hip_z, **velocities)
+
+
+# the touch tolerance the tasks give the kernel
+_TOUCH = kernel_parameters(load_task_config("leg_jump"))[leg_kernel.P_TOUCH]
+
+
+def kernel_contacts(physics: LegPhysics) -> tuple[bool, bool]:
+    """(foot on the ground, leg touching an obstacle): the compiled kernel's own contact rule
+    (leg_kernel.contacts, what take-off, landing and collisions read) on MuJoCo's contact list."""
+    pointers = DataPointers([physics.data.ptr])
+    obstacles = np.array(sorted(physics._obstacle_geoms), dtype=np.int64)
+    on_ground, hit = leg_kernel.contacts(pointers.table[0], kernel_ids(physics), obstacles, _TOUCH,
+                                         pointers.contact_stride)
+    return bool(on_ground), bool(hit)
 
 
 # ------------------------------------------------------------------------------- geometry
@@ -201,15 +218,15 @@ def test_reset_and_set_stance_put_the_foot_on_the_ground(default_leg):
     leg, cfg = default_leg, default_leg.cfg
     leg.reset()  # qpos0 is the configured stance
     np.testing.assert_allclose(leg.joint_angles(), (cfg.initial_hip_angle, cfg.initial_knee_angle), atol=1e-12)
-    assert abs(leg.foot_height()) < 1e-9 and leg.foot_in_contact()
+    assert abs(leg.foot_height()) < 1e-9 and kernel_contacts(leg) == (True, False)
     q1, q2 = math.radians(-30.0), math.radians(60.0)
     leg.set_stance(q1, q2, x=0.4)
     np.testing.assert_allclose(leg.joint_angles(), (q1, q2))
-    assert abs(leg.foot_height()) < 1e-9 and leg.foot_in_contact()
+    assert abs(leg.foot_height()) < 1e-9 and kernel_contacts(leg) == (True, False)
     assert leg.hip_position()[0] == pytest.approx(0.4)
     assert np.all(leg.data.qvel == 0.0) and np.all(leg.cylinder_forces() == 0.0)
     put(leg, q1, q2, hip_z=1.0)
-    assert not leg.foot_in_contact()
+    assert kernel_contacts(leg) == (False, False)
 
 
 def test_drop_onto_ground_with_joints_held(default_leg):
@@ -224,7 +241,7 @@ def test_drop_onto_ground_with_joints_held(default_leg):
         lowest = min(lowest, leg.foot_height())
     state = np.concatenate([leg.data.qpos, leg.data.qvel])
     assert np.all(np.isfinite(state))
-    assert leg.foot_in_contact()
+    assert kernel_contacts(leg) == (True, False)
     assert -0.002 < leg.foot_height() <= 1e-6  # resting, sunk by less than 2 mm
     assert lowest > -0.002  # also during the 1 m/s touchdown
     assert np.max(np.abs(leg.data.qvel)) < 1e-2  # at rest
@@ -234,16 +251,21 @@ def test_drop_onto_ground_with_joints_held(default_leg):
 def test_total_mass_equals_configured(leg):
     cfg, model = leg.cfg, leg.model
     assert float(np.sum(model.body_mass)) == pytest.approx(cfg.total_mass, rel=1e-12)
-    assert cfg.total_mass == pytest.approx(
-        cfg.rig_x_mass + cfg.rig_z_mass + cfg.hip_mass + cfg.thigh_mass + cfg.shank_mass)
     named = leg.named.model.body_mass
     assert named["thigh"] == pytest.approx(cfg.thigh_mass)
     assert named["shank"] == pytest.approx(cfg.shank_mass)
     assert named["hip"] == pytest.approx(cfg.rig_z_mass + cfg.hip_mass)
     assert named["rig_x"] == pytest.approx(cfg.rig_x_mass)
-    # Rod inertia about the pitch axis: m (3 r^2 + L^2) / 12.
-    I_thigh = cfg.thigh_mass * (3 * cfg.thigh_radius**2 + cfg.thigh_length**2) / 12
-    assert sorted(leg.named.model.body_inertia["thigh"])[-1] == pytest.approx(I_thigh)
+    # The links' inertias are solid rods': what MuJoCo computes itself for a cylinder geom of
+    # the link's mass, length and radius.
+    for link, mass, length, radius in (
+            ("thigh", cfg.thigh_mass, cfg.thigh_length, cfg.thigh_radius),
+            ("shank", cfg.shank_mass, cfg.shank_length, cfg.shank_radius)):
+        rod = mujoco.MjModel.from_xml_string(
+            f"<mujoco><worldbody><body><geom type='cylinder' size='{radius!r} {length / 2!r}' "
+            f"mass='{mass!r}'/></body></worldbody></mujoco>")
+        np.testing.assert_allclose(sorted(leg.named.model.body_inertia[link]),
+                                   sorted(rod.body_inertia[1]), rtol=1e-12)
 
 
 def test_default_contact_parameters():
@@ -267,16 +289,18 @@ def test_obstacles_collide_with_foot_and_links():
     # Foot sphere 1 mm into the top of the second box.
     put(leg, q1, q2, hip_x=1.6 - fx, hip_z=0.45 + cfg.foot_radius - 0.001 - fz)
     assert ("foot", "obstacle_1") in leg.obstacle_contacts()
-    assert not leg.foot_in_contact()  # that is not the ground
+    assert kernel_contacts(leg) == (False, True)  # a collision; a box top is not the ground
     # Foot just above the box: no contact.
     put(leg, q1, q2, hip_x=1.6 - fx, hip_z=0.45 + cfg.foot_radius + 0.001 - fz)
-    assert leg.obstacle_contacts() == []
+    assert leg.obstacle_contacts() == [] and kernel_contacts(leg) == (False, False)
     # The shank lying 1 mm into the top of box 0 (thigh and foot clear of it).
     put(leg, 0.0, math.radians(90.0), hip_x=0.22, hip_z=0.35 + cfg.shank_radius - 0.001 + cfg.thigh_length)
     assert set(leg.obstacle_contacts()) == {("shank", "obstacle_0")}
+    assert kernel_contacts(leg) == (False, True)
     # The thigh (vertical) 1 mm into the back face of box 0, shank pointing away from it.
     put(leg, 0.0, math.radians(90.0), hip_x=0.5 + cfg.thigh_radius - 0.001, hip_z=0.6)
     assert set(leg.obstacle_contacts()) == {("thigh", "obstacle_0")}
+    assert kernel_contacts(leg) == (False, True)
 
 
 def test_link_crossing_a_box_is_detected():

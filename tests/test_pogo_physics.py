@@ -32,7 +32,6 @@ def test_parameters_match_design():
     cfg = PogoConfig()
     assert cfg.total_mass == pytest.approx(1.178)
     assert cfg.stiffness == pytest.approx(5761, rel=1e-3)  # DESIGN 1b: about 5761 N/m
-    assert cfg.damping == pytest.approx(2 * 0.01 * 2 * math.pi * 11.13 * 1.178)
 
 
 def test_static_deflection():
@@ -69,6 +68,21 @@ def test_free_stance_oscillation_frequency():
     assert len(upward) >= 20
     assert frequency == pytest.approx(11.13, rel=0.02)
     assert heights.max() < cfg.static_deflection  # stayed on the ground
+
+
+def test_free_stance_oscillation_decays_at_the_damping_ratio():
+    # Displaced 1 mm below rest, in stance throughout: successive peaks of a damped oscillator
+    # fall by exp(delta), the logarithmic decrement delta = 2 pi zeta / sqrt(1 - zeta^2); DESIGN
+    # 1b's zeta is 0.01.
+    cfg = PogoConfig()
+    physics = PogoPhysics.from_config(cfg)
+    rest = -cfg.static_deflection
+    heights = settle(physics, x0=rest - 0.001, seconds=0.5) - rest
+    inner = heights[1:-1]
+    peaks = inner[(inner > heights[:-2]) & (inner >= heights[2:]) & (inner > 0)]
+    assert len(peaks) >= 4 and heights.max() < cfg.static_deflection  # stayed on the ground
+    delta = np.mean(np.log(peaks[:-1] / peaks[1:]))
+    assert delta / math.sqrt(4 * math.pi ** 2 + delta ** 2) == pytest.approx(0.01, rel=0.02)
 
 
 def _reference_apex(cfg: PogoConfig, commands: np.ndarray) -> float:
