@@ -28,13 +28,20 @@ def test_ten_thousand_hostile_steps_stay_sane(task, tmp_path):
     assert result["passed"]
     assert json.loads((tmp_path / "soak.json").read_text())["total"] == total
     if task.startswith("leg"):  # the extremes are measured, and physical
-        assert 0.2 < total["cylinder_length_min_m"] and total["cylinder_length_max_m"] < 0.262
-        assert 0 <= total["pressure_min_mpa"] and total["pressure_max_mpa"] < 24.0
+        hyd = cfg.task.leg.hydraulics
+        # the hostile actions drive the cylinders to both ends of their stroke, so that
+        # stroke_violations == 0 says something
+        assert total["cylinder_length_min_m"] < hyd.stroke_min + 1e-3
+        assert total["cylinder_length_max_m"] > hyd.stroke_max - 1e-3
+        # the check valves (0.05 MPa) and the relief valves (21 MPa) hold the pressures, clear
+        # of the safety clip's 0 and 24 MPa
+        assert 0.5 * hyd.anticavitation_pressure < 1e6 * total["pressure_min_mpa"]
+        assert 1e6 * total["pressure_max_mpa"] < 1.1 * hyd.relief_pressure
         # the rail's end stops hold the rig: the foot at most a leg's length (0.7 m) past them
         rail = cfg.task.leg.model
         assert rail.rail_min - 0.75 < total["foot_x_min_m"]
-    else:
-        assert total["actuator_excursion_mm"] <= 12.5 + 1e-6  # stroke 25 mm about mid-stroke
+    else:  # at the ends of the 25 mm stroke about mid-stroke, not past them
+        assert 0.99 * 12.5 < total["actuator_excursion_mm"] <= 12.5 + 1e-6
 
 
 def test_soak_cli_reports_and_rejects_bad_input(tmp_path):
