@@ -72,8 +72,8 @@ def test_free_stance_oscillation_frequency():
 
 def test_free_stance_oscillation_decays_at_the_damping_ratio():
     # Displaced 1 mm below rest, in stance throughout: successive peaks of a damped oscillator
-    # fall by exp(delta), the logarithmic decrement delta = 2 pi zeta / sqrt(1 - zeta^2); DESIGN
-    # 1b's zeta is 0.01.
+    # fall by exp(delta), the logarithmic decrement delta = 2 pi zeta / sqrt(1 - zeta^2); paper
+    # B's zeta is 0.01 (docs/design.md, 1b).
     cfg = PogoConfig()
     physics = PogoPhysics.from_config(cfg)
     rest = -cfg.static_deflection

@@ -344,11 +344,6 @@ class LegPhysics(engine.Physics):
         return zip(self.data.contact.geom1[:ncon], self.data.contact.geom2[:ncon],
                    self.data.contact.dist[:ncon])
 
-    def foot_in_contact(self) -> bool:
-        """True if MuJoCo has a foot-ground contact (penetrating, or touching within 1 um)."""
-        pair = {self._foot_geom, self._ground_geom}
-        return any({int(g1), int(g2)} == pair and dist <= _TOUCH_TOLERANCE for g1, g2, dist in self._contact_geoms())
-
     def contact_pairs(self) -> list[tuple[str, str]]:
         """Names of the geom pairs in contact (penetrating or touching)."""
         name = lambda g: mujoco.mj_id2name(self.model.ptr, mujoco.mjtObj.mjOBJ_GEOM, int(g))
