@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from hydraulic_hop.tools.bench_training import race_algo_config, training_race
 from hydraulic_hop.config import ConfigError
+from hydraulic_hop.tools.bench_training import race_algo_config, training_race
 
 TINY = dict(init_random_frames=100, eval_every_frames=100, frames_per_batch=50,
             updates_per_batch=50, hidden_sizes=[16])
@@ -78,8 +78,8 @@ def test_sb3_side_gets_the_projects_learning_rates_and_penalty_gradient():
     pytest.importorskip("stable_baselines3")
     import torch
 
-    from hydraulic_hop.tools.bench_training import _sb3_model
     from hydraulic_hop.envs.gym import HydraulicHopEnv
+    from hydraulic_hop.tools.bench_training import _sb3_model
 
     algo = race_algo_config(hidden_sizes=[8], actor_preactivation_penalty=0.3)
     env = HydraulicHopEnv("pogo_single")

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from hydraulic_hop.config import load_task_config
 from hydraulic_hop.analysis import landscape
+from hydraulic_hop.config import load_task_config
 from hydraulic_hop.tools.open_loop import PopulationEvaluator, random_held
 
 TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100, frames_per_batch=100,

@@ -8,11 +8,22 @@ import pytest
 import torch
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import (AlgoConfig, ConfigError, EnvConfig, LoggerConfig,
-                                  ScriptedJumpConfig, TrainConfig, load_task_config)
+from hydraulic_hop.config import (
+    AlgoConfig,
+    ConfigError,
+    EnvConfig,
+    LoggerConfig,
+    ScriptedJumpConfig,
+    TrainConfig,
+    load_task_config,
+)
 from hydraulic_hop.envs.make import make_env_from_config, pin_targets
-from hydraulic_hop.learn.rollouts import (episode_target, evaluation_episodes,
-                                          evaluation_targets, leg_episode_metrics, run_episode)
+from hydraulic_hop.learn.rollouts import (
+    episode_target,
+    evaluation_episodes,
+    evaluation_targets,
+    leg_episode_metrics,
+)
 from hydraulic_hop.learn.scripted import scripted_policy_for, scripted_task_config
 
 FAR_JUMP = ScriptedJumpConfig(push_x=-0.4, push_time=0.3, landing_x=0.4)  # apex 0.88, d 1.93

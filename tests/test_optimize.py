@@ -7,9 +7,15 @@ import pytest
 import torch
 from torchrl.envs.utils import step_mdp
 
-from hydraulic_hop.config import (BangBangConfig, ConfigError, FreeActionsConfig,
-                                  HeldActionsConfig, OptimizeConfig, ParetoConfig,
-                                  load_task_config)
+from hydraulic_hop.config import (
+    BangBangConfig,
+    ConfigError,
+    FreeActionsConfig,
+    HeldActionsConfig,
+    OptimizeConfig,
+    ParetoConfig,
+    load_task_config,
+)
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.learn.rollouts import pogo_episode_metrics
 from hydraulic_hop.tools import optimize as opt

@@ -69,8 +69,7 @@ import numpy as np
 from hydraulic_hop.analysis import goal_report, leg_report
 from hydraulic_hop.analysis.markdown import report_markdown
 from hydraulic_hop.analysis.optima import Optimum, best_optimum, load_optima
-from hydraulic_hop.analysis.pogo_figures import (learning_curves_figure, pareto_figure,
-                                                 traces_figure)
+from hydraulic_hop.analysis.pogo_figures import learning_curves_figure, pareto_figure, traces_figure
 from hydraulic_hop.analysis.rows import gain_rows, leg_row, optimum_entry, pogo_group, trace_columns
 from hydraulic_hop.analysis.runs import ReportError, Run, find_runs, load_run, reward_rank
 from hydraulic_hop.analysis.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, t_interval

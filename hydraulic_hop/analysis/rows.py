@@ -13,10 +13,20 @@ from typing import Any
 import numpy as np
 
 from hydraulic_hop.analysis.optima import Optimum, best_optimum, optimum_label
-from hydraulic_hop.analysis.replay import (REPLAY_RTOL, agent_traces, pogo_task_config,
-                                           replay_command)
-from hydraulic_hop.analysis.runs import (POGO_METRICS, ReportError, Run, config_differences,
-                                         first_line, reward_sort)
+from hydraulic_hop.analysis.replay import (
+    REPLAY_RTOL,
+    agent_traces,
+    pogo_task_config,
+    replay_command,
+)
+from hydraulic_hop.analysis.runs import (
+    POGO_METRICS,
+    ReportError,
+    Run,
+    config_differences,
+    first_line,
+    reward_sort,
+)
 from hydraulic_hop.analysis.stats import efficiency_gain, t_interval
 
 # Paper B's gain in apex per power of its efficiency reward over its height reward, the number

@@ -22,8 +22,13 @@ Everything is importable from ``hydraulic_hop.recording`` itself.
 from __future__ import annotations
 
 from hydraulic_hop.recording._util import SIM_TIMELINE, STEP_TIMELINE, VIDEO_FRAME_TIMELINE
-from hydraulic_hop.recording.blueprint import (LEG_VIEWS, TRAINING_APPLICATION_ID, TRAINING_VIEWS,
-                                              default_blueprint, training_blueprint)
+from hydraulic_hop.recording.blueprint import (
+    LEG_VIEWS,
+    TRAINING_APPLICATION_ID,
+    TRAINING_VIEWS,
+    default_blueprint,
+    training_blueprint,
+)
 from hydraulic_hop.recording.leg import (
     LEG_REWARD_KEYS,
     LEG_STATE_KEYS,

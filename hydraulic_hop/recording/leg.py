@@ -19,7 +19,6 @@ import rerun as rr
 
 from hydraulic_hop.recording._util import _as_stream, _clean_path, _sim_time, _to_numpy
 
-
 #: Per-sample state keys of a leg episode (see :func:`leg_episode_arrays`): name -> columns.
 LEG_STATE_KEYS: dict[str, int] = {
     "hip_position": 2,  # world (x, z) of the hip joint, m

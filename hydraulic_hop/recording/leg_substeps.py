@@ -17,7 +17,6 @@ from hydraulic_hop.physics.leg_kernel import M3S_TO_LPS as _M3S_TO_LPS
 from hydraulic_hop.physics.leg_kernel import RECORD
 from hydraulic_hop.recording.leg import LEG_STATE_KEYS
 
-
 # the kernel's recorded columns (leg_kernel.RECORD) behind each recorded signal
 _RECORDED_PAIRS = {"hip_position": ("hip_x", "hip_z"), "joint_angles": ("q1", "q2"),
                    "foot_position": ("foot_x", "foot_height"),

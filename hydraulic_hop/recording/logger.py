@@ -39,8 +39,12 @@ import rerun as rr
 import rerun.blueprint as rrb
 from torchrl.record.loggers import Logger
 
-from hydraulic_hop.recording._util import (STEP_TIMELINE, VIDEO_FRAME_TIMELINE, _clean_path,
-                                           _to_numpy)
+from hydraulic_hop.recording._util import (
+    STEP_TIMELINE,
+    VIDEO_FRAME_TIMELINE,
+    _clean_path,
+    _to_numpy,
+)
 from hydraulic_hop.recording.blueprint import default_blueprint
 
 

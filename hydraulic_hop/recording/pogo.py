@@ -20,7 +20,6 @@ import rerun as rr
 
 from hydraulic_hop.recording._util import _as_stream, _clean_path, _sim_time, _to_numpy
 
-
 #: Keys ``log_pogo_episode`` requires, in the order they are checked (``time`` first).
 EPISODE_KEYS: tuple[str, ...] = (
     "time",

@@ -11,7 +11,6 @@ import numpy as np
 
 from hydraulic_hop.recording._util import _clean_path
 
-
 _SCALAR_COLUMN = "Scalars:scalars"
 _ROW_ID_COLUMN = "rerun.controls.RowId"
 _RERUN_TIMELINES = frozenset({"log_time", "log_tick"})

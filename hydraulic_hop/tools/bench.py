@@ -45,9 +45,9 @@ import numpy as np
 import torch
 from torchrl.envs import DMControlWrapper, TransformedEnv
 
-from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.config import AlgoConfig, load_task_config
 from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.tasks.leg import make_leg_environment
 from hydraulic_hop.tasks.pogo import make_pogo_environment
 from hydraulic_hop.tools import bench_training

@@ -72,8 +72,15 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, EnvConfig, TrainConfig,
-                                  compose_train_config, load_task_config)
+from hydraulic_hop.config import (
+    CONF_DIR,
+    AlgoConfig,
+    ConfigError,
+    EnvConfig,
+    TrainConfig,
+    compose_train_config,
+    load_task_config,
+)
 from hydraulic_hop.tools.timing import rate
 
 EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.learn.train
@@ -318,9 +325,9 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
     of each side's ``batch_size`` with each side's networks."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-    from hydraulic_hop.learn.agent import TD3Agent
-    from hydraulic_hop.envs.make import make_env
     from hydraulic_hop.envs.gym import HydraulicHopEnv
+    from hydraulic_hop.envs.make import make_env
+    from hydraulic_hop.learn.agent import TD3Agent
 
     algo = algo or race_algo_config()
     sb3_algo = sb3_algo or algo

@@ -71,9 +71,15 @@ import torch
 from hydraulic_hop.config import CONF_DIR, OptimizeConfig, register_configs
 from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.learn.rollouts import pogo_episode_arrays, pogo_episode_metrics
-from hydraulic_hop.tools.open_loop import (Batch, PopulationEvaluator, apex_per_jump,
-                                           bang_bang_actions, random_bang_bang, random_held,
-                                           replay)
+from hydraulic_hop.tools.open_loop import (
+    Batch,
+    PopulationEvaluator,
+    apex_per_jump,
+    bang_bang_actions,
+    random_bang_bang,
+    random_held,
+    replay,
+)
 
 JSON_NAME = "optimize.json"
 RECORDING_NAME = "optimal_jump"
@@ -478,8 +484,12 @@ def run_optimization(cfg: OptimizeConfig, out_dir: str | Path | None = None, *,
     """Search, replay the optimum through ``make_env`` (dm_control engine) for the recording and
     the check, and write ``optimize.json`` and ``optimal_jump.rrd`` into ``out_dir`` (default:
     ``cfg.out``, else ``default_out_dir``). Returns the JSON's content."""
-    from hydraulic_hop.recording import PogoGeometry, RerunLogger, default_blueprint, \
-        log_pogo_episode
+    from hydraulic_hop.recording import (
+        PogoGeometry,
+        RerunLogger,
+        default_blueprint,
+        log_pogo_episode,
+    )
 
     torch.set_num_threads(cfg.torch_threads)
     out = Path(out_dir or cfg.out or default_out_dir(cfg))
