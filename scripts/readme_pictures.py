@@ -7,7 +7,8 @@ rerun_training.png and learning_curve.png.
    with target 0.7 m, through ``train.run_scripted``, i.e. the same ``_record_episode`` and
    blueprint every leg run gets (``<work>/leg/leg_jump.rrd``, about 1 MB).
 2. A real learning curve: a short TD3 run on ``pogo_single`` (3000 frames, about 20 s on a CPU),
-   whose ``learning_curve.png`` (``hydraulic_hop.recording.plots``, written by ``run_training``) is copied.
+   whose ``learning_curve.png`` (``hydraulic_hop.recording.plots``, written by ``run_training``) is
+   copied.
 3. The screenshot: the recording is served by the viewer bundled with rerun-sdk
    (``rerun --serve-web --bind 127.0.0.1``: loopback only), opened in headless Chromium through
    playwright, given ``--wait`` seconds for the wasm viewer to start and draw with its software

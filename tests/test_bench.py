@@ -40,7 +40,7 @@ def test_bench_reports_the_batched_engine():
     for system in ("pogo", "leg"):
         f = figures[system]["batched"]
         assert set(f["per_num_envs"]) == {"1", "2"}
-        for n, r in f["per_num_envs"].items():
+        for r in f["per_num_envs"].values():
             assert r["substeps_per_s"] > 0
             assert r["substeps_per_s"] == pytest.approx(
                 r["control_steps_per_s"] * figures[system]["substeps_per_control_step"])

@@ -111,7 +111,8 @@ def test_the_stroke_is_one_key_that_every_part_of_the_leg_follows():
     longer = load_task_config("leg_jump", {"leg": {"model": {"cylinder_max_length": 0.265}}})
     hyd = longer.leg.hydraulics
     assert (hyd.stroke_min, hyd.stroke_max) == (0.201, 0.265)
-    assert hyd.stroke == pytest.approx(0.064) and nominal.leg.hydraulics.stroke == pytest.approx(0.060)
+    assert (hyd.stroke == pytest.approx(0.064)
+            and nominal.leg.hydraulics.stroke == pytest.approx(0.060))
     # the rod-side chamber at full retraction holds the annulus times the whole stroke
     _, vb = chamber_volumes(hyd, 0.0)
     assert vb == pytest.approx(hyd.dead_volume_b + hyd.AB * 0.064)

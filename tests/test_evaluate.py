@@ -1,4 +1,5 @@
-"""Tests of hydraulic_hop.learn.evaluate (the evaluate command) and hydraulic_hop.recording.plots (learning curves)."""
+"""Tests of hydraulic_hop.learn.evaluate (the evaluate command) and hydraulic_hop.recording.plots
+(learning curves)."""
 
 from __future__ import annotations
 

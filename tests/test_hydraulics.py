@@ -1,4 +1,5 @@
-"""Valve-controlled asymmetric cylinder model (hydraulic_hop.physics.hydraulics; docs/design.md, 1a)."""
+"""Valve-controlled asymmetric cylinder model (hydraulic_hop.physics.hydraulics; docs/design.md,
+1a)."""
 
 from __future__ import annotations
 
@@ -442,8 +443,8 @@ def test_batch_equals_independent_cylinders(integrator, dt):
         for j in range(2):
             single = HydraulicCylinders(cfg, ())
             single.reset(x_fn(0.0)[i, j], load_force=loads[i, j])
-            ref = _kinematic_run(single, cmds[:, i, j], lambda t: x_fn(t)[i, j],
-                                 lambda t: v_fn(t)[i, j], n, dt)
+            ref = _kinematic_run(single, cmds[:, i, j], lambda t, i=i, j=j: x_fn(t)[i, j],
+                                 lambda t, i=i, j=j: v_fn(t)[i, j], n, dt)
             np.testing.assert_array_equal(got[:, :, i, j], ref)
     assert batch.clip_count.sum() == 0
 

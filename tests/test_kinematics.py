@@ -1,4 +1,5 @@
-"""Tests for hydraulic_hop.physics.kinematics (leg FK/IK, Jacobian, cylinder <-> joint maps; docs/design.md, 1a)."""
+"""Tests for hydraulic_hop.physics.kinematics (leg FK/IK, Jacobian, cylinder <-> joint maps;
+docs/design.md, 1a)."""
 
 import math
 
@@ -50,7 +51,8 @@ def test_forward_kinematics_known_poses():
     # Whole leg horizontal forward.
     np.testing.assert_allclose(forward_kinematics(math.pi / 2, 0.0), (l1 + l2, 0.0), atol=1e-15)
     np.testing.assert_allclose(forward_kinematics(0.3, 0.4, l1=0.2, l2=0.1),
-                               (0.2 * math.sin(0.3) + 0.1 * math.sin(0.7), -0.2 * math.cos(0.3) - 0.1 * math.cos(0.7)))
+                               (0.2 * math.sin(0.3) + 0.1 * math.sin(0.7),
+                                -0.2 * math.cos(0.3) - 0.1 * math.cos(0.7)))
 
 
 @FAST
@@ -76,7 +78,8 @@ def test_fk_of_ik_is_identity_over_whole_workspace(links, frac, angle):
 
 @pytest.mark.parametrize(
     "x, z",
-    [(0.0, 0.5), (0.3, 0.2), (-0.3, 0.2), (-0.2, -0.5), (0.2, -0.5), (0.5, 0.0), (-0.5, 0.0), (0.0, -0.7), (0.0, 0.7)],
+    [(0.0, 0.5), (0.3, 0.2), (-0.3, 0.2), (-0.2, -0.5), (0.2, -0.5), (0.5, 0.0), (-0.5, 0.0),
+     (0.0, -0.7), (0.0, 0.7)],
 )
 def test_ik_quadrants_explicit(x, z):
     q1, q2 = inverse_kinematics(x, z)
@@ -151,7 +154,8 @@ def test_foot_and_joint_velocity_are_inverse():
     dq1, dq2 = rng.normal(size=20), rng.normal(size=20)
     vx, vz = foot_velocity(q1, q2, dq1, dq2)
     J = jacobian(q1, q2)
-    np.testing.assert_allclose(np.stack([vx, vz], -1), np.einsum("nij,nj->ni", J, np.stack([dq1, dq2], -1)), atol=1e-12)
+    np.testing.assert_allclose(np.stack([vx, vz], -1),
+                               np.einsum("nij,nj->ni", J, np.stack([dq1, dq2], -1)), atol=1e-12)
     np.testing.assert_allclose(joint_velocity(q1, q2, vx, vz), (dq1, dq2), atol=1e-9)
     assert np.all(np.isfinite(joint_velocity(0.1, 0.0, 1.0, 1.0)))  # singular pose stays finite
 
@@ -202,7 +206,8 @@ def test_boundary_points_are_reachable_without_clamp():
         for q1 in (-2.0, 0.0, 0.7, 3.0):
             x, z = forward_kinematics(q1, q2, l1=0.4, l2=0.25)
             q1b, q2b = inverse_kinematics(x, z, l1=0.4, l2=0.25)
-            np.testing.assert_allclose(forward_kinematics(q1b, q2b, l1=0.4, l2=0.25), (x, z), atol=1e-9)
+            np.testing.assert_allclose(forward_kinematics(q1b, q2b, l1=0.4, l2=0.25), (x, z),
+                                       atol=1e-9)
 
 
 def test_clamp_projects_radially_onto_annulus():
@@ -290,8 +295,9 @@ def test_default_geometry_numbers_are_documented():
     for g in (HIP_CYLINDER, KNEE_CYLINDER):
         lo, hi = joint_range(g)
         r_lo, r_hi = moment_arm_range(g)
-        for number in (f"{math.degrees(lo):+.1f}", f"{math.degrees(hi):+.1f}", f"{r_lo * 1e3:.1f}", f"{r_hi * 1e3:.1f}",
-                       f"{g.a:.3f}", f"{g.b:.3f}", f"{math.degrees(g.phi0):.1f}"):
+        for number in (f"{math.degrees(lo):+.1f}", f"{math.degrees(hi):+.1f}", f"{r_lo * 1e3:.1f}",
+                       f"{r_hi * 1e3:.1f}", f"{g.a:.3f}", f"{g.b:.3f}",
+                       f"{math.degrees(g.phi0):.1f}"):
             assert number in doc, number
 
 
@@ -302,7 +308,8 @@ def test_joint_angle_outside_stroke_raises_or_clamps():
     with pytest.raises(ValueError, match="0.15"):
         joint_angle(np.array([0.22, 0.15]), g)
     q_lo, q_hi = joint_range(g)
-    np.testing.assert_allclose(joint_angle(np.array([0.15, 0.3]), g, clamp=True), (q_lo, q_hi), atol=1e-12)
+    np.testing.assert_allclose(joint_angle(np.array([0.15, 0.3]), g, clamp=True), (q_lo, q_hi),
+                               atol=1e-12)
 
 
 def test_invalid_geometry_rejected():
@@ -333,7 +340,8 @@ def test_broadcasting_shapes():
     assert jacobian(q1, q2).shape == (3, 4, 2, 2)
     q1b, q2b = inverse_kinematics(x, z)
     assert q1b.shape == (3, 4)
-    assert forward_kinematics(torch.zeros(5, 1, dtype=torch.float64), torch.ones(7, dtype=torch.float64))[0].shape == (5, 7)
+    assert forward_kinematics(torch.zeros(5, 1, dtype=torch.float64),
+                              torch.ones(7, dtype=torch.float64))[0].shape == (5, 7)
     assert cylinder_length(np.zeros((2, 3)), HIP_CYLINDER).shape == (2, 3)
 
 
@@ -347,22 +355,28 @@ def test_torch_matches_numpy_and_keeps_dtype():
     np.testing.assert_allclose(x_t.numpy(), x_np, atol=1e-12)
     np.testing.assert_allclose(z_t.numpy(), z_np, atol=1e-12)
     q1_t, q2_t = inverse_kinematics(x_t, z_t)
-    np.testing.assert_allclose(np.stack([q1_t.numpy(), q2_t.numpy()]), np.stack(inverse_kinematics(x_np, z_np)), atol=1e-12)
-    np.testing.assert_allclose(jacobian(torch.tensor(q1), torch.tensor(q2)).numpy(), jacobian(q1, q2), atol=1e-12)
+    np.testing.assert_allclose(np.stack([q1_t.numpy(), q2_t.numpy()]),
+                               np.stack(inverse_kinematics(x_np, z_np)), atol=1e-12)
+    np.testing.assert_allclose(jacobian(torch.tensor(q1), torch.tensor(q2)).numpy(),
+                               jacobian(q1, q2), atol=1e-12)
     length_t = cylinder_length(torch.tensor(q2), KNEE_CYLINDER)
     np.testing.assert_allclose(length_t.numpy(), cylinder_length(q2, KNEE_CYLINDER), atol=1e-12)
     q_t = joint_angle(length_t, KNEE_CYLINDER, clamp=True)
-    np.testing.assert_allclose(q_t.numpy(), joint_angle(cylinder_length(q2, KNEE_CYLINDER), KNEE_CYLINDER, clamp=True), atol=1e-12)
+    np.testing.assert_allclose(q_t.numpy(),
+                               joint_angle(cylinder_length(q2, KNEE_CYLINDER), KNEE_CYLINDER,
+                                           clamp=True), atol=1e-12)
     # float32 in -> float32 out, mixed with python floats.
     x32, _ = forward_kinematics(torch.tensor([0.1, 0.2], dtype=torch.float32), 0.5)
     assert x32.dtype == torch.float32
     q32, _ = inverse_kinematics(torch.tensor([0.1], dtype=torch.float32), -0.5)
     assert q32.dtype == torch.float32
-    assert moment_arm(torch.tensor([0.5], dtype=torch.float32), KNEE_CYLINDER).dtype == torch.float32
+    assert (moment_arm(torch.tensor([0.5], dtype=torch.float32), KNEE_CYLINDER).dtype
+            == torch.float32)
 
 
 def test_torch_float32_straight_leg_is_not_unreachable():
-    x, z = forward_kinematics(torch.tensor([0.3, -1.0], dtype=torch.float32), torch.zeros(2, dtype=torch.float32))
+    x, z = forward_kinematics(torch.tensor([0.3, -1.0], dtype=torch.float32),
+                              torch.zeros(2, dtype=torch.float32))
     q1, q2 = inverse_kinematics(x, z)
     assert torch.isfinite(q1).all() and torch.isfinite(q2).all()
 
@@ -382,7 +396,8 @@ def test_torch_gradients_flow():
     # d(length)/dq through autograd equals the moment arm (sign convention).
     q = torch.linspace(*joint_range(KNEE_CYLINDER), 11, dtype=torch.float64, requires_grad=True)
     (dl,) = torch.autograd.grad(cylinder_length(q, KNEE_CYLINDER).sum(), q)
-    np.testing.assert_allclose(dl.numpy(), moment_arm(q.detach(), KNEE_CYLINDER).numpy(), atol=1e-12)
+    np.testing.assert_allclose(dl.numpy(), moment_arm(q.detach(), KNEE_CYLINDER).numpy(),
+                               atol=1e-12)
     length = torch.tensor([0.21, 0.25], dtype=torch.float64, requires_grad=True)
     (dq,) = torch.autograd.grad(joint_angle(length, HIP_CYLINDER).sum(), length)
     q_at = joint_angle(length.detach(), HIP_CYLINDER)

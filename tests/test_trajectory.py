@@ -1,4 +1,5 @@
-"""Tests for hydraulic_hop.physics.trajectory (quintic segments, paper A's swing and stance; docs/design.md, 3)."""
+"""Tests for hydraulic_hop.physics.trajectory (quintic segments, paper A's swing and stance;
+docs/design.md, 3)."""
 
 import math
 
@@ -47,7 +48,8 @@ def test_minimum_jerk_blend_values_and_derivatives():
         fd = (minimum_jerk_blend(s + h, order - 1) - minimum_jerk_blend(s - h, order - 1)) / (2 * h)
         np.testing.assert_allclose(minimum_jerk_blend(s, order), fd, atol=1e-5)
     for order in (1, 2):  # zero velocity and acceleration at both ends
-        assert minimum_jerk_blend(0.0, order) == 0.0 and minimum_jerk_blend(1.0, order) == pytest.approx(0.0, abs=1e-12)
+        assert (minimum_jerk_blend(0.0, order) == 0.0
+                and minimum_jerk_blend(1.0, order) == pytest.approx(0.0, abs=1e-12))
     with pytest.raises(ValueError):
         minimum_jerk_blend(0.5, 4)
 
@@ -97,8 +99,10 @@ def test_segment_derivatives_are_consistent():
     seg = QuinticSegment(p0, v0, a0, p1, v1, a1, T, out_of_range="extrapolate")
     t = 0.37 * T
     h = 1e-6
-    np.testing.assert_allclose(seg.velocity(t), (seg.position(t + h) - seg.position(t - h)) / (2 * h), atol=1e-6)
-    np.testing.assert_allclose(seg.acceleration(t), (seg.velocity(t + h) - seg.velocity(t - h)) / (2 * h), atol=1e-5)
+    np.testing.assert_allclose(seg.velocity(t),
+                               (seg.position(t + h) - seg.position(t - h)) / (2 * h), atol=1e-6)
+    np.testing.assert_allclose(seg.acceleration(t),
+                               (seg.velocity(t + h) - seg.velocity(t - h)) / (2 * h), atol=1e-5)
 
 
 def test_sample_many_times_matches_pointwise():
@@ -178,11 +182,12 @@ def test_torch_segment_matches_numpy_and_differentiates():
     # d p(s) / d p1 = B(s) for every coefficient set (the p1 terms are 10, -15, 6 s^k).
     np.testing.assert_allclose(grad.numpy(), blend(0.5), atol=1e-12)
     # float32 kept; python-float time works with a torch segment.
-    seg32 = QuinticSegment(torch.zeros(2), torch.zeros(2), torch.zeros(2), torch.ones(2), torch.zeros(2), torch.zeros(2), 1.0)
+    seg32 = QuinticSegment(torch.zeros(2), torch.zeros(2), torch.zeros(2), torch.ones(2),
+                           torch.zeros(2), torch.zeros(2), 1.0)
     assert seg32.position(0.5).dtype == torch.float32
 
 
-# ----------------------------------------------------------------------------- paper A swing / stance
+# --------------------------------------------------------------------------- paper A swing / stance
 swing_args = st.tuples(dur, pos, pos, pos, pos, st.floats(-1.0, 1.0))
 
 
@@ -197,7 +202,8 @@ def test_swing_apex_endpoints_and_continuity(args):
     assert vz == pytest.approx(0.0, abs=1e-12)
     np.testing.assert_allclose(swing_reference(0.0, T, x0, z0, xf, zf, zp), (x0, z0), atol=1e-12)
     np.testing.assert_allclose(swing_reference(T, T, x0, z0, xf, zf, zp), (xf, zf), atol=1e-12)
-    np.testing.assert_allclose(swing_velocity(np.array([0.0, T]), T, x0, z0, xf, zf, zp), 0.0, atol=1e-12)
+    np.testing.assert_allclose(swing_velocity(np.array([0.0, T]), T, x0, z0, xf, zf, zp), 0.0,
+                               atol=1e-12)
     # Continuity of value and velocity across s = 0.5 (left and right limits).
     eps = 1e-10 * T  # |dx| <= max|v| * 2 eps stays far below the tolerance
     left = swing_reference(0.5 * T - eps, T, x0, z0, xf, zf, zp)
@@ -242,7 +248,8 @@ def test_swing_velocity_is_derivative_of_position():
     np.testing.assert_allclose(vx, (xp - xm) / (2 * h), atol=1e-6)
     np.testing.assert_allclose(vz, (zp_ - zm) / (2 * h), atol=1e-6)
     # Outside the phase the end states are held.
-    np.testing.assert_allclose(swing_reference(np.array([-0.1, 0.5]), T, x0, z0, xf, zf, zp), [[x0, xf], [z0, zf]])
+    np.testing.assert_allclose(swing_reference(np.array([-0.1, 0.5]), T, x0, z0, xf, zf, zp),
+                               [[x0, xf], [z0, zf]])
     np.testing.assert_allclose(swing_velocity(np.array([-0.1, 0.5]), T, x0, z0, xf, zf, zp), 0.0)
 
 

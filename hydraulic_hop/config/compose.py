@@ -70,8 +70,9 @@ def to_task_config(node: DictConfig | dict, overrides: dict[str, Any] | None = N
 
 def compose_train_config(overrides: Sequence[str] = ()) -> TrainConfig:
     """The training config that ``python -m hydraulic_hop.train OVERRIDES...`` runs, composed from
-    conf/config.yaml with Hydra's own overrides syntax (``["task=leg_jump", "algo.total_frames=800"]``)
-    and validated: the tests and the Python API train exactly what the command line does."""
+    conf/config.yaml with Hydra's own overrides syntax
+    (``["task=leg_jump", "algo.total_frames=800"]``) and validated: the tests and the Python API
+    train exactly what the command line does."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 

@@ -107,8 +107,10 @@ class LegConfig:
             try:
                 self._geometry(joint)
             except ValueError as err:
-                raise ConfigError(f"leg.{joint}_cylinder_a/b/phi0 with the stroke "
-                                  f"leg.cylinder_min_length..leg.cylinder_max_length: {err}") from err
+                raise ConfigError(
+                    f"leg.{joint}_cylinder_a/b/phi0 with the stroke "
+                    f"leg.cylinder_min_length..leg.cylinder_max_length: {err}"
+                ) from err
         # The initial stance must lie inside the joint ranges the strokes imply.
         for name, joint in (("initial_hip_angle", "hip"), ("initial_knee_angle", "knee")):
             lo, hi = kinematics.joint_range(self._geometry(joint))
@@ -287,9 +289,9 @@ class ServoConfig:
 def _scaled_hydraulics() -> HydraulicConfig:
     # HyQ's class (bore 16 mm, 7.5 L/min valve) lifts the foot only 0.39 m in the scripted jump:
     # the valve and then the relief pressure cap the push. A 20 mm bore and a 30 L/min valve
-    # (same 16 MPa supply) reach 0.98 m, so every target of the tasks (docs/design.md, 2) is reachable.
-    # Relief and anti-cavitation valves grow with the 4x valve: at HyQ's sizes landing impacts
-    # still drove chambers to the 0 and 24 MPa safety clip.
+    # (same 16 MPa supply) reach 0.98 m, so every target of the tasks (docs/design.md, 2) is
+    # reachable. Relief and anti-cavitation valves grow with the 4x valve: at HyQ's sizes landing
+    # impacts still drove chambers to the 0 and 24 MPa safety clip.
     return HydraulicConfig(bore=0.020, rated_flow=30.0 / 60000.0, relief_conductance=5e-10,
                            anticavitation_conductance=4e-8)
 

@@ -113,7 +113,8 @@ class OptimizeConfig:
     torch_threads: int = 1
     progress: bool = True
     debug: bool = False  # a user error shows its traceback (as HYDRA_FULL_ERROR=1 does)
-    out: Optional[str] = None  # output directory; None: outputs/optimize/<task>_<reward>_<objective>_<id>
+    # output directory; None: outputs/optimize/<task>_<reward>_<objective>_<id>
+    out: Optional[str] = None
 
     def __post_init__(self) -> None:
         check_choice("objective", self.objective, ("return", "apex", "efficiency"))

@@ -55,7 +55,8 @@ class PogoConfig:
     @property
     def damping(self) -> float:
         """c = 2 zeta wn m_t."""
-        return 2.0 * self.damping_ratio * 2.0 * math.pi * self.natural_frequency_hz * self.total_mass
+        return (2.0 * self.damping_ratio * 2.0 * math.pi * self.natural_frequency_hz
+                * self.total_mass)
 
     @property
     def static_deflection(self) -> float:
@@ -74,13 +75,15 @@ class RewardConfig:
     height_min: float = 0.0  # m; the ground: reward is earned only in flight
     # m, the height that earns full reward: paper B's x_max, the highest jump the physics allows,
     # which the open-loop optimizer finds (pogo_single's here; pogo_stutter sets its own):
-    #   python -m hydraulic_hop.optimize task=pogo_single objective=apex 'pareto.weights=[]' free.evaluations=30000 held.samples=16384
+    #   python -m hydraulic_hop.optimize task=pogo_single objective=apex 'pareto.weights=[]' \
+    #     free.evaluations=30000 held.samples=16384
     # paper B's round value: task.reward.height_max=0.05
     height_max: float = 0.038638
     efficiency_min: float = 0.0  # m / W (paper B: e_min = 0)
     # m / W, paper B's e_max: the highest e_t = x_t / sum_{0..t} p the optimizer finds (a 6.6 mm
     # hop); paper B's 0.002 is below it, so its reward saturated (task.reward.efficiency_max=0.002)
-    #   python -m hydraulic_hop.optimize task=pogo_single objective=efficiency task.reward.kind=efficiency seed=3 'pareto.weights=[]'
+    #   python -m hydraulic_hop.optimize task=pogo_single objective=efficiency \
+    #     task.reward.kind=efficiency seed=3 'pareto.weights=[]'
     efficiency_max: float = 0.002515
     clip_low: float = 0.0
     clip_high: float = 1.0

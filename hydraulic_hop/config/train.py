@@ -31,8 +31,8 @@ class EnvConfig:
     # (docs/how_the_recipes_were_found.md); algo=td3_paper_b and td3_leg set their own.
     num_envs: int = 10
     # "batched" (batched.py: N simulations per step, Python floats at N=1) or "dm" (the
-    # dm_control reference); identical numbers (tests/test_batched.py); batched is faster (bench.py).
-    # "auto" is make_env's default: dm for one env, batched for more.
+    # dm_control reference); identical numbers (tests/test_batched.py); batched is faster
+    # (bench.py). "auto" is make_env's default: dm for one env, batched for more.
     engine: str = "batched"
 
     def __post_init__(self) -> None:

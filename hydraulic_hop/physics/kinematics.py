@@ -25,7 +25,8 @@ stroke, so the lever is shortened to 0.036 m; the same cylinder mounting is used
     hip    0.232   0.036    90.0        -61.8 .. +51.1     19.6 .. 36.0
     knee   0.232   0.036     8.0        +20.2 .. +133.1    19.6 .. 36.0
 
-(range 112.9 deg at each joint; ``python -m hydraulic_hop.physics.kinematics`` prints these numbers.)
+(range 112.9 deg at each joint; ``python -m hydraulic_hop.physics.kinematics`` prints these
+numbers.)
 
 All functions accept python floats, numpy arrays or torch tensors (batched, broadcasting) and
 return the input's kind (torch in -> torch out, dtype/device kept, differentiable).
@@ -143,7 +144,8 @@ class _TorchOps:
 
     @staticmethod
     def broadcast(*xs):
-        return [x.contiguous() for x in torch.broadcast_tensors(*xs)]  # materialized, not expanded views
+        # materialized, not expanded views
+        return [x.contiguous() for x in torch.broadcast_tensors(*xs)]
 
     def convert(self, x):
         if isinstance(x, torch.Tensor):
@@ -181,7 +183,8 @@ def _format_values(ops, mask, *arrays, names: str) -> str:
     picked = [a[m] for a in arrs[:-1]]
     n = int(m.sum())
     items = ", ".join(
-        "(" + ", ".join(f"{float(p[i]):.6g}" for p in picked) + ")" if len(picked) > 1 else f"{float(picked[0][i]):.6g}"
+        "(" + ", ".join(f"{float(p[i]):.6g}" for p in picked) + ")"
+        if len(picked) > 1 else f"{float(picked[0][i]):.6g}"
         for i in range(min(n, _MAX_REPORTED))
     )
     more = f" (and {n - _MAX_REPORTED} more)" if n > _MAX_REPORTED else ""
@@ -194,7 +197,8 @@ class UnreachableTargetError(ValueError):
 
 
 def forward_kinematics(q1, q2, *, l1: float = THIGH_LENGTH, l2: float = SHANK_LENGTH):
-    """Foot position (x, z) relative to the hip from hip/knee angles [rad] (paper A; docs/design.md, 1a)."""
+    """Foot position (x, z) relative to the hip from hip/knee angles [rad] (paper A;
+    docs/design.md, 1a)."""
     ops, (q1, q2) = _backend(q1, q2)
     q12 = q1 + q2
     x = l1 * ops.sin(q1) + l2 * ops.sin(q12)
@@ -202,8 +206,10 @@ def forward_kinematics(q1, q2, *, l1: float = THIGH_LENGTH, l2: float = SHANK_LE
     return ops.out(x), ops.out(z)
 
 
-def inverse_kinematics(x, z, *, l1: float = THIGH_LENGTH, l2: float = SHANK_LENGTH, clamp: bool = False):
-    """Joint angles (q1, q2) for a foot target (x, z), knee branch q2 in [0, pi] (paper A, atan2 form).
+def inverse_kinematics(x, z, *, l1: float = THIGH_LENGTH, l2: float = SHANK_LENGTH,
+                       clamp: bool = False):
+    """Joint angles (q1, q2) for a foot target (x, z), knee branch q2 in [0, pi] (paper A, atan2
+    form).
 
     q1 is wrapped to (-pi, pi]. Targets with r = |(x, z)| outside [|l1 - l2|, l1 + l2], or r = 0,
     raise UnreachableTargetError. With ``clamp=True`` they are instead projected radially onto the
@@ -217,13 +223,15 @@ def inverse_kinematics(x, z, *, l1: float = THIGH_LENGTH, l2: float = SHANK_LENG
     r = ops.sqrt(r_sq)
     r_lo, r_hi = abs(l1 - l2), l1 + l2
     tol = _ROUNDING_ULPS * ops.eps(r) * r_hi
-    # Written as "not inside" so NaN targets count as unreachable; non-finite ones raise even with clamp.
+    # Written as "not inside" so NaN targets count as unreachable; non-finite ones raise even with
+    # clamp.
     inside = (r <= r_hi + tol) & (r >= r_lo - tol) & (r > tol)
     bad = ~(r < math.inf) if clamp else ~inside
     if ops.any(bad):
         raise UnreachableTargetError(
             f"foot target unreachable: {_format_values(ops, bad, x, z, names='(x, z)')} m; "
-            f"reachable radius |(x, z)| is {r_lo:.6g} .. {r_hi:.6g} m (and > 0) for l1={l1}, l2={l2}"
+            f"reachable radius |(x, z)| is {r_lo:.6g} .. {r_hi:.6g} m (and > 0) "
+            f"for l1={l1}, l2={l2}"
         )
     r_eff = ops.clip(r, max(r_lo, _MIN_CLAMP_RADIUS), r_hi)  # radial projection (no-op inside)
     # Direction of the hip->foot line from straight down; r = 0 has none: use straight down.
@@ -260,14 +268,16 @@ def foot_velocity(q1, q2, dq1, dq2, *, l1: float = THIGH_LENGTH, l2: float = SHA
 def joint_velocity(q1, q2, vx, vz, *, l1: float = THIGH_LENGTH, l2: float = SHANK_LENGTH):
     """Joint rates (dq1, dq2) = J(q)^-1 (vx, vz); det J = l1 l2 sin q2 (singular at q2 = 0, pi).
 
-    Where |det J| < _MIN_DETERMINANT the determinant is held at that magnitude (finite, large rates).
+    Where |det J| < _MIN_DETERMINANT the determinant is held at that magnitude (finite, large
+    rates).
     """
     ops, (q1, q2, vx, vz) = _backend(q1, q2, vx, vz)
     q12 = q1 + q2
     j11, j12 = l1 * ops.cos(q1) + l2 * ops.cos(q12), l2 * ops.cos(q12)
     j21, j22 = l1 * ops.sin(q1) + l2 * ops.sin(q12), l2 * ops.sin(q12)
     det = j11 * j22 - j12 * j21
-    det = ops.where(ops.abs(det) < _MIN_DETERMINANT, ops.where(det < 0, -_MIN_DETERMINANT, _MIN_DETERMINANT), det)
+    det = ops.where(ops.abs(det) < _MIN_DETERMINANT,
+                    ops.where(det < 0, -_MIN_DETERMINANT, _MIN_DETERMINANT), det)
     dq1 = (j22 * vx - j12 * vz) / det
     dq2 = (-j21 * vx + j11 * vz) / det
     return ops.out(dq1), ops.out(dq2)
@@ -289,7 +299,8 @@ class CylinderGeometry:
         if not (self.a > 0 and self.b > 0):
             raise ValueError(f"CylinderGeometry needs a > 0 and b > 0, got a={self.a}, b={self.b}")
         if not (0 < self.l_min < self.l_max):
-            raise ValueError(f"CylinderGeometry needs 0 < l_min < l_max, got {self.l_min}, {self.l_max}")
+            raise ValueError("CylinderGeometry needs 0 < l_min < l_max, "
+                             f"got {self.l_min}, {self.l_max}")
         # Operating branch: the whole stroke must map to included angles strictly inside (0, pi).
         if not (abs(self.a - self.b) < self.l_min and self.l_max < self.a + self.b):
             raise ValueError(
@@ -304,14 +315,16 @@ class CylinderGeometry:
 _BASE_A = 0.232  # joint -> cylinder base [m]
 _LEVER_B = 0.036  # joint -> rod eye [m]
 _HIP_PHI0 = math.radians(90.0)  # hip: q1 = 0 (leg down) at included angle 90 deg, near mid-stroke
-_KNEE_PHI0 = math.radians(8.0)  # knee: range starts at q2 = 20.2 deg, clear of the q2 = 0 singularity
+# knee: range starts at q2 = 20.2 deg, clear of the q2 = 0 singularity
+_KNEE_PHI0 = math.radians(8.0)
 
 HIP_CYLINDER = CylinderGeometry(a=_BASE_A, b=_LEVER_B, phi0=_HIP_PHI0)
 KNEE_CYLINDER = CylinderGeometry(a=_BASE_A, b=_LEVER_B, phi0=_KNEE_PHI0)
 
 
 def cylinder_length(q, geom: CylinderGeometry):
-    """Cylinder length l(q) = sqrt(a^2 + b^2 - 2ab cos(q + phi0)) [m] (law of cosines; docs/design.md, 1a)."""
+    """Cylinder length l(q) = sqrt(a^2 + b^2 - 2ab cos(q + phi0)) [m] (law of cosines;
+    docs/design.md, 1a)."""
     ops, (q,) = _backend(q)
     a, b = geom.a, geom.b
     return ops.out(ops.sqrt(a * a + b * b - 2.0 * a * b * ops.cos(q + geom.phi0)))
@@ -334,7 +347,8 @@ def cylinder_velocity(q, dq, geom: CylinderGeometry):
 
 
 def joint_angle(length, geom: CylinderGeometry, *, clamp: bool = False):
-    """Joint angle q [rad] for a cylinder length (inverse of cylinder_length on the operating branch).
+    """Joint angle q [rad] for a cylinder length (inverse of cylinder_length on the operating
+    branch).
 
     Lengths outside [l_min, l_max] raise ValueError naming them; ``clamp=True`` clips them to the
     stroke instead (the joint limit). NaN always raises.
@@ -346,7 +360,8 @@ def joint_angle(length, geom: CylinderGeometry, *, clamp: bool = False):
     outside = ~(length == length) if clamp else ~inside
     if ops.any(outside):
         raise ValueError(
-            f"cylinder length outside the stroke: {_format_values(ops, outside, length, names='l')} m; "
+            "cylinder length outside the stroke: "
+            f"{_format_values(ops, outside, length, names='l')} m; "
             f"stroke is {geom.l_min:.6g} .. {geom.l_max:.6g} m"
         )
     length = ops.clip(length, geom.l_min, geom.l_max)
@@ -357,7 +372,8 @@ def joint_angle(length, geom: CylinderGeometry, *, clamp: bool = False):
 def joint_range(geom: CylinderGeometry) -> tuple[float, float]:
     """(q_min, q_max) [rad]: joint angles at l = l_min and l = l_max (ordered)."""
     a, b = geom.a, geom.b
-    q_at = [math.acos((a * a + b * b - l * l) / (2.0 * a * b)) - geom.phi0 for l in (geom.l_min, geom.l_max)]
+    q_at = [math.acos((a * a + b * b - length * length) / (2.0 * a * b)) - geom.phi0
+            for length in (geom.l_min, geom.l_max)]
     return min(q_at), max(q_at)
 
 
@@ -372,13 +388,15 @@ def moment_arm_range(geom: CylinderGeometry) -> tuple[float, float]:
 
 
 class JointLimits(NamedTuple):
-    """Joint ranges [rad] implied by the cylinder strokes: hip = (q1_min, q1_max), knee = (q2_min, q2_max)."""
+    """Joint ranges [rad] implied by the cylinder strokes: hip = (q1_min, q1_max),
+    knee = (q2_min, q2_max)."""
 
     hip: tuple[float, float]
     knee: tuple[float, float]
 
 
-def joint_limits(hip: CylinderGeometry = HIP_CYLINDER, knee: CylinderGeometry = KNEE_CYLINDER) -> JointLimits:
+def joint_limits(hip: CylinderGeometry = HIP_CYLINDER,
+                 knee: CylinderGeometry = KNEE_CYLINDER) -> JointLimits:
     """Both joint ranges [rad] from the two cylinder geometries."""
     return JointLimits(hip=joint_range(hip), knee=joint_range(knee))
 
@@ -390,7 +408,8 @@ def _summary() -> str:
         r_lo, r_hi = moment_arm_range(g)
         lines.append(
             f"{name:5s}  {g.a:.3f}   {g.b:.3f}   {math.degrees(g.phi0):6.1f}     "
-            f"{math.degrees(lo):+7.1f} .. {math.degrees(hi):+7.1f}   {r_lo * 1e3:5.1f} .. {r_hi * 1e3:5.1f}"
+            f"{math.degrees(lo):+7.1f} .. {math.degrees(hi):+7.1f}   "
+            f"{r_lo * 1e3:5.1f} .. {r_hi * 1e3:5.1f}"
             f"   (range {math.degrees(hi - lo):.1f} deg)"
         )
     return "\n".join(lines)

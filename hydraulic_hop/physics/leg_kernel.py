@@ -1,4 +1,5 @@
-"""The hydraulic leg's tracking loop and task rules (docs/design.md, 1a, 2), compiled: the only copy.
+"""The hydraulic leg's tracking loop and task rules (docs/design.md, 1a, 2), compiled: the only
+copy.
 
 Every engine runs ``control_step``: the dm_control task (tasks/leg.py, one simulation, also while
 it settles and while recordings sample it) and the batched engine (envs/leg_engine.py, N). Every
@@ -14,7 +15,8 @@ physics substep, in this order:
      new state are then current: no one-substep lag, which acted as negative damping and made
      the cylinders chatter at 150 Hz)
   -> supply-flow bookkeeping, flight tracking (take-off, apex, landing, collisions) and, where
-     ``check_end``, the end rules (docs/design.md, 2): the episode ends at the substep where one fires.
+     ``check_end``, the end rules (docs/design.md, 2): the episode ends at the substep where one
+     fires.
 The formulas are the scalar forms of kinematics.py and trajectory.py (their vectorized, torch-
 capable public versions; tests check the two agree).
 """
@@ -212,8 +214,8 @@ def fell(site, ids, p):
 
 @numba.njit(cache=True)
 def episode_over(s, row, ids, p):
-    """The end rules (docs/design.md, 2): landing (past the course's end on leg_obstacles), collision, fall,
-    or, with paper A's reset, the foot passing h + margin (or d + margin)."""
+    """The end rules (docs/design.md, 2): landing (past the course's end on leg_obstacles),
+    collision, fall, or, with paper A's reset, the foot passing h + margin (or d + margin)."""
     site = view(row[_SITE_XPOS], 3 * ids[I_NSITE])
     if s[COLLIDED] != 0.0 or fell(site, ids, p):
         return True

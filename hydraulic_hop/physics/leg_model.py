@@ -124,7 +124,8 @@ class Obstacle:
 
 
 def _rod_inertia(mass: float, length: float, radius: float) -> tuple[float, float, float]:
-    """Solid cylinder along z about its centre: (Ixx, Iyy, Izz) = (m(3r^2+L^2)/12, same, m r^2/2)."""
+    """Solid cylinder along z about its centre: (Ixx, Iyy, Izz) = (m(3r^2+L^2)/12, same,
+    m r^2/2)."""
     transverse = mass * (3.0 * radius**2 + length**2) / 12.0
     return transverse, transverse, 0.5 * mass * radius**2
 
@@ -166,6 +167,7 @@ def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
     q2_lo, q2_hi = kinematics.joint_range(knee_geom)
     q1_0, q2_0 = cfg.initial_hip_angle, cfg.initial_knee_angle
     h0 = cfg.stance_hip_height()
+    hip_body_mass = cfg.rig_z_mass + cfg.hip_mass  # the rig's z carriage moves with the hip
     contact = (f'friction="{cfg.friction} 0.005 0.0001" condim="3" '
                f'margin="{_TOUCH_TOLERANCE}" gap="{_TOUCH_TOLERANCE}" '
                f'solref="{cfg.contact_timeconst} {cfg.contact_dampratio}" '
@@ -185,7 +187,8 @@ def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
     return f"""
 <mujoco model="hydraulic_leg">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
-  <option timestep="{cfg.physics_timestep}" gravity="0 0 {-cfg.gravity}" integrator="{cfg.integrator}"/>
+  <option timestep="{cfg.physics_timestep}" gravity="0 0 {-cfg.gravity}"
+          integrator="{cfg.integrator}"/>
   <visual><global azimuth="90" elevation="-10"/></visual>
   <default>
     <geom contype="0" conaffinity="0" rgba="0.6 0.6 0.7 1"/>
@@ -194,7 +197,8 @@ def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
   </default>
   <worldbody>
     <light name="sun" pos="0 -2 3" dir="0 0.5 -1" directional="true"/>
-    <geom name="ground" class="collider" type="plane" size="{_GROUND_HALF_SIZE[0]} {_GROUND_HALF_SIZE[1]} 0.05"
+    <geom name="ground" class="collider" type="plane"
+          size="{_GROUND_HALF_SIZE[0]} {_GROUND_HALF_SIZE[1]} 0.05"
           contype="0" conaffinity="{_FOOT_BIT}" rgba="0.4 0.4 0.4 1"/>
 {boxes}
     <camera name="side" pos="0 -2.5 0.6" xyaxes="1 0 0 0 0 1" mode="trackcom"/>
@@ -203,32 +207,38 @@ def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
              limited="true" range="{cfg.rail_min} {cfg.rail_max}" {limit}/>
       <inertial pos="0 0 {h0:.17g}" mass="{cfg.rig_x_mass}"
                 diaginertia="{_floats(_box_inertia(cfg.rig_x_mass, _CARRIAGE_HALF_SIZE))}"/>
-      <geom name="carriage" type="box" pos="0 0 {h0 + 0.1:.17g}" size="{_floats(_CARRIAGE_HALF_SIZE)}"/>
+      <geom name="carriage" type="box" pos="0 0 {h0 + 0.1:.17g}"
+            size="{_floats(_CARRIAGE_HALF_SIZE)}"/>
       <body name="hip" pos="0 0 {h0:.17g}">
         <joint name="rig_z" type="slide" axis="0 0 1" ref="{h0:.17g}" damping="{cfg.rig_damping}"/>
-        <inertial pos="0 0 0" mass="{cfg.rig_z_mass + cfg.hip_mass}"
-                  diaginertia="{_floats(_box_inertia(cfg.rig_z_mass + cfg.hip_mass, _HIP_HALF_SIZE))}"/>
+        <inertial pos="0 0 0" mass="{hip_body_mass}"
+                  diaginertia="{_floats(_box_inertia(hip_body_mass, _HIP_HALF_SIZE))}"/>
         <geom name="hip_assembly" type="box" size="{_floats(_HIP_HALF_SIZE)}" rgba="0.3 0.3 0.5 1"/>
         <site name="hip"/>
         <site name="hip_cylinder_base" pos="{_xz(hip_geom.a, cfg.hip_cylinder_mount)}"/>
         <body name="thigh" axisangle="0 -1 0 {q1_0:.17g}">
-          <joint name="hip" type="hinge" axis="0 -1 0" range="{q1_lo:.17g} {q1_hi:.17g}" ref="{q1_0:.17g}" {hinge}/>
+          <joint name="hip" type="hinge" axis="0 -1 0" range="{q1_lo:.17g} {q1_hi:.17g}"
+                 ref="{q1_0:.17g}" {hinge}/>
           <inertial pos="0 0 {-l1 / 2:.17g}" mass="{cfg.thigh_mass}"
                     diaginertia="{_floats(_rod_inertia(cfg.thigh_mass, l1, cfg.thigh_radius))}"/>
           <geom name="thigh" class="collider" type="cylinder" fromto="0 0 0 0 0 {-l1:.17g}"
                 size="{cfg.thigh_radius}" contype="{_LINK_BIT}" conaffinity="0"/>
-          <site name="hip_cylinder_eye" pos="{_xz(hip_geom.b, cfg.hip_cylinder_mount + hip_geom.phi0)}"/>
+          <site name="hip_cylinder_eye"
+                pos="{_xz(hip_geom.b, cfg.hip_cylinder_mount + hip_geom.phi0)}"/>
           <site name="knee_cylinder_base" pos="{_xz(knee_geom.a, cfg.knee_cylinder_mount, -l1)}"/>
           <body name="shank" pos="0 0 {-l1:.17g}" axisangle="0 -1 0 {q2_0:.17g}">
-            <joint name="knee" type="hinge" axis="0 -1 0" range="{q2_lo:.17g} {q2_hi:.17g}" ref="{q2_0:.17g}" {hinge}/>
+            <joint name="knee" type="hinge" axis="0 -1 0" range="{q2_lo:.17g} {q2_hi:.17g}"
+                   ref="{q2_0:.17g}" {hinge}/>
             <inertial pos="0 0 {-l2 / 2:.17g}" mass="{cfg.shank_mass}"
                       diaginertia="{_floats(_rod_inertia(cfg.shank_mass, l2, cfg.shank_radius))}"/>
             <geom name="shank" class="collider" type="cylinder" fromto="0 0 0 0 0 {-l2:.17g}"
                   size="{cfg.shank_radius}" contype="{_LINK_BIT}" conaffinity="0"/>
-            <geom name="foot" class="collider" type="sphere" pos="0 0 {-l2:.17g}" size="{cfg.foot_radius}"
-                  contype="{_FOOT_BIT}" conaffinity="0" rgba="0.1 0.1 0.1 1"/>
+            <geom name="foot" class="collider" type="sphere" pos="0 0 {-l2:.17g}"
+                  size="{cfg.foot_radius}" contype="{_FOOT_BIT}" conaffinity="0"
+                  rgba="0.1 0.1 0.1 1"/>
             <site name="foot" pos="0 0 {-l2:.17g}"/>
-            <site name="knee_cylinder_eye" pos="{_xz(knee_geom.b, cfg.knee_cylinder_mount + knee_geom.phi0)}"/>
+            <site name="knee_cylinder_eye"
+                  pos="{_xz(knee_geom.b, cfg.knee_cylinder_mount + knee_geom.phi0)}"/>
           </body>
         </body>
       </body>
@@ -236,12 +246,15 @@ def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
   </worldbody>
   <tendon>
     <spatial name="hip_cylinder" limited="true" range="{hip_geom.l_min:.17g} {hip_geom.l_max:.17g}"
-             width="{_CYLINDER_DRAW_WIDTH}" rgba="0.2 0.6 0.9 1" {limit} margin="{cfg.limit_margin}">
+             width="{_CYLINDER_DRAW_WIDTH}" rgba="0.2 0.6 0.9 1" {limit}
+             margin="{cfg.limit_margin}">
       <site site="hip_cylinder_base"/>
       <site site="hip_cylinder_eye"/>
     </spatial>
-    <spatial name="knee_cylinder" limited="true" range="{knee_geom.l_min:.17g} {knee_geom.l_max:.17g}"
-             width="{_CYLINDER_DRAW_WIDTH}" rgba="0.2 0.6 0.9 1" {limit} margin="{cfg.limit_margin}">
+    <spatial name="knee_cylinder" limited="true"
+             range="{knee_geom.l_min:.17g} {knee_geom.l_max:.17g}"
+             width="{_CYLINDER_DRAW_WIDTH}" rgba="0.2 0.6 0.9 1" {limit}
+             margin="{cfg.limit_margin}">
       <site site="knee_cylinder_base"/>
       <site site="knee_cylinder_eye"/>
     </spatial>
@@ -347,12 +360,14 @@ class LegPhysics(engine.Physics):
     def foot_in_contact(self) -> bool:
         """True if MuJoCo has a foot-ground contact (penetrating, or touching within 1 um)."""
         pair = {self._foot_geom, self._ground_geom}
-        return any({int(g1), int(g2)} == pair and dist <= _TOUCH_TOLERANCE for g1, g2, dist in self._contact_geoms())
+        return any({int(g1), int(g2)} == pair and dist <= _TOUCH_TOLERANCE
+                   for g1, g2, dist in self._contact_geoms())
 
     def contact_pairs(self) -> list[tuple[str, str]]:
         """Names of the geom pairs in contact (penetrating or touching)."""
         name = lambda g: mujoco.mj_id2name(self.model.ptr, mujoco.mjtObj.mjOBJ_GEOM, int(g))
-        return [(name(g1), name(g2)) for g1, g2, dist in self._contact_geoms() if dist <= _TOUCH_TOLERANCE]
+        return [(name(g1), name(g2)) for g1, g2, dist in self._contact_geoms()
+                if dist <= _TOUCH_TOLERANCE]
 
     def obstacle_contacts(self) -> list[tuple[str, str]]:
         """(leg geom, obstacle geom) pairs in contact: foot, thigh or shank touching a box."""
@@ -378,7 +393,8 @@ class LegPhysics(engine.Physics):
         return self.data.ctrl[self._actuators].copy()
 
     def cylinder_joint_torques(self) -> np.ndarray:
-        """Generalized forces (tau_hip, tau_knee) [N m] the cylinder actuators produce (qfrc_actuator)."""
+        """Generalized forces (tau_hip, tau_knee) [N m] the cylinder actuators produce
+        (qfrc_actuator)."""
         return self.data.qfrc_actuator[self._dof_leg].copy()
 
     def tendon_jacobian(self) -> np.ndarray:
@@ -417,7 +433,8 @@ def summary(cfg: LegConfig | None = None) -> str:
     physics = LegPhysics.from_config(cfg)
     m = physics.model
     lines = ["Hydraulic leg (hydraulic_hop.physics.leg_model), stance q1 = "
-             f"{math.degrees(cfg.initial_hip_angle):.1f} deg, q2 = {math.degrees(cfg.initial_knee_angle):.1f} deg, "
+             f"{math.degrees(cfg.initial_hip_angle):.1f} deg, "
+             f"q2 = {math.degrees(cfg.initial_knee_angle):.1f} deg, "
              f"hip height {cfg.stance_hip_height():.4f} m", "", "sites (body frame, x z) [m]:"]
     for i in range(m.nsite):
         name = m.id2name(i, "site")
@@ -432,7 +449,8 @@ def summary(cfg: LegConfig | None = None) -> str:
         r_lo, r_hi = kinematics.moment_arm_range(g)
         mount = getattr(cfg, f"{joint}_cylinder_mount")
         lines.append(f"{joint:5s}  {g.a:.3f}  {g.b:.3f}  {math.degrees(g.phi0):9.1f}  "
-                     f"{math.degrees(mount):10.1f}  {math.degrees(lo):+7.1f} .. {math.degrees(hi):+7.1f}  "
+                     f"{math.degrees(mount):10.1f}  "
+                     f"{math.degrees(lo):+7.1f} .. {math.degrees(hi):+7.1f}  "
                      f"{g.l_min:.3f} .. {g.l_max:.3f}  {r_lo * 1e3:5.1f} .. {r_hi * 1e3:5.1f}")
     lines += ["", "bodies: mass [kg], inertia diag [kg m^2]:"]
     for i in range(1, m.nbody):

@@ -1,6 +1,6 @@
-"""The pogo stick of paper B (docs/design.md, 1b) as MJCF: a rod on a vertical slide joint (``height``)
-and the actuator mass sliding along it (``actuator``). The spring, damper and actuator law are
-applied by physics/pogo_kernel.py; tasks/pogo.py is the dm_control task."""
+"""The pogo stick of paper B (docs/design.md, 1b) as MJCF: a rod on a vertical slide joint
+(``height``) and the actuator mass sliding along it (``actuator``). The spring, damper and actuator
+law are applied by physics/pogo_kernel.py; tasks/pogo.py is the dm_control task."""
 
 from __future__ import annotations
 

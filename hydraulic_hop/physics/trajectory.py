@@ -1,4 +1,5 @@
-"""Fifth-order (quintic) foot-reference segments and paper A's swing / stance formulas (docs/design.md, 3).
+"""Fifth-order (quintic) foot-reference segments and paper A's swing / stance formulas
+(docs/design.md, 3).
 
 A :class:`QuinticSegment` joins a start state (p0, v0, a0) to an end state (p1, v1, a1) over a
 duration T (closed-form coefficients, normalized time s = t / T). With zero boundary velocities and
@@ -12,7 +13,8 @@ Paper A's phases (papers/000, eqs. for x_sw, z_sw, x_st, z_st), s = t / T:
 
 Time outside [0, T]: the swing/stance formulas hold the end states (s clipped to [0, 1], so the
 velocity is zero outside); QuinticSegment takes ``out_of_range`` = "clip" (default: evaluate at the
-clipped time, i.e. hold the boundary state p, v, a), "raise" or "extrapolate" (polynomial continued).
+clipped time, i.e. hold the boundary state p, v, a), "raise" or "extrapolate" (polynomial
+continued).
 
 Inputs may be floats, numpy arrays or torch tensors (batched, broadcasting); torch in -> torch out.
 """
@@ -88,7 +90,8 @@ class QuinticSegment:
 
     def __init__(self, p0, v0, a0, p1, v1, a1, duration, *, out_of_range: str = "clip"):
         if out_of_range not in _OUT_OF_RANGE_MODES:
-            raise ValueError(f"out_of_range must be one of {_OUT_OF_RANGE_MODES}, got {out_of_range!r}")
+            raise ValueError(f"out_of_range must be one of {_OUT_OF_RANGE_MODES}, "
+                             f"got {out_of_range!r}")
         ops, (p0, v0, a0, p1, v1, a1, T) = _backend(p0, v0, a0, p1, v1, a1, duration)
         _check_duration(ops, T, "segment duration T")
         Tc = T[..., None]  # broadcast over the D axis
@@ -112,7 +115,8 @@ class QuinticSegment:
     def from_coefficients(cls, coeffs, duration, *, out_of_range: str = "clip") -> "QuinticSegment":
         """Rebuild a segment from ``coeffs`` (..., 6, D) in normalized time and its duration."""
         if out_of_range not in _OUT_OF_RANGE_MODES:
-            raise ValueError(f"out_of_range must be one of {_OUT_OF_RANGE_MODES}, got {out_of_range!r}")
+            raise ValueError(f"out_of_range must be one of {_OUT_OF_RANGE_MODES}, "
+                             f"got {out_of_range!r}")
         ops, (coeffs, T) = _backend(coeffs, duration)
         _check_duration(ops, T, "segment duration T")
         segment = cls.__new__(cls)
@@ -160,7 +164,8 @@ class QuinticSegment:
         return out / (T * T)
 
     def position(self, t):
-        """p(t), shape (..., D); t (seconds from segment start) broadcasts against the batch shape."""
+        """p(t), shape (..., D); t (seconds from segment start) broadcasts against the batch
+        shape."""
         s, T = self._normalized(t, False)
         return self._ops.out(self._eval(s, T, self.coeffs, 0))
 
@@ -188,7 +193,8 @@ class QuinticSegment:
 
 def segment_from_state(p, v, a, p_end, v_end, duration, *, a_end=None, out_of_range: str = "clip"):
     """Decoder helper (docs/design.md, 3): segment from the current reference state (p, v, a) to
-    (p_end, v_end, a_end) over ``duration``; a_end defaults to zero. Evaluate with .sample(times)."""
+    (p_end, v_end, a_end) over ``duration``; a_end defaults to zero. Evaluate with
+    .sample(times)."""
     if a_end is None:
         a_end = 0.0 * a
     return QuinticSegment(p, v, a, p_end, v_end, a_end, duration, out_of_range=out_of_range)
@@ -217,7 +223,8 @@ def swing_reference(t, T_sw, x0, z0, xf, zf, zp, *, derivative: int = 0):
     first = s < _SWING_MIDPOINT
     # Each half runs at twice the rate: d/ds B(2s) = 2 B'(2s).
     s_half = ops.where(first, 2.0 * s, 2.0 * s - 1.0)
-    z = minimum_jerk_blend(s_half, derivative) * ops.where(first, zp - z0, zf - zp) * (2.0**derivative) * scale
+    z = (minimum_jerk_blend(s_half, derivative) * ops.where(first, zp - z0, zf - zp)
+         * (2.0**derivative) * scale)
     if derivative == 0:
         x, z = x + x0, z + ops.where(first, z0, zp)
     x, z = ops.broadcast(x, z)

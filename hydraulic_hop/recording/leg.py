@@ -41,7 +41,8 @@ _JOINTS = ("hip", "knee")
 
 @dataclass(frozen=True)
 class LegGeometry:
-    """The leg's drawing geometry, metres: the same numbers the MJCF of ``hydraulic_hop.physics.leg_model`` uses.
+    """The leg's drawing geometry, metres: the same numbers the MJCF of
+    ``hydraulic_hop.physics.leg_model`` uses.
 
     Defaults are those of ``LegTaskConfig()`` (``leg.LegConfig`` links and cylinder mounting,
     the scaled 20/10 mm cylinders at 16 MPa); build it from a task's config with
@@ -97,7 +98,8 @@ class LegGeometry:
         return cls(**values)
 
     def points(self, hip_position: Any, joint_angles: Any) -> dict[str, np.ndarray]:
-        """World (x, z) points, each ``(n, 2)``, of ``hip_position`` (n, 2) and ``joint_angles`` (n, 2).
+        """World (x, z) points, each ``(n, 2)``, of ``hip_position`` (n, 2) and ``joint_angles``
+        (n, 2).
 
         Keys: ``hip``, ``knee`` = hip + L1 (sin q1, -cos q1), ``foot`` = hip +
         ``kinematics.forward_kinematics(q1, q2)``, and the four cylinder sites of ``leg_mjcf``:
@@ -151,8 +153,8 @@ def leg_episode_arrays(episode: Any, decision_period: float,
     ..., n]``: the env's own decision rate (the last step of an episode may really be shorter:
     episodes end at the substep where a rule fires). With ``substeps`` (a
     :meth:`.leg_substeps.LegSubstepRecorder.arrays` of the same episode) the states are its
-    samples, at their own times. Either way the reward terms (:data:`LEG_REWARD_KEYS`, ``(n,)``) come from the
-    rollout, one per decision, at ``reward_time``.
+    samples, at their own times. Either way the reward terms (:data:`LEG_REWARD_KEYS`, ``(n,)``)
+    come from the rollout, one per decision, at ``reward_time``.
     """
     n = int(episode.shape[-1])
     nxt = episode["next"]
@@ -215,7 +217,8 @@ def log_leg_episode(
     time_offset: float = 0.0,
     path_period: float = 0.01,
 ) -> None:
-    """Draw a hydraulic-leg episode in 3D and plot its signals, on the duration timeline ``sim_time``.
+    """Draw a hydraulic-leg episode in 3D and plot its signals, on the duration timeline
+    ``sim_time``.
 
     ``episode`` is what :func:`leg_episode_arrays` returns: ``time`` ``(m,)`` seconds and the
     :data:`LEG_STATE_KEYS` arrays ``(m, 2)`` at those times (optionally ``cylinder_force``
@@ -424,7 +427,8 @@ def force_colors(force: Any, scale: float) -> np.ndarray:
 
 
 def _path_rows(time: np.ndarray, period: float) -> np.ndarray:
-    """Indices of the samples at which the paths are redrawn: about every ``period`` s, and the last."""
+    """Indices of the samples at which the paths are redrawn: about every ``period`` s, and the
+    last."""
     if time.size < 2:
         return np.arange(time.size)
     step = max(1, int(round(period / max(float(np.median(np.diff(time))), 1e-12))))

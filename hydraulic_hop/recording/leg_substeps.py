@@ -152,7 +152,8 @@ class LegSubstepRecorder:
 
 
 def _dm_environment(env: Any) -> Any:
-    """The dm_control ``Environment`` under a TorchRL env (``TransformedEnv`` / ``DMControlWrapper``)."""
+    """The dm_control ``Environment`` under a TorchRL env (``TransformedEnv`` /
+    ``DMControlWrapper``)."""
     from dm_control.rl.control import Environment
 
     seen = env

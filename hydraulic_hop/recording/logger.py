@@ -19,10 +19,11 @@ Interrupt safety
 every 200 ms (``RERUN_FLUSH_TICK_SECS``) or 1 MiB. :meth:`RerunLogger.flush` calls the stream's
 blocking ``flush()``, which returns once everything logged so far has been written to the file
 descriptor (about 1 ms); ``log_scalar`` calls it after every ``flush_every`` scalars, and on the
-first scalar that comes ``flush_secs`` or more after the last flush. Whatever was flushed survives a crash or a ``kill -9`` of the process
-(not a power loss: there is no fsync). Such a file has no footer: ``RrdReader(path).stream()``
-still reads every chunk in it (with a ``RerunWarning``), ``RrdReader(path).store()`` refuses it,
-and ``rerun rrd optimize`` can add the footer afterwards. :meth:`RerunLogger.close` flushes and
+first scalar that comes ``flush_secs`` or more after the last flush. Whatever was flushed
+survives a crash or a ``kill -9`` of the process (not a power loss: there is no fsync). Such a
+file has no footer: ``RrdReader(path).stream()`` still reads every chunk in it (with a
+``RerunWarning``), ``RrdReader(path).store()`` refuses it, and ``rerun rrd optimize`` can add the
+footer afterwards. :meth:`RerunLogger.close` flushes and
 disconnects the sink, which writes the footer (chunk manifest).
 """
 
@@ -205,10 +206,12 @@ class RerunLogger(Logger):
             self.flush()
 
     def log_hparams(self, cfg: Any) -> None:
-        """Log a dict, an OmegaConf ``DictConfig`` or a dataclass as YAML (markdown) at ``config``."""
+        """Log a dict, an OmegaConf ``DictConfig`` or a dataclass as YAML (markdown) at
+        ``config``."""
         self._check_open()
         text = "# Hyperparameters\n\n```yaml\n" + _to_yaml(cfg).rstrip() + "\n```\n"
-        self.experiment.log("config", rr.TextDocument(text, media_type="text/markdown"), static=True)
+        self.experiment.log("config", rr.TextDocument(text, media_type="text/markdown"),
+                            static=True)
 
     def log_histogram(
         self,
@@ -265,8 +268,8 @@ class RerunLogger(Logger):
         frames = _to_numpy(video)
         if frames.ndim < 4 or frames.shape[-3] not in (1, 3, 4):
             raise ValueError(
-                f"log_video({name!r}): expected a video shaped ((N), T, C, H, W) with C in (1, 3, 4), "
-                f"got shape {tuple(frames.shape)}"
+                f"log_video({name!r}): expected a video shaped ((N), T, C, H, W) "
+                f"with C in (1, 3, 4), got shape {tuple(frames.shape)}"
             )
         frames = frames.reshape(-1, *frames.shape[-3:])
         if np.issubdtype(frames.dtype, np.floating):
@@ -299,7 +302,8 @@ def _to_yaml(cfg: Any) -> str:
         elif dataclasses.is_dataclass(cfg) or isinstance(cfg, Mapping):
             node = OmegaConf.create(cfg if not isinstance(cfg, Mapping) else dict(cfg))
         else:
-            raise TypeError(f"log_hparams expects a dict, DictConfig or dataclass, got {type(cfg).__name__}")
+            raise TypeError("log_hparams expects a dict, DictConfig or dataclass, "
+                            f"got {type(cfg).__name__}")
         try:
             return OmegaConf.to_yaml(node, resolve=True)
         except Exception:  # unresolvable interpolation or missing value: show it as written

@@ -1,4 +1,5 @@
-"""Learning-curve picture of a run: ``python -m hydraulic_hop.recording.plots RUN_DIR_OR_METRICS_CSV [OUT.png]``.
+"""Learning-curve picture of a run:
+``python -m hydraulic_hop.recording.plots RUN_DIR_OR_METRICS_CSV [OUT.png]``.
 
 ``write_learning_curve`` reads the ``metrics.csv`` that ``train.run_training`` writes (one row per
 evaluation: frames, episodes, the deterministic evaluation's return and episode figures, the mean
@@ -174,7 +175,7 @@ def _episode_axis(ax, frames: np.ndarray, episodes: np.ndarray | None) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     if not 1 <= len(args) <= 2 or args[0] in ("-h", "--help"):
-        print(__doc__.splitlines()[0], file=sys.stderr)
+        print(" ".join(__doc__.split("\n\n")[0].split()), file=sys.stderr)
         return 2
     try:
         path = write_learning_curve(args[0], args[1] if len(args) > 1 else None)

@@ -100,7 +100,8 @@ def log_pogo_episode(
     * ``<prefix>/world``: ``ViewCoordinates.RIGHT_HAND_Z_UP`` (static).
     * ``<prefix>/world/ground``: static box whose top face is the ground, at
       ``z = -spring_free_length`` (the spring just touches it when ``height == 0``).
-    * ``<prefix>/world/pogo/rod``: capsule spanning ``z = height`` (foot) to ``height + rod_length``.
+    * ``<prefix>/world/pogo/rod``: capsule spanning ``z = height`` (foot) to
+      ``height + rod_length``.
     * ``<prefix>/world/pogo/actuator``: box centred at the rod middle + ``actuator_position``.
     * ``<prefix>/world/pogo/stroke``: two ticks on the rod at mid-stroke +- ``stroke / 2``.
     * ``<prefix>/world/pogo/spring``: zigzag under the foot, drawn in every step. In flight

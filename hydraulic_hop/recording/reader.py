@@ -91,7 +91,8 @@ def read_recording(
     }
 
 
-def _scalar_series(batches: list[Any], timeline: str | None, name: str) -> tuple[np.ndarray, np.ndarray]:
+def _scalar_series(batches: list[Any], timeline: str | None,
+                   name: str) -> tuple[np.ndarray, np.ndarray]:
     import pyarrow as pa
 
     if timeline is None:

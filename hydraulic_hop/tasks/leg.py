@@ -234,8 +234,8 @@ class EpisodeStarts:
 
 
 class LegJumpTask(base.Task):
-    """leg_jump, leg_distance, leg_goal and leg_obstacles (docs/design.md, 2); which one is set by the
-    config.
+    """leg_jump, leg_distance, leg_goal and leg_obstacles (docs/design.md, 2); which one is set by
+    the config.
 
     The action is the 12 quintic coefficients of the next foot-reference segment (what
     ``QuinticActionDecoder`` produces). ``get_reward`` is 0: paper A's reward terms are TorchRL

@@ -119,7 +119,8 @@ class PogoJump(base.Task):
         return specs.BoundedArray((1,), np.float64, -1.0, 1.0, name="actuator_acceleration")
 
     def before_step(self, action, physics: PogoPhysics) -> None:
-        physics.command = float(np.asarray(action).reshape(-1)[0]) * physics.cfg.actuator_accel_limit
+        physics.command = (float(np.asarray(action).reshape(-1)[0])
+                           * physics.cfg.actuator_accel_limit)
 
     def get_observation(self, physics: PogoPhysics) -> collections.OrderedDict:
         """pogo_kernel.OBSERVATION, read by the kernel's own ``observe`` (the batched engine's

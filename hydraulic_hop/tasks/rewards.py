@@ -31,7 +31,8 @@ class NormalizedReward(Transform):
         next_tensordict.set("reward", reward.to(next_tensordict["reward"].dtype))
         return next_tensordict
 
-    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+    def _reset(self, tensordict: TensorDictBase,
+               tensordict_reset: TensorDictBase) -> TensorDictBase:
         return tensordict_reset
 
 
@@ -91,8 +92,9 @@ class LegJumpReward(Transform):
       ``close_shaping``  at the episode's end R1 and R2 also pay -(k1 z_end + k2 x_end), which
                          makes them potential-based shaping (Ng et al. 1999): they still reward
                          rising and advancing step by step, but their episode sum is a constant;
-      ``goal_weight``    at the episode's end ``reward_goal`` = goal_weight (|apex - h| [+ |x_end - d|
-                         with the distance term]), the miss in metres that defines success;
+      ``goal_weight``    at the episode's end ``reward_goal`` = goal_weight (|apex - h|
+                         [+ |x_end - d| with the distance term]), the miss in metres that
+                         defines success;
                          h and d are the episode's own, read from the observed ``context``
                          (drawn per episode on leg_goal);
                          with ``overshoot_reset`` (the task's reset rule is on), an episode it
@@ -174,7 +176,8 @@ class LegJumpReward(Transform):
         next_tensordict.set("reward", (r_height + r_distance + r_flow + r_goal).to(reward.dtype))
         return next_tensordict
 
-    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+    def _reset(self, tensordict: TensorDictBase,
+               tensordict_reset: TensorDictBase) -> TensorDictBase:
         zeros = torch.zeros(*tensordict_reset.batch_size, 1)
         for key in LEG_REWARD_TERMS:
             tensordict_reset.set(key, zeros.clone())

@@ -110,8 +110,8 @@ def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
         buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(stored.numel()),
                                         batch_size=cfg.batch_size)
         buffer.extend(stored)
-        rates[f"sample_and_update_{name}_per_s"] = rate(lambda: agent.update(buffer.sample()),
-                                                        seconds)
+        rates[f"sample_and_update_{name}_per_s"] = rate(
+            lambda buffer=buffer: agent.update(buffer.sample()), seconds)
         rates[f"sample_{name}_per_s"] = rate(buffer.sample, seconds / 4)
     batch = buffer.sample()
     rates["update_only_per_s"] = rate(lambda: agent.update(batch), seconds)
@@ -133,8 +133,8 @@ def _plain_td3_step(cfg: AlgoConfig, batch):
         return torch.nn.Sequential(*layers, torch.nn.Linear(sizes[-1], n_out),
                                    *([torch.nn.Tanh()] if tanh else []))
 
-    actor, q1, q2 = mlp(obs.shape[-1], act.shape[-1], True), mlp(obs.shape[-1] + act.shape[-1], 1), \
-        mlp(obs.shape[-1] + act.shape[-1], 1)
+    actor, q1, q2 = (mlp(obs.shape[-1], act.shape[-1], True), mlp(obs.shape[-1] + act.shape[-1], 1),
+                     mlp(obs.shape[-1] + act.shape[-1], 1))
     nets = [actor, q1, q2]
     targets = [mlp(obs.shape[-1], act.shape[-1], True), mlp(obs.shape[-1] + act.shape[-1], 1),
                mlp(obs.shape[-1] + act.shape[-1], 1)]
@@ -188,7 +188,8 @@ env, eval_env = make_env_from_config(task, seed=0), make_env_from_config(task, s
 agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
 logger = RerunLogger("memory", tempfile.mkdtemp())
 chunk = env.rollout(1000, break_when_any_done=False).select(*REPLAY_KEYS)
-buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size),
+                                batch_size=cfg.batch_size)
 for _ in range({frames} // 1000):
     buffer.extend(chunk)
 for _ in range(200):

@@ -37,7 +37,8 @@ def bang_bang_actions(durations: np.ndarray, steps: int, control_timestep: float
     starts = ends - durations
     grid = control_timestep * np.arange(steps + 1)  # (T + 1,) step boundaries
     # integral of the level from 0 to each boundary: sum_j level_j * overlap([0, t], phase j)
-    overlap = np.clip(grid[None, :, None], starts[:, None, :], ends[:, None, :]) - starts[:, None, :]
+    overlap = (np.clip(grid[None, :, None], starts[:, None, :], ends[:, None, :])
+               - starts[:, None, :])
     integral = overlap @ levels  # (P, T + 1)
     return np.clip(np.diff(integral, axis=1) / control_timestep, -1.0, 1.0).reshape(count, steps)
 
