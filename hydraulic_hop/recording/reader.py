@@ -11,7 +11,6 @@ import numpy as np
 
 from hydraulic_hop.recording._util import _clean_path
 
-
 _SCALAR_COLUMN = "Scalars:scalars"
 _ROW_ID_COLUMN = "rerun.controls.RowId"
 _RERUN_TIMELINES = frozenset({"log_time", "log_tick"})
@@ -92,7 +91,8 @@ def read_recording(
     }
 
 
-def _scalar_series(batches: list[Any], timeline: str | None, name: str) -> tuple[np.ndarray, np.ndarray]:
+def _scalar_series(batches: list[Any], timeline: str | None,
+                   name: str) -> tuple[np.ndarray, np.ndarray]:
     import pyarrow as pa
 
     if timeline is None:
