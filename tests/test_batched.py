@@ -47,7 +47,8 @@ def _assert_equal_to_single_envs(task, steps, seed, overrides, min_ends, n=3):
         for key in keys:
             got, want = td_b[key][k], td_s[key]
             assert got.dtype == want.dtype and got.shape == want.shape, key
-            assert torch.equal(got, want), (task, k, key, (got.double() - want.double()).abs().max())
+            assert torch.equal(got, want), (task, k, key,
+                                            (got.double() - want.double()).abs().max())
         ends += int(td_s["next", "done"].sum())
         singles.append(td_s)
         assert torch.isfinite(td_b["next", "observation"]).all()

@@ -10,8 +10,14 @@ import itertools
 import pytest
 import torch
 from tensordict.nn import TensorDictModule
-from torchrl.envs import (CatTensors, DoubleToFloat, ObservationNorm, RewardSum, StepCounter,
-                          TransformedEnv)
+from torchrl.envs import (
+    CatTensors,
+    DoubleToFloat,
+    ObservationNorm,
+    RewardSum,
+    StepCounter,
+    TransformedEnv,
+)
 from torchrl.envs.utils import check_env_specs
 
 from hydraulic_hop import make_env
@@ -179,7 +185,7 @@ def test_fused_stack_matches_the_separate_transforms_bit_for_bit(task, overrides
     rollouts = []
     for env in (fused, separate):
         i = itertools.count()
-        rollouts.append(env.rollout(steps, lambda td: td.set("action", actions[next(i)]),
+        rollouts.append(env.rollout(steps, lambda td, i=i: td.set("action", actions[next(i)]),
                                     break_when_any_done=False))
     a, b = rollouts
     assert a["next", "done"].any()  # the reset path was taken too

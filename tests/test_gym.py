@@ -1,4 +1,5 @@
-"""The Gymnasium adapter (hydraulic_hop.envs.gym): API checks, equality with the TorchRL env, errors."""
+"""The Gymnasium adapter (hydraulic_hop.envs.gym): API checks, equality with the TorchRL env,
+errors."""
 
 import warnings
 

@@ -1,4 +1,5 @@
-"""The hydraulic leg's MuJoCo model (hydraulic_hop.physics.leg_model) against kinematics.py and physics."""
+"""The hydraulic leg's MuJoCo model (hydraulic_hop.physics.leg_model) against kinematics.py and
+physics."""
 
 import math
 
@@ -6,9 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from hydraulic_hop.config import ConfigError, load_task_config
 from hydraulic_hop.physics import kinematics as K
 from hydraulic_hop.physics import leg_kernel
-from hydraulic_hop.config import ConfigError, load_task_config
 from hydraulic_hop.physics.leg_model import LegConfig, LegPhysics, leg_mjcf
 from hydraulic_hop.physics.mjc import DataPointers
 from hydraulic_hop.tasks.leg import kernel_ids, kernel_parameters
@@ -77,7 +78,8 @@ def test_tendon_lengths_equal_kinematics(leg):
     worst = 0.0
     for q1, q2 in joint_samples(cfg):
         put(leg, q1, q2)
-        expected = [K.cylinder_length(q1, cfg.hip_cylinder), K.cylinder_length(q2, cfg.knee_cylinder)]
+        expected = [K.cylinder_length(q1, cfg.hip_cylinder),
+                    K.cylinder_length(q2, cfg.knee_cylinder)]
         worst = max(worst, np.max(np.abs(leg.cylinder_lengths() - expected)))
     assert worst < TOL
 
@@ -90,7 +92,8 @@ def test_moment_arms_equal_kinematics(leg):
         np.testing.assert_allclose(leg.moment_arms(), expected, atol=TOL, rtol=0)
         jac = leg.tendon_jacobian()
         # Each cylinder depends only on its own joint: no rig or cross-joint terms.
-        hip_dof, knee_dof = (leg.model.jnt_dofadr[leg.model.name2id(j, "joint")] for j in ("hip", "knee"))
+        hip_dof, knee_dof = (leg.model.jnt_dofadr[leg.model.name2id(j, "joint")]
+                             for j in ("hip", "knee"))
         mask = np.ones_like(jac, dtype=bool)
         mask[0, hip_dof] = mask[1, knee_dof] = False
         assert np.all(np.abs(jac[mask]) < 1e-12)
@@ -127,10 +130,12 @@ def test_foot_position_and_velocity_equal_kinematics(leg):
         # The cylinder rod velocities are r(q) dq (MuJoCo's ten_velocity).
         np.testing.assert_allclose(
             leg.cylinder_velocities(),
-            [K.cylinder_velocity(q1, dq[0], cfg.hip_cylinder), K.cylinder_velocity(q2, dq[1], cfg.knee_cylinder)],
+            [K.cylinder_velocity(q1, dq[0], cfg.hip_cylinder),
+             K.cylinder_velocity(q2, dq[1], cfg.knee_cylinder)],
             atol=TOL, rtol=0)
     # A moving rig adds its velocity to the foot's.
-    put(leg, cfg.initial_hip_angle, cfg.initial_knee_angle, hip_velocity=(0.7, -1.2), joint_velocity=(1.0, -2.0))
+    put(leg, cfg.initial_hip_angle, cfg.initial_knee_angle, hip_velocity=(0.7, -1.2),
+        joint_velocity=(1.0, -2.0))
     v = K.foot_velocity(cfg.initial_hip_angle, cfg.initial_knee_angle, 1.0, -2.0,
                         l1=cfg.thigh_length, l2=cfg.shank_length)
     np.testing.assert_allclose(leg.foot_velocity(), np.add(v, (0.7, -1.2)), atol=TOL)
@@ -139,7 +144,8 @@ def test_foot_position_and_velocity_equal_kinematics(leg):
 
 def test_joint_ranges_and_stroke_ends(leg):
     cfg, model = leg.cfg, leg.model
-    for joint, tendon, geom in (("hip", "hip_cylinder", cfg.hip_cylinder), ("knee", "knee_cylinder", cfg.knee_cylinder)):
+    for joint, tendon, geom in (("hip", "hip_cylinder", cfg.hip_cylinder),
+                                ("knee", "knee_cylinder", cfg.knee_cylinder)):
         jid, tid = model.name2id(joint, "joint"), model.name2id(tendon, "tendon")
         assert model.jnt_limited[jid] and model.tendon_limited[tid]
         np.testing.assert_allclose(model.jnt_range[jid], K.joint_range(geom), atol=1e-12)
@@ -156,7 +162,8 @@ def test_defaults_follow_design():
     assert (cfg.thigh_length, cfg.shank_length) == (0.35, 0.35)
     lo, hi = cfg.knee_range
     assert math.degrees(hi - lo) >= 100.0
-    assert min(K.moment_arm_range(cfg.hip_cylinder)[0], K.moment_arm_range(cfg.knee_cylinder)[0]) >= 0.015
+    assert min(K.moment_arm_range(cfg.hip_cylinder)[0],
+               K.moment_arm_range(cfg.knee_cylinder)[0]) >= 0.015
 
 
 # ------------------------------------------------------------------------------- actuation
@@ -201,7 +208,8 @@ def test_generalized_torque_is_moment_arm_times_force(leg):
         leg.set_cylinder_forces(forces)
         leg.forward()
         r = (K.moment_arm(q1, cfg.hip_cylinder), K.moment_arm(q2, cfg.knee_cylinder))
-        np.testing.assert_allclose(leg.cylinder_joint_torques(), np.multiply(r, forces), atol=1e-6 * 3000)
+        np.testing.assert_allclose(leg.cylinder_joint_torques(), np.multiply(r, forces),
+                                   atol=1e-6 * 3000)
         np.testing.assert_allclose(leg.named.data.qfrc_actuator[["rig_x", "rig_z"]], 0.0, atol=1e-9)
         np.testing.assert_allclose(leg.data.actuator_force, forces)  # not clipped
 
@@ -217,7 +225,8 @@ def test_set_cylinder_forces_rejects_bad_input(default_leg):
 def test_reset_and_set_stance_put_the_foot_on_the_ground(default_leg):
     leg, cfg = default_leg, default_leg.cfg
     leg.reset()  # qpos0 is the configured stance
-    np.testing.assert_allclose(leg.joint_angles(), (cfg.initial_hip_angle, cfg.initial_knee_angle), atol=1e-12)
+    np.testing.assert_allclose(leg.joint_angles(), (cfg.initial_hip_angle, cfg.initial_knee_angle),
+                               atol=1e-12)
     assert abs(leg.foot_height()) < 1e-9 and kernel_contacts(leg) == (True, False)
     q1, q2 = math.radians(-30.0), math.radians(60.0)
     leg.set_stance(q1, q2, x=0.4)
@@ -236,7 +245,8 @@ def test_drop_onto_ground_with_joints_held(default_leg):
     kp, kd = 3000.0, 30.0  # N m/rad, N m s/rad: stiff joint-space PD through qfrc_applied
     lowest = np.inf
     for _ in range(int(round(1.0 / cfg.physics_timestep))):
-        leg.named.data.qfrc_applied[["hip", "knee"]] = -kp * (leg.joint_angles() - q_hold) - kd * leg.joint_velocities()
+        leg.named.data.qfrc_applied[["hip", "knee"]] = (-kp * (leg.joint_angles() - q_hold)
+                                                        - kd * leg.joint_velocities())
         leg.step()
         lowest = min(lowest, leg.foot_height())
     state = np.concatenate([leg.data.qpos, leg.data.qvel])
@@ -294,7 +304,8 @@ def test_obstacles_collide_with_foot_and_links():
     put(leg, q1, q2, hip_x=1.6 - fx, hip_z=0.45 + cfg.foot_radius + 0.001 - fz)
     assert leg.obstacle_contacts() == [] and kernel_contacts(leg) == (False, False)
     # The shank lying 1 mm into the top of box 0 (thigh and foot clear of it).
-    put(leg, 0.0, math.radians(90.0), hip_x=0.22, hip_z=0.35 + cfg.shank_radius - 0.001 + cfg.thigh_length)
+    put(leg, 0.0, math.radians(90.0), hip_x=0.22,
+        hip_z=0.35 + cfg.shank_radius - 0.001 + cfg.thigh_length)
     assert set(leg.obstacle_contacts()) == {("shank", "obstacle_0")}
     assert kernel_contacts(leg) == (False, True)
     # The thigh (vertical) 1 mm into the back face of box 0, shank pointing away from it.

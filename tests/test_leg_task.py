@@ -8,14 +8,14 @@ from torchrl.envs.utils import step_mdp
 
 from hydraulic_hop import make_env
 from hydraulic_hop.config import ConfigError, ScriptedJumpConfig, load_task_config
-from hydraulic_hop.tasks.decoder import QuinticActionDecoder
-from hydraulic_hop.tasks.rewards import LegJumpReward
-from hydraulic_hop.tasks.leg import hold_segment
-from hydraulic_hop.learn.rollouts import leg_episode_metrics
 from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.learn.rollouts import leg_episode_metrics
 from hydraulic_hop.learn.scripted import scripted_policy_for, scripted_task_config
 from hydraulic_hop.physics import leg_kernel as K
 from hydraulic_hop.physics.trajectory import QuinticSegment, minimum_jerk_blend
+from hydraulic_hop.tasks.decoder import QuinticActionDecoder
+from hydraulic_hop.tasks.leg import hold_segment
+from hydraulic_hop.tasks.rewards import LegJumpReward
 
 # Scripted jumps: a high one and a far one (what they reach: test_feasibility_* below).
 HIGH_JUMP = ScriptedJumpConfig(push_x=-0.2)

@@ -137,7 +137,8 @@ def test_close_is_idempotent_and_logging_after_close_raises(tmp_path):
 
 def test_hparams_histogram_text_and_video(tmp_path):
     with RerunLogger("misc", tmp_path) as logger:
-        logger.log_hparams(OmegaConf.create({"algo": {"lr": 1e-3, "gamma": "${gamma}"}, "gamma": 0.99}))
+        logger.log_hparams(OmegaConf.create({"algo": {"lr": 1e-3, "gamma": "${gamma}"},
+                                             "gamma": 0.99}))
         data = np.random.default_rng(1).normal(size=1000)
         logger.log_histogram("weights", torch.as_tensor(data), step=4, bins=20)
         logger.log_str("note", "started")
@@ -188,15 +189,18 @@ def test_pogo_episode_round_trip(tmp_path):
         assert np.array_equal(np.rint(t * 1e9), np.rint(ep["time"] * 1e9))  # whole nanoseconds
 
     # The episode carries only sim_time, and sim_time did not leak into later training scalars.
-    for chunk in _chunks(logger.path, "eval/world/pogo/rod") + _chunks(logger.path, "eval/signals/height"):
+    for chunk in (_chunks(logger.path, "eval/world/pogo/rod")
+                  + _chunks(logger.path, "eval/signals/height")):
         assert chunk.is_static or chunk.timeline_names == ["sim_time"]
     for chunk in _chunks(logger.path, "train/loss"):
         assert "sim_time" not in chunk.timeline_names
 
     # True geometry: the actuator sits at foot + rod_length / 2 + actuator_position.
     (act,) = [c for c in _chunks(logger.path, "eval/world/pogo/actuator") if not c.is_static]
-    centers = np.array([row[0] for row in act.to_record_batch().column("Boxes3D:centers").to_pylist()])
-    np.testing.assert_allclose(centers[:, 2], ep["height"] + 0.25 + ep["actuator_position"], atol=1e-6)
+    centers = np.array([row[0] for row in
+                        act.to_record_batch().column("Boxes3D:centers").to_pylist()])
+    np.testing.assert_allclose(centers[:, 2], ep["height"] + 0.25 + ep["actuator_position"],
+                               atol=1e-6)
     # The spring ends at the foot; in contact it starts on the ground (z = -free length),
     # in flight it hangs at its free length.
     (spring,) = [c for c in _chunks(logger.path, "eval/world/pogo/spring") if not c.is_static]
@@ -229,7 +233,8 @@ def test_pogo_episode_on_a_bare_stream(tmp_path):
         (lambda ep: ep.pop("time"), "time"),
         (lambda ep: ep.update(power=ep["power"][:-1]), "power"),
         (lambda ep: ep.update(height=ep["height"][:, None]), "height"),
-        (lambda ep: ep.update(actuator_velocity=np.full_like(ep["time"], np.nan)), "actuator_velocity"),
+        (lambda ep: ep.update(actuator_velocity=np.full_like(ep["time"], np.nan)),
+         "actuator_velocity"),
         (lambda ep: ep.update(cumulative_power=["a"] * ep["time"].size), "cumulative_power"),
         (lambda ep: ep.update({k: v[:0] for k, v in ep.items()}), "time"),
     ],
@@ -360,7 +365,8 @@ def test_killed_process_keeps_flushed_scalars(tmp_path):
         os.kill(os.getpid(), signal.SIGKILL)
         """
     )
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+    env = dict(os.environ,
+               PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, timeout=60)
     assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
     rec = read_recording(tmp_path / "killed.rrd", "train/reward")
@@ -390,8 +396,8 @@ def _leg_scripted_episode():
 @pytest.fixture(scope="module")
 def leg_episode():
     """One scripted leg episode, recorded with and without the substep recorder."""
-    from hydraulic_hop.recording import LegSubstepRecorder
     from hydraulic_hop.learn.rollouts import run_episode
+    from hydraulic_hop.recording import LegSubstepRecorder
 
     env, policy = _leg_scripted_episode()
     plain = run_episode(env, policy)
@@ -490,8 +496,12 @@ def test_leg_episode_arrays_at_the_decision_rate(leg_episode):
 
 
 def test_leg_episode_round_trip(tmp_path, leg_episode):
-    from hydraulic_hop.recording import (LegGeometry, leg_episode_arrays, leg_view_eye,
-                                         log_leg_episode)
+    from hydraulic_hop.recording import (
+        LegGeometry,
+        leg_episode_arrays,
+        leg_view_eye,
+        log_leg_episode,
+    )
 
     ep = leg_episode.recorded
     task = leg_episode.env.task_config
