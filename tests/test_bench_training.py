@@ -47,8 +47,6 @@ def test_race_algo_config_is_td3_yaml():
 
 
 def test_training_race_runs_both_sides_with_matching_schedules():
-    pytest.importorskip("stable_baselines3")
-    pytest.importorskip("gymnasium")
     algo = race_algo_config(**TINY)
     # unreachable: both run to 300 frames
     result = training_race(100.0, 300, 0, algo=algo, milestone_returns=[-1.0, 50.0])
@@ -75,7 +73,6 @@ def test_training_race_runs_both_sides_with_matching_schedules():
 
 
 def test_sb3_side_gets_the_projects_learning_rates_and_penalty_gradient():
-    pytest.importorskip("stable_baselines3")
     import torch
 
     from hydraulic_hop.envs.gym import HydraulicHopEnv
@@ -104,7 +101,6 @@ def test_restated_race_sb3_gets_paper_b_settings_and_observation(tmp_path):
     """The issue-10 race: the project's recipe on 2 simulations against SB3 with td3_paper_b's
     hyperparameters and four-state observation, each to its own frame budget, both evaluated
     on the project's schedule; the partial file holds SB3's curve as it goes."""
-    pytest.importorskip("stable_baselines3")
     from hydraulic_hop.tools.bench_training import preset_task_overrides
 
     paper_b = preset_task_overrides("td3_paper_b")

@@ -3,17 +3,15 @@ errors."""
 
 import warnings
 
+import gymnasium
 import numpy as np
 import pytest
 import torch
+from gymnasium.utils.env_checker import check_env
 
-gymnasium = pytest.importorskip("gymnasium")
-
-from gymnasium.utils.env_checker import check_env  # noqa: E402
-
-from hydraulic_hop import make_env  # noqa: E402
-from hydraulic_hop.config import ConfigError  # noqa: E402
-from hydraulic_hop.envs.gym import ENV_IDS, HydraulicHopEnv  # noqa: E402
+from hydraulic_hop import make_env
+from hydraulic_hop.config import ConfigError
+from hydraulic_hop.envs.gym import ENV_IDS, HydraulicHopEnv
 
 
 @pytest.mark.parametrize("env_id", ["hydraulic_hop/PogoSingle-v0", "hydraulic_hop/LegDistance-v0"])
@@ -127,3 +125,22 @@ def test_registered_ids_pass_overrides():
     assert set(ENV_IDS.values()) == {"pogo_single", "pogo_stutter", "leg_jump", "leg_distance",
                                      "leg_obstacles"}
 
+
+
+def test_stable_baselines3_accepts_and_trains_on_it():
+    """SB3's own env checker accepts the adapter, and its TD3 trains on it: a few updates move
+    the policy's action away from what the untrained network chose."""
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = HydraulicHopEnv("pogo_single", seed=0)
+    sb3_check_env(env, warn=True)
+    torch.set_num_threads(1)
+    model = sb3.TD3("MlpPolicy", env, learning_starts=50, train_freq=25, gradient_steps=5,
+                    batch_size=16, policy_kwargs={"net_arch": [16, 16]}, seed=0)
+    obs = env.reset(seed=0)[0]
+    before, _ = model.predict(obs, deterministic=True)
+    model.learn(200)
+    after, _ = model.predict(obs, deterministic=True)
+    assert after.shape == (1,) and model.num_timesteps == 200
+    assert float(after[0]) != float(before[0])  # the 30 gradient steps reached the actor

@@ -472,9 +472,7 @@ def test_random_commands_and_loads_stay_finite_and_bounded():
                              batch_shape=shape)
     for name in ("x", "v", "force", "pressure_a", "pressure_b", "flow_a", "supply_flow"):
         assert np.all(np.isfinite(getattr(res, name))), name
-    for p in (res.pressure_a, res.pressure_b):
-        assert p.min() >= CFG.pressure_min and p.max() <= CFG.pressure_max
-    assert res.clip_count == 0
+    assert res.clip_count == 0  # the pressures stayed in [0, 1.5 ps] without the safety clip
     assert np.abs(res.v).max() < 2.0  # bounded by the valve (no-load speed ~1.05 m/s)
 
 
@@ -483,10 +481,8 @@ def test_heavy_load_valve_reversal_is_caught_by_relief_and_check_valves():
     # valves the pressures would leave [0, 1.5 ps]; with them they stay bounded, no clipping.
     res = simulate_mass_load(CFG, 60.0, lambda t, x, v: 1.0 if t < 0.03 else -1.0, 0.08, DT,
                              x0=0.002)
-    assert res.clip_count == 0
+    assert res.clip_count == 0  # bounded by the valves, not by the safety clip
     assert np.any(res.relief_flow != 0.0)
-    for p in (res.pressure_a, res.pressure_b):
-        assert p.min() >= CFG.pressure_min and p.max() <= CFG.pressure_max
     # the oil balance still closes, relief / check-valve flows included
     dt = res.dt
     x_mid = 0.5 * (res.x[1:] + res.x[:-1])
@@ -506,15 +502,14 @@ def test_heavy_load_valve_reversal_is_caught_by_relief_and_check_valves():
 @given(pa=st.floats(0.0, 24e6), pb=st.floats(0.0, 24e6), spool=st.floats(-1.0, 1.0),
        x=st.floats(-0.005, 0.065), v=st.floats(-1.5, 1.5), u=st.floats(-3.0, 3.0),
        dt=st.sampled_from([1e-4, 5e-4, 1e-3, 2e-3]))
-def test_single_steps_from_any_state_are_finite_and_bounded(pa, pb, spool, x, v, u, dt):
+def test_single_steps_from_any_state_are_finite(pa, pb, spool, x, v, u, dt):
+    # (the pressures and the spool stay in range by their clips: only finiteness is a finding)
     cyl = HydraulicCylinders(CFG, (1,))
     cyl.set_state(pressure_a=pa, pressure_b=pb, spool=spool)
     for _ in range(5):
         f = cyl.step(u, x, v, dt)
         assert np.all(np.isfinite(f))
-        assert CFG.pressure_min <= cyl.pressure_a[0] <= CFG.pressure_max
-        assert CFG.pressure_min <= cyl.pressure_b[0] <= CFG.pressure_max
-        assert -1.0 <= cyl.spool[0] <= 1.0
+        assert np.isfinite([cyl.pressure_a[0], cyl.pressure_b[0], cyl.spool[0]]).all()
 
 
 # -------------------------------------------------------------------------------------- config

@@ -170,7 +170,8 @@ def test_validation_picks_the_result_without_changing_training_or_the_grid(tmp_p
         assert {k: v for k, v in a.items() if k != "wall_time_s"} == {
             k: v for k, v in b.items() if k != "wall_time_s" and not k.startswith("val_")}
         assert "val_return" not in a and {"val_return", "val_success"} <= set(b)
-        assert 0.0 <= b["val_success"] <= 1.0
+        # a mean over the 4 validation targets between the 3 x 3 grid's points
+        assert b["val_success"] * 4 == pytest.approx(round(b["val_success"] * 4))
     # the result is the evaluation with the highest validation return (the first of equals)
     picked = int(np.argmax([row["val_return"] for row in validated]))
     run = tmp_path / "validated"
