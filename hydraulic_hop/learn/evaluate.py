@@ -300,14 +300,6 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
     which leaves the episode bit-identical), 0 for the decision rate only; ``deployed``: see
     :func:`load_policy`.
     """
-    from tqdm.auto import tqdm
-
-    from hydraulic_hop.recording import (LegGeometry, LegSubstepRecorder, PogoGeometry,
-                                         RerunLogger, default_blueprint, leg_episode_arrays,
-                                         leg_view_eye, log_leg_episode, log_pogo_episode)
-    from hydraulic_hop.learn.rollouts import (episode_metrics, episode_target,
-                                              pogo_episode_arrays, run_episode)
-
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise EvaluationError(f"episodes={episodes!r} must be a positive integer")
     if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 0:
@@ -325,6 +317,43 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
     out_dir.mkdir(parents=True, exist_ok=True)
     leg = task_cfg.system == "leg"
 
+    per_episode, arrays, targets = _run_episodes(env, actor, task_cfg, episodes, record_every,
+                                                 progress)
+    recording = _write_recording(out_dir, task_cfg, arrays, targets, {
+        "checkpoint": str(path), "seed": seed, "episodes": episodes, "task_override": task,
+        "overrides": overrides, "task": asdict(task_cfg)})
+    result = {
+        "checkpoint": str(path),
+        "task": task_cfg.name,
+        "system": task_cfg.system,
+        "target": list(task_cfg.target),
+        "task_override": task,
+        "overrides": flatten_keys(overrides),
+        "deployed": deployed or _algo_config(ckpt, path).deployed_policy,
+        "seed": seed,
+        "record_every": record_every if leg else None,
+        "trained_frames": _plain(ckpt.get("frames")),
+        "episodes": episodes,
+        "mean": _mean(per_episode),
+        "per_episode": per_episode,
+        "recording": str(recording),
+    }
+    json_path = out_dir / f"{RECORDING_NAME}.json"
+    atomic_write_text(json_path, json.dumps(result, indent=2))
+    result["json"] = str(json_path)
+    return result
+
+
+def _run_episodes(env, actor, task_cfg: TaskConfig, episodes: int, record_every: int,
+                  progress: bool) -> tuple[list[dict[str, Any]], list[dict], list[list[float]]]:
+    """Each episode's metrics, its arrays to record, and (the leg's) its target."""
+    from tqdm.auto import tqdm
+
+    from hydraulic_hop.learn.rollouts import (episode_metrics, episode_target,
+                                              pogo_episode_arrays, run_episode)
+    from hydraulic_hop.recording import LegSubstepRecorder, leg_episode_arrays
+
+    leg = task_cfg.system == "leg"
     per_episode: list[dict[str, Any]] = []
     arrays: list[dict[str, np.ndarray]] = []
     targets: list[list[float]] = []  # each leg episode's
@@ -349,7 +378,17 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         per_episode.append({k: _plain(v) for k, v in metrics.items()})
         bar.set_postfix(apex=f"{metrics['apex']:.3f}", ret=f"{metrics['return']:.3f}")
     bar.close()
+    return per_episode, arrays, targets
 
+
+def _write_recording(out_dir: Path, task_cfg: TaskConfig, arrays: list[dict],
+                     targets: list[list[float]], hparams: dict[str, Any]) -> Path:
+    """evaluation.rrd: the episodes back to back, episode k one control period after k-1."""
+    from hydraulic_hop.recording import (LegGeometry, PogoGeometry, RerunLogger,
+                                         default_blueprint, leg_view_eye, log_leg_episode,
+                                         log_pogo_episode)
+
+    leg = task_cfg.system == "leg"
     if leg:
         geometry = LegGeometry.from_config(task_cfg.leg)
         blueprint = default_blueprint("eval", system="leg", eye=leg_view_eye(arrays, geometry))
@@ -358,11 +397,8 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         blueprint = default_blueprint("eval", system="pogo")
         period = task_cfg.pogo.control_timestep
 
-    recording = out_dir / f"{RECORDING_NAME}.rrd"
     with RerunLogger(RECORDING_NAME, str(out_dir), blueprint=blueprint) as logger:
-        logger.log_hparams({"checkpoint": str(path), "seed": seed, "episodes": episodes,
-                            "task_override": task, "overrides": overrides,
-                            "task": asdict(task_cfg)})
+        logger.log_hparams(hparams)
         offset = 0.0
         for i, data in enumerate(arrays):
             if leg:
@@ -372,27 +408,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
                 log_pogo_episode(logger, {**data, "time": data["time"] + offset}, prefix="eval",
                                  geometry=PogoGeometry.from_config(task_cfg.pogo))
             offset += float(data["time"][-1]) + period
-
-    result = {
-        "checkpoint": str(path),
-        "task": task_cfg.name,
-        "system": task_cfg.system,
-        "target": list(task_cfg.target),
-        "task_override": task,
-        "overrides": flatten_keys(overrides),
-        "deployed": deployed or _algo_config(ckpt, path).deployed_policy,
-        "seed": seed,
-        "record_every": record_every if leg else None,
-        "trained_frames": _plain(ckpt.get("frames")),
-        "episodes": episodes,
-        "mean": _mean(per_episode),
-        "per_episode": per_episode,
-        "recording": str(recording),
-    }
-    json_path = out_dir / f"{RECORDING_NAME}.json"
-    atomic_write_text(json_path, json.dumps(result, indent=2))
-    result["json"] = str(json_path)
-    return result
+    return out_dir / f"{RECORDING_NAME}.rrd"
 
 
 # ----------------------------------------------------------------------------------------------
