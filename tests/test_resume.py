@@ -27,12 +27,13 @@ SHORT = ("algo.total_frames=700", "algo.init_random_frames=200", "algo.eval_ever
 
 
 def _train(*overrides: str, fault: str | None = None) -> subprocess.CompletedProcess:
+    """``python -m hydraulic_hop.train``, or with ``fault`` (WHERE:N) tests/killed_train.py,
+    which SIGKILLs it there."""
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
-    env.pop("HYDRAULIC_HOP_FAULT", None)
-    if fault:
-        env["HYDRAULIC_HOP_FAULT"] = fault
-    return subprocess.run([sys.executable, "-m", "hydraulic_hop.train", *overrides], cwd=REPO,
-                          env=env, capture_output=True, text=True, timeout=600)
+    command = ["-m", "hydraulic_hop.train"] if fault is None else [
+        str(REPO / "tests" / "killed_train.py"), fault]
+    return subprocess.run([sys.executable, *command, *overrides], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=600)
 
 
 def _rows(run_dir: Path) -> list[dict[str, str]]:
@@ -52,10 +53,10 @@ def uninterrupted(tmp_path_factory):
     return run_dir
 
 
-# Where the kill lands: in the collection between two evaluations (batch 7: frame 350), right
-# after an evaluation and its saves, and inside a resume save (its files written, LATEST not yet
-# moved on to them).
-@pytest.mark.parametrize("fault", ["batch:7", "evaluation:5", "resume_save:4"])
+# Where the kill lands: in the collection between two evaluations (as the 8th batch starts,
+# after 350 frames), right after an evaluation and its saves (the 4th resume point, at 400
+# frames), and inside a resume save (its files written, LATEST not yet moved on to them).
+@pytest.mark.parametrize("fault", ["collect:8", "saved:4", "latest:4"])
 def test_a_killed_run_resumes_exactly(tmp_path, uninterrupted, fault):
     run_dir = tmp_path / "run"
     killed = _train(*SHORT, f"hydra.run.dir={run_dir}", fault=fault)
@@ -118,7 +119,7 @@ def test_a_write_cut_off_leaves_the_previous_text_and_resume_point(tmp_path, mon
     atomic_write_text(target, '{"old": 1}')
     real_fsync = os.fsync
 
-    def dies(fd):
+    def dies(*args):
         raise _Killed
 
     monkeypatch.setattr(os, "fsync", dies)
@@ -131,13 +132,14 @@ def test_a_write_cut_off_leaves_the_previous_text_and_resume_point(tmp_path, mon
         def dumps(self, path):
             Path(path).mkdir()
 
-    first = resume_points.save(tmp_path, 100, {"frames": 100}, Buffer())
-    monkeypatch.setenv("HYDRAULIC_HOP_FAULT", "resume_save:1")
-    monkeypatch.setattr(resume_points.os, "kill", lambda pid, sig: (_ for _ in ()).throw(_Killed))
+    first = resume_points.write_point(tmp_path, 100, {"frames": 100}, Buffer())
+    # the kill lands after the second save's files, before LATEST names them
+    monkeypatch.setattr(resume_points, "atomic_write_text", dies)
     with pytest.raises(_Killed):
-        resume_points.save(tmp_path, 200, {"frames": 200}, Buffer())
+        resume_points.write_point(tmp_path, 200, {"frames": 200}, Buffer())
+    assert (tmp_path / "resume" / "frames_000000000200" / "state.pt").is_file()
     assert resume_points.latest(tmp_path) == first  # the cut-off save is not used
-    payload, _ = resume_points.load(tmp_path)
+    payload, _ = resume_points.read_point(tmp_path)
     assert payload["frames"] == 100
 
 
@@ -150,7 +152,7 @@ def test_a_killed_leg_run_resumes_exactly(tmp_path):
     whole = tmp_path / "whole"
     assert _train(*leg, f"hydra.run.dir={whole}").returncode == 0
     run_dir = tmp_path / "run"
-    assert _train(*leg, f"hydra.run.dir={run_dir}", fault="batch:3").returncode == -9
+    assert _train(*leg, f"hydra.run.dir={run_dir}", fault="collect:4").returncode == -9
     out = _train(f"resume={run_dir}", f"hydra.run.dir={tmp_path / 'invocation'}")
     assert out.returncode == 0, out.stderr[-3000:]
     assert _rows(run_dir) == _rows(whole)
@@ -183,7 +185,7 @@ def test_a_killed_run_keeps_its_best_evaluation(tmp_path):
     # measured: this seed's best is the 300-frame evaluation, before the kill below (at 400)
     assert summary["best_eval_frames"] == 300 < summary["frames"] == 700
     run_dir = tmp_path / "run"
-    assert _train(*best, f"hydra.run.dir={run_dir}", fault="evaluation:5").returncode == -9
+    assert _train(*best, f"hydra.run.dir={run_dir}", fault="saved:4").returncode == -9
     out = _train(f"resume={run_dir}", "progress=false", f"hydra.run.dir={tmp_path / 'inv'}")
     assert out.returncode == 0, out.stderr[-3000:]
     assert _rows(run_dir) == _rows(whole)

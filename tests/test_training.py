@@ -82,6 +82,27 @@ def test_replay_buffer_sits_on_the_training_device():
     assert buffer.sample().device == torch.device("cpu")
 
 
+def test_n_step_targets_come_from_the_collector():
+    """algo.n_steps > 1: each collected batch holds n-step targets (TorchRL's MultiStep as the
+    collector's postproc), with the discount the buffer keeps for the bootstrap."""
+    from hydraulic_hop.envs.make import make_env_from_config
+    from hydraulic_hop.learn.train import make_collector, replay_keys
+
+    algo = AlgoConfig(n_steps=3, frames_per_batch=20, total_frames=20, gamma=0.9)
+    env = make_env_from_config(load_task_config("pogo_single"), seed=0, engine="batched",
+                               training=True)
+    batch = next(iter(make_collector(env, None, algo))).reshape(-1)
+    assert "gamma" in replay_keys(algo) and "gamma" not in replay_keys(AlgoConfig())
+    assert not batch["next", "done"].any()  # one episode under way: every step looks 3 ahead
+    gamma = batch["gamma"].reshape(-1)
+    torch.testing.assert_close(gamma[:-2], torch.full((18,), 0.9 ** 3))
+    torch.testing.assert_close(gamma[-2:], torch.tensor([0.9 ** 2, 0.9]))  # cut by the batch
+    reward = batch["next", "original_reward"].reshape(-1)
+    torch.testing.assert_close(batch["next", "reward"].reshape(-1)[:-2],
+                               reward[:-2] + 0.9 * reward[1:-1] + 0.81 * reward[2:])
+    torch.testing.assert_close(batch["next", "observation"][:-3], batch["observation"][3:])
+
+
 @pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is present")
 def test_cuda_without_a_gpu_is_a_clear_error():
     with pytest.raises(ConfigError, match=r"device='cuda' but no CUDA device is available"):

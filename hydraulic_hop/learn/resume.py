@@ -1,10 +1,13 @@
 """Continuing a killed run: ``python -m hydraulic_hop.train resume=RUN_DIR``.
 
-At every evaluation a training run saves what continuing needs into ``RUN_DIR/resume/``:
-  state.pt   networks, target networks and optimizers; torch, numpy and env RNG states; the
-             simulations' runtime state (MuJoCo's integration state and the kernels' arrays,
-             BatchedEnv.runtime_state); the collector's carried tensordict and counters; frame,
-             episode and update counters; the metrics rows and the recording's id
+At every ``algo.resume_every_evals``-th evaluation a training run saves what continuing needs
+into ``RUN_DIR/resume/`` (``ResumePoint.save``):
+  state.pt   where the run stands (``RunState``: frame, episode and next-evaluation counters,
+             the metrics rows, the result's episode, the recordings' ids); networks, target
+             networks and optimizers; torch and numpy RNG states; the simulations' runtime state
+             (MuJoCo's integration state and the kernels' arrays, BatchedEnv.runtime_state); the
+             exploration noise's state; the collector's carried tensordict and counters
+             (collector_state.py)
   buffer/    the replay buffer, TorchRL's own ``dumps`` / ``loads``
 Each save is written into a new folder ``resume/frames_<N>/`` and only then named in
 ``resume/LATEST`` (a temporary file renamed over it), so a kill in the middle of a save leaves
@@ -15,15 +18,17 @@ was never stopped (tests/test_resume.py).
 
 from __future__ import annotations
 
-import os
 import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from hydraulic_hop.envs.batched import BatchedEnv
 from hydraulic_hop.files import atomic_write_text
+from hydraulic_hop.learn.collector_state import collector_state, set_collector_state
 from hydraulic_hop.validation import UserError
 
 SAVE_FORMAT = "hydraulic_hop/resume/1"
@@ -32,6 +37,76 @@ LATEST = "LATEST"
 
 class ResumeError(UserError):
     """A run directory that cannot be resumed (none saved, another task, a damaged save)."""
+
+
+@dataclass
+class RunState:
+    """Where a training run stands: its counters, its evaluations' metrics rows so far, the
+    result's evaluation episode (recorded at the end) and its recordings' ids."""
+
+    frames: int = 0
+    episodes: int = 0
+    next_eval: int = 0  # the frame count at which the next evaluation is due
+    rows: list[dict[str, float]] = field(default_factory=list)
+    result_episode: Any = None
+    recording_id: str | None = None
+    training_recording_id: str | None = None
+
+    @property
+    def wall_time_s(self) -> float:
+        """The run's wall time at its last evaluation (0 before the first)."""
+        return self.rows[-1]["wall_time_s"] if self.rows else 0.0
+
+
+class ResumePoint:
+    """``RUN_DIR/resume/``: ``save`` writes a ``RunState`` and the state of the objects the run
+    goes on with; ``restore`` puts the latest save back into fresh ones, built as the saving run
+    built them. The dm engine has no runtime state to save: its runs make none."""
+
+    def __init__(self, run_dir: Path, *, agent, env, eval_env, collector, buffer, every: int):
+        self.run_dir, self.every = Path(run_dir), every
+        self.agent, self.env, self.eval_env = agent, env, eval_env
+        self.collector, self.buffer = collector, buffer
+        self.saves = isinstance(env.base_env, BatchedEnv)
+
+    def evaluated(self, state: RunState) -> None:
+        """After each evaluation (its row in ``state``): a save at every ``every``-th, not at the
+        untrained policy's (nothing to continue)."""
+        evaluation = len(state.rows) - 1
+        if self.saves and evaluation > 0 and self.every > 0 and evaluation % self.every == 0:
+            self.save(state)
+
+    def save(self, state: RunState) -> Path:
+        agent = self.agent
+        return write_point(self.run_dir, state.frames, {
+            "frames": state.frames, "episodes": state.episodes, "next_eval": state.next_eval,
+            "rows": list(state.rows), "recording_id": state.recording_id,
+            "result_episode": state.result_episode,
+            "training_recording_id": state.training_recording_id,
+            "agent": agent.state_dict(), "rng": rng_states(),
+            "env": self.env.base_env.runtime_state(),
+            "exploration": getattr(agent.exploration, "noise_state", dict)(),
+            "collector": collector_state(self.collector)}, self.buffer)
+
+    def restore(self) -> RunState:
+        """The latest save's ``RunState``; the agent, buffer, simulations, noise, collector and
+        RNGs are back where they were saved. Nothing may draw random numbers between this and
+        the next batch: the RNG states are set last."""
+        saved, buffer_dir = read_point(self.run_dir)
+        self.buffer.loads(buffer_dir)
+        self.agent.load_state_dict(saved["agent"])
+        self.env.base_env.set_runtime_state(saved["env"])
+        if saved["exploration"]:
+            self.agent.exploration.set_noise_state(saved["exploration"])
+        set_collector_state(self.collector, saved["collector"])
+        # past its first episode, as in the killed run (the leg's first episode differs)
+        self.eval_env.reset()
+        set_rng_states(saved["rng"])  # last: everything above may draw numbers
+        return RunState(frames=saved["frames"], episodes=saved["episodes"],
+                        next_eval=saved["next_eval"], rows=list(saved["rows"]),
+                        result_episode=saved.get("result_episode"),
+                        recording_id=saved["recording_id"],
+                        training_recording_id=saved.get("training_recording_id"))
 
 
 def rng_states() -> dict[str, Any]:
@@ -43,7 +118,7 @@ def set_rng_states(states: dict[str, Any]) -> None:
     np.random.set_state(states["numpy"])
 
 
-def save(run_dir: Path, frames: int, payload: dict[str, Any], buffer) -> Path:
+def write_point(run_dir: Path, frames: int, payload: dict[str, Any], buffer) -> Path:
     """Write one resume point (``payload`` and ``buffer``) and make it the latest."""
     root = run_dir / "resume"
     folder = root / f"frames_{frames:012d}"
@@ -52,7 +127,6 @@ def save(run_dir: Path, frames: int, payload: dict[str, Any], buffer) -> Path:
     folder.mkdir(parents=True)
     buffer.dumps(folder / "buffer")
     torch.save({"format": SAVE_FORMAT, **payload}, folder / "state.pt")
-    fault_point("resume_save")  # tests: a kill after the files, before LATEST names them
     atomic_write_text(root / LATEST, folder.name)
     for old in root.glob("frames_*"):
         if old.name != folder.name:
@@ -77,7 +151,7 @@ def latest(run_dir: Path) -> Path:
     return folder
 
 
-def load(run_dir: Path) -> tuple[dict[str, Any], Path]:
+def read_point(run_dir: Path) -> tuple[dict[str, Any], Path]:
     """``(payload, buffer folder)`` of the last complete save of ``run_dir``."""
     folder = latest(run_dir)
     try:
@@ -88,18 +162,3 @@ def load(run_dir: Path) -> tuple[dict[str, Any], Path]:
     if not isinstance(payload, dict) or payload.get("format") != SAVE_FORMAT:
         raise ResumeError(f"{str(folder / 'state.pt')!r} is not a {SAVE_FORMAT} save")
     return payload, folder / "buffer"
-
-
-def fault_point(name: str) -> None:
-    """Tests kill the process here: HYDRAULIC_HOP_FAULT=<name>:<n> SIGKILLs it at the n-th time
-    the named point is reached (no timing luck involved)."""
-    spec = os.environ.get("HYDRAULIC_HOP_FAULT")
-    if not spec or not spec.startswith(name + ":"):
-        return
-    counts = fault_point.__dict__.setdefault("counts", {})
-    counts[name] = counts.get(name, 0) + 1
-    if counts[name] == int(spec.split(":")[1]):
-        import signal
-
-        os.kill(os.getpid(), signal.SIGKILL)
-

@@ -1,0 +1,122 @@
+"""A training run's recordings: ``<task>.rrd``, the result's evaluation episode, and the
+training scalars, in ``training.rrd`` (their own recording, which opens on its own ``step``
+timeline: recording/blueprint.py) or TorchRL's csv / tensorboard / wandb logger."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from hydraulic_hop.config import ConfigError, TrainConfig
+from hydraulic_hop.learn.resume import RunState
+from hydraulic_hop.learn.rollouts import episode_target, pogo_episode_arrays
+from hydraulic_hop.recording import (TRAINING_APPLICATION_ID, PogoGeometry, RerunLogger,
+                                     log_pogo_episode, training_blueprint)
+
+TRAINING_RECORDING = "training"  # training.rrd: the scalars, on their own timeline
+# Training scalars logged at each evaluation (the recording's training tab, blueprint.py);
+# power for the pogo, energy for the leg
+LOGGED_SCALARS = ("eval_return", "eval_apex", "eval_cumulative_power", "eval_hydraulic_energy_j",
+                  "train_return", "loss_critic", "loss_actor")
+
+
+class TrainingRecordings:
+    """The episode recording and the scalar logger of a training run. A resumed run records
+    into new segments beside the first (``<name>.resumed_<frames>.rrd``) with the same
+    recording ids: the viewer shows the files it is given of one run as one recording each."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: Path, state: RunState, resumed: bool):
+        """A resumed run's recordings take their ids from ``state``; a new run's ids go into it
+        (what a resume point saves)."""
+        self.task_cfg = cfg.task
+        suffix = f".resumed_{state.frames}" if resumed else ""
+        self.episode = RerunLogger(cfg.task.name + suffix, str(run_dir),
+                                   flush_every=cfg.logger.flush_every,
+                                   recording_id=state.recording_id)
+        self.episode.log_hparams(asdict(cfg))
+        self.training = None
+        if cfg.logger.kind == "rerun":
+            self.training = training_recording(cfg, run_dir, TRAINING_RECORDING + suffix,
+                                               state.training_recording_id)
+            self.training.log_hparams(asdict(cfg))
+            self.scalars = self.training
+        else:
+            self.scalars = torchrl_logger(cfg, run_dir)
+        state.recording_id = self.episode.recording_id
+        if self.training is not None:
+            state.training_recording_id = self.training.recording_id
+
+    def log_scalars(self, row: dict[str, float]) -> None:
+        """An evaluation's row, at its frame count."""
+        for key in LOGGED_SCALARS:
+            if key in row and np.isfinite(row[key]):
+                self.scalars.log_scalar(key, row[key], step=row["frames"])
+
+    def close(self, result_episode=None) -> None:
+        """Record ``result_episode`` (if any), then close the recordings whatever happened
+        (their footers are written on closing)."""
+        try:
+            if result_episode is not None:
+                record_episode(self.episode, result_episode, self.task_cfg)
+        finally:
+            self.episode.close()
+            if self.training is not None:
+                self.training.close()
+
+    def paths(self) -> dict[str, str]:
+        paths = {"recording": str(self.episode.path)}
+        if self.training is not None:
+            paths["training_recording"] = str(self.training.path)
+        return paths
+
+
+def training_recording(cfg: TrainConfig, run_dir: Path, name: str,
+                       recording_id: str | None = None) -> RerunLogger:
+    """The run's training scalars: ``<run_dir>/<name>.rrd``, its own application id and layout
+    (the ``step`` timeline), so the viewer opens it beside the episode on its own timeline."""
+    return RerunLogger(name, str(run_dir), application_id=TRAINING_APPLICATION_ID,
+                       blueprint=training_blueprint(cfg.algo.total_frames),
+                       recording_id=recording_id,
+                       flush_every=cfg.logger.flush_every)
+
+
+def torchrl_logger(cfg: TrainConfig, run_dir: Path):
+    """TorchRL's own csv / tensorboard / wandb logger for the scalars (episodes stay in the .rrd);
+    wandb runs offline: this project never talks to a server."""
+    from torchrl.record.loggers import get_logger
+
+    kwargs = {}
+    if cfg.logger.kind == "wandb":
+        kwargs["wandb_kwargs"] = {"mode": "offline", "dir": str(run_dir)}
+    try:
+        return get_logger(cfg.logger.kind, str(run_dir), cfg.task.name, **kwargs)
+    except ImportError as err:
+        raise ConfigError(f"logger.kind={cfg.logger.kind!r} needs a package that is not "
+                          f"installed ({err}); pip install it or use logger=rerun") from err
+
+
+def record_episode(logger: RerunLogger, episode, task_cfg) -> None:
+    """An evaluation episode into the recording: the pogo or the leg in 3D, its signals.
+
+    The leg episode is replayed from its actions to record it every 1 ms (its env reports only
+    every decision); the leg's blueprint (a side view framing the episode) is sent as well and
+    made active: the logger started with the pogo's default."""
+    if task_cfg.system == "pogo":
+        log_pogo_episode(logger.experiment, pogo_episode_arrays(
+            episode, task_cfg.pogo.control_timestep), prefix="eval",
+            geometry=PogoGeometry.from_config(task_cfg.pogo))
+        return
+    from hydraulic_hop.recording import (LegGeometry, default_blueprint, leg_episode_arrays,
+                                         leg_view_eye, log_leg_episode, replay_leg_substeps)
+
+    geometry = LegGeometry.from_config(task_cfg.leg)
+    # Replayed with a substep recorder: states every 1 ms, not only every decision.
+    arrays = leg_episode_arrays(episode, task_cfg.leg.decision_period,
+                                substeps=replay_leg_substeps(task_cfg, episode, every=2))
+    log_leg_episode(logger.experiment, arrays, prefix="eval", geometry=geometry,
+                    target=episode_target(episode, task_cfg))
+    logger.experiment.send_blueprint(default_blueprint(
+        "eval", system="leg", eye=leg_view_eye(arrays, geometry)))
+
