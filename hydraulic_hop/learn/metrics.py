@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ class MetricsWriter:
     """metrics.csv grows one flushed row per evaluation (columns from the first row);
     metrics.json (a summary and every row) is replaced atomically."""
 
-    def __init__(self, run_dir: Path, rows: list[dict[str, float]] = ()):
+    def __init__(self, run_dir: Path, rows: Sequence[dict[str, float]] = ()):
         """``rows``: a resumed run's rows so far; metrics.csv is rewritten with exactly them
         (a row the killed run wrote after its last resume point is dropped: it comes again)."""
         self.csv_path = run_dir / "metrics.csv"
