@@ -4,8 +4,9 @@ rerun_training.png and learning_curve.png.
     python scripts/readme_pictures.py [--images docs/images] [--work outputs/readme] [--wait 40]
 
 1. A real leg recording: paper A's scripted jump (``algo=scripted``, no learning) on ``leg_jump``
-   with target 0.7 m, through ``train.run_scripted``, i.e. the same ``_record_episode`` and
-   blueprint every leg run gets (``<work>/leg/leg_jump.rrd``, about 1 MB).
+   with target 0.7 m, through ``train.run_scripted``, i.e. the same
+   ``hydraulic_hop.learn.recordings.record_episode`` and blueprint every leg run gets
+   (``<work>/leg/leg_jump.rrd``, about 1 MB).
 2. A real learning curve: a short TD3 run on ``pogo_single`` (3000 frames, about 20 s on a CPU),
    whose ``learning_curve.png`` (``hydraulic_hop.recording.plots``, written by ``run_training``) is
    copied.

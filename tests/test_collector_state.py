@@ -6,8 +6,11 @@ from tensordict import TensorDictBase
 
 from hydraulic_hop.config import AlgoConfig, load_task_config
 from hydraulic_hop.envs.make import make_env_from_config
-from hydraulic_hop.learn.collector_state import (PRIVATE_ATTRIBUTES, collector_state,
-                                                 set_collector_state)
+from hydraulic_hop.learn.collector_state import (
+    PRIVATE_ATTRIBUTES,
+    collector_state,
+    set_collector_state,
+)
 from hydraulic_hop.learn.train import make_collector
 
 ALGO = AlgoConfig(frames_per_batch=40, total_frames=400)

@@ -161,7 +161,7 @@ def test_leg_evaluation_agrees_with_the_env(leg_checkpoint, tmp_path):
 
 
 def test_scripted_leg_run_records_the_leg(tmp_path):
-    """train._record_episode: the leg in 3D (replayed every 1 ms), its blueprint sent last."""
+    """recordings.record_episode: the leg in 3D (replayed every 1 ms), its blueprint sent last."""
     from hydraulic_hop.learn.train import run_scripted
 
     cfg = TrainConfig(task=load_task_config("leg_jump", {"target": [0.7]}),

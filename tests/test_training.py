@@ -13,12 +13,11 @@ from omegaconf import OmegaConf
 from torchrl.checkpoint import Checkpoint
 
 from hydraulic_hop import make_env
-from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from hydraulic_hop.config import AlgoConfig, ConfigError, EnvConfig, TrainConfig, load_task_config
 from hydraulic_hop.learn.agent import TD3Agent
-from hydraulic_hop.config import (AlgoConfig, ConfigError, EnvConfig, TrainConfig,
-                                  load_task_config)
-from hydraulic_hop.recording import TRAINING_VIEWS, read_recording
+from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from hydraulic_hop.learn.rollouts import pogo_episode_metrics, run_episode
+from hydraulic_hop.recording import TRAINING_VIEWS, read_recording
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -1,4 +1,5 @@
-"""Evaluate a trained policy: ``python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT [key=value ...]``.
+"""Evaluate a trained policy:
+``python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT [key=value ...]``.
 
 Loads a checkpoint (a run directory's result: its ``checkpoint.pt``, or ``best_checkpoint.pt``
 for a run trained with ``algo.result=best``; or the file itself), rebuilds the task's env and
@@ -53,10 +54,16 @@ from typing import Any
 
 import numpy as np
 
-from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, result_checkpoint
-from hydraulic_hop.config import (DEPLOYED_POLICIES, AlgoConfig, ConfigError, TaskConfig,
-                                  load_task_config, to_task_config)
+from hydraulic_hop.config import (
+    DEPLOYED_POLICIES,
+    AlgoConfig,
+    ConfigError,
+    TaskConfig,
+    load_task_config,
+    to_task_config,
+)
 from hydraulic_hop.files import atomic_write_text
+from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, result_checkpoint
 from hydraulic_hop.validation import UserError
 
 __all__ = ["EvaluationError", "evaluate", "load_agent", "load_policy", "main", "parse_cli"]
@@ -168,8 +175,8 @@ def load_agent(checkpoint: str | Path, *, task: str | None = None,
     (a bad override, naming it) or :class:`EvaluationError` (the task's observation or action
     size differs from the policy's).
     """
-    from hydraulic_hop.learn.agent import TD3Agent
     from hydraulic_hop.envs.make import make_env_from_config
+    from hydraulic_hop.learn.agent import TD3Agent
 
     path = _checkpoint_path(checkpoint)  # a run dir: its result checkpoint
     ckpt = load_checkpoint(path)
@@ -349,8 +356,12 @@ def _run_episodes(env, actor, task_cfg: TaskConfig, episodes: int, record_every:
     """Each episode's metrics, its arrays to record, and (the leg's) its target."""
     from tqdm.auto import tqdm
 
-    from hydraulic_hop.learn.rollouts import (episode_metrics, episode_target,
-                                              pogo_episode_arrays, run_episode)
+    from hydraulic_hop.learn.rollouts import (
+        episode_metrics,
+        episode_target,
+        pogo_episode_arrays,
+        run_episode,
+    )
     from hydraulic_hop.recording import LegSubstepRecorder, leg_episode_arrays
 
     leg = task_cfg.system == "leg"
@@ -384,9 +395,15 @@ def _run_episodes(env, actor, task_cfg: TaskConfig, episodes: int, record_every:
 def _write_recording(out_dir: Path, task_cfg: TaskConfig, arrays: list[dict],
                      targets: list[list[float]], hparams: dict[str, Any]) -> Path:
     """evaluation.rrd: the episodes back to back, episode k one control period after k-1."""
-    from hydraulic_hop.recording import (LegGeometry, PogoGeometry, RerunLogger,
-                                         default_blueprint, leg_view_eye, log_leg_episode,
-                                         log_pogo_episode)
+    from hydraulic_hop.recording import (
+        LegGeometry,
+        PogoGeometry,
+        RerunLogger,
+        default_blueprint,
+        leg_view_eye,
+        log_leg_episode,
+        log_pogo_episode,
+    )
 
     leg = task_cfg.system == "leg"
     if leg:
@@ -448,7 +465,8 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
             raise EvaluationError(f"unknown key {key!r} in {item!r}; known: {list(_CLI_KEYS)} "
                                   "and task.<key>")
         value = _yaml_value(key, text)
-        if key in ("episodes", "seed", "record_every") and (isinstance(value, bool) or not isinstance(value, int)):
+        if key in ("episodes", "seed", "record_every") and (isinstance(value, bool)
+                                                             or not isinstance(value, int)):
             raise EvaluationError(f"{key}={text!r} must be an integer")
         if key == "progress" and not isinstance(value, bool):
             raise EvaluationError(f"progress={text!r} must be true or false")

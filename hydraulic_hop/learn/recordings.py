@@ -12,8 +12,13 @@ import numpy as np
 from hydraulic_hop.config import ConfigError, TrainConfig
 from hydraulic_hop.learn.resume import RunState
 from hydraulic_hop.learn.rollouts import episode_target, pogo_episode_arrays
-from hydraulic_hop.recording import (TRAINING_APPLICATION_ID, PogoGeometry, RerunLogger,
-                                     log_pogo_episode, training_blueprint)
+from hydraulic_hop.recording import (
+    TRAINING_APPLICATION_ID,
+    PogoGeometry,
+    RerunLogger,
+    log_pogo_episode,
+    training_blueprint,
+)
 
 TRAINING_RECORDING = "training"  # training.rrd: the scalars, on their own timeline
 # Training scalars logged at each evaluation (the recording's training tab, blueprint.py);
@@ -108,8 +113,14 @@ def record_episode(logger: RerunLogger, episode, task_cfg) -> None:
             episode, task_cfg.pogo.control_timestep), prefix="eval",
             geometry=PogoGeometry.from_config(task_cfg.pogo))
         return
-    from hydraulic_hop.recording import (LegGeometry, default_blueprint, leg_episode_arrays,
-                                         leg_view_eye, log_leg_episode, replay_leg_substeps)
+    from hydraulic_hop.recording import (
+        LegGeometry,
+        default_blueprint,
+        leg_episode_arrays,
+        leg_view_eye,
+        log_leg_episode,
+        replay_leg_substeps,
+    )
 
     geometry = LegGeometry.from_config(task_cfg.leg)
     # Replayed with a substep recorder: states every 1 ms, not only every decision.

@@ -37,22 +37,28 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.postprocs import MultiStep
 
-from hydraulic_hop.config import (CONF_DIR, AlgoConfig, ConfigError, TrainConfig,
-                                  register_configs)
+from hydraulic_hop.config import CONF_DIR, AlgoConfig, ConfigError, TrainConfig, register_configs
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
 from hydraulic_hop.learn.metrics import MetricsWriter, TrainingMeans, run_summary
 from hydraulic_hop.learn.progress import ProgressBar
-from hydraulic_hop.learn.recordings import (TRAINING_RECORDING, TrainingRecordings,
-                                            record_episode, training_recording)
+from hydraulic_hop.learn.recordings import (
+    TRAINING_RECORDING,
+    TrainingRecordings,
+    record_episode,
+    training_recording,
+)
 from hydraulic_hop.learn.resume import ResumePoint, RunState, latest
-from hydraulic_hop.learn.rollouts import (episode_metrics, evaluation_episodes, mean_metrics,
-                                          target_episodes)
+from hydraulic_hop.learn.rollouts import (
+    episode_metrics,
+    evaluation_episodes,
+    mean_metrics,
+    target_episodes,
+)
 from hydraulic_hop.recording import RerunLogger
-from hydraulic_hop.validation import (check_known_keys, exit_on_unknown_choice,
-                                     exit_on_user_error)
+from hydraulic_hop.validation import check_known_keys, exit_on_unknown_choice, exit_on_user_error
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
 VALIDATION_COLUMNS = ("return", "success")  # what metrics.csv keeps of a validation (val_*)
