@@ -75,7 +75,7 @@ def test_observed_apex_is_the_highest_foot_height_so_far(engine):
 @pytest.mark.parametrize("fall_penalty", [-5.0, 0.0])
 def test_a_fall_pays_the_fall_penalty_once_at_its_end(fall_penalty):
     # [1, 1, -1, -1] throws the foot forward and up while the hip drops: leg_jump's fall trap
-    # (README, Results), over in one decision.
+    # (docs/models.md, "Leg rewards and resets"), over in one decision.
     env = make_env("leg_jump", seed=0, leg={"fall_penalty": fall_penalty})
     leg = env.task_config.leg
     td = env.reset()

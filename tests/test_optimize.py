@@ -68,7 +68,7 @@ def test_random_held_commands_hold_bang_bang_levels():
 def test_held_pumping_beats_the_bang_bang_phases_and_starts_the_free_stage():
     """Random +-1 holds pump the spring for more cycles than 8 bang-bang phases: 512 of them
     beat 512 random bang-bang commands refined by CMA-ES (pogo_single, return), and the free
-    stage refines the held optimum (at full budgets: 9.73 against 9.06, README)."""
+    stage refines the held optimum."""
     cfg = small_config(objective="return")
     cfg.bang_bang = BangBangConfig(random_samples=512, population=32, evaluations=512, restarts=0)
     cfg.held = HeldActionsConfig(samples=512)

@@ -13,7 +13,7 @@ policy's exact value there, if the episode terminated: an episode cut by the tim
 A one-step TD critic learns the value of a state T steps before the episode's rewards only as
 fast as its target network follows it (tau, every policy_delay updates): a long jump's early
 states stay underestimated longer than a short jump's, and the actor, which climbs Q at the
-start, prefers the jump whose value has arrived (README, "Results"). It prints one JSON object.
+start, prefers the jump whose value has arrived (docs/results.md). It prints one JSON object.
 """
 
 from __future__ import annotations

@@ -3,8 +3,8 @@
 ``python -m hydraulic_hop.tools.bench_training optimum=OPTIMIZE_JSON [fraction=0.95]
 [sb3_algo=td3_paper_b] [sb3_max_frames=500000] [max_frames=...] [num_envs=...] [seed=0]
 [milestones=0.5,0.75,0.9]``
-(needs the ``bench`` extra: ``pip install -e ".[bench]"``) is issue 10's race: the project's
-default recipe (conf/algo/td3.yaml on conf/config.yaml's ``env.num_envs`` simulations, for its
+(needs the ``bench`` extra: ``pip install -e ".[bench]"``) is the training race: the project's
+default recipe (algo=td3, the schema's defaults, on ``env.num_envs`` simulations, for its
 ``total_frames``) against SB3's TD3 with paper B's settings (conf/algo/td3_paper_b.yaml and its
 four-state observation, conf/algo_task/td3_paper_b.yaml, for up to 500k steps), to ``fraction``
 of the optimal return of ``python -m hydraulic_hop.optimize ... objective=return`` (its task and
