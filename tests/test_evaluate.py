@@ -305,17 +305,25 @@ def test_learning_curve_of_a_leg_run_and_bad_inputs(tmp_path):
         write_learning_curve(tmp_path / "nowhere")
 
 
-def test_a_checkpoint_with_a_retired_switch_loads_when_it_was_off(leg_checkpoint, tmp_path):
-    """Checkpoints store every algo key of their version: a switch since retired loads when it
-    was off (the same recipe), and is named when it was on."""
+def test_a_checkpoint_with_a_retired_key_loads_when_it_was_off(leg_checkpoint, tmp_path):
+    """Checkpoints store every key of their version: a switch since retired loads when it was
+    off (the same recipe) and is named when it was on; the hydraulics' old copy of the stroke
+    loads when it equals the model's, the one key now."""
     ckpt = load_checkpoint(leg_checkpoint)
-    for value, loads in ((None, True), (0.5, False)):
-        run_dir = tmp_path / f"retired_{value}"
-        save_checkpoint(run_dir / "checkpoint.pt", {
-            **ckpt, "algo": {**ckpt["algo"], "lr_final_fraction": value,
-                             "random_prefix_max_steps": 20}})
-        if loads:
-            assert evaluate(run_dir, out=tmp_path / "out", progress=False)["episodes"] == 1
+    hydraulics = ckpt["task"]["leg"]["hydraulics"]
+    cases = {
+        "off": ({"lr_final_fraction": None, "random_prefix_max_steps": 20},
+                {"stroke_min": 0.201, "stroke_max": 0.261, "oil_density": 800.0}, None),
+        "on": ({"lr_final_fraction": 0.5}, {}, "algo.lr_final_fraction on"),
+        "stroke": ({}, {"stroke_min": 0.195}, "hydraulics.stroke_min apart from"),
+    }
+    for name, (algo, hyd, error) in cases.items():
+        task = {**ckpt["task"], "leg": {**ckpt["task"]["leg"], "hydraulics": {**hydraulics, **hyd}}}
+        save_checkpoint(tmp_path / name / "checkpoint.pt",
+                        {**ckpt, "task": task, "algo": {**ckpt["algo"], **algo}})
+        if error is None:
+            result = evaluate(tmp_path / name, out=tmp_path / f"out_{name}", progress=False)
+            assert result["episodes"] == 1
         else:
-            with pytest.raises(CheckpointError, match="algo.lr_final_fraction on"):
-                evaluate(run_dir, out=tmp_path / "out2", progress=False)
+            with pytest.raises(CheckpointError, match=error):
+                evaluate(tmp_path / name, out=tmp_path / f"out_{name}", progress=False)

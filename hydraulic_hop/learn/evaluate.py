@@ -43,6 +43,7 @@ a message naming the path or the value and exit status 2.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
@@ -58,6 +59,7 @@ from hydraulic_hop.config import (
     DEPLOYED_POLICIES,
     AlgoConfig,
     ConfigError,
+    LegConfig,
     TaskConfig,
     load_task_config,
     to_task_config,
@@ -94,13 +96,28 @@ def _task_config(ckpt: Mapping[str, Any], path: Path, task: str | None,
         overrides["preset"] = None  # a preset would overwrite the target given here
     if task is not None:
         return load_task_config(task, overrides)  # ConfigError names an unknown task or key
+    stored = _current_task(ckpt["task"], path)
     if not overrides:
         try:
-            return to_task_config(ckpt["task"])
+            return to_task_config(stored)
         except ConfigError as err:
             raise CheckpointError(f"{str(path)!r}: the task config it stores is invalid: {err}"
                                   ) from err
-    return to_task_config(ckpt["task"], overrides)
+    return to_task_config(stored, overrides)
+
+
+def _current_task(task: Mapping[str, Any], path: Path) -> dict[str, Any]:
+    """``task`` less the leg's retired keys: oil_density, which nothing read, and the
+    hydraulics' copy of the stroke, which must equal the model's (the one key now)."""
+    task = copy.deepcopy(dict(task))
+    hydraulics = (task.get("leg") or {}).get("hydraulics") or {}
+    hydraulics.pop("oil_density", None)
+    model = task["leg"].get("model", {}) if hydraulics else {}
+    for old, key in (("stroke_min", "cylinder_min_length"), ("stroke_max", "cylinder_max_length")):
+        if old in hydraulics and hydraulics.pop(old) != model.get(key, getattr(LegConfig, key)):
+            raise CheckpointError(f"{str(path)!r} stores task.leg.hydraulics.{old} apart from "
+                                  f"task.leg.model.{key}: this version has one key, the model's")
+    return task
 
 
 # Switches that training no longer has, each at the value that left it off: a checkpoint that
