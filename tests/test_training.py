@@ -44,8 +44,8 @@ def random_policy_return(episodes: int = 20, seed: int = 0) -> float:
 def test_td3_beats_random_policy(short_run):
     _, summary = short_run
     baseline = random_policy_return()
-    # Measured: random 0.21 (20 episodes), the short run 1.93 with a 14 mm hop (seed 0);
-    # ask for 3x and +0.3.
+    # Measured: random 0.21 (20 episodes), the short run (the default recipe for 3000 frames)
+    # 3.45 (seed 0); ask for 3x and +0.3.
     assert summary["last_eval_return"] > 3 * baseline
     assert summary["last_eval_return"] > baseline + 0.3
     assert summary["last_eval_apex"] > 0.003  # a real hop (m), not sitting on the spring
@@ -54,7 +54,6 @@ def test_td3_beats_random_policy(short_run):
 @pytest.mark.slow
 def test_td3_learns_from_batched_envs(tmp_path, train_pogo):
     # The same short run, its 3000 frames collected from 2 simulations stepped together.
-    # Measured: return 2.23, a 16 mm hop (one env: 1.93, 14 mm).
     summary = train_pogo(tmp_path, seed=0, num_envs=2, **SHORT_RUN)
     assert summary["frames"] == 3000
     baseline = random_policy_return()
@@ -342,10 +341,10 @@ def test_result_best_is_the_runs_recording_report_row_and_evaluated_policy(tmp_p
     from hydraulic_hop.learn.evaluate import evaluate
     from hydraulic_hop.recording.plots import load_metrics
 
-    summary = train_pogo(tmp_path, seed=2, result="best", **{**SHORT_RUN,
+    summary = train_pogo(tmp_path, seed=0, result="best", **{**SHORT_RUN,
                                                              "eval_every_frames": 500})
-    # measured: this seed's best of 7 evaluations is at 2000 frames, return 0.19 against the
-    # last's 0.02 (the test needs a best that is not the last)
+    # measured: this seed's best of 7 evaluations is at 2500 frames, return 3.477 against the
+    # last's 3.448 (the test needs a best that is not the last)
     assert summary["best_eval_frames"] < summary["frames"] == 3000
     assert summary["best_eval_return"] > summary["last_eval_return"]
     assert summary["result"] == "best"
