@@ -45,7 +45,7 @@ def test_td3_beats_random_policy(short_run):
     _, summary = short_run
     baseline = random_policy_return()
     # Measured: random 0.21 (20 episodes), the short run (the default recipe for 3000 frames)
-    # 3.45 (seed 0); ask for 3x and +0.3.
+    # about 3.4 (seed 0); ask for 3x and +0.3.
     assert summary["last_eval_return"] > 3 * baseline
     assert summary["last_eval_return"] > baseline + 0.3
     assert summary["last_eval_apex"] > 0.003  # a real hop (m), not sitting on the spring
