@@ -184,8 +184,10 @@ def test_fused_stack_matches_the_separate_transforms_bit_for_bit(task, overrides
     actions = torch.rand(steps, *fused.action_spec.shape) * 2 - 1
     rollouts = []
     for env in (fused, separate):
+        # (TorchRL reads a policy's signature: one argument, the tensordict; the rollout runs
+        # within this iteration, so the loop variable it reads is this one's)
         i = itertools.count()
-        rollouts.append(env.rollout(steps, lambda td, i=i: td.set("action", actions[next(i)]),
+        rollouts.append(env.rollout(steps, lambda td: td.set("action", actions[next(i)]),  # noqa: B023
                                     break_when_any_done=False))
     a, b = rollouts
     assert a["next", "done"].any()  # the reset path was taken too
