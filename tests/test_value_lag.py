@@ -33,7 +33,7 @@ def test_probe_reads_the_checkpoints_critics_and_the_episodes_value(train_pogo, 
         episode = run_episode(env, actor)
     rewards = episode["next", "reward"].reshape(-1)
     first = out["episodes"][0]
-    assert first["policy"] == label == "a/checkpoint.pt"
+    assert first["policy"] == label == "a/best_checkpoint.pt"  # the run's result (algo.result)
     assert first["steps"] == rewards.shape[0]
     assert first["terminated"] == bool(episode["next", "terminated"][-1])
     assert first["value_start"] == pytest.approx(sum(gamma ** k * float(r)
@@ -44,11 +44,11 @@ def test_probe_reads_the_checkpoints_critics_and_the_episodes_value(train_pogo, 
     with torch.no_grad(), loss.qvalue_network_params[0].to_module(loss.qvalue_network):
         q1 = loss.qvalue_network(td)["state_action_value"]
     assert first["critics"][label]["q1_start"] == pytest.approx(float(q1), rel=1e-5)
-    assert set(first["critics"]) == {"a/checkpoint.pt", "b/checkpoint.pt"}
+    assert set(first["critics"]) == {"a/best_checkpoint.pt", "b/best_checkpoint.pt"}
     assert first["critics"][label]["min_q_start"] <= first["critics"][label]["q1_start"]
 
     value_lag.main([str(tmp_path / "a")])
-    assert json.loads(capsys.readouterr().out)["episodes"][0]["policy"] == "a/checkpoint.pt"
+    assert json.loads(capsys.readouterr().out)["episodes"][0]["policy"] == "a/best_checkpoint.pt"
     with pytest.raises(UserError, match="at least one"):
         value_lag.probe([])
     with pytest.raises(SystemExit):
