@@ -158,7 +158,56 @@ def _as_obstacles(obstacles: Iterable) -> list[Obstacle]:
     return out
 
 
-# Over 80 lines: one MJCF document, kept whole so that it reads as the model it is.
+def _contact_attributes(cfg: LegConfig) -> str:
+    """The colliders' contact: friction, MuJoCo's touch margin, soft-contact solref / solimp."""
+    return (f'friction="{cfg.friction} 0.005 0.0001" condim="3" '
+            f'margin="{_TOUCH_TOLERANCE}" gap="{_TOUCH_TOLERANCE}" '
+            f'solref="{cfg.contact_timeconst} {cfg.contact_dampratio}" '
+            f'solimp="{cfg.contact_dmin} {cfg.contact_dmax} {cfg.contact_width} 0.5 2"')
+
+
+def _limit_attributes(cfg: LegConfig) -> str:
+    """The softness of the joint, rail and cylinder end stops."""
+    return (f'solreflimit="{cfg.limit_timeconst} 1" '
+            f'solimplimit="{cfg.contact_dmin} {cfg.contact_dmax} {cfg.contact_width} 0.5 2"')
+
+
+def _obstacle_geoms(obstacles: Iterable) -> str:
+    """One box geom ``obstacle_<i>`` per (x, height, width), standing on the ground."""
+    return "\n".join(
+        f'    <geom name="obstacle_{i}" class="collider" type="box" '
+        f'pos="{ob.x:.17g} 0 {ob.height / 2:.17g}" '
+        f'size="{ob.width / 2:.17g} {_OBSTACLE_HALF_DEPTH} {ob.height / 2:.17g}" '
+        f'contype="0" conaffinity="{_FOOT_BIT | _LINK_BIT}" rgba="0.8 0.5 0.2 1"/>'
+        for i, ob in enumerate(_as_obstacles(obstacles)))
+
+
+def _cylinder_tendons(cfg: LegConfig, limit: str) -> str:
+    """The two cylinders as spatial tendons between their base and eye sites, limited to the
+    stroke, each driven by a force motor (the hydraulics set its force)."""
+    hip_geom, knee_geom = cfg.hip_cylinder, cfg.knee_cylinder
+    return f"""  <tendon>
+    <spatial name="hip_cylinder" limited="true" range="{hip_geom.l_min:.17g} {hip_geom.l_max:.17g}"
+             width="{_CYLINDER_DRAW_WIDTH}" rgba="0.2 0.6 0.9 1" {limit}
+             margin="{cfg.limit_margin}">
+      <site site="hip_cylinder_base"/>
+      <site site="hip_cylinder_eye"/>
+    </spatial>
+    <spatial name="knee_cylinder" limited="true"
+             range="{knee_geom.l_min:.17g} {knee_geom.l_max:.17g}"
+             width="{_CYLINDER_DRAW_WIDTH}" rgba="0.2 0.6 0.9 1" {limit}
+             margin="{cfg.limit_margin}">
+      <site site="knee_cylinder_base"/>
+      <site site="knee_cylinder_eye"/>
+    </spatial>
+  </tendon>
+  <actuator>
+    <motor name="hip_force" tendon="hip_cylinder" gear="1" ctrllimited="false"/>
+    <motor name="knee_force" tendon="knee_cylinder" gear="1" ctrllimited="false"/>
+  </actuator>
+"""
+
+
 def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
     """MJCF of the leg on its x/z rig; ``obstacles``: (x, height, width) boxes ``obstacle_<i>``."""
     l1, l2 = cfg.thigh_length, cfg.shank_length
@@ -168,18 +217,8 @@ def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
     q1_0, q2_0 = cfg.initial_hip_angle, cfg.initial_knee_angle
     h0 = cfg.stance_hip_height()
     hip_body_mass = cfg.rig_z_mass + cfg.hip_mass  # the rig's z carriage moves with the hip
-    contact = (f'friction="{cfg.friction} 0.005 0.0001" condim="3" '
-               f'margin="{_TOUCH_TOLERANCE}" gap="{_TOUCH_TOLERANCE}" '
-               f'solref="{cfg.contact_timeconst} {cfg.contact_dampratio}" '
-               f'solimp="{cfg.contact_dmin} {cfg.contact_dmax} {cfg.contact_width} 0.5 2"')
-    limit = (f'solreflimit="{cfg.limit_timeconst} 1" '
-             f'solimplimit="{cfg.contact_dmin} {cfg.contact_dmax} {cfg.contact_width} 0.5 2"')
-    boxes = "\n".join(
-        f'    <geom name="obstacle_{i}" class="collider" type="box" '
-        f'pos="{ob.x:.17g} 0 {ob.height / 2:.17g}" '
-        f'size="{ob.width / 2:.17g} {_OBSTACLE_HALF_DEPTH} {ob.height / 2:.17g}" '
-        f'contype="0" conaffinity="{_FOOT_BIT | _LINK_BIT}" rgba="0.8 0.5 0.2 1"/>'
-        for i, ob in enumerate(_as_obstacles(obstacles)))
+    contact, limit = _contact_attributes(cfg), _limit_attributes(cfg)
+    boxes = _obstacle_geoms(obstacles)
     hinge = f'damping="{cfg.joint_damping}" armature="{cfg.joint_armature}" limited="true" {limit}'
     # Hinges: axis -y (positive angle = ccw in x-z = kinematics' sign). Each child body is drawn
     # turned by its initial angle and the hinge's ref is that angle, so qpos is the absolute joint
@@ -244,26 +283,7 @@ def leg_mjcf(cfg: LegConfig, obstacles: Iterable = ()) -> str:
       </body>
     </body>
   </worldbody>
-  <tendon>
-    <spatial name="hip_cylinder" limited="true" range="{hip_geom.l_min:.17g} {hip_geom.l_max:.17g}"
-             width="{_CYLINDER_DRAW_WIDTH}" rgba="0.2 0.6 0.9 1" {limit}
-             margin="{cfg.limit_margin}">
-      <site site="hip_cylinder_base"/>
-      <site site="hip_cylinder_eye"/>
-    </spatial>
-    <spatial name="knee_cylinder" limited="true"
-             range="{knee_geom.l_min:.17g} {knee_geom.l_max:.17g}"
-             width="{_CYLINDER_DRAW_WIDTH}" rgba="0.2 0.6 0.9 1" {limit}
-             margin="{cfg.limit_margin}">
-      <site site="knee_cylinder_base"/>
-      <site site="knee_cylinder_eye"/>
-    </spatial>
-  </tendon>
-  <actuator>
-    <motor name="hip_force" tendon="hip_cylinder" gear="1" ctrllimited="false"/>
-    <motor name="knee_force" tendon="knee_cylinder" gear="1" ctrllimited="false"/>
-  </actuator>
-</mujoco>
+{_cylinder_tendons(cfg, limit)}</mujoco>
 """
 
 
