@@ -15,6 +15,7 @@ from hydraulic_hop.config import (
     AlgoConfig,
     ConfigError,
     LoggerConfig,
+    ScriptedJumpConfig,
     TrainConfig,
     load_task_config,
     to_task_config,
@@ -165,7 +166,8 @@ def test_scripted_leg_run_records_the_leg(tmp_path):
     from hydraulic_hop.learn.train import run_scripted
 
     cfg = TrainConfig(task=load_task_config("leg_jump", {"target": [0.7]}),
-                      algo=AlgoConfig(name="scripted"), logger=LoggerConfig(), progress=False)
+                      algo=AlgoConfig(name="scripted", scripted=ScriptedJumpConfig(aim=False)),
+                      logger=LoggerConfig(), progress=False)
     summary = run_scripted(cfg, tmp_path)
     rec = read_recording(summary["recording"], "eval/signals/foot/height")
     assert {"eval/world/leg/thigh", "eval/world/leg/hip_cylinder",

@@ -236,6 +236,14 @@ def test_cli_short_run(tmp_path):
     assert (tmp_path / "checkpoint.pt").is_file() and (tmp_path / "metrics.json").is_file()
     resolved = OmegaConf.load(tmp_path / ".hydra" / "config.yaml")
     assert resolved.task.name == "pogo_single" and resolved.algo.total_frames == 300
+    # the last lines: task, the result and which evaluation it is, apex, wall time, run dir
+    summary = json.loads((tmp_path / "metrics.json").read_text())
+    last = out.stdout.strip().splitlines()[-5:]
+    assert last[0] == "task       pogo_single"
+    assert last[1] == (f"result     return {summary['result_eval_return']:.4g} (best evaluation, "
+                       f"at {summary['result_eval_frames']} of 300 frames)")
+    assert last[2].startswith("apex       ") and last[3].startswith("wall time  ")
+    assert last[4] == f"run dir    {tmp_path.resolve()}"
 
 
 def test_interrupted_run_keeps_what_it_wrote(tmp_path):

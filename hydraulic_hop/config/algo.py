@@ -22,6 +22,16 @@ class ScriptedJumpConfig:
     # period in place of the task's (the leg tasks' 0.25 s for TD3 would miss a 0.15 s push);
     # the episode keeps the task's time limit (learn/scripted.py, scripted_task_config).
     decision_period: float = 0.05  # s
+    # Aim (beyond paper A): the formulas alone jump where their constants send them (0.73 m
+    # for any target). Aimed, the run first searches push_depth and push_x over these ranges
+    # (an aim_grid x aim_grid grid, then a pattern search that halves its step aim_refinements
+    # times) for the simulated jump closest to the task's target: apex h, and a landing at d
+    # (leg_distance) or where the foot took off (leg_jump). false: the formulas as given.
+    aim: bool = True
+    aim_push_depth: list[float] = field(default_factory=lambda: [-0.7, -0.5])  # m
+    aim_push_x: list[float] = field(default_factory=lambda: [-0.4, 0.1])  # m
+    aim_grid: int = 11
+    aim_refinements: int = 6
 
     def __post_init__(self) -> None:
         check_range("algo.scripted.decision_period", self.decision_period, 0.0, 1.0,
@@ -30,6 +40,13 @@ class ScriptedJumpConfig:
         check_range("algo.scripted.swing_time", self.swing_time, 0.0, 2.0, low_open=True)
         for name in ("push_depth", "swing_peak", "landing_z"):
             check_range(f"algo.scripted.{name}", getattr(self, name), -0.7, -0.3)
+        for name, (low, high) in (("aim_push_depth", (-0.7, -0.3)), ("aim_push_x", (-0.7, 0.7))):
+            span = getattr(self, name)
+            if len(span) != 2 or not low <= span[0] < span[1] <= high:
+                raise ConfigError(f"algo.scripted.{name}={span} must be [low, high] with "
+                                  f"{low} <= low < high <= {high}")
+        check_range("algo.scripted.aim_grid", self.aim_grid, 2, 50)
+        check_range("algo.scripted.aim_refinements", self.aim_refinements, 0, 30)
 
 
 RESULTS = ("last", "best")  # algo.result

@@ -84,8 +84,11 @@ def run_summary(header: dict[str, Any], rows: list[dict[str, float]],
     best = max(rows, key=lambda r: r["eval_return"])
     last = rows[-1]
     result = max(rows, key=lambda r: r[selected_by]) if header["result"] == "best" else last
+    outcome = {f"result_eval_{key}": result[f"eval_{key}"]
+               for key in ("success", "landing_x") if f"eval_{key}" in result}  # leg tasks
     return {**header, "first_eval_return": rows[0]["eval_return"],
-            "result_eval_return": result["eval_return"],
+            "result_eval_return": result["eval_return"], "result_eval_frames": result["frames"],
+            "result_eval_apex": result["eval_apex"], **outcome,
             "last_eval_return": last["eval_return"], "last_eval_apex": last["eval_apex"],
             "frames": last["frames"], "episodes": last["episodes"],
             "wall_time_s": last["wall_time_s"], "best_eval_return": best["eval_return"],

@@ -8,17 +8,23 @@ Flight (swing) for ``swing_time``: paper A's swing formula from the push end to
 At each decision the controller takes the formulas' position and velocity at the decision's end
 and maps them to the normalised action [-1, 1]^4, so the same QuinticActionDecoder and tracking
 loop as for TD3 execute it: what it reaches, a learned policy can reach.
+
+Aimed (``algo.scripted.aim``, the default), the run first searches push_depth and push_x in the
+simulator for the jump closest to the task's target (``aim_scripted_jump``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from hydraulic_hop.config import LegTaskConfig, ScriptedJumpConfig, TaskConfig
+from hydraulic_hop.config import LEG_TARGET_SIZES, LegTaskConfig, ScriptedJumpConfig, TaskConfig
+from hydraulic_hop.learn.rollouts import leg_episode_metrics, run_episode
 from hydraulic_hop.physics.trajectory import minimum_jerk_blend, stance_reference, swing_reference
 
 
@@ -78,3 +84,65 @@ def scripted_policy_for(env, cfg: ScriptedJumpConfig) -> ScriptedJumpPolicy:
     td = env.reset()
     start = tuple(float(v) for v in td["reference_position"].reshape(-1, 2)[0])
     return ScriptedJumpPolicy(cfg, leg, start)
+
+
+@dataclass
+class Aim:
+    """Where an aimed jump was aimed, and what the best jump found did."""
+
+    target: tuple[float, float]  # (h, d): apex height, landing x relative to the start (m)
+    jump: ScriptedJumpConfig  # the formulas' constants with the push found
+    apex: float
+    landing_x: float
+    jumps: int  # simulated jumps the search ran
+
+    @property
+    def miss(self) -> float:
+        """Distance (m) in (apex, landing) from the target."""
+        return math.hypot(self.apex - self.target[0], self.landing_x - self.target[1])
+
+
+def aim_target(task: TaskConfig) -> tuple[float, float] | None:
+    """(h, d) an aimed jump aims at: leg_distance's target, or leg_jump's height with a landing
+    where the foot took off; None where the task has no fixed target (the obstacle course, or
+    leg_goal drawing a target per episode)."""
+    if task.samples_targets or LEG_TARGET_SIZES.get(task.name, 0) == 0 or not task.target:
+        return None
+    return float(task.target[0]), float(task.target[1]) if len(task.target) > 1 else 0.0
+
+
+def aim_scripted_jump(env, cfg: ScriptedJumpConfig, target: tuple[float, float]) -> Aim:
+    """The push (push_depth, push_x) whose jump in ``env`` lands closest to ``target`` (h, d):
+    the best of a grid over cfg.aim_push_depth x cfg.aim_push_x, refined by a pattern search
+    (a step to a better neighbour, or half the step) within those ranges. The env decides at
+    cfg.decision_period (``scripted_task_config``); its episodes are deterministic, so every
+    jump is evaluated once."""
+    spans = np.array([cfg.aim_push_depth, cfg.aim_push_x], dtype=float)
+    results: dict[tuple[float, float], tuple[float, float, float]] = {}
+
+    def evaluate(push: np.ndarray) -> float:
+        key = (round(float(push[0]), 9), round(float(push[1]), 9))
+        if key not in results:
+            jump = dataclasses.replace(cfg, push_depth=key[0], push_x=key[1])
+            metrics = leg_episode_metrics(run_episode(env, scripted_policy_for(env, jump)),
+                                          env.task_config)
+            apex, landing = metrics["apex"], metrics["landing_x"]
+            miss = math.hypot(apex - target[0], landing - target[1])
+            results[key] = (miss if math.isfinite(miss) else math.inf, apex, landing)
+        return results[key][0]
+
+    grid = [np.linspace(low, high, cfg.aim_grid) for low, high in spans]
+    best = min((np.array([depth, x]) for depth in grid[0] for x in grid[1]), key=evaluate)
+    step = (spans[:, 1] - spans[:, 0]) / (cfg.aim_grid - 1)
+    for _ in range(cfg.aim_refinements):
+        step = step / 2.0
+        while True:  # walk to better neighbours at this step
+            neighbours = [np.clip(best + sign * step * axis, spans[:, 0], spans[:, 1])
+                          for axis in np.eye(2) for sign in (-1.0, 1.0)]
+            better = min(neighbours, key=evaluate)
+            if evaluate(better) >= evaluate(best):
+                break
+            best = better
+    _, apex, landing = results[(round(float(best[0]), 9), round(float(best[1]), 9))]
+    jump = dataclasses.replace(cfg, push_depth=float(best[0]), push_x=float(best[1]))
+    return Aim(target, jump, apex, landing, len(results))

@@ -57,6 +57,7 @@ from hydraulic_hop.learn.rollouts import (
     mean_metrics,
     target_episodes,
 )
+from hydraulic_hop.learn.terminal import result_lines
 from hydraulic_hop.recording import RerunLogger
 from hydraulic_hop.validation import check_known_keys, exit_on_unknown_choice, exit_on_user_error
 
@@ -167,12 +168,22 @@ def _summary_header(cfg: TrainConfig) -> dict[str, Any]:
               "result": cfg.algo.result}
     if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
         header["reward"] = cfg.task.reward.kind
+    elif cfg.task.samples_targets:
+        header["target_range"] = cfg.task.target_range
+    else:
+        header["target"] = list(cfg.task.target)
     return header
 
 
 def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
-    """``algo=scripted``: evaluate paper A's scripted jump on a leg task, no learning."""
-    from hydraulic_hop.learn.scripted import scripted_policy_for, scripted_task_config
+    """``algo=scripted``: evaluate paper A's scripted jump on a leg task, no learning; aimed
+    at the task's target first (``algo.scripted.aim``) where it has a fixed one."""
+    from hydraulic_hop.learn.scripted import (
+        aim_scripted_jump,
+        aim_target,
+        scripted_policy_for,
+        scripted_task_config,
+    )
 
     if cfg.task.system != "leg":
         raise ConfigError(f"algo=scripted needs a leg task, not task={cfg.task.name!r}")
@@ -180,14 +191,27 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     run_dir.mkdir(parents=True, exist_ok=True)
     task = scripted_task_config(cfg.task, cfg.algo.scripted)
     env = make_env_from_config(task, seed=cfg.seed)
-    policy = scripted_policy_for(env, cfg.algo.scripted)
     start = time.perf_counter()
+    jump, aim_summary = cfg.algo.scripted, {}
+    target = aim_target(task)
+    if cfg.algo.scripted.aim and target is not None:
+        print(f"aiming the scripted jump at apex {target[0]:.2f} m, landing {target[1]:+.2f} m: "
+              "searching algo.scripted.push_depth and push_x in the simulator", flush=True)
+        aim = aim_scripted_jump(env, cfg.algo.scripted, target)
+        jump = aim.jump
+        print(f"aimed: push_depth {jump.push_depth:.3f} m, push_x {jump.push_x:+.3f} m "
+              f"({aim.jumps} simulated jumps)", flush=True)
+        aim_summary = {"aim_push_depth": jump.push_depth, "aim_push_x": jump.push_x,
+                       "aim_jumps": aim.jumps}
+    policy = scripted_policy_for(env, jump)
     result, _, episode = _evaluate(env, policy, cfg.algo.eval_episodes)
-    summary = {"task": cfg.task.name, "algo": "scripted", "target": list(cfg.task.target),
+    summary = {**_summary_header(cfg), "algo": "scripted",
                "decision_period": task.leg.decision_period,  # the jump's, not the task's
-               **{f"eval_{k}": v for k, v in result.items()},
+               **aim_summary, **{f"eval_{k}": v for k, v in result.items()},
                "last_eval_return": result["return"], "first_eval_return": result["return"],
                "result_eval_return": result["return"], "last_eval_apex": result["apex"],
+               "result_eval_apex": result["apex"], "result_eval_success": result["success"],
+               "result_eval_landing_x": result["landing_x"], "result_eval_frames": 0,
                "wall_time_s": time.perf_counter() - start}
     with RerunLogger(cfg.task.name, str(run_dir), flush_every=cfg.logger.flush_every) as logger, \
             training_recording(cfg, run_dir, TRAINING_RECORDING) as training:
@@ -333,9 +357,8 @@ def _main(cfg: DictConfig) -> float:
         train_cfg: TrainConfig = OmegaConf.to_object(cfg)
         run = run_scripted if train_cfg.algo.name == "scripted" else run_training
         summary = run(train_cfg, HydraConfig.get().runtime.output_dir)
-    print(json.dumps({k: summary[k] for k in ("task", "first_eval_return", "last_eval_return",
-                                              "last_eval_apex", "wall_time_s", "recording")},
-                     indent=2))
+    print("\n".join(result_lines(summary, HydraConfig.get().runtime.output_dir
+                                  if cfg.resume is None else cfg.resume)))
     # the delivered policy's return (algo.result): what Hydra sweepers (tune_pogo) optimise
     return summary["result_eval_return"]
 
