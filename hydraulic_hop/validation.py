@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import difflib
 import functools
@@ -12,7 +13,7 @@ import shutil
 import sys
 import typing
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -61,6 +62,45 @@ def exit_on_user_error(main: Callable[[DictConfig], Any]) -> Callable[[DictConfi
 JOB_ERROR_FILE = "error.txt"
 
 
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """argparse for the command-line tools: a bad argument raises UserError (one line with the
+    usage, exit status 2 through ``exit_on_user_error_in``) instead of printing two lines."""
+
+    def error(self, message: str):
+        raise UserError(f"{message}; {self.format_usage().strip()}")
+
+
+def exit_on_user_error_in(main: Callable[..., Any]) -> Callable[..., Any]:
+    """Wraps a command's ``main(argv)``: a UserError prints ``error: ...`` on one line and exits
+    with status 2 (``HYDRA_FULL_ERROR=1``: the traceback)."""
+
+    @functools.wraps(main)
+    def run(*args, **kwargs) -> Any:
+        try:
+            return main(*args, **kwargs)
+        except UserError as err:
+            if wants_traceback():
+                raise
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+
+    return run
+
+
+def did_you_mean(name: str, known: Iterable[str], prefix: str = "") -> str:
+    """`` (did you mean X?)`` for the closest of ``known`` to ``name``, or "": every command's
+    unknown name (a task, a config key, a command-line key) is answered the same way."""
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=1, cutoff=0.6)
+    return f" (did you mean {prefix}{close[0]}?)" if close else ""
+
+
+def unknown_name(kind: str, name: str, known: Iterable[str]) -> ConfigError:
+    """``unknown task 'pogo_singel' (did you mean pogo_single?); known: ...``"""
+    known = sorted(str(k) for k in known)
+    return ConfigError(f"unknown {kind} {name!r}{did_you_mean(name, known)}; known: "
+                       f"{', '.join(known)}")
+
+
 def check_group_choices(argv: list[str], conf_dir: Path) -> None:
     """Config-group choices on a command line (``task=pogo_jump``, ``algo=td3,td3_leg``) that
     name no file of ``conf_dir/<group>/``: ConfigError naming the value, the closest option and
@@ -77,17 +117,120 @@ def check_group_choices(argv: list[str], conf_dir: Path) -> None:
         known = sorted(p.stem for p in group.glob("*.yaml"))
         for option in value.split(","):
             if option and option != "null" and option not in known:
-                close = difflib.get_close_matches(option, known, n=1)
-                hint = f" (did you mean {close[0]}?)" if close else ""
-                raise ConfigError(f"unknown {key} {option!r}{hint}; known: {', '.join(known)}")
+                raise unknown_name(key, option, known)
 
 
-def exit_on_unknown_choice(conf_dir: Path, argv: list[str] | None = None) -> None:
-    """``check_group_choices`` on ``sys.argv`` before Hydra composes: one line, exit status 2
-    (with ``HYDRA_FULL_ERROR=1`` or ``debug=true``, the traceback)."""
+# Hydra's own flags (--help, --cfg job, -cn NAME, ...): such a command line is left to Hydra
+_SWEEP_FLAGS = ("-m", "--multirun")
+
+
+def check_overrides(argv: list[str], conf_dir: Path, config_name: str, schema: type) -> None:
+    """The overrides on a Hydra command line, parsed and composed as Hydra will, so that what
+    Hydra would answer in a multi-line merge error (``seed=abc``, ``algo.gama=1``, an override
+    its grammar cannot parse) is a ConfigError naming the override. A sweep is composed once
+    for every value of every swept key (each such config is one of its jobs). The schemas
+    must be registered with Hydra's ConfigStore first."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import ConfigCompositionException, HydraException
+
+    if any(a.startswith("-") and a not in _SWEEP_FLAGS for a in argv):
+        return
+    parser, parsed = OverridesParser.create(), []
+    for arg in (a for a in argv if a not in _SWEEP_FLAGS):
+        try:
+            parsed.append(parser.parse_override(arg))
+        except HydraException as err:
+            raise ConfigError(f"cannot parse the override {arg!r}: {_first_line(err)} (quote a "
+                              "value with brackets or commas: key='...')") from err
+    ours = [o for o in parsed if not o.key_or_group.startswith("hydra")]
+    fixed = [o.input_line for o in ours if not o.is_sweep_override()]
+    swept: list[tuple[str, list[str]]] = []
+    for override in (o for o in ours if o.is_sweep_override()):
+        try:
+            swept.append((override.get_key_element(), list(override.sweep_string_iterator())))
+        except HydraException:  # glob(), interval(): their values are Hydra's to find
+            continue
+    # the sweep's first job, then each swept value in it in turn: every one is a job of the sweep
+    first = fixed + [f"{key}={values[0]}" for key, values in swept]
+    variants = [first] + [first[:len(fixed) + i] + [f"{key}={value}"] + first[len(fixed) + i + 1:]
+                          for i, (key, values) in enumerate(swept) for value in values[1:]]
+    if GlobalHydra.instance().is_initialized():
+        return
+    with initialize_config_dir(config_dir=str(conf_dir), version_base="1.3"):
+        for overrides in variants:
+            try:
+                compose(config_name=config_name, overrides=overrides)
+            except ConfigCompositionException as err:
+                raise _composition_error(err, overrides, schema) from err
+            except Exception as err:  # omegaconf's asserts, e.g. a key set below a null node
+                raise _culprit_error(err, overrides, compose, config_name) from err
+
+
+def _culprit_error(err: Exception, overrides: list[str], compose, config_name: str) -> ConfigError:
+    """An error that does not say which override caused it: the first override without which
+    the config composes, and the node above its key where that one is null."""
+    for i, override in enumerate(overrides):
+        try:
+            cfg = compose(config_name=config_name, overrides=overrides[:i] + overrides[i + 1:])
+        except Exception:
+            continue
+        key = override.lstrip("+~").partition("=")[0]
+        parts = key.split(".")
+        for depth in range(1, len(parts)):
+            parent = ".".join(parts[:depth])
+            if OmegaConf.select(cfg, parent, default="absent") is None:
+                return ConfigError(f"{override}: {parent} is null in this config, so it has no "
+                                   f"key {'.'.join(parts[depth:])!r}")
+        return ConfigError(f"{override}: {_first_line(err)}")
+    return ConfigError(f"cannot compose {overrides}: {_first_line(err)}")
+
+
+def _first_line(err: BaseException) -> str:
+    return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+
+
+def _composition_error(err: Exception, overrides: list[str], schema: type) -> ConfigError:
+    """Hydra's merge error as one line: the override it was and what was wrong with it."""
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError
+
+    cause = err.__cause__ or err
+    key = getattr(cause, "full_key", None)
+    if isinstance(cause, (ConfigKeyError, ConfigAttributeError)) and key:
+        return unknown_key(str(key), schema)
+    given = [o for o in overrides if key and o.lstrip("+~").partition("=")[0] == key]
+    where = given[-1] if given else "the command line"
+    return ConfigError(f"{where}: {_first_line(cause)}")
+
+
+def unknown_key(path: str, schema: type) -> ConfigError:
+    """``unknown config key 'algo.gama' (did you mean algo.gamma?)``: the closest field of the
+    dataclass where ``path`` leaves ``schema``, or the fields there."""
+    prefix, node = "", schema
+    for part in path.split("."):
+        hints = typing.get_type_hints(node)
+        child = _dataclass_of(hints[part]) if part in hints else None
+        if child is None:
+            names = [f.name for f in dataclasses.fields(node)]
+            if part in hints:  # a leaf with a key below it: the leaf's path is the error
+                break
+            hint = did_you_mean(part, names, prefix) or (
+                f"; the keys here are {', '.join(prefix + n for n in names)}")
+            return ConfigError(f"unknown config key {path!r}{hint}")
+        prefix, node = f"{prefix}{part}.", child
+    return ConfigError(f"unknown config key {path!r}")
+
+
+def exit_on_bad_command_line(conf_dir: Path, config_name: str, schema: type,
+                             argv: list[str] | None = None) -> None:
+    """A command's Hydra command line checked before Hydra composes it (an unknown group
+    choice, ``check_overrides``): a bad one is one line and exit status 2 (with
+    ``HYDRA_FULL_ERROR=1`` or ``debug=true``, the traceback)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         check_group_choices(argv, conf_dir)
+        check_overrides(argv, conf_dir, config_name, schema)
     except ConfigError as err:
         if wants_traceback("debug=true" in argv):
             raise
@@ -157,9 +300,8 @@ def check_known_keys(node: Any, schema: type, prefix: str = "") -> None:
     for key in node.keys():
         path = f"{prefix}{key}"
         if key not in hints:
-            close = difflib.get_close_matches(str(key), names, n=3, cutoff=0.6)
-            hint = (" (did you mean " + " or ".join(f"{prefix}{c}" for c in close) + "?)"
-                    if close else f"; the keys here are {', '.join(prefix + n for n in names)}")
+            hint = did_you_mean(key, names, prefix) or (
+                f"; the keys here are {', '.join(prefix + n for n in names)}")
             raise ConfigError(f"unknown config key {path!r}{hint}")
         child = _dataclass_of(hints[key])
         if child is None or OmegaConf.is_missing(node, key):

@@ -90,7 +90,11 @@ def test_compare_runs_both_trees_alternately_in_a_removed_worktree(monkeypatch, 
 
 @pytest.mark.parametrize("argv,message", [
     (["repeats=2"], "repeats= goes with compare=REV"), (["compare=HEAD", "repeats=0"], ">= 1"),
-    (["speed=1"], "unknown argument 'speed=1'"), (["seconds=0"], "must be > 0")])
-def test_bad_arguments_say_what_is_wrong(argv, message):
-    with pytest.raises(SystemExit, match=message):
+    (["speed=1"], "'speed=1': unknown argument 'speed'"), (["seconds=0"], "must be > 0"),
+    (["secnds=3"], "(did you mean seconds?)"), (["num_envs=a"], "num_envs='a' must be positive")])
+def test_bad_arguments_say_what_is_wrong(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_:
         bench.main(argv)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.startswith("error: ") and err.count("\n") == 1
+    assert message in err

@@ -20,7 +20,6 @@ batched engine of the task's env (the one physics).
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any, Sequence
@@ -30,7 +29,7 @@ import torch
 
 from hydraulic_hop.config import TaskConfig
 from hydraulic_hop.tools.open_loop import PopulationEvaluator, random_held
-from hydraulic_hop.validation import UserError
+from hydraulic_hop.validation import OneLineArgumentParser, UserError, exit_on_user_error_in
 
 INTERPOLATION_POINTS = 21
 SIGMAS = (0.1, 0.3, 1.0)
@@ -117,8 +116,9 @@ def probe(run: str | Path, optimum_json: str | Path, *, samples: int = 4096, see
     }
 
 
+@exit_on_user_error_in
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m hydraulic_hop.analysis.landscape",
+    parser = OneLineArgumentParser(prog="python -m hydraulic_hop.analysis.landscape",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("run", help="a pogo training run directory (or its checkpoint.pt)")
     parser.add_argument("optimum", help="optimize.json of the same task and reward")
@@ -133,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         result = probe(args.run, args.optimum, samples=args.samples, seed=args.seed,
                        max_hold=args.max_hold)
     except (UserError, OSError) as err:  # a leg run, another task's optimum, a missing file
-        parser.error(str(err))
+        raise UserError(str(err)) from err
     print(json.dumps(result, indent=2))
 
 

@@ -74,6 +74,7 @@ from hydraulic_hop.analysis.rows import gain_rows, leg_row, optimum_entry, pogo_
 from hydraulic_hop.analysis.runs import ReportError, Run, find_runs, load_run, reward_rank
 from hydraulic_hop.analysis.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, t_interval
 from hydraulic_hop.config import RESULTS
+from hydraulic_hop.validation import OneLineArgumentParser, UserError, unknown_name
 
 USAGE = ("python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] "
          "[out=DIR] [result=last|best]")
@@ -243,13 +244,6 @@ def _leg_figures(report: dict[str, Any], runs: Sequence[Run], out_dir: Path) -> 
 # Command line
 
 
-class _Parser(argparse.ArgumentParser):
-    """Its errors are ReportErrors: one line naming the bad value, exit status 2 from main."""
-
-    def error(self, message: str):
-        raise ReportError(f"{message}; usage: {USAGE}")
-
-
 def _epilog() -> str:
     lines = ["key=value items:"]
     for item, text in CLI_KEYS.values():
@@ -259,7 +253,7 @@ def _epilog() -> str:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m hydraulic_hop.report", usage=USAGE,
+    parser = OneLineArgumentParser(prog="python -m hydraulic_hop.report", usage=USAGE,
                      description=__doc__.split("\n\n")[0],
                      epilog=_epilog(),
                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -278,7 +272,7 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
         if not sep:
             kwargs["sweeps"].append(item)
         elif key not in CLI_KEYS:
-            raise ReportError(f"unknown key {key!r} in {item!r}; known: {list(CLI_KEYS)}")
+            raise ReportError(f"{item!r}: {unknown_name('key', key, CLI_KEYS)}")
         elif not value:
             raise ReportError(f"{item!r}: {key}= needs a value")
         elif key == "optimum":
@@ -296,7 +290,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         report = write_report(**parse_cli(argv))
-    except ReportError as err:
+    except UserError as err:  # ReportError, and the parser's
         print(f"error: {err}", file=sys.stderr)
         return 2
     c = report["counts"]

@@ -18,14 +18,13 @@ start, prefers the jump whose value has arrived (docs/results.md). It prints one
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any, Sequence
 
 import torch
 
-from hydraulic_hop.validation import UserError
+from hydraulic_hop.validation import OneLineArgumentParser, UserError, exit_on_user_error_in
 
 REPORTED_STEPS = (0, 5, 10, 20, 30, 40, 50)
 
@@ -94,8 +93,9 @@ def probe(checkpoints: Sequence[str | Path]) -> dict[str, Any]:
     return {"task": task, "reward_kind": kind, "gamma": gamma, "episodes": episodes}
 
 
+@exit_on_user_error_in
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m hydraulic_hop.analysis.value_lag",
+    parser = OneLineArgumentParser(prog="python -m hydraulic_hop.analysis.value_lag",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("checkpoints", nargs="+",
                         help="run dirs, checkpoint.pt or best_checkpoint.pt files")
@@ -104,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     try:
         result = probe(args.checkpoints)
     except (UserError, OSError) as err:
-        parser.error(str(err))
+        raise UserError(str(err)) from err
     print(json.dumps(result, indent=2))
 
 

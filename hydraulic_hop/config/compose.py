@@ -14,7 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from hydraulic_hop.config.soak import SoakConfig
 from hydraulic_hop.config.task import TaskConfig
 from hydraulic_hop.config.train import TrainConfig
-from hydraulic_hop.validation import ConfigError, check_known_keys
+from hydraulic_hop.validation import ConfigError, check_known_keys, unknown_name
 
 # conf/ at the repository's top ships inside the package as hydraulic_hop.conf (pyproject.toml's
 # package-dir): an editable install and a wheel find the same files. Hydra searches it as
@@ -49,8 +49,7 @@ def load_task_config(task: str, overrides: dict[str, Any] | None = None) -> Task
     """Compose ``conf/task/<task>.yaml`` onto the schema, apply nested ``overrides``, validate."""
     path = CONF_DIR / "task" / f"{task}.yaml"
     if not path.is_file():
-        known = sorted(p.stem for p in (CONF_DIR / "task").glob("*.yaml"))
-        raise ConfigError(f"unknown task {task!r}; known tasks: {known}")
+        raise unknown_name("task", task, (p.stem for p in (CONF_DIR / "task").glob("*.yaml")))
     node = OmegaConf.load(path)
     node.pop("defaults", None)  # Hydra's defaults list (the task's algo preset), not task keys
     return to_task_config(node, overrides)

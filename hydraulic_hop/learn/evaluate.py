@@ -66,7 +66,7 @@ from hydraulic_hop.config import (
 )
 from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, result_checkpoint
-from hydraulic_hop.validation import UserError
+from hydraulic_hop.validation import UserError, unknown_name
 
 __all__ = ["EvaluationError", "evaluate", "load_agent", "load_policy", "main", "parse_cli"]
 
@@ -479,8 +479,8 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
             task_items.append(f"{key[len('task.'):]}={text}")
             continue
         if key not in _CLI_KEYS:
-            raise EvaluationError(f"unknown key {key!r} in {item!r}; known: {list(_CLI_KEYS)} "
-                                  "and task.<key>")
+            raise EvaluationError(f"{item!r}: {unknown_name('key', key, _CLI_KEYS)}, and "
+                                  "task.<key>")
         value = _yaml_value(key, text)
         if key in ("episodes", "seed", "record_every") and (isinstance(value, bool)
                                                              or not isinstance(value, int)):

@@ -59,7 +59,11 @@ from hydraulic_hop.learn.rollouts import (
 )
 from hydraulic_hop.learn.terminal import result_lines
 from hydraulic_hop.recording import RerunLogger
-from hydraulic_hop.validation import check_known_keys, exit_on_unknown_choice, exit_on_user_error
+from hydraulic_hop.validation import (
+    check_known_keys,
+    exit_on_bad_command_line,
+    exit_on_user_error,
+)
 
 EVAL_SEED_OFFSET = 10_000  # evaluation envs get their own seed stream
 VALIDATION_COLUMNS = ("return", "success")  # what metrics.csv keeps of a validation (val_*)
@@ -364,9 +368,9 @@ def _main(cfg: DictConfig) -> float:
 
 
 def main() -> None:
-    """``python -m hydraulic_hop.train``: an unknown group choice (``task=pogo_jump``) stops in
-    one line before Hydra composes; then Hydra runs ``_main``."""
-    exit_on_unknown_choice(CONF_DIR)
+    """``python -m hydraulic_hop.train``: a bad command line (``task=pogo_jump``, ``seed=abc``)
+    stops in one line before Hydra composes; then Hydra runs ``_main``."""
+    exit_on_bad_command_line(CONF_DIR, "config", TrainConfig)
     _main()
 
 

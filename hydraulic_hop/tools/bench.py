@@ -52,6 +52,7 @@ from hydraulic_hop.tasks.leg import make_leg_environment
 from hydraulic_hop.tasks.pogo import make_pogo_environment
 from hydraulic_hop.tools import bench_training
 from hydraulic_hop.tools.timing import interleaved_rates, rate
+from hydraulic_hop.validation import UserError, exit_on_user_error_in, unknown_name
 
 
 def raw_mj_step_rate(physics, seconds: float) -> float:
@@ -521,38 +522,49 @@ _USAGE = ("usage: python -m hydraulic_hop.bench [seconds=2.0] [num_envs=1,4,16,6
           "[memory_frames=500000] [race=false] [out=PATH] [compare=REV [repeats=3]]")
 
 
+class BenchError(UserError):
+    """A bad bench argument: one line, exit status 2 (exit_on_user_error_in)."""
+
+
 def _parse(argv: list[str]) -> dict:
     args = {"seconds": 2.0, "num_envs": BATCH_SIZES, "memory_frames": 500_000, "race": False,
             "out": None, "compare": None, "repeats": None}
     for arg in argv:
         key, _, value = arg.partition("=")
         if key not in args or not value:
-            raise SystemExit(f"unknown argument {arg!r}; {_USAGE}")
+            raise BenchError(f"{arg!r}: {unknown_name('argument', key, args)}; {_USAGE}")
         if key == "race":
             if value not in ("true", "false"):
-                raise SystemExit(f"race={value!r} must be true or false")
+                raise BenchError(f"race={value!r} must be true or false")
             args[key] = value == "true"
         elif key in ("memory_frames", "repeats"):
             if not value.isdigit() or (key == "repeats" and int(value) < 1):
-                raise SystemExit(f"{key}={value!r} must be a whole number"
+                raise BenchError(f"{key}={value!r} must be a whole number"
                                  + (" (0: skip)" if key == "memory_frames" else " >= 1"))
             args[key] = int(value)
         elif key == "num_envs":
-            sizes = tuple(int(v) for v in value.split(","))
+            try:
+                sizes = tuple(int(v) for v in value.split(","))
+            except ValueError:
+                sizes = (0,)
             if min(sizes) < 1:
-                raise SystemExit(f"num_envs={value!r} must be positive integers")
+                raise BenchError(f"num_envs={value!r} must be positive integers")
             args[key] = sizes
         elif key == "seconds":
-            args[key] = float(value)
+            try:
+                args[key] = float(value)
+            except ValueError:
+                args[key] = math.nan
             if not args[key] > 0:
-                raise SystemExit(f"seconds={value!r} must be > 0")
+                raise BenchError(f"seconds={value!r} must be > 0")
         else:
             args[key] = value
     if args["repeats"] is not None and args["compare"] is None:
-        raise SystemExit(f"repeats= goes with compare=REV; {_USAGE}")
+        raise BenchError(f"repeats= goes with compare=REV; {_USAGE}")
     return args
 
 
+@exit_on_user_error_in
 def main(argv: list[str]) -> None:
     args = _parse(argv)
     stamp = f"{datetime.now():%Y-%m-%d_%H-%M-%S}"

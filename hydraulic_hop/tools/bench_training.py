@@ -82,6 +82,7 @@ from hydraulic_hop.config import (
     load_task_config,
 )
 from hydraulic_hop.tools.timing import rate
+from hydraulic_hop.validation import exit_on_user_error_in, unknown_name
 
 EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.learn.train
 
@@ -535,6 +536,7 @@ def _milestone_returns(args: dict[str, str], target: float) -> list[float]:
     return [fraction * reference for fraction in fractions]
 
 
+@exit_on_user_error_in
 def main(argv: list[str]) -> dict:
     args = {"target": "", "optimum": "", "fraction": "0.95", "task": "", "algo": "td3",
             "sb3_algo": "td3_paper_b", "max_frames": "", "sb3_max_frames": "500000",
@@ -542,7 +544,7 @@ def main(argv: list[str]) -> dict:
     for arg in argv:
         key, _, value = arg.partition("=")
         if key not in args or not value:
-            raise SystemExit(f"unknown argument {arg!r}; {_USAGE}")
+            raise ConfigError(f"{arg!r}: {unknown_name('argument', key, args)}; {_USAGE}")
         args[key] = value
     try:
         target, task, overrides = _target(args)
@@ -553,8 +555,8 @@ def main(argv: list[str]) -> dict:
         max_frames = int(args["max_frames"] or algo.total_frames)
         sb3_max_frames, seed = int(args["sb3_max_frames"]), int(args["seed"])
         num_envs = int(args["num_envs"] or EnvConfig().num_envs)
-    except (ValueError, ConfigError) as err:
-        raise SystemExit(f"{err}; {_USAGE}") from err
+    except ValueError as err:
+        raise ConfigError(f"{err}; {_USAGE}") from err
     # the pid too: two races started in the same second never share a file
     out = Path("outputs") / "bench" / (f"training_race_{datetime.now():%Y-%m-%d_%H-%M-%S}"
                                        f"_{os.getpid()}.json")

@@ -576,9 +576,10 @@ def _main(cfg) -> float:
 def main() -> None:
     import hydra
 
-    from hydraulic_hop.validation import exit_on_unknown_choice, exit_on_user_error
+    from hydraulic_hop.validation import exit_on_bad_command_line, exit_on_user_error
 
-    exit_on_unknown_choice(CONF_DIR)  # task=pogo_jump: one line, before Hydra composes
+    # task=pogo_jump, seed=abc: one line, before Hydra composes
+    exit_on_bad_command_line(CONF_DIR, "optimize", OptimizeConfig)
     hydra.main(version_base="1.3", config_path=str(CONF_DIR),
                config_name="optimize")(exit_on_user_error(_main))()
 

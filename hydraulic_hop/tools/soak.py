@@ -210,10 +210,11 @@ def main() -> None:
     import hydra
 
     from hydraulic_hop.config import CONF_DIR, register_configs
-    from hydraulic_hop.validation import exit_on_unknown_choice, exit_on_user_error
+    from hydraulic_hop.validation import exit_on_bad_command_line, exit_on_user_error
 
-    exit_on_unknown_choice(CONF_DIR)  # task=pogo_jump: one line, before Hydra composes
+    # task=pogo_jump, seed=abc: one line, before Hydra composes
     register_configs()
+    exit_on_bad_command_line(CONF_DIR, "soak", SoakConfig)
     hydra.main(version_base="1.3", config_path=str(CONF_DIR),
                config_name="soak")(exit_on_user_error(_main))()
 
