@@ -16,8 +16,10 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_one_did_you_mean_for_every_unknown_name():
-    assert did_you_mean("pogo_singel", ["leg_jump", "pogo_single"]) == " (did you mean pogo_single?)"
-    assert did_you_mean("gama", ["gamma", "tau"], "algo.loss.") == " (did you mean algo.loss.gamma?)"
+    hint = " (did you mean pogo_single?)"
+    assert did_you_mean("pogo_singel", ["leg_jump", "pogo_single"]) == hint
+    hint = " (did you mean algo.loss.gamma?)"
+    assert did_you_mean("gama", ["gamma", "tau"], "algo.loss.") == hint
     assert did_you_mean("zzz", ["gamma"]) == ""
     err = unknown_name("task", "pogo_singel", ["pogo_stutter", "pogo_single"])
     assert str(err) == ("unknown task 'pogo_singel' (did you mean pogo_single?); known: "
