@@ -14,13 +14,14 @@ def hydra_value(value) -> str:
 
 @pytest.fixture(scope="session")
 def train_pogo():
-    """``train_pogo(run_dir, seed=0, logger="rerun", num_envs=1, **algo)``: a short real TD3 run on
+    """``train_pogo(run_dir, algo, seed=0, logger="rerun", num_envs=1)``: a short real TD3 run on
     pogo_single, composed as ``python -m hydraulic_hop.train`` composes it (the default recipe)
-    with the given ``algo.*`` values; returns its summary."""
+    with ``algo``'s values by their dotted key under ``algo`` (``{"collector.total_frames": 300}``
+    is ``algo.collector.total_frames=300``); returns its summary."""
     from hydraulic_hop.config import compose_train_config
     from hydraulic_hop.learn.train import run_training
 
-    def run(run_dir, *, seed: int = 0, logger: str = "rerun", num_envs: int = 1, **algo):
+    def run(run_dir, algo: dict, *, seed: int = 0, logger: str = "rerun", num_envs: int = 1):
         overrides = [f"seed={seed}", f"logger={logger}", f"env.num_envs={num_envs}",
                      "progress=false"]
         overrides += [f"algo.{key}={hydra_value(value)}" for key, value in algo.items()]

@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDict
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import AlgoConfig
+from hydraulic_hop.config import AlgoConfig, EvalConfig, LossConfig, NetworkConfig
 from hydraulic_hop.learn.agent import FusedTD3Update, TD3Agent
 
 BATCH = 64
@@ -43,10 +43,11 @@ def _batch(obs_dim: int, act_dim: int, seed: int = 0) -> TensorDict:
 def _agents(task: str, penalty: float):
     env = make_env(task, seed=0)
     obs_dim = env.observation_spec["observation"].shape[-1]
-    cfg = AlgoConfig(hidden_sizes=[32, 24], actor_preactivation_penalty=penalty)
+    cfg = AlgoConfig(network=NetworkConfig([32, 24]),
+                     loss=LossConfig(actor_preactivation_penalty=penalty))
     torch.manual_seed(0)
     reference = TD3Agent(env.action_spec, obs_dim, cfg)
-    reference.losses = TD3LossReference(reference.loss, cfg.gamma)
+    reference.losses = TD3LossReference(reference.loss, cfg.loss.gamma)
     fused = TD3Agent(env.action_spec, obs_dim, cfg)
     fused.load_state_dict(copy.deepcopy(reference.state_dict()))  # identical starting point
     return reference, fused, obs_dim, env.action_spec.shape[-1]
@@ -122,7 +123,8 @@ def _target_actions(agent: TD3Agent, obs: torch.Tensor) -> torch.Tensor:
 def test_the_deployed_policy_is_the_chosen_actor(deployed):
     env = make_env("pogo_single", seed=0)
     obs_dim, act_dim = env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
-    cfg = AlgoConfig(hidden_sizes=[32, 24], deployed_policy=deployed, tau=0.1)
+    cfg = AlgoConfig(network=NetworkConfig([32, 24]), loss=LossConfig(tau=0.1),
+                     eval=EvalConfig(deployed_policy=deployed))
     torch.manual_seed(0)
     agent = TD3Agent(env.action_spec, obs_dim, cfg)
     obs = torch.randn(8, obs_dim)
@@ -144,13 +146,14 @@ def test_the_averaged_deployed_actor_is_the_polyak_average_of_the_acting_actors(
     env = make_env("pogo_single", seed=0)
     obs_dim, act_dim = env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
     tau = 0.3
-    cfg = AlgoConfig(hidden_sizes=[32, 24], deployed_policy="average", deployed_average_tau=tau)
+    cfg = AlgoConfig(network=NetworkConfig([32, 24]),
+                     eval=EvalConfig(deployed_policy="average", deployed_average_tau=tau))
     torch.manual_seed(0)
     agent = TD3Agent(env.action_spec, obs_dim, cfg)
     expected = TensorDict.from_module(agent.actor).clone()
     for step in range(6):  # three actor steps
         agent.update(_batch(obs_dim, act_dim, seed=step))
-        if agent.updates % cfg.policy_delay == 0:  # average <- (1 - tau) average + tau actor
+        if agent.updates % cfg.loss.policy_delay == 0:  # average <- (1 - tau) average + tau actor
             acting = TensorDict.from_module(agent.actor)
             expected = expected.apply(lambda e, a: (1 - tau) * e + tau * a, acting)
     got = TensorDict.from_module(agent.deployed)
@@ -162,7 +165,7 @@ def test_the_averaged_deployed_actor_is_the_polyak_average_of_the_acting_actors(
     obs = TensorDict({"observation": torch.randn(8, obs_dim)}, [8])
     torch.testing.assert_close(fresh.deployed(obs.clone())["action"],
                                agent.deployed(obs.clone())["action"], rtol=0, atol=0)
-    plain = TD3Agent(env.action_spec, obs_dim, AlgoConfig(hidden_sizes=[32, 24]))
+    plain = TD3Agent(env.action_spec, obs_dim, AlgoConfig(network=NetworkConfig([32, 24])))
     with pytest.raises(KeyError, match="deployed_average"):
         fresh.load_state_dict(plain.state_dict())
 
@@ -170,7 +173,7 @@ def test_the_averaged_deployed_actor_is_the_polyak_average_of_the_acting_actors(
 def test_networks_and_updates_sit_on_the_agent_device():
     env = make_env("pogo_single", seed=0)
     obs_dim = env.observation_spec["observation"].shape[-1]
-    agent = TD3Agent(env.action_spec, obs_dim, AlgoConfig(hidden_sizes=[16]),
+    agent = TD3Agent(env.action_spec, obs_dim, AlgoConfig(network=NetworkConfig([16])),
                      device=torch.device("cpu"))
     agent.update(_batch(obs_dim, env.action_spec.shape[-1]))
     agent.update(_batch(obs_dim, env.action_spec.shape[-1], seed=1))  # the optimizers' state too
@@ -192,8 +195,8 @@ def test_action_search_finds_the_best_sampled_action_under_q1():
     torch.manual_seed(0)
     env = make_env("pogo_single", seed=0)
     dim = env.observation_spec["observation"].shape[-1]
-    agent = TD3Agent(env.action_spec, dim, AlgoConfig(hidden_sizes=[16, 16],
-                                                      action_search_samples=8))
+    agent = TD3Agent(env.action_spec, dim, AlgoConfig(network=NetworkConfig([16, 16]),
+                                                      loss=LossConfig(action_search_samples=8)))
     obs, action = torch.randn(5, dim), torch.zeros(5, 1)
     torch.manual_seed(1)
     best, better = agent.losses.searched_actions(obs, action, 64)

@@ -7,12 +7,12 @@ import pytest
 from hydraulic_hop.config import ConfigError
 from hydraulic_hop.tools.bench_training import race_algo_config, training_race
 
-TINY = dict(init_random_frames=100, eval_every_frames=100, frames_per_batch=50,
-            updates_per_batch=50, hidden_sizes=[16])
+TINY = {"collector.init_random_frames": 100, "collector.frames_per_batch": 50,
+        "optim.updates_per_batch": 50, "network.hidden_sizes": [16], "eval.every_frames": 100}
 
 
 def test_should_stop_ends_training_at_that_evaluation(tmp_path, train_pogo):
-    from hydraulic_hop.config import AlgoConfig, LoggerConfig, TrainConfig, load_task_config
+    from hydraulic_hop.config import LoggerConfig, TrainConfig, load_task_config, to_algo_config
     from hydraulic_hop.learn.train import run_training
 
     seen = []
@@ -22,7 +22,7 @@ def test_should_stop_ends_training_at_that_evaluation(tmp_path, train_pogo):
         return row["frames"] >= 200
 
     cfg = TrainConfig(task=load_task_config("pogo_single"),
-                      algo=AlgoConfig(total_frames=1000, **TINY),
+                      algo=to_algo_config(overrides={**TINY, "collector.total_frames": 1000}),
                       logger=LoggerConfig(), progress=False)
     summary = run_training(cfg, tmp_path, should_stop=stop_at_200)
     assert seen == [0, 100, 200]
@@ -32,22 +32,23 @@ def test_should_stop_ends_training_at_that_evaluation(tmp_path, train_pogo):
     assert (tmp_path / "pogo_single.rrd").stat().st_size > 0  # still closed and recorded
 
     # Without the hook (or never stopping) the run goes to total_frames as before.
-    summary = train_pogo(tmp_path / "full", total_frames=200, **TINY)
+    summary = train_pogo(tmp_path / "full", {**TINY, "collector.total_frames": 200})
     assert not summary["stopped_early"] and summary["frames"] == 200
 
 
 def test_race_algo_config_is_td3_yaml():
     algo = race_algo_config()
-    assert algo.actor_lr == 3e-4 and algo.hidden_sizes == [256, 256]
-    assert algo.actor_preactivation_penalty == 0.001 and algo.eval_every_frames == 1000
-    assert algo.exploration == "ez_greedy" and algo.action_search_samples == 16
-    assert race_algo_config(actor_preactivation_penalty=0.0).actor_preactivation_penalty == 0.0
+    assert algo.optim.actor_lr == 3e-4 and algo.network.hidden_sizes == [256, 256]
+    assert algo.loss.actor_preactivation_penalty == 0.001 and algo.eval.every_frames == 1000
+    assert algo.exploration.kind == "ez_greedy" and algo.loss.action_search_samples == 16
+    plain = race_algo_config(overrides={"loss.actor_preactivation_penalty": 0.0})
+    assert plain.loss.actor_preactivation_penalty == 0.0
     with pytest.raises(ConfigError, match="scripted"):
         race_algo_config("scripted")
 
 
 def test_training_race_runs_both_sides_with_matching_schedules():
-    algo = race_algo_config(**TINY)
+    algo = race_algo_config(overrides=TINY)
     # unreachable: both run to 300 frames
     result = training_race(100.0, 300, 0, algo=algo, milestone_returns=[-1.0, 50.0])
     for side in ("project", "sb3"):
@@ -78,12 +79,13 @@ def test_sb3_side_gets_the_projects_learning_rates_and_penalty_gradient():
     from hydraulic_hop.envs.gym import HydraulicHopEnv
     from hydraulic_hop.tools.bench_training import _sb3_model
 
-    algo = race_algo_config(hidden_sizes=[8], actor_preactivation_penalty=0.3)
+    algo = race_algo_config(overrides={"network.hidden_sizes": [8],
+                                       "loss.actor_preactivation_penalty": 0.3})
     env = HydraulicHopEnv("pogo_single")
     model = _sb3_model(env, algo, seed=0, max_frames=100)
     model._update_learning_rate(None)
-    assert model.actor.optimizer.param_groups[0]["lr"] == algo.actor_lr
-    assert model.critic.optimizer.param_groups[0]["lr"] == algo.critic_lr
+    assert model.actor.optimizer.param_groups[0]["lr"] == algo.optim.actor_lr
+    assert model.critic.optimizer.param_groups[0]["lr"] == algo.optim.critic_lr
     obs = torch.randn(32, env.observation_space.shape[0])
     model.actor.zero_grad()
     model.actor(obs).sum().backward()  # the hook adds the penalty's gradient
@@ -107,10 +109,11 @@ def test_restated_race_sb3_gets_paper_b_settings_and_observation(tmp_path):
     assert paper_b["observation"] == ["height", "height_velocity", "actuator_position",
                                       "actuator_velocity"]
     assert preset_task_overrides("td3") == {}
-    algo = race_algo_config(**TINY)
-    sb3 = race_algo_config("td3_paper_b", init_random_frames=100, frames_per_batch=50,
-                           updates_per_batch=50, hidden_sizes=[16])
-    assert sb3.actor_lr == sb3.critic_lr == 1e-3 and sb3.tau == 0.005 and sb3.batch_size == 100
+    algo = race_algo_config(overrides=TINY)
+    sb3 = race_algo_config("td3_paper_b", {key: value for key, value in TINY.items()
+                                           if key != "eval.every_frames"})
+    assert sb3.optim.actor_lr == sb3.optim.critic_lr == 1e-3
+    assert sb3.loss.tau == 0.005 and sb3.optim.batch_size == 100
     partial = tmp_path / "partial.json"
     result = training_race(100.0, 200, 0, algo=algo, sb3_algo=sb3, sb3_max_frames=300,
                            num_envs=2, task_overrides={"reward": {"kind": "efficiency"}},
@@ -119,8 +122,9 @@ def test_restated_race_sb3_gets_paper_b_settings_and_observation(tmp_path):
     assert [c["frames"] for c in result["project"]["curve"]] == [0, 100, 200]
     assert [c["frames"] for c in result["sb3"]["curve"]] == [0, 100, 200, 300]
     assert result["sb3_task_overrides"] == {"reward": {"kind": "efficiency"}, **paper_b}
-    assert result["sb3_algo"]["eval_every_frames"] == 100  # the project's schedule
-    assert result["sb3_algo"]["hidden_sizes"] == [16] and result["sb3_algo"]["actor_lr"] == 1e-3
+    assert result["sb3_algo"]["eval"]["every_frames"] == 100  # the project's schedule
+    assert result["sb3_algo"]["network"]["hidden_sizes"] == [16]
+    assert result["sb3_algo"]["optim"]["actor_lr"] == 1e-3
     best = max(result["sb3"]["curve"], key=lambda c: c["eval_return"])
     assert result["sb3"]["best"]["eval_return"] == best["eval_return"]
     saved = json.loads(partial.read_text())

@@ -4,7 +4,7 @@ point saves, and restoring them makes a new collector go on with the saved one's
 import torch
 from tensordict import TensorDictBase
 
-from hydraulic_hop.config import AlgoConfig, load_task_config
+from hydraulic_hop.config import load_task_config, to_algo_config
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.learn.collector_state import (
     PRIVATE_ATTRIBUTES,
@@ -13,7 +13,8 @@ from hydraulic_hop.learn.collector_state import (
 )
 from hydraulic_hop.learn.train import make_collector
 
-ALGO = AlgoConfig(frames_per_batch=40, total_frames=400)
+ALGO = to_algo_config(overrides={"collector.frames_per_batch": 40,
+                                 "collector.total_frames": 400})
 
 
 def _collector():

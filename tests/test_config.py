@@ -2,6 +2,7 @@
 no YAML file restates a value it already gets from what it builds on."""
 
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -9,13 +10,18 @@ from omegaconf import OmegaConf
 
 from hydraulic_hop.config import (
     CONF_DIR,
+    FLAT_ALGO_KEYS,
     AlgoConfig,
+    ConfigError,
     EnvConfig,
     LegTaskConfig,
     PogoConfig,
+    ScriptedJumpConfig,
     TaskConfig,
     TrainConfig,
     compose_train_config,
+    regroup_flat_algo,
+    to_algo_config,
 )
 
 
@@ -34,6 +40,15 @@ def _yaml(path: Path) -> tuple[dict, bool]:
         "@package _global_" in text
 
 
+def _merge(base: dict, values: dict) -> dict:
+    """``base`` with ``values`` merged in, group by group (the algo config's groups)."""
+    out = dict(base)
+    for key, value in values.items():
+        both = isinstance(value, dict) and isinstance(out.get(key), dict)
+        out[key] = _merge(out[key], value) if both else value
+    return out
+
+
 def _preset_values(name: str) -> tuple[dict, dict]:
     """(algo values, env values) that conf/algo/<name>.yaml sets, its own and its parents'
     (its defaults list), parents first."""
@@ -42,10 +57,9 @@ def _preset_values(name: str) -> tuple[dict, dict]:
     for parent in node.pop("defaults", []):
         if parent != "_self_":
             parent_algo, parent_env = _preset_values(parent)
-            algo.update(parent_algo)
-            env.update(parent_env)
-    algo.update(node.get("algo", {}) if is_global else node)
-    env.update(node.get("env", {}) if is_global else {})
+            algo, env = _merge(algo, parent_algo), _merge(env, parent_env)
+    algo = _merge(algo, node.get("algo", {}) if is_global else node)
+    env = _merge(env, node.get("env", {}) if is_global else {})
     return algo, env
 
 
@@ -68,8 +82,7 @@ def test_no_algo_preset_restates_a_value_it_already_has(preset):
     for parent in node.get("defaults", []):
         if parent != "_self_":
             parent_algo, parent_env = _preset_values(parent)
-            base_algo.update(parent_algo)
-            base_env.update(parent_env)
+            base_algo, base_env = _merge(base_algo, parent_algo), _merge(base_env, parent_env)
     own_algo = {k: v for k, v in own_algo.items() if k != "defaults"}
     assert _restated(own_algo, base_algo, "algo.") + _restated(own_env, base_env, "env.") == []
 
@@ -128,3 +141,70 @@ def test_the_stroke_is_one_key_that_every_part_of_the_leg_follows():
     assert shorter.leg.hydraulics.stroke_min == 0.199
     params = dict(zip(leg_kernel.PARAMETERS, kernel_parameters(shorter)))
     assert params["stroke_min"] == 0.199
+
+
+# AlgoConfig's flat layout before its keys were grouped (commit 39dd358), at its defaults: what
+# the checkpoints and run dirs written until then store as their "algo".
+FLAT_ALGO_DEFAULTS = {
+    "name": "td3", "total_frames": 20000, "frames_per_batch": 100, "init_random_frames": 2000,
+    "updates_per_batch": 100, "buffer_size": 500000, "batch_size": 100, "gamma": 0.99,
+    "tau": 0.02, "actor_lr": 0.0003, "critic_lr": 0.001, "policy_delay": 2,
+    "exploration_noise": 0.1, "exploration": "ez_greedy", "noise_hold_max": 4,
+    "random_segment_probability": 0.1, "target_policy_noise": 0.2, "target_noise_clip": 0.5,
+    "hidden_sizes": [256, 256], "actor_preactivation_penalty": 0.001,
+    "action_search_samples": 16, "action_search_weight": 1.0, "n_steps": 1,
+    "deployed_policy": "actor", "deployed_average_tau": 0.001, "result": "best",
+    "eval_every_frames": 1000, "eval_episodes": 1, "resume_every_evals": 1,
+    "scripted": dataclasses.asdict(ScriptedJumpConfig()),
+}
+
+
+def test_an_old_flat_algo_config_regroups_into_the_default():
+    """Every key of the flat layout has its place in a group, and the old defaults are the new:
+    a flat algo config from before the groups is the same recipe grouped."""
+    assert set(FLAT_ALGO_KEYS) == set(FLAT_ALGO_DEFAULTS) - {"name", "scripted"}
+    grouped = regroup_flat_algo(FLAT_ALGO_DEFAULTS)
+    assert grouped == dataclasses.asdict(AlgoConfig())
+    assert to_algo_config(FLAT_ALGO_DEFAULTS) == AlgoConfig()
+    # a grouped one is left as it is
+    assert regroup_flat_algo(grouped) == grouped
+    # the flat exploration is the group's kind, a string; renamed keys land under their names
+    old = {"exploration": "gaussian", "exploration_noise": 0.2, "noise_hold_max": 8,
+           "buffer_size": 1000, "eval_every_frames": 400, "eval_episodes": 3, "tau": 0.01,
+           "result": "last"}
+    algo = to_algo_config(old)
+    assert (algo.exploration.kind, algo.exploration.noise, algo.exploration.hold_max) == (
+        "gaussian", 0.2, 8)
+    assert (algo.replay_buffer.size, algo.eval.every_frames, algo.eval.episodes) == (1000, 400, 3)
+    assert (algo.loss.tau, algo.eval.result) == (0.01, "last")
+    # a key of neither layout stays where it was, for the schema to name
+    assert regroup_flat_algo({"gama": 0.9}) == {"gama": 0.9}
+    with pytest.raises(ConfigError, match="gama"):
+        to_algo_config({"gama": 0.9})
+
+
+def test_to_algo_config_sets_overrides_by_dotted_key():
+    algo = to_algo_config({"loss": {"tau": 0.1}}, {"network.hidden_sizes": [8],
+                                                   "eval": {"result": "last"}})
+    assert (algo.loss.tau, algo.network.hidden_sizes, algo.eval.result) == (0.1, [8], "last")
+    assert algo.loss.gamma == AlgoConfig().loss.gamma  # the rest keeps the schema's defaults
+    with pytest.raises(ConfigError, match="taux"):
+        to_algo_config(overrides={"loss.taux": 1.0})
+
+
+@pytest.mark.parametrize("override, message", [
+    ("algo.loss.tau=0", "algo.loss.tau=0.0 is out of range (0.0, 1.0]"),
+    ("algo.collector.total_frames=0", "algo.collector.total_frames=0 is out of range"),
+    ("algo.replay_buffer.size=0", "algo.replay_buffer.size=0 is out of range"),
+    ("algo.optim.actor_lr=2", "algo.optim.actor_lr=2.0 is out of range"),
+    ("algo.network.hidden_sizes=[]", "algo.network.hidden_sizes=[] must be positive widths"),
+    ("algo.exploration.kind=held", "algo.exploration.kind='held' is not one of"),
+    ("algo.exploration.hold_max=0", "algo.exploration.hold_max=0 is out of range"),
+    ("algo.eval.result=first", "algo.eval.result='first' is not one of"),
+    ("algo.eval.every_frames=0", "algo.eval.every_frames=0 is out of range"),
+    ("algo.collector.frames_per_batch=15", "algo.collector.frames_per_batch=15 must be a "
+     "multiple of env.num_envs=10"),
+])
+def test_a_bad_algo_value_is_named_by_its_grouped_key(override, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        compose_train_config([override])

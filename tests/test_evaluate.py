@@ -12,11 +12,14 @@ import torch
 from torchrl.checkpoint import Checkpoint
 
 from hydraulic_hop.config import (
+    FLAT_ALGO_KEYS,
     AlgoConfig,
     ConfigError,
     LoggerConfig,
+    NetworkConfig,
     TrainConfig,
     load_task_config,
+    to_algo_config,
     to_task_config,
 )
 from hydraulic_hop.envs.make import make_env_from_config
@@ -34,14 +37,21 @@ from hydraulic_hop.recording import read_recording
 from hydraulic_hop.recording.plots import load_metrics, write_learning_curve
 
 # A few seconds of TD3 on the pogo: enough for a real checkpoint, metrics.csv and curve.
-TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100,
-            frames_per_batch=100, updates_per_batch=5, hidden_sizes=[16, 16], eval_episodes=1)
+TINY = {"collector.total_frames": 300, "collector.init_random_frames": 200,
+        "collector.frames_per_batch": 100, "optim.updates_per_batch": 5,
+        "network.hidden_sizes": [16, 16], "eval.every_frames": 100, "eval.episodes": 1}
 
 
 @pytest.fixture(scope="module")
 def pogo_run(tmp_path_factory, train_pogo):
     run_dir = tmp_path_factory.mktemp("pogo_run")
-    return run_dir, train_pogo(run_dir, seed=3, **TINY)
+    return run_dir, train_pogo(run_dir, TINY, seed=3)
+
+
+def _flat(algo: dict) -> dict:
+    """A grouped algo config in the flat layout of the checkpoints written before the groups."""
+    flat = {key: algo[group][name] for key, (group, name) in FLAT_ALGO_KEYS.items()}
+    return {"name": algo["name"], **flat, "scripted": algo["scripted"]}
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +59,7 @@ def leg_checkpoint(tmp_path_factory):
     """An untrained TD3 actor on leg_jump, saved as training would save it."""
     run_dir = tmp_path_factory.mktemp("leg_run")
     task = load_task_config("leg_jump")
-    algo = AlgoConfig(hidden_sizes=[16, 16])
+    algo = AlgoConfig(network=NetworkConfig([16, 16]))
     torch.manual_seed(0)
     env = make_env_from_config(task, seed=0)
     dim = env.observation_spec["observation"].shape[-1]
@@ -61,7 +71,7 @@ def leg_checkpoint(tmp_path_factory):
 
 
 def _actor(ckpt: dict, env) -> torch.nn.Module:
-    agent = TD3Agent(env.action_spec, ckpt["observation_dim"], AlgoConfig(**ckpt["algo"]))
+    agent = TD3Agent(env.action_spec, ckpt["observation_dim"], to_algo_config(ckpt["algo"]))
     agent.load_state_dict(ckpt["agent"])
     return agent.actor
 
@@ -87,7 +97,7 @@ def test_pogo_evaluation_agrees_with_the_env_and_writes_its_files(pogo_run, tmp_
     for key in ("apex", "cumulative_power", "apex_per_power", "return"):
         assert result["mean"][key] == pytest.approx(
             np.mean([ep[key] for ep in result["per_episode"]]))
-    # Same numbers as training's evaluation of the run's result (algo.result: the same policy,
+    # Same numbers as training's evaluation of the run's result (algo.eval.result: the same policy,
     # the same start state).
     assert result["mean"]["return"] == pytest.approx(summary["result_eval_return"], rel=1e-6)
 
@@ -112,12 +122,12 @@ def test_deployed_runs_the_checkpoints_actor_or_its_polyak_average(pogo_run, tmp
     runs = {which: evaluate(run_dir, seed=5, out=tmp_path / which, progress=False,
                             deployed=which) for which in ("actor", "target")}
     assert evaluate(run_dir, seed=5, out=tmp_path / "default", progress=False)["deployed"] == \
-        "actor"  # what the run deployed (algo.deployed_policy's default)
+        "actor"  # what the run deployed (algo.eval.deployed_policy's default)
     for which, result in runs.items():
         assert result["deployed"] == which
         env = make_env_from_config(task, seed=5)
         agent = TD3Agent(env.action_spec, ckpt["observation_dim"],
-                         AlgoConfig(**{**ckpt["algo"], "deployed_policy": which}))
+                         to_algo_config(ckpt["algo"], {"eval.deployed_policy": which}))
         agent.load_state_dict(ckpt["agent"])
         (got,) = result["per_episode"]
         _same_metrics(got, episode_metrics(run_episode(env, agent.deployed), task))
@@ -308,8 +318,10 @@ def test_learning_curve_of_a_leg_run_and_bad_inputs(tmp_path):
 def test_a_checkpoint_with_a_retired_key_loads_when_it_was_off(leg_checkpoint, tmp_path):
     """Checkpoints store every key of their version: a switch since retired loads when it was
     off (the same recipe) and is named when it was on; the hydraulics' old copy of the stroke
-    loads when it equals the model's, the one key now."""
+    loads when it equals the model's, the one key now. The retired switches all predate the
+    algo groups: their checkpoints store the algo config flat."""
     ckpt = load_checkpoint(leg_checkpoint)
+    ckpt["algo"] = _flat(ckpt["algo"])
     hydraulics = ckpt["task"]["leg"]["hydraulics"]
     cases = {
         "off": ({"lr_final_fraction": None, "random_prefix_max_steps": 20},
@@ -327,3 +339,23 @@ def test_a_checkpoint_with_a_retired_key_loads_when_it_was_off(leg_checkpoint, t
         else:
             with pytest.raises(CheckpointError, match=error):
                 evaluate(tmp_path / name, out=tmp_path / f"out_{name}", progress=False)
+
+
+def test_a_checkpoint_from_before_the_algo_groups_evaluates_as_it_did(pogo_run, tmp_path):
+    """A run dir whose checkpoints store the flat algo config (written before its keys were
+    grouped): its result is still the best checkpoint (its flat ``result``), it deploys what
+    its flat ``deployed_policy`` says, and it evaluates to the same numbers."""
+    run_dir, _ = pogo_run
+    for deployed, old in (("actor", tmp_path / "old"), ("target", tmp_path / "old_target")):
+        old.mkdir()
+        for name in ("checkpoint.pt", "best_checkpoint.pt"):
+            ckpt = load_checkpoint(run_dir / name)
+            flat = {**_flat(ckpt["algo"]), "deployed_policy": deployed}
+            assert flat["result"] == "best"  # the pogo's default
+            save_checkpoint(old / name, {**ckpt, "algo": flat})
+        (old / "metrics.json").write_text((run_dir / "metrics.json").read_text())
+        got = evaluate(old, out=tmp_path / f"out_{deployed}", progress=False)
+        want = evaluate(run_dir, out=tmp_path / f"want_{deployed}", progress=False,
+                        deployed=deployed)
+        assert got["checkpoint"].endswith("best_checkpoint.pt") and got["deployed"] == deployed
+        assert got["seed"] == want["seed"] and got["per_episode"] == want["per_episode"]

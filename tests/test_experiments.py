@@ -12,6 +12,10 @@ from hydra import compose, initialize_config_dir
 
 from hydraulic_hop.config import CONF_DIR, register_configs
 
+# A sweep job of a few seconds: 200 frames, a small network.
+TINY = ("algo.collector.total_frames=200", "algo.collector.init_random_frames=100",
+        "algo.eval.every_frames=100", "algo.network.hidden_sizes=[16]")
+
 
 def test_paper_b_is_the_papers_grid_on_the_joblib_launcher():
     register_configs()
@@ -30,8 +34,7 @@ def test_paper_b_sweep_runs_in_parallel_into_one_directory(tmp_path: Path):
     env = {k: v for k, v in os.environ.items() if k != "HYDRAULIC_HOP_RUN_ID"}
     out = subprocess.run(
         [sys.executable, "-m", "hydraulic_hop.train", "-m", "experiment=paper_b", "seed=0",
-         "task=pogo_single", "task.reward.kind=height,efficiency", "algo.total_frames=200",
-         "algo.init_random_frames=100", "algo.eval_every_frames=100", "algo.hidden_sizes=[16]"],
+         "task=pogo_single", "task.reward.kind=height,efficiency", *TINY],
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "Joblib.Parallel" in out.stdout + out.stderr
@@ -71,22 +74,24 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         assert (typed.task.name, typed.task.target) == (task, target), cell
         assert typed.task.leg.decision_period == 0.25
         # leg_distance's preset takes twice the gradient steps per frame, on 128 x 128 networks
-        assert typed.algo.updates_per_batch == (200 if task == "leg_distance" else 100)
-        assert typed.algo.hidden_sizes == ([128, 128] if task == "leg_distance" else [256, 256])
+        assert typed.algo.optim.updates_per_batch == (200 if task == "leg_distance" else 100)
+        assert typed.algo.network.hidden_sizes == (
+            [128, 128] if task == "leg_distance" else [256, 256])
         # the course needs its 6 s; a single jump is over in 3-4 decisions of 8
         assert typed.task.leg.max_decisions == (24 if task == "leg_obstacles" else 8)
         # the leg recipe: action search, the Polyak-averaged actor deployed (the course: the
         # slower average)
-        assert typed.algo.action_search_samples == 16
-        assert typed.algo.deployed_policy == ("average" if task == "leg_obstacles" else "target")
+        assert typed.algo.loss.action_search_samples == 16
+        assert typed.algo.eval.deployed_policy == (
+            "average" if task == "leg_obstacles" else "target")
         # the one policy for every target trains 8x longer than a leg_jump one, the course 2x,
         # leg_distance 1.75x
         frames = {"leg_goal": 64000, "leg_obstacles": 16000, "leg_distance": 14000}.get(task, 8000)
-        assert typed.algo.total_frames == frames
+        assert typed.algo.collector.total_frames == frames
         # the course keeps its best evaluation as its result, leg_goal the one its validation
         # targets pick, the others their last
         best = task in ("leg_obstacles", "leg_goal")
-        assert typed.algo.result == ("best" if best else "last")
+        assert typed.algo.eval.result == ("best" if best else "last")
         assert typed.task.samples_targets == (task == "leg_goal")
         assert typed.task.validation_grid == (task == "leg_goal")
         # the course's curriculum: training episodes also start before the second and third box
@@ -130,8 +135,8 @@ def test_tune_pogo_is_a_seeded_optuna_study():
     sweeper = cfg.hydra.sweeper
     assert "optuna" in sweeper._target_.lower()
     assert sweeper.direction == "maximize" and sweeper.sampler.seed == 0
-    assert {"algo.exploration_noise", "algo.actor_lr", "algo.updates_per_batch"} <= set(
-        sweeper.params)
+    assert {"algo.exploration.noise", "algo.optim.actor_lr",
+            "algo.optim.updates_per_batch"} <= set(sweeper.params)
 
 
 def test_submitit_local_runs_a_job(tmp_path: Path):
@@ -140,8 +145,7 @@ def test_submitit_local_runs_a_job(tmp_path: Path):
     out = subprocess.run(
         [sys.executable, "-m", "hydraulic_hop.train", "-m", "experiment=paper_b",
          "hydra/launcher=submitit_local", "seed=0", "task=pogo_single",
-         "task.reward.kind=height", "algo.total_frames=200", "algo.init_random_frames=100",
-         "algo.eval_every_frames=100", "algo.hidden_sizes=[16]"],
+         "task.reward.kind=height", *TINY],
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     assert len(list(tmp_path.glob("outputs/multirun/*/*/*/metrics.json"))) == 1
@@ -153,19 +157,17 @@ def test_a_failing_job_does_not_stop_the_sweep_and_the_report_names_its_error(tm
     sweep = tmp_path / "sweep"
     out = subprocess.run(
         [sys.executable, "-m", "hydraulic_hop.train", "-m", "hydra/launcher=parallel",
-         "algo.gamma=0.5,2.0,0.9", "algo.total_frames=200", "algo.init_random_frames=100",
-         "algo.eval_every_frames=100", "algo.hidden_sizes=[16]", "progress=false",
-         f"hydra.sweep.dir={sweep}"],
+         "algo.loss.gamma=0.5,2.0,0.9", *TINY, "progress=false", f"hydra.sweep.dir={sweep}"],
         capture_output=True, text=True, timeout=600)
     assert out.returncode != 0  # the sweep as a whole reports its failure
-    assert "algo.gamma=2.0 is out of range" in out.stderr
+    assert "algo.loss.gamma=2.0 is out of range" in out.stderr
     finished = sorted(p.parent.name for p in sweep.glob("*/metrics.json"))
     assert finished == ["0_pogo_single_seed0", "2_pogo_single_seed0"]  # the others ran
     assert (sweep / "1_pogo_single_seed0" / "error.txt").read_text().startswith(
-        "ConfigError: algo.gamma=2.0 is out of range")
+        "ConfigError: algo.loss.gamma=2.0 is out of range")
     write_report([sweep], out=tmp_path / "report")
     text = (tmp_path / "report" / "report.md").read_text()
-    assert "failed: ConfigError: algo.gamma=2.0 is out of range" in text
+    assert "failed: ConfigError: algo.loss.gamma=2.0 is out of range" in text
 
 
 def test_td3_paper_b_is_paper_bs_exact_settings_whatever_the_default_recipe():
@@ -179,11 +181,11 @@ def test_td3_paper_b_is_paper_bs_exact_settings_whatever_the_default_recipe():
             cfg = compose(config_name="config", overrides=[f"task={task}", "algo=td3_paper_b"])
             train: TrainConfig = OmegaConf.to_object(cfg)
             algo = train.algo
-            assert (algo.actor_lr, algo.critic_lr, algo.batch_size, algo.tau) == (1e-3, 1e-3,
-                                                                                  100, 0.005)
-            assert (algo.total_frames, algo.init_random_frames, algo.hidden_sizes) == (
-                500_000, 10_000, [400, 300])
-            assert algo.exploration == "gaussian" and algo.exploration_noise == 0.1
-            assert algo.action_search_samples == 0 and algo.n_steps == 1
-            assert algo.actor_preactivation_penalty == 0.0
+            assert (algo.optim.actor_lr, algo.optim.critic_lr, algo.optim.batch_size,
+                    algo.loss.tau) == (1e-3, 1e-3, 100, 0.005)
+            assert (algo.collector.total_frames, algo.collector.init_random_frames,
+                    algo.network.hidden_sizes) == (500_000, 10_000, [400, 300])
+            assert algo.exploration.kind == "gaussian" and algo.exploration.noise == 0.1
+            assert algo.loss.action_search_samples == 0 and algo.loss.n_steps == 1
+            assert algo.loss.actor_preactivation_penalty == 0.0
             assert tuple(train.task.observation) == PAPER_B_OBSERVATION

@@ -11,12 +11,13 @@ from hydraulic_hop.analysis import landscape
 from hydraulic_hop.config import load_task_config
 from hydraulic_hop.tools.open_loop import PopulationEvaluator, random_held
 
-TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100, frames_per_batch=100,
-            updates_per_batch=5, hidden_sizes=[16, 16])
+TINY = {"collector.total_frames": 300, "collector.init_random_frames": 200,
+        "collector.frames_per_batch": 100, "optim.updates_per_batch": 5,
+        "network.hidden_sizes": [16, 16], "eval.every_frames": 100}
 
 
 def test_an_agents_episode_replays_open_loop_to_its_return(train_pogo, tmp_path):
-    train_pogo(tmp_path / "run", **TINY)
+    train_pogo(tmp_path / "run", TINY)
     task_cfg, command, agent_return = landscape.agent_command(tmp_path / "run")
     evaluator = PopulationEvaluator(task_cfg)
     line = landscape.interpolation(evaluator, command, command, points=3)
@@ -48,7 +49,7 @@ def test_interpolation_ends_are_the_two_commands_and_the_probe_reports_them(trai
         assert row["best_return"] == (max(batch.returns[inside]) if inside else None)
     assert sum(r["count"] for r in rows) > 0
 
-    train_pogo(tmp_path / "run", **TINY)
+    train_pogo(tmp_path / "run", TINY)
     optimum = {"task": "pogo_single", "reward_kind": "height", "return": line[-1],
                "command": b.tolist()}
     (tmp_path / "optimize.json").write_text(json.dumps(optimum))

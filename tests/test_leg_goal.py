@@ -12,10 +12,12 @@ from hydraulic_hop.config import (
     AlgoConfig,
     ConfigError,
     EnvConfig,
+    EvalConfig,
     LoggerConfig,
     ScriptedJumpConfig,
     TrainConfig,
     load_task_config,
+    to_algo_config,
 )
 from hydraulic_hop.envs.make import make_env_from_config, pin_targets
 from hydraulic_hop.learn.rollouts import (
@@ -27,6 +29,9 @@ from hydraulic_hop.learn.rollouts import (
 from hydraulic_hop.learn.scripted import scripted_policy_for, scripted_task_config
 
 FAR_JUMP = ScriptedJumpConfig(push_x=-0.4, push_time=0.3, landing_x=0.4)  # apex 0.88, d 1.93
+# a few updates on 4 simulations, an evaluation at every batch
+TINY_GOAL_RUN = {"collector.frames_per_batch": 24, "collector.init_random_frames": 24,
+                 "optim.updates_per_batch": 2, "optim.batch_size": 16, "eval.every_frames": 24}
 
 
 def test_leg_goal_config_has_the_issues_range_and_rejects_bad_ranges():
@@ -116,8 +121,7 @@ def test_training_on_leg_goal_writes_the_grid_result(tmp_path):
     from hydraulic_hop.learn.train import run_training
 
     task = load_task_config("leg_goal", {"target_grid": 2, "leg": {"max_decisions": 3}})
-    algo = AlgoConfig(total_frames=48, frames_per_batch=24, init_random_frames=24,
-                      updates_per_batch=2, batch_size=16, eval_every_frames=24)
+    algo = to_algo_config(overrides={**TINY_GOAL_RUN, "collector.total_frames": 48})
     cfg = TrainConfig(task=task, algo=algo, logger=LoggerConfig(kind="csv"),
                       env=EnvConfig(num_envs=4), seed=0, progress=False)
     run_training(cfg, tmp_path)
@@ -148,9 +152,8 @@ def _tiny_goal_training(tmp_path, validation: bool):
 
     task = load_task_config("leg_goal", {"target_grid": 3, "validation_grid": validation,
                                          "leg": {"max_decisions": 3}})
-    algo = AlgoConfig(total_frames=72, frames_per_batch=24, init_random_frames=24,
-                      updates_per_batch=2, batch_size=16, eval_every_frames=24,
-                      result="best" if validation else "last")
+    algo = to_algo_config(overrides={**TINY_GOAL_RUN, "collector.total_frames": 72,
+                                     "eval.result": "best" if validation else "last"})
     cfg = TrainConfig(task=task, algo=algo, logger=LoggerConfig(kind="csv"),
                       env=EnvConfig(num_envs=4), seed=0, progress=False)
     run_training(cfg, tmp_path)
@@ -185,7 +188,8 @@ def test_validation_picks_the_result_without_changing_training_or_the_grid(tmp_p
     from hydraulic_hop.recording.plots import load_metrics
 
     result = Run(path=run, task="leg_goal", system="leg", seed=0,
-                 config={"algo": {"result": "best"}}, metrics=load_metrics(run / "metrics.csv"))
+                 config={"algo": {"eval": {"result": "best"}}},
+                 metrics=load_metrics(run / "metrics.csv"))
     assert result.final("frames") == validated[picked]["frames"]
     summary = goal_report.goal_rows([result], t_interval, [])
     hits = round(validated[picked]["eval_success"] * 9)
@@ -199,11 +203,12 @@ def test_validation_picks_the_result_without_changing_training_or_the_grid(tmp_p
 
 def test_best_result_on_leg_goal_needs_validation_targets():
     task = load_task_config("leg_goal", {"validation_grid": False})
-    with pytest.raises(ConfigError, match="algo.result=best on leg_goal .*task.validation_grid=true"
-                       ".* or algo.result=last"):
-        TrainConfig(task=task, algo=AlgoConfig(result="best"))
+    best = AlgoConfig(eval=EvalConfig(result="best"))
+    with pytest.raises(ConfigError, match="algo.eval.result=best on leg_goal .*"
+                       "task.validation_grid=true.* or algo.eval.result=last"):
+        TrainConfig(task=task, algo=best)
     assert load_task_config("leg_goal").validation_grid  # the default, with result=best
-    TrainConfig(task=load_task_config("leg_goal"), algo=AlgoConfig(result="best"))
+    TrainConfig(task=load_task_config("leg_goal"), algo=best)
 
 
 @pytest.mark.parametrize("engine", ["dm", "batched"])

@@ -30,14 +30,25 @@ T_975_1DOF = 12.706204736174696
 T_975_2DOF = 4.302652729911275
 
 
+def _algo_yaml(name: str = "td3", total: int = TOTAL, result: str | None = None,
+               flat: bool = False) -> str:
+    """A run's algo config as .hydra/config.yaml holds it; ``flat``: as runs from before the
+    algo keys were grouped wrote it."""
+    if flat:
+        return (f"algo:\n  name: {name}\n  total_frames: {total}\n"
+                + (f"  result: {result}\n" if result else ""))
+    return (f"algo:\n  name: {name}\n  collector:\n    total_frames: {total}\n"
+            + (f"  eval:\n    result: {result}\n" if result else ""))
+
+
 def _write_run(path: Path, *, task="pogo_single", reward="height", seed=0, system="pogo",
                total=TOTAL, rows=None, columns=POGO_COLUMNS, log: str = "",
-               algo: str = "td3") -> Path:
+               algo: str = "td3", result: str | None = None, flat: bool = False) -> Path:
     (path / ".hydra").mkdir(parents=True)
     reward_node = f"\n  reward:\n    kind: {reward}" if system == "pogo" else ""
     (path / ".hydra" / "config.yaml").write_text(
         f"task:\n  name: {task}\n  system: {system}{reward_node}\n"
-        f"algo:\n  name: {algo}\n  total_frames: {total}\nseed: {seed}\n")
+        + _algo_yaml(algo, total, result, flat) + f"seed: {seed}\n")
     (path / ".hydra" / "overrides.yaml").write_text(f"- task={task}\n- seed={seed}\n")
     (path / "train.log").write_text(log)
     if rows is not None:
@@ -167,7 +178,7 @@ def test_failed_runs_are_listed_with_reasons(sweep, tmp_path):
 
 
 def test_result_best_scores_every_run_at_its_best_evaluation(tmp_path):
-    """Two runs trained with algo.result=last whose best evaluation is not their last: by
+    """Two runs trained with algo.eval.result=last whose best evaluation is not their last: by
     default the table takes their last rows, with result=best their best ones; the traces then
     skip the recording (it holds the last evaluation) for the best checkpoint."""
     root = tmp_path / "sweep"
@@ -198,6 +209,31 @@ def test_result_best_scores_every_run_at_its_best_evaluation(tmp_path):
         write_report([root], result="first")
 
 
+def test_runs_from_before_the_algo_groups_pool_with_todays(tmp_path):
+    """A run dir whose config keeps the algo keys flat (written before they were grouped) reads
+    as today's: its total_frames and result, and no config difference from a grouped run of the
+    same recipe when the two are pooled as seeds."""
+    root = tmp_path / "sweep"
+    evals = [(0.0, 0.0, 2.0), (5.0, 0.030, 40.0), (3.0, 0.020, 30.0)]  # the best in the middle
+    rows = [{"frames": TOTAL * k // 2, "eval_return": r, "eval_apex": a,
+             "eval_cumulative_power": p, "eval_apex_per_power": a / p}
+            for k, (r, a, p) in enumerate(evals)]
+    for seed, flat in ((0, True), (1, False)):
+        _write_run(root / f"{seed}_pogo_single_seed{seed}", seed=seed, rows=rows, result="best",
+                   flat=flat)
+    _write_run(root / "2_pogo_single_seed2", seed=2, rows=rows[:2], flat=True)  # stopped short
+    old, new = (load_run(root / f"{seed}_pogo_single_seed{seed}") for seed in (0, 1))
+    assert old.config["algo"] == new.config["algo"] == {
+        "name": "td3", "collector": {"total_frames": TOTAL}, "eval": {"result": "best"}}
+    assert old.total_frames == new.total_frames == TOTAL and old.result == "best"
+    report = write_report([root], out=tmp_path / "out")
+    group = _group(report, "pogo_single", "height")
+    assert group["n"] == 2 and group["config_differences"] == []
+    assert group["metrics"]["return"]["values"] == pytest.approx([5.0, 5.0])  # their best
+    (failed,) = report["failed"]
+    assert f"unfinished: {TOTAL // 2} of {TOTAL} frames" in "; ".join(failed["reasons"])
+
+
 LEG_COLUMNS = ["frames", "episodes", "eval_return", "eval_apex", "eval_landing_x", "eval_success",
                "eval_supply_volume_l", "eval_hydraulic_energy_j", "eval_peak_pressure_mpa"]
 
@@ -214,7 +250,7 @@ def _leg_run(path: Path, seed: int, finals: list[tuple], *, printed: bool = Fals
     (path / ".hydra" / "config.yaml").write_text(
         f"task:\n  name: leg_distance\n  system: leg\n  target: [0.5, 1.0]\n"
         f"  preset: {preset or 'null'}\n  presets: {{h0.6_d1.2: [0.6, 1.2]}}\n  leg:\n    "
-        f"{switches}\nalgo:\n  name: td3\n  total_frames: {TOTAL}\nseed: {seed}\n")
+        f"{switches}\n" + _algo_yaml() + f"seed: {seed}\n")
     rows = [{"frames": TOTAL * (k + 1) // len(finals), "episodes": episodes, "eval_return": -1.0,
              "eval_apex": apex, "eval_landing_x": landing, "eval_success": float(success),
              "eval_supply_volume_l": 0.05 + seed / 100, "eval_hydraulic_energy_j": 800 + seed,
@@ -265,7 +301,7 @@ def _goal_run(path: Path, seed: int, grid: list[tuple]) -> None:
         "task:\n  name: leg_goal\n  system: leg\n  target_range: [[0.5, 0.6], [1.0, 1.2]]\n"
         "  target_grid: 2\n  leg:\n    close_shaping: true\n    goal_weight: -10.0\n"
         "    overshoot_penalty: -2.0\n    overshoot_reset: false\n"
-        f"algo:\n  name: td3\n  total_frames: {TOTAL}\nseed: {seed}\n")
+        + _algo_yaml() + f"seed: {seed}\n")
     episodes = [{"target": [h, d], "apex": apex, "landing_x": landing,
                  "success": float(abs(apex - h) <= 0.05 and abs(landing - d) <= 0.05)}
                 for h, d, apex, landing in grid]

@@ -21,9 +21,9 @@ from hydraulic_hop.learn.checkpoint import load_checkpoint, save_checkpoint
 
 REPO = Path(__file__).resolve().parents[1]
 # Short, but past the random warm-up, with several evaluations (resume points) and updates.
-SHORT = ("algo.total_frames=700", "algo.init_random_frames=200", "algo.eval_every_frames=100",
-         "algo.frames_per_batch=50", "algo.updates_per_batch=10", "algo.hidden_sizes=[32,32]",
-         "progress=false")
+SHORT = ("algo.collector.total_frames=700", "algo.collector.init_random_frames=200",
+         "algo.collector.frames_per_batch=50", "algo.optim.updates_per_batch=10",
+         "algo.network.hidden_sizes=[32,32]", "algo.eval.every_frames=100", "progress=false")
 
 
 def _train(*overrides: str, fault: str | None = None) -> subprocess.CompletedProcess:
@@ -75,6 +75,32 @@ def test_a_killed_run_resumes_exactly(tmp_path, uninterrupted, fault):
     assert list(run_dir.glob("training.resumed_*.rrd"))
     summary = json.loads((run_dir / "metrics.json").read_text())
     assert summary["frames"] == 700 and len(summary["evaluations"]) == 8
+
+
+def test_a_run_from_before_the_algo_groups_resumes_exactly(tmp_path, uninterrupted):
+    """A killed run whose .hydra/config.yaml keeps the algo config flat (written before its keys
+    were grouped) resumes with that recipe, grouped: the same rows and parameters."""
+    from omegaconf import OmegaConf
+
+    from hydraulic_hop.config import FLAT_ALGO_KEYS
+
+    run_dir = tmp_path / "run"
+    assert _train(*SHORT, f"hydra.run.dir={run_dir}", fault="saved:4").returncode == -9
+    saved = run_dir / ".hydra" / "config.yaml"
+    config = OmegaConf.to_container(OmegaConf.load(saved))
+    grouped = config["algo"]
+    config["algo"] = {"name": grouped["name"], "scripted": grouped["scripted"],
+                      **{key: grouped[group][name]
+                         for key, (group, name) in FLAT_ALGO_KEYS.items()}}
+    OmegaConf.save(OmegaConf.create(config), saved)
+    assert OmegaConf.load(saved).algo.total_frames == 700
+    resumed = _train(f"resume={run_dir}", "progress=false",
+                     f"hydra.run.dir={tmp_path / 'invocation'}")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert _rows(run_dir) == _rows(uninterrupted)
+    mine, reference = _parameters(run_dir), _parameters(uninterrupted)
+    for key in reference:
+        torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
 
 
 def test_resume_errors_name_the_problem(tmp_path):
@@ -145,10 +171,10 @@ def test_a_write_cut_off_leaves_the_previous_text_and_resume_point(tmp_path, mon
 
 def test_a_killed_leg_run_resumes_exactly(tmp_path):
     """The leg's runtime state is larger (cylinders, pressures, spool states, episode counts)."""
-    leg = ("task=leg_jump", "algo=td3_leg", "env.num_envs=1", "algo.total_frames=60",
-           "algo.init_random_frames=20",
-           "algo.eval_every_frames=20", "algo.frames_per_batch=10", "algo.updates_per_batch=5",
-           "algo.hidden_sizes=[16,16]", "progress=false")
+    leg = ("task=leg_jump", "algo=td3_leg", "env.num_envs=1", "algo.collector.total_frames=60",
+           "algo.collector.init_random_frames=20", "algo.collector.frames_per_batch=10",
+           "algo.optim.updates_per_batch=5", "algo.network.hidden_sizes=[16,16]",
+           "algo.eval.every_frames=20", "progress=false")
     whole = tmp_path / "whole"
     assert _train(*leg, f"hydra.run.dir={whole}").returncode == 0
     run_dir = tmp_path / "run"
@@ -163,22 +189,22 @@ def test_a_killed_leg_run_resumes_exactly(tmp_path):
 
 def test_resume_points_every_k_evaluations(tmp_path):
     every_second = tmp_path / "k2"
-    assert _train(*SHORT, "algo.resume_every_evals=2", f"hydra.run.dir={every_second}"
+    assert _train(*SHORT, "algo.eval.resume_every_evals=2", f"hydra.run.dir={every_second}"
                   ).returncode == 0
     # evaluations at 0, 100, ..., 700 frames: points at the 2nd, 4th, 6th: the last at 600
     assert (every_second / "resume" / "LATEST").read_text().strip() == "frames_000000000600"
     none = tmp_path / "k0"
-    assert _train(*SHORT, "algo.resume_every_evals=0", f"hydra.run.dir={none}").returncode == 0
+    assert _train(*SHORT, "algo.eval.resume_every_evals=0", f"hydra.run.dir={none}").returncode == 0
     assert not (none / "resume").exists()
 
 
 def test_a_killed_run_keeps_its_best_evaluation(tmp_path):
-    """algo.result=best: the result episode is carried across the kill, so the resumed run's
+    """algo.eval.result=best: the result episode is carried across the kill, so the resumed run's
     best checkpoint and recorded episode are the uninterrupted run's, even when the best came
     before the kill and no later evaluation beats it."""
     from hydraulic_hop.recording.reader import read_recording
 
-    best = (*SHORT, "algo.result=best", "seed=2")
+    best = (*SHORT, "algo.eval.result=best", "seed=2")
     whole = tmp_path / "whole"
     assert _train(*best, f"hydra.run.dir={whole}").returncode == 0
     summary = json.loads((whole / "metrics.json").read_text())
@@ -190,7 +216,7 @@ def test_a_killed_run_keeps_its_best_evaluation(tmp_path):
     assert out.returncode == 0, out.stderr[-3000:]
     assert _rows(run_dir) == _rows(whole)
     assert json.loads((run_dir / "metrics.json").read_text())["best_eval_frames"] == 300
-    # a run dir's result checkpoint: best_checkpoint.pt for algo.result=best
+    # a run dir's result checkpoint: best_checkpoint.pt for algo.eval.result=best
     assert load_checkpoint(run_dir)["frames"] == 300
     mine, reference = _parameters(run_dir), _parameters(whole)
     for key in reference:

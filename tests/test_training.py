@@ -13,7 +13,15 @@ from omegaconf import OmegaConf
 from torchrl.checkpoint import Checkpoint
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import AlgoConfig, ConfigError, EnvConfig, TrainConfig, load_task_config
+from hydraulic_hop.config import (
+    AlgoConfig,
+    ConfigError,
+    EnvConfig,
+    NetworkConfig,
+    TrainConfig,
+    load_task_config,
+    to_algo_config,
+)
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from hydraulic_hop.learn.rollouts import pogo_episode_metrics, run_episode
@@ -23,14 +31,14 @@ REPO = Path(__file__).resolve().parent.parent
 
 # Short enough for CI (about 30 s here), long enough to learn a hop: the random phase alone
 # already finds hops, TD3 turns them into a consistent one.
-SHORT_RUN = dict(total_frames=3000, init_random_frames=1000, eval_every_frames=1000,
-                 hidden_sizes=[64, 64], eval_episodes=1)
+SHORT_RUN = {"collector.total_frames": 3000, "collector.init_random_frames": 1000,
+             "network.hidden_sizes": [64, 64], "eval.every_frames": 1000, "eval.episodes": 1}
 
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory, train_pogo):
     run_dir = tmp_path_factory.mktemp("run")
-    return run_dir, train_pogo(run_dir, seed=0, **SHORT_RUN)
+    return run_dir, train_pogo(run_dir, SHORT_RUN, seed=0)
 
 
 def random_policy_return(episodes: int = 20, seed: int = 0) -> float:
@@ -54,7 +62,7 @@ def test_td3_beats_random_policy(short_run):
 @pytest.mark.slow
 def test_td3_learns_from_batched_envs(tmp_path, train_pogo):
     # The same short run, its 3000 frames collected from 2 simulations stepped together.
-    summary = train_pogo(tmp_path, seed=0, num_envs=2, **SHORT_RUN)
+    summary = train_pogo(tmp_path, SHORT_RUN, seed=0, num_envs=2)
     assert summary["frames"] == 3000
     baseline = random_policy_return()
     assert summary["last_eval_return"] > 3 * baseline
@@ -67,7 +75,7 @@ def test_replay_buffer_keeps_only_what_the_loss_reads():
     data = env.rollout(3)
     lean = data.select(*REPLAY_KEYS)
     assert set(lean.keys(True, True)) == set(REPLAY_KEYS)  # every key the loss reads exists
-    agent_cfg = AlgoConfig(hidden_sizes=[16, 16])
+    agent_cfg = AlgoConfig(network=NetworkConfig([16, 16]))
     agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], agent_cfg)
     agent.update(lean.expand(2, 3).reshape(-1).clone())  # and TD3Loss needs nothing else
 
@@ -75,18 +83,20 @@ def test_replay_buffer_keeps_only_what_the_loss_reads():
 def test_replay_buffer_sits_on_the_training_device():
     from hydraulic_hop.learn.train import REPLAY_KEYS, make_replay_buffer
     env = make_env("pogo_single", seed=0)
-    buffer = make_replay_buffer(AlgoConfig(batch_size=4), "cpu")
+    buffer = make_replay_buffer(to_algo_config(overrides={"optim.batch_size": 4}), "cpu")
     buffer.extend(env.rollout(5).select(*REPLAY_KEYS))
     assert buffer.sample().device == torch.device("cpu")
 
 
 def test_n_step_targets_come_from_the_collector():
-    """algo.n_steps > 1: each collected batch holds n-step targets (TorchRL's MultiStep as the
+    """algo.loss.n_steps > 1: each collected batch holds n-step targets (TorchRL's MultiStep as the
     collector's postproc), with the discount the buffer keeps for the bootstrap."""
     from hydraulic_hop.envs.make import make_env_from_config
     from hydraulic_hop.learn.train import make_collector, replay_keys
 
-    algo = AlgoConfig(n_steps=3, frames_per_batch=20, total_frames=20, gamma=0.9)
+    algo = to_algo_config(overrides={"loss.n_steps": 3, "loss.gamma": 0.9,
+                                     "collector.frames_per_batch": 20,
+                                     "collector.total_frames": 20})
     env = make_env_from_config(load_task_config("pogo_single"), seed=0, engine="batched",
                                training=True)
     batch = next(iter(make_collector(env, None, algo))).reshape(-1)
@@ -147,7 +157,7 @@ def test_run_writes_recording_checkpoint_and_metrics(short_run):
     assert rows[0].startswith("frames,") and len(rows) == 5
     saved = json.loads((run_dir / "metrics.json").read_text())
     assert saved["last_eval_return"] == pytest.approx(summary["last_eval_return"])
-    assert summary["result_eval_return"] == summary["last_eval_return"]  # algo.result=last
+    assert summary["result_eval_return"] == summary["last_eval_return"]  # algo.eval.result=last
 
     ckpt = load_checkpoint(run_dir)
     assert ckpt["task"]["name"] == "pogo_single" and ckpt["frames"] == 3000
@@ -160,7 +170,7 @@ def test_checkpoint_policy_reproduces_evaluation(short_run, name, which):
 
     ckpt = load_checkpoint(run_dir / name)
     env = make_env("pogo_single", seed=0)
-    agent = TD3Agent(env.action_spec, ckpt["observation_dim"], AlgoConfig(**ckpt["algo"]))
+    agent = TD3Agent(env.action_spec, ckpt["observation_dim"], to_algo_config(ckpt["algo"]))
     agent.load_state_dict(ckpt["agent"])
     metrics = pogo_episode_metrics(run_episode(env, agent.actor))
     # Start state is deterministic, so the saved policy repeats its evaluation exactly.
@@ -186,7 +196,8 @@ def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path):
 
 
 def test_checkpoint_roundtrip_and_torch_save_checkpoints_still_load(tmp_path):
-    agent = TD3Agent(make_env("pogo_single", seed=0).action_spec, 4, AlgoConfig(hidden_sizes=[8]))
+    agent = TD3Agent(make_env("pogo_single", seed=0).action_spec, 4,
+                     AlgoConfig(network=NetworkConfig([8])))
     payload = {"task": {"name": "pogo_single"}, "frames": 7, "agent": agent.state_dict()}
     back = load_checkpoint(save_checkpoint(tmp_path / "checkpoint.pt", payload))
     assert back["task"] == payload["task"] and back["frames"] == 7
@@ -217,25 +228,25 @@ def test_cli_names_an_unknown_task_in_one_line(tmp_path):
 
 def test_cli_rejects_out_of_range_value_in_one_line_and_leaves_no_directory(tmp_path):
     run_dir = tmp_path / "run"
-    out = _cli("algo.gamma=1.5", f"hydra.run.dir={run_dir}", cwd=REPO)
+    out = _cli("algo.loss.gamma=1.5", f"hydra.run.dir={run_dir}", cwd=REPO)
     assert out.returncode == 2
-    assert out.stderr.strip() == "error: algo.gamma=1.5 is out of range [0.0, 1.0)"
+    assert out.stderr.strip() == "error: algo.loss.gamma=1.5 is out of range [0.0, 1.0)"
     assert "Traceback" not in out.stdout + out.stderr
     assert not run_dir.exists()
     # debug=true (or HYDRA_FULL_ERROR=1) shows where it came from
-    out = _cli("algo.gamma=1.5", "debug=true", f"hydra.run.dir={run_dir}", cwd=REPO)
+    out = _cli("algo.loss.gamma=1.5", "debug=true", f"hydra.run.dir={run_dir}", cwd=REPO)
     assert out.returncode != 0 and "Traceback" in out.stderr
 
 
 def test_cli_short_run(tmp_path):
-    out = _cli("algo.total_frames=300", "algo.init_random_frames=200", "algo.eval_every_frames=100",
-               "algo.hidden_sizes=[32,32]", "progress=false", f"hydra.run.dir={tmp_path}",
-               cwd=REPO)
+    out = _cli("algo.collector.total_frames=300", "algo.collector.init_random_frames=200",
+               "algo.eval.every_frames=100", "algo.network.hidden_sizes=[32,32]", "progress=false",
+               f"hydra.run.dir={tmp_path}", cwd=REPO)
     assert out.returncode == 0, out.stderr[-2000:]
     assert (tmp_path / "pogo_single.rrd").stat().st_size > 0
     assert (tmp_path / "checkpoint.pt").is_file() and (tmp_path / "metrics.json").is_file()
     resolved = OmegaConf.load(tmp_path / ".hydra" / "config.yaml")
-    assert resolved.task.name == "pogo_single" and resolved.algo.total_frames == 300
+    assert resolved.task.name == "pogo_single" and resolved.algo.collector.total_frames == 300
 
 
 def test_interrupted_run_keeps_what_it_wrote(tmp_path):
@@ -245,10 +256,10 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
 
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hydraulic_hop.train", "algo.total_frames=200000",
-         "algo.buffer_size=5000",  # each evaluation's resume point dumps the whole buffer
-         "algo.init_random_frames=100", "algo.eval_every_frames=100", "algo.hidden_sizes=[16]",
-         "progress=false", f"hydra.run.dir={tmp_path}"],
+        [sys.executable, "-m", "hydraulic_hop.train", "algo.collector.total_frames=200000",
+         "algo.replay_buffer.size=5000",  # each evaluation's resume point dumps the whole buffer
+         "algo.collector.init_random_frames=100", "algo.eval.every_frames=100",
+         "algo.network.hidden_sizes=[16]", "progress=false", f"hydra.run.dir={tmp_path}"],
         cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         # a shell's background job inherits SIGINT ignored, and Python then keeps it ignored
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -265,7 +276,7 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert len(saved["evaluations"]) >= 3
     # the latest checkpoint (a run dir's load_checkpoint is its result's: with the pogo's
-    # algo.result=best maybe the untrained policy's, if nothing beat it yet)
+    # algo.eval.result=best maybe the untrained policy's, if nothing beat it yet)
     assert load_checkpoint(tmp_path / "checkpoint.pt")["frames"] >= 200
     rec = read_recording(tmp_path / "training.rrd", entity="train/eval_return")
     assert rec["has_footer"]  # closed properly on the way out
@@ -274,8 +285,10 @@ def test_interrupted_run_keeps_what_it_wrote(tmp_path):
 
 
 def test_csv_logger_writes_torchrl_scalars(tmp_path, train_pogo):
-    summary = train_pogo(tmp_path, logger="csv", total_frames=200, init_random_frames=100,
-                         eval_every_frames=100, hidden_sizes=[16])
+    summary = train_pogo(tmp_path, {"collector.total_frames": 200,
+                                    "collector.init_random_frames": 100,
+                                    "eval.every_frames": 100, "network.hidden_sizes": [16]},
+                         logger="csv")
     rows = (tmp_path / "pogo_single" / "scalars" / "eval_return.csv").read_text().splitlines()
     assert len(rows) == 3  # evaluations at 0, 100 and 200 frames
     assert float(rows[-1].split(",")[-1]) == pytest.approx(summary["last_eval_return"])
@@ -304,10 +317,11 @@ def test_runs_started_together_never_share_a_directory(tmp_path):
 
 
 def test_cli_rejects_a_misspelled_key_with_the_closest_names(tmp_path):
-    """`+algo.gama=0.9` used to run with gamma unchanged and the typo saved beside it."""
-    out = _cli("+algo.gama=0.9", f"hydra.run.dir={tmp_path}", cwd=REPO)
+    """`+algo.loss.gama=0.9` used to run with gamma unchanged and the typo saved beside it."""
+    out = _cli("+algo.loss.gama=0.9", f"hydra.run.dir={tmp_path}", cwd=REPO)
     assert out.returncode != 0
-    assert out.stderr.strip() == "error: unknown config key 'algo.gama' (did you mean algo.gamma?)"
+    assert out.stderr.strip() == ("error: unknown config key 'algo.loss.gama' (did you mean "
+                                  "algo.loss.gamma?)")
     assert not tmp_path.exists()
 
 
@@ -316,7 +330,8 @@ def test_group_choice_check_leaves_hydra_groups_and_sweep_functions_to_hydra():
     from hydraulic_hop.validation import check_group_choices
 
     check_group_choices(["task=pogo_single,pogo_stutter", "hydra/launcher=joblib",
-                         "paper_a_task=glob(*)", "experiment=null", "seed=1", "algo.gamma=0.9",
+                         "paper_a_task=glob(*)", "experiment=null", "seed=1",
+                         "algo.loss.gamma=0.9",
                          "+experiment=paper_a"], CONF_DIR)
     with pytest.raises(ConfigError, match="unknown paper_a_task 'jump_h0.8'"):
         check_group_choices(["paper_a_task=jump_h0.8"], CONF_DIR)
@@ -341,8 +356,8 @@ def test_result_best_is_the_runs_recording_report_row_and_evaluated_policy(tmp_p
     from hydraulic_hop.learn.evaluate import evaluate
     from hydraulic_hop.recording.plots import load_metrics
 
-    summary = train_pogo(tmp_path, seed=0, result="best", **{**SHORT_RUN,
-                                                             "eval_every_frames": 500})
+    summary = train_pogo(tmp_path, {**SHORT_RUN, "eval.result": "best", "eval.every_frames": 500},
+                         seed=0)
     # measured: this seed's best of 7 evaluations is at 2500 frames, return 3.477 against the
     # last's 3.448 (the test needs a best that is not the last)
     assert summary["best_eval_frames"] < summary["frames"] == 3000
@@ -362,10 +377,10 @@ def test_result_best_is_the_runs_recording_report_row_and_evaluated_policy(tmp_p
                               entity=height)["series"][height][1]
     np.testing.assert_allclose(recorded, replayed, atol=1e-7)
     # the report's row is the best evaluation's
-    run = Run(path=tmp_path, config={"algo": {"result": "best"}},
+    run = Run(path=tmp_path, config={"algo": {"eval": {"result": "best"}}},
               metrics=load_metrics(tmp_path / "metrics.csv"))
     assert run.final("eval_return") == pytest.approx(summary["best_eval_return"])
     assert run.final("frames") == summary["best_eval_frames"]
     assert Run(path=tmp_path, metrics=run.metrics).final("frames") == 3000  # result=last
-    with pytest.raises(ConfigError, match="algo.result"):
-        AlgoConfig(result="first")
+    with pytest.raises(ConfigError, match="algo.eval.result"):
+        to_algo_config(overrides={"eval.result": "first"})

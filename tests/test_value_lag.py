@@ -10,8 +10,9 @@ import torch
 from hydraulic_hop.analysis import value_lag
 from hydraulic_hop.validation import UserError
 
-TINY = dict(total_frames=300, init_random_frames=200, eval_every_frames=100, frames_per_batch=100,
-            updates_per_batch=5, hidden_sizes=[16, 16])
+TINY = {"collector.total_frames": 300, "collector.init_random_frames": 200,
+        "collector.frames_per_batch": 100, "optim.updates_per_batch": 5,
+        "network.hidden_sizes": [16, 16], "eval.every_frames": 100}
 
 
 def test_returns_to_go_is_the_discounted_tail_sum():
@@ -24,8 +25,8 @@ def test_probe_reads_the_checkpoints_critics_and_the_episodes_value(train_pogo, 
                                                                      capsys):
     from hydraulic_hop.learn.rollouts import run_episode
 
-    train_pogo(tmp_path / "a", **TINY)
-    train_pogo(tmp_path / "b", seed=1, **TINY)
+    train_pogo(tmp_path / "a", TINY)
+    train_pogo(tmp_path / "b", TINY, seed=1)
     out = value_lag.probe([tmp_path / "a", tmp_path / "b"])
     assert out["gamma"] == 0.99 and len(out["episodes"]) == 2
     label, _, env, actor, agent, gamma = value_lag.load_agent(tmp_path / "a")
@@ -33,7 +34,7 @@ def test_probe_reads_the_checkpoints_critics_and_the_episodes_value(train_pogo, 
         episode = run_episode(env, actor)
     rewards = episode["next", "reward"].reshape(-1)
     first = out["episodes"][0]
-    assert first["policy"] == label == "a/best_checkpoint.pt"  # the run's result (algo.result)
+    assert first["policy"] == label == "a/best_checkpoint.pt"  # the run's result (algo.eval.result)
     assert first["steps"] == rewards.shape[0]
     assert first["terminated"] == bool(episode["next", "terminated"][-1])
     assert first["value_start"] == pytest.approx(sum(gamma ** k * float(r)

@@ -8,20 +8,26 @@
 # td3_leg_goal, leg_obstacles td3_leg_course); the global package lets it set env.num_envs too.
 # Why each value: docs/how_the_recipes_were_found.md.
 algo:
-  total_frames: 8000
-  frames_per_batch: 80
-  init_random_frames: 800
-  buffer_size: 100000
-  batch_size: 256
-  tau: 0.01
-  actor_lr: 0.001
-  exploration: gaussian
-  exploration_noise: 0.2
-  actor_preactivation_penalty: 0.0  # the papers' plain TD3
-  eval_every_frames: 400
-  # TD3's actor swings between evaluations near the target; its Polyak average (tau) steadies it
-  deployed_policy: target
-  result: last
+  collector:
+    total_frames: 8000
+    frames_per_batch: 80
+    init_random_frames: 800
+  replay_buffer:
+    size: 100000
+  optim:
+    batch_size: 256
+    actor_lr: 0.001
+  loss:
+    tau: 0.01
+    actor_preactivation_penalty: 0.0  # the papers' plain TD3
+  exploration:
+    kind: gaussian
+    noise: 0.2
+  eval:
+    every_frames: 400
+    # TD3's actor swings between evaluations near the target; its Polyak average (tau) steadies it
+    deployed_policy: target
+    result: last
 
 env:
   num_envs: 8  # each batch's 80 frames come from 8 simulations stepped together

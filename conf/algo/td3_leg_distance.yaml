@@ -8,6 +8,9 @@ defaults:
   - _self_
 
 algo:
-  updates_per_batch: 200
-  hidden_sizes: [128, 128]
-  total_frames: 14000
+  collector:
+    total_frames: 14000
+  optim:
+    updates_per_batch: 200
+  network:
+    hidden_sizes: [128, 128]

@@ -7,8 +7,10 @@ defaults:
   - _self_
 
 algo:
-  total_frames: 64000
-  eval_every_frames: 2000
-  # the run's result is the evaluation its validation targets (task.validation_grid) score
-  # best, so that a late collapse does not become the result by landing last
-  result: best
+  collector:
+    total_frames: 64000
+  eval:
+    every_frames: 2000
+    # the run's result is the evaluation its validation targets (task.validation_grid) score
+    # best, so that a late collapse does not become the result by landing last
+    result: best

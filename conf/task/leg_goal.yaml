@@ -13,7 +13,7 @@ target_range: [[0.4, 0.8], [0.8, 1.6]]
 # each side, half a grid cell, so the grid's edges are not the training draws' edges. [] trains
 # on target_range (docs/how_the_recipes_were_found.md, "a wider training range").
 training_target_margin: [0.05, 0.1]
-# 16 targets between the grid's points pick the result evaluation (algo.result=best in
+# 16 targets between the grid's points pick the result evaluation (algo.eval.result=best in
 # td3_leg_goal), so the grid that scores the policy does not also pick it
 validation_grid: true
 leg:

@@ -2,7 +2,7 @@
 every target, scored over its evaluation grid.
 
 Each leg_goal run writes ``goal_grid.json`` (learn/train.py): its result evaluation's episode
-at every target of the task's grid (the latest; with algo.result=best the one picked by the
+at every target of the task's grid (the latest; with algo.eval.result=best the one picked by the
 validation targets). From each seed's:
 
   grid hits      the grid targets hit within task.leg.success_tolerance (apex and landing), per
@@ -108,7 +108,7 @@ def goal_markdown(summary: Mapping[str, Any] | None, cm) -> list[str]:
             if rate["n"] > 1 and math.isfinite(rate["low"]) else "")
     tol = 100 * summary["success_tolerance"]
     picked = any(s["result"] == "best" for s in summary["seeds"])
-    which = ("result evaluation (the last, or with algo.result=best the one with the highest "
+    which = ("result evaluation (the last, or with algo.eval.result=best the one with the highest "
              "return over the validation targets between the grid's points)" if picked
              else "final evaluation")
     lines = ["## One policy for every target (leg_goal)", "",

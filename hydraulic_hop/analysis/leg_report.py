@@ -2,7 +2,7 @@
 
 Leg runs are grouped by task, target and reward (the seeds of one cell); per cell, from each
 seed's result evaluation: its final one (the last row of its metrics.csv), or with
-``algo.result=best`` the one with the highest return (then the reward column says "best
+``algo.eval.result=best`` the one with the highest return (then the reward column says "best
 evaluation"):
 
   successes          seeds whose final evaluation hit the target (apex, and landing on

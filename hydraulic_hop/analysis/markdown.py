@@ -62,9 +62,9 @@ def _pogo_section(report: Mapping[str, Any]) -> list[str]:
     scored = sorted({r for g in report["pogo"] for r in g.get("results", [])})
     if report["result"] is not None:
         lines += [f"Every run scored at its {report['result']} evaluation (`result="
-                  f"{report['result']}`), whatever its own `algo.result`.", ""]
+                  f"{report['result']}`), whatever its own `algo.eval.result`.", ""]
     elif scored:
-        lines += ["Each run scored at its own result evaluation (`algo.result`: "
+        lines += ["Each run scored at its own result evaluation (`algo.eval.result`: "
                   + " and ".join(scored) + ").", ""]
     groups = report["pogo"]
     if groups:

@@ -22,7 +22,7 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
   leg_goal_grid.png     (leg_goal runs) the one policy's miss at every target of its grid
 
 Pogo table, per task x reward, over the seeds' result evaluations (one deterministic episode
-each: the last row of each metrics.csv, or with ``algo.result=best`` the best; see below):
+each: the last row of each metrics.csv, or with ``algo.eval.result=best`` the best; see below):
 return, apex, sum p (``eval_cumulative_power``, paper B's denominator) and apex per power as mean
 and Student-t confidence interval, and, given the optimizer's JSON for that task and reward
 (``hydraulic_hop.tools.optimize``), return and apex as % of the optimal command's.
@@ -32,9 +32,9 @@ height-rewarded ones, minus 1, with a bootstrap interval over seeds (fixed RNG s
 runs give the same report) and Welch's t-test p-value, beside paper B's figure.
 
 A run is left out of the statistics, and listed with the reason, when it has no (or an empty)
-metrics.csv, stopped short of its config's ``algo.total_frames``, has a NaN evaluation return,
-lacks a needed column, or its job log (``*.log`` in the run dir) shows an error; scripted runs
-(``algo=scripted``, nothing trained) are listed the same way. Runs pooled as seeds of one
+metrics.csv, stopped short of its config's ``algo.collector.total_frames``, has a NaN evaluation
+return, lacks a needed column, or its job log (``*.log`` in the run dir) shows an error; scripted
+runs (``algo=scripted``, nothing trained) are listed the same way. Runs pooled as seeds of one
 task x reward that differ in other config values are flagged under the table. Leg runs get
 paper A's table per task x target x reward (analysis/leg_report.py: successes, misses, first
 success, oil, energy and peak pressure per jump), ``leg_curves.png`` (return against episodes)
@@ -42,9 +42,9 @@ and a row per run (final return, apex, landing, success). leg_goal runs (one pol
 target) get their own section (analysis/goal_report.py): grid targets hit per seed, and the misses
 at paper A's targets beside the per-target policies'.
 
-Each run is scored at its result evaluation (``algo.result``: its last, or its best).
+Each run is scored at its result evaluation (``algo.eval.result``: its last, or its best).
 ``result=last|best`` scores every run at that one instead: training does not depend on
-``algo.result`` (it only picks the evaluation a run delivers, and every run saves both
+``algo.eval.result`` (it only picks the evaluation a run delivers, and every run saves both
 policies), so the same sweep gives both tables. Figures drawn from a run's recording, which holds
 its own result's episode, then replay the matching checkpoint (pogo traces) or leave the run out
 (leg foot paths).
@@ -84,7 +84,7 @@ CLI_KEYS = {
     "out": ("out=DIR", "where report.md, report.json and the figures go (default: the first "
             "SWEEP_DIR)"),
     "result": ("result=last|best", "score every run at that evaluation instead of its own "
-               "algo.result"),
+               "algo.eval.result"),
 }
 
 
@@ -108,7 +108,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
                  out: str | Path | None = None, result: str | None = None) -> dict[str, Any]:
     """Read the sweeps, write report.md, report.json and the figures into ``out``; returns the
     report dict (``report["files"]``: what was written). ``result`` ("last" or "best") scores
-    every run at that evaluation instead of its own ``algo.result``."""
+    every run at that evaluation instead of its own ``algo.eval.result``."""
     if not sweeps:
         raise ReportError(f"no SWEEP_DIR given; usage: {USAGE}")
     if result is not None and result not in RESULTS:

@@ -62,17 +62,17 @@ class Run:
 
     def final(self, column: str) -> float:
         """The column's value at the run's result evaluation (NaN if absent): the last, or with
-        ``algo.result=best`` the first with the highest return, or validation return where there
-        is one (train.py's best_checkpoint.pt)."""
+        ``algo.eval.result=best`` the first with the highest return, or validation return where
+        there is one (train.py's best_checkpoint.pt)."""
         if not self.metrics or column not in self.metrics or not self.metrics[column].size:
             return math.nan
         return float(self.metrics[column][self.result_row])
 
     @property
     def own_result(self) -> str:
-        """Which evaluation the run delivered (``algo.result``; runs from before it: last): the
-        one its recording holds."""
-        return str((self.config.get("algo") or {}).get("result", "last"))
+        """Which evaluation the run delivered (``algo.eval.result``; runs from before it: last):
+        the one its recording holds."""
+        return str(((self.config.get("algo") or {}).get("eval") or {}).get("result", "last"))
 
     @property
     def result(self) -> str:
@@ -138,13 +138,20 @@ def find_runs(paths: Iterable[str | Path]) -> tuple[list[Path], list[Path]]:
 
 
 def _load_config(path: Path) -> dict[str, Any]:
+    """A run's .hydra/config.yaml as a dict, its algo config grouped (a run from before the
+    algo groups has it flat: ``regroup_flat_algo``), so that old and new runs compare alike."""
     from omegaconf import OmegaConf
+
+    from hydraulic_hop.config.flat_algo import regroup_flat_algo
 
     node = OmegaConf.load(path)
     try:
-        return OmegaConf.to_container(node, resolve=True)
+        config = OmegaConf.to_container(node, resolve=True)
     except Exception:  # an interpolation we cannot resolve outside Hydra (${now:...}, ...)
-        return OmegaConf.to_container(node, resolve=False)
+        config = OmegaConf.to_container(node, resolve=False)
+    if isinstance(config, dict) and isinstance(config.get("algo"), dict):
+        config["algo"] = regroup_flat_algo(config["algo"])
+    return config
 
 
 def first_line(err: BaseException) -> str:
@@ -203,7 +210,7 @@ def load_run(run_dir: str | Path) -> Run:
         run.reward = (task.get("reward") or {}).get("kind")
     run.seed = _int_or_none(run.config.get("seed"))
     algo = run.config.get("algo") or {}
-    run.total_frames = _int_or_none(algo.get("total_frames"))
+    run.total_frames = _int_or_none((algo.get("collector") or {}).get("total_frames"))
     if algo.get("name") == "scripted":  # a scripted jump: nothing was trained
         run.problems.append("algo=scripted: not a training run")
         return run
@@ -226,7 +233,8 @@ def load_run(run_dir: str | Path) -> Run:
         if "frames" in run.metrics:
             frames = float(run.metrics["frames"][-1])  # the last, whatever the result
             if run.total_frames is None:
-                run.problems.append("config has no algo.total_frames: cannot tell if finished")
+                run.problems.append("config has no algo.collector.total_frames: cannot tell if "
+                                    "finished")
             elif not frames >= run.total_frames:
                 run.problems.append(f"unfinished: {frames:.0f} of {run.total_frames} frames")
         for column, what in (("eval_return", "evaluation"), ("val_return", "validation")):

@@ -46,7 +46,7 @@ def load_agent(checkpoint: str | Path):
 
     task_cfg, env, agent, _, path = load(checkpoint)
     label = f"{Path(path).parent.name}/{Path(path).name}"
-    return label, task_cfg, env, agent.deployed, agent, agent.cfg.gamma
+    return label, task_cfg, env, agent.deployed, agent, agent.cfg.loss.gamma
 
 
 def critic_values(agent, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

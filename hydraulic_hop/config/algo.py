@@ -1,4 +1,7 @@
-"""The learner's schema (TD3 and its recipe) and the scripted jump's."""
+"""The learner's schema (TD3 and its recipe, grouped by idea as TorchRL's sota-implementations
+config: ``algo.collector``, ``algo.replay_buffer``, ``algo.optim``, ``algo.loss``,
+``algo.network``, ``algo.exploration``, ``algo.eval``) and the scripted jump's. The flat layout
+these groups replaced, which checkpoints and run dirs written before them keep: flat_algo.py."""
 
 from __future__ import annotations
 
@@ -32,45 +35,67 @@ class ScriptedJumpConfig:
             check_range(f"algo.scripted.{name}", getattr(self, name), -0.7, -0.3)
 
 
-RESULTS = ("last", "best")  # algo.result
-DEPLOYED_POLICIES = ("actor", "target", "average")  # algo.deployed_policy; evaluate's deployed=
-EXPLORATIONS = ("gaussian", "ez_greedy")  # algo.exploration
+RESULTS = ("last", "best")  # algo.eval.result
+# algo.eval.deployed_policy; evaluate's deployed=
+DEPLOYED_POLICIES = ("actor", "target", "average")
+EXPLORATIONS = ("gaussian", "ez_greedy")  # algo.exploration.kind
 
 
 @dataclass
-class AlgoConfig:
-    """TD3 and the default recipe, the pogo's: these defaults are what ``algo=td3`` (the
-    default) trains; the presets in conf/algo/ say only what they change. Why each value is what
-    it is: docs/how_the_recipes_were_found.md. Paper B's exact settings: ``algo=td3_paper_b``."""
+class CollectorConfig:
+    """What is collected, and when learning starts."""
 
-    name: str = "td3"  # "td3", or "scripted": run the scripted jump, no learning
     total_frames: int = 20_000  # a few minutes on a 2-core CPU
     frames_per_batch: int = 100  # env steps collected between rounds of updates
     init_random_frames: int = 2_000  # random actions before learning starts
-    updates_per_batch: int = 100  # gradient steps per collected batch (update-to-data 1)
-    buffer_size: int = 500_000
+
+    def __post_init__(self) -> None:
+        for name in ("total_frames", "frames_per_batch"):
+            check_range(f"algo.collector.{name}", getattr(self, name), 1, 10**9)
+        check_range("algo.collector.init_random_frames", self.init_random_frames, 0, 10**9)
+
+
+@dataclass
+class ReplayBufferConfig:
+    size: int = 500_000  # transitions (never more than the run's total_frames: train.py)
+
+    def __post_init__(self) -> None:
+        check_range("algo.replay_buffer.size", self.size, 1, 10**9)
+
+
+@dataclass
+class OptimConfig:
+    """The gradient steps: how many, on how large a batch, at which learning rates."""
+
     batch_size: int = 100
+    updates_per_batch: int = 100  # gradient steps per collected batch (update-to-data 1)
+    # 3e-4, not the papers' 1e-3, which froze the pogo actor in tanh saturation
+    actor_lr: float = 3e-4
+    critic_lr: float = 1e-3
+
+    def __post_init__(self) -> None:
+        check_range("algo.optim.batch_size", self.batch_size, 1, 10**9)
+        check_range("algo.optim.updates_per_batch", self.updates_per_batch, 0, 10**6)
+        for name in ("actor_lr", "critic_lr"):
+            check_range(f"algo.optim.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
+
+
+@dataclass
+class LossConfig:
+    """TD3's loss and target networks, and what this project adds to the actor's loss."""
+
     gamma: float = 0.99
     # Soft target update; 0.02, not the papers' 0.005: a one-step critic learns a state's value
     # only as fast as its target networks follow, and most of the stutter's return comes in its
     # second jump, 30-60 steps after the start; at 0.005 the critic's lagging values led most
     # stutter runs back to a lower jump whose value had arrived (analysis/value_lag).
     tau: float = 0.02
-    # 3e-4, not the papers' 1e-3, which froze the pogo actor in tanh saturation
-    actor_lr: float = 3e-4
-    critic_lr: float = 1e-3
     policy_delay: int = 2
-    exploration_noise: float = 0.1  # std of Gaussian noise on the normalised action
-    # "gaussian": the papers' i.i.d. noise and uniform random warm-up; "ez_greedy": Gaussian
-    # noise, and with probability random_segment_probability per step a bang-bang random action
-    # held for 1..noise_hold_max steps (learn/exploration.py), the only exploration here that
-    # tries the single jump's counter-movement
-    exploration: str = "ez_greedy"
-    noise_hold_max: int = 4  # used by exploration=ez_greedy
-    random_segment_probability: float = 0.1  # used by exploration=ez_greedy
     target_policy_noise: float = 0.2
     target_noise_clip: float = 0.5
-    hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
+    # Critic targets over n steps of collected rewards, bootstrapped with gamma^n (TorchRL's
+    # MultiStep); 1: TD3's one-step target.
+    n_steps: int = 1
     # Weight of mean(pre-tanh activation^2) added to the actor loss. While the critic is still
     # flat, Adam walks the actor into tanh saturation, where its gradient vanishes for good;
     # this keeps it out (0: the papers' plain TD3).
@@ -81,16 +106,53 @@ class AlgoConfig:
     # a local maximum of Q. 0: TD3's actor loss alone. The weight scales that pull.
     action_search_samples: int = 16
     action_search_weight: float = 1.0
-    # Critic targets over n steps of collected rewards, bootstrapped with gamma^n (TorchRL's
-    # MultiStep); 1: TD3's one-step target.
-    n_steps: int = 1
-    # The policy that is evaluated, saved as the run's result and replayed by evaluate:
-    # "actor", TD3's actor as trained, or "target", its Polyak average (the target actor, tau):
-    # the same learning, without the last updates' jitter.
-    # "average", a slower Polyak average of the actor: deployed_average_tau per actor update
-    # (about 1/tau updates, against the target actor's 1/algo.tau), saved in the checkpoint.
-    deployed_policy: str = "actor"
-    deployed_average_tau: float = 0.001  # read by deployed_policy=average only
+
+    def __post_init__(self) -> None:
+        check_range("algo.loss.policy_delay", self.policy_delay, 1, 10**9)
+        check_range("algo.loss.gamma", self.gamma, 0.0, 1.0, high_open=True)
+        check_range("algo.loss.tau", self.tau, 0.0, 1.0, low_open=True)
+        check_range("algo.loss.action_search_samples", self.action_search_samples, 0, 10**4)
+        check_range("algo.loss.n_steps", self.n_steps, 1, 1000)
+        for name in ("target_policy_noise", "target_noise_clip", "actor_preactivation_penalty",
+                     "action_search_weight"):
+            check_range(f"algo.loss.{name}", getattr(self, name), 0.0, 10.0)
+
+
+@dataclass
+class NetworkConfig:
+    hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])  # actor's and critics'
+
+    def __post_init__(self) -> None:
+        if not self.hidden_sizes or min(self.hidden_sizes) < 1:
+            raise ConfigError(f"algo.network.hidden_sizes={self.hidden_sizes} must be positive "
+                              "widths")
+
+
+@dataclass
+class ExplorationConfig:
+    # "gaussian": the papers' i.i.d. noise and uniform random warm-up; "ez_greedy": Gaussian
+    # noise, and with probability random_segment_probability per step a bang-bang random action
+    # held for 1..hold_max steps (learn/exploration.py), the only exploration here that tries
+    # the single jump's counter-movement
+    kind: str = "ez_greedy"
+    noise: float = 0.1  # std of Gaussian noise on the normalised action
+    hold_max: int = 4  # used by kind=ez_greedy
+    random_segment_probability: float = 0.1  # used by kind=ez_greedy
+
+    def __post_init__(self) -> None:
+        check_choice("algo.exploration.kind", self.kind, EXPLORATIONS)
+        check_range("algo.exploration.random_segment_probability",
+                    self.random_segment_probability, 0.0, 1.0)
+        check_range("algo.exploration.hold_max", self.hold_max, 1, 10**6)
+        check_range("algo.exploration.noise", self.noise, 0.0, 10.0)
+
+
+@dataclass
+class EvalConfig:
+    """The deterministic evaluations: how often, which policy, which one is the result."""
+
+    every_frames: int = 1_000
+    episodes: int = 1
     # Which evaluation's policy is the run's result (its recording, the report's row, evaluate's
     # default checkpoint): "last", the final policy's; or "best", the policy of the evaluation
     # with the highest return (best_checkpoint.pt). From a fixed start the physics and the
@@ -98,37 +160,43 @@ class AlgoConfig:
     # not a lucky sample. leg_goal picks by its validation targets' return instead
     # (task.validation_grid).
     result: str = "best"
-    eval_every_frames: int = 1_000
-    eval_episodes: int = 1
+    # The policy that is evaluated, saved as the run's result and replayed by evaluate:
+    # "actor", TD3's actor as trained, or "target", its Polyak average (the target actor,
+    # algo.loss.tau): the same learning, without the last updates' jitter.
+    # "average", a slower Polyak average of the actor: deployed_average_tau per actor update
+    # (about 1/tau updates, against the target actor's 1/algo.loss.tau), saved in the checkpoint.
+    deployed_policy: str = "actor"
+    deployed_average_tau: float = 0.001  # read by deployed_policy=average only
     # A resume point (learn/resume.py) at every this-many evaluations; 0: none. Each one dumps
-    # the whole preallocated replay storage (min(buffer_size, total_frames) transitions).
+    # the whole preallocated replay storage (min(algo.replay_buffer.size,
+    # algo.collector.total_frames) transitions).
     resume_every_evals: int = 1
 
+    def __post_init__(self) -> None:
+        check_choice("algo.eval.deployed_policy", self.deployed_policy, DEPLOYED_POLICIES)
+        check_choice("algo.eval.result", self.result, RESULTS)
+        for name in ("every_frames", "episodes"):
+            check_range(f"algo.eval.{name}", getattr(self, name), 1, 10**9)
+        check_range("algo.eval.deployed_average_tau", self.deployed_average_tau, 0.0, 1.0,
+                    low_open=True)
+        check_range("algo.eval.resume_every_evals", self.resume_every_evals, 0, 10**6)
+
+
+@dataclass
+class AlgoConfig:
+    """TD3 and the default recipe, the pogo's: these defaults are what ``algo=td3`` (the
+    default) trains; the presets in conf/algo/ say only what they change. Why each value is what
+    it is: docs/how_the_recipes_were_found.md. Paper B's exact settings: ``algo=td3_paper_b``."""
+
+    name: str = "td3"  # "td3", or "scripted": run the scripted jump, no learning
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+    replay_buffer: ReplayBufferConfig = field(default_factory=ReplayBufferConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
     scripted: ScriptedJumpConfig = field(default_factory=ScriptedJumpConfig)
 
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))
-        check_choice("algo.exploration", self.exploration, EXPLORATIONS)
-        check_choice("algo.deployed_policy", self.deployed_policy, DEPLOYED_POLICIES)
-        check_choice("algo.result", self.result, RESULTS)
-        check_range("algo.random_segment_probability", self.random_segment_probability, 0.0, 1.0)
-        check_range("algo.noise_hold_max", self.noise_hold_max, 1, 10**6)
-        for name in ("total_frames", "frames_per_batch", "buffer_size", "batch_size",
-                     "eval_every_frames", "eval_episodes", "policy_delay"):
-            check_range(f"algo.{name}", getattr(self, name), 1, 10**9)
-        check_range("algo.init_random_frames", self.init_random_frames, 0, 10**9)
-        check_range("algo.updates_per_batch", self.updates_per_batch, 0, 10**6)
-        check_range("algo.gamma", self.gamma, 0.0, 1.0, high_open=True)
-        check_range("algo.tau", self.tau, 0.0, 1.0, low_open=True)
-        check_range("algo.deployed_average_tau", self.deployed_average_tau, 0.0, 1.0,
-                    low_open=True)
-        for name in ("actor_lr", "critic_lr"):
-            check_range(f"algo.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
-        check_range("algo.action_search_samples", self.action_search_samples, 0, 10**4)
-        check_range("algo.n_steps", self.n_steps, 1, 1000)
-        check_range("algo.resume_every_evals", self.resume_every_evals, 0, 10**6)
-        for name in ("exploration_noise", "target_policy_noise", "target_noise_clip",
-                     "actor_preactivation_penalty", "action_search_weight"):
-            check_range(f"algo.{name}", getattr(self, name), 0.0, 10.0)
-        if not self.hidden_sizes or min(self.hidden_sizes) < 1:
-            raise ConfigError(f"algo.hidden_sizes={self.hidden_sizes} must be positive widths")

@@ -5,12 +5,14 @@ from __future__ import annotations
 import importlib.resources
 import os
 import secrets
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from hydraulic_hop.config.algo import AlgoConfig
+from hydraulic_hop.config.flat_algo import regroup_flat_algo
 from hydraulic_hop.config.soak import SoakConfig
 from hydraulic_hop.config.task import TaskConfig
 from hydraulic_hop.config.train import TrainConfig
@@ -68,11 +70,31 @@ def to_task_config(node: DictConfig | dict, overrides: dict[str, Any] | None = N
         raise ConfigError(f"invalid task config: {err}") from err
 
 
+def to_algo_config(node: DictConfig | Mapping[str, Any] | None = None,
+                   overrides: Mapping[str, Any] | None = None) -> AlgoConfig:
+    """Validate an algo config node into an ``AlgoConfig``: grouped, or flat as checkpoints and
+    run dirs from before the groups store it (``regroup_flat_algo``); unset keys keep the
+    schema's defaults. ``overrides`` set values by their dotted key under ``algo``, as the
+    command line's ``algo.loss.tau=0.01`` does: ``{"loss.tau": 0.01}``."""
+    if isinstance(node, DictConfig):
+        node = OmegaConf.to_container(node)
+    try:
+        merged = OmegaConf.merge(OmegaConf.structured(AlgoConfig),
+                                 regroup_flat_algo(node or {}))
+        for key, value in (overrides or {}).items():
+            OmegaConf.update(merged, key, value, merge=True)
+        return OmegaConf.to_object(merged)
+    except ConfigError:
+        raise
+    except Exception as err:  # omegaconf's errors name the key; re-raise as ours
+        raise ConfigError(f"invalid algo config: {err}") from err
+
+
 def compose_train_config(overrides: Sequence[str] = ()) -> TrainConfig:
     """The training config that ``python -m hydraulic_hop.train OVERRIDES...`` runs, composed from
     conf/config.yaml with Hydra's own overrides syntax
-    (``["task=leg_jump", "algo.total_frames=800"]``) and validated: the tests and the Python API
-    train exactly what the command line does."""
+    (``["task=leg_jump", "algo.collector.total_frames=800"]``) and validated: the tests and the
+    Python API train exactly what the command line does."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 

@@ -52,7 +52,7 @@ class TaskConfig:
     target_grid: int = 5
     # leg_goal: each evaluation also runs the (target_grid - 1)^2 validation targets halfway
     # between the grid's points (none on the grid), logged as val_return and val_success; with
-    # algo.result=best the evaluation with the highest val_return is the run's result, so the
+    # algo.eval.result=best the evaluation with the highest val_return is the run's result, so the
     # grid that scores the policy does not also pick it.
     validation_grid: bool = False
 

@@ -60,17 +60,18 @@ class TrainConfig:
         check_range("seed", self.seed, 0, 2**32 - 1)
         check_range("torch_threads", self.torch_threads, 1, 256)
         self._check_device()
-        if (self.algo.result == "best" and self.task.samples_targets
+        if (self.algo.eval.result == "best" and self.task.samples_targets
                 and not self.task.validation_grid):
-            raise ConfigError("algo.result=best on leg_goal would let the grid that scores the "
-                              "policy also pick it: set task.validation_grid=true to pick it "
-                              "by the validation targets between the grid's points, or "
-                              "algo.result=last to keep the final policy")
+            raise ConfigError("algo.eval.result=best on leg_goal would let the grid that scores "
+                              "the policy also pick it: set task.validation_grid=true to pick "
+                              "it by the validation targets between the grid's points, or "
+                              "algo.eval.result=last to keep the final policy")
         for name in ("frames_per_batch", "init_random_frames"):
-            value = getattr(self.algo, name)
+            value = getattr(self.algo.collector, name)
             if value % self.env.num_envs:
-                raise ConfigError(f"algo.{name}={value} must be a multiple of env.num_envs="
-                                  f"{self.env.num_envs} (every env steps equally per batch)")
+                raise ConfigError(f"algo.collector.{name}={value} must be a multiple of "
+                                  f"env.num_envs={self.env.num_envs} (every env steps equally "
+                                  "per batch)")
 
     def _check_device(self) -> None:
         """The CPU, or a CUDA GPU that is present: fail here, naming the value, not mid-run."""

@@ -145,35 +145,36 @@ class TD3Agent:
         self.cfg = cfg
         self.device = torch.device(device)
         action_dim = action_spec.shape[-1]
-        self.actor = make_actor(observation_dim, action_dim, cfg.hidden_sizes)
-        critic = make_critic(observation_dim, action_dim, cfg.hidden_sizes)
+        self.actor = make_actor(observation_dim, action_dim, cfg.network.hidden_sizes)
+        critic = make_critic(observation_dim, action_dim, cfg.network.hidden_sizes)
         self.loss = TD3Loss(copy.deepcopy(self.actor).to(self.device), critic.to(self.device),
                             action_spec=action_spec.to(self.device), num_qvalue_nets=2,
-                            policy_noise=cfg.target_policy_noise,
-                            noise_clip=cfg.target_noise_clip, loss_function="l2")
-        self.loss.make_value_estimator(gamma=cfg.gamma)
-        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+                            policy_noise=cfg.loss.target_policy_noise,
+                            noise_clip=cfg.loss.target_noise_clip, loss_function="l2")
+        self.loss.make_value_estimator(gamma=cfg.loss.gamma)
+        self.target_updater = SoftUpdate(self.loss, tau=cfg.loss.tau)
         self.actor_optim = torch.optim.Adam(self.loss.actor_network_params.values(True, True),
-                                            lr=cfg.actor_lr)
+                                            lr=cfg.optim.actor_lr)
         self.critic_optim = torch.optim.Adam(self.loss.qvalue_network_params.values(True, True),
-                                             lr=cfg.critic_lr)
-        self.losses = FusedTD3Update(self.loss, cfg.gamma)
+                                             lr=cfg.optim.critic_lr)
+        self.losses = FusedTD3Update(self.loss, cfg.loss.gamma)
         self._policy_params = TensorDict.from_module(self.actor)  # the CPU actor's own tensors
         # What evaluation runs and a checkpoint deploys: the acting actor, or a CPU copy of the
-        # target actor or of a slower average of the actor (algo.deployed_policy)
+        # target actor or of a slower average of the actor (algo.eval.deployed_policy)
         self.deployed = self.actor
-        if cfg.deployed_policy != "actor":
+        if cfg.eval.deployed_policy != "actor":
             self.deployed = copy.deepcopy(self.actor)
             self._deployed_params = TensorDict.from_module(self.deployed)
         low, high = action_spec.space.low, action_spec.space.high
-        if cfg.exploration == "ez_greedy":  # it also draws the warm-up's random actions
-            self.exploration = EzGreedyNoise(low, high, cfg.exploration_noise,
-                                             cfg.noise_hold_max, cfg.random_segment_probability,
-                                             cfg.init_random_frames, seed)
+        explore = cfg.exploration
+        if explore.kind == "ez_greedy":  # it also draws the warm-up's random actions
+            self.exploration = EzGreedyNoise(low, high, explore.noise, explore.hold_max,
+                                             explore.random_segment_probability,
+                                             cfg.collector.init_random_frames, seed)
         else:
             self.exploration = AdditiveGaussianModule(
-                spec=action_spec, sigma_init=cfg.exploration_noise,
-                sigma_end=cfg.exploration_noise, annealing_num_steps=1)
+                spec=action_spec, sigma_init=explore.noise, sigma_end=explore.noise,
+                annealing_num_steps=1)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         self.updates = 0
 
@@ -186,29 +187,29 @@ class TD3Agent:
         self.critic_optim.step()
         self.updates += 1
         out = {"loss_critic": critic_loss.item()}
-        if self.updates % self.cfg.policy_delay == 0:
+        if self.updates % self.cfg.loss.policy_delay == 0:
             actor_loss, preactivation = self.losses.actor_loss(batch)
-            if self.cfg.action_search_samples > 0:
+            if self.cfg.loss.action_search_samples > 0:
                 # A deterministic actor climbs Q's gradient: it cannot cross a valley of Q(s, .)
                 # to a better action elsewhere (the pogo's counter-movement). Where a sampled
                 # action scores higher under Q_1, pull the actor toward it.
                 action = torch.tanh(preactivation)
                 best, better = self.losses.searched_actions(
-                    batch["observation"], action.detach(), self.cfg.action_search_samples)
-                actor_loss = actor_loss + self.cfg.action_search_weight * (
+                    batch["observation"], action.detach(), self.cfg.loss.action_search_samples)
+                actor_loss = actor_loss + self.cfg.loss.action_search_weight * (
                     (better * (action - best).pow(2)).sum(-1).mean())
-            if self.cfg.actor_preactivation_penalty > 0:
-                actor_loss = actor_loss + self.cfg.actor_preactivation_penalty * (
+            if self.cfg.loss.actor_preactivation_penalty > 0:
+                actor_loss = actor_loss + self.cfg.loss.actor_preactivation_penalty * (
                     preactivation.pow(2).mean())
             self.actor_optim.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_optim.step()
             self.target_updater.step()
             self._sync_actor()
-            if self.cfg.deployed_policy == "average":
+            if self.cfg.eval.deployed_policy == "average":
                 with torch.no_grad():
                     self._deployed_params.lerp_(self._policy_params,
-                                                self.cfg.deployed_average_tau)
+                                                self.cfg.eval.deployed_average_tau)
             out["loss_actor"] = actor_loss.item()
         return out
 
@@ -217,13 +218,13 @@ class TD3Agent:
         target actor's into ``deployed`` when that is what is deployed)."""
         with torch.no_grad():
             self._policy_params.update_(self.loss.actor_network_params.data)
-            if self.cfg.deployed_policy == "target":
+            if self.cfg.eval.deployed_policy == "target":
                 self._deployed_params.update_(self.loss.target_actor_network_params.data)
 
     def state_dict(self) -> dict:
         state = {"loss": self.loss.state_dict(), "actor_optim": self.actor_optim.state_dict(),
                  "critic_optim": self.critic_optim.state_dict(), "updates": self.updates}
-        if self.cfg.deployed_policy == "average":  # not derivable from the networks
+        if self.cfg.eval.deployed_policy == "average":  # not derivable from the networks
             state["deployed_average"] = self._deployed_params.to_dict()
         return state
 
@@ -235,9 +236,9 @@ class TD3Agent:
         self.updates = state["updates"]
         self.losses.refresh()
         self._sync_actor()
-        if self.cfg.deployed_policy == "average":
+        if self.cfg.eval.deployed_policy == "average":
             if "deployed_average" not in state:
                 raise KeyError("deployed_average: the run did not average its actor "
-                               "(trained without algo.deployed_policy=average)")
+                               "(trained without algo.eval.deployed_policy=average)")
             with torch.no_grad():
                 self._deployed_params.update_(TensorDict(state["deployed_average"]))

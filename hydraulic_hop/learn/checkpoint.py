@@ -14,6 +14,7 @@ from typing import Any
 import torch
 from torchrl.checkpoint import Checkpoint
 
+from hydraulic_hop.config.flat_algo import regroup_flat_algo
 from hydraulic_hop.validation import UserError
 
 FORMAT = "hydraulic_hop/td3/2"
@@ -50,12 +51,14 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
 
 def result_checkpoint(run_dir: str | Path) -> Path:
     """A run dir's result policy: its checkpoint.pt (the last evaluation's), or for a run
-    trained with ``algo.result=best`` its best_checkpoint.pt."""
+    trained with ``algo.eval.result=best`` its best_checkpoint.pt (a checkpoint from before the
+    algo groups stores it as ``algo.result``: ``regroup_flat_algo``)."""
     run_dir = Path(run_dir)
     last, best = run_dir / "checkpoint.pt", run_dir / "best_checkpoint.pt"
     if not last.is_file():
         raise CheckpointError(_no_checkpoint_in(run_dir))
-    if best.is_file() and _read(last).get("algo", {}).get("result") == "best":
+    algo = regroup_flat_algo(_read(last).get("algo", {}))
+    if best.is_file() and algo.get("eval", {}).get("result") == "best":
         return best
     return last
 

@@ -2,7 +2,7 @@
 ``python -m hydraulic_hop.evaluate RUN_DIR_OR_CHECKPOINT [key=value ...]``.
 
 Loads a checkpoint (a run directory's result: its ``checkpoint.pt``, or ``best_checkpoint.pt``
-for a run trained with ``algo.result=best``; or the file itself), rebuilds the task's env and
+for a run trained with ``algo.eval.result=best``; or the file itself), rebuilds the task's env and
 the TD3 actor from what the checkpoint stores (task and algo config, observation size, agent
 state), runs deterministic episodes and writes
 
@@ -31,7 +31,7 @@ Keys (Hydra-style ``key=value``; values are parsed as YAML, e.g. lists ``[0.6,1.
                     0: only at the decisions, every 50 ms); the pogo is recorded every step
   deployed=WHICH    actor, target or average: run TD3's actor, its Polyak average (the target
                     actor) or its slower average (runs trained with deployed_policy=average)
-                    (default: what the run deployed, its algo.deployed_policy)
+                    (default: what the run deployed, its algo.eval.deployed_policy)
   task=NAME         evaluate on conf/task/NAME.yaml instead of the checkpoint's own task
   task.KEY=VALUE    override the task config, e.g. ``task.target=[0.6,1.2]``,
                     ``task.leg.servo.position_gain=40`` (setting ``task.target`` clears a preset)
@@ -62,6 +62,7 @@ from hydraulic_hop.config import (
     LegConfig,
     TaskConfig,
     load_task_config,
+    to_algo_config,
     to_task_config,
 )
 from hydraulic_hop.files import atomic_write_text
@@ -121,7 +122,8 @@ def _current_task(task: Mapping[str, Any], path: Path) -> dict[str, Any]:
 
 
 # Switches that training no longer has, each at the value that left it off: a checkpoint that
-# stores one at that value was trained by a recipe this version still runs.
+# stores one at that value was trained by a recipe this version still runs. They all predate the
+# algo groups, so each is a key of the flat algo config those checkpoints store.
 RETIRED_ALGO_SWITCHES = {"exploration_noise_final": None, "lr_final_fraction": None,
                          "lr_decay_start": 0.0, "random_prefix_probability": 0.0,
                          "action_search_critic": "first", "target_search_samples": 0,
@@ -142,11 +144,11 @@ def _current_algo(algo: Mapping[str, Any], path: Path) -> dict[str, Any]:
 
 
 def _algo_config(ckpt: Mapping[str, Any], path: Path) -> AlgoConfig:
-    from omegaconf import OmegaConf
-
+    """The checkpoint's algo config, in the grouped layout whichever it was saved in (a
+    checkpoint from before the algo groups stores it flat: ``to_algo_config``)."""
     algo = _current_algo(ckpt["algo"], path)
     try:
-        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(AlgoConfig), algo))
+        return to_algo_config(algo)
     except Exception as err:
         raise CheckpointError(f"{str(path)!r}: the algo config it stores is invalid: {err}"
                               ) from err
@@ -207,7 +209,8 @@ def load_agent(checkpoint: str | Path, *, task: str | None = None,
         if deployed not in DEPLOYED_POLICIES:
             raise EvaluationError(f"deployed={deployed!r} must be "
                                   f"{' or '.join(DEPLOYED_POLICIES)}")
-        algo = dataclasses.replace(algo, deployed_policy=deployed)
+        algo = dataclasses.replace(
+            algo, eval=dataclasses.replace(algo.eval, deployed_policy=deployed))
     trained_on = ckpt["task"].get("name", "?") if isinstance(ckpt["task"], Mapping) else "?"
     env = make_env_from_config(task_cfg, seed=seed)
     observation_dim = int(env.observation_spec["observation"].shape[-1])
@@ -219,10 +222,10 @@ def load_agent(checkpoint: str | Path, *, task: str | None = None,
             f"{observation_dim}: a checkpoint from another task, or an override that changes "
             "the observation")
     agent = TD3Agent(env.action_spec, policy_dim, algo)
-    if algo.deployed_policy == "average" and "deployed_average" not in ckpt["agent"]:
-        trained = _algo_config(ckpt, path).deployed_policy
+    if algo.eval.deployed_policy == "average" and "deployed_average" not in ckpt["agent"]:
+        trained = _algo_config(ckpt, path).eval.deployed_policy
         raise EvaluationError(f"deployed=average: {str(path)!r} has no averaged actor (its run "
-                              f"trained with algo.deployed_policy={trained})")
+                              f"trained with algo.eval.deployed_policy={trained})")
     try:
         agent.load_state_dict(ckpt["agent"])
     except (RuntimeError, KeyError, TypeError, ValueError) as err:
@@ -353,7 +356,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         "target": list(task_cfg.target),
         "task_override": task,
         "overrides": flatten_keys(overrides),
-        "deployed": deployed or _algo_config(ckpt, path).deployed_policy,
+        "deployed": deployed or _algo_config(ckpt, path).eval.deployed_policy,
         "seed": seed,
         "record_every": record_every if leg else None,
         "trained_frames": _plain(ckpt.get("frames")),

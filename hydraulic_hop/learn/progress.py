@@ -15,8 +15,8 @@ class ProgressBar:
     def __init__(self, cfg: TrainConfig, frames: int = 0,
                  last_row: dict[str, float] | None = None):
         """``frames``, ``last_row``: where a resumed run starts, and its last evaluation."""
-        self.cfg, self.algo = cfg, cfg.algo
-        self.warmup = self.algo.init_random_frames > 0
+        self.cfg, self.collector = cfg, cfg.algo.collector
+        self.warmup = self.collector.init_random_frames > 0
         self.bar = self._open(0)
         self.postfix: dict[str, str] = {}
         if last_row is not None:
@@ -24,16 +24,16 @@ class ProgressBar:
             self.evaluated(last_row)
 
     def _open(self, frames: int):
-        algo, name = self.algo, self.cfg.task.name
+        collector, name = self.collector, self.cfg.task.name
         if self.warmup:
-            total, desc = algo.init_random_frames, f"warm-up {name} (random actions)"
+            total, desc = collector.init_random_frames, f"warm-up {name} (random actions)"
         else:
-            total, desc = algo.total_frames, f"TD3 {name}"
+            total, desc = collector.total_frames, f"TD3 {name}"
         return tqdm(total=total, initial=min(frames, total), desc=desc, unit="frame",
                     disable=not self.cfg.progress, dynamic_ncols=True)
 
     def update(self, frames: int) -> None:
-        if self.warmup and frames >= self.algo.init_random_frames:
+        if self.warmup and frames >= self.collector.init_random_frames:
             self.bar.update(self.bar.total - self.bar.n)
             self.bar.close()
             self.warmup = False

@@ -82,7 +82,7 @@ def training_recording(cfg: TrainConfig, run_dir: Path, name: str,
     """The run's training scalars: ``<run_dir>/<name>.rrd``, its own application id and layout
     (the ``step`` timeline), so the viewer opens it beside the episode on its own timeline."""
     return RerunLogger(name, str(run_dir), application_id=TRAINING_APPLICATION_ID,
-                       blueprint=training_blueprint(cfg.algo.total_frames),
+                       blueprint=training_blueprint(cfg.algo.collector.total_frames),
                        recording_id=recording_id,
                        flush_every=cfg.logger.flush_every)
 

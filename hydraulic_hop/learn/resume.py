@@ -1,7 +1,7 @@
 """Continuing a killed run: ``python -m hydraulic_hop.train resume=RUN_DIR``.
 
-At every ``algo.resume_every_evals``-th evaluation a training run saves what continuing needs
-into ``RUN_DIR/resume/`` (``ResumePoint.save``):
+At every ``algo.eval.resume_every_evals``-th evaluation a training run saves what continuing
+needs into ``RUN_DIR/resume/`` (``ResumePoint.save``):
   state.pt   where the run stands (``RunState``: frame, episode and next-evaluation counters,
              the metrics rows, the result's episode, the recordings' ids); networks, target
              networks and optimizers; torch and numpy RNG states; the simulations' runtime state

@@ -1,8 +1,8 @@
-"""Train TD3 on a task: ``python -m hydraulic_hop.train [task=...] [algo.total_frames=...]``.
+"""Train TD3: ``python -m hydraulic_hop.train [task=...] [algo.collector.total_frames=...]``.
 
 Every run writes into its Hydra output directory (outputs/<date>/<time>/ by default):
   <task>.rrd          Rerun recording of the result's deterministic evaluation episode (timeline
-                      "sim_time"): the last evaluation's, or with algo.result=best the best's
+                      "sim_time"): the last evaluation's, or with algo.eval.result=best the best's
   training.rrd        Rerun recording of the training scalars (timeline "step"), a recording
                       of its own so that it opens on its own timeline (recording/blueprint.py)
   checkpoint.pt       actor, critics, target networks and optimizers, task and algo config: a
@@ -13,7 +13,7 @@ Every run writes into its Hydra output directory (outputs/<date>/<time>/ by defa
   metrics.json        summary (first/last/best evaluation, wall time), rewritten at every eval
   learning_curve.png  return, apex/power and losses against frames (plots.py), at the end
   goal_grid.json      leg_goal: the result evaluation's episode at each target of its grid (the
-                      latest, or with algo.result=best the best so far)
+                      latest, or with algo.eval.result=best the best so far)
 Interrupting a run (Ctrl-C) keeps everything written so far and still closes the recording.
 """
 
@@ -37,7 +37,14 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.postprocs import MultiStep
 
-from hydraulic_hop.config import CONF_DIR, AlgoConfig, ConfigError, TrainConfig, register_configs
+from hydraulic_hop.config import (
+    CONF_DIR,
+    AlgoConfig,
+    ConfigError,
+    TrainConfig,
+    register_configs,
+    regroup_flat_algo,
+)
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn.agent import TD3Agent
@@ -83,28 +90,31 @@ def make_envs(cfg: TrainConfig) -> tuple:
 
 
 def make_collector(env, policy, algo: AlgoConfig) -> Collector:
-    """Batches of ``frames_per_batch`` steps, uniform random actions for the first
-    ``init_random_frames`` (drawn by the exploration module itself with ``exploration=ez_greedy``).
-    n-step targets (``algo.n_steps > 1``): each batch goes through TorchRL's MultiStep, which sums
-    its rewards over up to n steps and stores gamma^k ("gamma") for the bootstrap; a trajectory
-    cut by the end of a batch gets fewer steps there."""
-    random_frames = 0 if algo.exploration == "ez_greedy" else algo.init_random_frames
-    multi_step = MultiStep(algo.gamma, algo.n_steps) if algo.n_steps > 1 else None
-    return Collector(env, policy, frames_per_batch=algo.frames_per_batch,
-                     total_frames=algo.total_frames, init_random_frames=random_frames,
+    """Batches of ``algo.collector.frames_per_batch`` steps, uniform random actions for the
+    first ``init_random_frames`` (drawn by the exploration module itself with
+    ``algo.exploration.kind=ez_greedy``). n-step targets (``algo.loss.n_steps > 1``): each batch
+    goes through TorchRL's MultiStep, which sums its rewards over up to n steps and stores
+    gamma^k ("gamma") for the bootstrap; a trajectory cut by the end of a batch gets fewer steps
+    there."""
+    collect, loss = algo.collector, algo.loss
+    random_frames = 0 if algo.exploration.kind == "ez_greedy" else collect.init_random_frames
+    multi_step = MultiStep(loss.gamma, loss.n_steps) if loss.n_steps > 1 else None
+    return Collector(env, policy, frames_per_batch=collect.frames_per_batch,
+                     total_frames=collect.total_frames, init_random_frames=random_frames,
                      postproc=multi_step, auto_register_policy_transforms=False)
 
 
 def make_replay_buffer(algo: AlgoConfig, device: str) -> TensorDictReplayBuffer:
     """Uniform replay held on ``device``, so sampled batches are already where the updates run;
     never larger than the run."""
-    storage = LazyTensorStorage(min(algo.buffer_size, algo.total_frames), device=device)
-    return TensorDictReplayBuffer(storage=storage, batch_size=algo.batch_size)
+    storage = LazyTensorStorage(min(algo.replay_buffer.size, algo.collector.total_frames),
+                                device=device)
+    return TensorDictReplayBuffer(storage=storage, batch_size=algo.optim.batch_size)
 
 
 def replay_keys(algo: AlgoConfig) -> tuple:
     """What the buffer stores of each transition: n-step targets add MultiStep's discount."""
-    return REPLAY_KEYS + (("gamma",) if algo.n_steps > 1 else ())
+    return REPLAY_KEYS + (("gamma",) if algo.loss.n_steps > 1 else ())
 
 
 def _evaluate(env, policy, episodes: int) -> tuple[dict[str, float], list[dict], Any]:
@@ -135,7 +145,7 @@ def _validates(task_cfg) -> bool:
 def _scores(env, policy, cfg: TrainConfig) -> tuple[dict[str, float], list[dict], Any]:
     """An evaluation's row entries (eval_*, and val_* where it validates), each episode's
     metrics, and the episode to record."""
-    result, per_episode, episode = _evaluate(env, policy, cfg.algo.eval_episodes)
+    result, per_episode, episode = _evaluate(env, policy, cfg.algo.eval.episodes)
     scores = {f"eval_{k}": float(v) for k, v in result.items()}
     if _validates(cfg.task):
         scores.update(_validate(env, policy))
@@ -163,8 +173,8 @@ def _save_checkpoints(run_dir: Path, cfg: TrainConfig, agent: TD3Agent, observat
 
 
 def _summary_header(cfg: TrainConfig) -> dict[str, Any]:
-    header = {"task": cfg.task.name, "seed": cfg.seed, "total_frames": cfg.algo.total_frames,
-              "result": cfg.algo.result}
+    header = {"task": cfg.task.name, "seed": cfg.seed,
+              "total_frames": cfg.algo.collector.total_frames, "result": cfg.algo.eval.result}
     if cfg.task.system == "pogo":  # the leg's reward terms are fixed by task.leg
         header["reward"] = cfg.task.reward.kind
     return header
@@ -182,7 +192,7 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     env = make_env_from_config(task, seed=cfg.seed)
     policy = scripted_policy_for(env, cfg.algo.scripted)
     start = time.perf_counter()
-    result, _, episode = _evaluate(env, policy, cfg.algo.eval_episodes)
+    result, _, episode = _evaluate(env, policy, cfg.algo.eval.episodes)
     summary = {"task": cfg.task.name, "algo": "scripted", "target": list(cfg.task.target),
                "decision_period": task.leg.decision_period,  # the jump's, not the task's
                **{f"eval_{k}": v for k, v in result.items()},
@@ -211,7 +221,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                  resume: bool = False) -> dict[str, Any]:
     """Train TD3 as configured; returns the summary that is also written to metrics.json.
 
-    The untrained policy is evaluated first, then every ``eval_every_frames`` and at the end.
+    The untrained policy is evaluated first, then every ``algo.eval.every_frames`` and at the
+    end.
     ``should_stop(row)``, if given, is called with each evaluation's metrics row (frames,
     wall_time_s, eval_return, ...; the one metrics.csv gets) right after it is written; True
     ends training there (``summary["stopped_early"]``), e.g. at a target return
@@ -229,7 +240,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     collector = make_collector(env, agent.exploration_policy, algo)
     buffer = make_replay_buffer(algo, cfg.device)
     resume_point = ResumePoint(run_dir, agent=agent, env=env, eval_env=eval_env,
-                               collector=collector, buffer=buffer, every=algo.resume_every_evals)
+                               collector=collector, buffer=buffer,
+                               every=algo.eval.resume_every_evals)
     state = resume_point.restore() if resume else RunState()  # nothing below draws numbers
     recordings = TrainingRecordings(cfg, run_dir, state, resumed=resume)
     metrics = MetricsWriter(run_dir, state.rows)
@@ -250,18 +262,18 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 data = data.reshape(-1)
                 buffer.extend(data.select(*keys).to(agent.device))
                 state.frames += data.numel()
-                if state.frames >= algo.init_random_frames:
-                    for _ in range(algo.updates_per_batch):
+                if state.frames >= algo.collector.init_random_frames:
+                    for _ in range(algo.optim.updates_per_batch):
                         means.add_losses(agent.update(buffer.sample()))
                 bar.update(state.frames)
-            if state.frames < state.next_eval and state.frames < algo.total_frames:
+            if state.frames < state.next_eval and state.frames < algo.collector.total_frames:
                 continue  # evaluate on schedule, and last
-            state.next_eval += algo.eval_every_frames
+            state.next_eval += algo.eval.every_frames
 
             scores, per_episode, episode = _scores(eval_env, agent.deployed, cfg)
             # the best so far (the first of equals): by the validation targets' return if any
             best = all(scores[selected_by] > row[selected_by] for row in state.rows)
-            if algo.result == "last" or best:
+            if algo.eval.result == "last" or best:
                 state.result_episode = episode
                 if cfg.task.samples_targets:
                     _write_goal_grid(run_dir, cfg.task, per_episode, state.frames)
@@ -305,6 +317,8 @@ def _resume(cfg: DictConfig) -> dict[str, Any]:
                           f"drop {extra} (only {list(_RESUME_OVERRIDES[1:])} may change)")
     latest(run_dir)  # ResumeError, naming what is missing
     saved = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+    if "algo" in saved:  # a run from before the algo groups keeps its algo config flat
+        saved.algo = OmegaConf.create(regroup_flat_algo(OmegaConf.to_container(saved.algo)))
     saved.resume, saved.progress, saved.debug = None, cfg.progress, cfg.debug
     check_known_keys(saved, TrainConfig)
     train_cfg: TrainConfig = OmegaConf.to_object(
@@ -336,7 +350,7 @@ def _main(cfg: DictConfig) -> float:
     print(json.dumps({k: summary[k] for k in ("task", "first_eval_return", "last_eval_return",
                                               "last_eval_apex", "wall_time_s", "recording")},
                      indent=2))
-    # the delivered policy's return (algo.result): what Hydra sweepers (tune_pogo) optimise
+    # the delivered policy's return (algo.eval.result): what Hydra sweepers (tune_pogo) optimise
     return summary["result_eval_return"]
 
 

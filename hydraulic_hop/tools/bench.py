@@ -104,11 +104,11 @@ def td3_update_rates(env, seconds: float, cfg: AlgoConfig) -> dict[str, float]:
     torch.set_num_threads(1)
     agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
     with torch.no_grad():
-        data = env.rollout(2 * cfg.batch_size, break_when_any_done=False).reshape(-1)
+        data = env.rollout(2 * cfg.optim.batch_size, break_when_any_done=False).reshape(-1)
     rates = {}
     for name, stored in (("all_keys", data), ("replay_keys", data.select(*REPLAY_KEYS))):
         buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(stored.numel()),
-                                        batch_size=cfg.batch_size)
+                                        batch_size=cfg.optim.batch_size)
         buffer.extend(stored)
         rates[f"sample_and_update_{name}_per_s"] = rate(
             lambda buffer=buffer: agent.update(buffer.sample()), seconds)
@@ -127,7 +127,7 @@ def _plain_td3_step(cfg: AlgoConfig, batch):
     alive = (~batch["next", "terminated"]).float()
 
     def mlp(n_in, n_out, tanh=False):
-        sizes = [n_in, *cfg.hidden_sizes]
+        sizes = [n_in, *cfg.network.hidden_sizes]
         layers = [m for a, b in zip(sizes, sizes[1:]) for m in (torch.nn.Linear(a, b),
                                                                  torch.nn.ReLU())]
         return torch.nn.Sequential(*layers, torch.nn.Linear(sizes[-1], n_out),
@@ -140,29 +140,30 @@ def _plain_td3_step(cfg: AlgoConfig, batch):
                mlp(obs.shape[-1] + act.shape[-1], 1)]
     params = [p for n in nets for p in n.parameters()]
     target_params = [p for n in targets for p in n.parameters()]
-    actor_opt = torch.optim.Adam(actor.parameters(), cfg.actor_lr)
-    critic_opt = torch.optim.Adam([*q1.parameters(), *q2.parameters()], cfg.critic_lr)
+    actor_opt = torch.optim.Adam(actor.parameters(), cfg.optim.actor_lr)
+    critic_opt = torch.optim.Adam([*q1.parameters(), *q2.parameters()], cfg.optim.critic_lr)
+    loss = cfg.loss
     count = [0]
 
     def step():
         with torch.no_grad():
-            noise = (torch.randn_like(act) * cfg.target_policy_noise).clamp(
-                -cfg.target_noise_clip, cfg.target_noise_clip)
+            noise = (torch.randn_like(act) * loss.target_policy_noise).clamp(
+                -loss.target_noise_clip, loss.target_noise_clip)
             next_sa = torch.cat([nobs, (targets[0](nobs) + noise).clamp(-1, 1)], -1)
-            y = rew + cfg.gamma * alive * torch.min(targets[1](next_sa), targets[2](next_sa))
+            y = rew + loss.gamma * alive * torch.min(targets[1](next_sa), targets[2](next_sa))
         sa = torch.cat([obs, act], -1)
         critic_loss = (q1(sa) - y).pow(2).mean() + (q2(sa) - y).pow(2).mean()
         critic_opt.zero_grad()
         critic_loss.backward()
         critic_opt.step()
         count[0] += 1
-        if count[0] % cfg.policy_delay == 0:
+        if count[0] % loss.policy_delay == 0:
             actor_loss = -q1(torch.cat([obs, actor(obs)], -1)).mean()
             actor_opt.zero_grad()
             actor_loss.backward()
             actor_opt.step()
             with torch.no_grad():
-                torch._foreach_lerp_(target_params, params, cfg.tau)
+                torch._foreach_lerp_(target_params, params, loss.tau)
 
     return step
 
@@ -177,19 +178,19 @@ def peak_rss_of_a_training_run(frames: int = 500_000, task: str = "pogo_single")
 import resource, tempfile, torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from hydraulic_hop.learn.agent import TD3Agent
-from hydraulic_hop.config import AlgoConfig, load_task_config
+from hydraulic_hop.config import AlgoConfig, ReplayBufferConfig, load_task_config
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.recording import RerunLogger
 from hydraulic_hop.learn.train import REPLAY_KEYS
 torch.set_num_threads(1)
-cfg = AlgoConfig(buffer_size={frames})
+cfg = AlgoConfig(replay_buffer=ReplayBufferConfig(size={frames}))
 task = load_task_config({task!r})
 env, eval_env = make_env_from_config(task, seed=0), make_env_from_config(task, seed=1)
 agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], cfg)
 logger = RerunLogger("memory", tempfile.mkdtemp())
 chunk = env.rollout(1000, break_when_any_done=False).select(*REPLAY_KEYS)
-buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size),
-                                batch_size=cfg.batch_size)
+buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.replay_buffer.size),
+                                batch_size=cfg.optim.batch_size)
 for _ in range({frames} // 1000):
     buffer.extend(chunk)
 for _ in range(200):
@@ -386,7 +387,7 @@ def run(seconds: float = 2.0, batch_sizes=BATCH_SIZES, memory_frames: int = 500_
                 "1", float("nan")) / trl
     figures["td3"] = td3_update_rates(make_env_from_config(pogo_task, seed=0), seconds, algo)
     figures["td3_updates_per_s"] = figures["td3"]["sample_and_update_replay_keys_per_s"]
-    figures["td3_hidden_sizes"] = list(algo.hidden_sizes)
+    figures["td3_hidden_sizes"] = list(algo.network.hidden_sizes)
     if memory_frames:
         figures["peak_rss_mb"] = {"frames": memory_frames,
                                   "mb": peak_rss_of_a_training_run(memory_frames)}
@@ -409,8 +410,8 @@ def _print(figures: dict) -> None:
           "engine), and its ratio to the step without it; of it, TorchRL's TransformedEnv "
           "itself: " + ", ".join(f"{name} {figures[name]['transform_stack_n1']['wrapper_us']:.1f} "
                                  "us" for name in ("pogo", "leg")))
-    t = figures["td3"]
-    print(f"TD3 steps/s (hidden {figures['td3_hidden_sizes']}, batch {AlgoConfig().batch_size}): "
+    t, batch = figures["td3"], AlgoConfig().optim.batch_size
+    print(f"TD3 steps/s (hidden {figures['td3_hidden_sizes']}, batch {batch}): "
           f"sample+update {t['sample_and_update_replay_keys_per_s']:.0f} (buffer of every "
           f"signal: {t['sample_and_update_all_keys_per_s']:.0f}); update alone "
           f"{t['update_only_per_s']:.0f}, plain torch with separate critics "

@@ -5,15 +5,15 @@
 [milestones=0.5,0.75,0.9]``
 (needs the ``bench`` extra: ``pip install -e ".[bench]"``) is the training race: the project's
 default recipe (algo=td3, the schema's defaults, on ``env.num_envs`` simulations, for its
-``total_frames``) against SB3's TD3 with paper B's settings (conf/algo/td3_paper_b.yaml and its
-four-state observation, conf/algo_task/td3_paper_b.yaml, for up to 500k steps), to ``fraction``
-of the optimal return of ``python -m hydraulic_hop.optimize ... objective=return`` (its task and
-reward). ``target=RETURN [task=...] [sb3_algo=td3]`` races to a fixed return instead; with the
-same ``algo`` on both sides (``sb3_algo=td3 num_envs=1``) it is the like-for-like race below.
-It prints a small table (each side's first evaluation at the target, else its last, and its
-best evaluation with when), the same race at each of ``milestones`` (fractions of the optimal
-return, or of ``target=``: when one side never reaches the target, the levels both reach still
-give a measured ratio) and writes outputs/bench/training_race_<date-time>_<pid>.json,
+``algo.collector.total_frames``) against SB3's TD3 with paper B's settings
+(conf/algo/td3_paper_b.yaml and its four-state observation, conf/algo_task/td3_paper_b.yaml, for up
+to 500k steps), to ``fraction`` of the optimal return of ``python -m hydraulic_hop.optimize ...
+objective=return`` (its task and reward). ``target=RETURN [task=...] [sb3_algo=td3]`` races to a
+fixed return instead; with the same ``algo`` on both sides (``sb3_algo=td3 num_envs=1``) it is the
+like-for-like race below. It prints a small table (each side's first evaluation at the target, else
+its last, and its best evaluation with when), the same race at each of ``milestones`` (fractions of
+the optimal return, or of ``target=``: when one side never reaches the target, the levels both reach
+still give a measured ratio) and writes outputs/bench/training_race_<date-time>_<pid>.json,
 rewritten after each of SB3's evaluations while it runs.
 
 Both sides train on the same physics: the project through ``train.run_training`` on the TorchRL
@@ -22,29 +22,32 @@ TorchRL env, so the physics, reward and episode ends are identical (the observat
 SB3's preset changes it) and only the learner and its per-step machinery differ. SB3's
 hyperparameters come from an ``AlgoConfig`` (``sb3_algo``), mapped one to one onto SB3's TD3:
 
-  hidden_sizes         -> policy_kwargs net_arch pi = qf (ReLU, tanh actor output, 2 critics)
-  actor_lr, critic_lr  -> the actor's and the critics' Adam (SB3 has one learning_rate: the
-                          subclass below sets the two param groups apart, as the project does)
-  batch_size, tau, gamma, policy_delay, target_policy_noise, target_noise_clip: same names
-  exploration_noise    -> NormalActionNoise(sigma), clipped to [-1, 1] on both sides
-  init_random_frames   -> learning_starts = init_random_frames - 1: both take uniform random
-                          actions for the first ~init_random_frames frames and make their first
-                          gradient step at frame init_random_frames, so the update counts match
-                          at every evaluation (SB3 trains only when num_timesteps > learning_starts)
-  frames_per_batch, updates_per_batch -> train_freq (steps), gradient_steps
-  buffer_size          -> min(buffer_size, max_frames), as run_training sizes its storage
-  actor_preactivation_penalty -> the same w * mean(pre-tanh^2) term on SB3's actor, added by
-                          a gradient hook (``ProjectTD3``); ``penalty=0`` races plain TD3
+  network.hidden_sizes -> policy_kwargs net_arch pi = qf (ReLU, tanh actor output, 2 critics)
+  optim.actor_lr, optim.critic_lr -> the actor's and the critics' Adam (SB3 has one
+                          learning_rate: the subclass below sets the two param groups apart, as
+                          the project does)
+  optim.batch_size, loss.tau, loss.gamma, loss.policy_delay, loss.target_policy_noise,
+  loss.target_noise_clip: the same names
+  exploration.noise    -> NormalActionNoise(sigma), clipped to [-1, 1] on both sides
+  collector.init_random_frames -> learning_starts = init_random_frames - 1: both take uniform
+                          random actions for the first ~init_random_frames frames and make their
+                          first gradient step at frame init_random_frames, so the update counts
+                          match at every evaluation (SB3 trains only when num_timesteps >
+                          learning_starts)
+  collector.frames_per_batch, optim.updates_per_batch -> train_freq (steps), gradient_steps
+  replay_buffer.size   -> min(size, max_frames), as run_training sizes its storage
+  loss.actor_preactivation_penalty -> the same w * mean(pre-tanh^2) term on SB3's actor, added
+                          by a gradient hook (``ProjectTD3``); ``penalty=0`` races plain TD3
 
-Evaluation protocol, identical: the deterministic actor (no exploration noise), ``eval_episodes``
-episodes on a separate env seeded ``seed + 10000``, at frame 0 and every ``eval_every_frames``
-env frames after that batch's gradient steps; the race ends at the first evaluation whose mean
-return reaches ``target_return``. Timing: wall time from just before the first evaluation to the
-end of the evaluation that reached the target, *evaluations included* on both sides
-(``wall_time_s``); the time spent inside evaluations is also reported, and ``train_time_s``
+Evaluation protocol, identical: the deterministic actor (no exploration noise),
+``algo.eval.episodes`` episodes on a separate env seeded ``seed + 10000``, at frame 0 and every
+``algo.eval.every_frames`` env frames after that batch's gradient steps; the race ends at the first
+evaluation whose mean return reaches ``target_return``. Timing: wall time from just before the first
+evaluation to the end of the evaluation that reached the target, *evaluations included* on both
+sides (``wall_time_s``); the time spent inside evaluations is also reported, and ``train_time_s``
 (wall time minus it) gives the ratio with evaluations excluded. Building envs and networks is
-outside the clock on both sides; the project's per-evaluation checkpoint, metrics.csv/json and
-Rerun scalars are inside it (that is what ``run_training`` does).
+outside the clock on both sides; the project's per-evaluation checkpoint, metrics.csv/json and Rerun
+scalars are inside it (that is what ``run_training`` does).
 
 Measured once (``target=2.0 max_frames=10000 seed=0``, td3.yaml, 2-core CPU shared with other
 jobs, load average 3.6-4.0): the project reached 2.44 at 4000 frames in 28.4 s, SB3 2.69 at
@@ -80,17 +83,19 @@ from hydraulic_hop.config import (
     TrainConfig,
     compose_train_config,
     load_task_config,
+    to_algo_config,
 )
 from hydraulic_hop.tools.timing import rate
 
 EVAL_SEED_OFFSET = 10_000  # as hydraulic_hop.learn.train
 
 
-def race_algo_config(algo: str = "td3", **overrides: Any) -> AlgoConfig:
-    """``algo=<algo>`` as ``python -m hydraulic_hop.train`` composes it, with ``overrides``."""
+def race_algo_config(algo: str = "td3", overrides: dict[str, Any] | None = None) -> AlgoConfig:
+    """``algo=<algo>`` as ``python -m hydraulic_hop.train`` composes it, with ``overrides`` by
+    dotted key under ``algo`` (``{"loss.actor_preactivation_penalty": 0.0}``)."""
     if not (CONF_DIR / "algo" / f"{algo}.yaml").is_file():
         raise ConfigError(f"unknown algo config {algo!r} ({CONF_DIR / 'algo'})")
-    cfg = replace(compose_train_config([f"algo={algo}"]).algo, **overrides)
+    cfg = to_algo_config(asdict(compose_train_config([f"algo={algo}"]).algo), overrides)
     if cfg.name != "td3":
         raise ConfigError(f"the race needs a td3 algo config, not {algo!r}")
     return cfg
@@ -161,7 +166,8 @@ def run_project(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
     from hydraulic_hop.learn.train import run_training
 
     cfg = TrainConfig(task=load_task_config(task, task_overrides),
-                      algo=replace(algo, total_frames=max_frames),
+                      algo=replace(algo, collector=replace(algo.collector,
+                                                           total_frames=max_frames)),
                       env=EnvConfig(num_envs=num_envs), seed=seed, progress=False,
                       torch_threads=1)
     clock = {"eval": 0.0, "eval_at": []}
@@ -235,18 +241,19 @@ def _sb3_model(env, algo: AlgoConfig, *, seed: int, max_frames: int):
     from stable_baselines3.common.noise import NormalActionNoise
 
     n_actions = env.action_space.shape[-1]
+    collect, optim, loss = algo.collector, algo.optim, algo.loss
+    hidden = list(algo.network.hidden_sizes)
     model = _sb3_td3_class()(
-        "MlpPolicy", env, actor_lr=algo.actor_lr, critic_lr=algo.critic_lr,
-        actor_preactivation_penalty=algo.actor_preactivation_penalty,
-        buffer_size=min(algo.buffer_size, max_frames),
-        learning_starts=max(algo.init_random_frames - 1, 0), batch_size=algo.batch_size,
-        tau=algo.tau, gamma=algo.gamma, train_freq=(algo.frames_per_batch, "step"),
-        gradient_steps=algo.updates_per_batch, policy_delay=algo.policy_delay,
-        action_noise=NormalActionNoise(np.zeros(n_actions), algo.exploration_noise
+        "MlpPolicy", env, actor_lr=optim.actor_lr, critic_lr=optim.critic_lr,
+        actor_preactivation_penalty=loss.actor_preactivation_penalty,
+        buffer_size=min(algo.replay_buffer.size, max_frames),
+        learning_starts=max(collect.init_random_frames - 1, 0), batch_size=optim.batch_size,
+        tau=loss.tau, gamma=loss.gamma, train_freq=(collect.frames_per_batch, "step"),
+        gradient_steps=optim.updates_per_batch, policy_delay=loss.policy_delay,
+        action_noise=NormalActionNoise(np.zeros(n_actions), algo.exploration.noise
                                        * np.ones(n_actions)),
-        target_policy_noise=algo.target_policy_noise, target_noise_clip=algo.target_noise_clip,
-        policy_kwargs={"net_arch": {"pi": list(algo.hidden_sizes),
-                                    "qf": list(algo.hidden_sizes)},
+        target_policy_noise=loss.target_policy_noise, target_noise_clip=loss.target_noise_clip,
+        policy_kwargs={"net_arch": {"pi": hidden, "qf": list(hidden)},
                        "activation_fn": torch.nn.ReLU, "n_critics": 2},
         seed=seed, device="cpu", verbose=0)
     return model
@@ -271,7 +278,7 @@ def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
     curve: list[dict] = []
 
     class EvaluateAndStop(BaseCallback):
-        """Evaluates at frame 0 and every eval_every_frames, after that batch's updates."""
+        """Evaluates at frame 0 and every eval.every_frames, after that batch's updates."""
 
         def __init__(self):
             super().__init__()
@@ -279,13 +286,13 @@ def run_sb3(task: str, algo: AlgoConfig, *, seed: int, target_return: float,
 
         def _evaluate(self) -> None:
             t0 = time.perf_counter()
-            ret = sb3_evaluate(self.model, eval_env, algo.eval_episodes)
+            ret = sb3_evaluate(self.model, eval_env, algo.eval.episodes)
             now = time.perf_counter()
             self.eval_time += now - t0
             curve.append({"frames": int(self.num_timesteps), "updates": int(self.model._n_updates),
                           "wall_time_s": now - self.start, "eval_time_s": self.eval_time,
                           "eval_return": ret})
-            self.next_eval += algo.eval_every_frames
+            self.next_eval += algo.eval.every_frames
             self.stop = ret >= target_return
             if on_evaluation is not None:
                 on_evaluation(curve)
@@ -321,8 +328,8 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
 
     ``torchrl_env_step``: the TorchRL env alone; ``gym_adapter_step``: the same through
     hydraulic_hop.envs.gym (with SB3's task overrides); ``project_update`` / ``sb3_update``: one
-    TD3 critic step (and every ``policy_delay``-th an actor step and target update) on a batch
-    of each side's ``batch_size`` with each side's networks."""
+    TD3 critic step (and every ``loss.policy_delay``-th an actor step and target update) on a
+    batch of each side's ``optim.batch_size`` with each side's networks."""
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
     from hydraulic_hop.envs.gym import HydraulicHopEnv
@@ -356,18 +363,20 @@ def step_costs(task: str = "pogo_single", algo: AlgoConfig | None = None,
 
     agent = TD3Agent(env.action_spec, env.observation_spec["observation"].shape[-1], algo)
     with torch.no_grad():
-        data = env.rollout(4 * algo.batch_size, break_when_any_done=False)
+        data = env.rollout(4 * algo.optim.batch_size, break_when_any_done=False)
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()),
-                                    batch_size=algo.batch_size)
+                                    batch_size=algo.optim.batch_size)
     buffer.extend(data.reshape(-1))
     out["project_update_ms"] = 1e3 / rate(lambda: agent.update(buffer.sample()), seconds)
 
-    fill = 4 * sb3_algo.batch_size
-    small = replace(sb3_algo, init_random_frames=1, frames_per_batch=fill, updates_per_batch=0)
+    fill = 4 * sb3_algo.optim.batch_size
+    small = replace(sb3_algo, collector=replace(sb3_algo.collector, init_random_frames=1,
+                                                frames_per_batch=fill),
+                    optim=replace(sb3_algo.optim, updates_per_batch=0))
     model = _sb3_model(gym_env, small, seed=0, max_frames=fill)
     model.learn(fill)  # fills the buffer, no updates
     out["sb3_update_ms"] = 1e3 / rate(lambda: model.train(gradient_steps=1,
-                                                          batch_size=sb3_algo.batch_size),
+                                                          batch_size=sb3_algo.optim.batch_size),
                                       seconds)
     env.close()
     gym_env.close()
@@ -394,7 +403,7 @@ def training_race(target_return: float = 2.0, max_frames: int = 10_000, seed: in
     """Race the project's TD3 (``algo``, ``num_envs`` simulations, at most ``max_frames``)
     against SB3's TD3 (``sb3_algo``, default ``algo``; at most ``sb3_max_frames``, default
     ``max_frames``) to ``target_return`` (evaluation return) on ``task``. Both sides evaluate
-    on the project's schedule (``algo.eval_every_frames``, ``algo.eval_episodes``).
+    on the project's schedule (``algo.eval.every_frames``, ``algo.eval.episodes``).
     ``task_overrides`` apply to both sides, ``sb3_task_overrides`` on top for SB3 (paper B's
     observation: ``preset_task_overrides("td3_paper_b")``).
 
@@ -408,13 +417,14 @@ def training_race(target_return: float = 2.0, max_frames: int = 10_000, seed: in
     ``milestone_returns``: the race at each of those returns too (``milestones``), so a target
     that one side never reaches still leaves a measured ratio at the levels both reach."""
     algo = algo or race_algo_config()
-    sb3_algo = replace(sb3_algo or algo, eval_every_frames=algo.eval_every_frames,
-                       eval_episodes=algo.eval_episodes)
+    sb3_algo = sb3_algo or algo
+    sb3_algo = replace(sb3_algo, eval=replace(sb3_algo.eval, every_frames=algo.eval.every_frames,
+                                              episodes=algo.eval.episodes))
     sb3_max_frames = max_frames if sb3_max_frames is None else sb3_max_frames
     for name, frames in (("max_frames", max_frames), ("sb3_max_frames", sb3_max_frames)):
-        if frames < algo.eval_every_frames:
-            raise ConfigError(f"{name}={frames} is below algo.eval_every_frames="
-                              f"{algo.eval_every_frames}: no evaluation would run")
+        if frames < algo.eval.every_frames:
+            raise ConfigError(f"{name}={frames} is below algo.eval.every_frames="
+                              f"{algo.eval.every_frames}: no evaluation would run")
     sb3_overrides = OmegaConf.to_container(OmegaConf.merge(task_overrides or {},
                                                            sb3_task_overrides or {}))
     load_avg_before = os.getloadavg()
@@ -487,7 +497,7 @@ def _print(result: dict) -> None:
 
 _USAGE = ("usage: python -m hydraulic_hop.tools.bench_training optimum=OPTIMIZE_JSON "
           "[fraction=0.95] | target=RETURN [task=pogo_single] [algo=td3] [sb3_algo=td3_paper_b] "
-          "[max_frames=<algo's total_frames>] [sb3_max_frames=500000] "
+          "[max_frames=<algo's collector.total_frames>] [sb3_max_frames=500000] "
           "[num_envs=<conf/config.yaml's>] "
           "[seed=0] [penalty=<algo's>] [milestones=0.5,0.75,0.9]")
 
@@ -547,10 +557,11 @@ def main(argv: list[str]) -> dict:
     try:
         target, task, overrides = _target(args)
         levels = _milestone_returns(args, target)
-        algo = race_algo_config(args["algo"], **(
-            {"actor_preactivation_penalty": float(args["penalty"])} if args["penalty"] else {}))
+        algo = race_algo_config(args["algo"], (
+            {"loss.actor_preactivation_penalty": float(args["penalty"])} if args["penalty"]
+            else None))
         sb3_algo = race_algo_config(args["sb3_algo"])
-        max_frames = int(args["max_frames"] or algo.total_frames)
+        max_frames = int(args["max_frames"] or algo.collector.total_frames)
         sb3_max_frames, seed = int(args["sb3_max_frames"]), int(args["seed"])
         num_envs = int(args["num_envs"] or EnvConfig().num_envs)
     except (ValueError, ConfigError) as err:
