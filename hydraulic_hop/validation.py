@@ -82,12 +82,15 @@ def check_group_choices(argv: list[str], conf_dir: Path) -> None:
                 raise ConfigError(f"unknown {key} {option!r}{hint}; known: {', '.join(known)}")
 
 
-def exit_on_unknown_choice(conf_dir: Path, argv: list[str] | None = None) -> None:
-    """``check_group_choices`` on ``sys.argv`` before Hydra composes: one line, exit status 2
-    (with ``HYDRA_FULL_ERROR=1`` or ``debug=true``, the traceback)."""
+def exit_on_unknown_choice(conf_dir: Path, argv: list[str] | None = None,
+                           checks: tuple[Callable[[list[str]], None], ...] = ()) -> None:
+    """``check_group_choices`` and ``checks`` on ``sys.argv`` before Hydra composes: one line,
+    exit status 2 (with ``HYDRA_FULL_ERROR=1`` or ``debug=true``, the traceback)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         check_group_choices(argv, conf_dir)
+        for check in checks:
+            check(argv)
     except ConfigError as err:
         if wants_traceback("debug=true" in argv):
             raise

@@ -19,6 +19,7 @@ from hydraulic_hop.config import (
     ScriptedJumpConfig,
     TaskConfig,
     TrainConfig,
+    check_moved_algo_keys,
     compose_train_config,
     regroup_flat_algo,
     to_algo_config,
@@ -208,3 +209,18 @@ def test_to_algo_config_sets_overrides_by_dotted_key():
 def test_a_bad_algo_value_is_named_by_its_grouped_key(override, message):
     with pytest.raises(ConfigError, match=re.escape(message)):
         compose_train_config([override])
+
+
+def test_a_flat_algo_key_on_the_command_line_is_named_by_its_grouped_one():
+    """Command lines written before the groups (``algo.total_frames=4000``) stop with the new
+    key's name; Hydra's own message would suggest adding the old key with +."""
+    check_moved_algo_keys(["algo.collector.total_frames=4000", "algo.exploration.kind=gaussian",
+                           "algo.exploration={kind:gaussian}", "algo=td3_leg", "seed=1",
+                           "task.reward.kind=height", "-m", "~algo.exploration"])
+    for arg, new in (("algo.total_frames=4000", "algo.collector.total_frames"),
+                     ("+algo.buffer_size=5", "algo.replay_buffer.size"),
+                     ("algo.exploration=gaussian", "algo.exploration.kind"),
+                     ("algo.eval_every_frames=400", "algo.eval.every_frames"),
+                     ("algo.tau=0.01,0.02", "algo.loss.tau")):
+        with pytest.raises(ConfigError, match=rf"^algo\.\w+ is {re.escape(new)} now"):
+            check_moved_algo_keys(["seed=1", arg])

@@ -323,6 +323,10 @@ def test_cli_rejects_a_misspelled_key_with_the_closest_names(tmp_path):
     assert out.stderr.strip() == ("error: unknown config key 'algo.loss.gama' (did you mean "
                                   "algo.loss.gamma?)")
     assert not tmp_path.exists()
+    # a key from before the algo groups: its grouped name, before Hydra composes
+    out = _cli("algo.total_frames=300", f"hydra.run.dir={tmp_path}", cwd=REPO)
+    assert out.returncode == 2 and not tmp_path.exists()
+    assert out.stderr.strip().startswith("error: algo.total_frames is algo.collector.total_frames")
 
 
 def test_group_choice_check_leaves_hydra_groups_and_sweep_functions_to_hydra():

@@ -34,6 +34,7 @@ from hydraulic_hop.config.compose import (
 )
 from hydraulic_hop.config.flat_algo import (
                                        FLAT_ALGO_KEYS,
+                                       check_moved_algo_keys,
                                        regroup_flat_algo,
 )
 from hydraulic_hop.config.leg import HydraulicConfig, LegConfig, LegTaskConfig, ServoConfig
@@ -63,6 +64,7 @@ __all__ = [
     "NetworkConfig", "OptimConfig", "OptimizeConfig", "PAPER_B_OBSERVATION", "POGO_OBSERVABLE",
     "ParetoConfig", "PogoConfig", "RESULTS", "ReplayBufferConfig", "RewardConfig",
     "ScriptedJumpConfig", "ServoConfig", "SoakConfig", "TaskConfig", "TrainConfig",
-    "check_choice", "check_range", "compose_train_config", "load_task_config",
+    "check_choice", "check_moved_algo_keys", "check_range", "compose_train_config",
+    "load_task_config",
     "regroup_flat_algo", "register_configs", "run_id", "to_algo_config", "to_task_config",
 ]

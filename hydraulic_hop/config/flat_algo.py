@@ -1,13 +1,15 @@
 """The flat algo config that the keys of ``AlgoConfig`` replaced when they were grouped
 (config/algo.py): where each flat key lives now, the one function that reads a flat config into
 the grouped layout (checkpoints' "algo" and run dirs' .hydra/config.yaml written before the
-groups)."""
+groups), and the command-line check that names a flat key's grouped one."""
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
+
+from hydraulic_hop.validation import ConfigError
 
 # Where each key of the flat algo config lives now: flat key -> (group, key).
 FLAT_ALGO_KEYS: dict[str, tuple[str, str]] = {
@@ -51,3 +53,17 @@ def regroup_flat_algo(algo: Mapping[str, Any]) -> dict[str, Any]:
             out[key] = value
     return out
 
+
+def check_moved_algo_keys(argv: Sequence[str]) -> None:
+    """A command line's flat algo key from before the groups (``algo.total_frames=4000``):
+    ConfigError naming its grouped key (Hydra's own message would suggest adding it with +)."""
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        old = key.lstrip("+~").removeprefix("algo.")
+        if not sep or arg.startswith("-") or old == key.lstrip("+~") or old not in FLAT_ALGO_KEYS:
+            continue
+        if old == "exploration" and value.lstrip().startswith("{"):
+            continue  # the group itself: algo.exploration={kind:gaussian}
+        group, name = FLAT_ALGO_KEYS[old]
+        raise ConfigError(f"algo.{old} is algo.{group}.{name} now: the algo keys are grouped "
+                          "(hydraulic_hop/config/algo.py)")

@@ -42,6 +42,7 @@ from hydraulic_hop.config import (
     AlgoConfig,
     ConfigError,
     TrainConfig,
+    check_moved_algo_keys,
     register_configs,
     regroup_flat_algo,
 )
@@ -355,9 +356,10 @@ def _main(cfg: DictConfig) -> float:
 
 
 def main() -> None:
-    """``python -m hydraulic_hop.train``: an unknown group choice (``task=pogo_jump``) stops in
-    one line before Hydra composes; then Hydra runs ``_main``."""
-    exit_on_unknown_choice(CONF_DIR)
+    """``python -m hydraulic_hop.train``: an unknown group choice (``task=pogo_jump``) or a flat
+    algo key from before the groups (``algo.total_frames=...``) stops in one line before Hydra
+    composes; then Hydra runs ``_main``."""
+    exit_on_unknown_choice(CONF_DIR, checks=(check_moved_algo_keys,))
     _main()
 
 
