@@ -126,7 +126,7 @@ _SWEEP_FLAGS = ("-m", "--multirun")
 
 def check_overrides(argv: list[str], conf_dir: Path, config_name: str, schema: type) -> None:
     """The overrides on a Hydra command line, parsed and composed as Hydra will, so that what
-    Hydra would answer in a multi-line merge error (``seed=abc``, ``algo.gama=1``, an override
+    Hydra would answer in a multi-line merge error (``seed=abc``, ``algo.loss.gama=1``, an override
     its grammar cannot parse) is a ConfigError naming the override. A sweep is composed once
     for every value of every swept key (each such config is one of its jobs). The schemas
     must be registered with Hydra's ConfigStore first."""
@@ -205,8 +205,8 @@ def _composition_error(err: Exception, overrides: list[str], schema: type) -> Co
 
 
 def unknown_key(path: str, schema: type) -> ConfigError:
-    """``unknown config key 'algo.gama' (did you mean algo.gamma?)``: the closest field of the
-    dataclass where ``path`` leaves ``schema``, or the fields there."""
+    """``unknown config key 'algo.loss.gama' (did you mean algo.loss.gamma?)``: the closest
+    field of the dataclass where ``path`` leaves ``schema``, or the fields there."""
     prefix, node = "", schema
     for part in path.split("."):
         hints = typing.get_type_hints(node)
@@ -223,13 +223,16 @@ def unknown_key(path: str, schema: type) -> ConfigError:
 
 
 def exit_on_bad_command_line(conf_dir: Path, config_name: str, schema: type,
-                             argv: list[str] | None = None) -> None:
+                             argv: list[str] | None = None,
+                             checks: tuple[Callable[[list[str]], None], ...] = ()) -> None:
     """A command's Hydra command line checked before Hydra composes it (an unknown group
-    choice, ``check_overrides``): a bad one is one line and exit status 2 (with
-    ``HYDRA_FULL_ERROR=1`` or ``debug=true``, the traceback)."""
+    choice, the command's own ``checks``, then ``check_overrides``): a bad one is one line and
+    exit status 2 (with ``HYDRA_FULL_ERROR=1`` or ``debug=true``, the traceback)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         check_group_choices(argv, conf_dir)
+        for check in checks:
+            check(argv)
         check_overrides(argv, conf_dir, config_name, schema)
     except ConfigError as err:
         if wants_traceback("debug=true" in argv):
