@@ -59,6 +59,19 @@ class TrainingMeans:
         self.returns: list[float] = []
         self.losses: dict[str, list[float]] = {"loss_critic": [], "loss_actor": []}
 
+    def state(self) -> dict[str, Any]:
+        """What a resume point keeps of them (a run stopped between two evaluations)."""
+        return {"returns": list(self.returns),
+                "losses": {key: list(values) for key, values in self.losses.items()}}
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any] | None) -> TrainingMeans:
+        means = cls()
+        if state:
+            means.returns = list(state["returns"])
+            means.losses = {key: list(values) for key, values in state["losses"].items()}
+        return means
+
     def add_returns(self, returns: torch.Tensor) -> None:
         self.returns.extend(returns.reshape(-1).tolist())
 

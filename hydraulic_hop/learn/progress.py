@@ -14,13 +14,14 @@ class ProgressBar:
 
     def __init__(self, cfg: TrainConfig, frames: int = 0,
                  last_row: dict[str, float] | None = None):
-        """``frames``, ``last_row``: where a resumed run starts, and its last evaluation."""
+        """``frames``, ``last_row``: where a resumed run starts, and its last evaluation. A resumed
+        run's bar opens at its frames (tqdm's ``initial``: its rate and ETA count the frames it
+        makes, not those it resumed from), in the phase it resumes in."""
         self.cfg, self.algo = cfg, cfg.algo
-        self.warmup = self.algo.init_random_frames > 0
-        self.bar = self._open(0)
+        self.warmup = frames < self.algo.init_random_frames
+        self.bar = self._open(frames)
         self.postfix: dict[str, str] = {}
         if last_row is not None:
-            self.update(frames)
             self.evaluated(last_row)
 
     def _open(self, frames: int):

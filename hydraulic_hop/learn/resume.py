@@ -1,9 +1,11 @@
 """Continuing a killed run: ``python -m hydraulic_hop.train resume=RUN_DIR``.
 
-At every ``algo.resume_every_evals``-th evaluation a training run saves what continuing needs
-into ``RUN_DIR/resume/`` (``ResumePoint.save``):
+At every ``algo.resume_every_evals``-th evaluation, and where a signal stops it (the end of a
+batch: learn/interrupt.py), a training run saves what continuing needs into ``RUN_DIR/resume/``
+(``ResumePoint.save``):
   state.pt   where the run stands (``RunState``: frame, episode and next-evaluation counters,
-             the metrics rows, the result's episode, the recordings' ids); networks, target
+             the metrics rows, the result's episode, the recordings' ids, the wall time and the
+             training means of the next row, collected since the last evaluation); networks, target
              networks and optimizers; torch and numpy RNG states; the simulations' runtime state
              (MuJoCo's integration state and the kernels' arrays, BatchedEnv.runtime_state); the
              exploration noise's state; the collector's carried tensordict and counters
@@ -29,6 +31,7 @@ import torch
 from hydraulic_hop.envs.batched import BatchedEnv
 from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.learn.collector_state import collector_state, set_collector_state
+from hydraulic_hop.learn.metrics import TrainingMeans
 from hydraulic_hop.validation import UserError
 
 SAVE_FORMAT = "hydraulic_hop/resume/1"
@@ -42,7 +45,8 @@ class ResumeError(UserError):
 @dataclass
 class RunState:
     """Where a training run stands: its counters, its evaluations' metrics rows so far, the
-    result's evaluation episode (recorded at the end) and its recordings' ids."""
+    result's evaluation episode (recorded at the end), its recordings' ids, its wall time when
+    saved and what the next row's training means have collected so far."""
 
     frames: int = 0
     episodes: int = 0
@@ -51,11 +55,8 @@ class RunState:
     result_episode: Any = None
     recording_id: str | None = None
     training_recording_id: str | None = None
-
-    @property
-    def wall_time_s(self) -> float:
-        """The run's wall time at its last evaluation (0 before the first)."""
-        return self.rows[-1]["wall_time_s"] if self.rows else 0.0
+    wall_time_s: float = 0.0  # set before each save: a resumed run's clock goes on from it
+    means: TrainingMeans = field(default_factory=TrainingMeans)
 
 
 class ResumePoint:
@@ -67,26 +68,37 @@ class ResumePoint:
         self.run_dir, self.every = Path(run_dir), every
         self.agent, self.env, self.eval_env = agent, env, eval_env
         self.collector, self.buffer = collector, buffer
-        self.saves = isinstance(env.base_env, BatchedEnv)
+        self.saves = isinstance(env.base_env, BatchedEnv) and every > 0
+        self.saved_frames: int | None = None  # of the save this run made or resumed from last
 
     def evaluated(self, state: RunState) -> None:
         """After each evaluation (its row in ``state``): a save at every ``every``-th, not at the
         untrained policy's (nothing to continue)."""
         evaluation = len(state.rows) - 1
-        if self.saves and evaluation > 0 and self.every > 0 and evaluation % self.every == 0:
+        if self.saves and evaluation > 0 and evaluation % self.every == 0:
+            self.save(state)
+
+    def stopped(self, state: RunState) -> None:
+        """A signal stops the run where it stands, between two batches: a save, unless one of
+        this very point is there already or it has not evaluated yet (the untrained policy's
+        evaluation comes first; nothing to continue before it)."""
+        if self.saves and state.rows and self.saved_frames != state.frames:
             self.save(state)
 
     def save(self, state: RunState) -> Path:
         agent = self.agent
-        return write_point(self.run_dir, state.frames, {
+        folder = write_point(self.run_dir, state.frames, {
             "frames": state.frames, "episodes": state.episodes, "next_eval": state.next_eval,
             "rows": list(state.rows), "recording_id": state.recording_id,
             "result_episode": state.result_episode,
             "training_recording_id": state.training_recording_id,
+            "wall_time_s": state.wall_time_s, "means": state.means.state(),
             "agent": agent.state_dict(), "rng": rng_states(),
             "env": self.env.base_env.runtime_state(),
             "exploration": getattr(agent.exploration, "noise_state", dict)(),
             "collector": collector_state(self.collector)}, self.buffer)
+        self.saved_frames = state.frames
+        return folder
 
     def restore(self) -> RunState:
         """The latest save's ``RunState``; the agent, buffer, simulations, noise, collector and
@@ -102,11 +114,17 @@ class ResumePoint:
         # past its first episode, as in the killed run (the leg's first episode differs)
         self.eval_env.reset()
         set_rng_states(saved["rng"])  # last: everything above may draw numbers
+        self.saved_frames = saved["frames"]
+        rows = list(saved["rows"])
+        # saves from before the stop at a signal: always at an evaluation, means empty
+        wall_time_s = saved.get("wall_time_s", rows[-1]["wall_time_s"] if rows else 0.0)
         return RunState(frames=saved["frames"], episodes=saved["episodes"],
-                        next_eval=saved["next_eval"], rows=list(saved["rows"]),
+                        next_eval=saved["next_eval"], rows=rows,
                         result_episode=saved.get("result_episode"),
                         recording_id=saved["recording_id"],
-                        training_recording_id=saved.get("training_recording_id"))
+                        training_recording_id=saved.get("training_recording_id"),
+                        wall_time_s=wall_time_s,
+                        means=TrainingMeans.from_state(saved.get("means")))
 
 
 def rng_states() -> dict[str, Any]:

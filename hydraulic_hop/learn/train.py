@@ -14,7 +14,8 @@ Every run writes into its Hydra output directory (outputs/<date>/<time>/ by defa
   learning_curve.png  return, apex/power and losses against frames (plots.py), at the end
   goal_grid.json      leg_goal: the result evaluation's episode at each target of its grid (the
                       latest, or with algo.result=best the best so far)
-Interrupting a run (Ctrl-C) keeps everything written so far and still closes the recording.
+Interrupting a run (Ctrl-C, SIGTERM) stops it at the end of its batch with a resume point there
+(learn/interrupt.py): it prints the command that continues it and exits with 130 / 143.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import itertools
 import json
 import logging
+import os
 import shutil
 import time
 from dataclasses import asdict
@@ -40,9 +42,10 @@ from torchrl.data.postprocs import MultiStep
 from hydraulic_hop.config import CONF_DIR, AlgoConfig, ConfigError, TrainConfig, register_configs
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
+from hydraulic_hop.learn import interrupt
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
-from hydraulic_hop.learn.metrics import MetricsWriter, TrainingMeans, run_summary
+from hydraulic_hop.learn.metrics import MetricsWriter, run_summary
 from hydraulic_hop.learn.progress import ProgressBar
 from hydraulic_hop.learn.recordings import (
     TRAINING_RECORDING,
@@ -50,7 +53,7 @@ from hydraulic_hop.learn.recordings import (
     record_episode,
     training_recording,
 )
-from hydraulic_hop.learn.resume import ResumePoint, RunState, latest
+from hydraulic_hop.learn.resume import LATEST, ResumePoint, RunState, latest
 from hydraulic_hop.learn.rollouts import (
     episode_metrics,
     evaluation_episodes,
@@ -234,13 +237,24 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     recordings = TrainingRecordings(cfg, run_dir, state, resumed=resume)
     metrics = MetricsWriter(run_dir, state.rows)
     bar = ProgressBar(cfg, state.frames, state.rows[-1] if resume else None)
-    means = TrainingMeans()
+    means = state.means  # a run stopped between evaluations resumes with its row's so far
     header, keys = _summary_header(cfg), replay_keys(algo)
     selected_by = "val_return" if _validates(cfg.task) else "eval_return"
     start = time.perf_counter() - state.wall_time_s  # a resumed run's goes on from its last
+
+    def stop_if_asked() -> None:
+        """A signal came (learn/interrupt.py): a resume point where the run stands, and stop."""
+        if (signum := interrupt.requested()) is not None:
+            state.wall_time_s = time.perf_counter() - start
+            resume_point.stopped(state)
+            interrupt.acknowledge()
+            raise interrupt.Interrupted(signum)
+
     stopped = False
-    # None: the untrained policy's evaluation; a resumed run goes on with its next batch
-    batches = collector if resume else itertools.chain([None], collector)
+    # None: the untrained policy's evaluation, or the one a run stopped by a signal had due;
+    # a run resumed at an evaluation goes on with its next batch
+    due = not state.rows or state.rows[-1]["frames"] < state.frames
+    batches = itertools.chain([None] if due else [], collector)
     try:
         for data in batches:
             if data is not None:
@@ -254,6 +268,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                     for _ in range(algo.updates_per_batch):
                         means.add_losses(agent.update(buffer.sample()))
                 bar.update(state.frames)
+            stop_if_asked()
             if state.frames < state.next_eval and state.frames < algo.total_frames:
                 continue  # evaluate on schedule, and last
             state.next_eval += algo.eval_every_frames
@@ -267,6 +282,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                     _write_goal_grid(run_dir, cfg.task, per_episode, state.frames)
             row = {"frames": state.frames, "episodes": state.episodes, "updates": agent.updates,
                    "wall_time_s": time.perf_counter() - start, **scores, **means.pop()}
+            state.wall_time_s = row["wall_time_s"]
             recordings.log_scalars(row)
             # the checkpoint first: a metrics row on disk always has its policy saved
             _save_checkpoints(run_dir, cfg, agent, observation_dim, state.frames, best)
@@ -278,8 +294,14 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             if should_stop is not None and should_stop(row):
                 stopped = True
                 break
+            if state.frames < algo.total_frames:
+                stop_if_asked()
+        interrupt.acknowledge()  # trained: a signal from here on lets it finish
         summary = {**run_summary(header, state.rows, selected_by), "stopped_early": stopped}
         metrics.write_summary(summary, state.rows)
+    except interrupt.Interrupted as stop:
+        stop.frames, stop.total_frames, stop.run_dir = state.frames, algo.total_frames, run_dir
+        raise
     finally:
         bar.close()
         collector.shutdown()
@@ -294,26 +316,63 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
 _RESUME_OVERRIDES = ("resume", "progress", "debug")
 
 
-def _resume(cfg: DictConfig) -> dict[str, Any]:
+def finished_summary(run_dir: Path) -> dict[str, Any] | None:
+    """The summary of the run in ``run_dir`` if it has made all its frames (its last
+    evaluation, at total_frames, is in metrics.json), else None."""
+    try:
+        summary = json.loads((Path(run_dir) / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    done = summary.get("frames", -1) >= summary.get("total_frames", float("inf"))
+    return summary if done else None
+
+
+def _resume(cfg: DictConfig) -> dict[str, Any] | None:
     """``resume=RUN_DIR``: RUN_DIR's own config, continued in RUN_DIR; the directory Hydra made
-    for this invocation is removed."""
+    for this invocation is removed. A run that has finished is left as it is (None)."""
     run_dir = Path(cfg.resume)
     given = [o.split("=")[0].lstrip("+~") for o in HydraConfig.get().overrides.task]
     extra = [o for o in given if o not in _RESUME_OVERRIDES]
     if extra:
         raise ConfigError(f"resume={str(run_dir)!r} continues that run with its own config; "
                           f"drop {extra} (only {list(_RESUME_OVERRIDES[1:])} may change)")
-    latest(run_dir)  # ResumeError, naming what is missing
-    saved = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
-    saved.resume, saved.progress, saved.debug = None, cfg.progress, cfg.debug
-    check_known_keys(saved, TrainConfig)
-    train_cfg: TrainConfig = OmegaConf.to_object(
-        OmegaConf.merge(OmegaConf.structured(TrainConfig), saved))
-    summary = run_training(train_cfg, run_dir, resume=True)
+    if run_dir.is_dir() and (done := finished_summary(run_dir)) is not None:
+        print(f"{run_dir} already finished at {done['frames']}/{done['total_frames']} frames; "
+              "nothing to resume")
+        summary = None
+    else:
+        latest(run_dir)  # ResumeError, naming what is missing
+        saved = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+        saved.resume, saved.progress, saved.debug = None, cfg.progress, cfg.debug
+        check_known_keys(saved, TrainConfig)
+        train_cfg: TrainConfig = OmegaConf.to_object(
+            OmegaConf.merge(OmegaConf.structured(TrainConfig), saved))
+        summary = run_training(train_cfg, run_dir, resume=True)
     own = Path(HydraConfig.get().runtime.output_dir)
     if own.resolve() != run_dir.resolve() and {p.name for p in own.iterdir()} <= {".hydra"}:
         shutil.rmtree(own)
     return summary
+
+
+def _requeued(run_dir: Path) -> bool:
+    """A submitit job (hydra/launcher=slurm) run again, requeued after its time limit or a
+    preemption: its directory holds its previous attempt's resume point, which it continues.
+    (Any other run starts afresh: its directory is new, ``${run_id:}``.)"""
+    return bool(os.environ.get("SUBMITIT_EXECUTOR")) and (run_dir / "resume" / LATEST).is_file()
+
+
+def _train(train_cfg: TrainConfig, run_dir: Path) -> dict[str, Any]:
+    """A new run in ``run_dir``, or the continuation of a requeued job's."""
+    if train_cfg.algo.name == "scripted":
+        return run_scripted(train_cfg, run_dir)
+    if not _requeued(run_dir):
+        return run_training(train_cfg, run_dir)
+    if (done := finished_summary(run_dir)) is not None:
+        print(f"{run_dir}: its previous attempt finished; nothing to resume")
+        return done
+    print(f"{run_dir}: continuing its previous attempt from its resume point at "
+          f"{interrupt.resume_frames(run_dir)} frames (a requeued submitit job)")
+    return run_training(train_cfg, run_dir, resume=True)
 
 
 register_configs()
@@ -325,25 +384,33 @@ logging.getLogger("torchrl").setLevel(logging.WARNING)
 # between ``python -m hydraulic_hop.train`` and ``python -m hydraulic_hop.learn.train``.
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 @exit_on_user_error  # one line, exit status 2, no run directory left behind
-def _main(cfg: DictConfig) -> float:
+@interrupt.exit_on_interrupt  # SIGINT / SIGTERM: a resume point, one line, exit status 130 / 143
+def _main(cfg: DictConfig) -> float | None:
     check_known_keys(cfg, TrainConfig)
-    if cfg.resume is not None:
-        summary = _resume(cfg)
-    else:
-        train_cfg: TrainConfig = OmegaConf.to_object(cfg)
-        run = run_scripted if train_cfg.algo.name == "scripted" else run_training
-        summary = run(train_cfg, HydraConfig.get().runtime.output_dir)
-    print(json.dumps({k: summary[k] for k in ("task", "first_eval_return", "last_eval_return",
-                                              "last_eval_apex", "wall_time_s", "recording")},
-                     indent=2))
+    run_dir = Path(cfg.resume or HydraConfig.get().runtime.output_dir)
+    try:
+        if cfg.resume is not None:
+            summary = _resume(cfg)
+            if summary is None:  # finished already
+                return None
+        else:
+            summary = _train(OmegaConf.to_object(cfg), run_dir)
+    except interrupt.Interrupted as stop:  # stopped before run_training said where
+        stop.run_dir = stop.run_dir or run_dir
+        raise
+    print(json.dumps({k: summary.get(k) for k in ("task", "first_eval_return",
+                                                  "last_eval_return", "last_eval_apex",
+                                                  "wall_time_s", "recording")}, indent=2))
     # the delivered policy's return (algo.result): what Hydra sweepers (tune_pogo) optimise
     return summary["result_eval_return"]
 
 
 def main() -> None:
     """``python -m hydraulic_hop.train``: an unknown group choice (``task=pogo_jump``) stops in
-    one line before Hydra composes; then Hydra runs ``_main``."""
+    one line before Hydra composes; then Hydra runs ``_main``. SIGINT and SIGTERM to this
+    process stop its runs (learn/interrupt.py), a sweep's in its worker processes too."""
     exit_on_unknown_choice(CONF_DIR)
+    interrupt.stop_workers_on_signals()
     _main()
 
 
