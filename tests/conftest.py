@@ -27,3 +27,15 @@ def train_pogo():
         return run_training(compose_train_config(overrides), run_dir)
 
     return run
+
+
+@pytest.fixture(scope="session")
+def uninterrupted(tmp_path_factory):
+    """The run directory of tests/test_resume.py's short run (``SHORT``), never stopped: what a
+    run stopped and resumed must equal (test_resume.py, test_signals.py)."""
+    from test_resume import SHORT, _train
+
+    run_dir = tmp_path_factory.mktemp("whole") / "run"
+    out = _train(*SHORT, f"hydra.run.dir={run_dir}")  # the default recipe: ez-greedy, search
+    assert out.returncode == 0, out.stderr[-3000:]
+    return run_dir

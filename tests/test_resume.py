@@ -45,14 +45,7 @@ def _parameters(run_dir: Path) -> dict[str, torch.Tensor]:
     return dict(load_checkpoint(run_dir)["agent"]["loss"])
 
 
-@pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("whole") / "run"
-    out = _train(*SHORT, f"hydra.run.dir={run_dir}")  # the default recipe: ez-greedy, search
-    assert out.returncode == 0, out.stderr[-3000:]
-    return run_dir
-
-
+# ``uninterrupted`` (conftest.py): a run of SHORT never stopped, shared with test_signals.py.
 # Where the kill lands: in the collection between two evaluations (as the 8th batch starts,
 # after 350 frames), right after an evaluation and its saves (the 4th resume point, at 400
 # frames), and inside a resume save (its files written, LATEST not yet moved on to them).

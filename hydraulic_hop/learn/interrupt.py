@@ -12,28 +12,31 @@ Under submitit (``hydra/launcher=slurm``) the signal submitit requeues on (SIGUS
 to submitit's own handler, which requeues the job; the requeued job continues the run from that
 resume point (learn/train.py).
 
-A sweep's main process (``stop_workers_on_signals``, joblib or submitit-local launchers) passes
-the signal on to its worker processes, every half second (a worker that takes up a queued job
-meanwhile hears it too), waits until they have stopped, kills any left after ``KILL_AFTER_S``,
-and exits with 128 + the signal.
+A sweep's main process (``stop_workers_on_signals``; joblib's workers, submitit-local's jobs)
+passes the signal on to its workers every half second (a worker that takes up a queued job
+meanwhile hears it too) until each has stopped (with its resume point and its line), ends them
+(any left after ``KILL_AFTER_S`` too) and exits with 128 + the signal.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import functools
 import multiprocessing
 import os
 import shlex
+import shutil
 import signal
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-GRACE_S = 6.0  # from the signal to a stop where the run stands, if it has not stopped by then
-KILL_AFTER_S = 8.0  # a sweep's workers still running this long after the signal are killed
+GRACE_S = 5.0  # from the signal to a stop where the run stands, if it has not stopped by then
+KILL_AFTER_S = 7.0  # a sweep's workers still running this long after the signal are killed
 FORWARD_EVERY_S = 0.5
 MAIN_PID_VARIABLE = "HYDRAULIC_HOP_MAIN_PID"  # the sweep's main process, for its workers
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -120,6 +123,7 @@ def stop_on_signals() -> Iterator[dict[int, Any]]:
     try:
         yield previous
     finally:
+
         signal.setitimer(signal.ITIMER_REAL, 0)
         for s, handler in previous.items():
             signal.signal(s, signal.SIG_DFL if handler is None else handler)
@@ -164,19 +168,35 @@ def describe(stop: Interrupted) -> str:
 def exit_on_interrupt(task: Callable[..., Any]) -> Callable[..., Any]:
     """Wraps a Hydra task function: a run stopped by a signal prints ``describe``'s line on
     stderr and exits with 128 + the signal. Submitit's requeue signal then goes to submitit's
-    handler (it requeues the job); a joblib worker of a sweep whose main process passes the
-    signal on leaves at once (``os._exit``: the main process is waiting for it to end)."""
+    handler, which requeues the job. In a joblib worker of a sweep (its main process passes
+    signals on, ``stop_workers_on_signals``) the worker does not exit by itself (loky would
+    take that for a crash and kill the other workers, which may still be saving): it tells the
+    main process it has stopped, which then ends all of them."""
 
     @functools.wraps(task)
     def run(*args: Any, **kwargs: Any) -> Any:
-        # Everything happens with these handlers in place: a signal passed on again while this
-        # run reports (the sweep's main process repeats it) must not kill it mid-line.
-        with stop_on_signals() as previous:
-            try:
-                return task(*args, **kwargs)
-            except Interrupted as stop:
-                acknowledge()
-                _leave(stop, previous)
+        board = _board() if _sweep_worker() else None
+        if board is not None:
+            if (board / "stopping").exists():  # a job taken up while the sweep stops
+                from hydraulic_hop.validation import _remove_empty_run_dir
+
+                _remove_empty_run_dir()
+                return None
+            board.mkdir(exist_ok=True)
+            (board / f"{os.getpid()}.worker").touch()
+        try:
+            # Everything happens with these handlers in place: a signal passed on again while
+            # this run reports must not end it mid-line.
+            with stop_on_signals() as previous:
+                try:
+                    return task(*args, **kwargs)
+                except Interrupted as stop:
+                    acknowledge()
+                    _leave(stop, previous)
+        finally:
+            if board is not None:  # an idle worker that hears the sweep stop: as a stopped one
+                for s in STOP_SIGNALS:
+                    signal.signal(s, _park_idle)
 
     return run
 
@@ -189,14 +209,44 @@ def _leave(stop: Interrupted, previous: dict[int, Any]) -> None:
         previous[stop.signum](stop.signum, None)  # checkpoint_and_try_requeue: exits
         sys.exit(code)
     print(describe(stop), file=sys.stderr, flush=True)
-    if str(os.getppid()) == os.environ.get(MAIN_PID_VARIABLE):
-        sys.stdout.flush()
-        os._exit(code)
+    if _sweep_worker():
+        _park(code)
     sys.exit(code)
 
 
 # ----------------------------------------------------------------------------------------------
-# A sweep's main process
+# A joblib sweep: its main process and its workers. The workers note themselves on a board, a
+# folder named after the main process: ``<pid>.worker`` once they take up a job, ``<pid>.stopped``
+# once a signal has stopped them; ``stopping``: the main process is stopping the sweep.
+
+
+def _board() -> Path:
+    return Path(tempfile.gettempdir()) / f"hydraulic_hop-sweep-{os.environ[MAIN_PID_VARIABLE]}"
+
+
+def _sweep_worker() -> bool:
+    """A worker process of a sweep whose main process passes signals on."""
+    return os.environ.get(MAIN_PID_VARIABLE) == str(os.getppid())
+
+
+def _park(code: int) -> None:
+    """A stopped worker: release what it holds as Python's exit would (its semaphores: no
+    "leaked semlock" warnings when it is killed), say so on the board, wait for the main process
+    to end it (or to be gone)."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    atexit._run_exitfuncs()
+    main = os.getppid()
+    with contextlib.suppress(OSError):
+        (_board() / f"{os.getpid()}.stopped").touch()
+    while os.getppid() == main:
+        time.sleep(0.1)
+    os._exit(code)
+
+
+def _park_idle(signum: int, frame: Any) -> None:
+    _park(128 + signum)
 
 
 def stop_workers_on_signals() -> None:
@@ -207,6 +257,7 @@ def stop_workers_on_signals() -> None:
     if not _main_thread():
         return
     os.environ[MAIN_PID_VARIABLE] = str(os.getpid())
+    atexit.register(shutil.rmtree, _board(), ignore_errors=True)
     for s in STOP_SIGNALS:
         signal.signal(s, _stop_workers)
 
@@ -216,23 +267,40 @@ class _Sweep:
 
 
 def _stop_workers(signum: int, frame: Any) -> None:
+    """Pass the signal on, every FORWARD_EVERY_S, to the workers that have taken up jobs (loky's
+    others have no handlers: killed by it, they would break the pool), and as SIGTERM to other
+    children (submitit-local's job controllers pass it on to their jobs); until the first have
+    stopped and the others ended, or KILL_AFTER_S. Then end the workers and exit."""
     if _Sweep.stopping:  # a second signal while the workers stop
         return
     _Sweep.stopping = True
+    board = _board()
+    with contextlib.suppress(OSError):
+        board.mkdir(exist_ok=True)
+        (board / "stopping").touch()
     deadline = time.monotonic() + KILL_AFTER_S
-    while (workers := _workers()) and time.monotonic() < deadline:
-        for pid in workers:
+    while True:
+        children = _children()
+        loky = {pid for pid, command in children.items() if "loky" in command}
+        working = {pid for pid in loky if (board / f"{pid}.worker").exists()
+                   and not (board / f"{pid}.stopped").exists()}
+        others = set(children) - loky
+        if not (working or others) or time.monotonic() > deadline:
+            break
+        for pid in working:
             _send(pid, signum)
+        for pid in others:
+            _send(pid, signal.SIGTERM)
         time.sleep(FORWARD_EVERY_S)
-    left = _workers()
-    for pid in left:
+    for pid in children:
         for descendant in [*_descendants(pid), pid]:
             _send(descendant, signal.SIGKILL)
-    if left:
-        print(f"{len(left)} worker process(es) had not stopped {KILL_AFTER_S:.0f} s after "
-              f"{signal.Signals(signum).name} and were killed; their runs continue from their "
-              "last resume point", file=sys.stderr, flush=True)
+    if working or others:
+        print(f"{len(working | others)} worker process(es) had not stopped {KILL_AFTER_S:.0f} s "
+              f"after {signal.Signals(signum).name} and were killed; their runs continue from "
+              "their last resume point", file=sys.stderr, flush=True)
     _shut_down_loky()
+    shutil.rmtree(board, ignore_errors=True)
     raise SystemExit(128 + signum)
 
 
@@ -250,11 +318,11 @@ def _shut_down_loky() -> None:
             executor.shutdown(wait=True, kill_workers=True)
 
 
-def _processes() -> dict[int, tuple[int, str]] | None:
-    """pid -> (parent pid, command line) of the live processes (/proc), None without /proc."""
-    if not os.path.isdir("/proc/self"):
-        return None
+def _processes() -> dict[int, tuple[int, str]]:
+    """pid -> (parent pid, command line) of the live processes (/proc; none without it)."""
     table = {}
+    if not os.path.isdir("/proc/self"):
+        return table
     for entry in os.scandir("/proc"):
         if not entry.name.isdigit():
             continue
@@ -262,27 +330,28 @@ def _processes() -> dict[int, tuple[int, str]] | None:
             with open(f"/proc/{entry.name}/stat") as f:
                 fields = f.read().rsplit(")", 1)[1].split()
             with open(f"/proc/{entry.name}/cmdline", "rb") as f:
-                command = f.read().decode(errors="replace")
+                command = f.read().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
-        if fields[0] not in ("Z", "X"):  # a worker that has ended, not yet waited for
+        if fields[0] not in ("Z", "X"):  # a child that has ended, not yet waited for
             table[int(entry.name)] = (int(fields[1]), command)
     return table
 
 
-def _workers() -> list[int]:
-    """This process's children but multiprocessing's and loky's resource trackers (they ignore
-    SIGINT and SIGTERM and end with this process)."""
+def _children() -> dict[int, str]:
+    """pid -> command line of this process's children, but multiprocessing's and loky's
+    resource trackers (they ignore SIGINT and SIGTERM and end with this process). Without
+    /proc: multiprocessing's (loky's workers among them)."""
     table = _processes()
-    if table is None:
-        return [p.pid for p in multiprocessing.active_children() if p.pid is not None]
+    if not table:
+        return {p.pid: "loky" for p in multiprocessing.active_children() if p.pid is not None}
     me = os.getpid()
-    return [pid for pid, (parent, command) in table.items()
-            if parent == me and "resource_tracker" not in command]
+    return {pid: command for pid, (parent, command) in table.items()
+            if parent == me and "resource_tracker" not in command}
 
 
 def _descendants(pid: int) -> list[int]:
-    table = _processes() or {}
+    table = _processes()
     found, frontier = [], [pid]
     while frontier:
         parent = frontier.pop()
