@@ -7,10 +7,10 @@ end of the batch or evaluation it is in; there ``run_training`` saves a resume p
 there ``GRACE_S`` after the signal (a long evaluation, the start-up) is stopped where it is, as a
 kill would stop it: it continues from its previous resume point. Further signals change nothing.
 
-Under submitit (``hydra/launcher=slurm``) the signal submitit requeues on (SIGUSR2, sent
-``signal_delay_s`` before the time limit and on preemption) stops the run the same way, then goes
-to submitit's own handler, which requeues the job; the requeued job continues the run from that
-resume point (learn/train.py).
+Under submitit (``hydra/launcher=slurm``) the signal submitit requeues on (SIGUSR2: Slurm sends
+it ``signal_delay_s`` before the time limit, and on preemption where the cluster is set to) stops
+the run the same way, then goes to submitit's own handler, which requeues the job; the requeued
+job continues the run from that resume point (learn/train.py).
 
 A sweep's main process (``stop_workers_on_signals``; joblib's workers, submitit-local's jobs)
 passes the signal on to its workers every half second (a worker that takes up a queued job
