@@ -237,7 +237,8 @@ def test_a_resumed_progress_bar_counts_only_the_frames_it_makes(capsys):
     from hydraulic_hop.learn.progress import ProgressBar
 
     cfg = SimpleNamespace(progress=True, task=SimpleNamespace(name="pogo_single"),
-                          algo=SimpleNamespace(init_random_frames=2000, total_frames=20000))
+                          algo=SimpleNamespace(collector=SimpleNamespace(
+                              init_random_frames=2000, total_frames=20000)))
     row = {"eval_return": 1.0, "eval_apex": 0.1}
     past_warmup = ProgressBar(cfg, 6000, row)  # the learning bar at once, from 6000
     assert not past_warmup.warmup and past_warmup.bar.desc.startswith("TD3")

@@ -341,7 +341,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
         summary = {**run_summary(header, state.rows, selected_by), "stopped_early": stopped}
         metrics.write_summary(summary, state.rows)
     except interrupt.Interrupted as stop:
-        stop.frames, stop.total_frames, stop.run_dir = state.frames, algo.collector.total_frames, run_dir
+        stop.frames, stop.run_dir = state.frames, run_dir
+        stop.total_frames = algo.collector.total_frames
         raise
     finally:
         bar.close()
