@@ -8,6 +8,8 @@ import numpy as np
 import rerun as rr
 
 STEP_TIMELINE = "step"
+#: The training recording's timeline: environment frames (TrainingRecordings, training_blueprint).
+FRAMES_TIMELINE = "frames"
 SIM_TIMELINE = "sim_time"
 VIDEO_FRAME_TIMELINE = "video_frame"
 

@@ -4,10 +4,12 @@
 (never the global one; no viewer is spawned and nothing is sent over the network) whose only sink
 is the file ``<log_dir>/<exp_name>.rrd``:
 
-- ``log_scalar``: ``rr.Scalars`` at ``train/<name>``, sequence timeline ``step``;
-- ``log_histogram``: ``rr.BarChart`` at ``train/hist/<name>``, timeline ``step``;
-- ``log_str``: ``rr.TextLog`` at ``train/text/<name>``, timeline ``step``;
-- ``log_video``: ``rr.Image`` frames at ``video/<name>``, ``step`` plus sequence ``video_frame``;
+- ``log_scalar``: ``rr.Scalars`` at ``train/<name>``, sequence timeline ``step`` (or the
+  logger's ``timeline``: ``frames`` for a run's training recording);
+- ``log_series_style``: the legend name, colour and line or point style of ``train/<name>``;
+- ``log_histogram``: ``rr.BarChart`` at ``train/hist/<name>``, the same timeline;
+- ``log_str``: ``rr.TextLog`` at ``train/text/<name>``, the same timeline;
+- ``log_video``: ``rr.Image`` frames at ``video/<name>``, the same plus sequence ``video_frame``;
 - ``log_hparams``: ``rr.TextDocument`` (markdown with a YAML block) at ``config``, static.
 
 Rerun also adds its ``log_time`` (wall clock) timeline to rows logged with ``rec.log``, and a
@@ -67,6 +69,8 @@ class RerunLogger(Logger):
         flush_secs: ... or when this many seconds passed since the last flush, whichever is first.
         write_footer: write the footer (chunk manifest) on close. The sink keeps one manifest row
             per chunk in memory until then; pass ``False`` for very long runs.
+        timeline: the sequence timeline of the ``step`` arguments (``"step"``; a run's training
+            recording uses ``"frames"``: environment frames).
 
     The running step: ``step=None`` logs at one past the last step used for the same entity
     (0 for the first value), so explicit and implicit steps can be mixed.
@@ -88,6 +92,7 @@ class RerunLogger(Logger):
         flush_every: int = 50,
         flush_secs: float = 10.0,
         write_footer: bool = True,
+        timeline: str = STEP_TIMELINE,
     ) -> None:
         if not exp_name or "/" in exp_name or "\\" in exp_name:
             raise ValueError(f"exp_name={exp_name!r} must be a non-empty file name without '/'")
@@ -100,6 +105,7 @@ class RerunLogger(Logger):
         self.flush_every = int(flush_every)
         self.flush_secs = float(flush_secs)
         self.write_footer = bool(write_footer)
+        self.timeline = _clean_path(timeline, "timeline")
         self._blueprint = default_blueprint() if blueprint is None else blueprint
         self._path = Path(log_dir) / f"{exp_name}.rrd"
         self._last_step: dict[str, int] = {}
@@ -192,11 +198,12 @@ class RerunLogger(Logger):
         return step
 
     def log_scalar(self, name: str, value: float, step: int | None = None) -> None:
-        """Log ``value`` as ``rr.Scalars`` at ``train/<name>``, sequence timeline ``step``."""
+        """Log ``value`` as ``rr.Scalars`` at ``train/<name>``, on the logger's sequence timeline
+        (``step``). A NaN is a gap in the curve (and still a sample: see blueprint.py)."""
         self._check_open()
         entity = f"train/{_clean_path(name, 'name')}"
         rec = self.experiment
-        rec.set_time(STEP_TIMELINE, sequence=self._step(entity, step))
+        rec.set_time(self.timeline, sequence=self._step(entity, step))
         rec.log(entity, rr.Scalars(_as_float(value, name)))
         self._since_flush += 1
         if (
@@ -204,6 +211,24 @@ class RerunLogger(Logger):
             or time.monotonic() - self._last_flush >= self.flush_secs
         ):
             self.flush()
+
+    def log_series_style(self, name: str, *, label: str | None = None,
+                         color: Sequence[int] | None = None, points: bool = False,
+                         marker: str = "circle", size: float | None = None) -> None:
+        """How ``train/<name>`` is drawn, static: a line (``rr.SeriesLines``, width ``size``) or,
+        with ``points``, markers (``rr.SeriesPoints``, ``marker`` of ``size``), named
+        ``label`` in the legend and the hover text, in ``color`` (RGB)."""
+        self._check_open()
+        entity = f"train/{_clean_path(name, 'name')}"
+        colors = None if color is None else [list(color)]
+        sizes = None if size is None else [float(size)]
+        names = None if label is None else [label]
+        if points:
+            style = rr.SeriesPoints(colors=colors, names=names, markers=[marker],
+                                    marker_sizes=sizes)
+        else:
+            style = rr.SeriesLines(colors=colors, names=names, widths=sizes)
+        self.experiment.log(entity, style, static=True)
 
     def log_hparams(self, cfg: Any) -> None:
         """Log a dict, an OmegaConf ``DictConfig`` or a dataclass as YAML (markdown) at
@@ -237,7 +262,7 @@ class RerunLogger(Logger):
         counts, edges = np.histogram(values, bins=bins, range=hist_range)
         entity = f"train/hist/{_clean_path(name, 'name')}"
         rec = self.experiment
-        rec.set_time(STEP_TIMELINE, sequence=self._step(entity, step))
+        rec.set_time(self.timeline, sequence=self._step(entity, step))
         rec.log(
             entity,
             rr.BarChart(
@@ -252,7 +277,7 @@ class RerunLogger(Logger):
         self._check_open()
         entity = f"train/text/{_clean_path(name, 'name')}"
         rec = self.experiment
-        rec.set_time(STEP_TIMELINE, sequence=self._step(entity, step))
+        rec.set_time(self.timeline, sequence=self._step(entity, step))
         rec.log(entity, rr.TextLog(str(value)))
 
     def log_video(self, name: str, video: Any, step: int | None = None, **kwargs: Any) -> None:
@@ -279,7 +304,7 @@ class RerunLogger(Logger):
             frames = frames[..., 0]
         entity = f"video/{_clean_path(name, 'name')}"
         rec = self.experiment
-        rec.set_time(STEP_TIMELINE, sequence=self._step(entity, step))
+        rec.set_time(self.timeline, sequence=self._step(entity, step))
         for i, frame in enumerate(frames):
             rec.set_time(VIDEO_FRAME_TIMELINE, sequence=i)
             rec.log(entity, rr.Image(frame))

@@ -14,6 +14,15 @@ from hydraulic_hop.recording._util import _clean_path
 _SCALAR_COLUMN = "Scalars:scalars"
 _ROW_ID_COLUMN = "rerun.controls.RowId"
 _RERUN_TIMELINES = frozenset({"log_time", "log_tick"})
+_CONTAINER_KINDS = {1: "tabs", 2: "horizontal", 3: "vertical", 4: "grid"}
+
+
+def _boundary(value: Any) -> Any:
+    """A time-range boundary as read back: the absolute time (a sequence number, or ns), or
+    its kind's name for a cursor-relative or infinite one."""
+    if isinstance(value, dict):  # a union: {"kind": ..., "time": ...} in some versions
+        return value.get("time", value.get("kind"))
+    return value
 
 
 def read_recording(
@@ -34,8 +43,13 @@ def read_recording(
     * ``blueprints``: one dict per blueprint store, in the order they were sent (the viewer
       shows the last one sent as active): ``application_id``, ``recording_id``,
       ``entity_paths`` (``viewport``, ``container/<uuid>``, ``view/<uuid>``...) and ``views``, a
-      list of ``{"class_identifier": "3D" | "TimeSeries" | ..., "name", "origin", "contents"}``
-      sorted by name, and ``timeline``, the timeline its time panel opens on (``None``: unset);
+      list of ``{"class_identifier": "3D" | "TimeSeries" | ..., "name", "origin", "contents",
+      "path"}`` sorted by name (a time-series view also with ``"time_ranges"``, its visible
+      time ranges ``[{"timeline", "start", "end"}]``, ``"x_range"``, its x axis's
+      ``(start, end)``, and ``"legend_visible"``, where set), ``containers``, a list of
+      ``{"kind": "tabs" | "horizontal" | "vertical" | "grid", "name", "contents", "path"}``
+      (contents: ``view/<uuid>`` and ``container/<uuid>`` paths), and ``timeline``, the
+      timeline its time panel opens on (``None``: unset);
     * ``series``: for each scalar ``entity`` asked for, ``(time, values)`` sorted by time;
       ``time`` is ``int64`` for a sequence timeline and float seconds for a duration or
       timestamp one; ``values`` is 1-D when each row holds one scalar (else 2-D).
@@ -146,6 +160,8 @@ def _read_blueprint(reader: Any, store: Any) -> dict[str, Any]:
     paths: set[str] = set()
     views: dict[str, dict[str, Any]] = {}
     queries: dict[str, Any] = {}
+    properties: dict[str, dict[str, Any]] = {}  # view path -> its properties read back
+    containers: dict[str, dict[str, Any]] = {}
     first_row = b"\xff" * 16
     timeline = None
     for chunk in reader.stream(store=store):
@@ -160,17 +176,40 @@ def _read_blueprint(reader: Any, store: Any) -> dict[str, Any]:
                 "name": first(batch, "ViewBlueprint:display_name"),
                 "origin": first(batch, "ViewBlueprint:space_origin"),
             }
+        view_path = path.rsplit("/", 1)[0]
+        if "VisibleTimeRanges:ranges" in batch.schema.names:
+            ranges = batch.column("VisibleTimeRanges:ranges").to_pylist()[-1] or []
+            properties.setdefault(view_path, {})["time_ranges"] = [
+                {"timeline": r["timeline"], "start": _boundary(r["range"]["start"]),
+                 "end": _boundary(r["range"]["end"])} for r in ranges]
+        if "TimeAxis:view_range" in batch.schema.names:
+            rng = first(batch, "TimeAxis:view_range")
+            properties.setdefault(view_path, {})["x_range"] = (
+                _boundary(rng["start"]), _boundary(rng["end"]))
+        if "PlotLegend:visible" in batch.schema.names:
+            properties.setdefault(view_path, {})["legend_visible"] = bool(
+                first(batch, "PlotLegend:visible"))
+        if "ContainerBlueprint:container_kind" in batch.schema.names:
+            contents = (batch.column("ContainerBlueprint:contents").to_pylist()[-1]
+                        if "ContainerBlueprint:contents" in batch.schema.names else None)
+            containers[path] = {
+                "kind": _CONTAINER_KINDS.get(first(batch, "ContainerBlueprint:container_kind")),
+                "name": first(batch, "ContainerBlueprint:display_name"),
+                "contents": list(contents or []), "path": path}
         if "TimePanelBlueprint:timeline" in batch.schema.names:
             timeline = first(batch, "TimePanelBlueprint:timeline")
         if "ViewContents:query" in batch.schema.names:
             queries[path.rsplit("/", 1)[0]] = batch.column("ViewContents:query").to_pylist()[-1]
     for path, view in views.items():
         view["contents"] = queries.get(path)
+        view["path"] = path
+        view.update(properties.get(path, {}))
     return {
         "application_id": store.application_id,
         "recording_id": store.recording_id,
         "entity_paths": sorted(paths),
         "views": sorted(views.values(), key=lambda v: (str(v["name"]), str(v["origin"]))),
+        "containers": sorted(containers.values(), key=lambda c: (str(c["name"]), c["path"])),
         "timeline": timeline,
         "_first_row": first_row,
     }
