@@ -177,16 +177,24 @@ def test_pogo_episode_round_trip(tmp_path):
         logger.log_scalar("loss", 2.0, step=124)
 
     signals = [f"eval/signals/{k}" for k in EPISODE_KEYS[1:]]
-    rec = read_recording(logger.path, signals)
+    rec = read_recording(logger.path, [*signals, "eval/signals/energy"])
     expected = ["eval/world", "eval/world/ground", "eval/world/pogo/rod",
-                "eval/world/pogo/actuator", "eval/world/pogo/spring", *signals]
+                "eval/world/pogo/actuator", "eval/world/pogo/spring", "eval/summary", *signals]
     assert set(expected) <= set(rec["entity_paths"])
+    assert "eval/signals/cumulative_power" not in rec["entity_paths"]  # a sum of watts: gone
     assert "sim_time" in rec["timelines"]
     for key, entity in zip(EPISODE_KEYS[1:], signals):
         t, v = rec["series"][entity]
         assert t.size == n and v.size == n
         assert np.array_equal(v, ep[key])
         assert np.array_equal(np.rint(t * 1e9), np.rint(ep["time"] * 1e9))  # whole nanoseconds
+    # The energy [J] is the power integrated over time: the sum of power * dt up to each step.
+    _, energy = rec["series"]["eval/signals/energy"]
+    np.testing.assert_allclose(energy, np.cumsum(ep["power"] * 0.01), rtol=1e-12)
+    assert energy[-1] == pytest.approx(float(np.sum(ep["power"] * 0.01)))
+    (summary,) = [c for c in _chunks(logger.path, "eval/summary") if not c.is_static]
+    text = summary.to_record_batch().column("TextDocument:text").to_pylist()[0][0]
+    assert f"actuator energy {energy[-1]:.3f} J" in text and "apex" in text
 
     # The episode carries only sim_time, and sim_time did not leak into later training scalars.
     for chunk in (_chunks(logger.path, "eval/world/pogo/rod")
@@ -211,6 +219,27 @@ def test_pogo_episode_round_trip(tmp_path):
     assert (h <= 0).any() and (h > 0).any()
     np.testing.assert_allclose(top, h, atol=1e-6)
     np.testing.assert_allclose(bottom, np.where(h <= 0, -0.08, h - 0.08), atol=1e-6)
+    # The ruler's ticks point left of its line, its labels stand 30 mm to the right of it (a
+    # label is centred on its point: its text clears the ticks), labelled every 10 mm.
+    (ruler,) = _chunks(logger.path, "eval/world/ruler")
+    ruler_strips = ruler.to_record_batch().column("LineStrips3D:strips").to_pylist()[0]
+    line_x = ruler_strips[0][0][0]
+    assert max(p[0] for strip in ruler_strips for p in strip) == pytest.approx(line_x)
+    (labels,) = _chunks(logger.path, "eval/world/ruler/labels")
+    batch = labels.to_record_batch()
+    xs = [p[0] for p in batch.column("Points3D:positions").to_pylist()[0]]
+    assert min(xs) >= line_x + 0.025
+    assert batch.column("Points3D:labels").to_pylist()[0][:2] == ["0 mm", "10 mm"]
+
+
+def test_pogo_energy_integrates_the_power_of_each_step():
+    from hydraulic_hop.recording import pogo_energy
+
+    # Steps of 10 ms ending at the sample times (as pogo_episode_arrays stamps them).
+    t = 0.01 * np.arange(1, 6)
+    p = np.array([1.0, 2.0, 0.5, 0.0, 4.0])
+    np.testing.assert_allclose(pogo_energy(t, p), np.cumsum(p) * 0.01)
+    assert pogo_energy([0.02], [3.0]).tolist() == [pytest.approx(0.06)]
 
 
 def test_pogo_episode_on_a_bare_stream(tmp_path):
@@ -235,7 +264,7 @@ def test_pogo_episode_on_a_bare_stream(tmp_path):
         (lambda ep: ep.update(height=ep["height"][:, None]), "height"),
         (lambda ep: ep.update(actuator_velocity=np.full_like(ep["time"], np.nan)),
          "actuator_velocity"),
-        (lambda ep: ep.update(cumulative_power=["a"] * ep["time"].size), "cumulative_power"),
+        (lambda ep: ep.update(reward=["a"] * ep["time"].size), "reward"),
         (lambda ep: ep.update({k: v[:0] for k, v in ep.items()}), "time"),
     ],
 )
@@ -284,21 +313,47 @@ def test_blueprint_is_stored_as_a_separate_store(tmp_path):
     pogo = {v[2] for v in views if v[0] == "TimeSeries" and v[1] == "/eval/signals"}
     assert {"actuator position [m]", "actuator velocity [m/s]",
             "actuator acceleration [m/s²]"} <= pogo
+    assert any("energy [J]" in name for name in pogo) and not any("power sum" in name
+                                                                  for name in pogo)
+    assert ("TextDocument", "/eval/summary", "episode") in views
+    assert all(v["legend_visible"] is False for v in summary["views"]
+               if v["class_identifier"] == "TimeSeries")
 
 
-def test_training_blueprint_opens_on_step_one_unit_a_view(tmp_path):
-    from hydraulic_hop.recording import TRAINING_APPLICATION_ID, training_blueprint
+@pytest.mark.parametrize("system", ["pogo", "leg"])
+def test_training_blueprint_shows_every_view_over_the_whole_run(tmp_path, system):
+    from hydraulic_hop.recording import (
+        FRAMES_TIMELINE,
+        TRAINING_APPLICATION_ID,
+        TRAINING_VIEWS,
+        training_blueprint,
+    )
 
     with RerunLogger("training", tmp_path, application_id=TRAINING_APPLICATION_ID,
-                     blueprint=training_blueprint(3000)) as logger:
+                     blueprint=training_blueprint(3000, system),
+                     timeline=FRAMES_TIMELINE) as logger:
         logger.log_scalar("eval_return", 1.0, step=0)
-    (summary,) = read_recording(logger.path)["blueprints"]
-    assert summary["application_id"] == TRAINING_APPLICATION_ID and summary["timeline"] == "step"
+    rec = read_recording(logger.path, "train/eval_return")
+    assert rec["timelines"] == ["frames", "log_time"]  # the x axis: environment frames
+    (summary,) = rec["blueprints"]
+    assert summary["application_id"] == TRAINING_APPLICATION_ID
+    assert summary["timeline"] == "frames"
     views = {v["name"]: v for v in summary["views"]}
-    assert ("critic loss" in views and "actor loss (-Q)" in views  # one scale per view
-            and not any(name == "all scalars" for name in views))
-    assert all(v["origin"] == "/train" and v["class_identifier"] == "TimeSeries"
-               for v in views.values())
+    assert set(views) == {name for row in TRAINING_VIEWS[system] for name, _ in row}
+    assert "critic loss" in views and "actor loss (-Q)" in views  # one scale per view
+    for view in views.values():
+        assert view["origin"] == "/train" and view["class_identifier"] == "TimeSeries"
+        # every view over the same frames, 0 to total_frames, whatever its data cover
+        assert view["time_ranges"] == [{"timeline": "frames", "start": 0, "end": 3000}]
+        assert view["x_range"] == (0, 3060)  # 2 % more: the last point clear of the edge
+        assert view["legend_visible"] is False  # names and colours are in the view's name
+    contents = {c for v in views.values() for c in v["contents"]}
+    # only the system's own figures
+    own, other = (("eval_energy_j", "eval_hydraulic_energy_j") if system == "pogo"
+                  else ("eval_hydraulic_energy_j", "eval_energy_j"))
+    assert f"$origin/{own}" in contents and f"$origin/{other}" not in contents
+    assert "$origin/result" in views[next(n for n in views if n.startswith("return"))][
+        "contents"]
 
 
 def test_blueprint_override(tmp_path):
@@ -508,9 +563,12 @@ def test_leg_episode_round_trip(tmp_path, leg_episode):
     geo = LegGeometry.from_config(task.leg)
     arrays = leg_episode_arrays(ep, task.leg.decision_period, substeps=leg_episode.substeps)
     blueprint = default_blueprint("eval", system="leg", eye=leg_view_eye(arrays, geo))
+    from hydraulic_hop.learn.rollouts import leg_episode_metrics
+
+    metrics = leg_episode_metrics(ep, task)
     with RerunLogger("leg", tmp_path, blueprint=blueprint) as logger:
         logger.log_scalar("loss", 1.0, step=7)
-        log_leg_episode(logger, arrays, geometry=geo, target=task.target)
+        log_leg_episode(logger, arrays, geometry=geo, target=task.target, metrics=metrics)
         logger.log_scalar("loss", 0.5, step=8)
     path = logger.path
 
@@ -576,20 +634,53 @@ def test_leg_episode_round_trip(tmp_path, leg_episode):
     _, p = rec["series"]["eval/signals/pressure/hip_a"]
     np.testing.assert_allclose(p, arrays["pressure_a"][:, 0] / 1e6)
 
+    # The jump in the x-z plane (a 2D view: y down), heights of the foot's lowest point.
+    for entity in ("grid", "ground", "target", "reference", "foot_path", "foot", "apex"):
+        assert f"eval/plane/{entity}" in rec["entity_paths"], entity
+    plane_path = _strip_points_ragged(path, "eval/plane/foot_path", "LineStrips2D:strips")
+    np.testing.assert_allclose(np.array(plane_path[-1][-1]),
+                               [foot[-1, 0], -arrays["foot_position"][-1, 1]], atol=1e-6)
+    (apex,) = _chunks(path, "eval/plane/apex")
+    assert apex.to_record_batch().column("Points2D:labels").to_pylist()[0] == [
+        f"apex {metrics['apex']:.3f} m"]
+    # The summary: apex against the target, its error in mm, the env's figures.
+    (summary,) = [c for c in _chunks(path, "eval/summary") if not c.is_static]
+    text = summary.to_record_batch().column("TextDocument:text").to_pylist()[0][0]
+    error = 1e3 * (metrics["apex"] - task.target[0])
+    assert f"| apex height | {task.target[0]:.2f} m | {metrics['apex']:.3f} m | " in text
+    assert f"**{error:+.0f} mm**" in text and f"return {metrics['return']:.3f}" in text
+    np.testing.assert_allclose(_chunk_times(path, "eval/summary"), [0.0])
+
     (bp,) = rec["blueprints"]
     views = {(v["class_identifier"], v["name"]): v for v in bp["views"]}
     assert views[("3D", "leg")]["origin"] == "/eval/world"
-    for name in ("hip chamber pressures [MPa]", "knee chamber pressures [MPa]",
-                 "cylinder lengths [m]", "cylinder velocities [m/s]", "valve commands",
-                 "supply flows [L/s]", "reward terms: oil, goal", "cylinder forces [kN]",
-                 "foot height and reference [m]", "foot x and reference [m]"):
-        assert views[("TimeSeries", name)]["origin"] == "/eval/signals", name
+    assert next(v for (kind, _), v in views.items() if kind == "2D")["origin"] == "/eval/plane"
+    assert views[("TextDocument", "jump: target and result")]["origin"] == "/eval/summary"
+    from hydraulic_hop.recording import LEG_VIEWS
+    from hydraulic_hop.recording.blueprint import LEG_TABS
+
+    for tab_views in LEG_VIEWS.values():
+        for name, _ in tab_views:
+            view = views[("TimeSeries", name)]
+            assert view["origin"] == "/eval/signals", name
+            assert view["legend_visible"] is False, name  # no legend over the curves
+    # The tabs: the jump at a glance, the hydraulics and the reward terms on their own.
+    (tabs,) = [c for c in bp["containers"] if c["kind"] == "tabs"]
+    named = {c["path"]: c["name"] for c in bp["containers"]}
+    assert [named[p] for p in tabs["contents"]] == list(LEG_TABS.values())
+    rows = {c["path"]: c["contents"] for c in bp["containers"]}
+    in_tab = {v["path"]: v["name"] for v in bp["views"]}
+    for key in ("hydraulics", "cylinders"):  # two rows of two views each
+        (tab,) = [c for c in bp["containers"] if c["name"] == LEG_TABS[key]]
+        assert [len(rows[row]) for row in tab["contents"]] == [2, 2]
+        assert {in_tab[p] for row in tab["contents"] for p in rows[row]} == {
+            name for name, _ in LEG_VIEWS[key]}
     assert not any(name.startswith("return") for _, name in views)  # training: its own file
 
 
-def _strip_points_ragged(path, entity: str) -> list:
+def _strip_points_ragged(path, entity: str, column: str = "LineStrips3D:strips") -> list:
     (chunk,) = [c for c in _chunks(path, entity) if not c.is_static]
-    return [row[0] for row in chunk.to_record_batch().column("LineStrips3D:strips").to_pylist()]
+    return [row[0] for row in chunk.to_record_batch().column(column).to_pylist()]
 
 
 def test_leg_episode_on_a_bare_stream_with_obstacles_and_offset(tmp_path, leg_episode):
@@ -687,3 +778,71 @@ def test_a_later_episode_of_an_env_replays_at_the_substep_rate():
         at = np.searchsorted(substeps["time"], substeps["decision_time"])
         np.testing.assert_allclose(substeps["foot_position"][at],
                                    episode["next", "foot_position"].double().numpy(), atol=2e-6)
+
+
+# ----------------------------------------------------------------------------------------------
+# A run's training recording (learn/recordings.py)
+
+
+def _training_rows(system: str) -> list[dict[str, float]]:
+    """Three evaluations' metrics rows, as train.py writes them: the best at 1000 frames."""
+    nan = float("nan")
+    rows = []
+    for frames, ret, loss in ((0, 0.1, nan), (1000, 2.0, 0.02), (2000, 1.5, 0.01)):
+        row = {"frames": frames, "eval_return": ret, "eval_apex": 0.005 + frames * 1e-6,
+               "train_return": nan if frames == 0 else ret / 2, "loss_critic": loss,
+               "loss_actor": -loss}
+        if system == "pogo":
+            row.update(eval_cumulative_power=10.0 + frames / 100)
+        else:
+            row.update(eval_hydraulic_energy_j=100.0 + frames / 10, eval_sum_reward_height=ret,
+                       eval_sum_reward_distance=0.0, eval_sum_reward_flow=-0.1,
+                       eval_sum_reward_goal=0.0)
+        rows.append(row)
+    return rows
+
+
+@pytest.mark.parametrize(("task", "result", "marked"),
+                         [("pogo_single", "best", 1000), ("leg_jump", "last", 2000)])
+def test_training_recording_marks_the_result_and_keeps_to_the_system(tmp_path, task, result,
+                                                                     marked):
+    from hydraulic_hop.config import AlgoConfig, TrainConfig, load_task_config
+    from hydraulic_hop.learn.recordings import TrainingRecordings
+    from hydraulic_hop.learn.resume import RunState
+
+    cfg = TrainConfig(task=load_task_config(task), algo=AlgoConfig(result=result))
+    system = cfg.task.system
+    recordings = TrainingRecordings(cfg, tmp_path, RunState(), resumed=False)
+    seen: list[dict] = []
+    for row in _training_rows(system):
+        best = all(row["eval_return"] > r["eval_return"] for r in seen)  # as train.py picks
+        recordings.log_scalars(row, result=result == "last" or best)
+        seen.append(row)
+    recordings.close()
+
+    names = ["train/eval_return", "train/loss_critic", "train/result"]
+    names += (["train/eval_energy_j", "train/eval_apex_mm"] if system == "pogo"
+              else ["train/eval_hydraulic_energy_j", "train/eval_apex"])
+    rec = read_recording(tmp_path / "training.rrd", names)
+    assert rec["timelines"] == ["frames", "log_time"]
+    # the result's evaluation: one point at its frame, on the return view
+    t, v = rec["series"]["train/result"]
+    assert t.tolist() == [marked]
+    assert v.tolist() == [next(r["eval_return"] for r in seen if r["frames"] == marked)]
+    (style,) = [c for c in _chunks(tmp_path / "training.rrd", "train/result") if c.is_static]
+    assert style.to_record_batch().column("SeriesPoints:names").to_pylist()[0] == [
+        f"the run's result: the {result} evaluation"]
+    # every series starts at frame 0: a loss not computed yet is a NaN there, a gap
+    t, loss = rec["series"]["train/loss_critic"]
+    assert t.tolist() == [0, 1000, 2000] and np.isnan(loss[0]) and loss[1] == 0.02
+    paths = set(rec["entity_paths"])
+    if system == "pogo":  # only the system's own figures: no hydraulics on a pogo run
+        assert not {"train/eval_hydraulic_energy_j", "train/eval_cumulative_power"} & paths
+        _, energy = rec["series"]["train/eval_energy_j"]
+        np.testing.assert_allclose(energy, [r["eval_cumulative_power"] * 0.01 for r in seen])
+        _, apex = rec["series"]["train/eval_apex_mm"]
+        np.testing.assert_allclose(apex, [1e3 * r["eval_apex"] for r in seen])
+    else:
+        assert not {"train/eval_energy_j", "train/eval_apex_mm"} & paths
+        _, energy = rec["series"]["train/eval_hydraulic_energy_j"]
+        assert energy.tolist() == [r["eval_hydraulic_energy_j"] for r in seen]

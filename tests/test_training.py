@@ -123,25 +123,33 @@ def test_run_writes_recording_checkpoint_and_metrics(short_run):
     rec = read_recording(run_dir / "pogo_single.rrd", entity="eval/signals/height")
     assert rec["has_footer"]
     for path in ("eval/world/pogo/rod", "eval/world/pogo/actuator", "eval/world/pogo/spring",
-                 "eval/signals/height", "eval/signals/power", "eval/signals/cumulative_power"):
+                 "eval/signals/height", "eval/signals/power", "eval/signals/energy"):
         assert path in rec["entity_paths"], path
     assert "sim_time" in rec["timelines"] and "step" not in rec["timelines"]
     (episode_layout,) = rec["blueprints"]
     # the training scalars: a recording of their own, on their own timeline and layout
-    training = read_recording(run_dir / "training.rrd", entity="train/eval_return")
+    training = read_recording(run_dir / "training.rrd",
+                              entity=["train/eval_return", "train/result"])
     assert training["has_footer"] and summary["training_recording"] == str(
         run_dir / "training.rrd")
-    for path in ("train/eval_return", "train/loss_critic", "train/eval_cumulative_power"):
+    for path in ("train/eval_return", "train/loss_critic", "train/eval_energy_j",
+                 "train/result"):
         assert path in training["entity_paths"], path
-    assert "step" in training["timelines"] and "sim_time" not in training["timelines"]
+    assert "train/eval_hydraulic_energy_j" not in training["entity_paths"]  # the leg's
+    assert "frames" in training["timelines"] and "sim_time" not in training["timelines"]
     steps, returns = training["series"]["train/eval_return"]
     assert len(returns) == 4 and steps[-1] == 3000  # evaluations at 0, 1000, 2000, 3000 frames
     assert returns[-1] == pytest.approx(summary["last_eval_return"])
+    # the result's evaluation, marked at its frame on the return view
+    (at,), (value,) = training["series"]["train/result"]
+    assert value == pytest.approx(summary["result_eval_return"])
+    assert returns[list(steps).index(at)] == value
     (layout,) = training["blueprints"]
     assert layout["application_id"] == "hydraulic_hop_training" != episode_layout[
         "application_id"]
-    assert layout["timeline"] == "step" and episode_layout["timeline"] == "sim_time"
-    assert {v["name"] for v in layout["views"]} == {name for name, _ in TRAINING_VIEWS}
+    assert layout["timeline"] == "frames" and episode_layout["timeline"] == "sim_time"
+    assert {v["name"] for v in layout["views"]} == {
+        name for row in TRAINING_VIEWS["pogo"] for name, _ in row}
 
     rows = (run_dir / "metrics.csv").read_text().strip().splitlines()
     assert rows[0].startswith("frames,") and len(rows) == 5

@@ -3,7 +3,7 @@
 Every run writes into its Hydra output directory (outputs/<date>/<time>/ by default):
   <task>.rrd          Rerun recording of the result's deterministic evaluation episode (timeline
                       "sim_time"): the last evaluation's, or with algo.result=best the best's
-  training.rrd        Rerun recording of the training scalars (timeline "step"), a recording
+  training.rrd        Rerun recording of the training scalars (timeline "frames"), a recording
                       of its own so that it opens on its own timeline (recording/blueprint.py)
   checkpoint.pt       actor, critics, target networks and optimizers, task and algo config: a
                       TorchRL Checkpoint archive (checkpoint.py), rewritten at every eval
@@ -267,7 +267,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                     _write_goal_grid(run_dir, cfg.task, per_episode, state.frames)
             row = {"frames": state.frames, "episodes": state.episodes, "updates": agent.updates,
                    "wall_time_s": time.perf_counter() - start, **scores, **means.pop()}
-            recordings.log_scalars(row)
+            recordings.log_scalars(row, result=algo.result == "last" or best)
             # the checkpoint first: a metrics row on disk always has its policy saved
             _save_checkpoints(run_dir, cfg, agent, observation_dim, state.frames, best)
             state.rows.append(row)

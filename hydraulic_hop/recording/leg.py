@@ -18,6 +18,7 @@ import numpy as np
 import rerun as rr
 
 from hydraulic_hop.recording._util import _as_stream, _clean_path, _sim_time, _to_numpy
+from hydraulic_hop.recording.blueprint import BLACK, BLUE, BROWN, GREEN, GREY, ORANGE, PURPLE, RED
 
 #: Per-sample state keys of a leg episode (see :func:`leg_episode_arrays`): name -> columns.
 LEG_STATE_KEYS: dict[str, int] = {
@@ -216,6 +217,7 @@ def log_leg_episode(
     target: Sequence[float] = (),
     time_offset: float = 0.0,
     path_period: float = 0.01,
+    metrics: Mapping[str, float] | None = None,
 ) -> None:
     """Draw a hydraulic-leg episode in 3D and plot its signals, on the duration timeline
     ``sim_time``.
@@ -227,7 +229,10 @@ def log_leg_episode(
     task's ``[h]`` or ``[h, d]`` (drawn as an apex line and a landing mark); ``time_offset`` (s)
     shifts the episode on ``sim_time`` (to play several back to back); the foot and reference
     paths are redrawn every ``path_period`` seconds (or every sample, if samples are further
-    apart). A missing key, a wrong shape or a non-finite value raises ``ValueError`` naming it.
+    apart). ``metrics`` (the env's ``leg_episode_metrics``: ``apex``, ``landing_x``,
+    ``return``, ``hydraulic_energy_j``, ``success``) go into the summary; without them it gives
+    the highest sampled foot height and the sum of the rewards, and no landing. A missing key,
+    a wrong shape or a non-finite value raises ``ValueError`` naming it.
 
     Geometry comes from the logged hip position and joint angles through
     :meth:`LegGeometry.points` (``kinematics.forward_kinematics``); nothing is exaggerated.
@@ -255,7 +260,17 @@ def log_leg_episode(
       ``cylinder_length/{hip,knee}`` (m), ``cylinder_velocity/{hip,knee}`` (m/s),
       ``pressure/{hip,knee}_{a,b}`` (MPa), ``cylinder_force/{hip,knee}`` (kN),
       ``valve_command/{hip,knee}``, ``supply_flow/{hip,knee}`` (L/s),
-      ``reward/{height,distance,flow,total}`` (one value per decision).
+      ``reward/{height,distance,flow,goal,total}`` (one value per decision); each named and
+      coloured as the layout's view names say (hip blue, knee orange; pA red, pB blue; the foot
+      orange, its plan green).
+    * ``<prefix>/plane/...``: the jump in the x-z plane (a 2D view; 2D views point y down, so
+      points are ``(x, -z)``): ``grid`` (every 0.1 m, heights labelled), ``ground``,
+      ``obstacles``, ``target`` (the apex height, and the landing distance for ``[h, d]``),
+      ``reference`` (the planned foot path, whole), ``foot_path`` (the foot's, up to each time),
+      ``foot`` (now), ``apex`` and ``landing`` (marked and labelled). Heights are the foot's
+      lowest point, x its centre's, as the target and ``foot/height`` measure them.
+    * ``<prefix>/summary``: ``rr.TextDocument`` (markdown, at the episode's start): apex and
+      landing against the target, their errors, the return and hydraulic energy.
 
     Everything goes out with ``rec.send_columns``, so ``rec``'s time cursor is left untouched.
     """
@@ -276,13 +291,150 @@ def log_leg_episode(
     _log_leg_scene(rec, world, pts, geo, target)
     _log_leg_links(rec, f"{world}/leg", pts, geo, states)
     _log_leg_cylinders(rec, f"{world}/leg", pts, geo, forces, states)
-    _log_leg_paths(rec, world, reference, pts["foot"], states,
-                   _path_rows(data["time"], path_period), t)
-    for path, label, values, index in _leg_signal_series(data, geo, pts["foot"], reference,
-                                                         forces, states, decisions):
-        rec.log(f"{prefix}/signals/{path}", rr.SeriesLines(names=label), static=True)
+    rows = _path_rows(data["time"], path_period)
+    _log_leg_paths(rec, world, reference, pts["foot"], states, rows, t)
+    for path, label, color, values, index in _leg_signal_series(
+            data, geo, pts["foot"], reference, forces, states, decisions):
+        rec.log(f"{prefix}/signals/{path}", rr.SeriesLines(names=label, colors=[color]),
+                static=True)
         rec.send_columns(f"{prefix}/signals/{path}", indexes=index,
                          columns=rr.Scalars.columns(scalars=values))
+    # the plane: foot centre x, lowest-point height (the target's and foot/height's measure)
+    foot = np.stack([pts["foot"][:, 0], data["foot_position"][:, 1]], axis=1)
+    plan = np.stack([reference[:, 0], reference[:, 1] - geo.foot_radius], axis=1)
+    target = [float(v) for v in target]
+    figures = _leg_figures(data, foot, metrics)
+    _log_leg_plane(rec, f"{prefix}/plane", foot, plan, geo, target, figures, states,
+                   [_sim_time(t[rows])], rows)
+    rec.send_columns(f"{prefix}/summary", indexes=[_sim_time(t[:1])],
+                     columns=rr.TextDocument.columns(text=[_leg_summary(target, figures)],
+                                                     media_type=["text/markdown"]))
+
+
+def _leg_figures(data: dict[str, np.ndarray], foot: np.ndarray,
+                 metrics: Mapping[str, float] | None) -> dict[str, Any]:
+    """Apex (m, and where: its sample's foot x), landing distance (m from the start; None if
+    unknown), return, hydraulic energy, success: the env's (``metrics``) where given."""
+    m = dict(metrics or {})
+    k = int(np.argmax(foot[:, 1]))
+    x0 = float(foot[0, 0])
+    landing = m.get("landing_x")
+    landed = landing is not None and float(landing) != 0.0  # 0: the env saw no landing
+    return {
+        "apex": float(m.get("apex", foot[k, 1])),
+        "apex_x": float(foot[k, 0]),
+        "sampled": "apex" not in m,
+        "start_x": x0,
+        "landing": float(landing) if landed else None,
+        "return": float(m.get("return", data["reward"].sum())),
+        "energy": None if "hydraulic_energy_j" not in m else float(m["hydraulic_energy_j"]),
+        "success": None if "success" not in m else bool(m["success"]),
+        "duration": float(data["time"][-1] - data["time"][0]),
+    }
+
+
+def _leg_summary(target: Sequence[float], f: dict[str, Any]) -> str:
+    """The jump against its target, as a markdown table and a line of figures."""
+    def row(what: str, goal: float | None, reached: float | None) -> str:
+        if reached is None:
+            return f"| {what} | {'—' if goal is None else f'{goal:.2f} m'} | no landing | |"
+        if goal is None:
+            return f"| {what} | — | {reached:.3f} m | |"
+        return (f"| {what} | {goal:.2f} m | {reached:.3f} m | "
+                f"**{1e3 * (reached - goal):+.0f} mm** |")
+
+    lines = ["| | target | reached | error |", "|:--|--:|--:|--:|",
+             row("apex height" + (" (highest sample)" if f["sampled"] else ""),
+                 target[0] if target else None, f["apex"])]
+    if len(target) > 1 or f["landing"] is not None:
+        lines.append(row("landing distance", target[1] if len(target) > 1 else None,
+                         f["landing"]))
+    extra = [f"return {f['return']:.3f}", f"{f['duration']:.2f} s"]
+    if f["energy"] is not None:
+        extra.append(f"hydraulic energy {f['energy']:.0f} J")
+    if f["success"] is not None:
+        extra.append("success" if f["success"] else "no success")
+    return "\n".join(lines) + "\n\n" + " · ".join(extra) + "\n"
+
+
+def _plane(xz: np.ndarray) -> np.ndarray:
+    """2D view points of (x, z) points: y points down in a 2D view."""
+    xz = np.asarray(xz, dtype=np.float64).reshape(-1, 2)
+    return np.stack([xz[:, 0], -xz[:, 1]], axis=1)
+
+
+def _log_leg_plane(rec: rr.RecordingStream, plane: str, foot: np.ndarray, plan: np.ndarray,
+                   geo: LegGeometry, target: Sequence[float], f: dict[str, Any],
+                   states: list[Any], path_times: list[Any], rows: np.ndarray) -> None:
+    """The jump in the x-z plane (see :func:`log_leg_episode`)."""
+    x0 = f["start_x"]
+    xs = [foot[:, 0], plan[:, 0], [x + s * w / 2 for x, _, w in geo.obstacles for s in (-1, 1)]]
+    if len(target) > 1:
+        xs.append([x0 + target[1]])
+    xs = np.concatenate([np.asarray(v, dtype=np.float64).ravel() for v in xs])
+    x_lo = 0.1 * math.floor(10 * (float(xs.min()) - 0.15))
+    x_hi = 0.1 * math.ceil(10 * (float(xs.max()) + 0.15))
+    top = max([float(foot[:, 1].max()), float(plan[:, 1].max()), *target[:1],
+               *(h for _, h, _ in geo.obstacles)])
+    z_hi = 0.1 * math.ceil(10 * top + 1.0)
+    heights = np.arange(0.0, z_hi + 1e-9, 0.1)
+    xs_grid = np.arange(x_lo, x_hi + 1e-9, 0.1)
+    grid = [[[x_lo, -z], [x_hi, -z]] for z in heights[1:]]
+    grid += [[[x, 0.0], [x, -z_hi]] for x in xs_grid]
+    rec.log(f"{plane}/grid", rr.LineStrips2D(grid, radii=0.0015, colors=[[215, 215, 215]]),
+            static=True)
+    # heights labelled in a margin left of the grid (a label hangs below its point), which an
+    # invisible point keeps in the view's fitted bounds
+    rec.log(f"{plane}/grid/heights", rr.Points2D(
+        [[x_lo - 0.09, -z - 0.015] for z in heights[1:]], radii=0.001, colors=[list(GREY)],
+        labels=[f"{z:.1f} m" for z in heights[1:]]), static=True)
+    rec.log(f"{plane}/grid/margin", rr.Points2D([[x_lo - 0.18, 0.0]], radii=0.001,
+                                                colors=[[0, 0, 0, 0]]), static=True)
+    # the ground: a band 6 cm deep under z = 0 (room for the labels of what is on it)
+    rec.log(f"{plane}/ground", rr.LineStrips2D([[[x_lo, 0.03], [x_hi, 0.03]]], radii=0.03,
+                                               colors=[[150, 150, 150]]), static=True)
+    if geo.obstacles:
+        rec.log(f"{plane}/obstacles", rr.Boxes2D(
+            mins=[[x - w / 2, -h] for x, h, w in geo.obstacles],
+            sizes=[[w, h] for _, h, w in geo.obstacles], radii=0.005,
+            colors=[[205, 130, 50]], labels=[f"box {h:.2f} m" for _, h, _ in geo.obstacles]),
+            static=True)
+    if target:
+        strips = [[[x_lo, -target[0]], [x_hi, -target[0]]]]
+        where = [[x_hi - 0.25, -target[0] - 0.075]]  # labels above the line's right end
+        labels = [f"apex target {target[0]:.2f} m"]
+        if len(target) > 1:
+            xd = x0 + target[1]
+            strips.append([[xd, 0.06], [xd, -0.08]])
+            where.append([xd, 0.12])
+            labels.append(f"landing target {target[1]:.2f} m")
+        rec.log(f"{plane}/target", rr.LineStrips2D(strips, radii=0.004, colors=[list(GREEN)]),
+                static=True)
+        rec.log(f"{plane}/target/labels", rr.Points2D(where, radii=0.001, colors=[list(GREEN)],
+                                                      labels=labels), static=True)
+    rec.log(f"{plane}/reference", rr.LineStrips2D([_plane(plan)], radii=0.003,
+                                                  colors=[list(GREEN)]), static=True)
+    path = _plane(foot)
+    # the whole path, faint; the bold one grows with the time cursor
+    rec.log(f"{plane}/foot_path/whole", rr.LineStrips2D([path], radii=0.002,
+                                                        colors=[[255, 200, 150]]), static=True)
+    rec.log(f"{plane}/foot_path", rr.LineStrips2D.from_fields(radii=[0.005],
+                                                              colors=[list(ORANGE)]),
+            static=True)
+    rec.send_columns(f"{plane}/foot_path", indexes=path_times, columns=rr.LineStrips2D.columns(
+        strips=[path[rows[: k + 1]] for k in range(rows.size)]))
+    rec.log(f"{plane}/foot", rr.Points2D.from_fields(radii=[geo.foot_radius / 2],
+                                                     colors=[list(BLACK)]), static=True)
+    rec.send_columns(f"{plane}/foot", indexes=states, columns=rr.Points2D.columns(
+        positions=path))
+    rec.log(f"{plane}/apex", rr.Points2D([[f["apex_x"], -f["apex"]]], radii=0.012,
+                                         colors=[list(RED)],
+                                         labels=[f"apex {f['apex']:.3f} m"]), static=True)
+    if f["landing"] is not None:
+        rec.log(f"{plane}/landing", rr.Points2D([[x0 + f["landing"], 0.0]], radii=0.012,
+                                                colors=[list(RED)],
+                                                labels=[f"landing {f['landing']:.3f} m"]),
+                static=True)
 
 
 def _xyz(xz: np.ndarray, y: float = 0.0) -> np.ndarray:
@@ -386,33 +538,42 @@ def _log_leg_paths(rec: rr.RecordingStream, world: str, reference: np.ndarray, f
 
 def _leg_signal_series(data: dict[str, np.ndarray], geo: LegGeometry, foot: np.ndarray,
                        reference: np.ndarray, forces: np.ndarray, states: list[Any],
-                       decisions: list[Any]) -> list[tuple[str, str, np.ndarray, list[Any]]]:
-    """The plotted signals: ``(path under signals/, series name, values, time index)`` each."""
+                       decisions: list[Any]
+                       ) -> list[tuple[str, str, tuple[int, int, int], np.ndarray, list[Any]]]:
+    """The plotted signals: ``(path under signals/, series name, colour, values, time index)``
+    each."""
     x0 = float(foot[0, 0]) - float(data["foot_position"][0, 0])  # the env's start x
     reference_height = reference[:, 1] - geo.foot_radius
-    series: list[tuple[str, str, np.ndarray, list[Any]]] = [
-        ("foot/x", "foot x [m]", data["foot_position"][:, 0], states),
-        ("foot/height", "foot height [m]", data["foot_position"][:, 1], states),
-        ("foot_reference/x", "reference x [m]", reference[:, 0] - x0, states),
-        ("foot_reference/height", "reference height [m]", reference_height, states),
+    series: list[tuple[str, str, tuple[int, int, int], np.ndarray, list[Any]]] = [
+        ("foot/x", "foot x [m]", ORANGE, data["foot_position"][:, 0], states),
+        ("foot/height", "foot height [m]", ORANGE, data["foot_position"][:, 1], states),
+        ("foot_reference/x", "planned x [m]", GREEN, reference[:, 0] - x0, states),
+        ("foot_reference/height", "planned height [m]", GREEN, reference_height, states),
     ]
-    for j, joint in enumerate(_JOINTS):
+    for j, (joint, color) in enumerate(zip(_JOINTS, (BLUE, ORANGE))):
         series += [
-            (f"joint_angle/{joint}", f"{joint} angle [rad]", data["joint_angles"][:, j], states),
-            (f"cylinder_length/{joint}", f"{joint} length [m]", data["cylinder_length"][:, j],
+            (f"joint_angle/{joint}", f"{joint} angle [rad]", color, data["joint_angles"][:, j],
              states),
-            (f"cylinder_velocity/{joint}", f"{joint} velocity [m/s]",
+            (f"cylinder_length/{joint}", f"{joint} length [m]", color,
+             data["cylinder_length"][:, j], states),
+            (f"cylinder_velocity/{joint}", f"{joint} velocity [m/s]", color,
              data["cylinder_velocity"][:, j], states),
-            (f"pressure/{joint}_a", f"{joint} pA [MPa]", data["pressure_a"][:, j] / 1e6, states),
-            (f"pressure/{joint}_b", f"{joint} pB [MPa]", data["pressure_b"][:, j] / 1e6, states),
-            (f"cylinder_force/{joint}", f"{joint} force [kN]", forces[:, j] / 1e3, states),
-            (f"valve_command/{joint}", f"{joint} valve", data["valve_command"][:, j], states),
-            (f"supply_flow/{joint}", f"{joint} supply flow [L/s]", data["supply_flow"][:, j],
+            (f"pressure/{joint}_a", f"{joint} pA, cap side [MPa]", RED,
+             data["pressure_a"][:, j] / 1e6, states),
+            (f"pressure/{joint}_b", f"{joint} pB, rod side [MPa]", BLUE,
+             data["pressure_b"][:, j] / 1e6, states),
+            (f"cylinder_force/{joint}", f"{joint} force [kN]", color, forces[:, j] / 1e3,
              states),
+            (f"valve_command/{joint}", f"{joint} valve", color, data["valve_command"][:, j],
+             states),
+            (f"supply_flow/{joint}", f"{joint} supply flow [L/s]", color,
+             data["supply_flow"][:, j], states),
         ]
+    colors = {"reward_height": BLUE, "reward_distance": ORANGE, "reward_flow": PURPLE,
+              "reward_goal": BROWN, "reward": BLACK}
     for key in LEG_REWARD_KEYS:
         name = "total" if key == "reward" else key.removeprefix("reward_")
-        series.append((f"reward/{name}", f"reward {name}", data[key], decisions))
+        series.append((f"reward/{name}", f"reward {name}", colors[key], data[key], decisions))
     return series
 
 

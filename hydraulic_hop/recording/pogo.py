@@ -20,7 +20,8 @@ import rerun as rr
 
 from hydraulic_hop.recording._util import _as_stream, _clean_path, _sim_time, _to_numpy
 
-#: Keys ``log_pogo_episode`` requires, in the order they are checked (``time`` first).
+#: Keys ``log_pogo_episode`` requires, in the order they are checked (``time`` first). Extra
+#: keys (the env's ``cumulative_power``, a sum of per-step powers) are ignored.
 EPISODE_KEYS: tuple[str, ...] = (
     "time",
     "height",
@@ -28,19 +29,33 @@ EPISODE_KEYS: tuple[str, ...] = (
     "actuator_velocity",
     "actuator_acceleration",
     "power",
-    "cumulative_power",
     "reward",
 )
-#: Signals plotted under ``<prefix>/signals/<key>``, with the unit shown in the series name.
+#: Signals plotted under ``<prefix>/signals/<key>``, with the unit shown in the series name:
+#: the episode's keys and ``energy``, the integral of ``power`` (:func:`pogo_energy`).
 SIGNAL_UNITS: dict[str, str] = {
     "height": "m",
     "actuator_position": "m",
     "actuator_velocity": "m/s",
     "actuator_acceleration": "m/s²",
     "power": "W",
-    "cumulative_power": "W",
+    "energy": "J",
     "reward": "",
 }
+
+
+def pogo_energy(time: Any, power: Any) -> np.ndarray:
+    """The actuator energy [J] up to each sample: ``cumsum(power * dt)``.
+
+    Each sample's ``power`` is the mean power of the control step that ends at its ``time``
+    (the pogo env's ``power``), so ``dt`` is the time since the sample before; the first
+    sample's step is as long as the second's (or ``time[0]`` for a single sample). The last
+    value is the episode's energy, the env's ``cumulative_power`` times its control timestep.
+    """
+    t = np.asarray(time, dtype=np.float64).reshape(-1)
+    p = np.asarray(power, dtype=np.float64).reshape(-1)
+    first = t[1] - t[0] if t.size > 1 else t[0]
+    return np.cumsum(p * np.diff(t, prepend=t[0] - first))
 
 
 @dataclass(frozen=True)
@@ -84,13 +99,16 @@ def log_pogo_episode(
     *,
     prefix: str = "eval",
     geometry: PogoGeometry | None = None,
+    metrics: Mapping[str, float] | None = None,
 ) -> None:
     """Draw a pogo-stick episode in 3D and plot its signals, on the duration timeline ``sim_time``.
 
-    ``episode`` maps each of :data:`EPISODE_KEYS` to a 1-D array, all of one length: ``time`` (s),
-    ``height`` (foot height x, m; negative = spring compressed), ``actuator_position`` (m from
-    mid-stroke), ``actuator_velocity``, ``actuator_acceleration``, ``power`` (W),
-    ``cumulative_power``, ``reward``. Extra keys are ignored. ``rec`` may also be a
+    ``episode`` maps each of :data:`EPISODE_KEYS` to a 1-D array, all of one length: ``time`` (s,
+    the end of each control step), ``height`` (foot height x, m; negative = spring compressed),
+    ``actuator_position`` (m from mid-stroke), ``actuator_velocity``, ``actuator_acceleration``,
+    ``power`` (W, the step's mean), ``reward``. Extra keys are ignored. ``metrics`` (the env's
+    ``pogo_episode_metrics``: ``apex``, ``return``) go into the summary; without them it
+    gives the highest sampled foot height and the sum of the rewards. ``rec`` may also be a
     :class:`RerunLogger` (its ``experiment`` is used). A missing key, a non-numeric,
     non-1-D, non-finite or empty array, or a length that differs from ``time``'s raises
     ``ValueError`` naming the key.
@@ -107,7 +125,12 @@ def log_pogo_episode(
     * ``<prefix>/world/pogo/spring``: zigzag under the foot, drawn in every step. In flight
       (``height > 0``) it hangs at its free length below the foot (grey); in contact
       (``height <= 0``) it spans ground to foot, length ``free_length + height`` (orange).
-    * ``<prefix>/signals/<key>`` for the seven non-time keys: ``rr.Scalars``, one row per step.
+    * ``<prefix>/world/ruler``: a millimetre ruler beside the foot, labelled every 10 mm, and
+      the episode's apex (``<prefix>/world/ruler/apex``), static.
+    * ``<prefix>/signals/<key>`` for the six non-time keys and ``energy`` (J, the running
+      integral of the power: :func:`pogo_energy`): ``rr.Scalars``, one row per step.
+    * ``<prefix>/summary``: ``rr.TextDocument`` (markdown): apex, energy, return, duration, at
+      the episode's first time.
 
     All rows go out with ``rec.send_columns`` (one chunk per entity; shapes, sizes and colours that
     do not change are logged static), so ``rec``'s time cursor is left untouched. Times are
@@ -126,12 +149,33 @@ def log_pogo_episode(
     _log_rod_and_actuator(rec, f"{world}/pogo", height, data["actuator_position"], geo, times)
     _log_stroke_ticks(rec, f"{world}/pogo/stroke", height, geo, times)
     _log_spring(rec, f"{world}/pogo/spring", height, geo, times)
-    _log_ruler(rec, f"{world}/ruler", float(height.max()), geo)
+    apex = float(metrics["apex"]) if metrics is not None and "apex" in metrics else float(
+        height.max())
+    _log_ruler(rec, f"{world}/ruler", apex, geo)
+    data["energy"] = pogo_energy(data["time"], data["power"])
     for key, unit in SIGNAL_UNITS.items():
         path = f"{prefix}/signals/{key}"
-        label = f"{key} [{unit}]" if unit else key
+        label = key.replace("_", " ") + (f" [{unit}]" if unit else "")
         rec.log(path, rr.SeriesLines(names=label), static=True)
         rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=data[key]))
+    rec.send_columns(f"{prefix}/summary", indexes=[_sim_time(data["time"][:1])],
+                     columns=rr.TextDocument.columns(text=[_pogo_summary(data, metrics)],
+                                                     media_type=["text/markdown"]))
+
+
+def _pogo_summary(data: dict[str, np.ndarray], metrics: Mapping[str, float] | None) -> str:
+    """The episode's figures in markdown: a heading line, then where they come from."""
+    if metrics is not None and "apex" in metrics:
+        apex, how = float(metrics["apex"]), "measured every physics substep"
+    else:
+        apex, how = float(data["height"].max()), "the highest sample"
+    ret = float(metrics["return"]) if metrics is not None and "return" in metrics else float(
+        data["reward"].sum())
+    t = data["time"]
+    duration = float(t[-1] - t[0]) + (float(t[1] - t[0]) if t.size > 1 else float(t[0]))
+    return (f"### apex {1e3 * apex:.1f} mm · actuator energy {float(data['energy'][-1]):.3f} J"
+            f"\n\nreturn {ret:.3f} in {t.size} steps ({duration:.2f} s). Apex: {how}; "
+            "energy: the actuator's power integrated over the episode.\n")
 
 
 def _log_scene(rec: rr.RecordingStream, world: str, geo: PogoGeometry) -> None:
@@ -270,7 +314,11 @@ def _zigzag(bottom: np.ndarray, top: np.ndarray, radius: float, coils: int) -> n
 
 def _log_ruler(rec: rr.RecordingStream, path: str, apex: float, geo: PogoGeometry) -> None:
     """A millimetre ruler beside the rod's foot (z = 0: the foot's height at take-off) and a
-    line at the episode's apex: a 20 mm hop on a 0.5 m rod is hard to see without one."""
+    line at the episode's apex: a 20 mm hop on a 0.5 m rod is hard to see without one.
+
+    The ticks point left, towards the rod; their labels stand clear of them on the right (a
+    label is centred on its point: at 30 mm from the ruler, its text starts past the ticks in
+    the default view), the apex's on the left of the rod, where no tick label is."""
     x = 2.5 * geo.mass_radius
     top = max(apex, 0.0) + 0.01
     marks = np.arange(0.0, top + 1e-9, 0.005)
@@ -279,12 +327,15 @@ def _log_ruler(rec: rr.RecordingStream, path: str, apex: float, geo: PogoGeometr
     strips = [[[x, 0.0, 0.0], [x, 0.0, top]]]
     strips += [[[x - h, 0.0, z], [x, 0.0, z]] for z, h in zip(marks, half)]
     rec.log(path, rr.LineStrips3D(strips, radii=0.0006, colors=[[30, 30, 30]]), static=True)
-    rec.log(f"{path}/labels", rr.Points3D([[x + 0.004, 0.0, z] for z in marks[major]],
+    rec.log(f"{path}/labels", rr.Points3D([[x + 0.03, 0.0, z] for z in marks[major]],
                                           radii=0.0005, labels=[f"{1e3 * z:.0f} mm"
                                                                 for z in marks[major]],
                                           colors=[[30, 30, 30]]), static=True)
     if apex > 0:
         rec.log(f"{path}/apex", rr.LineStrips3D([[[-x, 0.0, apex], [x, 0.0, apex]]],
-                                                radii=0.0008, colors=[[200, 40, 40]],
-                                                labels=[f"apex {1e3 * apex:.1f} mm"]),
+                                                radii=0.0008, colors=[[200, 40, 40]]),
+                static=True)
+        rec.log(f"{path}/apex/label", rr.Points3D([[-x - 0.035, 0.0, apex]], radii=0.0005,
+                                                  colors=[[200, 40, 40]],
+                                                  labels=[f"apex {1e3 * apex:.1f} mm"]),
                 static=True)
