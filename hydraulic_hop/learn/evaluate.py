@@ -345,7 +345,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
                                                  progress)
     recording = _write_recording(out_dir, task_cfg, arrays, targets, {
         "checkpoint": str(path), "seed": seed, "episodes": episodes, "task_override": task,
-        "overrides": overrides, "task": asdict(task_cfg)})
+        "overrides": overrides, "task": asdict(task_cfg)}, per_episode)
     result = {
         "checkpoint": str(path),
         "task": task_cfg.name,
@@ -410,8 +410,10 @@ def _run_episodes(env, actor, task_cfg: TaskConfig, episodes: int, record_every:
 
 
 def _write_recording(out_dir: Path, task_cfg: TaskConfig, arrays: list[dict],
-                     targets: list[list[float]], hparams: dict[str, Any]) -> Path:
-    """evaluation.rrd: the episodes back to back, episode k one control period after k-1."""
+                     targets: list[list[float]], hparams: dict[str, Any],
+                     metrics: list[dict] | None = None) -> Path:
+    """evaluation.rrd: the episodes back to back, episode k one control period after k-1, each
+    with its figures (``metrics``: the env's apex, landing, return) in the summary view."""
     from hydraulic_hop.recording import (
         LegGeometry,
         PogoGeometry,
@@ -435,12 +437,14 @@ def _write_recording(out_dir: Path, task_cfg: TaskConfig, arrays: list[dict],
         logger.log_hparams(hparams)
         offset = 0.0
         for i, data in enumerate(arrays):
+            figures = None if metrics is None else metrics[i]
             if leg:
                 log_leg_episode(logger, data, prefix="eval", geometry=geometry,
-                                target=targets[i], time_offset=offset)
+                                target=targets[i], time_offset=offset, metrics=figures)
             else:
                 log_pogo_episode(logger, {**data, "time": data["time"] + offset}, prefix="eval",
-                                 geometry=PogoGeometry.from_config(task_cfg.pogo))
+                                 geometry=PogoGeometry.from_config(task_cfg.pogo),
+                                 metrics=figures)
             offset += float(data["time"][-1]) + period
     return out_dir / f"{RECORDING_NAME}.rrd"
 

@@ -326,6 +326,7 @@ def _leg_figures(data: dict[str, np.ndarray], foot: np.ndarray,
         "sampled": "apex" not in m,
         "start_x": x0,
         "landing": float(landing) if landed else None,
+        "landing_known": landing is not None,
         "return": float(m.get("return", data["reward"].sum())),
         "energy": None if "hydraulic_energy_j" not in m else float(m["hydraulic_energy_j"]),
         "success": None if "success" not in m else bool(m["success"]),
@@ -337,7 +338,8 @@ def _leg_summary(target: Sequence[float], f: dict[str, Any]) -> str:
     """The jump against its target, as a markdown table and a line of figures."""
     def row(what: str, goal: float | None, reached: float | None) -> str:
         if reached is None:
-            return f"| {what} | {'—' if goal is None else f'{goal:.2f} m'} | no landing | |"
+            seen = "no landing" if f["landing_known"] else "not given"
+            return f"| {what} | {'—' if goal is None else f'{goal:.2f} m'} | {seen} | |"
         if goal is None:
             return f"| {what} | — | {reached:.3f} m | |"
         return (f"| {what} | {goal:.2f} m | {reached:.3f} m | "
