@@ -345,7 +345,7 @@ def test_training_blueprint_shows_every_view_over_the_whole_run(tmp_path, system
         assert view["origin"] == "/train" and view["class_identifier"] == "TimeSeries"
         # every view over the same frames, 0 to total_frames, whatever its data cover
         assert view["time_ranges"] == [{"timeline": "frames", "start": 0, "end": 3000}]
-        assert view["x_range"] == (0, 3060)  # 2 % more: the last point clear of the edge
+        assert view["x_range"] == (0, 3150)  # 5 % more: the last point and tick clear of the edge
         assert view["legend_visible"] is False  # names and colours are in the view's name
     contents = {c for v in views.values() for c in v["contents"]}
     # only the system's own figures

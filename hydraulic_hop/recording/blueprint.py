@@ -188,14 +188,15 @@ def training_blueprint(total_frames: int, system: str = "pogo") -> rrb.Blueprint
     bottom.
 
     Every view shows frames 0 to ``total_frames``, the whole run, whatever its data cover: its
-    visible time range is that, its x axis that and 2 % more (the last evaluation's point clear
-    of the edge). The time panel follows the data, so the cursor opens at the last
-    evaluation."""
+    visible time range is that, its x axis that and 5 % more (the last evaluation's point clear
+    of the edge). The time panel opens paused: a view shows its whole range whatever the
+    cursor (following the data, the viewer opened with its cursor, and the curves, stopped
+    partway through a long run's file)."""
     frames = max(1, int(total_frames))
     start = rrb.TimeRangeBoundary.absolute(seq=0)
     end = rrb.TimeRangeBoundary.absolute(seq=frames)
     whole_run = rrb.TimeAxis(link=rrb.components.LinkAxis.Independent, view_range=rrb.TimeRange(
-        start=start, end=rrb.TimeRangeBoundary.absolute(seq=frames + frames // 50)))
+        start=start, end=rrb.TimeRangeBoundary.absolute(seq=frames + frames // 20)))
     visible = rrb.VisibleTimeRange(FRAMES_TIMELINE, start=start, end=end)
     rows = [rrb.Horizontal(*(rrb.TimeSeriesView(
         name=name, origin="/train", contents=[f"$origin/{k}" for k in keys],
@@ -205,7 +206,7 @@ def training_blueprint(total_frames: int, system: str = "pogo") -> rrb.Blueprint
     return rrb.Blueprint(training, rrb.BlueprintPanel(state="collapsed"),
                          rrb.SelectionPanel(state="collapsed"),
                          rrb.TimePanel(state="collapsed", timeline=FRAMES_TIMELINE,
-                                       play_state="following"))
+                                       play_state="paused"))
 
 
 def _series_view(name: str, origin: str, paths: Sequence[str]) -> rrb.TimeSeriesView:
@@ -223,7 +224,7 @@ def _pogo_tab(prefix: str) -> rrb.Container:
     left = rrb.Vertical(
         rrb.Spatial3DView(name="pogo stick", origin=f"/{prefix}/world", eye_controls=eye),
         rrb.TextDocumentView(name="episode", origin=f"/{prefix}/summary"),
-        row_shares=[6, 1])
+        row_shares=[5, 1])
     return rrb.Horizontal(left, rrb.Vertical(*rows), column_shares=[2, 3], name=prefix)
 
 

@@ -174,8 +174,8 @@ def _pogo_summary(data: dict[str, np.ndarray], metrics: Mapping[str, float] | No
     t = data["time"]
     duration = float(t[-1] - t[0]) + (float(t[1] - t[0]) if t.size > 1 else float(t[0]))
     return (f"### apex {1e3 * apex:.1f} mm · actuator energy {float(data['energy'][-1]):.3f} J"
-            f"\n\nreturn {ret:.3f} in {t.size} steps ({duration:.2f} s). Apex: {how}; "
-            "energy: the actuator's power integrated over the episode.\n")
+            f"\n\nreturn {ret:.3f} in {t.size} steps ({duration:.2f} s); apex {how}; "
+            "energy: the actuator's power integrated over time\n")
 
 
 def _log_scene(rec: rr.RecordingStream, world: str, geo: PogoGeometry) -> None:
