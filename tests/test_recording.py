@@ -628,9 +628,11 @@ def test_leg_episode_round_trip(tmp_path, leg_episode):
     assert [len(s) for s in foot_path] == list(range(1, len(foot_path) + 1))
     np.testing.assert_allclose(np.array(foot_path[-1][-1])[[0, 2]], foot[-1], atol=1e-6)
     # Series: rewards once per decision at the decisions' end, pressures in MPa.
+    # (after a NaN at the episode's start: the reward views' x ticks read as the others')
     t, reward = rec["series"]["eval/signals/reward/total"]
-    np.testing.assert_allclose(t, leg_episode.substeps["decision_time"], atol=1e-9)
-    np.testing.assert_allclose(reward, ep["next", "reward"].reshape(-1).double().numpy())
+    assert t[0] == 0.0 and np.isnan(reward[0])
+    np.testing.assert_allclose(t[1:], leg_episode.substeps["decision_time"], atol=1e-9)
+    np.testing.assert_allclose(reward[1:], ep["next", "reward"].reshape(-1).double().numpy())
     _, p = rec["series"]["eval/signals/pressure/hip_a"]
     np.testing.assert_allclose(p, arrays["pressure_a"][:, 0] / 1e6)
 

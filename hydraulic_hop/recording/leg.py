@@ -260,7 +260,8 @@ def log_leg_episode(
       ``cylinder_length/{hip,knee}`` (m), ``cylinder_velocity/{hip,knee}`` (m/s),
       ``pressure/{hip,knee}_{a,b}`` (MPa), ``cylinder_force/{hip,knee}`` (kN),
       ``valve_command/{hip,knee}``, ``supply_flow/{hip,knee}`` (L/s),
-      ``reward/{height,distance,flow,goal,total}`` (one value per decision); each named and
+      ``reward/{height,distance,flow,goal,total}`` (one value per decision, drawn as points
+      too, after a NaN at the episode's start); each named and
       coloured as the layout's view names say (hip blue, knee orange; pA red, pB blue; the foot
       orange, its plan green).
     * ``<prefix>/plane/...``: the jump in the x-z plane (a 2D view; 2D views point y down, so
@@ -280,7 +281,6 @@ def log_leg_episode(
     data = _validate_leg_episode(episode)
     t = data["time"] + float(time_offset)
     states = [_sim_time(t)]
-    decisions = [_sim_time(data["reward_time"] + float(time_offset))]
     world = f"{prefix}/world"
     pts = geo.points(data["hip_position"], data["joint_angles"])
     forces = data.get("cylinder_force")
@@ -293,12 +293,18 @@ def log_leg_episode(
     _log_leg_cylinders(rec, f"{world}/leg", pts, geo, forces, states)
     rows = _path_rows(data["time"], path_period)
     _log_leg_paths(rec, world, reference, pts["foot"], states, rows, t)
+    # The rewards, one a decision, also as points; with a NaN (a gap) at the episode's start:
+    # their views' x ticks then read as the others' (blueprint.py)
+    decisions = [_sim_time(np.concatenate([t[:1], data["reward_time"] + float(time_offset)]))]
     for path, label, color, values, index in _leg_signal_series(
             data, geo, pts["foot"], reference, forces, states, decisions):
-        rec.log(f"{prefix}/signals/{path}", rr.SeriesLines(names=label, colors=[color]),
-                static=True)
-        rec.send_columns(f"{prefix}/signals/{path}", indexes=index,
-                         columns=rr.Scalars.columns(scalars=values))
+        entity = f"{prefix}/signals/{path}"
+        rec.log(entity, rr.SeriesLines(names=label, colors=[color]), static=True)
+        if index is decisions:
+            rec.log(entity, rr.SeriesPoints(names=label, colors=[color], markers=["circle"],
+                                            marker_sizes=[3.0]), static=True)
+            values = np.concatenate([[np.nan], values])
+        rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
     # the plane: foot centre x, lowest-point height (the target's and foot/height's measure)
     foot = np.stack([pts["foot"][:, 0], data["foot_position"][:, 1]], axis=1)
     plan = np.stack([reference[:, 0], reference[:, 1] - geo.foot_radius], axis=1)
