@@ -248,6 +248,45 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     return summary
 
 
+def _learn_from(data, state: RunState, means, buffer, agent: TD3Agent, algo: AlgoConfig) -> None:
+    """One collected batch: its episodes counted, its transitions stored, and once the warm-up
+    is over the gradient steps it pays for."""
+    done = data["next", "done"].squeeze(-1)
+    state.episodes += int(done.sum())
+    means.add_returns(data["next", "episode_reward"][done])
+    data = data.reshape(-1)
+    buffer.extend(data.select(*replay_keys(algo)).to(agent.device))
+    state.frames += data.numel()
+    if state.frames >= algo.collector.init_random_frames:
+        for _ in range(algo.optim.updates_per_batch):
+            means.add_losses(agent.update(buffer.sample()))
+
+
+def _evaluation(cfg: TrainConfig, eval_env, agent: TD3Agent, state: RunState, run_dir: Path,
+                selected_by: str) -> tuple[dict[str, float], bool]:
+    """The deployed policy evaluated now: its metrics row so far (frames, episodes, updates,
+    scores) and whether it is the best yet (the first of equals; by the validation targets'
+    return if any). The result's episode (and leg_goal's grid file) follow algo.eval.result."""
+    scores, per_episode, episode = _scores(eval_env, agent.deployed, cfg)
+    best = all(scores[selected_by] > row[selected_by] for row in state.rows)
+    if cfg.algo.eval.result == "last" or best:
+        state.result_episode = episode
+        if cfg.task.samples_targets:
+            _write_goal_grid(run_dir, cfg.task, per_episode, state.frames)
+    row = {"frames": state.frames, "episodes": state.episodes, "updates": agent.updates,
+           "wall_time_s": 0.0, **scores}  # wall time: the caller's clock
+    return row, best
+
+
+def _stop_if_asked(resume_point: ResumePoint, state: RunState, start: float) -> None:
+    """A signal came (learn/interrupt.py): a resume point where the run stands, and stop."""
+    if (signum := interrupt.requested()) is not None:
+        state.wall_time_s = time.perf_counter() - start
+        resume_point.stopped(state)
+        interrupt.acknowledge()
+        raise interrupt.Interrupted(signum)
+
+
 def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                  should_stop: Callable[[dict[str, float]], bool] | None = None,
                  resume: bool = False) -> dict[str, Any]:
@@ -279,17 +318,9 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     metrics = MetricsWriter(run_dir, state.rows)
     bar = ProgressBar(cfg, state.frames, state.rows[-1] if resume else None)
     means = state.means  # a run stopped between evaluations resumes with its row's so far
-    header, keys = _summary_header(cfg), replay_keys(algo)
+    header = _summary_header(cfg)
     selected_by = "val_return" if _validates(cfg.task) else "eval_return"
     start = time.perf_counter() - state.wall_time_s  # a resumed run's goes on from its last
-
-    def stop_if_asked() -> None:
-        """A signal came (learn/interrupt.py): a resume point where the run stands, and stop."""
-        if (signum := interrupt.requested()) is not None:
-            state.wall_time_s = time.perf_counter() - start
-            resume_point.stopped(state)
-            interrupt.acknowledge()
-            raise interrupt.Interrupted(signum)
 
     stopped = False
     # None: the untrained policy's evaluation, or the one a run stopped by a signal had due;
@@ -299,30 +330,15 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     try:
         for data in batches:
             if data is not None:
-                done = data["next", "done"].squeeze(-1)
-                state.episodes += int(done.sum())
-                means.add_returns(data["next", "episode_reward"][done])
-                data = data.reshape(-1)
-                buffer.extend(data.select(*keys).to(agent.device))
-                state.frames += data.numel()
-                if state.frames >= algo.collector.init_random_frames:
-                    for _ in range(algo.optim.updates_per_batch):
-                        means.add_losses(agent.update(buffer.sample()))
+                _learn_from(data, state, means, buffer, agent, algo)
                 bar.update(state.frames)
-            stop_if_asked()
+            _stop_if_asked(resume_point, state, start)
             if state.frames < state.next_eval and state.frames < algo.collector.total_frames:
                 continue  # evaluate on schedule, and last
             state.next_eval += algo.eval.every_frames
 
-            scores, per_episode, episode = _scores(eval_env, agent.deployed, cfg)
-            # the best so far (the first of equals): by the validation targets' return if any
-            best = all(scores[selected_by] > row[selected_by] for row in state.rows)
-            if algo.eval.result == "last" or best:
-                state.result_episode = episode
-                if cfg.task.samples_targets:
-                    _write_goal_grid(run_dir, cfg.task, per_episode, state.frames)
-            row = {"frames": state.frames, "episodes": state.episodes, "updates": agent.updates,
-                   "wall_time_s": time.perf_counter() - start, **scores, **means.pop()}
+            row, best = _evaluation(cfg, eval_env, agent, state, run_dir, selected_by)
+            row.update(wall_time_s=time.perf_counter() - start, **means.pop())
             state.wall_time_s = row["wall_time_s"]
             recordings.log_scalars(row, result=algo.eval.result == "last" or best)
             # the checkpoint first: a metrics row on disk always has its policy saved
@@ -336,7 +352,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                 stopped = True
                 break
             if state.frames < algo.collector.total_frames:
-                stop_if_asked()
+                _stop_if_asked(resume_point, state, start)
         interrupt.acknowledge()  # trained: a signal from here on lets it finish
         summary = {**run_summary(header, state.rows, selected_by), "stopped_early": stopped}
         metrics.write_summary(summary, state.rows)

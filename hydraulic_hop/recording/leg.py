@@ -5,6 +5,45 @@ coloured by force, obstacles, ground, planned reference and foot path; cylinder,
 flow and reward-term series) on the duration timeline ``sim_time``, from the arrays
 :func:`leg_episode_arrays` takes out of a rollout: at the env's decision rate, or at the substep
 rate that :mod:`.leg_substeps` samples between decisions.
+
+Geometry comes from the logged hip position and joint angles through
+:meth:`LegGeometry.points` (``kinematics.forward_kinematics``); nothing is exaggerated.
+Entities (x forward, z up, the leg in the y = 0 plane):
+
+* ``<prefix>/world``: ``ViewCoordinates.RIGHT_HAND_Z_UP`` (static);
+  ``<prefix>/world/ground`` (box, top at z = 0, over the episode's x range) and
+  ``<prefix>/world/obstacles`` (boxes), static; ``<prefix>/world/target``: the apex target
+  height (line) and, for ``[h, d]``, the landing target on the ground (static).
+* ``<prefix>/world/leg/rig``: the x carriage (at its fixed height) and the hip assembly
+  (boxes), ``<prefix>/world/leg/slider``: the vertical slide between them;
+  ``<prefix>/world/leg/thigh`` (hip -> knee) and ``<prefix>/world/leg/shank`` (knee -> foot):
+  two-point line strips as thick as the links; ``<prefix>/world/leg/joints``: hip and knee
+  points; ``<prefix>/world/leg/foot``: the foot sphere (a point of the foot's radius).
+* ``<prefix>/world/leg/hip_cylinder``, ``<prefix>/world/leg/knee_cylinder``: line base ->
+  rod eye between the MJCF sites (drawn ``cylinder_offset_y`` in front of the links),
+  coloured by the cylinder force: red pushing (extending), blue pulling, grey near zero,
+  full colour at supply pressure times the cap area.
+* ``<prefix>/world/foot_reference``: the planned foot position, hip + ``reference_position``
+  (the quintic's state at that time); ``<prefix>/world/reference_path`` and
+  ``<prefix>/world/foot_path``: the planned and the actual foot paths up to that time.
+* ``<prefix>/signals/...`` (``rr.Scalars``): ``foot/x``, ``foot/height`` and
+  ``foot_reference/x``, ``foot_reference/height`` (x of the foot centre from the start,
+  height of the foot's lowest point above the ground), ``joint_angle/{hip,knee}`` (rad),
+  ``cylinder_length/{hip,knee}`` (m), ``cylinder_velocity/{hip,knee}`` (m/s),
+  ``pressure/{hip,knee}_{a,b}`` (MPa), ``cylinder_force/{hip,knee}`` (kN),
+  ``valve_command/{hip,knee}``, ``supply_flow/{hip,knee}`` (L/s),
+  ``reward/{height,distance,flow,goal,total}`` (one value per decision, drawn as points
+  too, after a NaN at the episode's start); each named and
+  coloured as the layout's view names say (hip blue, knee orange; pA red, pB blue; the foot
+  orange, its plan green).
+* ``<prefix>/plane/...``: the jump in the x-z plane (a 2D view; 2D views point y down, so
+  points are ``(x, -z)``): ``grid`` (every 0.1 m, heights labelled), ``ground``,
+  ``obstacles``, ``target`` (the apex height, and the landing distance for ``[h, d]``),
+  ``reference`` (the planned foot path, whole), ``foot_path`` (the foot's, up to each time),
+  ``foot`` (now), ``apex`` and ``landing`` (marked and labelled). Heights are the foot's
+  lowest point, x its centre's, as the target and ``foot/height`` measure them.
+* ``<prefix>/summary``: ``rr.TextDocument`` (markdown, at the episode's start): apex and
+  landing against the target, their errors, the return and hydraulic energy.
 """
 
 from __future__ import annotations
@@ -234,44 +273,7 @@ def log_leg_episode(
     the highest sampled foot height and the sum of the rewards, and no landing. A missing key,
     a wrong shape or a non-finite value raises ``ValueError`` naming it.
 
-    Geometry comes from the logged hip position and joint angles through
-    :meth:`LegGeometry.points` (``kinematics.forward_kinematics``); nothing is exaggerated.
-    Entities (x forward, z up, the leg in the y = 0 plane):
-
-    * ``<prefix>/world``: ``ViewCoordinates.RIGHT_HAND_Z_UP`` (static);
-      ``<prefix>/world/ground`` (box, top at z = 0, over the episode's x range) and
-      ``<prefix>/world/obstacles`` (boxes), static; ``<prefix>/world/target``: the apex target
-      height (line) and, for ``[h, d]``, the landing target on the ground (static).
-    * ``<prefix>/world/leg/rig``: the x carriage (at its fixed height) and the hip assembly
-      (boxes), ``<prefix>/world/leg/slider``: the vertical slide between them;
-      ``<prefix>/world/leg/thigh`` (hip -> knee) and ``<prefix>/world/leg/shank`` (knee -> foot):
-      two-point line strips as thick as the links; ``<prefix>/world/leg/joints``: hip and knee
-      points; ``<prefix>/world/leg/foot``: the foot sphere (a point of the foot's radius).
-    * ``<prefix>/world/leg/hip_cylinder``, ``<prefix>/world/leg/knee_cylinder``: line base ->
-      rod eye between the MJCF sites (drawn ``cylinder_offset_y`` in front of the links),
-      coloured by the cylinder force: red pushing (extending), blue pulling, grey near zero,
-      full colour at supply pressure times the cap area.
-    * ``<prefix>/world/foot_reference``: the planned foot position, hip + ``reference_position``
-      (the quintic's state at that time); ``<prefix>/world/reference_path`` and
-      ``<prefix>/world/foot_path``: the planned and the actual foot paths up to that time.
-    * ``<prefix>/signals/...`` (``rr.Scalars``): ``foot/x``, ``foot/height`` and
-      ``foot_reference/x``, ``foot_reference/height`` (x of the foot centre from the start,
-      height of the foot's lowest point above the ground), ``joint_angle/{hip,knee}`` (rad),
-      ``cylinder_length/{hip,knee}`` (m), ``cylinder_velocity/{hip,knee}`` (m/s),
-      ``pressure/{hip,knee}_{a,b}`` (MPa), ``cylinder_force/{hip,knee}`` (kN),
-      ``valve_command/{hip,knee}``, ``supply_flow/{hip,knee}`` (L/s),
-      ``reward/{height,distance,flow,goal,total}`` (one value per decision, drawn as points
-      too, after a NaN at the episode's start); each named and
-      coloured as the layout's view names say (hip blue, knee orange; pA red, pB blue; the foot
-      orange, its plan green).
-    * ``<prefix>/plane/...``: the jump in the x-z plane (a 2D view; 2D views point y down, so
-      points are ``(x, -z)``): ``grid`` (every 0.1 m, heights labelled), ``ground``,
-      ``obstacles``, ``target`` (the apex height, and the landing distance for ``[h, d]``),
-      ``reference`` (the planned foot path, whole), ``foot_path`` (the foot's, up to each time),
-      ``foot`` (now), ``apex`` and ``landing`` (marked and labelled). Heights are the foot's
-      lowest point, x its centre's, as the target and ``foot/height`` measure them.
-    * ``<prefix>/summary``: ``rr.TextDocument`` (markdown, at the episode's start): apex and
-      landing against the target, their errors, the return and hydraulic energy.
+    The entities it writes are listed in this module's docstring.
 
     Everything goes out with ``rec.send_columns``, so ``rec``'s time cursor is left untouched.
     """
@@ -296,15 +298,8 @@ def log_leg_episode(
     # The rewards, one a decision, also as points; with a NaN (a gap) at the episode's start:
     # their views' x ticks then read as the others' (blueprint.py)
     decisions = [_sim_time(np.concatenate([t[:1], data["reward_time"] + float(time_offset)]))]
-    for path, label, color, values, index in _leg_signal_series(
-            data, geo, pts["foot"], reference, forces, states, decisions):
-        entity = f"{prefix}/signals/{path}"
-        rec.log(entity, rr.SeriesLines(names=label, colors=[color]), static=True)
-        if index is decisions:
-            rec.log(entity, rr.SeriesPoints(names=label, colors=[color], markers=["circle"],
-                                            marker_sizes=[3.0]), static=True)
-            values = np.concatenate([[np.nan], values])
-        rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
+    _log_leg_signals(rec, f"{prefix}/signals", _leg_signal_series(
+        data, geo, pts["foot"], reference, forces, states, decisions), decisions)
     # the plane: foot centre x, lowest-point height (the target's and foot/height's measure)
     foot = np.stack([pts["foot"][:, 0], data["foot_position"][:, 1]], axis=1)
     plan = np.stack([reference[:, 0], reference[:, 1] - geo.foot_radius], axis=1)
@@ -315,6 +310,19 @@ def log_leg_episode(
     rec.send_columns(f"{prefix}/summary", indexes=[_sim_time(t[:1])],
                      columns=rr.TextDocument.columns(text=[_leg_summary(target, figures)],
                                                      media_type=["text/markdown"]))
+
+
+def _log_leg_signals(rec, root: str, series, decisions: list) -> None:
+    """Each ``(path, label, colour, values, index)`` of ``series`` as a named line under
+    ``root``; a per-decision series (``index is decisions``) also as points, after a NaN."""
+    for path, label, color, values, index in series:
+        entity = f"{root}/{path}"
+        rec.log(entity, rr.SeriesLines(names=label, colors=[color]), static=True)
+        if index is decisions:
+            rec.log(entity, rr.SeriesPoints(names=label, colors=[color], markers=["circle"],
+                                            marker_sizes=[3.0]), static=True)
+            values = np.concatenate([[np.nan], values])
+        rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
 
 
 def _leg_figures(data: dict[str, np.ndarray], foot: np.ndarray,

@@ -8,7 +8,8 @@ training return since the last evaluation, the mean losses) and draws, against e
 
 * **return**: evaluation return (markers) and mean training-episode return;
 * **reward terms** (leg tasks: the evaluation episode's sums of paper A's R1 / R1*, R2, R3) or,
-  for the pogo, the evaluation episode's **apex** [mm] with its cumulative power [W];
+  for the pogo, the evaluation episode's **apex** [mm] with paper B's sum of its power samples,
+  one a control step (sum p [W], the denominator of its efficiency);
 * **losses**: critic loss (log scale) and actor loss (-Q, its own linear axis).
 
 Missing columns or NaN cells (no training episode finished yet, no update yet) are left out;
@@ -119,9 +120,9 @@ def write_learning_curve(source: str | Path, out: str | Path | None = None, *,
         ax_mid.set_ylabel("apex [mm]")
         if "eval_cumulative_power" in m:
             twin = ax_mid.twinx()
-            if _plot(twin, frames, m["eval_cumulative_power"], "cumulative power", lw=1.0,
+            if _plot(twin, frames, m["eval_cumulative_power"], "sum p over steps", lw=1.0,
                      ls="--", color="C3"):
-                twin.set_ylabel("cumulative power [W]")
+                twin.set_ylabel("sum p over control steps [W]")
                 h1, l1 = ax_mid.get_legend_handles_labels()
                 h2, l2 = twin.get_legend_handles_labels()
                 ax_mid.legend(h1 + h2, l1 + l2, loc="best", fontsize=8)
