@@ -52,7 +52,7 @@ def exit_on_user_error(main: Callable[[DictConfig], Any]) -> Callable[[DictConfi
                 raise
             if not isinstance(err, UserError) or wants_traceback(bool(cfg.get("debug", False))):
                 raise
-            _remove_empty_run_dir()
+            remove_empty_run_dir()
             print(f"error: {err}", file=sys.stderr)
             sys.exit(2)
 
@@ -262,7 +262,9 @@ def _write_job_error(err: Exception) -> None:
     (run_dir / JOB_ERROR_FILE).write_text(text)
 
 
-def _remove_empty_run_dir() -> None:
+def remove_empty_run_dir() -> None:
+    """The run directory Hydra made for this run, if it holds nothing but ``.hydra``: a run
+    stopped before it wrote anything leaves nothing behind."""
     from hydra.core.hydra_config import HydraConfig
 
     try:

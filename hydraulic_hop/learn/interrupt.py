@@ -178,9 +178,9 @@ def exit_on_interrupt(task: Callable[..., Any]) -> Callable[..., Any]:
         board = _board() if _sweep_worker() else None
         if board is not None:
             if (board / "stopping").exists():  # a job taken up while the sweep stops
-                from hydraulic_hop.validation import _remove_empty_run_dir
+                from hydraulic_hop.validation import remove_empty_run_dir
 
-                _remove_empty_run_dir()
+                remove_empty_run_dir()
                 return None
             board.mkdir(exist_ok=True)
             (board / f"{os.getpid()}.worker").touch()
