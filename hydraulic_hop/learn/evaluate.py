@@ -30,7 +30,8 @@ Keys (Hydra-style ``key=value``; values are parsed as YAML, e.g. lists ``[0.6,1.
   record_every=N    leg: record the state every N physics substeps (default 2, i.e. 1 ms;
                     0: only at the decisions, every 50 ms); the pogo is recorded every step
   deployed=WHICH    actor, target or average: run TD3's actor, its Polyak average (the target
-                    actor) or its slower average (runs trained with algo.eval.deployed_policy=average)
+                    actor) or its slower average (runs trained with
+                    algo.eval.deployed_policy=average)
                     (default: what the run deployed, its algo.eval.deployed_policy)
   task=NAME         evaluate on conf/task/NAME.yaml instead of the checkpoint's own task
   task.KEY=VALUE    override the task config, e.g. ``task.target=[0.6,1.2]``,
