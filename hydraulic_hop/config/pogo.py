@@ -23,6 +23,11 @@ class PogoConfig:
     physics_timestep: float = 0.0005  # s; spring and actuator forces are updated every substep
     control_timestep: float = 0.01  # s (100 Hz, paper B)
     max_steps: int = 500  # control steps per episode (5 s)
+    # Paper B's start is at rest on the static deflection, the actuator at mid-stroke; these
+    # move it (the robustness axes start_height, start_velocity, start_actuator_position).
+    start_height: float = 0.0  # m above the rest height (the spring less compressed)
+    start_velocity: float = 0.0  # m/s of the rod, upwards
+    start_actuator_position: float = 0.0  # m from mid-stroke, within half the stroke
     # Drawing only: the equations treat rod and actuator as point masses.
     rod_length: float = 0.4  # m
 
@@ -42,6 +47,10 @@ class PogoConfig:
                 f"pogo.control_timestep={self.control_timestep} must be a whole multiple of "
                 f"pogo.physics_timestep={self.physics_timestep}")
         check_range("pogo.max_steps", self.max_steps, 1, 10**7)
+        check_range("pogo.start_actuator_position", self.start_actuator_position,
+                    -self.stroke / 2.0, self.stroke / 2.0)
+        check_range("pogo.start_velocity", self.start_velocity, -10.0, 10.0)
+        check_range("pogo.start_height", self.start_height, -0.1, 1.0)
 
     @property
     def total_mass(self) -> float:

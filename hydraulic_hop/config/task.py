@@ -9,6 +9,7 @@ import numpy as np
 from omegaconf import MISSING
 
 from hydraulic_hop.config.leg import LegTaskConfig
+from hydraulic_hop.config.perturb import AXES, RandomizeConfig, axes_of, randomized_axes
 from hydraulic_hop.config.pogo import PogoConfig, RewardConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
@@ -55,9 +56,22 @@ class TaskConfig:
     # algo.eval.result=best the evaluation with the highest val_return is the run's result, so the
     # grid that scores the policy does not also pick it.
     validation_grid: bool = False
+    # The world not being the model (config/perturb.py's axes "delay", "observation_noise"):
+    # the env applies each action this many control steps (the leg: decisions) after the policy
+    # chose it, the actuator's neutral command before the first arrives...
+    action_delay: int = 0
+    # ... and adds Gaussian noise of this std to every entry of the policy's observation (in its
+    # scaled units), drawn from the env's seeded generator.
+    observation_noise: float = 0.0
+    # Pogo: a flight whose apex stays below this (m) is not a jump: its landing neither counts
+    # nor ends the episode. 0 is paper B's rule (every lift-off counts, however small).
+    min_flight_height: float = 0.0
+    # Training episodes on perturbed models (config/perturb.py): task.randomize.<axis>=[lo, hi]
+    randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
 
     def __post_init__(self) -> None:
         check_choice("task.system", self.system, ("pogo", "leg"))
+        self._check_perturbations()
         if self.system == "pogo":
             self.pogo = self.pogo or PogoConfig()
             check_range("task.jumps", self.jumps, 1, 10)
@@ -102,6 +116,19 @@ class TaskConfig:
         for i, value in enumerate(self.target):
             check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
         self._check_target_jitter()
+
+    def _check_perturbations(self) -> None:
+        AXES["delay"].check(self.action_delay, "task.action_delay")
+        AXES["observation_noise"].check(self.observation_noise, "task.observation_noise")
+        check_range("task.min_flight_height", self.min_flight_height, 0.0, 1.0)
+        if self.min_flight_height and self.system != "pogo":
+            raise ConfigError(f"task.min_flight_height={self.min_flight_height} applies to the "
+                              "pogo's jumps, not to the leg's")
+        for name in randomized_axes(self.randomize):
+            if name not in axes_of(self.system):
+                raise ConfigError(f"task.randomize.{name}={getattr(self.randomize, name)}: "
+                                  f"{name} is not an axis of the {self.system} (its axes: "
+                                  f"{', '.join(axes_of(self.system))})")
 
     def _check_training_target_margin(self) -> None:
         margin = self.training_target_margin
