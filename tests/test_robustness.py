@@ -1,0 +1,232 @@
+"""Perturbation axes (config/perturb.py) and the robustness command (hydraulic_hop.robustness)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+
+from hydraulic_hop.analysis.robustness import add_pogo_success, summarize
+from hydraulic_hop.config import ConfigError, load_task_config
+from hydraulic_hop.config.perturb import AXES, axes_of, perturbation_overrides, perturbed_task
+from hydraulic_hop.physics.kinematics import forward_kinematics
+from hydraulic_hop.robustness import main, parse_cli, run
+from hydraulic_hop.tools.open_loop import replay
+
+TINY = {"collector.total_frames": 300, "collector.init_random_frames": 200,
+        "collector.frames_per_batch": 100, "optim.updates_per_batch": 5,
+        "network.hidden_sizes": [16, 16], "eval.every_frames": 100, "eval.episodes": 1}
+# a counter-movement and push: the foot leaves the ground (apex > 0)
+COMMAND = [-1.0] * 4 + [1.0] * 8 + [-1.0] * 4 + [0.0] * 4
+
+
+# -- the axes: each changes its physical quantity and keeps the others ------------------------
+@pytest.fixture(scope="module")
+def pogo():
+    return load_task_config("pogo_single")
+
+
+def test_stiffness_scales_k_and_keeps_c(pogo):
+    p = perturbed_task(pogo, {"stiffness": 0.2}).pogo
+    assert p.stiffness == pytest.approx(1.2 * pogo.pogo.stiffness, rel=1e-12)
+    assert p.damping == pytest.approx(pogo.pogo.damping, rel=1e-12)
+    assert p.static_deflection == pytest.approx(pogo.pogo.static_deflection / 1.2, rel=1e-12)
+
+
+def test_masses_keep_the_spring(pogo):
+    for name, key in (("actuator_mass", "actuator_mass"), ("rod_mass", "rod_mass")):
+        p = perturbed_task(pogo, {name: -0.15}).pogo
+        assert getattr(p, key) == pytest.approx(0.85 * getattr(pogo.pogo, key), rel=1e-12)
+        assert p.stiffness == pytest.approx(pogo.pogo.stiffness, rel=1e-12)
+        assert p.damping == pytest.approx(pogo.pogo.damping, rel=1e-12)
+
+
+def test_axes_combine_each_keeping_the_others_change(pogo):
+    p = perturbed_task(pogo, {"stiffness": 0.2, "actuator_mass": 0.1, "damping": 1.0}).pogo
+    assert p.stiffness == pytest.approx(1.2 * pogo.pogo.stiffness, rel=1e-12)
+    assert p.damping == pytest.approx(2.0 * pogo.pogo.damping, rel=1e-12)
+    assert p.actuator_mass == pytest.approx(1.1 * pogo.pogo.actuator_mass, rel=1e-12)
+
+
+def test_leg_axes_scale_their_keys():
+    leg = load_task_config("leg_jump")
+    changed = perturbed_task(leg, {"supply_pressure": -0.15, "friction": 0.5, "rig_mass": 0.1})
+    h0, h1 = leg.leg.hydraulics, changed.leg.hydraulics
+    assert h1.supply_pressure == pytest.approx(0.85 * h0.supply_pressure)
+    assert h1.viscous_friction == pytest.approx(1.5 * h0.viscous_friction)
+    assert h1.coulomb_friction == pytest.approx(1.5 * h0.coulomb_friction)
+    assert changed.leg.model.rig_z_mass == pytest.approx(1.1 * leg.leg.model.rig_z_mass)
+    assert h1.bulk_modulus == h0.bulk_modulus
+
+
+def test_a_deeper_start_posture_keeps_the_foot_under_the_hip():
+    leg = load_task_config("leg_jump")
+    m0 = leg.leg.model
+    m1 = perturbed_task(leg, {"start_posture": 6.0}).leg.model
+    x0, z0 = forward_kinematics(m0.initial_hip_angle, m0.initial_knee_angle)
+    x1, z1 = forward_kinematics(m1.initial_hip_angle, m1.initial_knee_angle)
+    assert m1.initial_knee_angle - m0.initial_knee_angle == pytest.approx(math.radians(6.0))
+    assert abs(x1 - x0) < 0.01 * abs(z0)  # equal links: the foot moves along the leg's line
+    assert abs(z1) < abs(z0)  # a deeper crouch: the foot closer to the hip
+
+
+def test_every_axis_builds_a_valid_model_at_its_default_levels():
+    for system, task in (("pogo", "pogo_single"), ("leg", "leg_jump")):
+        nominal = load_task_config(task)
+        for name in axes_of(system):
+            for level in AXES[name].levels:
+                perturbed_task(nominal, {name: level})
+
+
+def test_bad_levels_and_axes_are_one_line_errors(pogo):
+    with pytest.raises(ConfigError, match=r"rod_mass.*-1.0.*outside what the model can take"):
+        perturbation_overrides(pogo, {"rod_mass": -1.0})  # a massless rod
+    with pytest.raises(ConfigError, match=r"stiffnes.*did you mean stiffness"):
+        perturbation_overrides(pogo, {"stiffnes": 0.1})
+    with pytest.raises(ConfigError, match="supply_pressure"):
+        perturbation_overrides(pogo, {"supply_pressure": 0.1})  # a leg axis on the pogo
+    with pytest.raises(ConfigError, match="whole number"):
+        perturbation_overrides(pogo, {"delay": 0.5})
+    with pytest.raises(ConfigError, match=r"task.randomize.stiffness.*not an axis of the leg"):
+        load_task_config("leg_jump", {"randomize": {"stiffness": [-0.1, 0.1]}})
+    with pytest.raises(ConfigError, match=r"\[low, high\]"):
+        load_task_config("pogo_single", {"randomize": {"stiffness": [0.2, -0.2]}})
+
+
+# -- the command ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def controllers(tmp_path_factory, train_pogo, pogo):
+    """A tiny trained pogo run and an optimizer-style result holding COMMAND."""
+    root = tmp_path_factory.mktemp("robust")
+    run_dir = root / "run"
+    train_pogo(run_dir, TINY, seed=1)
+    opt = root / "opt"
+    opt.mkdir()
+    (opt / "optimize.json").write_text(json.dumps(
+        {"task": "pogo_single", "reward_kind": "height", "command": COMMAND,
+         "task_config": asdict(pogo)}))
+    return root, run_dir, opt
+
+
+@pytest.fixture(scope="module")
+def result(controllers):
+    root, run_dir, opt = controllers
+    return run([f"trained={run_dir}", str(opt), "perturb=stiffness,actuator_mass",
+                "levels.stiffness=[-0.2,0.0,0.2]", "levels.actuator_mass=[0.1]", "seeds=2",
+                f"out={root / 'out'}", "progress=false"])
+
+
+def test_the_command_replays_as_an_independent_replay_does(result, pogo):
+    """Paired models: the command controller's episode on each perturbed model is exactly the
+    command replayed by tools.open_loop (dm_control engine) in perturbed_task's model."""
+    for entry in result["episodes"]:
+        if entry["controller"] != "optimal command":
+            continue
+        model = perturbed_task(pogo, {entry["axis"]: entry["level"]})
+        nxt = replay(model, COMMAND)["next"]
+        assert entry["apex"] == pytest.approx(float(nxt["apex"][-1]), abs=1e-12)
+        assert entry["return"] == pytest.approx(float(nxt["reward"].sum()), abs=1e-5)
+
+
+def test_a_softer_spring_changes_the_jump(result):
+    apex = {e["level"]: e["apex"] for e in result["episodes"]
+            if e["controller"] == "optimal command" and e["axis"] == "stiffness"}
+    assert len(set(np.round(list(apex.values()), 9))) == 3
+
+
+def test_the_outputs_cover_every_controller_axis_and_level(result, controllers):
+    root = controllers[0] / "out"
+    summary = {(e["controller"], e["axis"], e["level"]) for e in result["summary"]}
+    assert summary == {(c, a, lv) for c in ("trained", "optimal command")
+                       for a, lv in (("stiffness", -0.2), ("stiffness", 0.0), ("stiffness", 0.2),
+                                     ("actuator_mass", 0.1))}
+    assert all(e["episodes"] == 2 for e in result["summary"])  # one per perturbation seed
+    for name in ("robustness.json", "robustness.md", "robustness_apex.png",
+                 "robustness_return.png", "robustness_success.png", "episodes.jsonl"):
+        assert (root / name).stat().st_size > 0, name
+    saved = json.loads((root / "robustness.json").read_text())
+    assert saved["summary"] == result["summary"]
+    assert len((root / "episodes.jsonl").read_text().splitlines()) == len(result["episodes"])
+    md = (root / "robustness.md").read_text()
+    assert "| level | trained | optimal command |" in md and "## actuator_mass" in md
+
+
+def test_pogo_success_is_relative_to_the_best_on_the_same_model():
+    rows = [{"controller": c, "axis": "stiffness", "level": 0.1, "perturbation_seed": 0,
+             "apex": apex, "return": 1.0} for c, apex in (("a", 0.030), ("b", 0.026),
+                                                          ("ceiling", 0.032))]
+    add_pogo_success(rows, 0.9)
+    assert [r["success"] for r in rows] == [1.0, 0.0, 1.0]  # 0.026 < 0.9 * 0.032
+    summary = summarize(rows + [{**rows[0], "perturbation_seed": 1, "apex": 0.020,
+                                 "success": 0.0}])
+    a = next(e for e in summary if e["controller"] == "a")
+    assert a["apex"]["mean"] == pytest.approx(0.025) and a["apex"]["n"] == 2
+    assert a["apex"]["low"] < 0.020 < 0.030 < a["apex"]["high"]
+
+
+def test_ceiling_is_at_least_the_command_it_starts_from(controllers, pogo):
+    root, _, opt = controllers
+    out = run([str(opt), "perturb=stiffness", "levels=[-0.1,0.1]", "seeds=1",
+               "ceiling.enabled=true", "ceiling.random_samples=16",
+               "ceiling.bang_bang_evaluations=64", "ceiling.held_samples=0",
+               "ceiling.free_evaluations=64", f"out={root / 'ceiling'}", "progress=false"])
+    by = {(e["controller"], e["level"]): e["apex"] for e in out["episodes"]}
+    for level in (-0.1, 0.1):
+        assert by[("ceiling (re-optimized)", level)] >= by[("optimal command", level)] - 1e-12
+
+
+def test_bad_commands_are_one_line_errors(controllers, capsys):
+    root, run_dir, opt = controllers
+    cases = [
+        ([str(run_dir), "perturb=stifness"], "did you mean stiffness"),
+        ([str(run_dir), "perturb=stiffness", "levels=[-1.5]"], "outside what the model can"),
+        ([str(run_dir), "perturb=supply_pressure"], "axis of the pogo"),
+        ([str(run_dir), "task=leg_jump"], "not of the evaluation task leg_jump"),
+        ([str(root / "nowhere")], "no such file or directory"),
+        ([str(run_dir), "seeds=0"], "seeds=0"),
+        ([str(run_dir), "seedz=3"], "unknown key 'seedz'"),
+        ([], "no controller"),
+    ]
+    for argv, message in cases:
+        assert main(argv + [f"out={root / 'bad'}", "progress=false"]) == 2, argv
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, (argv, err)
+
+
+def test_levels_need_one_axis():
+    with pytest.raises(ConfigError, match="exactly one axis"):
+        parse_cli(["x", "perturb=stiffness,damping", "levels=[0.1]"])
+    specs, cfg, overrides = parse_cli(["a=b", "perturb=stiffness", "levels=[0.1]",
+                                       "task.min_flight_height=0.001"])
+    assert specs == ["a=b"] and cfg.levels == {"stiffness": [0.1]}
+    assert overrides == {"min_flight_height": 0.001}
+
+
+@pytest.fixture(scope="module")
+def scripted_run(tmp_path_factory):
+    """An ``algo=scripted`` leg_jump run (not aimed: one jump), with the config Hydra saves."""
+    from omegaconf import OmegaConf
+
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.learn.train import run_scripted
+
+    run_dir = tmp_path_factory.mktemp("scripted")
+    cfg = compose_train_config(["task=leg_jump", "algo=scripted", "algo.scripted.aim=false",
+                                "progress=false"])
+    (run_dir / ".hydra").mkdir()
+    OmegaConf.save(OmegaConf.structured(cfg), run_dir / ".hydra" / "config.yaml")
+    return run_dir, run_scripted(cfg, run_dir)
+
+
+def test_the_scripted_jump_jumps_lower_on_a_sagging_supply(scripted_run, tmp_path):
+    run_dir, summary = scripted_run
+    out = run([str(run_dir), "perturb=supply_pressure", "levels=[-0.15,0.0]", "seeds=1",
+               f"out={tmp_path}", "progress=false"])
+    apex = {e["level"]: e for e in out["episodes"]}
+    assert apex[0.0]["apex"] == pytest.approx(summary["result_eval_apex"], abs=1e-6)
+    assert apex[0.0]["miss"] == pytest.approx(abs(summary["result_eval_apex"] - 0.5), abs=1e-6)
+    assert apex[-0.15]["apex"] < apex[0.0]["apex"] - 0.01  # 15% less pressure: a lower jump
+    assert (tmp_path / "robustness_miss.png").is_file()
