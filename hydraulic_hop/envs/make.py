@@ -27,6 +27,11 @@ Transform stack for the pogo tasks, in order:
                            position, velocity) / task.observation_scale, so the networks see
                            O(1) inputs
   StepCounter, RewardSum   episode length and return, for logging
+Both stacks, after TaskSignals, when the config sets a level or randomizes it per episode
+(task.observation_noise, task.action_delay, task.randomize; disturbances.py):
+  ObservationNoise         Gaussian noise on "observation" (written by TaskSignals just before)
+  ActionDelay              the policy's normalised action applied that many steps late (the
+                           leg: LegActionDelay, acting before the decoder builds the segment)
 Both stacks end with ActionGuard (actions.py): a non-finite action raises ValueError naming it
 and its env, a finite one outside the action spec is clipped to it.
 TaskSignals gives what DoubleToFloat, the reward transform, CatTensors and ObservationNorm gave,
@@ -51,6 +56,7 @@ from torchrl.envs import (
 
 from hydraulic_hop.config import LEG_TARGET_SIZES, TaskConfig, load_task_config
 from hydraulic_hop.envs.actions import ActionGuard
+from hydraulic_hop.envs.disturbances import ActionDelay, LegActionDelay, ObservationNoise
 from hydraulic_hop.envs.signals import TaskSignals
 from hydraulic_hop.tasks.decoder import QuinticActionDecoder
 from hydraulic_hop.tasks.leg import make_leg_environment
@@ -104,6 +110,32 @@ def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
                                      scale))
 
 
+def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
+    """The world not being the model (disturbances.py), there only when a level is set or may be
+    drawn per episode: at level 0 the stack, and so every value, is the undisturbed one."""
+    randomize = cfg.randomize
+    if cfg.observation_noise or randomize.observation_noise:
+        env.append_transform(ObservationNoise(cfg.observation_noise))
+    if cfg.action_delay or randomize.delay:
+        max_delay = max([cfg.action_delay, *(int(level) for level in randomize.delay)])
+        if cfg.system == "leg":
+            env.append_transform(LegActionDelay(cfg.action_delay, max_delay,
+                                                cfg.leg.action_low, cfg.leg.action_high))
+        else:
+            env.append_transform(ActionDelay(cfg.action_delay, max_delay))
+
+
+class TaskEnv(TransformedEnv):
+    """The TransformedEnv of a task: ``set_seed`` seeds its base env, as TorchRL's does, and the
+    observation noise, whose stream TorchRL would leave unseeded."""
+
+    def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:
+        for transform in self.transform:
+            if isinstance(transform, ObservationNoise):
+                transform.set_seed(seed)
+        return super().set_seed(seed, static_seed=static_seed)
+
+
 def _batched_env(cfg: TaskConfig, num_envs: int, seed: int | None,
                  training: bool) -> EnvBase:
     from hydraulic_hop.envs.batched import BatchedEnv
@@ -149,8 +181,9 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
         base = SerialEnv(num_envs, [lambda i=i: _base_env(cfg, None if seed is None else seed + i,
                                                           training)
                                     for i in range(num_envs)])
-    env = TransformedEnv(base)
+    env = TaskEnv(base)
     (_leg_transforms if cfg.system == "leg" else _pogo_transforms)(env, cfg)
+    _disturbance_transforms(env, cfg)
     env.append_transform(StepCounter())
     env.append_transform(RewardSum())
     spec = env.action_spec_unbatched
