@@ -230,3 +230,28 @@ def test_the_scripted_jump_jumps_lower_on_a_sagging_supply(scripted_run, tmp_pat
     assert apex[0.0]["miss"] == pytest.approx(abs(summary["result_eval_apex"] - 0.5), abs=1e-6)
     assert apex[-0.15]["apex"] < apex[0.0]["apex"] - 0.01  # 15% less pressure: a lower jump
     assert (tmp_path / "robustness_miss.png").is_file()
+
+
+def test_noise_seeds_are_paired_and_repeat(controllers, tmp_path):
+    """Observation noise is drawn per perturbation seed: the seeds differ, a second run repeats
+    the first exactly, and an open-loop command (which observes nothing) is unaffected."""
+    root, run_dir, opt = controllers
+    argv = [str(run_dir), str(opt), "perturb=observation_noise", "levels=[0.0,0.5]", "seeds=3",
+            "progress=false"]
+    first = run(argv + [f"out={tmp_path / 'a'}"])["episodes"]
+    second = run(argv + [f"out={tmp_path / 'b'}"])["episodes"]
+    assert first == second
+    policy = [e["return"] for e in first if e["controller"] == "run" and e["level"] == 0.5]
+    assert len(set(policy)) > 1  # each seed its own noise stream
+    quiet = [e["return"] for e in first if e["controller"] == "run" and e["level"] == 0.0]
+    assert len(set(quiet)) == 1
+    command = {e["return"] for e in first if e["controller"] == "optimal command"}
+    assert len(command) == 1
+
+
+def test_a_delay_shifts_the_command(controllers, tmp_path, pogo):
+    root, _, opt = controllers
+    out = run([str(opt), "perturb=delay", "levels=[1]", "seeds=1", f"out={tmp_path}",
+               "progress=false"])
+    nxt = replay(pogo, [0.0] + COMMAND)["next"]
+    assert out["episodes"][0]["apex"] == pytest.approx(float(nxt["apex"][-1]), abs=1e-12)

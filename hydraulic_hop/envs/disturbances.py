@@ -13,8 +13,9 @@ signals, the reward and everything computed from them stay exact.
 Both keep one state per simulation, set on that simulation's own reset (the rows of a batched
 env's "_reset" mask). Per-simulation levels: a ``BatchedEnv`` may carry ``episode_levels``
 ({axis: (N,) array}, set in its reset before these transforms' ``_reset`` runs); its "delay"
-(whole steps) and "observation_noise" (std) replace the configured value for the episode each
-reset simulation starts (domain randomization, config/perturb.py's ``task.randomize``).
+(whole steps) and "observation_noise" (std) are added to the configured value for the episode
+each reset simulation starts, as config/perturb.py's absolute axes add their level (domain
+randomization, ``task.randomize``).
 
 The noise does not depend on the actions: simulation i's noise in its episode j is drawn from a
 torch.Generator seeded from (the env's seed, i, j), so a seeded evaluation repeats it exactly
@@ -54,7 +55,7 @@ class ActionDelay(Transform):
 
     Args:
         delay: the configured delay (control steps), each episode's unless the base env's
-            ``episode_levels`` give that simulation another.
+            ``episode_levels`` add a level for that simulation.
         max_delay: the largest delay an episode may take (the length of the queue).
     """
 
@@ -83,9 +84,9 @@ class ActionDelay(Transform):
         self._pending[rows] = neutral[rows].unsqueeze(1).expand(-1, self.max_delay, -1)
         levels = _episode_levels(self, "delay", rows)
         if levels is not None:
-            delays = np.rint(levels).astype(np.int64)
+            delays = self.delay + np.rint(levels).astype(np.int64)
             if delays.min(initial=0) < 0 or delays.max(initial=0) > self.max_delay:
-                raise ValueError(f"episode delays {levels.tolist()} must be whole steps in "
+                raise ValueError(f"episode delays {delays.tolist()} must be whole steps in "
                                  f"[0, {self.max_delay}] (the longest delay this env was "
                                  "built for)")
             self._delays[rows] = torch.from_numpy(delays)
@@ -143,8 +144,8 @@ class ObservationNoise(Transform):
     of its episodes (see the module docstring).
 
     Args:
-        std: the configured std, each episode's unless the base env's ``episode_levels`` give
-            that simulation another.
+        std: the configured std, each episode's plus the level the base env's
+            ``episode_levels`` give that simulation.
     """
 
     def __init__(self, std: float):
@@ -182,7 +183,7 @@ class ObservationNoise(Transform):
                 self._generators[i].manual_seed(_episode_seed(self._seed, i, self._episodes[i]))
             self._episodes[i] += 1
         levels = _episode_levels(self, "observation_noise", rows)
-        self._stds[rows] = self.std if levels is None else torch.as_tensor(
+        self._stds[rows] = self.std if levels is None else self.std + torch.as_tensor(
             levels, dtype=self._stds.dtype).unsqueeze(-1)
         # the rows not reset are TorchRL's to keep: only the reset ones draw
         noisy = observation.reshape(count, -1).clone()

@@ -117,7 +117,7 @@ def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
     if cfg.observation_noise or randomize.observation_noise:
         env.append_transform(ObservationNoise(cfg.observation_noise))
     if cfg.action_delay or randomize.delay:
-        max_delay = max([cfg.action_delay, *(int(level) for level in randomize.delay)])
+        max_delay = cfg.action_delay + int(max(randomize.delay, default=0))
         if cfg.system == "leg":
             env.append_transform(LegActionDelay(cfg.action_delay, max_delay,
                                                 cfg.leg.action_low, cfg.leg.action_high))
