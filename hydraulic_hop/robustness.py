@@ -47,6 +47,14 @@ def _option_key(key: str) -> bool:
     return key in _FIELDS or key.split(".")[0] in ("levels", "ceiling", "task")
 
 
+def _levels(key: str, value: Any) -> list[float]:
+    """A list of levels as floats (the schema's type: YAML reads ``[0, 1]`` as ints)."""
+    if not isinstance(value, list) or not all(isinstance(v, (int, float))
+                                              and not isinstance(v, bool) for v in value):
+        raise ConfigError(f"{key}={value!r} must be a list of numbers")
+    return [float(v) for v in value]
+
+
 def parse_cli(argv: Sequence[str]) -> tuple[list[str], RobustnessConfig, dict[str, Any]]:
     """``(controller specs, config, nested task overrides)``; a bad item is a one-line error."""
     from omegaconf import OmegaConf
@@ -73,7 +81,8 @@ def parse_cli(argv: Sequence[str]) -> tuple[list[str], RobustnessConfig, dict[st
         elif key == "levels":
             one_axis_levels = _yaml_value(key, text)
         else:
-            options.append((key, _yaml_value(key, text)))
+            options.append((key, _levels(key, _yaml_value(key, text))
+                            if key.startswith("levels.") else _yaml_value(key, text)))
     tree: dict[str, Any] = {}
     for key, value in options:
         node = tree
@@ -86,7 +95,7 @@ def parse_cli(argv: Sequence[str]) -> tuple[list[str], RobustnessConfig, dict[st
         if len(axes) != 1 or not isinstance(one_axis_levels, list):
             raise ConfigError(f"levels={one_axis_levels!r} needs exactly one axis in perturb= "
                               "and a list; levels.AXIS=[...] sets several")
-        tree.setdefault("levels", {})[axes[0]] = one_axis_levels
+        tree.setdefault("levels", {})[axes[0]] = _levels("levels", one_axis_levels)
     try:
         cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(RobustnessConfig),
                                                   OmegaConf.create(tree)))

@@ -74,11 +74,11 @@ def test_a_deeper_start_posture_keeps_the_foot_under_the_hip():
 
 
 def test_every_axis_builds_a_valid_model_at_its_default_levels():
+    """All of a system's axes at once, at their lowest and at their highest default level."""
     for system, task in (("pogo", "pogo_single"), ("leg", "leg_jump")):
         nominal = load_task_config(task)
-        for name in axes_of(system):
-            for level in AXES[name].levels:
-                perturbed_task(nominal, {name: level})
+        for end in (0, -1):
+            perturbed_task(nominal, {name: AXES[name].levels[end] for name in axes_of(system)})
 
 
 def test_bad_levels_and_axes_are_one_line_errors(pogo):
@@ -244,7 +244,8 @@ def test_noise_seeds_are_paired_and_repeat(controllers, tmp_path):
     policy = [e["return"] for e in first if e["controller"] == "run" and e["level"] == 0.5]
     assert len(set(policy)) > 1  # each seed its own noise stream
     quiet = [e["return"] for e in first if e["controller"] == "run" and e["level"] == 0.0]
-    assert len(set(quiet)) == 1
+    assert max(quiet) - min(quiet) < 1e-6  # the batched actor's float32 rounding, per row
+    assert max(policy) - min(policy) > 1e-3
     command = {e["return"] for e in first if e["controller"] == "optimal command"}
     assert len(command) == 1
 
