@@ -232,3 +232,28 @@ def test_level_zero_is_the_undisturbed_env_bit_for_bit(task, overrides, num_envs
     assert set(got.keys(True, True)) == set(want.keys(True, True))
     for key in want.keys(True, True):
         _assert_bit_equal(got[key], want[key], key)
+
+
+def test_a_restored_runtime_state_continues_exactly():
+    """TaskEnv.runtime_state holds the delay queues and noise streams with the simulations: a
+    fresh env given it steps on exactly as the saved one does (a resumed run, learn/resume.py)."""
+    overrides = {"action_delay": 1, "observation_noise": 0.1, **RANDOMIZED}
+    actions = _actions(40, (3, 1), seed=1)
+
+    def steps(env, td, chunk):
+        out = []
+        for action in chunk:
+            td, root = env.step_and_maybe_reset(td.set("action", action))
+            out.append(td["next", "observation"].clone())
+            td = root
+        return td, torch.stack(out)
+
+    first = make_env("pogo_single", num_envs=3, seed=4, engine="batched", **overrides)
+    root, _ = steps(first, first.reset(), actions[:25])  # past a landing, delayed actions queued
+    saved, carried = first.runtime_state(), root.clone()
+    _, expected = steps(first, root, actions[25:])
+    second = make_env("pogo_single", num_envs=3, seed=99, engine="batched", **overrides)
+    second.reset()
+    second.set_runtime_state(saved)
+    _, got = steps(second, carried, actions[25:])
+    _assert_bit_equal(got, expected, "observations after the restore")

@@ -94,6 +94,14 @@ class ActionDelay(Transform):
             self._delays[rows] = self.delay
         return tensordict_reset
 
+    def runtime_state(self) -> dict:
+        """The queued actions and episode delays (a resumed run continues from them)."""
+        return {"pending": None if self._pending is None else self._pending.clone(),
+                "delays": None if self._delays is None else self._delays.clone()}
+
+    def set_runtime_state(self, state: dict) -> None:
+        self._pending, self._delays = state["pending"], state["delays"]
+
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action")
         chosen = action.detach().reshape(-1, 1, action.shape[-1]).to(self._pending.dtype)
@@ -160,6 +168,21 @@ class ObservationNoise(Transform):
         """Every later episode's noise follows from ``seed`` (None: from fresh entropy)."""
         self._seed = seed
         self._episodes = None
+
+    def runtime_state(self) -> dict:
+        """The generators' states, episode counts and stds (a resumed run draws on)."""
+        return {"seed": self._seed,
+                "episodes": None if self._episodes is None else self._episodes.copy(),
+                "generators": [g.get_state() for g in self._generators],
+                "stds": None if self._stds is None else self._stds.clone()}
+
+    def set_runtime_state(self, state: dict) -> None:
+        self._seed, self._episodes, self._stds = state["seed"], state["episodes"], state["stds"]
+        self._generators = []
+        for saved in state["generators"]:
+            generator = torch.Generator()
+            generator.set_state(saved)
+            self._generators.append(generator)
 
     def _noise(self, simulations: Sequence[int], size: int, dtype: torch.dtype
                ) -> torch.Tensor:

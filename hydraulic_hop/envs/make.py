@@ -127,7 +127,22 @@ def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
 
 class TaskEnv(TransformedEnv):
     """The TransformedEnv of a task: ``set_seed`` seeds its base env, as TorchRL's does, and the
-    observation noise, whose stream TorchRL would leave unseeded."""
+    observation noise, whose stream TorchRL would leave unseeded; ``runtime_state`` holds the
+    batched base env's and the disturbances' (learn/resume.py continues a run from it)."""
+
+    def _disturbances(self) -> list:
+        return [t for t in self.transform if isinstance(t, (ObservationNoise, ActionDelay))]
+
+    def runtime_state(self) -> dict:
+        return {"base": self.base_env.runtime_state(),
+                "disturbances": [t.runtime_state() for t in self._disturbances()]}
+
+    def set_runtime_state(self, state: dict) -> None:
+        if "base" not in state:  # a resume point from before the disturbances: the base's own
+            state = {"base": state, "disturbances": []}
+        self.base_env.set_runtime_state(state["base"])
+        for transform, saved in zip(self._disturbances(), state["disturbances"], strict=True):
+            transform.set_runtime_state(saved)
 
     def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:
         for transform in self.transform:

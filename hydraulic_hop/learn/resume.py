@@ -7,7 +7,8 @@ batch: learn/interrupt.py), a training run saves what continuing needs into ``RU
              the metrics rows, the result's episode, the recordings' ids, the wall time and the
              training means of the next row, collected since the last evaluation); networks, target
              networks and optimizers; torch and numpy RNG states; the simulations' runtime state
-             (MuJoCo's integration state and the kernels' arrays, BatchedEnv.runtime_state); the
+             (MuJoCo's integration state and the kernels' arrays, BatchedEnv.runtime_state) and
+             the disturbances' (delayed actions, observation noise streams: make.TaskEnv); the
              exploration noise's state; the collector's carried tensordict and counters
              (collector_state.py)
   buffer/    the replay buffer, TorchRL's own ``dumps`` / ``loads``
@@ -94,7 +95,7 @@ class ResumePoint:
             "training_recording_id": state.training_recording_id,
             "wall_time_s": state.wall_time_s, "means": state.means.state(),
             "agent": agent.state_dict(), "rng": rng_states(),
-            "env": self.env.base_env.runtime_state(),
+            "env": self.env.runtime_state(),
             "exploration": getattr(agent.exploration, "noise_state", dict)(),
             "collector": collector_state(self.collector)}, self.buffer)
         self.saved_frames = state.frames
@@ -107,7 +108,7 @@ class ResumePoint:
         saved, buffer_dir = read_point(self.run_dir)
         self.buffer.loads(buffer_dir)
         self.agent.load_state_dict(saved["agent"])
-        self.env.base_env.set_runtime_state(saved["env"])
+        self.env.set_runtime_state(saved["env"])
         if saved["exploration"]:
             self.agent.exploration.set_noise_state(saved["exploration"])
         set_collector_state(self.collector, saved["collector"])
