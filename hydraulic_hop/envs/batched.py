@@ -75,8 +75,13 @@ class BatchedEnv(EnvBase):
     Args:
         engine: a ``PogoEngine`` or ``LegEngine`` (it owns the simulations); its
             ``reference_env`` (a dm_control Environment of the same task) gives the specs.
-        seed: env i is seeded ``seed + i`` (the tasks are deterministic; the seeds are kept
-            per env for reproducibility of anything random added later).
+        seed: env i is seeded ``seed + i``: its RNG (``rngs[i]``) draws what its episodes
+            draw (leg_goal's targets, the course's training starts, the pogo's randomized
+            models).
+
+    ``episode_levels``: {axis: (N,) levels} of the current episodes' perturbations
+    (task.randomize's axes, config/perturb.py; 0 = nominal), set by every reset before the
+    transforms' own reset runs; empty for an engine that perturbs nothing.
     """
 
     def __init__(self, engine, seed: int | None = None):
@@ -98,15 +103,28 @@ class BatchedEnv(EnvBase):
         self._flags = {"step_count": np.zeros(n, dtype=np.int64),
                        "terminated": np.zeros(n, dtype=bool), "truncated": np.zeros(n, dtype=bool)}
         self.rngs = [np.random.RandomState(None) for _ in range(n)]
-        # the engine draws with them (leg_goal's targets, the course's training starts)
+        # the engine draws with them (leg_goal's targets, the course's training starts, the
+        # pogo's randomized models)
         if hasattr(engine, "rngs"):
             engine.rngs = self.rngs
+        self.episode_levels = self._engine_levels()
         if seed is not None:
             self.set_seed(seed)
 
     @property
     def num_envs(self) -> int:
         return self.engine.num_envs
+
+    def _engine_levels(self) -> dict[str, np.ndarray]:
+        return dict(getattr(self.engine, "episode_levels", {}))
+
+    def pin_levels(self, levels: dict[str, float] | None) -> None:
+        """Every later episode of every simulation runs the perturbation ``levels`` ({axis:
+        level}, config/perturb.py) instead of its draws (an evaluation of one perturbed
+        model); None goes back to the engine's own rule."""
+        if not hasattr(self.engine, "pin_levels"):
+            raise TypeError(f"the {self.engine.system} engine has no perturbation levels to pin")
+        self.engine.pin_levels(levels)
 
     def runtime_state(self) -> dict:
         """Everything the simulations carry between steps (MuJoCo's integration state, the
@@ -122,16 +140,18 @@ class BatchedEnv(EnvBase):
         for rng, rng_state in zip(self.rngs, state["rngs"], strict=True):
             rng.set_state(rng_state)
         self.engine.set_runtime_state(state["engine"])
+        self.episode_levels = self._engine_levels()
 
     def _set_seed(self, seed: int | None):
         self.rngs = [np.random.RandomState(None if seed is None else seed + i)
                      for i in range(self.num_envs)]
         if hasattr(self.engine, "rngs"):
             self.engine.rngs = self.rngs
-            if seed is not None:
+            if seed is not None and getattr(self.engine, "reset_on_seed", True):
                 # DMControlWrapper.set_seed resets its env, which draws a leg_goal target: so
                 # does the engine, and both go on drawing the same targets
                 self.engine.reset(None)
+                self.episode_levels = self._engine_levels()
 
     def _observation_td(self, obs: dict) -> dict:
         return {k: torch.from_numpy(np.ascontiguousarray(obs[k])) for k in self._obs_keys}
@@ -143,6 +163,8 @@ class BatchedEnv(EnvBase):
             if mask.all():
                 mask = None
         self.engine.reset(mask)
+        # before the transforms' _reset, which read them (action delay, observation noise)
+        self.episode_levels = self._engine_levels()
         reset = np.ones(self.num_envs, bool) if mask is None else mask
         flags = self._flags
         flags["step_count"][reset] = 0

@@ -1,34 +1,83 @@
 """N pogo sticks (tasks/pogo.py) stepped together by the compiled kernel (physics/pogo_kernel.py).
 
-One MjModel and one MjData per simulation; ``pogo_kernel.control_step`` runs every simulation's
-substeps (forces and MuJoCo's own mj_step1/mj_step2) in compiled code, the same function the
-dm_control task runs for its single simulation, so the two agree bit for bit by construction.
-See batched.py for the TorchRL side.
+One MjData per simulation; ``pogo_kernel.control_step`` runs every simulation's substeps (forces
+and MuJoCo's own mj_step1/mj_step2) in compiled code, the same function the dm_control task runs
+for its single simulation, so the two agree bit for bit by construction. See batched.py for the
+TorchRL side.
+
+Randomized training (task.randomize, config/perturb.py): a training engine draws, at each
+simulation's episode reset, every randomized axis's level with that simulation's RNG and runs the
+episode on ``perturbed_task(task, levels)``: its own kernel parameter row, its own MjModel (when
+the masses or anything else in the MJCF differ) and its start state, i.e. exactly what a dm task
+built from that perturbed config runs. The levels of "delay" and "observation_noise" are drawn
+here too, for the transforms that apply them (they read ``BatchedEnv.episode_levels``); they
+change nothing in the physics.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 
-from hydraulic_hop.config import PogoConfig
+from hydraulic_hop.config import ConfigError, PogoConfig, TaskConfig
+from hydraulic_hop.config.perturb import AXES, axis, perturbed_task, randomized_axes
 from hydraulic_hop.physics import pogo_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.mjc import DataPointers, mujoco_states, set_mujoco_states
-from hydraulic_hop.tasks.pogo import make_pogo_environment
+from hydraulic_hop.physics.pogo_model import pogo_mjcf, start_state
+from hydraulic_hop.tasks.pogo import LEVELS_KEY, make_pogo_environment
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
+# Axes applied by transforms on the policy's side, not by the simulation's model.
+TRANSFORM_AXES = ("delay", "observation_noise")
+
+
+def _replaced(node, tree: dict):
+    """``node`` (a config dataclass) with the nested values of ``tree``, checked again by the
+    dataclasses' __post_init__."""
+    changes = {key: _replaced(getattr(node, key), value) if isinstance(value, dict) else value
+               for key, value in tree.items()}
+    return dataclasses.replace(node, **changes)
+
+
+class _Model:
+    """What a simulation runs an episode on: its MJCF (None: the nominal model), MjModel,
+    kernel parameter row and start state (pogo_model.start_state)."""
+
+    __slots__ = ("xml", "mj", "params", "start")
+
+    def __init__(self, xml, mj, params, start):
+        self.xml, self.mj, self.params, self.start = xml, mj, params, start
 
 
 class PogoEngine:
-    """N pogo sticks; ``step`` advances one control step (``n_sub_steps`` substeps) for all."""
+    """N pogo sticks; ``step`` advances one control step (``n_sub_steps`` substeps) for all.
+
+    Args:
+        cfg, jumps: the task's PogoConfig and jumps (``task.pogo``, ``task.jumps`` when ``task``
+            is given).
+        task: the TaskConfig, for task.min_flight_height and task.randomize; None: a plain task
+            of ``cfg`` and ``jumps``.
+        training: the env that collects training data; only it draws task.randomize's levels
+            (``pin_levels`` aside, evaluations run the nominal model).
+    """
 
     system = "pogo"
+    # BatchedEnv.set_seed need not restart the episodes: nothing is drawn until the next reset
+    reset_on_seed = False
 
-    def __init__(self, cfg: PogoConfig, jumps: int, num_envs: int):
+    def __init__(self, cfg: PogoConfig, jumps: int, num_envs: int, task: TaskConfig | None = None,
+                 training: bool = False):
+        if task is None:
+            task = TaskConfig(name="pogo", system="pogo", jumps=jumps, pogo=cfg)
+        elif task.pogo != cfg or task.jumps != jumps:
+            raise ValueError("PogoEngine: cfg and jumps must be task.pogo and task.jumps")
         self.cfg, self.jumps, self.num_envs = cfg, jumps, num_envs
-        self.reference_env = make_pogo_environment(cfg, jumps)
+        self.task, self.training = task, training
+        self.reference_env = make_pogo_environment(cfg, jumps, task=task)
         self.reference_env.reset()
         physics = self.reference_env.physics
         self.model = physics.model.ptr
@@ -37,42 +86,162 @@ class PogoEngine:
         mujoco.mj_getState(self.model, physics.data.ptr, self._start_row, _STATE)
         self.datas = [mujoco.MjData(self.model) for _ in range(num_envs)]
         self.pointers = DataPointers(self.datas)
-        self.params = K.parameters(cfg)
+        self._nominal_xml = pogo_mjcf(cfg)
+        self._nominal = _Model(None, self.model,
+                               K.parameters(cfg, task.min_flight_height), start_state(cfg))
+        self._models = [self._nominal] * num_envs
+        self._model_addresses = np.full(num_envs, self.model._address, dtype=np.int64)
+        self.params = np.tile(self._nominal.params, (num_envs, 1))
         self.state = np.zeros((num_envs, K.STATE_SIZE))
         self._all = np.ones(num_envs, dtype=np.bool_)
-        self._columns: dict[tuple, np.ndarray] = {}  # observation_array's columns per key list
-        self.reset(None)
+        self._columns: dict[tuple, tuple] = {}  # observation_array's layout per key list
+        # the axes drawn (training only) and those observed (task.randomize.observe)
+        randomize = task.randomize
+        self.randomized = randomized_axes(randomize)
+        self._drawn = self.randomized if training else []
+        self.observed = self.randomized if randomize.observe else []
+        self._observe_scale = np.array([max(abs(b) for b in getattr(randomize, a)) or 1.0
+                                        for a in self.observed])
+        self.levels = {a: np.zeros(num_envs) for a in self.randomized}
+        self._observed_levels = np.zeros((num_envs, len(self.observed)))
+        self._pinned: tuple[dict, _Model] | None = None
+        self.rngs = [np.random.RandomState(None) for _ in range(num_envs)]  # BatchedEnv's
+        if self._drawn:
+            self._check_ranges()
+        # nominal until the first reset draws (BatchedEnv seeds the RNGs before it)
+        self._reset(range(num_envs), draw=False)
 
     @property
     def diverged(self) -> np.ndarray:
         return self._diverged
 
+    @property
+    def episode_levels(self) -> dict[str, np.ndarray]:
+        """The current episodes' level per simulation of every randomized (or pinned) axis,
+        in config/perturb.py's AXES order; 0 where a simulation runs the nominal model."""
+        return {a: v.copy() for a, v in self.levels.items()}
+
     def runtime_state(self) -> dict:
-        """What ``step`` carries from one call to the next (BatchedEnv.runtime_state)."""
-        return {"mujoco": mujoco_states(self.datas), "state": self.state.copy()}
+        """What ``step`` carries from one call to the next (BatchedEnv.runtime_state): with the
+        MuJoCo states and kernel rows, each simulation's model (MJCF, parameter row) and levels."""
+        return {"mujoco": mujoco_states(self.datas), "state": self.state.copy(),
+                "params": self.params.copy(), "xml": [m.xml for m in self._models],
+                "starts": [m.start for m in self._models],
+                "levels": self.episode_levels, "observed_levels": self._observed_levels.copy()}
 
     def set_runtime_state(self, saved: dict) -> None:
         set_mujoco_states(self.model, self.datas, saved["mujoco"])
-        self.state[:] = saved["state"]
+        state = np.asarray(saved["state"])
+        if state.shape[1] < K.STATE_SIZE:
+            # a save from before FLIGHT_MAX, when every landing counted: a flight in progress
+            # then began with a lift-off and its landing counts, as min_flight_height 0 says
+            self.state[:] = 0.0
+            self.state[:, :state.shape[1]] = state
+            self.state[:, K.FLIGHT_MAX] = [d.qpos[0] for d in self.datas]
+        else:
+            self.state[:] = state
+        if "params" in saved:
+            rows = zip(saved["xml"], saved["params"], saved["starts"], strict=True)
+            for i, (xml, params, start) in enumerate(rows):
+                mj = self.model if xml is None else mujoco.MjModel.from_xml_string(xml)
+                self._use(i, _Model(xml, mj, np.array(params), tuple(start)))
+            self.levels = {a: np.array(v) for a, v in saved["levels"].items()}
+            self._observed_levels[:] = saved["observed_levels"]
         self._diverged = self.state[:, K.DIVERGED] != 0.0
 
+    # -- perturbed models ------------------------------------------------------------------------
+    def pin_levels(self, levels: dict[str, float] | None) -> None:
+        """Every later episode of every simulation runs ``levels`` ({axis: level}, as
+        config/perturb.py's perturbed_task takes them) instead of its own draws, in training or
+        evaluation. The observed levels (task.randomize.observe) are then the pinned ones: an
+        observed axis left out of ``levels`` reads 0, a pinned axis outside task.randomize has
+        no slot. None goes back to the engine's own rule (training: draws; else nominal)."""
+        if levels is None:
+            self._pinned = None
+            keys = self.randomized
+        else:
+            for name, level in levels.items():
+                axis(name, "pogo").check(level, f"pinned {name} level")
+            pinned = {a: float(levels[a]) for a in AXES if a in levels}
+            self._pinned = (pinned, self._build(pinned))
+            keys = [a for a in AXES if a in self.randomized or a in pinned]
+        self.levels = {a: self.levels.get(a, np.zeros(self.num_envs)) for a in keys}
+
+    def _check_ranges(self) -> None:
+        """Each drawn axis at both ends of its range, so that a range the config cannot take
+        (a start offset past the stroke) stops here rather than at some episode's reset, with
+        the schema's ConfigError. The axis's own overrides go into the dataclasses, whose
+        checks run without OmegaConf's cost (a perturbed_task build per end would take about
+        0.1 s)."""
+        for name in self._drawn:
+            if name not in TRANSFORM_AXES:
+                bounds = getattr(self.task.randomize, name)
+                for end in bounds:
+                    try:
+                        _replaced(self.task, AXES[name].overrides(self.task, end))
+                    except ConfigError as err:
+                        raise ConfigError(f"task.randomize.{name}={list(bounds)}: at {end}, "
+                                          f"{err}") from err
+
+    def _draw(self, i: int) -> dict[str, float]:
+        rng, levels = self.rngs[i], {}
+        for name in self._drawn:
+            low, high = getattr(self.task.randomize, name)
+            levels[name] = (float(rng.randint(int(low), int(high) + 1)) if AXES[name].integer
+                            else float(rng.uniform(low, high)))
+        return levels
+
+    def _build(self, levels: dict[str, float]) -> _Model:
+        """The model of ``perturbed_task(task, levels)`` (the transforms' axes left out)."""
+        physical = {a: v for a, v in levels.items() if a not in TRANSFORM_AXES}
+        if not physical:
+            return self._nominal
+        task = perturbed_task(self.task, physical)
+        cfg = task.pogo
+        xml = pogo_mjcf(cfg)
+        if xml == self._nominal_xml:
+            xml, mj = None, self.model
+        else:
+            mj = mujoco.MjModel.from_xml_string(xml)
+        return _Model(xml, mj, K.parameters(cfg, task.min_flight_height), start_state(cfg))
+
+    def _use(self, i: int, model: _Model) -> None:
+        self._models[i] = model
+        self._model_addresses[i] = model.mj._address
+        self.params[i] = model.params
 
     # -- episodes --------------------------------------------------------------------------------
     def reset(self, mask: np.ndarray | None) -> None:
-        """Paper B's rest state for the envs in ``mask`` (all when None)."""
-        ids = range(self.num_envs) if mask is None else np.flatnonzero(mask)
+        """The start state for the envs in ``mask`` (all when None): paper B's rest state, moved
+        by the config's start offsets; in training, of each simulation's newly drawn model."""
+        self._reset(range(self.num_envs) if mask is None else np.flatnonzero(mask), draw=True)
+
+    def _reset(self, ids, draw: bool) -> None:
         for i in ids:
+            if self._pinned is not None:
+                pinned, model = self._pinned
+                levels = pinned
+            elif draw and self._drawn:
+                levels = self._draw(i)
+                model = self._build(levels)
+            else:
+                levels, model = {}, self._nominal
+            self._use(i, model)
+            for name, values in self.levels.items():
+                values[i] = levels.get(name, 0.0)
+            for j, name in enumerate(self.observed):
+                self._observed_levels[i, j] = levels.get(name, 0.0) / self._observe_scale[j]
             data = self.datas[i]
-            mujoco.mj_setState(self.model, data, self._start_row, _STATE)
-            mujoco.mj_forward(self.model, data)
-            self.state[i] = 0.0
-            self.state[i, K.APEX] = data.qpos[0]
+            mujoco.mj_setState(model.mj, data, self._start_row, _STATE)
+            data.qpos[0], data.qvel[0], data.qpos[1], data.qvel[1] = model.start
+            mujoco.mj_forward(model.mj, data)
+            K.reset_signals(self.state[i], data.qpos[0])
         self._diverged = self.state[:, K.DIVERGED] != 0.0
 
     def step(self, action: np.ndarray) -> None:
         """One control step: the commanded accelerations ``action`` (N, 1) in [-1, 1]."""
-        self.state[:, K.COMMAND] = action[:, 0] * self.cfg.actuator_accel_limit
-        K.control_step(self.model._address, self.pointers.table, self._all, self.state,
+        self.state[:, K.COMMAND] = action[:, 0] * self.params[:, K.P_ACCEL_LIMIT]
+        K.control_step(self._model_addresses, self.pointers.table, self._all, self.state,
                        self.params, self.n_sub_steps, _INSTABILITY_IDS)
         self._diverged = self.state[:, K.DIVERGED] != 0.0
 
@@ -81,18 +250,30 @@ class PogoEngine:
         """PogoJump.get_termination (without the divergence case): the jumps-th landing."""
         return K.landed(self.state, self.jumps, check)
 
-    _OBS_KEYS = list(K.OBSERVATION)
+    @property
+    def _obs_keys(self) -> list:
+        return list(K.OBSERVATION) + ([LEVELS_KEY] if self.observed else [])
 
     def observation_array(self, keys: list) -> np.ndarray:
-        """``observation()``'s entries side by side in ``keys``' order, (N, len(keys))."""
-        columns = self._columns.get(tuple(keys))
-        if columns is None:
-            columns = self._columns[tuple(keys)] = np.array(
-                [self._OBS_KEYS.index(k) for k in keys], dtype=np.int64)
-        out = np.empty((self.num_envs, len(keys)))
+        """``observation()``'s entries side by side in ``keys``' order, (N, their total size):
+        the kernel's signals, and "randomized_levels" (k columns) where ``keys`` name it."""
+        layout = self._columns.get(tuple(keys))
+        if layout is None:
+            scalars = [k for k in keys if k != LEVELS_KEY]
+            at = keys.index(LEVELS_KEY) if LEVELS_KEY in keys else None
+            layout = self._columns[tuple(keys)] = (np.array(
+                [K.OBSERVATION.index(k) for k in scalars], dtype=np.int64), at)
+        columns, at = layout
+        out = np.empty((self.num_envs, len(columns)))
         K.observe(self.pointers.table, self.state, out, columns)
-        return out
+        if at is None:
+            return out
+        return np.concatenate([out[:, :at], self._observed_levels, out[:, at:]], axis=1)
 
     def observation(self) -> dict:
-        values = self.observation_array(self._OBS_KEYS)
-        return {k: values[:, [j]] for j, k in enumerate(self._OBS_KEYS)}
+        keys = self._obs_keys
+        values = self.observation_array(keys)
+        out = {k: values[:, [j]] for j, k in enumerate(K.OBSERVATION)}
+        if self.observed:
+            out[LEVELS_KEY] = values[:, len(K.OBSERVATION):]
+        return out

@@ -9,6 +9,10 @@ batched engine (envs/pogo_engine.py, N). Per substep, in this order:
                                   exactly the limited acceleration, from MuJoCo's own M)
   mj_step2 (integration)
   power |m_a x_a'' x_a'|, energy, flight tracking (take-off, landings, apex)
+A landing counts (``LANDINGS``, the end rule) when its flight rose to at least the parameter
+``P_MIN_FLIGHT_HEIGHT`` (task.min_flight_height; 0, paper B's rule: every lift-off's landing) and
+began with a lift-off: a start in the air (task.pogo.start_height) falls without having jumped.
+Each simulation has its own parameter row and MjModel (randomized training episodes).
 A control step whose state is not finite afterwards, or during which MuJoCo reset the state for
 an instability, is undone and flagged ``diverged``: it must never reach the replay buffer.
 """
@@ -36,18 +40,22 @@ _DATA, _QPOS, _QVEL = COLUMN["data"], COLUMN["qpos"], COLUMN["qvel"]
 _APPLIED, _PASSIVE, _BIAS = COLUMN["qfrc_applied"], COLUMN["qfrc_passive"], COLUMN["qfrc_bias"]
 _WARN, _TIME = COLUMN["warning_number"], COLUMN["time"]
 
-# Columns of the per-simulation state array (float64, (N, STATE_SIZE)).
-COMMAND, POWER, CUMULATIVE_POWER, ENERGY, ACCELERATION, LANDINGS, AIRBORNE, APEX, DIVERGED = \
-    range(9)
-STATE_SIZE = 9
-# Entries of the parameter vector (``parameters``).
+# Columns of the per-simulation state array (float64, (N, STATE_SIZE)). FLIGHT_MAX: the
+# highest point of the current flight since its lift-off (-inf while falling from a start in
+# the air, whose landing is no jump); APEX is the episode's highest point.
+(COMMAND, POWER, CUMULATIVE_POWER, ENERGY, ACCELERATION, LANDINGS, AIRBORNE, APEX, DIVERGED,
+ FLIGHT_MAX) = range(10)
+STATE_SIZE = 10
+# Entries of a simulation's parameter row (``parameters``); the kernel takes (N, P_SIZE).
 (P_ACCEL_LIMIT, P_HALF_STROKE, P_SPEED_LIMIT, P_DT, P_ACTUATOR_MASS, P_CUBIC, P_STIFFNESS,
- P_CUBIC_STIFFNESS, P_DAMPING) = range(9)
+ P_CUBIC_STIFFNESS, P_DAMPING, P_MIN_FLIGHT_HEIGHT) = range(10)
+P_SIZE = 10
 
 
-def parameters(cfg) -> np.ndarray:
-    """The ``PogoConfig`` values the kernel needs, as one float64 vector."""
-    p = np.empty(9)
+def parameters(cfg, min_flight_height: float = 0.0) -> np.ndarray:
+    """The ``PogoConfig`` values the kernel needs and the task's ``min_flight_height``, as one
+    float64 row."""
+    p = np.empty(P_SIZE)
     p[P_ACCEL_LIMIT] = cfg.actuator_accel_limit
     p[P_HALF_STROKE] = cfg.stroke / 2.0
     p[P_SPEED_LIMIT] = cfg.actuator_speed_limit
@@ -57,7 +65,19 @@ def parameters(cfg) -> np.ndarray:
     p[P_STIFFNESS] = cfg.stiffness
     p[P_CUBIC_STIFFNESS] = cfg.cubic_stiffness
     p[P_DAMPING] = cfg.damping
+    p[P_MIN_FLIGHT_HEIGHT] = min_flight_height
     return p
+
+
+def reset_signals(row: np.ndarray, height: float) -> None:
+    """A state row at an episode's start with the rod at ``height``: all zero, the apex at the
+    start, and a start in the air (x > 0) airborne without a lift-off, so that its fall does
+    not count as a landing."""
+    row[:] = 0.0
+    row[APEX] = height
+    if height > 0.0:
+        row[AIRBORNE] = 1.0
+        row[FLIGHT_MAX] = -math.inf
 
 
 @numba.njit(cache=True)
@@ -99,22 +119,25 @@ def actuator_force(accel, solved_tau_a, solved_unit_a):
 
 
 @numba.njit(cache=True)
-def control_step(model, table, active, state, params, n_substeps, instability_ids):
+def control_step(models, table, active, state, params, n_substeps, instability_ids):
     """One control step (``n_substeps`` substeps) of every simulation ``i`` with ``active[i]``.
 
-    ``table``: MjData addresses (mjc.DataPointers); ``state``: (N, STATE_SIZE), the command in
-    m/s^2 set by the caller. The rows of ``state`` are the simulations' signals.
+    ``models``: (N,) MjModel addresses; ``table``: MjData addresses (mjc.DataPointers);
+    ``state``: (N, STATE_SIZE), the command in m/s^2 set by the caller; ``params``: (N, P_SIZE).
+    The rows of ``state`` are the simulations' signals.
     """
-    m = as_pointer(model)
-    accel_limit, half, speed = params[P_ACCEL_LIMIT], params[P_HALF_STROKE], params[P_SPEED_LIMIT]
-    dt, m_a = params[P_DT], params[P_ACTUATOR_MASS]
-    cubic = params[P_CUBIC] != 0.0
-    k, k3, c = params[P_STIFFNESS], params[P_CUBIC_STIFFNESS], params[P_DAMPING]
     rhs = np.empty(4)  # rows [tau; e_a] for mj_solveM
     solved = np.empty(4)
     for i in range(table.shape[0]):
         if not active[i]:
             continue
+        m = as_pointer(models[i])
+        p = params[i]
+        accel_limit, half, speed = p[P_ACCEL_LIMIT], p[P_HALF_STROKE], p[P_SPEED_LIMIT]
+        dt, m_a = p[P_DT], p[P_ACTUATOR_MASS]
+        cubic = p[P_CUBIC] != 0.0
+        k, k3, c = p[P_STIFFNESS], p[P_CUBIC_STIFFNESS], p[P_DAMPING]
+        min_flight = p[P_MIN_FLIGHT_HEIGHT]
         row = table[i]
         d = as_pointer(row[_DATA])
         qpos, qvel = view(row[_QPOS], 2), view(row[_QVEL], 2)
@@ -127,6 +150,7 @@ def control_step(model, table, active, state, params, n_substeps, instability_id
         warnings_before = instability_count(warnings, instability_ids)
         s = state[i]
         landings, airborne, apex = s[LANDINGS], s[AIRBORNE] != 0.0, s[APEX]
+        flight_max = s[FLIGHT_MAX]
         power_sum = 0.0
         accel = s[ACCELERATION]
         for _ in range(n_substeps):
@@ -144,16 +168,23 @@ def control_step(model, table, active, state, params, n_substeps, instability_id
             step_power = abs(m_a * accel * qvel[1])
             power_sum += step_power
             s[ENERGY] += step_power * dt
-            # flight: a landing is the first stance substep after a flight
+            # flight: a landing is the first stance substep after a flight, a jump when the
+            # flight began with a lift-off and rose to min_flight (a -inf flight_max does not)
             x = qpos[0]
-            if x > 0.0 and not airborne:
-                airborne = True
-            elif x <= 0.0 and airborne:
+            if x > 0.0:
+                if not airborne:
+                    airborne = True
+                    flight_max = x
+                elif x > flight_max > -math.inf:
+                    flight_max = x
+            elif airborne:
                 airborne = False
-                landings += 1
+                if flight_max >= min_flight:
+                    landings += 1
             apex = max(apex, x)
         s[ACCELERATION] = accel
         s[LANDINGS], s[AIRBORNE], s[APEX] = landings, 1.0 if airborne else 0.0, apex
+        s[FLIGHT_MAX] = flight_max
         finite = (math.isfinite(qpos[0]) and math.isfinite(qpos[1]) and math.isfinite(qvel[0])
                   and math.isfinite(qvel[1]))
         if not finite or instability_count(warnings, instability_ids) > warnings_before:

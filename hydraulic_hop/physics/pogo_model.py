@@ -32,3 +32,12 @@ def pogo_mjcf(cfg: PogoConfig) -> str:
   </worldbody>
 </mujoco>
 """
+
+
+def start_state(cfg: PogoConfig) -> tuple[float, float, float, float]:
+    """An episode's first (height, height velocity, actuator position, actuator velocity):
+    paper B's rest on the static deflection with the actuator at mid-stroke, moved by the
+    config's start offsets (all 0 by default). The dm task and the batched engine both start
+    from it."""
+    return (-cfg.static_deflection + cfg.start_height, cfg.start_velocity,
+            cfg.start_actuator_position, 0.0)

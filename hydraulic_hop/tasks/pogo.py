@@ -21,10 +21,11 @@ from dm_control.rl import control
 from dm_control.suite import base
 
 from hydraulic_hop.config import PogoConfig
+from hydraulic_hop.config.perturb import randomized_axes
 from hydraulic_hop.physics import pogo_kernel
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS, warn_diverged
 from hydraulic_hop.physics.mjc import DataPointers
-from hydraulic_hop.physics.pogo_model import pogo_mjcf
+from hydraulic_hop.physics.pogo_model import pogo_mjcf, start_state
 
 
 def _signal(column: int, kind=float):
@@ -39,12 +40,15 @@ class PogoPhysics(engine.Physics):
     cfg: PogoConfig
 
     @classmethod
-    def from_config(cls, cfg: PogoConfig) -> "PogoPhysics":
+    def from_config(cls, cfg: PogoConfig, min_flight_height: float = 0.0) -> "PogoPhysics":
+        """``min_flight_height``: task.min_flight_height (a lower flight's landing does not
+        count)."""
         physics = cls.from_xml_string(pogo_mjcf(cfg))
         physics.cfg = cfg
-        physics.params = pogo_kernel.parameters(cfg)
+        physics.params = pogo_kernel.parameters(cfg, min_flight_height)[None]
         physics.state = np.zeros((1, pogo_kernel.STATE_SIZE))
         physics.pointers = DataPointers([physics.data.ptr])
+        physics.models = np.array([physics.model.ptr._address], dtype=np.int64)
         physics.command = 0.0
         physics.reset_signals()
         return physics
@@ -74,27 +78,32 @@ class PogoPhysics(engine.Physics):
         return float(self.named.data.qvel["actuator"][0])
 
     def set_rest_state(self) -> None:
-        """Paper B's start: at rest on the static deflection, actuator at mid-stroke."""
+        """Paper B's start: at rest on the static deflection, actuator at mid-stroke; moved by
+        the config's start offsets (pogo_model.start_state)."""
+        height, height_velocity, actuator, actuator_velocity = start_state(self.cfg)
         with self.reset_context():
-            self.named.data.qpos["height"] = -self.cfg.static_deflection
-            self.named.data.qpos["actuator"] = 0.0
-            self.data.qvel[:] = 0.0
+            self.named.data.qpos["height"] = height
+            self.named.data.qpos["actuator"] = actuator
+            self.named.data.qvel["height"] = height_velocity
+            self.named.data.qvel["actuator"] = actuator_velocity
         self.command = 0.0
         self.reset_signals()
 
     def reset_signals(self) -> None:
         command = self.command
-        self.state[0] = 0.0
+        pogo_kernel.reset_signals(self.state[0], self.height())
         self.command = command
-        self.apex = self.height()
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` substeps (spring and actuator forces every substep)."""
-        pogo_kernel.control_step(self.model.ptr._address, self.pointers.table, _ACTIVE,
-                                 self.state, self.params, nstep, _INSTABILITY_IDS)
+        pogo_kernel.control_step(self.models, self.pointers.table, _ACTIVE, self.state,
+                                 self.params, nstep, _INSTABILITY_IDS)
 
 
 _ACTIVE = np.ones(1, dtype=np.bool_)
+# The observation entry of the randomized axes' levels (task.randomize.observe), each divided by
+# the largest magnitude of its range.
+LEVELS_KEY = "randomized_levels"
 _ALL_COLUMNS = np.arange(len(pogo_kernel.OBSERVATION), dtype=np.int64)
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
 
@@ -104,11 +113,15 @@ class PogoJump(base.Task):
 
     The action is the actuator's commanded acceleration normalised by its limit, in [-1, 1].
     ``get_reward`` is 0: the height and efficiency rewards are TorchRL transforms (rewards.py).
+    ``observed_levels``: with task.randomize.observe, the observation's "randomized_levels"
+    entry (one per randomized axis); this single env runs its own model, so they stay 0 unless
+    a caller sets them (the batched engine emits its drawn levels there).
     """
 
-    def __init__(self, jumps: int = 1, random=None):
+    def __init__(self, jumps: int = 1, random=None, observed_levels: int = 0):
         super().__init__(random=random)
         self.jumps = jumps
+        self.observed_levels = np.zeros(observed_levels) if observed_levels else None
 
     def initialize_episode(self, physics: PogoPhysics) -> None:
         physics.set_rest_state()
@@ -130,8 +143,11 @@ class PogoJump(base.Task):
         state reads as 0, never as NaN."""
         values = np.empty((1, len(pogo_kernel.OBSERVATION)))
         pogo_kernel.observe(physics.pointers.table, physics.state, values, _ALL_COLUMNS)
-        return collections.OrderedDict(
+        obs = collections.OrderedDict(
             (key, values[0, j:j + 1].copy()) for j, key in enumerate(pogo_kernel.OBSERVATION))
+        if self.observed_levels is not None:
+            obs[LEVELS_KEY] = self.observed_levels.copy()
+        return obs
 
     def get_reward(self, physics: PogoPhysics) -> float:
         return 0.0
@@ -145,11 +161,22 @@ class PogoJump(base.Task):
         return None
 
 
-def make_pogo_environment(cfg: PogoConfig, jumps: int, seed: int | None = None
+def observed_levels_size(task) -> int:
+    """The size of the "randomized_levels" observation entry of a TaskConfig's pogo envs: one
+    per randomized axis with task.randomize.observe, else none (0)."""
+    if task is None or not task.randomize.observe:
+        return 0
+    return len(randomized_axes(task.randomize))
+
+
+def make_pogo_environment(cfg: PogoConfig, jumps: int, seed: int | None = None, task=None
                           ) -> control.Environment:
-    """The dm_control environment: 100 Hz control, substeps at the physics rate."""
-    physics = PogoPhysics.from_config(cfg)
-    task = PogoJump(jumps=jumps, random=seed)
+    """The dm_control environment: 100 Hz control, substeps at the physics rate.
+
+    ``task``: the TaskConfig, for what lies outside ``cfg``: task.min_flight_height and, with
+    task.randomize.observe, the "randomized_levels" entry (zeros: this env is nominal)."""
+    physics = PogoPhysics.from_config(cfg, 0.0 if task is None else task.min_flight_height)
+    task = PogoJump(jumps=jumps, random=seed, observed_levels=observed_levels_size(task))
     n_sub_steps = int(round(cfg.control_timestep / cfg.physics_timestep))
     return control.Environment(physics, task, time_limit=cfg.max_steps * cfg.control_timestep
                                - 0.5 * cfg.control_timestep, n_sub_steps=n_sub_steps)
