@@ -184,9 +184,8 @@ def test_episode_levels_change_only_the_simulations_that_reset():
         td = env.reset()
         for a in actions[:10]:
             td = step_mdp(env.step(td.set("action", a)))
-        if name == "faked":
-            env.base_env.episode_levels = {"delay": np.array([1.0, 2.0, 1.0]),
-                                           "observation_noise": np.array([0.3, 0.3, 0.3])}
+        if name == "faked":  # every later reset runs these levels: here only row 1's
+            env.base_env.pin_levels({"delay": 2.0, "observation_noise": 0.3})
         td["_reset"] = torch.tensor([[False], [True], [False]])
         td = env.reset(td)
         keys = ("observation", "height", "actuator_position", "actuator_acceleration",
@@ -208,8 +207,8 @@ def test_episode_levels_change_only_the_simulations_that_reset():
         _assert_bit_equal(faked_td[key][:, 1], plain_td[key][:, 1], key)
     noise = faked_td["observation"][:, 1] - plain_td["observation"][:, 1]
     assert 0.15 < float(noise.std()) < 0.5
-    # the next full reset without levels goes back to the configured 0
-    del faked.base_env.episode_levels
+    # unpinned, the next full reset goes back to the configured 0
+    faked.base_env.pin_levels(None)
     _assert_bit_equal(faked.reset()["observation"], plain.reset()["observation"], "reset")
 
 

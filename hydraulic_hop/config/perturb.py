@@ -16,6 +16,7 @@ ratio, which the config holds, move), a stiffer spring keeps c.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, make_dataclass
@@ -186,37 +187,41 @@ def merge_overrides(into: dict, tree: dict) -> dict:
     return into
 
 
-def perturbation_overrides(task, levels: dict[str, float] | Sequence[tuple[str, float]]
-                           ) -> dict:
-    """Nested task-config overrides for the axes at ``levels`` ({axis: level}) on top of the
-    nominal ``task`` (a TaskConfig). Axes are applied in turn, each to the config the ones
-    before it made, so each keeps what the others changed (a heavier actuator on a stiffer
-    spring keeps the stiffer k)."""
-    from hydraulic_hop.config.compose import to_task_config
+def replaced(node, tree: dict):
+    """``node`` (a config dataclass) with the nested values of ``tree``, checked again by each
+    dataclass's __post_init__: the schema's own range checks, at a fraction of a millisecond
+    where an OmegaConf merge takes a tenth of a second (a randomized reset builds one per
+    simulation)."""
+    changes = {key: replaced(getattr(node, key), value) if isinstance(value, dict) else value
+               for key, value in tree.items()}
+    return dataclasses.replace(node, **changes)
 
+
+def _applied(task, levels: dict[str, float] | Sequence[tuple[str, float]]) -> tuple[dict, Any]:
     items = list(levels.items()) if isinstance(levels, dict) else list(levels)
     overrides: dict = {}
     current = task
     for name, level in items:
         ax = axis(name, task.system)
         ax.check(level, f"{name} level")
-        merge_overrides(overrides, ax.overrides(current, level))
-        if len(items) > 1:
-            current = to_task_config(_as_node(task), overrides)
-    return overrides
+        tree = ax.overrides(current, level)
+        merge_overrides(overrides, tree)
+        current = replaced(current, tree)
+    return overrides, current
 
 
-def _as_node(task) -> Any:
-    from omegaconf import OmegaConf
-
-    return OmegaConf.structured(task)
+def perturbation_overrides(task, levels: dict[str, float] | Sequence[tuple[str, float]]
+                           ) -> dict:
+    """Nested task-config overrides for the axes at ``levels`` ({axis: level}) on top of the
+    nominal ``task`` (a TaskConfig). Axes are applied in turn, each to the config the ones
+    before it made, so each keeps what the others changed (a heavier actuator on a stiffer
+    spring keeps the stiffer k)."""
+    return _applied(task, levels)[0]
 
 
 def perturbed_task(task, levels: dict[str, float]):
-    """The TaskConfig of ``task`` with the axes at ``levels``, validated like any config."""
-    from hydraulic_hop.config.compose import to_task_config
-
-    return to_task_config(_as_node(task), perturbation_overrides(task, levels))
+    """The TaskConfig of ``task`` with the axes at ``levels``, checked by the schemas."""
+    return _applied(task, levels)[1]
 
 
 # -- training on perturbed models --------------------------------------------------------------

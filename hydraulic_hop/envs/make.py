@@ -55,12 +55,13 @@ from torchrl.envs import (
 )
 
 from hydraulic_hop.config import LEG_TARGET_SIZES, TaskConfig, load_task_config
+from hydraulic_hop.config.perturb import randomized_axes
 from hydraulic_hop.envs.actions import ActionGuard
 from hydraulic_hop.envs.disturbances import ActionDelay, LegActionDelay, ObservationNoise
 from hydraulic_hop.envs.signals import TaskSignals
 from hydraulic_hop.tasks.decoder import QuinticActionDecoder
 from hydraulic_hop.tasks.leg import make_leg_environment
-from hydraulic_hop.tasks.pogo import make_pogo_environment
+from hydraulic_hop.tasks.pogo import LEVELS_KEY, make_pogo_environment
 from hydraulic_hop.tasks.rewards import LegJumpReward, pogo_reward_transform
 
 # Paper A's S = [x, z, vx, vz, v_a1, v_a2], then the task context and the current reference.
@@ -72,7 +73,7 @@ def _base_env(cfg: TaskConfig, seed: int | None, training: bool) -> EnvBase:
     if cfg.system == "leg":
         return DMControlWrapper(make_leg_environment(cfg, seed=seed,
                                                      training=training))
-    return DMControlWrapper(make_pogo_environment(cfg.pogo, cfg.jumps, seed=seed))
+    return DMControlWrapper(make_pogo_environment(cfg.pogo, cfg.jumps, seed=seed, task=cfg))
 
 
 def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
@@ -104,10 +105,15 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
 
 
 def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
-    """float32, paper B's reward and the policy's observation."""
-    scale = torch.tensor(cfg.observation_scale, dtype=torch.float32)
-    env.append_transform(TaskSignals(pogo_reward_transform(cfg.reward), list(cfg.observation),
-                                     scale))
+    """float32, paper B's reward and the policy's observation: task.observation's signals and,
+    with task.randomize.observe, the episode's randomized levels (already O(1): each over the
+    largest magnitude of its range)."""
+    keys, scales = list(cfg.observation), list(cfg.observation_scale)
+    if cfg.randomize.observe and randomized_axes(cfg.randomize):
+        keys.append(LEVELS_KEY)
+        scales += [1.0] * len(randomized_axes(cfg.randomize))
+    env.append_transform(TaskSignals(pogo_reward_transform(cfg.reward), keys,
+                                     torch.tensor(scales, dtype=torch.float32)))
 
 
 def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
@@ -162,7 +168,7 @@ def _batched_env(cfg: TaskConfig, num_envs: int, seed: int | None,
     else:
         from hydraulic_hop.envs.pogo_engine import PogoEngine
 
-        engine = PogoEngine(cfg.pogo, cfg.jumps, num_envs)
+        engine = PogoEngine(cfg.pogo, cfg.jumps, num_envs, task=cfg, training=training)
     return BatchedEnv(engine, seed=seed)
 
 

@@ -16,13 +16,11 @@ change nothing in the physics.
 
 from __future__ import annotations
 
-import dataclasses
-
 import mujoco
 import numpy as np
 
 from hydraulic_hop.config import ConfigError, PogoConfig, TaskConfig
-from hydraulic_hop.config.perturb import AXES, axis, perturbed_task, randomized_axes
+from hydraulic_hop.config.perturb import AXES, axis, perturbed_task, randomized_axes, replaced
 from hydraulic_hop.physics import pogo_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.mjc import DataPointers, mujoco_states, set_mujoco_states
@@ -33,14 +31,6 @@ _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
 # Axes applied by transforms on the policy's side, not by the simulation's model.
 TRANSFORM_AXES = ("delay", "observation_noise")
-
-
-def _replaced(node, tree: dict):
-    """``node`` (a config dataclass) with the nested values of ``tree``, checked again by the
-    dataclasses' __post_init__."""
-    changes = {key: _replaced(getattr(node, key), value) if isinstance(value, dict) else value
-               for key, value in tree.items()}
-    return dataclasses.replace(node, **changes)
 
 
 class _Model:
@@ -171,14 +161,13 @@ class PogoEngine:
         """Each drawn axis at both ends of its range, so that a range the config cannot take
         (a start offset past the stroke) stops here rather than at some episode's reset, with
         the schema's ConfigError. The axis's own overrides go into the dataclasses, whose
-        checks run without OmegaConf's cost (a perturbed_task build per end would take about
-        0.1 s)."""
+        checks run (perturb.replaced)."""
         for name in self._drawn:
             if name not in TRANSFORM_AXES:
                 bounds = getattr(self.task.randomize, name)
                 for end in bounds:
                     try:
-                        _replaced(self.task, AXES[name].overrides(self.task, end))
+                        replaced(self.task, AXES[name].overrides(self.task, end))
                     except ConfigError as err:
                         raise ConfigError(f"task.randomize.{name}={list(bounds)}: at {end}, "
                                           f"{err}") from err
