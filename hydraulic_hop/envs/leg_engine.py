@@ -1,20 +1,31 @@
 """N hydraulic legs of one leg task (tasks/leg.py) stepped together by the compiled kernel.
 
-One MjModel and one MjData per simulation; ``leg_kernel.control_step`` runs every simulation's
+One MjData per simulation; ``leg_kernel.control_step`` runs every simulation's
 tracking loop, hydraulics and MuJoCo substeps in compiled code, the same function the dm_control
 task runs for its single simulation, so the two agree bit for bit by construction. An env whose
 episode ends mid-step stops at that substep, as the dm task does. See batched.py for the TorchRL
 side.
+
+Each simulation runs the model of one task config: the engine's own, or, after ``use_task``,
+another (domain randomization: perturbed masses, start posture, valves, oil, friction;
+config/perturb.py). What a config's simulations share comes from a dm_control env built from that
+config, one per distinct config (``_Model``): its MjModel, which the kernels reach by a per-
+simulation address, its kernel parameters and hydraulic constants, which the kernels take one row
+per simulation (cylinder), and its settled start. A simulation that switches keeps its MjData
+(the configs' models differ in numbers, not in sizes).
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
+import json
 
 import mujoco
 import numpy as np
 
 from hydraulic_hop.config import TaskConfig
+from hydraulic_hop.config.compose import to_task_config
 from hydraulic_hop.physics import hydraulics_kernel as hk
 from hydraulic_hop.physics import leg_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
@@ -24,6 +35,71 @@ from hydraulic_hop.tasks.leg import KINDS, EpisodeStarts, EpisodeTargets, make_l
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
+
+
+def _key(config: dict) -> str:
+    """Equal for equal configs: canonical JSON (floats by repr, which round-trips exactly)."""
+    return json.dumps(config, sort_keys=True)
+
+
+def _config_key(task: TaskConfig) -> str:
+    return _key(dataclasses.asdict(task))
+
+
+def _sizes(model: mujoco.MjModel) -> tuple:
+    """The model's sizes: models with equal sizes lay out their MjData alike."""
+    return tuple((name, getattr(model, name)) for name in dir(model)
+                 if name.startswith("n") and isinstance(getattr(model, name), int))
+
+
+class _Model:
+    """What the simulations of one task config share, from a dm_control env of that config: its
+    MjModel (kept alive here: the kernels hold its address), kernel parameters, hydraulic config
+    and the settled start its resets restore."""
+
+    def __init__(self, task: TaskConfig, key: str):
+        self.task, self.key = task, key
+        self.env = env = make_leg_environment(task)
+        physics = env.physics
+        self.model = m = physics.model.ptr
+        self.address = m._address
+        # dm_control's first reset settles the servos and keeps the MuJoCo data that settling
+        # left (time, warm start); later resets start from mj_resetData plus the settled state.
+        rows = []
+        for _ in range(2):
+            env.reset()
+            row = np.empty(mujoco.mj_stateSize(m, _STATE))
+            mujoco.mj_getState(m, physics.data.ptr, row, _STATE)
+            rows.append(row)
+        self.first_row, self.later_row = rows
+        self.start_state = physics.state[0].copy()  # the settled hold segment and signals
+        self.start_cylinders = copy.deepcopy(env.task._settled[1])
+        self.params = physics.params
+        self.hydraulics = task.leg.hydraulics
+        self.foot_radius = task.leg.model.foot_radius
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self.task)
+
+    def mismatch(self, other: "_Model") -> str | None:
+        """What keeps this model's simulations from running beside ``other``'s in one batch:
+        the task, the decision timing, the model's layout and ids, or the hydraulic sub-steps
+        (None: nothing)."""
+        a, b = self.env, other.env
+        checks = {"task name": (self.task.name, other.task.name),
+                  "substeps per decision": (a._n_sub_steps, b._n_sub_steps),
+                  "step limit": (a._step_limit, b._step_limit),
+                  "model sizes": (_sizes(self.model), _sizes(other.model)),
+                  "kernel ids": (a.physics.ids.tolist(), b.physics.ids.tolist()),
+                  "obstacles": (a.physics.obstacle_boxes.tolist(),
+                                b.physics.obstacle_boxes.tolist()),
+                  "rig qpos": (int(a.physics._qpos_rig[0]), int(b.physics._qpos_rig[0])),
+                  "hydraulic sub-steps": (self.start_cylinders.state.shape,
+                                          other.start_cylinders.state.shape)}
+        for what, (mine, theirs) in checks.items():
+            if mine != theirs:
+                return what
+        return None
 
 
 class LegEngine:
@@ -36,22 +112,14 @@ class LegEngine:
         within ``task.leg.target_jitter`` (tasks/leg.py's EpisodeStarts, EpisodeTargets);
         otherwise every episode starts at 0 at the task's target."""
         self.task, self.cfg, self.num_envs = task, task.leg, num_envs
-        self.reference_env = env = make_leg_environment(task)
+        self._nominal = nominal = _Model(task, _config_key(task))
+        # the engine's config and those a simulation runs or switches to at its next reset
+        self._models = {nominal.key: nominal}
+        self.reference_env = env = nominal.env
         physics = env.physics
-        self.model = m = physics.model.ptr
+        self.model = m = nominal.model
         self.n_sub_steps = env._n_sub_steps
-        # dm_control's first reset settles the servos and keeps the MuJoCo data that settling
-        # left (time, warm start); later resets start from mj_resetData plus the settled state.
-        rows = []
-        for _ in range(2):
-            env.reset()
-            row = np.empty(mujoco.mj_stateSize(m, _STATE))
-            mujoco.mj_getState(m, physics.data.ptr, row, _STATE)
-            rows.append(row)
-        self._first_row, self._later_row = rows
-        self._start_state = physics.state[0].copy()  # the settled hold segment and signals
-        self._start_cylinders = copy.deepcopy(env.task._settled[1])
-        self.params, self.ids = physics.params, physics.ids
+        self.ids = physics.ids
         self._rig_x = int(physics._qpos_rig[0])
         self.obstacle_geoms, self.obstacle_boxes = physics.obstacle_geoms, physics.obstacle_boxes
         self.datas = [mujoco.MjData(m) for _ in range(num_envs)]
@@ -59,7 +127,13 @@ class LegEngine:
         self.state = np.zeros((num_envs, K.STATE_SIZE))
         self.cylinders = HydraulicCylinders(self.cfg.hydraulics, batch_shape=(num_envs, 2))
         self._plan = self.cylinders.plan(m.opt.timestep)
-        self.cylinders._match_substeps(int(self._plan[hk.L_N]))
+        self.cylinders._match_substeps(int(self._plan[0, hk.L_N]))
+        # per simulation: its model's address, kernel parameters, config (its key) and the
+        # config its next reset switches to (None: it stays)
+        self.model_addresses = np.full(num_envs, nominal.address, dtype=np.int64)
+        self.params = np.tile(nominal.params, (num_envs, 1))
+        self._current: list[str] = [nominal.key] * num_envs
+        self._pending: list[str | None] = [None] * num_envs
         self.episodes = np.zeros(num_envs, dtype=np.int64)  # resets so far, per env
         # each env's targets and starts, drawn with its own RNG (BatchedEnv seeds them)
         self.targets = [EpisodeTargets(task, training) for _ in range(num_envs)]
@@ -75,14 +149,36 @@ class LegEngine:
         return self.state[:, K.DIVERGED] != 0.0
 
     def runtime_state(self) -> dict:
-        """What ``step`` carries from one call to the next (BatchedEnv.runtime_state)."""
+        """What ``step`` carries from one call to the next (BatchedEnv.runtime_state), each
+        simulation's task config and the one its next reset switches to included: the distinct
+        configs as plain dicts (``tasks``), indices into them per simulation (``current``;
+        ``pending``, -1 for none)."""
+        keys = list(dict.fromkeys(self._current + [k for k in self._pending if k is not None]))
         return {"mujoco": mujoco_states(self.datas), "state": self.state.copy(),
                 "cylinders": self.cylinders.state.copy(),
                 "cylinder_outputs": self.cylinders.outputs.copy(),
-                "episodes": self.episodes.copy()}
+                "episodes": self.episodes.copy(),
+                "tasks": [self._models[k].as_dict() for k in keys],
+                "current": [keys.index(k) for k in self._current],
+                "pending": [-1 if k is None else keys.index(k) for k in self._pending]}
 
     def set_runtime_state(self, saved: dict) -> None:
-        set_mujoco_states(self.model, self.datas, saved["mujoco"])
+        if "tasks" in saved:
+            keys = [self._restore(task) for task in saved["tasks"]]
+            current = [keys[j] for j in saved["current"]]
+            pending = [None if j < 0 else keys[j] for j in saved["pending"]]
+        else:  # saved before simulations had their own configs: all ran the engine's
+            current, pending = [self._nominal.key] * self.num_envs, [None] * self.num_envs
+        for i, key in enumerate(current):
+            if key != self._current[i]:
+                self._switch(i, key)
+        self._pending = list(pending)
+        self._drop_unused()
+        if len(saved["mujoco"]) != self.num_envs:
+            raise ValueError(f"{len(saved['mujoco'])} saved MuJoCo states for {self.num_envs} "
+                             "simulations")
+        for i, blob in enumerate(saved["mujoco"]):
+            set_mujoco_states(self._models[self._current[i]].model, [self.datas[i]], [blob])
         self.state[:] = saved["state"]
         self.cylinders.state[:] = saved["cylinders"]
         self.cylinders.outputs[:] = saved["cylinder_outputs"]
@@ -93,34 +189,96 @@ class LegEngine:
         """(N, 2, 6) quintic coefficients of the current segments."""
         return self.state[:, K.SEGMENT:K.SEGMENT + 12].reshape(-1, 2, 6).copy()
 
+    # -- models --------------------------------------------------------------------------------
+    def use_task(self, i: int, task: TaskConfig) -> None:
+        """Simulation i runs the model of ``task`` from its next reset on, exactly as a dm_control
+        env built from ``task`` would (make_leg_environment): its masses, start posture,
+        hydraulics and settled start. ``task`` must be this engine's task with other physical
+        parameters (config/perturb.py's leg axes): the same name, observation, decision timing
+        and model layout (ValueError otherwise). Episode draws stay the engine's: targets, course
+        starts, and the first-or-later reset (a dm env's first reset keeps the settling's time
+        and warm start, its later ones start afresh), counted per simulation over all its
+        configs, so a simulation that switches after its first episode starts as a dm env of
+        ``task`` does on its later resets. A config not in use yet costs one dm env's
+        construction and settling (tens of ms); the engine keeps a config's model while a
+        simulation runs it or is about to."""
+        key = self._nominal.key if task is self.task else _config_key(task)
+        if key not in self._models:
+            self._add(task, key)
+        self._pending[i] = None if key == self._current[i] else key
+        self._drop_unused()
+
+    def task_of(self, i: int) -> TaskConfig:
+        """The task config simulation i runs now (``use_task``'s takes effect at its reset)."""
+        return self._models[self._current[i]].task
+
+    def _add(self, task: TaskConfig, key: str) -> None:
+        model = _Model(task, key)
+        problem = model.mismatch(self._nominal)
+        if problem is not None:
+            raise ValueError(f"use_task: {task.name!r} with other {problem} than the engine's "
+                             f"{self.task.name!r}: only its physical parameters may differ")
+        self._models[key] = model
+
+    def _restore(self, saved: dict) -> str:
+        """The key of a config saved by ``runtime_state``, its model rebuilt where needed."""
+        key = _key(saved)
+        if key not in self._models:
+            task = to_task_config(saved)
+            if _config_key(task) != key:
+                raise ValueError("a saved simulation config does not rebuild to itself")
+            self._add(task, key)
+        return key
+
+    def _switch(self, i: int, key: str) -> None:
+        """Simulation i's model, parameters and hydraulics become ``key``'s."""
+        model = self._models[key]
+        self._current[i], self._pending[i] = key, None
+        self.model_addresses[i] = model.address
+        self.params[i] = model.params
+        self.cylinders.use_config(model.hydraulics, i)
+
+    def _drop_unused(self) -> None:
+        used = {self._nominal.key, *self._current, *self._pending}
+        for key in [k for k in self._models if k not in used]:
+            del self._models[key]
+
     # -- episodes --------------------------------------------------------------------------------
     def reset(self, mask: np.ndarray | None) -> None:
-        """LegJumpTask.initialize_episode for the envs in ``mask`` (all when None)."""
+        """LegJumpTask.initialize_episode for the envs in ``mask`` (all when None), each in its
+        model (``use_task``)."""
         ids = range(self.num_envs) if mask is None else np.flatnonzero(mask)
-        settled = self._start_cylinders  # the settled single env's two cylinder rows
+        switched = False
         for i in ids:
+            if self._pending[i] is not None:
+                self._switch(i, self._pending[i])
+                switched = True
+            model = self._models[self._current[i]]
+            settled = model.start_cylinders  # the settled single env's two cylinder rows
             data = self.datas[i]
-            row = self._first_row if self.episodes[i] == 0 else self._later_row
+            row = model.first_row if self.episodes[i] == 0 else model.later_row
             self.episodes[i] += 1
             target = self.targets[i].next(self.rngs[i])
             offset = self.starts[i].next(self.rngs[i])
-            mujoco.mj_setState(self.model, data, row, _STATE)
+            mujoco.mj_setState(model.model, data, row, _STATE)
             data.qpos[self._rig_x] += offset  # the carriage moves the whole leg
-            mujoco.mj_forward(self.model, data)
-            self.state[i] = self._start_state
+            mujoco.mj_forward(model.model, data)
+            self.state[i] = model.start_state
             self.cylinders.state[2 * i:2 * i + 2] = settled.state
             self.cylinders.outputs[2 * i:2 * i + 2] = settled.outputs
             foot = data.site_xpos[self.ids[K.I_FOOT_SITE]]
-            self.state[i, K.APEX] = foot[2] - self.cfg.model.foot_radius
+            self.state[i, K.APEX] = foot[2] - model.foot_radius
             self.state[i, K.START_X] = foot[0] - offset  # course positions from the start
             self.state[i, K.TARGET:K.TARGET + 2] = target
+        if switched:
+            self._drop_unused()
 
     def step(self, action: np.ndarray) -> None:
         """One decision period: ``action`` (N, 12) quintic coefficients (the decoder's)."""
         self.state[:, K.SEGMENT:K.SEGMENT + 12] = action
         self.state[:, K.SEGMENT_TIME] = 0.0
         cyl = self.cylinders
-        K.control_step(self.model._address, self.pointers.table, self._all, self.state,
+        K.control_step(self.model_addresses, self.pointers.table, self._all, self.state,
                        cyl.state, cyl.outputs, cyl.constants, self._plan, self.params, self.ids,
                        self.obstacle_geoms, self.pointers.contact_stride, self.n_sub_steps,
                        True, _INSTABILITY_IDS, 0, 0, self._no_samples, 0.0)
@@ -134,7 +292,7 @@ class LegEngine:
     def observation_array(self, keys: list) -> np.ndarray:
         """``observation()``'s entries side by side in ``keys``' order."""
         values = np.empty((self.num_envs, sum(n for _, n in self._obs_sizes)))
-        K.observe(self.model._address, self.pointers.table, self.state, self.cylinders.state,
+        K.observe(self.model_addresses, self.pointers.table, self.state, self.cylinders.state,
                   self.params, self.ids, self.obstacle_boxes, values)
         if keys == [k for k, _ in self._obs_sizes]:
             return values

@@ -234,6 +234,11 @@ class HydraulicCylinders:
     ``mechanical_power`` = force * velocity; ``clip_count`` (int64) counts safety-clip events per
     cylinder since its reset.  The numbers live in two float64 tables, one row per cylinder:
     ``state`` (hydraulics_kernel's state columns) and ``outputs`` (its OUTPUTS).
+
+    Parameters, per cylinder: every row starts with ``cfg``; ``use_config`` gives some rows
+    another config (domain randomization: each simulation of a batch its own valve, oil and
+    friction). ``constants`` and each ``plan(dt)`` hold one row of kernel numbers per cylinder,
+    so the kernels read each cylinder's own; ``cfg`` stays the construction config.
     """
 
     def __init__(self, cfg: Optional[HydraulicConfig] = None,
@@ -242,15 +247,55 @@ class HydraulicCylinders:
         if isinstance(batch_shape, (int, np.integer)):
             batch_shape = (int(batch_shape),)
         self.batch_shape = tuple(int(n) for n in batch_shape)
-        self.constants = kernel_constants(self.cfg)
-        self._plans: dict[float, np.ndarray] = {}
         size = int(np.prod(self.batch_shape))
+        self.configs: list[HydraulicConfig] = [self.cfg] * size  # each row's
+        self.constants = np.tile(kernel_constants(self.cfg), (size, 1))
+        self._plans: dict[float, np.ndarray] = {}
         self.state = np.zeros((size, hk.SPOOL_AVERAGE + 1))
         self.outputs = np.zeros((size, len(hk.OUTPUTS)))
         self.reset(np.full(self.batch_shape, 0.5 * self.cfg.stroke))
 
     def _column(self, table: np.ndarray, column: int) -> np.ndarray:
         return table[:, column].reshape(self.batch_shape)
+
+    def _rows(self, index) -> np.ndarray:
+        """The flat row numbers that ``index`` (an index into ``batch_shape``: an int, a slice,
+        ``...``, a boolean mask of a prefix of it) selects."""
+        numbers = np.arange(len(self.configs)).reshape(self.batch_shape)
+        if isinstance(index, (list, np.ndarray)) and np.asarray(index).dtype == bool:
+            mask = np.asarray(index)
+            while mask.ndim < len(self.batch_shape):
+                mask = mask[..., None]
+            return numbers[np.broadcast_to(mask, self.batch_shape)].reshape(-1)
+        return np.asarray(numbers[index]).reshape(-1)
+
+    def _groups(self, rows: np.ndarray) -> list[tuple[HydraulicConfig, np.ndarray]]:
+        """``rows`` grouped by the config they run (one group when all share one)."""
+        groups: dict[int, tuple[HydraulicConfig, list[int]]] = {}
+        for r in rows:
+            cfg = self.configs[r]
+            groups.setdefault(id(cfg), (cfg, []))[1].append(int(r))
+        return [(cfg, np.array(members, dtype=np.int64)) for cfg, members in groups.values()]
+
+    def use_config(self, cfg: HydraulicConfig, index=...) -> None:
+        """The cylinders that ``index`` selects (an index into ``batch_shape``: all by default,
+        ``i`` both cylinders of simulation i of an (N, 2) batch) run ``cfg`` from their next
+        ``step`` on; their state is kept (``reset`` them for rest pressures of ``cfg``). ``cfg``
+        must give the sub-step count the batch runs at each planned dt: the state holds one
+        spool average per sub-step, and callers hold the plan, updated in place."""
+        rows = self._rows(index)
+        if not len(rows):
+            return
+        plans = {dt: kernel_plan(cfg, dt) for dt in self._plans}
+        for dt, plan in plans.items():
+            if plan[hk.L_N] != self._plans[dt][0, hk.L_N]:
+                raise ValueError(f"hydraulic config with {int(plan[hk.L_N])} sub-steps at "
+                                 f"dt={dt} in a batch that runs {int(self._plans[dt][0, hk.L_N])}")
+        for r in rows:
+            self.configs[r] = cfg
+        self.constants[rows] = kernel_constants(cfg)
+        for dt, plan in plans.items():
+            self._plans[dt][rows] = plan  # in place: callers may hold the plan
 
     # ---- state views
     @property
@@ -312,29 +357,43 @@ class HydraulicCylinders:
         """
         shape = self.batch_shape
         full = lambda val: np.broadcast_to(np.asarray(val, dtype=float), shape).reshape(-1)
-        pa, pb = balanced_pressures(self.cfg, 0.0 if load_force is None else load_force)
-        pa, pb = full(pa), full(pb)
         rows = slice(None)
         if mask is not None:
             m = np.asarray(mask, dtype=bool)
             while m.ndim < len(shape):  # e.g. a per-env mask for (num_envs, 2)
                 m = m[..., None]
             rows = np.broadcast_to(m, shape).reshape(-1)
-        cfg = self.cfg
+        load = 0.0 if load_force is None else load_force
+        if all(cfg is self.cfg for cfg in self.configs):
+            pa, pb = balanced_pressures(self.cfg, load)
+            pa, pb = full(pa), full(pb)
+        else:  # each row's rest pressures from its own supply, tank and areas
+            pa, pb, load = np.empty(len(self.configs)), np.empty(len(self.configs)), full(load)
+            for cfg, members in self._groups(np.arange(len(self.configs))):
+                pa[members], pb[members] = balanced_pressures(cfg, load[members])
+        c = self.constants
         self.state[rows] = 0.0
         self.state[rows, hk.PA], self.state[rows, hk.PB] = pa[rows], pb[rows]
         self.outputs[rows] = 0.0
         self.outputs[rows, hk.EXTENSION] = full(extension)[rows]
-        self.outputs[rows, hk.FORCE] = pa[rows] * cfg.AA - pb[rows] * cfg.AB
-        self.outputs[rows, hk.LEAKAGE_FLOW] = cfg.leakage * (pa[rows] - pb[rows])
+        self.outputs[rows, hk.FORCE] = pa[rows] * c[rows, hk.C_AA] - pb[rows] * c[rows, hk.C_AB]
+        self.outputs[rows, hk.LEAKAGE_FLOW] = c[rows, hk.C_LEAKAGE] * (pa[rows] - pb[rows])
 
     def plan(self, dt: float) -> np.ndarray:
-        """The kernel's per-dt constants (hydraulics_kernel.PLAN), built once per distinct dt."""
+        """The kernel's per-dt constants (hydraulics_kernel.PLAN), one row per cylinder, built
+        once per distinct dt."""
         plan = self._plans.get(dt)
         if plan is None:
             if not (isinstance(dt, (float, int, np.floating)) and 0.0 < dt < math.inf):
                 raise ValueError(f"dt={dt!r} must be a positive finite time step")
-            plan = self._plans[dt] = kernel_plan(self.cfg, float(dt))
+            rows: dict[int, np.ndarray] = {}
+            for cfg in self.configs:
+                if id(cfg) not in rows:
+                    rows[id(cfg)] = kernel_plan(cfg, float(dt))
+            if len({len(row) for row in rows.values()}) > 1:
+                raise ValueError(f"hydraulic configs with different sub-step counts at dt={dt} "
+                                 "in one batch")
+            plan = self._plans[dt] = np.stack([rows[id(cfg)] for cfg in self.configs])
         return plan
 
     def step(self, command: ArrayLike, extension: ArrayLike, velocity: ArrayLike,
@@ -358,7 +417,7 @@ class HydraulicCylinders:
         their volumes match the piston's displacement x_k - x_{k-1} exactly.
         """
         plan = self.plan(dt)
-        self._match_substeps(int(plan[hk.L_N]))
+        self._match_substeps(int(plan[0, hk.L_N]))
         flat = lambda val: np.ascontiguousarray(
             np.broadcast_to(np.asarray(val, dtype=float), self.batch_shape).reshape(-1))
         hk.cylinders_step(self.state, self.outputs, flat(command), flat(extension),
@@ -376,10 +435,10 @@ class HydraulicCylinders:
 
     def relief_flows(self, pressures: ArrayLike) -> np.ndarray:
         """Relief (+, chamber -> tank) / anti-cavitation (-) valve flows at stacked [pA, pB]."""
-        c = self.cfg
         p = np.asarray(pressures, dtype=float)
-        return (c.relief_conductance * np.maximum(p - c.relief_pressure, 0.0)
-                + c.anticavitation_conductance * np.minimum(p - c.anticavitation_pressure, 0.0))
+        c = lambda column: self.constants[:, column].reshape(self.batch_shape)  # each row's
+        return (c(hk.C_RELIEF_G) * np.maximum(p - c(hk.C_RELIEF_P), 0.0)
+                + c(hk.C_CAV_G) * np.minimum(p - c(hk.C_CAV_P), 0.0))
 
 
 def kernel_constants(cfg: HydraulicConfig) -> np.ndarray:

@@ -32,7 +32,8 @@ OUTPUTS = ("flow_a", "flow_b", "supply_flow", "return_flow", "pump_flow", "leaka
 (FLOW_A, FLOW_B, SUPPLY_FLOW, RETURN_FLOW, PUMP_FLOW, LEAKAGE_FLOW, RELIEF_FLOW, HYDRAULIC_POWER,
  MECHANICAL_POWER, EXTENSION, FORCE, CLIP_COUNT) = range(len(OUTPUTS))
 
-# constants (``HydraulicCylinders.constants``): the config's values, derived once
+# constants (``HydraulicCylinders.constants``, one row per cylinder): the config's values,
+# derived once
 CONSTANTS = ("AA", "AB", "stroke", "Kv", "supply", "mid", "half_range", "laminar_sq", "leakage",
              "viscous", "coulomb", "inv_coulomb_velocity", "relief_pressure",
              "relief_conductance", "cavitation_pressure", "cavitation_conductance",
@@ -40,9 +41,9 @@ CONSTANTS = ("AA", "AB", "stroke", "Kv", "supply", "mid", "half_range", "laminar
 (C_AA, C_AB, C_STROKE, C_KV, C_SUPPLY, C_MID, C_HALF_RANGE, C_LAMINAR_SQ, C_LEAKAGE, C_VISCOUS,
  C_COULOMB, C_INV_VC, C_RELIEF_P, C_RELIEF_G, C_CAV_P, C_CAV_G, C_P_MIN, C_P_MAX,
  C_ROS2) = range(len(CONSTANTS))
-# per-dt plan (``HydraulicCylinders.plan``): sub-step count n, spool transition, implicit-step
-# capacities C = V / (beta gamma h) = c0 + cx x, then the n sub-step mid-points measured back
-# from the end of the step
+# per-dt plan (``HydraulicCylinders.plan``, one row per cylinder): sub-step count n, spool
+# transition, implicit-step capacities C = V / (beta gamma h) = c0 + cx x, then the n sub-step
+# mid-points measured back from the end of the step
 PLAN = ("n", "phi00", "phi01", "phi10", "phi11", "gamma0", "gamma1", "mid_s", "mid_v", "mid_u",
         "c0_a", "c0_b", "cx_a", "cx_b", "inv_gamma", "back0")
 (L_N, L_F00, L_F01, L_F10, L_F11, L_G0, L_G1, L_M0, L_M1, L_M2, L_C0A, L_C0B, L_CXA, L_CXB,
@@ -201,6 +202,7 @@ def cylinder_step(state, out, command, extension, velocity, c, plan):
 
 @numba.njit(cache=True)
 def cylinders_step(state, out, command, extension, velocity, c, plan):
-    """``cylinder_step`` for every row (cylinder) of ``state`` and ``out``."""
+    """``cylinder_step`` for every row (cylinder) of ``state`` and ``out``, each with its own row
+    of ``c`` and ``plan``."""
     for j in range(state.shape[0]):
-        cylinder_step(state[j], out[j], command[j], extension[j], velocity[j], c, plan)
+        cylinder_step(state[j], out[j], command[j], extension[j], velocity[j], c[j], plan[j])

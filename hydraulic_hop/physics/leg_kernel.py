@@ -58,7 +58,8 @@ TARGET = 30
 STATE_SIZE = 32
 # Task kinds.
 LEG_JUMP, LEG_DISTANCE, LEG_OBSTACLES = 0, 1, 2
-# Parameter vector (``tasks.leg.kernel_parameters``).
+# Parameter vector (``tasks.leg.kernel_parameters``); the kernels take one row per simulation
+# (N, len(PARAMETERS)), so that each may run its own model (domain randomization).
 PARAMETERS = ("dt", "decision_period", "thigh", "shank", "hip_low", "hip_high", "knee_low",
               "knee_high", "hip_a", "hip_b", "hip_phi0", "knee_a", "knee_b", "knee_phi0",
               "position_gain", "velocity_feedforward", "stroke_min", "supply_pressure",
@@ -233,14 +234,14 @@ def episode_over(s, row, ids, p):
 
 
 @numba.njit(cache=True)
-def end_of_step(table, state, ids, p, check):
+def end_of_step(table, state, ids, params, check):
     """The episode ends (True) for each simulation in ``check`` whose end rule holds; on the
     obstacle course a landing before the end starts the next hop."""
     over = np.zeros(table.shape[0], dtype=np.bool_)
     for i in range(table.shape[0]):
         if not check[i]:
             continue
-        s, row = state[i], table[i]
+        s, row, p = state[i], table[i], params[i]
         over[i] = episode_over(s, row, ids, p)
         if p[P_KIND] == LEG_OBSTACLES and not over[i] and s[LANDED] != 0.0 \
                 and s[DIVERGED] == 0.0:
@@ -279,18 +280,21 @@ def _record(samples, s, row, cyl_state, cyl_out, ids, p, t0):
 
 
 @numba.njit(cache=True)
-def control_step(model, table, active, state, cyl_state, cyl_out, hyd, plan, p, ids,
+def control_step(models, table, active, state, cyl_state, cyl_out, hyd, plan, params, ids,
                  obstacle_geoms, contact_stride, n_substeps, check_end, instability_ids,
                  record_every, record_count, samples, t0):
-    """Up to ``n_substeps`` substeps of every simulation i with ``active[i]`` (cylinders in rows
-    2i, 2i + 1 of ``cyl_state``/``cyl_out``). Stops a simulation at the substep where its episode
-    ends (``check_end``) or its physics break. ``record_every`` > 0 (one simulation only):
+    """Up to ``n_substeps`` substeps of every simulation i with ``active[i]``: its MjModel at
+    address ``models[i]``, its parameters ``params[i]``, its cylinders in rows 2i, 2i + 1 of
+    ``cyl_state``/``cyl_out``/``hyd``/``plan``. Stops a simulation at the substep where its
+    episode ends (``check_end``) or its physics break. ``record_every`` > 0 (one simulation only):
     samples every record_every-th substep, counted from ``record_count``; returns the count."""
-    m = as_pointer(model)
-    dt, lmin, ps = p[P_DT], p[P_LMIN], p[P_PS]
     for i in range(table.shape[0]):
         if not active[i]:
             continue
+        m, p = as_pointer(models[i]), params[i]
+        dt, lmin, ps = p[P_DT], p[P_LMIN], p[P_PS]
+        hyd_hip, hyd_knee = hyd[2 * i], hyd[2 * i + 1]
+        plan_hip, plan_knee = plan[2 * i], plan[2 * i + 1]
         row, s = table[i], state[i]
         d = as_pointer(row[_DATA])
         qpos, qvel = view(row[_QPOS], ids[I_NQ]), view(row[_QVEL], ids[I_NV])
@@ -309,9 +313,9 @@ def control_step(model, table, active, state, cyl_state, cyl_out, hyd, plan, p, 
             u_hip, u_knee = servo_command(s[SEGMENT:SEGMENT + 12], s[SEGMENT_TIME],
                                           ten_length[t_hip], ten_length[t_knee], p)
             f_hip = hk.cylinder_step(cyl[0], out[0], u_hip, ten_length[t_hip] - lmin,
-                                     ten_velocity[t_hip], hyd, plan)
+                                     ten_velocity[t_hip], hyd_hip, plan_hip)
             f_knee = hk.cylinder_step(cyl[1], out[1], u_knee, ten_length[t_knee] - lmin,
-                                      ten_velocity[t_knee], hyd, plan)
+                                      ten_velocity[t_knee], hyd_knee, plan_knee)
             finite_force = math.isfinite(f_hip) and math.isfinite(f_knee)
             # gear +1: a tendon actuator pushes along increasing length (extending)
             ctrl[ids[I_ACT_HIP]] = f_hip if finite_force else 0.0
@@ -374,15 +378,16 @@ def observation_sizes(kind: int) -> list[tuple[str, int]]:
 
 
 @numba.njit(cache=True)
-def observe(model, table, state, cyl_state, p, ids, obstacles, out):
+def observe(models, table, state, cyl_state, params, ids, obstacles, out):
     """LegJumpTask's observation of every simulation, one row of ``out`` each (``OBSERVATION``'s
     order; foot position x from the start, height of the foot's lowest point; flows in L/s,
-    volumes in L); non-finite values (a diverged step) read as 0."""
-    m = as_pointer(model)
+    volumes in L); non-finite values (a diverged step) read as 0. ``models``, ``params``: as
+    ``control_step``'s."""
     nv = ids[I_NV]
     jacp = np.zeros(3 * nv)
-    kind = p[P_KIND]
     for i in range(table.shape[0]):
+        m, p = as_pointer(models[i]), params[i]
+        kind = p[P_KIND]
         row, s = table[i], state[i]
         site = view(row[_SITE_XPOS], 3 * ids[I_NSITE])
         qpos, qvel = view(row[_QPOS], ids[I_NQ]), view(row[_QVEL], nv)

@@ -146,24 +146,33 @@ class HydraulicLegPhysics(LegPhysics):
         """``nstep`` physics substeps of tracking loop, hydraulics and rigid bodies (fewer when
         ``check_end`` and the episode ends first)."""
         cyl = self.cylinders
-        cyl._match_substeps(int(cyl.plan(self.model.opt.timestep)[hk.L_N]))
+        plan = cyl.plan(self.model.opt.timestep)
+        cyl._match_substeps(int(plan[0, hk.L_N]))
         if self.record_every and len(self.samples) < nstep:
             self.samples = np.zeros((nstep, len(K.RECORD)))
         self.state[0, K.SAMPLES] = 0.0
         self.record_count = K.control_step(
-            self.model.ptr._address, self.pointers.table, _ACTIVE, self.state, cyl.state,
-            cyl.outputs, cyl.constants, cyl.plan(self.model.opt.timestep), self.params, self.ids,
+            self.kernel_models(), self.pointers.table, _ACTIVE, self.state, cyl.state,
+            cyl.outputs, cyl.constants, plan, self.kernel_params(), self.ids,
             self.obstacle_geoms, self.pointers.contact_stride, nstep, self.check_end,
             _INSTABILITY_IDS, self.record_every, self.record_count, self.samples,
             self.record_t0)
+
+    def kernel_models(self) -> np.ndarray:
+        """The kernels' per-simulation model addresses: this one simulation's."""
+        return np.array([self.model.ptr._address], dtype=np.int64)
+
+    def kernel_params(self) -> np.ndarray:
+        """The kernels' per-simulation parameter rows: ``params`` as the one row (a view)."""
+        return self.params.reshape(1, -1)
 
     def recorded(self) -> np.ndarray:
         """The substeps recorded by the last ``step`` (rows of leg_kernel.RECORD)."""
         return self.samples[:int(self.state[0, K.SAMPLES])].copy()
 
     def episode_over(self) -> bool:
-        return bool(K.end_of_step(self.pointers.table, self.state, self.ids, self.params,
-                                  _ACTIVE)[0])
+        return bool(K.end_of_step(self.pointers.table, self.state, self.ids,
+                                  self.kernel_params(), _ACTIVE)[0])
 
 
 def kernel_ids(physics: LegPhysics) -> np.ndarray:
@@ -285,9 +294,9 @@ class LegJumpTask(base.Task):
         """leg_kernel.observe's signals: paper A's state, the task context (target, or the next
         obstacle's distance and height), the reference, and what rewards and logs use."""
         values = np.empty((1, sum(n for _, n in self._sizes)))
-        K.observe(physics.model.ptr._address, physics.pointers.table, physics.state,
-                  physics.cylinders.state, physics.params, physics.ids, physics.obstacle_boxes,
-                  values)
+        K.observe(physics.kernel_models(), physics.pointers.table, physics.state,
+                  physics.cylinders.state, physics.kernel_params(), physics.ids,
+                  physics.obstacle_boxes, values)
         obs, start = collections.OrderedDict(), 0
         for key, size in self._sizes:
             obs[key] = values[0, start:start + size].copy()
