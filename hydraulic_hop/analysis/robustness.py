@@ -139,7 +139,7 @@ def _scripted_member(task: TaskConfig, run_dir: Path | None = None) -> Member:
         jump, source = ScriptedJumpConfig(), "algo.scripted aimed on the nominal model"
     else:
         jump, source = _scripted_run_jump(run_dir), str(run_dir)
-    nominal = make_env_from_config(scripted_task_config(task, jump), engine="batched")
+    nominal = make_env_from_config(scripted_task_config(task, jump))  # aim_scripted_jump: one env
     target = aim_target(task)
     if run_dir is None and jump.aim and target is not None:
         jump = aim_scripted_jump(nominal, jump, target).jump
