@@ -6,12 +6,13 @@ for its single simulation, so the two agree bit for bit by construction. See bat
 TorchRL side.
 
 Randomized training (task.randomize, config/perturb.py): a training engine draws, at each
-simulation's episode reset, every randomized axis's level with that simulation's RNG and runs the
-episode on ``perturbed_task(task, levels)``: its own kernel parameter row, its own MjModel (when
-the masses or anything else in the MJCF differ) and its start state, i.e. exactly what a dm task
-built from that perturbed config runs. The levels of "delay" and "observation_noise" are drawn
-here too, for the transforms that apply them (they read ``BatchedEnv.episode_levels``); they
-change nothing in the physics.
+simulation's episode reset, every randomized axis's level with that simulation's RNG
+(randomization.py's EpisodeLevels, the leg engine's rule too) and runs the episode on
+``perturbed_task(task, levels)``: its own kernel parameter row, its own MjModel (when the masses
+or anything else in the MJCF differ) and its start state, i.e. exactly what a dm task built from
+that perturbed config runs. The levels of "delay" and "observation_noise" are drawn there too,
+for the transforms that apply them (they read ``BatchedEnv.episode_levels``); they change
+nothing in the physics.
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from hydraulic_hop.config import ConfigError, PogoConfig, TaskConfig
-from hydraulic_hop.config.perturb import AXES, axis, perturbed_task, randomized_axes, replaced
+from hydraulic_hop.config import PogoConfig, TaskConfig
+from hydraulic_hop.config.perturb import perturbed_task
+from hydraulic_hop.envs.randomization import EpisodeLevels, physical
 from hydraulic_hop.physics import pogo_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.mjc import DataPointers, mujoco_states, set_mujoco_states
@@ -29,8 +31,6 @@ from hydraulic_hop.tasks.pogo import LEVELS_KEY, make_pogo_environment
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
-# Axes applied by transforms on the policy's side, not by the simulation's model.
-TRANSFORM_AXES = ("delay", "observation_noise")
 
 
 class _Model:
@@ -85,19 +85,11 @@ class PogoEngine:
         self.state = np.zeros((num_envs, K.STATE_SIZE))
         self._all = np.ones(num_envs, dtype=np.bool_)
         self._columns: dict[tuple, tuple] = {}  # observation_array's layout per key list
-        # the axes drawn (training only) and those observed (task.randomize.observe)
-        randomize = task.randomize
-        self.randomized = randomized_axes(randomize)
-        self._drawn = self.randomized if training else []
-        self.observed = self.randomized if randomize.observe else []
-        self._observe_scale = np.array([max(abs(b) for b in getattr(randomize, a)) or 1.0
-                                        for a in self.observed])
-        self.levels = {a: np.zeros(num_envs) for a in self.randomized}
-        self._observed_levels = np.zeros((num_envs, len(self.observed)))
-        self._pinned: tuple[dict, _Model] | None = None
+        # the levels drawn (training only), pinned and observed (task.randomize.observe);
+        # checks the drawn ranges
+        self.randomization = EpisodeLevels(task, num_envs, training)
+        self._pinned_model: _Model | None = None  # the model of the pinned levels
         self.rngs = [np.random.RandomState(None) for _ in range(num_envs)]  # BatchedEnv's
-        if self._drawn:
-            self._check_ranges()
         # nominal until the first reset draws (BatchedEnv seeds the RNGs before it)
         self._reset(range(num_envs), draw=False)
 
@@ -109,7 +101,7 @@ class PogoEngine:
     def episode_levels(self) -> dict[str, np.ndarray]:
         """The current episodes' level per simulation of every randomized (or pinned) axis,
         in config/perturb.py's AXES order; 0 where a simulation runs the nominal model."""
-        return {a: v.copy() for a, v in self.levels.items()}
+        return self.randomization.episode_levels
 
     def runtime_state(self) -> dict:
         """What ``step`` carries from one call to the next (BatchedEnv.runtime_state): with the
@@ -117,7 +109,7 @@ class PogoEngine:
         return {"mujoco": mujoco_states(self.datas), "state": self.state.copy(),
                 "params": self.params.copy(), "xml": [m.xml for m in self._models],
                 "starts": [m.start for m in self._models],
-                "levels": self.episode_levels, "observed_levels": self._observed_levels.copy()}
+                **self.randomization.runtime_state()}
 
     def set_runtime_state(self, saved: dict) -> None:
         set_mujoco_states(self.model, self.datas, saved["mujoco"])
@@ -135,8 +127,7 @@ class PogoEngine:
             for i, (xml, params, start) in enumerate(rows):
                 mj = self.model if xml is None else mujoco.MjModel.from_xml_string(xml)
                 self._use(i, _Model(xml, mj, np.array(params), tuple(start)))
-            self.levels = {a: np.array(v) for a, v in saved["levels"].items()}
-            self._observed_levels[:] = saved["observed_levels"]
+            self.randomization.set_runtime_state(saved)
         self._diverged = self.state[:, K.DIVERGED] != 0.0
 
     # -- perturbed models ------------------------------------------------------------------------
@@ -147,45 +138,20 @@ class PogoEngine:
         observed axis left out of ``levels`` reads 0, a pinned axis outside task.randomize has
         no slot. None goes back to the engine's own rule (training: draws; else nominal)."""
         if levels is None:
-            self._pinned = None
-            keys = self.randomized
+            self._pinned_model = None
+            self.randomization.pin(None)
         else:
-            for name, level in levels.items():
-                axis(name, "pogo").check(level, f"pinned {name} level")
-            pinned = {a: float(levels[a]) for a in AXES if a in levels}
-            self._pinned = (pinned, self._build(pinned))
-            keys = [a for a in AXES if a in self.randomized or a in pinned]
-        self.levels = {a: self.levels.get(a, np.zeros(self.num_envs)) for a in keys}
-
-    def _check_ranges(self) -> None:
-        """Each drawn axis at both ends of its range, so that a range the config cannot take
-        (a start offset past the stroke) stops here rather than at some episode's reset, with
-        the schema's ConfigError. The axis's own overrides go into the dataclasses, whose
-        checks run (perturb.replaced)."""
-        for name in self._drawn:
-            if name not in TRANSFORM_AXES:
-                bounds = getattr(self.task.randomize, name)
-                for end in bounds:
-                    try:
-                        replaced(self.task, AXES[name].overrides(self.task, end))
-                    except ConfigError as err:
-                        raise ConfigError(f"task.randomize.{name}={list(bounds)}: at {end}, "
-                                          f"{err}") from err
-
-    def _draw(self, i: int) -> dict[str, float]:
-        rng, levels = self.rngs[i], {}
-        for name in self._drawn:
-            low, high = getattr(self.task.randomize, name)
-            levels[name] = (float(rng.randint(int(low), int(high) + 1)) if AXES[name].integer
-                            else float(rng.uniform(low, high)))
-        return levels
+            pinned = self.randomization.checked(levels)
+            model = self._build(pinned)  # first: a level the model cannot take changes nothing
+            self.randomization.pin(pinned)
+            self._pinned_model = model
 
     def _build(self, levels: dict[str, float]) -> _Model:
         """The model of ``perturbed_task(task, levels)`` (the transforms' axes left out)."""
-        physical = {a: v for a, v in levels.items() if a not in TRANSFORM_AXES}
-        if not physical:
+        model_levels = physical(levels)
+        if not model_levels:
             return self._nominal
-        task = perturbed_task(self.task, physical)
+        task = perturbed_task(self.task, model_levels)
         cfg = task.pogo
         xml = pogo_mjcf(cfg)
         if xml == self._nominal_xml:
@@ -207,19 +173,9 @@ class PogoEngine:
 
     def _reset(self, ids, draw: bool) -> None:
         for i in ids:
-            if self._pinned is not None:
-                pinned, model = self._pinned
-                levels = pinned
-            elif draw and self._drawn:
-                levels = self._draw(i)
-                model = self._build(levels)
-            else:
-                levels, model = {}, self._nominal
+            levels = self.randomization.next(i, self.rngs[i], draw)
+            model = self._pinned_model if self._pinned_model is not None else self._build(levels)
             self._use(i, model)
-            for name, values in self.levels.items():
-                values[i] = levels.get(name, 0.0)
-            for j, name in enumerate(self.observed):
-                self._observed_levels[i, j] = levels.get(name, 0.0) / self._observe_scale[j]
             data = self.datas[i]
             mujoco.mj_setState(model.mj, data, self._start_row, _STATE)
             data.qpos[0], data.qvel[0], data.qpos[1], data.qvel[1] = model.start
@@ -241,7 +197,7 @@ class PogoEngine:
 
     @property
     def _obs_keys(self) -> list:
-        return list(K.OBSERVATION) + ([LEVELS_KEY] if self.observed else [])
+        return list(K.OBSERVATION) + ([LEVELS_KEY] if self.randomization.observed else [])
 
     def observation_array(self, keys: list) -> np.ndarray:
         """``observation()``'s entries side by side in ``keys``' order, (N, their total size):
@@ -257,12 +213,13 @@ class PogoEngine:
         K.observe(self.pointers.table, self.state, out, columns)
         if at is None:
             return out
-        return np.concatenate([out[:, :at], self._observed_levels, out[:, at:]], axis=1)
+        return np.concatenate([out[:, :at], self.randomization.observed_levels, out[:, at:]],
+                              axis=1)
 
     def observation(self) -> dict:
         keys = self._obs_keys
         values = self.observation_array(keys)
         out = {k: values[:, [j]] for j, k in enumerate(K.OBSERVATION)}
-        if self.observed:
+        if self.randomization.observed:
             out[LEVELS_KEY] = values[:, len(K.OBSERVATION):]
         return out
