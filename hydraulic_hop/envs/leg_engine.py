@@ -13,6 +13,14 @@ config, one per distinct config (``_Model``): its MjModel, which the kernels rea
 simulation address, its kernel parameters and hydraulic constants, which the kernels take one row
 per simulation (cylinder), and its settled start. A simulation that switches keeps its MjData
 (the configs' models differ in numbers, not in sizes).
+
+Randomized training (task.randomize over leg axes): a training engine draws, at each
+simulation's episode reset and before that episode's target and start, every randomized axis's
+level with that simulation's RNG (randomization.py's EpisodeLevels, the pogo engine's rule) and
+runs the episode on ``perturbed_task(task, levels)`` through ``use_task``; "delay" and
+"observation_noise" are only recorded in ``episode_levels``, for the transforms that apply them.
+A continuous draw is a config not seen before, so each such reset builds and settles one dm env
+(tens of ms: see ``use_task``).
 """
 
 from __future__ import annotations
@@ -26,6 +34,8 @@ import numpy as np
 
 from hydraulic_hop.config import TaskConfig
 from hydraulic_hop.config.compose import to_task_config
+from hydraulic_hop.config.perturb import perturbed_task
+from hydraulic_hop.envs.randomization import LEVELS_KEY, EpisodeLevels, physical
 from hydraulic_hop.physics import hydraulics_kernel as hk
 from hydraulic_hop.physics import leg_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
@@ -109,8 +119,9 @@ class LegEngine:
 
     def __init__(self, task: TaskConfig, num_envs: int, training: bool = False):
         """``training``: episodes start where ``task.leg.start_ranges`` says and draw targets
-        within ``task.leg.target_jitter`` (tasks/leg.py's EpisodeStarts, EpisodeTargets);
-        otherwise every episode starts at 0 at the task's target."""
+        within ``task.leg.target_jitter`` (tasks/leg.py's EpisodeStarts, EpisodeTargets) and
+        models from ``task.randomize``; otherwise every episode starts at 0 at the task's
+        target, on the nominal model (``pin_levels`` aside)."""
         self.task, self.cfg, self.num_envs = task, task.leg, num_envs
         self._nominal = nominal = _Model(task, _config_key(task))
         # the engine's config and those a simulation runs or switches to at its next reset
@@ -139,20 +150,37 @@ class LegEngine:
         self.targets = [EpisodeTargets(task, training) for _ in range(num_envs)]
         self.starts = [EpisodeStarts(task, training) for _ in range(num_envs)]
         self.rngs = [np.random.RandomState(None) for _ in range(num_envs)]
+        # the levels drawn (training only), pinned and observed (task.randomize.observe);
+        # checks the drawn ranges
+        self.randomization = EpisodeLevels(task, num_envs, training)
+        self._pinned: tuple[TaskConfig, str] | None = None  # the pinned levels' config, key
         self._all = np.ones(num_envs, dtype=np.bool_)
-        self._obs_sizes = K.observation_sizes(KINDS[task.name])
+        self._kernel_keys = [k for k, _ in K.observation_sizes(KINDS[task.name])]
+        # the kernel's entries, then the observed levels (the dm task's order)
+        self._obs_sizes = K.observation_sizes(KINDS[task.name]) + (
+            [(LEVELS_KEY, len(self.randomization.observed))] if self.randomization.observed
+            else [])
+        self._keys = [k for k, _ in self._obs_sizes]
+        self._kernel_size = sum(n for k, n in self._obs_sizes if k != LEVELS_KEY)
         self._no_samples = np.zeros((0, len(K.RECORD)))
-        self.reset(None)
+        # nominal until the first reset draws (BatchedEnv seeds the RNGs before it)
+        self._reset(range(num_envs), draw=False)
 
     @property
     def diverged(self) -> np.ndarray:
         return self.state[:, K.DIVERGED] != 0.0
 
+    @property
+    def episode_levels(self) -> dict[str, np.ndarray]:
+        """The current episodes' level per simulation of every randomized (or pinned) axis,
+        in config/perturb.py's AXES order; 0 where a simulation runs the nominal model."""
+        return self.randomization.episode_levels
+
     def runtime_state(self) -> dict:
         """What ``step`` carries from one call to the next (BatchedEnv.runtime_state), each
         simulation's task config and the one its next reset switches to included: the distinct
         configs as plain dicts (``tasks``), indices into them per simulation (``current``;
-        ``pending``, -1 for none)."""
+        ``pending``, -1 for none), and the episodes' levels (``levels``, ``observed_levels``)."""
         keys = list(dict.fromkeys(self._current + [k for k in self._pending if k is not None]))
         return {"mujoco": mujoco_states(self.datas), "state": self.state.copy(),
                 "cylinders": self.cylinders.state.copy(),
@@ -160,7 +188,8 @@ class LegEngine:
                 "episodes": self.episodes.copy(),
                 "tasks": [self._models[k].as_dict() for k in keys],
                 "current": [keys.index(k) for k in self._current],
-                "pending": [-1 if k is None else keys.index(k) for k in self._pending]}
+                "pending": [-1 if k is None else keys.index(k) for k in self._pending],
+                **self.randomization.runtime_state()}
 
     def set_runtime_state(self, saved: dict) -> None:
         if "tasks" in saved:
@@ -183,6 +212,8 @@ class LegEngine:
         self.cylinders.state[:] = saved["cylinders"]
         self.cylinders.outputs[:] = saved["cylinder_outputs"]
         self.episodes[:] = saved["episodes"]
+        if "levels" in saved:  # saved before the leg drew levels: none were drawn
+            self.randomization.set_runtime_state(saved)
 
     @property
     def segment(self) -> np.ndarray:
@@ -201,8 +232,12 @@ class LegEngine:
         configs, so a simulation that switches after its first episode starts as a dm env of
         ``task`` does on its later resets. A config not in use yet costs one dm env's
         construction and settling (tens of ms); the engine keeps a config's model while a
-        simulation runs it or is about to."""
-        key = self._nominal.key if task is self.task else _config_key(task)
+        simulation runs it or is about to. A training engine that randomizes (task.randomize)
+        or a pinned one (``pin_levels``) chooses each episode's config itself at the reset,
+        replacing what ``use_task`` set."""
+        self._use_key(i, task, self._nominal.key if task is self.task else _config_key(task))
+
+    def _use_key(self, i: int, task: TaskConfig, key: str) -> None:
         if key not in self._models:
             self._add(task, key)
         self._pending[i] = None if key == self._current[i] else key
@@ -240,16 +275,61 @@ class LegEngine:
 
     def _drop_unused(self) -> None:
         used = {self._nominal.key, *self._current, *self._pending}
+        if self._pinned is not None:
+            used.add(self._pinned[1])
         for key in [k for k in self._models if k not in used]:
             del self._models[key]
+
+    # -- perturbation levels ---------------------------------------------------------------------
+    def pin_levels(self, levels: dict[str, float] | None) -> None:
+        """Every later episode of every simulation runs ``levels`` ({axis: level} of the leg's
+        axes, as config/perturb.py's perturbed_task takes them) instead of its own draws, in
+        training or evaluation; its config is built here (a level the model cannot take raises
+        ConfigError and changes nothing). The observed levels (task.randomize.observe) are then
+        the pinned ones: an observed axis left out of ``levels`` reads 0, a pinned axis outside
+        task.randomize has no slot. None goes back to the engine's own rule: training draws,
+        otherwise every simulation's next episode runs the nominal model."""
+        if levels is None:
+            self.randomization.pin(None)
+            self._pinned = None
+            for i in range(self.num_envs):
+                self.use_task(i, self.task)
+            return
+        pinned = self.randomization.checked(levels)
+        task, key = self._task_of_levels(pinned)
+        if key not in self._models:
+            self._add(task, key)
+        self.randomization.pin(pinned)
+        self._pinned = (task, key)
+        self._drop_unused()  # an earlier pin's model, unless a simulation still runs it
+
+    def _task_of_levels(self, levels: dict[str, float]) -> tuple[TaskConfig, str]:
+        """The config (and its key) of ``perturbed_task(task, levels)``, the transforms' axes
+        left out: the engine's own where no physical axis is left."""
+        model_levels = physical(levels)
+        if not model_levels:
+            return self.task, self._nominal.key
+        task = perturbed_task(self.task, model_levels)
+        return task, _config_key(task)
 
     # -- episodes --------------------------------------------------------------------------------
     def reset(self, mask: np.ndarray | None) -> None:
         """LegJumpTask.initialize_episode for the envs in ``mask`` (all when None), each in its
-        model (``use_task``)."""
-        ids = range(self.num_envs) if mask is None else np.flatnonzero(mask)
+        model: in training with task.randomize, or pinned, the model of its episode's levels,
+        drawn (with its RNG, before the target and the start) or pinned; otherwise the one
+        ``use_task`` gave it."""
+        self._reset(range(self.num_envs) if mask is None else np.flatnonzero(mask), draw=True)
+
+    def _reset(self, ids, draw: bool) -> None:
         switched = False
+        levels_rule = self.randomization.chooses(draw)
         for i in ids:
+            levels = self.randomization.next(i, self.rngs[i], draw)
+            if levels_rule:
+                if self._pinned is not None:
+                    self._use_key(i, *self._pinned)
+                else:
+                    self._use_key(i, *self._task_of_levels(levels))
             if self._pending[i] is not None:
                 self._switch(i, self._pending[i])
                 switched = True
@@ -290,11 +370,16 @@ class LegEngine:
                              np.ascontiguousarray(check & ~self.diverged))
 
     def observation_array(self, keys: list) -> np.ndarray:
-        """``observation()``'s entries side by side in ``keys``' order."""
-        values = np.empty((self.num_envs, sum(n for _, n in self._obs_sizes)))
+        """``observation()``'s entries side by side in ``keys``' order: the kernel's signals
+        and, with task.randomize.observe, "randomized_levels"."""
+        values = np.empty((self.num_envs, self._kernel_size))
         K.observe(self.model_addresses, self.pointers.table, self.state, self.cylinders.state,
                   self.params, self.ids, self.obstacle_boxes, values)
-        if keys == [k for k, _ in self._obs_sizes]:
+        if keys == self._kernel_keys:
+            return values
+        if self.randomization.observed:
+            values = np.concatenate([values, self.randomization.observed_levels], axis=1)
+        if keys == self._keys:
             return values
         obs = self._split(values)
         return np.concatenate([obs[k] for k in keys], axis=1)
@@ -308,4 +393,4 @@ class LegEngine:
 
     def observation(self) -> dict:
         """LegJumpTask.get_observation for all envs, each (N, k); never NaN."""
-        return self._split(self.observation_array([k for k, _ in self._obs_sizes]))
+        return self._split(self.observation_array(self._keys))

@@ -19,6 +19,7 @@ Transform stack for the leg tasks (docs/design.md, 3, 5), in order:
                            task context + reference position and velocity, unless
                            task.leg.bare_state] [+ the apex so far, with
                            task.leg.observe_apex] / the configured position and velocity scales
+                           [+ the episode's randomized levels, with task.randomize.observe]
   StepCounter, RewardSum
 Transform stack for the pogo tasks, in order:
   TaskSignals              dm_control's float64 signals -> float32; paper B's height or
@@ -77,7 +78,9 @@ def _base_env(cfg: TaskConfig, seed: int | None, training: bool) -> EnvBase:
 
 
 def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
-    """Decoder, then float32, paper A's reward and the policy's observation (docs/design.md, 3)."""
+    """Decoder, then float32, paper A's reward and the policy's observation (docs/design.md, 3):
+    with task.randomize.observe, the episode's randomized levels last (already O(1), as the
+    pogo's)."""
     leg = cfg.leg
     env.append_transform(QuinticActionDecoder(leg.action_low, leg.action_high,
                                               leg.decision_period))
@@ -100,6 +103,10 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
             "cylinder_velocity": leg.cylinder_velocity_scale, "context": leg.position_scale,
             "reference_position": leg.position_scale, "reference_velocity": leg.velocity_scale,
             "apex": leg.position_scale}
+    if cfg.randomize.observe and randomized_axes(cfg.randomize):
+        keys.append(LEVELS_KEY)
+        sizes[LEVELS_KEY] = len(randomized_axes(cfg.randomize))
+        unit[LEVELS_KEY] = 1.0
     scale = torch.cat([torch.full((sizes[k],), unit[k]) for k in keys])
     env.append_transform(TaskSignals(reward, keys, scale, in_keys=float_keys + ["reward"]))
 

@@ -28,6 +28,7 @@ from hydraulic_hop.physics.hydraulics import HydraulicCylinders
 from hydraulic_hop.physics.leg_model import _TOUCH_TOLERANCE as TOUCH_TOLERANCE
 from hydraulic_hop.physics.leg_model import LegPhysics, Obstacle
 from hydraulic_hop.physics.mjc import DataPointers
+from hydraulic_hop.tasks.pogo import LEVELS_KEY, observed_levels_size
 
 M3S_TO_LPS = K.M3S_TO_LPS  # supply flows are reported in litres per second
 
@@ -248,7 +249,10 @@ class LegJumpTask(base.Task):
 
     The action is the 12 quintic coefficients of the next foot-reference segment (what
     ``QuinticActionDecoder`` produces). ``get_reward`` is 0: paper A's reward terms are TorchRL
-    transforms (rewards.py) computed from the signals observed here.
+    transforms (rewards.py) computed from the signals observed here. With task.randomize.observe
+    the observation ends with "randomized_levels" (one per randomized axis): zeros, this single
+    env runs its own config, so that it has the size the batched training env fills with its
+    drawn levels (envs/randomization.py).
     """
 
     def __init__(self, task: TaskConfig, random=None, training: bool = False):
@@ -257,6 +261,8 @@ class LegJumpTask(base.Task):
         self.kind = task.name
         self.targets = EpisodeTargets(task, training)
         self.starts = EpisodeStarts(task, training)
+        size = observed_levels_size(task)
+        self.observed_levels = np.zeros(size) if size else None
         self._settled = None  # (MuJoCo state, cylinders): every episode starts from it
 
     def initialize_episode(self, physics: HydraulicLegPhysics) -> None:
@@ -301,6 +307,8 @@ class LegJumpTask(base.Task):
         for key, size in self._sizes:
             obs[key] = values[0, start:start + size].copy()
             start += size
+        if self.observed_levels is not None:
+            obs[LEVELS_KEY] = self.observed_levels.copy()
         return obs
 
     @property
