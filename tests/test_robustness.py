@@ -256,3 +256,37 @@ def test_a_delay_shifts_the_command(controllers, tmp_path, pogo):
                "progress=false"])
     nxt = replay(pogo, [0.0] + COMMAND)["next"]
     assert out["episodes"][0]["apex"] == pytest.approx(float(nxt["apex"][-1]), abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def observing_run(tmp_path_factory):
+    """A tiny pogo run trained on randomized stiffness, observing its level."""
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.learn.train import run_training
+    from conftest import hydra_value
+
+    run_dir = tmp_path_factory.mktemp("observing") / "run"
+    overrides = ["seed=2", "progress=false", "env.num_envs=2",
+                 "task.randomize.stiffness=[-0.2,0.2]", "task.randomize.observe=true"]
+    overrides += [f"algo.{k}={hydra_value(v)}" for k, v in TINY.items()]
+    run_training(compose_train_config(overrides), run_dir)
+    return run_dir
+
+
+def test_a_policy_that_observes_its_model_is_told_the_level(observing_run, tmp_path):
+    """It meets the perturbed model once (k x 1.1, not 1.1^2) and sees the level: its episode
+    equals the same actor on a dm env of perturbed_task whose observation carries the level
+    (over the range's largest magnitude, 0.2)."""
+    from hydraulic_hop.envs.make import make_env_from_config
+    from hydraulic_hop.learn.evaluate import load_agent
+    from hydraulic_hop.learn.rollouts import run_episode
+
+    out = run([str(observing_run), "perturb=stiffness", "levels=[0.1]", "seeds=1",
+               f"out={tmp_path}", "progress=false"])
+    task, _, agent, _, _ = load_agent(observing_run)
+    env = make_env_from_config(perturbed_task(task, {"stiffness": 0.1}))
+    env.base_env._env.task.observed_levels[:] = 0.1 / 0.2
+    episode = run_episode(env, agent.deployed)
+    assert out["episodes"][0]["apex"] == pytest.approx(float(episode["next", "apex"][-1]),
+                                                       abs=1e-9)
+    assert out["episodes"][0]["steps"] == episode.shape[-1]

@@ -398,6 +398,18 @@ def episode_figures(episode, task: TaskConfig) -> dict[str, float]:
     return figures
 
 
+def _observes(task: TaskConfig, axis_name: str) -> bool:
+    """Whether a policy trained on ``task`` sees ``axis_name``'s level: it observes its levels
+    and the axis is one the engine applies (a model axis), or one of its own randomized axes
+    (the delay and noise transforms are then in its env's stack)."""
+    from hydraulic_hop.config.perturb import randomized_axes
+    from hydraulic_hop.envs.randomization import TRANSFORM_AXES
+
+    randomize = task.randomize
+    return randomize.observe and bool(randomized_axes(randomize)) and (
+        axis_name not in TRANSFORM_AXES or axis_name in randomized_axes(randomize))
+
+
 def run_member(member: Member, perturbation: Perturbation, task_overrides: Mapping[str, Any],
                cfg: RobustnessConfig) -> list[dict[str, float]]:
     """``member``'s deterministic episodes on the perturbed model: one per perturbation seed
@@ -408,8 +420,14 @@ def run_member(member: Member, perturbation: Perturbation, task_overrides: Mappi
     from hydraulic_hop.envs.make import make_env_from_config, pin_targets
     from hydraulic_hop.learn.rollouts import evaluation_targets, max_episode_steps
 
-    overrides = merge_overrides(json.loads(json.dumps(task_overrides)),
-                                perturbation.overrides)
+    # A policy that observes its model's levels (task.randomize.observe) is told them: its
+    # env pins the level, and the engine builds the perturbed model (the same overrides, by
+    # perturbed_task) and reports it. Every other axis, and any policy that does not observe,
+    # meets the perturbation as a config override.
+    pinned = _observes(member.task, perturbation.axis)
+    overrides = json.loads(json.dumps(task_overrides))
+    if not pinned:
+        merge_overrides(overrides, perturbation.overrides)
     model = apply_overrides(member.task, overrides)
     if member.scripted is not None:
         from hydraulic_hop.learn.scripted import scripted_task_config
@@ -421,7 +439,7 @@ def run_member(member: Member, perturbation: Perturbation, task_overrides: Mappi
     try:
         if targets[0] is not None:
             pin_targets(env, [t for _ in range(cfg.seeds) for t in targets])
-        if model.randomize.observe:
+        if pinned:
             env.base_env.pin_levels({perturbation.axis: perturbation.level})
         policy = member.policy_for(env)
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
