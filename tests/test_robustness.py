@@ -261,9 +261,10 @@ def test_a_delay_shifts_the_command(controllers, tmp_path, pogo):
 @pytest.fixture(scope="module")
 def observing_run(tmp_path_factory):
     """A tiny pogo run trained on randomized stiffness, observing its level."""
+    from conftest import hydra_value
+
     from hydraulic_hop.config import compose_train_config
     from hydraulic_hop.learn.train import run_training
-    from conftest import hydra_value
 
     run_dir = tmp_path_factory.mktemp("observing") / "run"
     overrides = ["seed=2", "progress=false", "env.num_envs=2",
