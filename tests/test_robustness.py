@@ -167,15 +167,18 @@ def test_pogo_success_is_relative_to_the_best_on_the_same_model():
     assert a["apex"]["low"] < 0.020 < 0.030 < a["apex"]["high"]
 
 
-def test_ceiling_is_at_least_the_command_it_starts_from(controllers, pogo):
-    root, _, opt = controllers
-    out = run([str(opt), "perturb=stiffness", "levels=[-0.1,0.1]", "seeds=1",
+def test_ceiling_is_at_least_every_controller_on_its_model(controllers, pogo):
+    """The ceiling starts from the optimum's command and from what every other controller
+    played on the same model, so it is at least the best of them."""
+    root, run_dir, opt = controllers
+    out = run([str(run_dir), str(opt), "perturb=stiffness", "levels=[-0.1,0.1]", "seeds=1",
                "ceiling.enabled=true", "ceiling.random_samples=16",
                "ceiling.bang_bang_evaluations=64", "ceiling.held_samples=0",
                "ceiling.free_evaluations=64", f"out={root / 'ceiling'}", "progress=false"])
     by = {(e["controller"], e["level"]): e["apex"] for e in out["episodes"]}
     for level in (-0.1, 0.1):
-        assert by[("ceiling (re-optimized)", level)] >= by[("optimal command", level)] - 1e-12
+        best = max(by[("optimal command", level)], by[("run", level)])
+        assert by[("ceiling (re-optimized)", level)] >= best - 1e-12
 
 
 def test_bad_commands_are_one_line_errors(controllers, capsys):

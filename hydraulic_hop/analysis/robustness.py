@@ -31,6 +31,7 @@ from hydraulic_hop.validation import ConfigError, UserError
 
 OPTIMIZER_JSON = "optimize.json"
 SCRIPTED = "scripted"
+CEILING = "ceiling (re-optimized)"
 # keys that may differ between controllers evaluated together: how a policy observes the task
 # and what its training drew, not the model it meets
 _OBSERVATION_KEYS = {"randomize", "observation", "observation_scale"}
@@ -176,33 +177,37 @@ def _scripted_run_jump(run_dir: Path):
     return jump
 
 
-def _ceiling_member(task: TaskConfig, cfg: RobustnessConfig, warm: Sequence[str]) -> Member:
-    """The optimizer on each perturbed model (the env it is handed), warm-started from the
-    optimum controllers' commands; one search per model, cached."""
-    from hydraulic_hop.config import OptimizeConfig
-    from hydraulic_hop.tools.optimize import optimize
+class CeilingPolicies:
+    """The ceiling's ``policy_for``: the optimizer on each perturbed model (the env it is
+    handed), started from the optimum controllers' commands (``warm``) and from every command
+    the other controllers played on that model (``offered``, set by :func:`measure`), so that it
+    is at least the best of them; one search per model, cached."""
 
-    ceiling = cfg.ceiling
-    objective = ceiling.objective or ("apex" if task.reward.kind == "height" else "return")
-    found: dict[str, CommandPolicy] = {}
+    def __init__(self, task: TaskConfig, cfg: RobustnessConfig, warm: Sequence[str]):
+        self.ceiling, self.warm = cfg.ceiling, list(warm)
+        self.objective = self.ceiling.objective or (
+            "apex" if task.reward.kind == "height" else "return")
+        self.offered: list[tuple[str, list[float]]] = []
+        self._found: dict[str, CommandPolicy] = {}
 
-    def policy_for(env) -> CommandPolicy:
-        model = env.task_config
+    def __call__(self, env) -> CommandPolicy:
+        from hydraulic_hop.config import OptimizeConfig
+        from hydraulic_hop.tools.optimize import optimize
+
+        model, ceiling = env.task_config, self.ceiling
         key = json.dumps(asdict(model), sort_keys=True, default=str)
-        if key not in found:
-            opt = OptimizeConfig(
-                task=model, objective=objective, parameterization="free", seed=ceiling.seed,
-                warm_start=list(warm), progress=False)
+        if key not in self._found:
+            opt = OptimizeConfig(task=model, objective=self.objective, parameterization="free",
+                                 seed=ceiling.seed, warm_start=self.warm, progress=False)
             opt.bang_bang = dataclasses.replace(
                 opt.bang_bang, random_samples=ceiling.random_samples,
                 evaluations=ceiling.bang_bang_evaluations, restarts=0)
             opt.held = dataclasses.replace(opt.held, samples=ceiling.held_samples)
             opt.free = dataclasses.replace(opt.free, evaluations=ceiling.free_evaluations)
             opt.pareto = dataclasses.replace(opt.pareto, weights=[])
-            found[key] = CommandPolicy(optimize(opt, progress=False)["command"])
-        return found[key]
-
-    return Member("re-optimized", task, policy_for, f"optimize objective={objective}")
+            result = optimize(opt, progress=False, warm_commands=self.offered)
+            self._found[key] = CommandPolicy(result["command"])
+        return self._found[key]
 
 
 def load_controllers(specs: Sequence[str], cfg: RobustnessConfig) -> tuple[TaskConfig,
@@ -230,8 +235,9 @@ def load_controllers(specs: Sequence[str], cfg: RobustnessConfig) -> tuple[TaskC
         if task.system != "pogo":
             raise RobustnessError("ceiling.enabled=true: the ceiling re-runs the pogo's "
                                   f"optimizer; {task.name} has none")
-        controllers.append(Controller("ceiling (re-optimized)", "ceiling",
-                                      [_ceiling_member(task, cfg, warm)]))
+        policies = CeilingPolicies(task, cfg, warm)
+        member = Member("re-optimized", task, policies, f"optimize objective={policies.objective}")
+        controllers.append(Controller(CEILING, "ceiling", [member]))
     labels = [c.label for c in controllers]
     if len(set(labels)) != len(labels):
         raise RobustnessError(f"two controllers share a label in {labels}: name them "
@@ -411,9 +417,10 @@ def _observes(task: TaskConfig, axis_name: str) -> bool:
 
 
 def run_member(member: Member, perturbation: Perturbation, task_overrides: Mapping[str, Any],
-               cfg: RobustnessConfig) -> list[dict[str, float]]:
+               cfg: RobustnessConfig) -> tuple[list[dict[str, float]], list[float]]:
     """``member``'s deterministic episodes on the perturbed model: one per perturbation seed
-    (times the target grid on leg_goal), each with its figures."""
+    (times the target grid on leg_goal), each with its figures; and the actions its first
+    episode chose, flattened (a pogo command, for the ceiling to start from)."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from hydraulic_hop.config.perturb import merge_overrides
@@ -447,8 +454,10 @@ def run_member(member: Member, perturbation: Perturbation, task_overrides: Mappi
                                   break_when_all_done=True)
     finally:
         env.close()
-    return [{**episode_figures(ep, model), "perturbation_seed": cfg.seed + i // len(targets)}
-            for i, ep in enumerate(_first_episodes(rollout))]
+    episodes = _first_episodes(rollout)
+    rows = [{**episode_figures(ep, model), "perturbation_seed": cfg.seed + i // len(targets)}
+            for i, ep in enumerate(episodes)]
+    return rows, episodes[0]["action"].reshape(-1).tolist()
 
 
 def measure(controllers: Sequence[Controller], perturbations: Sequence[Perturbation],
@@ -458,14 +467,22 @@ def measure(controllers: Sequence[Controller], perturbations: Sequence[Perturbat
     written to ``log`` (JSON lines) as each model is done."""
     from tqdm.auto import tqdm
 
-    jobs = [(c, m, p) for p in perturbations for c in controllers for m in c.members]
+    # per model, the ceiling (last) starts from what every other controller played there
+    jobs = [(c, m, p) for p in perturbations
+            for c in sorted(controllers, key=lambda c: c.kind == "ceiling") for m in c.members]
     rows: list[dict[str, Any]] = []
+    played: dict[tuple[str, float], list] = {}
     with tqdm(total=len(jobs), unit="model", dynamic_ncols=True, desc="robustness",
               disable=not cfg.progress) as bar:
         for controller, member, perturbation in jobs:
             bar.set_postfix_str(f"{controller.label}: {perturbation.axis} "
                                 f"{perturbation.level:g}", refresh=False)
-            for episode in run_member(member, perturbation, task_overrides or {}, cfg):
+            model = played.setdefault((perturbation.axis, perturbation.level), [])
+            if controller.kind == "ceiling":
+                member.policy_for.offered = list(model)
+            episodes, command = run_member(member, perturbation, task_overrides or {}, cfg)
+            model.append((f"{controller.label}/{member.name}", command))
+            for episode in episodes:
                 rows.append({"controller": controller.label, "member": member.name,
                              "axis": perturbation.axis, "level": perturbation.level,
                              **episode})

@@ -61,6 +61,7 @@ import dataclasses
 import json
 import shlex
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional
@@ -220,11 +221,14 @@ class OpenLoopSearch:
     stage reports and the progress bar, with one method per stage in the order :func:`optimize`
     runs them (each stage starts from what the ones before found)."""
 
-    def __init__(self, cfg: OptimizeConfig, progress: Optional[bool] = None):
+    def __init__(self, cfg: OptimizeConfig, progress: Optional[bool] = None,
+                 warm_commands: Sequence[tuple[str, Sequence[float]]] = ()):
         from tqdm.auto import tqdm
 
         self.cfg = cfg
-        self.warm = load_warm_start(cfg.warm_start)
+        self.warm = load_warm_start(cfg.warm_start) + [
+            (name, np.clip(np.asarray(c, dtype=np.float64), -1.0, 1.0))
+            for name, c in warm_commands]
         self.warm_values: list[float] = []
         self.evaluator = PopulationEvaluator(cfg.task, seed=cfg.seed, max_envs=cfg.max_envs)
         self.steps, self.dt = self.evaluator.max_steps, self.evaluator.control_timestep
@@ -446,9 +450,12 @@ class OpenLoopSearch:
         }
 
 
-def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None) -> dict[str, Any]:
-    """Run the search; returns the result (the JSON's content, without replay or paths)."""
-    search = OpenLoopSearch(cfg, progress)
+def optimize(cfg: OptimizeConfig, *, progress: Optional[bool] = None,
+             warm_commands: Sequence[tuple[str, Sequence[float]]] = ()) -> dict[str, Any]:
+    """Run the search; returns the result (the JSON's content, without replay or paths).
+    ``warm_commands``: (name, per-step actions) that join ``cfg.warm_start``'s commands (the
+    robustness command's ceiling starts from what every controller played)."""
+    search = OpenLoopSearch(cfg, progress, warm_commands)
     start = time.perf_counter()
     try:
         search.random_stage()
