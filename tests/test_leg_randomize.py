@@ -12,6 +12,7 @@ import pickle
 import numpy as np
 import pytest
 import torch
+from test_randomize import _assert_first_episode_equal, _levels_of
 from torchrl.envs.utils import step_mdp
 
 from hydraulic_hop.config import ConfigError, load_task_config
@@ -208,10 +209,6 @@ def _batched(task, n, seed, training):
     return make_env_from_config(task, num_envs=n, seed=seed, engine="batched", training=training)
 
 
-def _levels_of(env, i):
-    return {name: float(values[i]) for name, values in env.base_env.episode_levels.items()}
-
-
 def _steps(env, td, actions):
     """``actions`` from ``td`` with no reset (an episode that ends runs on: only each first
     episode is compared)."""
@@ -221,15 +218,6 @@ def _steps(env, td, actions):
         outs.append(td)
         td = step_mdp(td)
     return torch.stack(outs, 1)
-
-
-def _assert_first_episode_equal(batched, i, reference, skip=()):
-    for key in reference.keys(True, True):
-        if key in skip or (isinstance(key, tuple) and key[-1] in skip):
-            continue
-        got, want = batched[key][i, :reference.shape[0]], reference[key]
-        assert got.dtype == want.dtype and got.shape == want.shape, key
-        assert torch.equal(got, want), (i, key, (got.double() - want.double()).abs().max())
 
 
 def test_drawn_simulations_equal_dm_envs_of_their_perturbed_tasks():
