@@ -108,10 +108,10 @@ def parse_cli(argv: Sequence[str]) -> tuple[list[str], RobustnessConfig, dict[st
 
 
 def run(argv: Sequence[str]) -> dict[str, Any]:
+    from hydraulic_hop.analysis.controllers import load_controllers
     from hydraulic_hop.analysis.robustness import (
         add_pogo_success,
         apply_overrides,
-        load_controllers,
         measure,
         summarize,
         sweep,
