@@ -167,6 +167,18 @@ def test_pogo_success_is_relative_to_the_best_on_the_same_model():
     assert a["apex"]["low"] < 0.020 < 0.030 < a["apex"]["high"]
 
 
+def test_intervals_are_over_training_seeds_not_repeated_episodes():
+    """Two members, each one episode repeated over three perturbation seeds: the interval is
+    over the two members' means (n = 2), not over six episodes."""
+    rows = [{"controller": "m", "member": member, "axis": "delay", "level": 1.0,
+             "perturbation_seed": seed, "apex": apex, "return": apex}
+            for member, apex in (("s1", 0.030), ("s2", 0.020)) for seed in range(3)]
+    entry = summarize(rows)[0]
+    assert entry["apex"]["n"] == 2 and entry["episodes"] == 6
+    assert entry["apex"]["mean"] == pytest.approx(0.025)
+    assert entry["apex"]["high"] - entry["apex"]["low"] > 0.05  # t(1 dof): a wide interval
+
+
 def test_ceiling_is_at_least_every_controller_on_its_model(controllers, pogo):
     """The ceiling starts from the optimum's command and from what every other controller
     played on the same model, so it is at least the best of them."""

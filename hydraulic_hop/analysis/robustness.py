@@ -208,8 +208,10 @@ def add_pogo_success(rows: list[dict[str, Any]], fraction: float) -> None:
 
 
 def summarize(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Per controller, axis and level: mean and 95% Student-t interval of each figure over the
-    members' episodes (training seeds x perturbation seeds)."""
+    """Per controller, axis and level: each figure's mean and 95% Student-t interval over the
+    controller's members (training seeds), each averaged over the perturbation seeds first,
+    so that a deterministic episode repeated per seed does not count as new evidence; a
+    controller of one member (a command) takes its interval over the perturbation seeds."""
     groups: dict[tuple, list[Mapping[str, Any]]] = {}
     for row in rows:
         groups.setdefault((row["controller"], row["axis"], row["level"]), []).append(row)
@@ -218,9 +220,14 @@ def summarize(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
         entry: dict[str, Any] = {"controller": controller, "axis": name, "level": level,
                                  "episodes": len(members)}
         for metric in METRICS:
-            values = [float(r[metric]) for r in members if r.get(metric) is not None]
-            if not values:
+            by_member: dict[str, list[float]] = {}
+            for r in members:
+                if r.get(metric) is not None:
+                    by_member.setdefault(r.get("member", ""), []).append(float(r[metric]))
+            if not by_member:
                 continue
+            values = ([sum(v) / len(v) for v in by_member.values()] if len(by_member) > 1
+                      else next(iter(by_member.values())))
             iv = t_interval(values)
             low, high = _finite(iv.low), _finite(iv.high)
             if max(values) - min(values) <= 1e-12 * max(1.0, abs(iv.mean)):

@@ -1,6 +1,6 @@
 """The robustness command's outputs: robustness.json, robustness.md and one PNG per figure
 (``robustness_<figure>.png``: a panel per axis, a line per controller, its mean and 95% interval
-over training seeds x perturbation seeds against the level)."""
+against the level; analysis/robustness.py's ``summarize`` says over what)."""
 
 from __future__ import annotations
 
@@ -86,7 +86,8 @@ def markdown(result: Mapping[str, Any]) -> str:
              f"`{result['command_line']}`", "",
              f"{result['seeds']} perturbation seeds (env seeds {result['seed']}.."
              f"{result['seed'] + result['seeds'] - 1}); each cell: mean [95% interval] over "
-             "training seeds x perturbation seeds.", "", "## Controllers", ""]
+             "training seeds (each averaged over the perturbation seeds), or over the "
+             "perturbation seeds for a single policy.", "", "## Controllers", ""]
     for c in result["controllers"]:
         lines.append(f"- **{c['label']}** ({c['kind']}, {len(c['members'])} member(s)): "
                      + ", ".join(f"`{s}`" for s in c["sources"]))
