@@ -12,8 +12,7 @@ import pickle
 import numpy as np
 import pytest
 import torch
-from test_randomize import _assert_first_episode_equal, _levels_of
-from torchrl.envs.utils import step_mdp
+from test_randomize import _assert_first_episode_equal, _levels_of, _steps
 
 from hydraulic_hop.config import ConfigError, load_task_config
 from hydraulic_hop.config.perturb import perturbed_task
@@ -207,17 +206,6 @@ def _randomized_task(observe=False, randomize=None):
 
 def _batched(task, n, seed, training):
     return make_env_from_config(task, num_envs=n, seed=seed, engine="batched", training=training)
-
-
-def _steps(env, td, actions):
-    """``actions`` from ``td`` with no reset (an episode that ends runs on: only each first
-    episode is compared)."""
-    outs = []
-    for action in actions:
-        td = env.step(td.set("action", action))
-        outs.append(td)
-        td = step_mdp(td)
-    return torch.stack(outs, 1)
 
 
 def test_drawn_simulations_equal_dm_envs_of_their_perturbed_tasks():

@@ -17,10 +17,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from hydraulic_hop.config import TaskConfig, load_task_config, to_task_config
 from hydraulic_hop.config.robustness import RobustnessConfig
+from hydraulic_hop.tools.open_loop import OpenLoopPolicy
 from hydraulic_hop.validation import UserError
 
 OPTIMIZER_JSON = "optimize.json"
@@ -61,18 +60,6 @@ class Controller:
     skipped: list[str] = field(default_factory=list)  # runs of another task in a sweep dir
 
 
-class CommandPolicy:
-    """An open-loop command for a batched env: each row plays command[its step count] (0 once
-    the command ends), whatever it observes."""
-
-    def __init__(self, command: Sequence[float]):
-        self.command = torch.tensor(list(command) + [0.0], dtype=torch.float32)
-
-    def __call__(self, td):
-        steps = td["step_count"].reshape(-1).clamp(max=self.command.numel() - 1)
-        return td.set("action", self.command[steps].reshape(*td.batch_size, 1))
-
-
 def _is_run_dir(path: Path) -> bool:
     return (path / "checkpoint.pt").is_file()
 
@@ -110,7 +97,7 @@ def _read_optimum(path: Path) -> dict[str, Any]:
 
 def _optimum_member(data: Mapping[str, Any]) -> Member:
     task = to_task_config(dict(data["task_config"]))
-    policy = CommandPolicy(data["command"])
+    policy = OpenLoopPolicy(data["command"])
     return Member("command", task, lambda env: policy, data["_path"])
 
 
@@ -182,9 +169,9 @@ class CeilingPolicies:
         self.objective = self.ceiling.objective or (
             "apex" if task.reward.kind == "height" else "return")
         self.offered: list[tuple[str, list[float]]] = []
-        self._found: dict[str, CommandPolicy] = {}
+        self._found: dict[str, OpenLoopPolicy] = {}
 
-    def __call__(self, env) -> CommandPolicy:
+    def __call__(self, env) -> OpenLoopPolicy:
         from hydraulic_hop.config import OptimizeConfig
         from hydraulic_hop.tools.optimize import optimize
 
@@ -200,7 +187,7 @@ class CeilingPolicies:
             opt.free = dataclasses.replace(opt.free, evaluations=ceiling.free_evaluations)
             opt.pareto = dataclasses.replace(opt.pareto, weights=[])
             result = optimize(opt, progress=False, warm_commands=self.offered)
-            self._found[key] = CommandPolicy(result["command"])
+            self._found[key] = OpenLoopPolicy(result["command"])
         return self._found[key]
 
 

@@ -48,16 +48,9 @@ class Axis:
 
 
 # -- pogo --------------------------------------------------------------------------------------
-def _spring(pogo, stiffness: float, damping: float, total_mass: float) -> dict:
-    """The config values (natural frequency, damping ratio) that give k and c at mass m_t."""
-    wn = math.sqrt(stiffness / total_mass)
-    return {"natural_frequency_hz": wn / (2.0 * math.pi),
-            "damping_ratio": damping / (2.0 * wn * total_mass)}
-
-
 def _pogo_stiffness(task, level: float) -> dict:
     p = task.pogo
-    return {"pogo": _spring(p, p.stiffness * (1.0 + level), p.damping, p.total_mass)}
+    return {"pogo": p.spring_settings(p.stiffness * (1.0 + level), p.damping, p.total_mass)}
 
 
 def _pogo_damping(task, level: float) -> dict:
@@ -70,7 +63,7 @@ def _pogo_mass(key: str) -> Callable[[Any, float], dict]:
         p = task.pogo
         mass = getattr(p, key) * (1.0 + level)
         total = p.total_mass - getattr(p, key) + mass
-        return {"pogo": {key: mass, **_spring(p, p.stiffness, p.damping, total)}}
+        return {"pogo": {key: mass, **p.spring_settings(p.stiffness, p.damping, total)}}
     return overrides
 
 

@@ -67,6 +67,14 @@ class PogoConfig:
         return (2.0 * self.damping_ratio * 2.0 * math.pi * self.natural_frequency_hz
                 * self.total_mass)
 
+    @staticmethod
+    def spring_settings(stiffness: float, damping: float, total_mass: float) -> dict:
+        """The natural frequency and damping ratio that give k and c at total mass m_t: the
+        inverse of ``stiffness`` and ``damping`` (the config holds the spring that way)."""
+        wn = math.sqrt(stiffness / total_mass)
+        return {"natural_frequency_hz": wn / (2.0 * math.pi),
+                "damping_ratio": damping / (2.0 * wn * total_mass)}
+
     @property
     def static_deflection(self) -> float:
         """Spring compression at rest (positive number, m): m_t g / k, or cube root for cubic."""

@@ -167,17 +167,16 @@ class PopulationEvaluator:
 
 
 class OpenLoopPolicy:
-    """A TorchRL policy that plays a fixed command (action 0 after its end), for one env."""
+    """A TorchRL policy that plays a fixed command (action 0 after its end), whatever it
+    observes: each row of a batched env plays command[its step count], so one policy serves
+    one env or many, through resets."""
 
-    def __init__(self, command: list[float], dtype: torch.dtype):
-        self.actions = torch.tensor(command, dtype=dtype).reshape(-1, 1)
-        self.zero = torch.zeros(1, dtype=dtype)
-        self.t = 0
+    def __init__(self, command: list[float], dtype: torch.dtype = torch.float32):
+        self.actions = torch.tensor(list(command) + [0.0], dtype=dtype)
 
     def __call__(self, td):
-        td.set("action", self.actions[self.t] if self.t < self.actions.shape[0] else self.zero)
-        self.t += 1
-        return td
+        steps = td["step_count"].reshape(-1).clamp(max=self.actions.numel() - 1)
+        return td.set("action", self.actions[steps].reshape(*td.batch_size, 1))
 
 
 def replay(task_cfg: TaskConfig, command: list[float], *, engine: str = "dm", seed: int = 0):
