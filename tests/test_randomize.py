@@ -336,3 +336,17 @@ def test_a_runtime_state_saved_before_flight_max_continues_as_it_would_have():
     assert got["next", "terminated"].any()
     for key in want.keys(True, True):
         assert torch.equal(got[key], want[key]), key
+
+
+def test_training_on_the_dm_engine_refuses_to_randomize():
+    """Only the batched engine draws per-episode models: a dm training env would run the
+    nominal model under a randomize config, so it is an error naming the axes and the fix."""
+    from hydraulic_hop.envs.make import make_env_from_config
+
+    task = _task({"stiffness": [-0.2, 0.2], "delay": [0, 1]})
+    with pytest.raises(ConfigError, match=r"stiffness, delay.*env\.engine=batched"):
+        make_env_from_config(task, training=True, engine="dm")
+    with pytest.raises(ConfigError, match="stiffness"):
+        make_env_from_config(task, training=True)  # "auto" is the dm task at one env
+    make_env_from_config(task, training=False, engine="dm")  # evaluations run the nominal model
+    assert make_env_from_config(task, training=True, num_envs=2).batch_size == (2,)

@@ -57,6 +57,7 @@ from torchrl.envs import (
 
 from hydraulic_hop.config import LEG_TARGET_SIZES, TaskConfig, load_task_config
 from hydraulic_hop.config.perturb import randomized_axes
+from hydraulic_hop.validation import ConfigError
 from hydraulic_hop.envs.actions import ActionGuard
 from hydraulic_hop.envs.disturbances import ActionDelay, LegActionDelay, ObservationNoise
 from hydraulic_hop.envs.signals import TaskSignals
@@ -201,6 +202,12 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
         raise ValueError(f"engine={engine!r} must be one of {ENGINES}")
     if engine == "auto":
         engine = "dm" if num_envs == 1 else "batched"
+    if training and engine == "dm" and randomized_axes(cfg.randomize):
+        # the dm task runs one fixed model; the draws are the batched engine's
+        # (randomization.py), so training on it would silently run the nominal model
+        raise ConfigError(f"task.randomize draws {', '.join(randomized_axes(cfg.randomize))} "
+                          "per episode only in the batched engine: set env.engine=batched, "
+                          f"not {engine!r}")
     if engine == "batched":
         base = _batched_env(cfg, num_envs, seed, training)
     elif num_envs == 1:
