@@ -113,6 +113,7 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
         add_pogo_success,
         apply_overrides,
         measure,
+        overall,
         summarize,
         sweep,
     )
@@ -142,6 +143,7 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
                          "members": [m.name for m in c.members], "skipped": c.skipped}
                         for c in controllers],
         "summary": summarize(rows),
+        "overall": overall(rows),
         "episodes": rows,
         "wall_time_s": round(time.perf_counter() - start, 1),
     }

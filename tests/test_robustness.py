@@ -9,7 +9,7 @@ from dataclasses import asdict
 import numpy as np
 import pytest
 
-from hydraulic_hop.analysis.robustness import add_pogo_success, summarize
+from hydraulic_hop.analysis.robustness import add_pogo_success, overall, summarize
 from hydraulic_hop.config import ConfigError, load_task_config
 from hydraulic_hop.config.perturb import AXES, axes_of, perturbation_overrides, perturbed_task
 from hydraulic_hop.physics.kinematics import forward_kinematics
@@ -152,6 +152,8 @@ def test_the_outputs_cover_every_controller_axis_and_level(result, controllers):
     assert len((root / "episodes.jsonl").read_text().splitlines()) == len(result["episodes"])
     md = (root / "robustness.md").read_text()
     assert "| level | trained | optimal command |" in md and "## actuator_mass" in md
+    assert "## Every perturbed model" in md
+    assert {e["controller"] for e in saved["overall"]} == {"trained", "optimal command"}
 
 
 def test_pogo_success_is_relative_to_the_best_on_the_same_model():
@@ -177,6 +179,26 @@ def test_intervals_are_over_training_seeds_not_repeated_episodes():
     assert entry["apex"]["n"] == 2 and entry["episodes"] == 6
     assert entry["apex"]["mean"] == pytest.approx(0.025)
     assert entry["apex"]["high"] - entry["apex"]["low"] > 0.05  # t(1 dof): a wide interval
+
+
+def test_overall_success_is_each_members_share_of_the_perturbed_models():
+    """Each member's share of the perturbed models (level 0, the nominal model, apart), then
+    the interval over members; a nominal model repeated per axis counts as one rate."""
+    def row(member, axis, level, success):
+        return {"controller": "m", "member": member, "axis": axis, "level": level,
+                "perturbation_seed": 0, "success": success, "apex": 0.0, "return": 0.0}
+
+    rows = [row(m, a, 0.0, 1.0) for m in ("s1", "s2") for a in ("delay", "friction")]
+    rows += [row("s1", "delay", 1.0, 1.0), row("s1", "friction", 0.5, 0.0),
+             row("s1", "friction", -0.5, 1.0), row("s1", "delay", 2.0, 1.0)]
+    rows += [row("s2", "delay", 1.0, 0.0), row("s2", "friction", 0.5, 0.0),
+             row("s2", "friction", -0.5, 1.0), row("s2", "delay", 2.0, 0.0)]
+    entry, = overall(rows)
+    assert entry["models"] == 4 and entry["nominal_success"]["mean"] == 1.0
+    assert entry["nominal_success"]["low"] == entry["nominal_success"]["high"] == 1.0
+    perturbed = entry["perturbed_success"]
+    assert perturbed["n"] == 2 and perturbed["mean"] == pytest.approx((0.75 + 0.25) / 2)
+    assert perturbed["low"] < 0.25 < 0.75 < perturbed["high"]
 
 
 def test_ceiling_is_at_least_every_controller_on_its_model(controllers, pogo):

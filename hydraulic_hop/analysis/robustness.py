@@ -239,3 +239,32 @@ def summarize(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
 def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
+
+
+def overall(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per controller, the share of perturbed models (every axis's levels but 0, the nominal
+    model) on which it succeeds: each member's share over those models and perturbation seeds,
+    then their mean and 95% interval over members (training seeds), as ``summarize`` does per
+    level; beside it the nominal model's success rate."""
+    by_controller: dict[str, dict[bool, dict[str, list[float]]]] = {}
+    for row in rows:
+        if row.get("success") is None:
+            continue
+        members = by_controller.setdefault(row["controller"], {True: {}, False: {}})
+        perturbed = float(row["level"]) != 0.0
+        members[perturbed].setdefault(row.get("member", ""), []).append(float(row["success"]))
+    out = []
+    for controller, split in by_controller.items():
+        entry: dict[str, Any] = {"controller": controller,
+                                 "models": len({(r["axis"], r["level"]) for r in rows
+                                                if r["controller"] == controller
+                                                and float(r["level"]) != 0.0})}
+        for perturbed, name in ((True, "perturbed_success"), (False, "nominal_success")):
+            shares = [sum(v) / len(v) for v in split[perturbed].values()]
+            if shares:
+                iv = t_interval(shares)
+                spread = max(shares) - min(shares) > 1e-12
+                entry[name] = {"mean": iv.mean, "low": _finite(iv.low) if spread else iv.mean,
+                               "high": _finite(iv.high) if spread else iv.mean, "n": iv.n}
+        out.append(entry)
+    return out

@@ -78,6 +78,15 @@ def _cell(entry: Mapping[str, Any] | None, name: str, digits: int) -> str:
     return text + ("%" if name == "success" else "")
 
 
+def _share(value: Mapping[str, Any] | None) -> str:
+    if value is None:
+        return "-"
+    text = f"{value['mean']:.0%}"
+    if value["low"] is not None and value["high"] - value["low"] > 0:
+        text += f" [{max(value['low'], 0.0):.0%}, {min(value['high'], 1.0):.0%}]"
+    return text
+
+
 def markdown(result: Mapping[str, Any]) -> str:
     system = result["system"]
     cells = TABLE_CELLS[system]
@@ -105,6 +114,15 @@ def markdown(result: Mapping[str, Any]) -> str:
                               and e["controller"] == controller and e["level"] == level), None)
                 row.append(" / ".join(_cell(entry, n, d) for n, d in cells))
             lines.append("| " + " | ".join(row) + " |")
+    if result.get("overall"):
+        lines += ["", "## Every perturbed model", "",
+                  "Success rate on the nominal model and over every perturbed model above "
+                  "(each axis's levels but 0), mean [95% interval] over training seeds.", "",
+                  "| controller | nominal | perturbed models | models |", "|---|---|---|---|"]
+        for entry in result["overall"]:
+            lines.append(f"| {entry['controller']} | "
+                         f"{_share(entry.get('nominal_success'))} | "
+                         f"{_share(entry.get('perturbed_success'))} | {entry['models']} |")
     if system == "pogo":
         lines += ["", f"A pogo jump succeeds at {result['success_fraction']:.0%} of the best "
                   "apex any controller reached on the same model."]
