@@ -101,6 +101,32 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
     assert typed.task.leg.max_decisions == 30
 
 
+def test_robust_experiments_train_every_cell_on_perturbed_models():
+    """robust_pogo and robust_leg: each cell is its task's default recipe with per-episode
+    draws of the robustness targets' axes (unobserved), on the batched engine that draws them."""
+    pogo = _compose("experiment=robust_pogo").hydra.sweeper.params
+    assert pogo["task"].split(",") == ["pogo_single", "pogo_stutter"]
+    leg = _compose("experiment=robust_leg").hydra.sweeper.params
+    cells = leg["paper_a_task"].split(",")
+    assert cells == [c for c in PAPER_A_CELLS if c.startswith(("jump", "distance"))]
+    assert pogo["seed"] == leg["seed"] == "1,2,3,4,5"
+    expected = {"pogo_single": {"stiffness": [-0.2, 0.2], "damping": [-0.5, 2.0],
+                                "actuator_mass": [-0.2, 0.2], "delay": [0, 1]},
+                "leg": {"supply_pressure": [-0.15, 0.15], "valve_bandwidth": [-0.3, 0.3],
+                        "friction": [-0.5, 0.5], "rig_mass": [-0.15, 0.15], "delay": [0, 1]}}
+    for experiment, cell, key in (("robust_pogo", "task=pogo_single", "pogo_single"),
+                                  ("robust_leg", "paper_a_task=jump_h0.6", "leg"),
+                                  ("robust_leg", "paper_a_task=distance_h0.7_d1.4", "leg")):
+        typed = _typed(f"experiment={experiment}", cell)
+        drawn = {name: getattr(typed.task.randomize, name) for name in expected[key]}
+        assert drawn == expected[key], (experiment, cell)
+        assert not typed.task.randomize.observe and typed.env.engine == "batched"
+    default = _typed("experiment=paper_a", "paper_a_task=distance_h0.7_d1.4")
+    typed = _typed("experiment=robust_leg", "paper_a_task=distance_h0.7_d1.4")
+    assert (typed.task.name, typed.task.target) == ("leg_distance", [0.7, 1.4])
+    assert typed.algo == default.algo  # the task's own recipe
+
+
 def test_paper_a_printed_trains_each_paper_task_on_paper_as_printed_reward():
     from hydraulic_hop.analysis.leg_report import reward_label
 
