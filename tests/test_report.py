@@ -43,9 +43,12 @@ def _algo_yaml(name: str = "td3", total: int = TOTAL, result: str | None = None,
 
 def _write_run(path: Path, *, task="pogo_single", reward="height", seed=0, system="pogo",
                total=TOTAL, rows=None, columns=POGO_COLUMNS, log: str = "",
-               algo: str = "td3", result: str | None = None, flat: bool = False) -> Path:
+               algo: str = "td3", result: str | None = None, flat: bool = False,
+               residual: str | None = None) -> Path:
     (path / ".hydra").mkdir(parents=True)
     reward_node = f"\n  reward:\n    kind: {reward}" if system == "pogo" else ""
+    if residual is not None:
+        reward_node += f"\n  residual:\n    source: {residual}"
     (path / ".hydra" / "config.yaml").write_text(
         f"task:\n  name: {task}\n  system: {system}{reward_node}\n"
         + _algo_yaml(algo, total, result, flat) + f"seed: {seed}\n")
@@ -129,6 +132,23 @@ def test_table_means_and_intervals_by_hand(sweep, tmp_path):
     md = (tmp_path / "out" / "report.md").read_text()
     assert "| pogo_single | height | 3 | 2.00 [" in md
     assert "95% confidence interval" in md and "Student t" in md
+
+
+def test_guided_runs_get_their_own_rows(sweep, tmp_path):
+    """A run that corrects the optimizer's command (task.residual) is never pooled with the
+    unguided runs of its task and reward: its row is in a table of its own."""
+    root, _ = sweep
+    _write_run(root / "99_guided_seed0", seed=0, residual="opt/optimize.json",
+               rows=_pogo_rows(9.0, 0.04, 30.0))
+    report = write_report([root], out=tmp_path / "out")
+    assert _group(report, "pogo_single", "height")["seeds"] == [0, 1, 2]
+    (guided,) = report["pogo_guided"]
+    assert (guided["task"], guided["reward"], guided["guide"], guided["n"]) == (
+        "pogo_single", "height", "residual", 1)
+    assert guided["metrics"]["return"]["mean"] == pytest.approx(9.0)
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "### Guided runs (the optimizer's command as a prior)" in md
+    assert "pogo_single / height: residual" in md
 
 
 def test_efficiency_gain_and_welch_p(sweep, tmp_path):

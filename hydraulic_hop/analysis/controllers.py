@@ -25,9 +25,9 @@ from hydraulic_hop.validation import UserError
 OPTIMIZER_JSON = "optimize.json"
 SCRIPTED = "scripted"
 CEILING = "ceiling (re-optimized)"
-# keys that may differ between controllers evaluated together: how a policy observes the task
-# and what its training drew, not the model it meets
-_OBSERVATION_KEYS = {"randomize", "observation", "observation_scale"}
+# keys that may differ between controllers evaluated together: how a policy observes the task,
+# what its training drew and the command a guided policy corrects, not the model it meets
+_OBSERVATION_KEYS = {"randomize", "observation", "observation_scale", "residual"}
 _LEG_OBSERVATION_KEYS = {"bare_state", "observe_apex", "position_scale", "velocity_scale",
                          "cylinder_velocity_scale", "start_ranges", "target_jitter"}
 

@@ -75,6 +75,14 @@ def _pogo_section(report: Mapping[str, Any]) -> list[str]:
         lines += _pogo_notes(groups, report["confidence"]) + _pogo_per_seed(groups)
     else:
         lines.append("No finished pogo runs.")
+    guided = report.get("pogo_guided") or []
+    if guided:
+        lines += ["", "### Guided runs (the optimizer's command as a prior)", "",
+                  "Not comparable with the unguided rows above: these policies start from the "
+                  "command the optimum is measured by ("
+                  + ", ".join(sorted({f"{g['task']} / {g['reward']}: {g['guide']}"
+                                      for g in guided})) + ").", ""]
+        lines += _pogo_table(guided, any("optimum_apex" in g for g in guided))
     lines.append("")
     return lines
 

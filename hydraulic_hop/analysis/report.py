@@ -129,11 +129,16 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
                              -1 if r.seed is None else r.seed, str(r.path)))
     names = {r.path: r.name(roots) for r in runs}
     groups: dict[tuple[str, str], list[Run]] = {}
+    guided: dict[tuple[str, str, str], list[Run]] = {}  # their own table, never pooled
     for r in runs:
-        if r.system == "pogo" and r.ok:
+        if r.system == "pogo" and r.ok and r.guide is None:
             groups.setdefault((r.task, str(r.reward)), []).append(r)
+        elif r.system == "pogo" and r.ok:
+            guided.setdefault((r.task, str(r.reward), r.guide), []).append(r)
 
     report = _report_rows(roots, result, runs, groups, optima, names)
+    report["pogo_guided"] = [{**pogo_group(t, w, rs, optima, names), "guide": g}
+                             for (t, w, g), rs in guided.items()]
     optimum_traces = _replay_optima(report, optima, groups)
     files = (_pogo_figures(report, runs, groups, optima, optimum_traces, names, out_dir)
              + _leg_figures(report, runs, out_dir))

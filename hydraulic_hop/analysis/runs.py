@@ -69,6 +69,13 @@ class Run:
         return float(self.metrics[column][self.result_row])
 
     @property
+    def guide(self) -> str | None:
+        """How the run was guided by an optimizer's command (config/guide.py): "residual", or
+        None for an unguided run, whose rows the report never pools with guided ones."""
+        residual = (self.config.get("task") or {}).get("residual") or {}
+        return "residual" if residual.get("source") or residual.get("command") else None
+
+    @property
     def own_result(self) -> str:
         """Which evaluation the run delivered (``algo.eval.result``; runs from before it: last):
         the one its recording holds."""

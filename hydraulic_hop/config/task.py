@@ -8,6 +8,7 @@ from typing import Optional
 import numpy as np
 from omegaconf import MISSING
 
+from hydraulic_hop.config.guide import ResidualConfig
 from hydraulic_hop.config.leg import LegTaskConfig
 from hydraulic_hop.config.perturb import AXES, RandomizeConfig, axes_of, randomized_axes
 from hydraulic_hop.config.pogo import PogoConfig, RewardConfig
@@ -68,12 +69,16 @@ class TaskConfig:
     min_flight_height: float = 0.0
     # Training episodes on perturbed models (config/perturb.py): task.randomize.<axis>=[lo, hi]
     randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
+    # Pogo, guided (config/guide.py): the optimizer's command played, the policy correcting it
+    residual: ResidualConfig = field(default_factory=ResidualConfig)
 
     def __post_init__(self) -> None:
         check_choice("task.system", self.system, ("pogo", "leg"))
         self._check_perturbations()
         if self.system == "pogo":
             self.pogo = self.pogo or PogoConfig()
+        self._check_residual()
+        if self.system == "pogo":
             check_range("task.jumps", self.jumps, 1, 10)
             for key in self.observation:
                 check_choice("task.observation entry", key, POGO_OBSERVABLE)
@@ -116,6 +121,21 @@ class TaskConfig:
         for i, value in enumerate(self.target):
             check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
         self._check_target_jitter()
+
+    def _check_residual(self) -> None:
+        residual = self.residual
+        if not residual.enabled:
+            return
+        where = residual.source or "task.residual.command"
+        if self.system != "pogo":
+            raise ConfigError(f"task.residual ({where}) guides the pogo with an optimizer's "
+                              f"command; {self.name} has none")
+        if residual.source_task is not None and residual.source_task != self.name:
+            raise ConfigError(f"task.residual.source={where!r} holds a command for "
+                              f"{residual.source_task}, not for {self.name}")
+        if len(residual.command) > self.pogo.max_steps:
+            raise ConfigError(f"task.residual.command has {len(residual.command)} steps, more "
+                              f"than an episode's {self.pogo.max_steps} (pogo.max_steps)")
 
     def _check_perturbations(self) -> None:
         AXES["delay"].check(self.action_delay, "task.action_delay")

@@ -33,6 +33,9 @@ Both stacks, after TaskSignals, when the config sets a level or randomizes it pe
   ObservationNoise         Gaussian noise on "observation" (written by TaskSignals just before)
   ActionDelay              the policy's normalised action applied that many steps late (the
                            leg: LegActionDelay, acting before the decoder builds the segment)
+A guided pogo (task.residual, config/guide.py) then adds
+  ResidualCommand          the optimizer's command at the row's step count plus the policy's
+                           scaled action (residual.py), before any delay: it is the policy's
 Both stacks end with ActionGuard (actions.py): a non-finite action raises ValueError naming it
 and its env, a finite one outside the action spec is clipped to it.
 TaskSignals gives what DoubleToFloat, the reward transform, CatTensors and ObservationNorm gave,
@@ -60,6 +63,7 @@ from hydraulic_hop.config.perturb import randomized_axes
 from hydraulic_hop.validation import ConfigError
 from hydraulic_hop.envs.actions import ActionGuard
 from hydraulic_hop.envs.disturbances import ActionDelay, LegActionDelay, ObservationNoise
+from hydraulic_hop.envs.residual import ResidualCommand
 from hydraulic_hop.envs.signals import TaskSignals
 from hydraulic_hop.tasks.decoder import QuinticActionDecoder
 from hydraulic_hop.tasks.leg import make_leg_environment
@@ -221,6 +225,8 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
     _disturbance_transforms(env, cfg)
     env.append_transform(StepCounter())
     env.append_transform(RewardSum())
+    if cfg.residual.enabled:  # the policy's correction, before any delay: it is the policy's
+        env.append_transform(ResidualCommand(cfg.residual.command, cfg.residual.scale))
     spec = env.action_spec_unbatched
     env.append_transform(ActionGuard(spec.space.low, spec.space.high))  # last: acts first
     if seed is not None:

@@ -178,6 +178,18 @@ class TD3Agent:
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         self.updates = 0
 
+    def start_at_zero(self) -> None:
+        """The actor's last layer zeroed, so every copy of the policy acts 0 until trained: a
+        residual policy (envs/residual.py) then starts as the command it corrects."""
+        with torch.no_grad():
+            for params in (self.loss.actor_network_params,
+                           self.loss.target_actor_network_params):
+                for tensor in _linear_layers(params)[-1]:
+                    tensor.zero_()
+            self._sync_actor()
+            if self.deployed is not self.actor:
+                self._deployed_params.update_(self._policy_params)
+
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step on ``batch`` (on ``device``); every ``policy_delay`` steps also an
         actor step, the target update and the CPU actor's refresh."""

@@ -308,6 +308,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     observation_dim = env.observation_spec["observation"].shape[-1]
     agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo,  # per-env spec
                      device=cfg.device, seed=cfg.seed)
+    if cfg.task.residual.enabled:  # a correction starts at none: the command as it is
+        agent.start_at_zero()
     collector = make_collector(env, agent.exploration_policy, algo)
     buffer = make_replay_buffer(algo, cfg.device)
     resume_point = ResumePoint(run_dir, agent=agent, env=env, eval_env=eval_env,

@@ -1,0 +1,98 @@
+"""A guided pogo (task.residual): the env plays the optimizer's command plus the policy's
+scaled correction (envs/residual.py), and its config reads and checks the command."""
+
+import json
+
+import pytest
+import torch
+
+from hydraulic_hop.config import ConfigError, load_task_config
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.learn.rollouts import run_episode
+from hydraulic_hop.tools.open_loop import replay
+
+# a jump: pump down, push up, hold (the shape of the optimum)
+COMMAND = [-1.0] * 6 + [1.0] * 10 + [0.3] * 4
+
+
+@pytest.fixture
+def optimum(tmp_path):
+    path = tmp_path / "optimize.json"
+    path.write_text(json.dumps({"task": "pogo_single", "command": COMMAND}))
+    return path
+
+
+def _guided(optimum, **residual):
+    return load_task_config("pogo_single", {"residual": {"source": str(optimum), **residual}})
+
+
+def _constant(value):
+    return lambda td: td.set("action", torch.full((*td.batch_size, 1), value))
+
+
+@pytest.mark.parametrize("engine", ["dm", "batched"])
+def test_a_zero_correction_replays_the_command(optimum, engine):
+    task = _guided(optimum)
+    guided = run_episode(make_env_from_config(task, seed=0, engine=engine), _constant(0.0))
+    plain = replay(load_task_config("pogo_single"), COMMAND, engine=engine)
+    assert guided.shape == plain.shape
+    assert torch.equal(guided["next", "height"], plain["next", "height"])
+    assert torch.equal(guided["next", "reward"], plain["next", "reward"])
+
+
+def test_the_correction_is_scaled_and_the_sum_clipped(optimum):
+    task = _guided(optimum, scale=0.25)
+    env = make_env_from_config(task, seed=0, engine="batched", num_envs=2)
+    td = env.reset()
+    td.set("action", torch.tensor([[1.0], [-1.0]]))
+    residual = env.transform[-2]  # the last before ActionGuard
+    applied = residual.inv(td.clone())["action"]
+    assert applied[:, 0].tolist() == [-0.75, -1.0]  # -1 + 0.25 and -1 - 0.25 clipped
+    td.set("step_count", torch.tensor([[7], [len(COMMAND) + 3]]))
+    applied = residual.inv(td.clone())["action"]
+    assert applied[:, 0].tolist() == [1.0, -0.25]  # 1 + 0.25 clipped; 0 after the command
+
+
+def test_the_config_reads_the_command_once_and_checks_it(optimum, tmp_path):
+    task = _guided(optimum)
+    assert task.residual.command == COMMAND and task.residual.source_task == "pogo_single"
+    assert task.residual.enabled and not load_task_config("pogo_single").residual.enabled
+    with pytest.raises(ConfigError, match="holds a command for pogo_single, not for pogo_stutter"):
+        load_task_config("pogo_stutter", {"residual": {"source": str(optimum)}})
+    with pytest.raises(ConfigError, match=r"task.residual.source='.*missing.json' is not a "
+                                          "readable optimizer result"):
+        load_task_config("pogo_single", {"residual": {"source": str(tmp_path / "missing.json")}})
+    (tmp_path / "other.json").write_text(json.dumps({"task": "pogo_single"}))
+    with pytest.raises(ConfigError, match="is not an optimizer result"):
+        load_task_config("pogo_single", {"residual": {"source": str(tmp_path / "other.json")}})
+    with pytest.raises(ConfigError, match=r"task.residual.scale=0"):
+        _guided(optimum, scale=0.0)
+    with pytest.raises(ConfigError, match=r"task.residual.command\[1\]=1.5"):
+        load_task_config("pogo_single", {"residual": {"command": [0.0, 1.5]}})
+    with pytest.raises(ConfigError, match="leg_jump has none"):
+        load_task_config("leg_jump", {"residual": {"command": [0.0]}})
+    with pytest.raises(ConfigError, match="more than an episode's 10"):
+        load_task_config("pogo_single", {"residual": {"command": [0.0] * 11},
+                                         "pogo": {"max_steps": 10}})
+
+
+def test_a_residual_run_starts_as_the_command(optimum, tmp_path):
+    """The actor's last layer starts at zero (TD3Agent.start_at_zero): the untrained policy's
+    evaluation, at frame 0, is the command's own episode."""
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.learn.train import run_training
+
+    cfg = compose_train_config([
+        f"task.residual.source={optimum}", "progress=false", "env.num_envs=1",
+        "algo.collector.total_frames=200", "algo.collector.init_random_frames=100",
+        "algo.collector.frames_per_batch=100", "algo.optim.updates_per_batch=5",
+        "algo.network.hidden_sizes=[16,16]", "algo.eval.every_frames=100"])
+    run_training(cfg, tmp_path / "run")
+    header, untrained = (line.split(",") for line in
+                         (tmp_path / "run" / "metrics.csv").read_text().splitlines()[:2])
+    row = dict(zip(header, untrained))
+    plain = replay(load_task_config("pogo_single"), COMMAND)
+    assert float(row["frames"]) == 0
+    assert float(row["eval_return"]) == pytest.approx(float(plain["next", "reward"].sum()),
+                                                      abs=1e-6)
+    assert float(row["eval_apex"]) == float(plain["next", "apex"][-1])
