@@ -96,3 +96,59 @@ def test_a_residual_run_starts_as_the_command(optimum, tmp_path):
     assert float(row["eval_return"]) == pytest.approx(float(plain["next", "reward"].sum()),
                                                       abs=1e-6)
     assert float(row["eval_apex"]) == float(plain["next", "apex"][-1])
+
+
+def test_jump_start_plays_the_command_for_the_guided_steps_then_the_policy():
+    from tensordict import TensorDict
+
+    from hydraulic_hop.learn.jump_start import JumpStart
+
+    hand_over = JumpStart(COMMAND)
+    td = TensorDict({"action": torch.full((3, 1), 0.5),
+                     "step_count": torch.tensor([[0], [6], [12]])}, [3])
+    hand_over.steps = 7
+    assert hand_over(td.clone())["action"][:, 0].tolist() == [-1.0, 1.0, 0.5]
+    hand_over.steps = 0
+    assert hand_over(td.clone())["action"][:, 0].tolist() == [0.5, 0.5, 0.5]
+
+
+def test_jump_start_steps_fall_to_zero_and_are_checked(optimum):
+    from hydraulic_hop.config import compose_train_config
+
+    cfg = compose_train_config([f"algo.jump_start.source={optimum}", "algo.jump_start.until=0.5",
+                                "algo.collector.total_frames=1000"])
+    js = cfg.algo.jump_start
+    assert [js.guided_steps(f, 1000) for f in (0, 250, 499, 500, 900)] == [20, 10, 1, 0, 0]
+    with pytest.raises(ConfigError, match="holds a command for pogo_single, not for pogo_stutter"):
+        compose_train_config(["task=pogo_stutter", f"algo.jump_start.source={optimum}"])
+    with pytest.raises(ConfigError, match=r"algo.jump_start.until=0"):
+        compose_train_config([f"algo.jump_start.source={optimum}", "algo.jump_start.until=0"])
+
+
+def test_a_jump_start_run_collects_the_command(optimum, tmp_path):
+    """The first batch's episodes play the command's first steps: what the buffer stores."""
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.learn import train
+
+    seen = []
+    real = train._learn_from
+
+    def spy(data, *args):
+        seen.append(data.clone())
+        return real(data, *args)
+
+    cfg = compose_train_config([
+        f"algo.jump_start.source={optimum}", "progress=false", "env.num_envs=1",
+        "algo.collector.total_frames=200", "algo.collector.init_random_frames=100",
+        "algo.collector.frames_per_batch=100", "algo.optim.updates_per_batch=5",
+        "algo.network.hidden_sizes=[16,16]", "algo.eval.every_frames=100"])
+    train._learn_from = spy
+    try:
+        train.run_training(cfg, tmp_path / "run")
+    finally:
+        train._learn_from = real
+    first = seen[0].reshape(-1)
+    steps = first["step_count"].reshape(-1)
+    guided = steps < len(COMMAND)
+    expected = torch.tensor(COMMAND)[steps[guided]]
+    assert guided.any() and torch.equal(first["action"].reshape(-1)[guided], expected)

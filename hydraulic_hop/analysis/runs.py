@@ -70,10 +70,14 @@ class Run:
 
     @property
     def guide(self) -> str | None:
-        """How the run was guided by an optimizer's command (config/guide.py): "residual", or
-        None for an unguided run, whose rows the report never pools with guided ones."""
-        residual = (self.config.get("task") or {}).get("residual") or {}
-        return "residual" if residual.get("source") or residual.get("command") else None
+        """How the run was guided by an optimizer's command (config/guide.py): "residual",
+        "jump_start" (or both, joined by "+"), or None for an unguided run, whose rows the report
+        never pools with guided ones."""
+        nodes = {"residual": (self.config.get("task") or {}).get("residual"),
+                 "jump_start": (self.config.get("algo") or {}).get("jump_start")}
+        used = [name for name, node in nodes.items()
+                if node and (node.get("source") or node.get("command"))]
+        return "+".join(used) or None
 
     @property
     def own_result(self) -> str:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from hydraulic_hop.config.guide import JumpStartConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
 
@@ -214,6 +215,9 @@ class AlgoConfig:
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     scripted: ScriptedJumpConfig = field(default_factory=ScriptedJumpConfig)
+    # Guided collection (pogo; config/guide.py): an optimizer's command plays each training
+    # episode's first steps, fewer as the run goes on
+    jump_start: JumpStartConfig = field(default_factory=JumpStartConfig)
 
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))

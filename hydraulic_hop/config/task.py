@@ -123,19 +123,8 @@ class TaskConfig:
         self._check_target_jitter()
 
     def _check_residual(self) -> None:
-        residual = self.residual
-        if not residual.enabled:
-            return
-        where = residual.source or "task.residual.command"
-        if self.system != "pogo":
-            raise ConfigError(f"task.residual ({where}) guides the pogo with an optimizer's "
-                              f"command; {self.name} has none")
-        if residual.source_task is not None and residual.source_task != self.name:
-            raise ConfigError(f"task.residual.source={where!r} holds a command for "
-                              f"{residual.source_task}, not for {self.name}")
-        if len(residual.command) > self.pogo.max_steps:
-            raise ConfigError(f"task.residual.command has {len(residual.command)} steps, more "
-                              f"than an episode's {self.pogo.max_steps} (pogo.max_steps)")
+        self.residual.check_task(self.name, self.system,
+                                 self.pogo.max_steps if self.pogo else None)
 
     def _check_perturbations(self) -> None:
         AXES["delay"].check(self.action_delay, "task.action_delay")

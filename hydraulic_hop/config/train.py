@@ -60,6 +60,8 @@ class TrainConfig:
         check_range("seed", self.seed, 0, 2**32 - 1)
         check_range("torch_threads", self.torch_threads, 1, 256)
         self._check_device()
+        self.algo.jump_start.check_task(self.task.name, self.task.system,
+                                        self.task.pogo.max_steps if self.task.pogo else None)
         if (self.algo.eval.result == "best" and self.task.samples_targets
                 and not self.task.validation_grid):
             raise ConfigError("algo.eval.result=best on leg_goal would let the grid that scores "

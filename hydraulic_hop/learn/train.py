@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.postprocs import MultiStep
@@ -53,6 +54,7 @@ from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn import interrupt
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
+from hydraulic_hop.learn.jump_start import JumpStart
 from hydraulic_hop.learn.metrics import MetricsWriter, run_summary
 from hydraulic_hop.learn.progress import ProgressBar
 from hydraulic_hop.learn.recordings import (
@@ -310,12 +312,18 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                      device=cfg.device, seed=cfg.seed)
     if cfg.task.residual.enabled:  # a correction starts at none: the command as it is
         agent.start_at_zero()
-    collector = make_collector(env, agent.exploration_policy, algo)
+    policy, jump_start = agent.exploration_policy, None
+    if algo.jump_start.enabled:  # guided collection: the command plays the first steps
+        jump_start = JumpStart(algo.jump_start.command)
+        policy = TensorDictSequential(policy, jump_start)
+    collector = make_collector(env, policy, algo)
     buffer = make_replay_buffer(algo, cfg.device)
     resume_point = ResumePoint(run_dir, agent=agent, env=env, eval_env=eval_env,
                                collector=collector, buffer=buffer,
                                every=algo.eval.resume_every_evals)
     state = resume_point.restore() if resume else RunState()  # nothing below draws numbers
+    if jump_start is not None:
+        jump_start.steps = algo.jump_start.guided_steps(state.frames, algo.collector.total_frames)
     recordings = TrainingRecordings(cfg, run_dir, state, resumed=resume)
     metrics = MetricsWriter(run_dir, state.rows)
     bar = ProgressBar(cfg, state.frames, state.rows[-1] if resume else None)
@@ -334,6 +342,9 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             if data is not None:
                 _learn_from(data, state, means, buffer, agent, algo)
                 bar.update(state.frames)
+                if jump_start is not None:  # the next batch's: a function of the frames so far
+                    jump_start.steps = algo.jump_start.guided_steps(
+                        state.frames, algo.collector.total_frames)
             _stop_if_asked(resume_point, state, start)
             if state.frames < state.next_eval and state.frames < algo.collector.total_frames:
                 continue  # evaluate on schedule, and last
