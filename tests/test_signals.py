@@ -99,11 +99,12 @@ def test_a_signal_between_evaluations_resumes_exactly(tmp_path, uninterrupted, m
 
     monkeypatch.setattr(Collector, "rollout", signalled)
     run_dir = tmp_path / "run"
+    before = signal.getsignal(signal.SIGINT)  # Python's default, or SIG_IGN in a background job
     with interrupt.stop_on_signals(), pytest.raises(interrupt.Interrupted) as stopped:
         run_training(cfg, run_dir)
     assert stopped.value.signum == signal.SIGINT and not stopped.value.forced
     assert stopped.value.frames == 350 == interrupt.resume_frames(run_dir)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+    assert signal.getsignal(signal.SIGINT) is before  # put back
     monkeypatch.undo()
     run_training(cfg, run_dir, resume=True)
     _same_run(run_dir, uninterrupted)
