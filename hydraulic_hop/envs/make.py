@@ -60,7 +60,6 @@ from torchrl.envs import (
 
 from hydraulic_hop.config import LEG_TARGET_SIZES, TaskConfig, load_task_config
 from hydraulic_hop.config.perturb import randomized_axes
-from hydraulic_hop.validation import ConfigError
 from hydraulic_hop.envs.actions import ActionGuard
 from hydraulic_hop.envs.disturbances import ActionDelay, LegActionDelay, ObservationNoise
 from hydraulic_hop.envs.residual import ResidualCommand
@@ -69,6 +68,7 @@ from hydraulic_hop.tasks.decoder import QuinticActionDecoder
 from hydraulic_hop.tasks.leg import make_leg_environment
 from hydraulic_hop.tasks.pogo import LEVELS_KEY, make_pogo_environment
 from hydraulic_hop.tasks.rewards import LegJumpReward, pogo_reward_transform
+from hydraulic_hop.validation import ConfigError
 
 # Paper A's S = [x, z, vx, vz, v_a1, v_a2], then the task context and the current reference.
 LEG_STATE_KEYS = ["foot_position", "foot_velocity", "cylinder_velocity"]
