@@ -2,10 +2,29 @@
 
 from __future__ import annotations
 
+import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 GOAL_GRID_FILE = "goal_grid.json"  # leg_goal runs: the latest evaluation at every grid target
+OPTIMIZER_JSON = "optimize.json"  # what python -m hydraulic_hop.optimize writes into its run dir
+
+
+def read_optimizer_result(source: str | Path, needs: Sequence[str] = ("command",)
+                          ) -> tuple[Path, dict[str, Any]]:
+    """An optimizer result (an optimize.json, or the dir holding one): its file and contents.
+    ValueError, naming the file, when it cannot be read or lacks one of ``needs``."""
+    path = Path(source)
+    file = path / OPTIMIZER_JSON if path.is_dir() else path
+    try:
+        data = json.loads(file.read_text())
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{str(file)!r} is not a readable optimizer result: {err}") from None
+    if not isinstance(data, dict) or any(key not in data for key in needs):
+        raise ValueError(f"{str(file)!r} is not an optimizer result (no {' and '.join(needs)})")
+    return file, data
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -59,7 +59,7 @@ def test_the_config_reads_the_command_once_and_checks_it(optimum, tmp_path):
     assert task.residual.enabled and not load_task_config("pogo_single").residual.enabled
     with pytest.raises(ConfigError, match="holds a command for pogo_single, not for pogo_stutter"):
         load_task_config("pogo_stutter", {"residual": {"source": str(optimum)}})
-    with pytest.raises(ConfigError, match=r"task.residual.source='.*missing.json' is not a "
+    with pytest.raises(ConfigError, match=r"task.residual.source: '.*missing.json' is not a "
                                           "readable optimizer result"):
         load_task_config("pogo_single", {"residual": {"source": str(tmp_path / "missing.json")}})
     (tmp_path / "other.json").write_text(json.dumps({"task": "pogo_single"}))

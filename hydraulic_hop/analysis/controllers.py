@@ -19,10 +19,10 @@ from typing import Any
 
 from hydraulic_hop.config import TaskConfig, load_task_config, to_task_config
 from hydraulic_hop.config.robustness import RobustnessConfig
+from hydraulic_hop.files import OPTIMIZER_JSON, read_optimizer_result
 from hydraulic_hop.tools.open_loop import OpenLoopPolicy
 from hydraulic_hop.validation import UserError
 
-OPTIMIZER_JSON = "optimize.json"
 SCRIPTED = "scripted"
 CEILING = "ceiling (re-optimized)"
 # keys that may differ between controllers evaluated together: how a policy observes the task,
@@ -82,15 +82,10 @@ def _run_task_name(run_dir: Path) -> str:
 
 
 def _read_optimum(path: Path) -> dict[str, Any]:
-    file = path / OPTIMIZER_JSON if path.is_dir() else path
     try:
-        data = json.loads(file.read_text())
-    except (OSError, ValueError) as err:
-        raise RobustnessError(f"{str(file)!r} is not a readable optimizer result: {err}"
-                              ) from None
-    if not isinstance(data, dict) or "command" not in data or "task_config" not in data:
-        raise RobustnessError(f"{str(file)!r} is not an optimizer result (no command and "
-                              "task_config)")
+        file, data = read_optimizer_result(path, needs=("command", "task_config"))
+    except ValueError as err:
+        raise RobustnessError(str(err)) from None
     data["_path"] = str(file)
     return data
 

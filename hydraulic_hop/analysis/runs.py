@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from hydraulic_hop.files import OPTIMIZER_JSON
 from hydraulic_hop.validation import JOB_ERROR_FILE, UserError
 
 # What marks a failed job in its log: a Python traceback, a logging ERROR line, "XxxError: ...".
@@ -34,7 +35,6 @@ POGO_METRICS = (
     ("apex_per_power", "eval_apex_per_power", "apex / sum p [mm/W]", 1e3),
 )
 LEG_COLUMNS = ("eval_return", "eval_apex", "eval_landing_x", "eval_success")
-OPTIMIZER_JSON = "optimize.json"  # what tools.optimize writes into its (Hydra) run dir
 
 
 class ReportError(UserError):

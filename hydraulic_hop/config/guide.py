@@ -14,15 +14,12 @@ Results of such runs are guided, and the report keeps them apart from unguided o
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import ClassVar, Optional
 
+from hydraulic_hop.files import read_optimizer_result
 from hydraulic_hop.validation import ConfigError, check_range
-
-OPTIMIZER_JSON = "optimize.json"
 
 
 @dataclass
@@ -91,15 +88,10 @@ class JumpStartConfig(GuideCommand):
 
 def read_command(source: str, key: str) -> tuple[list[float], str]:
     """The command and task of an optimizer result: ConfigError naming the file otherwise."""
-    path = Path(source)
-    file = path / OPTIMIZER_JSON if path.is_dir() else path
     try:
-        data = json.loads(file.read_text())
-    except (OSError, ValueError) as err:
-        raise ConfigError(f"{key}.source={source!r} is not a readable optimizer result: "
-                          f"{err}") from None
-    if (not isinstance(data, dict) or not isinstance(data.get("command"), list)
-            or not data["command"] or "task" not in data):
-        raise ConfigError(f"{key}.source={source!r} is not an optimizer result (no command "
-                          "and task)")
+        _, data = read_optimizer_result(source, needs=("command", "task"))
+    except ValueError as err:
+        raise ConfigError(f"{key}.source: {err}") from None
+    if not isinstance(data["command"], list) or not data["command"]:
+        raise ConfigError(f"{key}.source={source!r} holds no command")
     return [float(a) for a in data["command"]], str(data["task"])

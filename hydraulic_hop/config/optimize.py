@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Optional
 
 from hydraulic_hop.config.task import TaskConfig
+from hydraulic_hop.files import OPTIMIZER_JSON
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
 
@@ -123,9 +124,9 @@ class OptimizeConfig:
         check_range("max_envs", self.max_envs, 1, 4096)
         for i, source in enumerate(self.warm_start):
             path = Path(source)
-            if not (path.is_file() or (path / "optimize.json").is_file()):
+            if not (path.is_file() or (path / OPTIMIZER_JSON).is_file()):
                 raise ConfigError(f"warm_start[{i}]={source!r} is neither a file nor a "
-                                  "directory holding optimize.json")
+                                  f"directory holding {OPTIMIZER_JSON}")
         check_range("torch_threads", self.torch_threads, 1, 256)
         if self.task.system != "pogo":
             raise ConfigError(f"task={self.task.name!r} is a {self.task.system} task: the "

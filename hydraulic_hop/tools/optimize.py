@@ -70,7 +70,7 @@ import numpy as np
 import torch
 
 from hydraulic_hop.config import CONF_DIR, OptimizeConfig, register_configs
-from hydraulic_hop.files import atomic_write_text
+from hydraulic_hop.files import OPTIMIZER_JSON, atomic_write_text, read_optimizer_result
 from hydraulic_hop.learn.rollouts import pogo_episode_arrays, pogo_episode_metrics
 from hydraulic_hop.tools.open_loop import (
     Batch,
@@ -82,7 +82,6 @@ from hydraulic_hop.tools.open_loop import (
     replay,
 )
 
-JSON_NAME = "optimize.json"
 RECORDING_NAME = "optimal_jump"
 RECORDING_PREFIX = "optimal"
 OBJECTIVES = ("return", "apex", "efficiency")
@@ -159,15 +158,12 @@ def load_warm_start(sources: list[str]) -> list[tuple[str, np.ndarray]]:
 
     out = []
     for k, source in enumerate(sources):
-        path = Path(source)
-        path = path / JSON_NAME if path.is_dir() else path
         try:
-            data = json.loads(path.read_text())
+            path, data = read_optimizer_result(source)
             commands = [data["command"]] + [p["command"] for p in data.get("pareto", [])]
             arrays = [np.clip(np.asarray(c, dtype=np.float64), -1.0, 1.0) for c in commands]
-        except (OSError, ValueError, KeyError, TypeError) as err:
-            raise ConfigError(f"warm_start[{k}]={source!r} is not an optimizer JSON (or a "
-                              f"directory holding {JSON_NAME}): {err}") from err
+        except (ValueError, KeyError, TypeError) as err:
+            raise ConfigError(f"warm_start[{k}]={source!r}: {err}") from err
         out += [(f"{path}" if j == 0 else f"{path}#pareto[{j - 1}]", a)
                 for j, a in enumerate(arrays) if a.ndim == 1 and np.isfinite(a).all()]
     return out
@@ -534,7 +530,7 @@ def run_optimization(cfg: OptimizeConfig, out_dir: str | Path | None = None, *,
         "apex_per_jump", "sum_p", "apex_per_power", "steps", "optimizer", "pareto",
         "command_line")}
     ordered.update({k: v for k, v in result.items() if k not in ordered})
-    path = out / JSON_NAME
+    path = out / OPTIMIZER_JSON
     atomic_write_text(path, json.dumps(ordered, indent=2))
     ordered["json"] = str(path)
     return ordered
