@@ -110,6 +110,37 @@ def test_a_signal_between_evaluations_resumes_exactly(tmp_path, uninterrupted, m
     _same_run(run_dir, uninterrupted)
 
 
+@pytest.mark.slow
+def test_a_signal_right_after_the_untrained_evaluation_resumes_exactly(tmp_path, uninterrupted,
+                                                                        monkeypatch):
+    """SIGTERM just after the untrained policy's evaluation is written: the run stops at 0
+    frames with its replay buffer still empty, saves a resume point anyway, and resumed makes
+    the uninterrupted run's rows and parameters."""
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.learn.resume import ResumePoint
+    from hydraulic_hop.learn.train import run_training
+
+    cfg = compose_train_config(SHORT)
+    evaluated, calls = ResumePoint.evaluated, 0
+
+    def signalled(self, *args, **kwargs):
+        nonlocal calls
+        evaluated(self, *args, **kwargs)
+        calls += 1
+        if calls == 1:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(ResumePoint, "evaluated", signalled)
+    run_dir = tmp_path / "run"
+    with interrupt.stop_on_signals(), pytest.raises(interrupt.Interrupted) as stopped:
+        run_training(cfg, run_dir)
+    assert stopped.value.signum == signal.SIGTERM
+    assert stopped.value.frames == 0 == interrupt.resume_frames(run_dir)
+    monkeypatch.undo()
+    run_training(cfg, run_dir, resume=True)
+    _same_run(run_dir, uninterrupted)
+
+
 def test_a_stopped_run_exits_with_128_plus_the_signal(capsys, monkeypatch):
     """SIGINT: 130 and the line; a run that has not stopped GRACE_S after SIGTERM is stopped
     where it stands: 143."""

@@ -97,7 +97,10 @@ class ResumePoint:
             "agent": agent.state_dict(), "rng": rng_states(),
             "env": self.env.runtime_state(),
             "exploration": getattr(agent.exploration, "noise_state", dict)(),
-            "collector": collector_state(self.collector)}, self.buffer)
+            "collector": collector_state(self.collector)},
+            # a stop right after the untrained policy's evaluation has collected nothing yet,
+            # and TorchRL refuses to dump a storage that was never written to
+            self.buffer if len(self.buffer) else None)
         self.saved_frames = state.frames
         return folder
 
@@ -106,7 +109,8 @@ class ResumePoint:
         RNGs are back where they were saved. Nothing may draw random numbers between this and
         the next batch: the RNG states are set last."""
         saved, buffer_dir = read_point(self.run_dir)
-        self.buffer.loads(buffer_dir)
+        if not saved.get("buffer_empty", False):  # saves before this key always held data
+            self.buffer.loads(buffer_dir)
         self.agent.load_state_dict(saved["agent"])
         self.env.set_runtime_state(saved["env"])
         if saved["exploration"]:
@@ -138,14 +142,19 @@ def set_rng_states(states: dict[str, Any]) -> None:
 
 
 def write_point(run_dir: Path, frames: int, payload: dict[str, Any], buffer) -> Path:
-    """Write one resume point (``payload`` and ``buffer``) and make it the latest."""
+    """Write one resume point (``payload`` and ``buffer``, None for an empty one) and make it
+    the latest."""
     root = run_dir / "resume"
     folder = root / f"frames_{frames:012d}"
     if folder.exists():  # a save of the same frame cut off earlier
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
-    buffer.dumps(folder / "buffer")
-    torch.save({"format": SAVE_FORMAT, **payload}, folder / "state.pt")
+    if buffer is None:
+        (folder / "buffer").mkdir()  # latest() checks it is there
+    else:
+        buffer.dumps(folder / "buffer")
+    torch.save({"format": SAVE_FORMAT, **payload, "buffer_empty": buffer is None},
+               folder / "state.pt")
     atomic_write_text(root / LATEST, folder.name)
     for old in root.glob("frames_*"):
         if old.name != folder.name:
