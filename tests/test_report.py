@@ -264,16 +264,18 @@ LEG_COLUMNS = ["frames", "episodes", "eval_return", "eval_apex", "eval_landing_x
 
 
 def _leg_run(path: Path, seed: int, finals: list[tuple], *, printed: bool = False,
-             preset: str | None = None) -> None:
-    """A leg_distance run for target (0.5, 1.0): evaluations (episodes, apex, landing,
-    success), the last with oil 0.05 + seed/100 L, energy 800 + seed J, 20 MPa."""
+             preset: str | None = None, jump: bool = False) -> None:
+    """A leg_distance run for target (0.5, 1.0), or with ``jump`` a leg_jump run for 0.5 m:
+    evaluations (episodes, apex, landing, success), the last with oil 0.05 + seed/100 L,
+    energy 800 + seed J, 20 MPa."""
     switches = ("close_shaping: false\n    goal_weight: 0.0\n    overshoot_penalty: 0.0\n"
                 "    overshoot_reset: true" if printed else
                 "close_shaping: true\n    goal_weight: -10.0\n    overshoot_penalty: -2.0\n"
                 "    overshoot_reset: false")
     (path / ".hydra").mkdir(parents=True)
     (path / ".hydra" / "config.yaml").write_text(
-        f"task:\n  name: leg_distance\n  system: leg\n  target: [0.5, 1.0]\n"
+        f"task:\n  name: {'leg_jump' if jump else 'leg_distance'}\n  system: leg\n"
+        f"  target: {[0.5] if jump else [0.5, 1.0]}\n"
         f"  preset: {preset or 'null'}\n  presets: {{h0.6_d1.2: [0.6, 1.2]}}\n  leg:\n    "
         f"{switches}\n" + _algo_yaml() + f"seed: {seed}\n")
     rows = [{"frames": TOTAL * (k + 1) // len(finals), "episodes": episodes, "eval_return": -1.0,
@@ -316,6 +318,21 @@ def test_paper_a_table_by_hand(tmp_path):
             and "| 240, 410, never | 0.060 | 801 | 20.0 |" in md)
     assert (tmp_path / "out" / "leg_curves.png").stat().st_size > 0
     assert "leg_curves.png" in report["figures"]
+
+
+def test_leg_jump_rows_give_the_landing_offset_from_take_off(tmp_path):
+    """leg_jump has no landing target: its row says how far from take-off each jump landed."""
+    root = tmp_path / "legs"
+    _leg_run(root / "0", 0, [(100, 0.52, 0.10, 1)], jump=True)
+    _leg_run(root / "1", 1, [(100, 0.49, -0.30, 1)], jump=True)
+    report = write_report([root], out=tmp_path / "out")
+    (row,) = report["paper_a"]
+    assert row["task"] == "leg_jump" and row["successes"] == 2
+    assert row["landing_error_m"]["n"] == 0  # no d to miss
+    assert row["landing_offset_m"]["values"] == pytest.approx([0.10, -0.30])
+    assert row["largest_landing_offset_m"] == pytest.approx(0.30)
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "| +0.5 [-18.6, +19.6]; 2.0 | offset -10.0 [" in md and "]; 30.0 |" in md
 
 
 def _goal_run(path: Path, seed: int, grid: list[tuple]) -> None:

@@ -11,7 +11,8 @@ evaluation"):
                      summed over seeds: how reliably a cell holds its target, since the
                      evaluations of one seed flicker across the tolerance
   apex / landing error   final apex - h and landing x - d, mean and Student-t interval, and the
-                     largest miss
+                     largest miss; on leg_jump, which has no d, the landing's offset from the
+                     take-off point instead (a jump in place lands at 0)
   first success      the training episode of each seed's first successful evaluation (paper A:
                      the return converges after about 250 of 400 episodes)
   oil, energy, peak pressure   supply volume, hydraulic energy and the highest chamber
@@ -134,8 +135,10 @@ def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
     rows = []
     for (task, target, reward), members in _cells(runs).items():
         apex_error = [r.final("eval_apex") - target[0] for r in members] if target else []
-        landing_error = ([r.final("eval_landing_x") - target[1] for r in members]
-                         if len(target) > 1 else [])
+        landing = [r.final("eval_landing_x") for r in members if "eval_landing_x" in r.metrics]
+        # leg_distance: the miss of d; leg_jump: how far from its take-off the jump came down
+        landing_error = [x - target[1] for x in landing] if len(target) > 1 else []
+        landing_offset = landing if len(target) == 1 else []
         first = [_first_success_episode(r) for r in members]
         late = [r.metrics.get("eval_success", np.array([]))[-LATE_EVALUATIONS:] for r in members]
         row = {"task": task, "target": list(target), "reward": reward, "seeds": len(members),
@@ -147,6 +150,9 @@ def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
                "largest_apex_miss_m": max((abs(e) for e in apex_error), default=math.nan),
                "landing_error_m": interval(landing_error).as_dict(landing_error),
                "largest_landing_miss_m": max((abs(e) for e in landing_error), default=math.nan),
+               "landing_offset_m": interval(landing_offset).as_dict(landing_offset),
+               "largest_landing_offset_m": max((abs(e) for e in landing_offset),
+                                               default=math.nan),
                "first_success_episode": first,
                "episodes": [r.final("episodes") for r in members]}
         for column, key in PER_JUMP:
@@ -180,12 +186,13 @@ def paper_a_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
              "best ones where the reward column says so): "
              "successes (apex, and landing on leg_distance, within 5 cm), the successes "
              f"among each seed's last {LATE_EVALUATIONS} evaluations, the misses in cm "
-             "(mean [95% Student-t interval]; largest), the episode of each seed's first "
+             "(mean [95% Student-t interval]; largest; on leg_jump the landing's offset from "
+             "the take-off point, 0 for a jump in place), the episode of each seed's first "
              f"successful evaluation (paper A: about {PAPER_A_EPISODES}), and per jump the oil "
              "drawn from the supply, the hydraulic energy and the peak chamber pressure (means).",
              "",
              f"| task | target [m] | reward | successes | last {LATE_EVALUATIONS} evaluations | "
-             "apex miss [cm] | landing miss [cm] | first success (episode) | oil [L] | "
+             "apex miss [cm] | landing miss or offset [cm] | first success (episode) | oil [L] | "
              "energy [J] | peak pressure [MPa] |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -196,6 +203,8 @@ def paper_a_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
         landing = _cm(r["landing_error_m"])
         if landing and math.isfinite(r["largest_landing_miss_m"]):
             landing += f"; {100 * r['largest_landing_miss_m']:.1f}"
+        elif offset := _cm(r["landing_offset_m"]):
+            landing = f"offset {offset}; {100 * r['largest_landing_offset_m']:.1f}"
         first = ", ".join("never" if not math.isfinite(e) else f"{e:.0f}"
                           for e in r["first_success_episode"])
         lines.append(f"| {r['task']} | {target} | {r['reward']} | {r['successes']} of "
