@@ -85,6 +85,47 @@ def test_free_stance_oscillation_decays_at_the_damping_ratio():
     assert delta / math.sqrt(4 * math.pi ** 2 + delta ** 2) == pytest.approx(0.01, rel=0.02)
 
 
+@pytest.mark.parametrize("travel", [None, 0.010])
+def test_end_stop_bounds_a_drop_as_energy_conservation_says(travel):
+    # Undamped, dropped from 5 cm at rest with the actuator held (command 0, mid-stroke): the
+    # pogo falls as one mass m_t, so its deepest compression c solves
+    # m_t g (h0 + c) = k c^2 / 2 + k_stop (c - T)^2 / 2 [c > T]; paper B's spring (no stop)
+    # goes 16 mm deep, past a 10 mm travel.
+    cfg = PogoConfig(damping_ratio=0.0, spring_travel=travel)
+    physics = PogoPhysics.from_config(cfg)
+    h0, weight = 0.05, cfg.total_mass * cfg.gravity
+    deepest = -settle(physics, x0=h0, seconds=0.3).min()
+    k, k_stop = cfg.stiffness, cfg.end_stop_stiffness
+
+    def stored(c):  # elastic energy at compression c, less the fall's work
+        stop = k_stop * (c - travel) ** 2 / 2 if travel is not None and c > travel else 0.0
+        return k * c ** 2 / 2 + stop - weight * (h0 + c)
+
+    expected = (weight + math.sqrt(weight ** 2 + 2 * k * weight * h0)) / k  # the spring alone
+    if travel is not None:
+        low, high = travel, expected
+        for _ in range(60):  # bisection: stored() rises through 0 on (T, c_spring)
+            mid = (low + high) / 2
+            low, high = (mid, high) if stored(mid) < 0 else (low, mid)
+        expected = low
+        assert travel < expected < 0.013  # 2.4 mm into the stop, against 16.3 mm without
+    else:
+        assert expected == pytest.approx(0.0163, rel=0.01)
+    assert deepest == pytest.approx(expected, rel=0.01)
+
+
+def test_end_stop_settings_are_checked():
+    from hydraulic_hop.validation import ConfigError
+
+    cfg = PogoConfig()
+    with pytest.raises(ConfigError, match=r"pogo.spring_travel=0.001 must exceed the spring's "
+                                          r"static deflection 0.002006 m"):
+        PogoConfig(spring_travel=0.001)
+    with pytest.raises(ConfigError, match="pogo.end_stop_stiffness"):
+        PogoConfig(end_stop_stiffness=0.0)
+    assert cfg.end_stop_compression == math.inf  # paper B's model: no stop
+
+
 def _reference_apex(cfg: PogoConfig, commands: np.ndarray) -> float:
     """Apex of the first flight from a fine-step solution of paper B's equation,
     x'' = -(k x + c x')/m_t [x <= 0] - (m_a/m_t) xa'' - g, with xa'' held per control step."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
@@ -16,6 +17,11 @@ class PogoConfig:
     damping_ratio: float = 0.01  # zeta; c = 2 zeta wn m_t
     spring: str = "linear"  # "linear" (k from the frequency) or "cubic" (MECC paper)
     cubic_stiffness: float = 2.0e5  # N/m^3, used when spring == "cubic"
+    # The spring's travel from free length to solid (coils touching), m: compressed further,
+    # the foot meets an elastic end stop of stiffness end_stop_stiffness. None: no end stop,
+    # paper B's model, whose spring compresses without bound.
+    spring_travel: Optional[float] = None
+    end_stop_stiffness: float = 1.0e5  # N/m, a rubber bumper: ~17 times the nominal spring
     stroke: float = 0.025  # m, actuator travel along the rod
     actuator_speed_limit: float = 2.0  # m/s
     actuator_accel_limit: float = 10.0  # m/s^2; the action in [-1, 1] is scaled by this
@@ -37,6 +43,7 @@ class PogoConfig:
             check_range(f"pogo.{name}", getattr(self, name), 0.0, low_open=True)
         check_range("pogo.damping_ratio", self.damping_ratio, 0.0, 2.0)
         check_range("pogo.cubic_stiffness", self.cubic_stiffness, 0.0, low_open=True)
+        check_range("pogo.end_stop_stiffness", self.end_stop_stiffness, 0.0, low_open=True)
         check_range("pogo.gravity", self.gravity, 0.0, 100.0)
         check_choice("pogo.spring", self.spring, ("linear", "cubic"))
         check_range("pogo.physics_timestep", self.physics_timestep, 1e-6, 0.01)
@@ -51,6 +58,11 @@ class PogoConfig:
                     -self.stroke / 2.0, self.stroke / 2.0)
         check_range("pogo.start_velocity", self.start_velocity, -10.0, 10.0)
         check_range("pogo.start_height", self.start_height, -0.1, 1.0)
+        if self.spring_travel is not None and self.spring_travel <= self.static_deflection:
+            # the rest the episodes start from would already press on the end stop
+            raise ConfigError(
+                f"pogo.spring_travel={self.spring_travel} must exceed the spring's static "
+                f"deflection {self.static_deflection:.4g} m under the pogo's weight")
 
     @property
     def total_mass(self) -> float:
@@ -74,6 +86,11 @@ class PogoConfig:
         wn = math.sqrt(stiffness / total_mass)
         return {"natural_frequency_hz": wn / (2.0 * math.pi),
                 "damping_ratio": damping / (2.0 * wn * total_mass)}
+
+    @property
+    def end_stop_compression(self) -> float:
+        """The compression (positive, m) beyond which the end stop pushes; inf without one."""
+        return math.inf if self.spring_travel is None else self.spring_travel
 
     @property
     def static_deflection(self) -> float:
