@@ -150,3 +150,18 @@ def test_engines_give_the_same_trajectory(task):
     _, batched = _cached_trajectory(task, "batched")
     assert batched.batch_size == torch.Size([1, *reference.batch_size])
     _assert_identical(_unbatched(batched), reference, f"{task}: batched against dm")
+
+
+def test_engines_agree_on_the_spring_end_stop():
+    # a travel of 4 mm, which the random hops' landings compress past: both engines push back
+    # with the same stop, bit for bit
+    stop = {"pogo": {"spring_travel": 0.004}}
+    rollouts = {}
+    for engine in ENGINES:
+        env = make_env("pogo_stutter", seed=SEED, engine=engine, **stop)
+        rollouts[engine] = _rollout(env, _random_actions(env, STEPS["pogo"]))
+    reference, batched = rollouts["dm"], _unbatched(rollouts["batched"])
+    assert reference["next", "height"].min() < -0.004  # the stop was reached
+    _assert_identical(batched, reference, "pogo_stutter with an end stop: batched against dm")
+    _, free = _cached_trajectory("pogo_stutter", "dm")
+    assert not torch.equal(free["next", "height"], reference["next", "height"])  # it acted
