@@ -39,6 +39,12 @@ pareto:                     # apex vs sum p: maximize (1 - w) apex/apex* - w sum
   evaluations: 1000         # per weight
   restarts: 2
   sigma: 0.1                # in units of bang_bang.max_phase, around the run's bang-bang optimum
+design:                     # co-design: [low, high] sweeps a parameter, the command optimized per design
+  natural_frequency_hz: []  # Hz; a sweep needs task.pogo.spring_travel (the spring's end stop)
+  damping_ratio: []
+  actuator_mass: []         # kg
+  stroke: []                # m
+  points: 9                 # values per swept parameter (a full grid over several)
 
 hydra:
   # ${run_id:} is random per launch (config.run_id): two runs never share a directory

@@ -225,3 +225,61 @@ def test_hydra_config_composes_and_validates(tmp_path):
         bad = compose("optimize", overrides=["objective=foo"])
         with pytest.raises(ConfigError, match="objective='foo'"):
             OmegaConf.to_object(bad)
+
+
+# ----------------------------------------------------------------------------------------------
+# Co-design sweeps (tools/design_sweep.py)
+
+
+def test_a_design_sweep_scores_each_design_by_its_own_optimum(tmp_path):
+    """Two springs, each with the command found for it: each row's command replayed on its
+    own design gives its apex, the best row is the highest, and optimize.json is the best
+    design's optimum with that design in its task config."""
+    import dataclasses
+
+    from hydraulic_hop.config.optimize import DesignConfig
+    from hydraulic_hop.tools.design_sweep import designed, run_design_sweep
+    from hydraulic_hop.tools.open_loop import replay
+
+    cfg = dataclasses.replace(
+        small_config(pogo={"spring_travel": 0.03}), parameterization="bang_bang",
+        bang_bang=BangBangConfig(random_samples=128, population=16, evaluations=256,
+                                 restarts=0), pareto=ParetoConfig(weights=[]),
+        design=DesignConfig(natural_frequency_hz=[5.0, 8.0], points=2))
+    report = run_design_sweep(cfg, tmp_path)
+    rows = [report["nominal"]] + report["designs"]
+    assert [r["design"]["natural_frequency_hz"] for r in rows] == [11.13, 5.0, 8.0]
+    for row in rows:
+        episode = replay(designed(cfg, row["design"]).task, row["command"])
+        assert float(episode["next", "apex"][-1]) == pytest.approx(row["apex"], rel=1e-6)
+    best = max(rows, key=lambda r: r["apex"])
+    assert report["best"]["design"] == best["design"]
+    # measured at this budget: the softest spring jumps highest, as the full budget finds
+    assert best["design"] == {"natural_frequency_hz": 5.0} and best["apex"] > 2 * rows[0]["apex"]
+    assert report["gain_over_nominal"]["apex"] == pytest.approx(best["apex"] / rows[0]["apex"])
+    saved = json.loads((tmp_path / "optimize.json").read_text())
+    assert saved["task_config"]["pogo"]["natural_frequency_hz"] == 5.0
+    assert saved["replay_matches"] and saved["apex"] == pytest.approx(best["apex"])
+    assert json.loads((tmp_path / "design_sweep.json").read_text())["swept"] == [
+        "natural_frequency_hz"]
+    assert "| 5 (best) |" in (tmp_path / "design_sweep.md").read_text()
+    assert (tmp_path / "design_sweep.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("design, pogo, message", [
+    ({"natural_frequency_hz": [5.0, 8.0]}, {}, "a design search needs task.pogo.spring_travel"),
+    ({"natural_frequency_hz": [0.0, 8.0]}, {"spring_travel": 0.05},
+     r"design.natural_frequency_hz=\[0.0, 8.0\]: at 0.0, pogo.natural_frequency_hz"),
+    ({"stroke": [0.01, 0.5]}, {"spring_travel": 0.05},
+     r"design.stroke=\[0.01, 0.5\]: at 0.5, pogo.stroke=0.5 must be shorter than the rod"),
+    ({"damping_ratio": [0.2, 0.1]}, {"spring_travel": 0.05},
+     r"design.damping_ratio=\[0.2, 0.1\] must be \[low, high\]"),
+    ({"actuator_mass": [1.0]}, {"spring_travel": 0.05}, r"design.actuator_mass=\[1.0\]"),
+    ({"actuator_mass": [0.5, 1.5], "points": 1}, {"spring_travel": 0.05}, "design.points=1"),
+])
+def test_bad_design_ranges_raise_config_error_naming_them(design, pogo, message):
+    from hydraulic_hop.config.optimize import DesignConfig
+
+    with pytest.raises(ConfigError, match=message):
+        OptimizeConfig(task=load_task_config("pogo_single", {"pogo": pogo}),
+                       design=DesignConfig(**design))

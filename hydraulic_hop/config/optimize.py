@@ -92,6 +92,60 @@ class ParetoConfig:
                       1.0)
 
 
+# The pogo's design parameters a co-design search may sweep (PogoConfig fields).
+DESIGN_PARAMETERS = ("natural_frequency_hz", "damping_ratio", "actuator_mass", "stroke")
+
+
+@dataclass
+class DesignConfig:
+    """Co-design: the pogo's design searched together with its command. Each parameter given
+    a ``[low, high]`` range is swept over ``points`` evenly spaced values (a full grid when
+    several are), the other design parameters stay at task.pogo's; the command is optimized
+    for every design by the stages above, each design's search also starting from its
+    neighbour's optimum. Empty ranges: the task's own design only (a plain optimization)."""
+
+    natural_frequency_hz: list[float] = field(default_factory=list)  # Hz (k = m_t (2 pi f)^2)
+    damping_ratio: list[float] = field(default_factory=list)
+    actuator_mass: list[float] = field(default_factory=list)  # kg
+    stroke: list[float] = field(default_factory=list)  # m
+    points: int = 9  # values per swept parameter
+
+    @property
+    def swept(self) -> list[str]:
+        return [name for name in DESIGN_PARAMETERS if getattr(self, name)]
+
+    def grid(self) -> list[dict[str, float]]:
+        """Every design of the sweep: {parameter: value}, the last parameter fastest."""
+        import itertools
+
+        import numpy as np
+
+        axes = [[float(v) for v in np.linspace(*getattr(self, name), self.points)]
+                for name in self.swept]
+        return [dict(zip(self.swept, values)) for values in itertools.product(*axes)]
+
+    def check(self, task: TaskConfig) -> None:
+        """Each range a [low, high] pair the model can take at both ends (PogoConfig's own
+        checks, named by this key), and a spring that cannot compress without bound."""
+        import dataclasses
+
+        check_range("design.points", self.points, 2, 1000)
+        for name in self.swept:
+            bounds = getattr(self, name)
+            if len(bounds) != 2 or not bounds[0] < bounds[1]:
+                raise ConfigError(f"design.{name}={list(bounds)} must be [low, high] with "
+                                  "low < high")
+            for end in bounds:
+                try:
+                    dataclasses.replace(task.pogo, **{name: end})
+                except ConfigError as err:
+                    raise ConfigError(f"design.{name}={list(bounds)}: at {end}, {err}") from err
+        if self.swept and task.pogo.spring_travel is None:
+            raise ConfigError(
+                "a design search needs task.pogo.spring_travel (the spring's solid length, m): "
+                "without an end stop a softer spring compresses without bound")
+
+
 @dataclass
 class OptimizeConfig:
     """``python -m hydraulic_hop.optimize``: the best open-loop command for a pogo task."""
@@ -106,6 +160,7 @@ class OptimizeConfig:
     held: HeldActionsConfig = field(default_factory=HeldActionsConfig)
     free: FreeActionsConfig = field(default_factory=FreeActionsConfig)
     pareto: ParetoConfig = field(default_factory=ParetoConfig)
+    design: DesignConfig = field(default_factory=DesignConfig)
     seed: int = 0  # random commands and CMA-ES (the physics and the start are deterministic)
     max_envs: int = 256  # simulations stepped together at most (~0.5 MB each); more: in chunks
     # optimize.json files (or their run dirs) of earlier runs: their commands and Pareto points
@@ -131,3 +186,4 @@ class OptimizeConfig:
         if self.task.system != "pogo":
             raise ConfigError(f"task={self.task.name!r} is a {self.task.system} task: the "
                               "optimizer drives the pogo tasks")
+        self.design.check(self.task)

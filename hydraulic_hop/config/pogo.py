@@ -42,6 +42,9 @@ class PogoConfig:
                      "actuator_speed_limit", "actuator_accel_limit", "rod_length"):
             check_range(f"pogo.{name}", getattr(self, name), 0.0, low_open=True)
         check_range("pogo.damping_ratio", self.damping_ratio, 0.0, 2.0)
+        if self.stroke >= self.rod_length:
+            raise ConfigError(f"pogo.stroke={self.stroke} must be shorter than the rod, "
+                              f"pogo.rod_length={self.rod_length}")
         check_range("pogo.cubic_stiffness", self.cubic_stiffness, 0.0, low_open=True)
         check_range("pogo.end_stop_stiffness", self.end_stop_stiffness, 0.0, low_open=True)
         check_range("pogo.gravity", self.gravity, 0.0, 100.0)

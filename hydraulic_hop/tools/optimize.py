@@ -487,6 +487,17 @@ def run_optimization(cfg: OptimizeConfig, out_dir: str | Path | None = None, *,
     """Search, replay the optimum through ``make_env`` (dm_control engine) for the recording and
     the check, and write ``optimize.json`` and ``optimal_jump.rrd`` into ``out_dir`` (default:
     ``cfg.out``, else ``default_out_dir``). Returns the JSON's content."""
+    torch.set_num_threads(cfg.torch_threads)
+    out = Path(out_dir or cfg.out or default_out_dir(cfg))
+    out.mkdir(parents=True, exist_ok=True)
+    return write_optimum(cfg, optimize(cfg), out, command_line=command_line)
+
+
+def write_optimum(cfg: OptimizeConfig, result: dict[str, Any], out: Path, *,
+                  command_line: Optional[str] = None) -> dict[str, Any]:
+    """``optimize``'s ``result`` for ``cfg.task``: its replay through ``make_env`` (dm_control
+    engine) for the recording and the check, ``optimize.json`` and ``optimal_jump.rrd`` in
+    ``out``. Returns the JSON's content."""
     from hydraulic_hop.recording import (
         PogoGeometry,
         RerunLogger,
@@ -494,10 +505,6 @@ def run_optimization(cfg: OptimizeConfig, out_dir: str | Path | None = None, *,
         log_pogo_episode,
     )
 
-    torch.set_num_threads(cfg.torch_threads)
-    out = Path(out_dir or cfg.out or default_out_dir(cfg))
-    out.mkdir(parents=True, exist_ok=True)
-    result = optimize(cfg)
     histories = result.pop("_histories")
     task = cfg.task
 
@@ -565,8 +572,15 @@ def _main(cfg) -> float:
     overrides = list(hydra_cfg.overrides.task)
     command_line = "python -m hydraulic_hop.optimize" + "".join(
         " " + shlex.quote(o) for o in overrides)
-    result = run_optimization(opt_cfg, opt_cfg.out or hydra_cfg.runtime.output_dir,
-                              command_line=command_line)
+    out = opt_cfg.out or hydra_cfg.runtime.output_dir
+    if opt_cfg.design.swept:  # co-design: a command optimized for every design
+        from hydraulic_hop.tools.design_sweep import run_design_sweep
+
+        sweep = run_design_sweep(opt_cfg, out, command_line=command_line)
+        print(sweep["summary"])
+        best = sweep["best"]["optimum"]
+        return best["return"] if opt_cfg.objective == "return" else best["apex"]
+    result = run_optimization(opt_cfg, out, command_line=command_line)
     print(json.dumps({k: result[k] for k in ("task", "reward_kind", "objective", "return",
                                              "apex", "apex_per_jump", "sum_p", "apex_per_power",
                                              "steps", "replay_matches", "json", "recording")},
