@@ -8,6 +8,7 @@ from dataclasses import asdict
 
 import numpy as np
 import pytest
+import torch
 
 from hydraulic_hop.analysis.robustness import add_pogo_success, overall, summarize
 from hydraulic_hop.config import ConfigError, load_task_config
@@ -328,3 +329,36 @@ def test_a_policy_that_observes_its_model_is_told_the_level(observing_run, tmp_p
     assert out["episodes"][0]["apex"] == pytest.approx(float(episode["next", "apex"][-1]),
                                                        abs=1e-9)
     assert out["episodes"][0]["steps"] == episode.shape[-1]
+
+
+def test_a_policy_that_observes_its_delay_meets_delays_past_its_range(tmp_path):
+    """Trained on delays of 0 or 1 step, told the level, it is met two steps late: the env's
+    queue is built long enough (the first two steps apply the neutral command), where an env
+    built for the trained range refuses the level in one line."""
+    from conftest import hydra_value
+
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.envs.make import make_env_from_config
+    from hydraulic_hop.learn.train import run_training
+
+    overrides = ["seed=2", "progress=false", "env.num_envs=2", "task.randomize.delay=[0,1]",
+                 "task.randomize.observe=true"]
+    overrides += [f"algo.{k}={hydra_value(v)}" for k, v in TINY.items()]
+    cfg = compose_train_config(overrides)
+    run_training(cfg, tmp_path / "run")
+    out = run([str(tmp_path / "run"), "perturb=delay", "levels=[0,2]", "seeds=1",
+               f"out={tmp_path / 'out'}", "progress=false"])
+    assert [e["level"] for e in out["episodes"]] == [0, 2]
+
+    env = make_env_from_config(cfg.task, num_envs=1, engine="batched", longest_delay=2)
+    env.base_env.pin_levels({"delay": 2})
+    td = env.reset()
+    applied = []
+    for _ in range(3):
+        td = env.step(td.set("action", torch.ones(1, 1)))["next"]
+        applied.append(float(td["actuator_acceleration"].reshape(-1)[0]))
+    assert applied[:2] == [0.0, 0.0] and applied[2] > 0.0
+    short = make_env_from_config(cfg.task, num_envs=1, engine="batched")
+    short.base_env.pin_levels({"delay": 2})
+    with pytest.raises(ValueError, match=r"episode delays \[2\] must be whole steps in \[0, 1\]"):
+        short.reset()

@@ -135,8 +135,10 @@ def run_member(member: Member, perturbation: Perturbation, task_overrides: Mappi
 
         model = scripted_task_config(model, member.scripted)
     targets = evaluation_targets(model) or [None]
+    # a pinned delay past the member's trained range needs the longer queue
+    longest = int(perturbation.level) if pinned and perturbation.axis == "delay" else 0
     env = make_env_from_config(model, num_envs=cfg.seeds * len(targets), seed=cfg.seed,
-                               engine="batched")
+                               engine="batched", longest_delay=longest)
     try:
         if targets[0] is not None:
             pin_targets(env, [t for _ in range(cfg.seeds) for t in targets])

@@ -128,14 +128,14 @@ def _pogo_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
                                      torch.tensor(scales, dtype=torch.float32)))
 
 
-def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
+def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig, longest_delay: int) -> None:
     """The world not being the model (disturbances.py), there only when a level is set or may be
     drawn per episode: at level 0 the stack, and so every value, is the undisturbed one."""
     randomize = cfg.randomize
     if cfg.observation_noise or randomize.observation_noise:
         env.append_transform(ObservationNoise(cfg.observation_noise))
     if cfg.action_delay or randomize.delay:
-        max_delay = cfg.action_delay + int(max(randomize.delay, default=0))
+        max_delay = cfg.action_delay + max(int(max(randomize.delay, default=0)), longest_delay)
         if cfg.system == "leg":
             env.append_transform(LegActionDelay(cfg.action_delay, max_delay,
                                                 cfg.leg.action_low, cfg.leg.action_high))
@@ -188,7 +188,8 @@ ENGINES = ("auto", "batched", "dm")
 
 
 def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None = None,
-                         engine: str = "auto", training: bool = False) -> TransformedEnv:
+                         engine: str = "auto", training: bool = False,
+                         longest_delay: int = 0) -> TransformedEnv:
     """Build the env for an already validated ``TaskConfig`` (what Hydra runs use).
 
     ``engine``: "dm" wraps the dm_control task (DMControlWrapper; N > 1 as a SerialEnv),
@@ -198,7 +199,9 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
     for several. ``training``: the env that collects training data, whose leg episodes start
     where ``task.leg.start_ranges`` says and draw targets within ``task.leg.target_jitter``
     (curricula) or, on leg_goal, from ``task.training_range``; otherwise every one starts at 0
-    at the task's target (or a draw from ``task.target_range``).
+    at the task's target (or a draw from ``task.target_range``). ``longest_delay``: the
+    longest per-episode delay level the env must take beyond ``task.randomize.delay``'s (the
+    robustness command pins a policy that observes its levels past the range it trained on).
     """
     if not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
@@ -222,7 +225,7 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
                                     for i in range(num_envs)])
     env = TaskEnv(base)
     (_leg_transforms if cfg.system == "leg" else _pogo_transforms)(env, cfg)
-    _disturbance_transforms(env, cfg)
+    _disturbance_transforms(env, cfg, longest_delay)
     env.append_transform(StepCounter())
     env.append_transform(RewardSum())
     if cfg.residual.enabled:  # the policy's correction, before any delay: it is the policy's
