@@ -331,6 +331,32 @@ def test_a_policy_that_observes_its_model_is_told_the_level(observing_run, tmp_p
     assert out["episodes"][0]["steps"] == episode.shape[-1]
 
 
+def test_the_ceiling_beside_a_policy_that_observes_is_optimized_on_the_perturbed_model(
+        observing_run):
+    """The evaluation task observes its levels, but the ceiling is open loop: the model it
+    re-optimizes is the perturbed one (k x 0.8), not the nominal model its env would report
+    were the level pinned in the engine, and its episode is at least the policy's there."""
+    from hydraulic_hop.analysis.controllers import load_controllers
+    from hydraulic_hop.analysis.robustness import run_member, sweep
+    from hydraulic_hop.config.robustness import CeilingConfig, RobustnessConfig
+
+    cfg = RobustnessConfig(perturb=["stiffness"], levels={"stiffness": [-0.2]}, seeds=1,
+                           progress=False, ceiling=CeilingConfig(
+                               enabled=True, random_samples=16, bang_bang_evaluations=64,
+                               held_samples=0, free_evaluations=64))
+    task, controllers = load_controllers([str(observing_run)], cfg)
+    (perturbation,) = sweep(task, cfg)
+    (policy,), (ceiling,) = controllers[0].members, controllers[-1].members
+    (played,), command = run_member(policy, perturbation, {}, cfg)
+    ceiling.policy_for.offered = [("run", command)]
+    (reoptimized,), _ = run_member(ceiling, perturbation, {}, cfg)
+    (searched,) = [json.loads(key) for key in ceiling.policy_for._found]
+    softer = perturbed_task(task, {"stiffness": -0.2}).pogo
+    assert searched["pogo"]["natural_frequency_hz"] == pytest.approx(softer.natural_frequency_hz)
+    assert softer.natural_frequency_hz < task.pogo.natural_frequency_hz
+    assert reoptimized["apex"] >= played["apex"] - 1e-12
+
+
 def test_a_policy_that_observes_its_delay_meets_delays_past_its_range(tmp_path):
     """Trained on delays of 0 or 1 step, told the level, it is met two steps late: the env's
     queue is built long enough (the first two steps apply the neutral command), where an env

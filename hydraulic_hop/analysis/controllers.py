@@ -212,7 +212,11 @@ def load_controllers(specs: Sequence[str], cfg: RobustnessConfig) -> tuple[TaskC
             raise RobustnessError("ceiling.enabled=true: the ceiling re-runs the pogo's "
                                   f"optimizer; {task.name} has none")
         policies = CeilingPolicies(task, cfg, warm)
-        member = Member("re-optimized", task, policies, f"optimize objective={policies.objective}")
+        # open loop, it observes no levels: it meets each perturbation as a config override,
+        # so the model it is optimized on (its env's task_config) is the perturbed one
+        blind = dataclasses.replace(task, randomize=type(task.randomize)())
+        member = Member("re-optimized", blind, policies,
+                        f"optimize objective={policies.objective}")
         controllers.append(Controller(CEILING, "ceiling", [member]))
     labels = [c.label for c in controllers]
     if len(set(labels)) != len(labels):
