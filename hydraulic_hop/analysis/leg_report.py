@@ -135,7 +135,7 @@ def paper_a_rows(runs: Sequence[Any], interval) -> list[dict[str, Any]]:
     rows = []
     for (task, target, reward), members in _cells(runs).items():
         apex_error = [r.final("eval_apex") - target[0] for r in members] if target else []
-        landing = [r.final("eval_landing_x") for r in members if "eval_landing_x" in r.metrics]
+        landing = [r.final("eval_landing_x") for r in members]
         # leg_distance: the miss of d; leg_jump: how far from its take-off the jump came down
         landing_error = [x - target[1] for x in landing] if len(target) > 1 else []
         landing_offset = landing if len(target) == 1 else []

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -115,20 +117,17 @@ class DesignConfig:
         return [name for name in DESIGN_PARAMETERS if getattr(self, name)]
 
     def grid(self) -> list[dict[str, float]]:
-        """Every design of the sweep: {parameter: value}, the last parameter fastest."""
-        import itertools
+        """Every design of the sweep: {parameter: value}, evenly spaced from low to high, the
+        last parameter fastest."""
+        def spaced(low: float, high: float) -> list[float]:
+            return [low + (high - low) * i / (self.points - 1) for i in range(self.points)]
 
-        import numpy as np
-
-        axes = [[float(v) for v in np.linspace(*getattr(self, name), self.points)]
-                for name in self.swept]
+        axes = [spaced(*getattr(self, name)) for name in self.swept]
         return [dict(zip(self.swept, values)) for values in itertools.product(*axes)]
 
     def check(self, task: TaskConfig) -> None:
         """Each range a [low, high] pair the model can take at both ends (PogoConfig's own
         checks, named by this key), and a spring that cannot compress without bound."""
-        import dataclasses
-
         check_range("design.points", self.points, 2, 1000)
         for name in self.swept:
             bounds = getattr(self, name)

@@ -21,7 +21,7 @@ class PogoConfig:
     # the foot meets an elastic end stop of stiffness end_stop_stiffness. None: no end stop,
     # paper B's model, whose spring compresses without bound.
     spring_travel: Optional[float] = None
-    end_stop_stiffness: float = 1.0e5  # N/m, a rubber bumper: ~17 times the nominal spring
+    end_stop_stiffness: float = 1.0e5  # N/m, assumed: ~17 times the nominal spring, lossless
     stroke: float = 0.025  # m, actuator travel along the rod
     actuator_speed_limit: float = 2.0  # m/s
     actuator_accel_limit: float = 10.0  # m/s^2; the action in [-1, 1] is scaled by this

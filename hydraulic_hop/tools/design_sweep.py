@@ -31,7 +31,7 @@ from typing import Any, Optional
 
 from hydraulic_hop.config import OptimizeConfig
 from hydraulic_hop.files import atomic_write_text
-from hydraulic_hop.tools.optimize import optimize, write_optimum
+from hydraulic_hop.tools.optimize import RESULT_KEYS, optimize, write_optimum
 
 SWEEP_JSON = "design_sweep.json"
 UNITS = {"natural_frequency_hz": "Hz", "damping_ratio": "", "actuator_mass": "kg", "stroke": "m"}
@@ -49,10 +49,6 @@ def _row(design: dict[str, float], result: dict[str, Any]) -> dict[str, Any]:
     keys = ("apex", "sum_p", "apex_per_power", "return", "peak_efficiency", "steps", "found_by",
             "command")
     return {"design": design, **{k: result[k] for k in keys}}
-
-
-def _value(row: dict[str, Any], objective: str) -> float:
-    return row["peak_efficiency" if objective == "efficiency" else objective]
 
 
 def run_design_sweep(cfg: OptimizeConfig, out_dir: str | Path, *,
@@ -86,7 +82,7 @@ def run_design_sweep(cfg: OptimizeConfig, out_dir: str | Path, *,
         bar.close()
     wall = time.perf_counter() - start
     nominal_row, sweep_rows = rows[0], rows[1:]
-    best = max(range(len(rows)), key=lambda i: _value(rows[i], cfg.objective))
+    best = max(range(len(rows)), key=lambda i: rows[i][RESULT_KEYS[cfg.objective]])
     best_row = rows[best]
     optimum = write_optimum(designed(cfg, best_row["design"]), results[best], out,
                             command_line=command_line)

@@ -169,6 +169,10 @@ def load_warm_start(sources: list[str]) -> list[tuple[str, np.ndarray]]:
     return out
 
 
+# Where each objective's value sits in a result (``OpenLoopSearch.result``, optimize.json).
+RESULT_KEYS = {"return": "return", "apex": "apex", "efficiency": "peak_efficiency"}
+
+
 def objective_values(batch: Batch, objective: str) -> np.ndarray:
     return {"return": batch.returns, "apex": batch.apex,
             "efficiency": batch.peak_efficiency}[objective]
