@@ -99,6 +99,10 @@ def test_n_step_targets_come_from_the_collector():
                                      "collector.total_frames": 20})
     env = make_env_from_config(load_task_config("pogo_single"), seed=0, engine="batched",
                                training=True)
+    # the collector's random actions come from torch's generator: seeded, because most draws
+    # hop and land within 20 steps (23 of seeds 0-39); this one stays in its first episode and
+    # leaves the ground, so the n-step sums below add real rewards
+    torch.manual_seed(2)
     batch = next(iter(make_collector(env, None, algo))).reshape(-1)
     assert "gamma" in replay_keys(algo) and "gamma" not in replay_keys(AlgoConfig())
     assert not batch["next", "done"].any()  # one episode under way: every step looks 3 ahead
@@ -106,6 +110,7 @@ def test_n_step_targets_come_from_the_collector():
     torch.testing.assert_close(gamma[:-2], torch.full((18,), 0.9 ** 3))
     torch.testing.assert_close(gamma[-2:], torch.tensor([0.9 ** 2, 0.9]))  # cut by the batch
     reward = batch["next", "original_reward"].reshape(-1)
+    assert (reward != 0).any()
     torch.testing.assert_close(batch["next", "reward"].reshape(-1)[:-2],
                                reward[:-2] + 0.9 * reward[1:-1] + 0.81 * reward[2:])
     torch.testing.assert_close(batch["next", "observation"][:-3], batch["observation"][3:])
