@@ -606,6 +606,34 @@ def test_design_section_scores_agents_on_their_own_and_the_best_design(tmp_path)
         write_report([runs], optimum=[sweep_dir], out=tmp_path / "out")
 
 
+def test_learned_designs_are_scored_apart_at_the_design_they_delivered(tmp_path):
+    """Runs with algo.design.learn: their design is the result evaluation's (the metrics row's
+    design columns), not their config's; they form their own row, named as learned."""
+    runs = tmp_path / "runs"
+    _design_run(runs / "0_pogo_single_seed0", 0, 11.13, 0.0335)
+    for seed, (frequency, apex) in enumerate(((3.0, 0.081), (5.2, 0.070)), start=1):
+        run = _design_run(runs / f"{seed}_pogo_single_seed{seed}", seed, 11.13, apex)
+        config = run / ".hydra" / "config.yaml"
+        config.write_text(config.read_text().replace(
+            "algo:\n", "algo:\n  design:\n    learn: true\n"))
+        columns = POGO_COLUMNS + ["design_natural_frequency_hz"]
+        rows = [{**r, "design_natural_frequency_hz": f} for r, f in zip(
+            _pogo_rows(7.0, apex, 40.0), (8.97, 6.0, frequency))]
+        lines = [",".join(columns)] + [",".join(str(r.get(c, "nan")) for c in columns)
+                                       for r in rows]
+        (run / "metrics.csv").write_text("\n".join(lines) + "\n")
+    report = write_report([runs], design=[_design_sweep_file(tmp_path / "design")],
+                          out=tmp_path / "out")
+    fixed, learned = report["designs"][0]["agents"]
+    assert not fixed["learned_design"] and fixed["n"] == 1
+    assert learned["learned_design"] and learned["n"] == 2 and learned["n_own_design"] == 1
+    assert learned["designs"] == [{"natural_frequency_hz": 3.0}, {"natural_frequency_hz": 5.2}]
+    assert learned["apex_pct_of_own_design"]["values"] == pytest.approx([90.0])
+    assert learned["apex_pct_of_best_design"]["values"] == pytest.approx([90.0, 70 / 0.9])
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "height, learned design (natural_frequency_hz 3, 5.2)" in md
+
+
 @pytest.mark.parametrize(("content", "message"), [
     (None, "design='{path}': no such file or directory"),
     ({"task": "pogo_single"},

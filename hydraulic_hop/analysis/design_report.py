@@ -18,6 +18,7 @@ from typing import Any
 from hydraulic_hop.analysis.runs import ReportError, Run, reward_sort
 from hydraulic_hop.analysis.stats import t_interval
 from hydraulic_hop.files import DESIGN_SWEEP_JSON
+from hydraulic_hop.learn.design_search import SWEPT_COLUMNS
 from hydraulic_hop.physics.pogo_kernel import actuator_energy
 
 SWEEP_KEYS = ("task", "objective", "parameterization", "swept", "nominal", "designs", "best")
@@ -59,8 +60,17 @@ def load_design_sweeps(specs: Iterable[str | Path]) -> list[tuple[Path, dict[str
     return sweeps
 
 
+def learned(run: Run) -> bool:
+    """Whether the run learned its design (algo.design.learn, learn/design_search.py)."""
+    return bool(((run.config.get("algo") or {}).get("design") or {}).get("learn"))
+
+
 def run_design(run: Run, swept: Sequence[str]) -> dict[str, float] | None:
-    """The run's values of the swept design parameters (its task.pogo), None if it has none."""
+    """The run's values of the swept design parameters, None if it has none: its task.pogo's,
+    or a learned design's at its result evaluation (the metrics row's design columns)."""
+    if learned(run):
+        values = {name: run.final(SWEPT_COLUMNS[name]) for name in swept}
+        return values if all(math.isfinite(v) for v in values.values()) else None
     pogo = run.config.get("task", {}).get("pogo", {})
     try:
         return {name: float(pogo[name]) for name in swept}
@@ -80,37 +90,21 @@ def design_rows(sweeps: Sequence[tuple[Path, dict[str, Any]]],
                 groups: Mapping[tuple[str, str], Sequence[Run]]) -> list[dict[str, Any]]:
     """Per sweep: its best and its task's own design's optimum, the front's size, and per
     reward of its task the agents' apex as % of their own design's optimum (where the sweep
-    holds that design) and of the best design's, mean and interval over seeds."""
+    holds that design) and of the best design's, mean and interval over seeds; the runs that
+    learned their design apart from those trained on a fixed one."""
     out = []
     for file, sweep in sweeps:
-        best_apex = sweep["best"]["apex"]
-        if not best_apex > 0:
+        if not sweep["best"]["apex"] > 0:
             raise ReportError(f"design sweep {str(file)!r}: its best design does not jump "
-                              f"(apex {best_apex})")
+                              f"(apex {sweep['best']['apex']})")
         agents = []
-        for (task, reward), runs in sorted(groups.items()):
+        for (task, reward), group in sorted(groups.items()):
             if task != sweep["task"]:
                 continue
-            own, of_best, designs, stops = [], [], set(), set()
-            for run in runs:
-                design = run_design(run, sweep["swept"])
-                apex = run.final("eval_apex")
-                if design is None or not math.isfinite(apex):
-                    continue
-                designs.add(tuple(sorted(design.items())))
-                stops.add(run.config["task"]["pogo"].get("spring_travel"))
-                row = _row_at(sweep, design)
-                if row is not None and row["apex"] > 0:  # the sweep holds the run's design
-                    own.append(100 * apex / row["apex"])
-                of_best.append(100 * apex / best_apex)
-            agents.append({"reward": reward, "n": len(of_best), "n_own_design": len(own),
-                           "designs": [dict(d) for d in sorted(designs)],
-                           # trained with another end stop than the sweep's: the same physics
-                           # only while neither compresses the spring to its travel
-                           "other_end_stop": sorted(
-                               _travel(t) for t in stops - {sweep.get("spring_travel")}),
-                           "apex_pct_of_own_design": t_interval(own).as_dict(own),
-                           "apex_pct_of_best_design": t_interval(of_best).as_dict(of_best)})
+            for kind in (False, True):
+                runs = [r for r in group if learned(r) == kind]
+                if runs:
+                    agents.append(_agents(sweep, reward, runs, kind))
         front = sweep.get("front") or {}
         out.append({"file": str(file), "task": sweep["task"], "objective": sweep["objective"],
                     "parameterization": sweep["parameterization"],
@@ -122,6 +116,31 @@ def design_rows(sweeps: Sequence[tuple[Path, dict[str, Any]]],
                                  "restitution": sweep.get("end_stop_restitution")},
                     "agents": agents})
     return out
+
+
+def _agents(sweep: Mapping[str, Any], reward: str, runs: Sequence[Run],
+            learned_design: bool) -> dict[str, Any]:
+    """One reward's agents of the sweep's task (all trained on fixed designs, or all having
+    learned theirs), scored against the sweep's optima."""
+    own, of_best, designs, stops = [], [], set(), set()
+    for run in runs:
+        design = run_design(run, sweep["swept"])
+        apex = run.final("eval_apex")
+        if design is None or not math.isfinite(apex):
+            continue
+        designs.add(tuple(sorted(design.items())))
+        stops.add(run.config["task"]["pogo"].get("spring_travel"))
+        row = _row_at(sweep, design)
+        if row is not None and row["apex"] > 0:  # the sweep holds the run's design
+            own.append(100 * apex / row["apex"])
+        of_best.append(100 * apex / sweep["best"]["apex"])
+    return {"reward": reward, "learned_design": learned_design, "n": len(of_best),
+            "n_own_design": len(own), "designs": [dict(d) for d in sorted(designs)],
+            # trained with another end stop than the sweep's: the same physics only while
+            # neither compresses the spring to its travel
+            "other_end_stop": sorted(_travel(t) for t in stops - {sweep.get("spring_travel")}),
+            "apex_pct_of_own_design": t_interval(own).as_dict(own),
+            "apex_pct_of_best_design": t_interval(of_best).as_dict(of_best)}
 
 
 def design_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -149,7 +168,12 @@ def design_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
             own = _interval(agent["apex_pct_of_own_design"])
             if agent["n_own_design"] < agent["n"]:
                 own += f" ({agent['n_own_design']} of {agent['n']} on a swept design)"
-            lines.append(head + f" | {agent['reward']} | {agent['n']} | {own} | "
+            reward = agent["reward"]
+            if agent.get("learned_design"):
+                name = row["swept"][0]
+                values = ", ".join(f"{d[name]:.3g}" for d in agent["designs"])
+                reward += f", learned design ({name} {values})"
+            lines.append(head + f" | {reward} | {agent['n']} | {own} | "
                          f"{_interval(agent['apex_pct_of_best_design'])} |")
     others = sorted({(r["task"], _travel(r["end_stop"]["travel"]),
                       ", ".join(a["other_end_stop"]))
@@ -199,12 +223,15 @@ def design_front_figure(sweep: Mapping[str, Any], runs: Sequence[Run], path: Pat
     colours = {"height": "tab:blue", "efficiency": "tab:green"}
     mine = [r for r in runs if r.task == sweep["task"]]
     for reward in reward_sort(r.reward for r in mine):
-        these = [r for r in mine if r.reward == reward]
-        ax.scatter([actuator_energy(r.final("eval_cumulative_power"), _run_timestep(r))
-                    for r in these],
-                   [1e3 * r.final("eval_apex") for r in these], s=28, alpha=0.8, zorder=5,
-                   color=colours.get(reward, "tab:purple"),
-                   label=f"agents, {reward} reward (n = {len(these)})")
+        for kind, marker, what in ((False, "o", ""), (True, "D", ", learned design")):
+            these = [r for r in mine if r.reward == reward and learned(r) == kind]
+            if not these:
+                continue
+            ax.scatter([actuator_energy(r.final("eval_cumulative_power"), _run_timestep(r))
+                        for r in these],
+                       [1e3 * r.final("eval_apex") for r in these], s=28, alpha=0.8, zorder=5,
+                       marker=marker, color=colours.get(reward, "tab:purple"),
+                       label=f"agents, {reward} reward{what} (n = {len(these)})")
     ax.set_xlabel("actuator energy over the episode [J]")
     ax.set_ylabel("apex [mm]")
     ax.set_title(f"{sweep['task']}: " + ("agents on the designs' front" if mine else

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from hydraulic_hop.config.codesign import CoDesignConfig
 from hydraulic_hop.config.guide import JumpStartConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
@@ -218,6 +219,8 @@ class AlgoConfig:
     # Guided collection (pogo; config/guide.py): an optimizer's command plays each training
     # episode's first steps, fewer as the run goes on
     jump_start: JumpStartConfig = field(default_factory=JumpStartConfig)
+    # Learned co-design: the design distribution trained with the policy (config/codesign.py)
+    design: CoDesignConfig = field(default_factory=CoDesignConfig)
 
     def __post_init__(self) -> None:
         check_choice("algo.name", self.name, ("td3", "scripted"))

@@ -62,6 +62,7 @@ class TrainConfig:
         self._check_device()
         self.algo.jump_start.check_task(self.task.name, self.task.system,
                                         self.task.pogo.max_steps if self.task.pogo else None)
+        self.algo.design.check_task(self.task)
         if (self.algo.eval.result == "best" and self.task.samples_targets
                 and not self.task.validation_grid):
             raise ConfigError("algo.eval.result=best on leg_goal would let the grid that scores "

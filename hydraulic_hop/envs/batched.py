@@ -126,6 +126,13 @@ class BatchedEnv(EnvBase):
             raise TypeError(f"the {self.engine.system} engine has no perturbation levels to pin")
         self.engine.pin_levels(levels)
 
+    def set_level_distribution(self, distribution: dict[str, tuple[float, float]]) -> None:
+        """Later draws of each axis in ``distribution`` ({axis: (mean, std)}) come from that
+        Gaussian truncated to its task.randomize range (randomization.py; learned co-design)."""
+        if not hasattr(self.engine, "randomization"):
+            raise TypeError(f"the {self.engine.system} engine draws no perturbation levels")
+        self.engine.randomization.set_distribution(distribution)
+
     def use_designs(self, designs) -> None:
         """Simulation i's later episodes run ``designs[i]`` (the pogo engine's
         ``use_designs``: one PogoConfig each); None goes back to the engine's own rule."""

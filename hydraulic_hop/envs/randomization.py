@@ -6,7 +6,9 @@ levels and remembers them, so both engines draw, pin, observe and save them by o
 
   * a training engine draws, at each simulation's episode reset, every randomized axis's level
     with that simulation's RNG (BatchedEnv's, seeded ``seed + i``): uniform in [low, high], the
-    delay a uniform whole number of steps, in config/perturb.py's AXES order;
+    delay a uniform whole number of steps, in config/perturb.py's AXES order; an axis given a
+    ``distribution`` (learned co-design, learn/design_search.py) draws from that Gaussian
+    truncated to its range instead;
   * ``pin`` makes every later episode of every simulation run the same levels instead (an
     evaluation of one perturbed model, in training or evaluation); unpinned, an evaluation
     engine's episodes are nominal;
@@ -30,10 +32,22 @@ from hydraulic_hop.config import ConfigError, TaskConfig
 from hydraulic_hop.config.perturb import AXES, axis, randomized_axes, replaced
 from hydraulic_hop.tasks.pogo import LEVELS_KEY
 
-__all__ = ["LEVELS_KEY", "TRANSFORM_AXES", "EpisodeLevels", "physical"]
+__all__ = ["LEVELS_KEY", "TRANSFORM_AXES", "EpisodeLevels", "physical", "truncated_normal"]
 
 # Axes applied by transforms on the policy's side, not by the simulation's model.
 TRANSFORM_AXES = ("delay", "observation_noise")
+
+
+def truncated_normal(rng: np.random.RandomState, mean: float, std: float, low: float,
+                     high: float) -> float:
+    """A draw of N(mean, std^2) conditioned on [low, high], by rejection with ``rng`` (a
+    reproducible stream: the same RNG state gives the same draw). With the mean inside the
+    range, each try lands in it with probability >= 1/2 of the mass inside."""
+    for _ in range(1000):
+        value = rng.normal(mean, std)
+        if low <= value <= high:
+            return float(value)
+    return float(np.clip(mean, low, high))  # a range holding none of the mass
 
 
 def physical(levels: dict[str, float]) -> dict[str, float]:
@@ -62,6 +76,8 @@ class EpisodeLevels:
         self.levels = {a: np.zeros(num_envs) for a in self.randomized}
         self.observed_levels = np.zeros((num_envs, len(self.observed)))
         self.pinned: dict[str, float] | None = None
+        # axis -> (mean, std) of the Gaussian that axis's draws come from (set_distribution)
+        self.distribution: dict[str, tuple[float, float]] = {}
         if self.drawn:
             self._check_ranges()
 
@@ -97,6 +113,18 @@ class EpisodeLevels:
             keys = [a for a in AXES if a in self.randomized or a in self.pinned]
         self.levels = {a: self.levels.get(a, np.zeros(self.num_envs)) for a in keys}
 
+    def set_distribution(self, distribution: dict[str, tuple[float, float]]) -> None:
+        """Later draws of each axis in ``distribution`` ({axis: (mean, std)}, drawn axes
+        only) come from that Gaussian truncated to the axis's task.randomize range; the other
+        axes stay uniform. {} goes back to uniform draws."""
+        for name, (_, std) in distribution.items():
+            if name not in self.drawn or AXES[name].integer:
+                raise ValueError(f"set_distribution: {name!r} is not a drawn continuous axis "
+                                 f"({self.drawn})")
+            if not std > 0:
+                raise ValueError(f"set_distribution: {name} std={std} must be positive")
+        self.distribution = {a: (float(m), float(s)) for a, (m, s) in distribution.items()}
+
     # -- episodes ----------------------------------------------------------------------------------
     def next(self, i: int, rng: np.random.RandomState, draw: bool) -> dict[str, float]:
         """Simulation i's levels for the episode it starts now, recorded: the pinned ones, a
@@ -114,8 +142,12 @@ class EpisodeLevels:
         levels = {}
         for name in self.drawn:
             low, high = getattr(self.task.randomize, name)
-            levels[name] = (float(rng.randint(int(low), int(high) + 1)) if AXES[name].integer
-                            else float(rng.uniform(low, high)))
+            if name in self.distribution:
+                levels[name] = truncated_normal(rng, *self.distribution[name], low, high)
+            elif AXES[name].integer:
+                levels[name] = float(rng.randint(int(low), int(high) + 1))
+            else:
+                levels[name] = float(rng.uniform(low, high))
         return levels
 
     def record(self, i: int, levels: dict[str, float]) -> None:

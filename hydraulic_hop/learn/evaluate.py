@@ -16,7 +16,8 @@ state), runs deterministic episodes and writes
                           (``rollouts.episode_metrics``) plus, for the leg, jumps and hydraulic
                           energy and supply volume per jump, apex / landing errors against the
                           target, obstacles passed; for the pogo, apex, cumulative power and
-                          apex per power
+                          apex per power; a run that learned its design (algo.design.learn)
+                          is evaluated on that design, named under "design"
 
 Keys (Hydra-style ``key=value``; values are parsed as YAML, e.g. lists ``[0.6,1.2]``):
 
@@ -66,6 +67,7 @@ from hydraulic_hop.config import (
     to_algo_config,
     to_task_config,
 )
+from hydraulic_hop.config.perturb import perturbed_task
 from hydraulic_hop.files import atomic_write_text
 from hydraulic_hop.learn.checkpoint import CheckpointError, load_checkpoint, result_checkpoint
 from hydraulic_hop.validation import UserError, unknown_name
@@ -213,7 +215,14 @@ def load_agent(checkpoint: str | Path, *, task: str | None = None,
         algo = dataclasses.replace(
             algo, eval=dataclasses.replace(algo.eval, deployed_policy=deployed))
     trained_on = ckpt["task"].get("name", "?") if isinstance(ckpt["task"], Mapping) else "?"
-    env = make_env_from_config(task_cfg, seed=seed)
+    design = ckpt.get("design")  # a learned design (algo.design.learn): the policy runs on it
+    env = make_env_from_config(task_cfg, seed=seed, engine="batched" if design else "auto")
+    if design:
+        try:
+            env.base_env.pin_levels(dict(design))
+        except (ConfigError, TypeError, ValueError) as err:
+            raise CheckpointError(f"{str(path)!r}: its learned design {design} does not fit "
+                                  f"{task_cfg.name}: {err}") from err
     observation_dim = int(env.observation_spec["observation"].shape[-1])
     policy_dim = int(ckpt["observation_dim"])
     if observation_dim != policy_dim:
@@ -222,7 +231,7 @@ def load_agent(checkpoint: str | Path, *, task: str | None = None,
             f"observation values, but {task_cfg.name} with {_describe(task, overrides)} gives "
             f"{observation_dim}: a checkpoint from another task, or an override that changes "
             "the observation")
-    agent = TD3Agent(env.action_spec, policy_dim, algo)
+    agent = TD3Agent(env.action_spec_unbatched, policy_dim, algo)
     if algo.eval.deployed_policy == "average" and "deployed_average" not in ckpt["agent"]:
         trained = _algo_config(ckpt, path).eval.deployed_policy
         raise EvaluationError(f"deployed=average: {str(path)!r} has no averaged actor (its run "
@@ -347,9 +356,11 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
 
     per_episode, arrays, targets = _run_episodes(env, actor, task_cfg, episodes, record_every,
                                                  progress)
-    recording = _write_recording(out_dir, task_cfg, arrays, targets, {
+    design = _design(ckpt, task_cfg)
+    shown = task_cfg if design is None else perturbed_task(task_cfg, design["levels"])
+    recording = _write_recording(out_dir, shown, arrays, targets, {
         "checkpoint": str(path), "seed": seed, "episodes": episodes, "task_override": task,
-        "overrides": overrides, "task": asdict(task_cfg)}, per_episode)
+        "overrides": overrides, "task": asdict(task_cfg), "design": design}, per_episode)
     result = {
         "checkpoint": str(path),
         "task": task_cfg.name,
@@ -361,6 +372,7 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
         "seed": seed,
         "record_every": record_every if leg else None,
         "trained_frames": _plain(ckpt.get("frames")),
+        "design": design,
         "episodes": episodes,
         "mean": _mean(per_episode),
         "per_episode": per_episode,
@@ -370,6 +382,16 @@ def evaluate(checkpoint: str | Path, *, episodes: int = 1, out: str | Path | Non
     atomic_write_text(json_path, json.dumps(result, indent=2))
     result["json"] = str(json_path)
     return result
+
+
+def _design(ckpt: Mapping[str, Any], task_cfg: TaskConfig) -> dict[str, Any] | None:
+    """The checkpoint's learned design (algo.design.learn), its levels and physical values."""
+    from hydraulic_hop.learn.design_search import design_parameters
+
+    levels = ckpt.get("design")
+    if not levels:
+        return None
+    return {"levels": dict(levels), **design_parameters(task_cfg, dict(levels))}
 
 
 def _run_episodes(env, actor, task_cfg: TaskConfig, episodes: int, record_every: int,

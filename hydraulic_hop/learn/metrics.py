@@ -99,6 +99,9 @@ def run_summary(header: dict[str, Any], rows: list[dict[str, float]],
     result = max(rows, key=lambda r: r[selected_by]) if header["result"] == "best" else last
     outcome = {f"result_eval_{key}": result[f"eval_{key}"]
                for key in ("success", "landing_x") if f"eval_{key}" in result}  # leg tasks
+    # learned co-design (learn/design_search.py): the design its evaluation ran on
+    outcome.update({f"result_{key}": value for key, value in result.items()
+                    if key.startswith("design_") and not key.endswith("candidate_return")})
     return {**header, "first_eval_return": rows[0]["eval_return"],
             "result_eval_return": result["eval_return"], "result_eval_frames": result["frames"],
             "result_eval_apex": result["eval_apex"], **outcome,

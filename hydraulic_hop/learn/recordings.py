@@ -20,7 +20,7 @@ from hydraulic_hop.recording import (
     training_blueprint,
 )
 from hydraulic_hop.recording._util import FRAMES_TIMELINE
-from hydraulic_hop.recording.blueprint import TRAINING_SERIES
+from hydraulic_hop.recording.blueprint import TRAINING_SERIES, design_series, design_views
 
 TRAINING_RECORDING = "training"  # training.rrd: the scalars, on their own timeline
 # Training scalars logged at each evaluation (the recording's views, blueprint.py), by system:
@@ -50,6 +50,24 @@ def training_row(row: dict[str, float], task_cfg) -> dict[str, float]:
     return out
 
 
+def _design(cfg: TrainConfig) -> tuple[tuple[str, ...], str] | None:
+    """(axes, physical parameter) of a run that learns its design, else None."""
+    if not cfg.algo.design.learn:
+        return None
+    from hydraulic_hop.learn.design_search import physical_key
+
+    return tuple(cfg.algo.design.axes), physical_key(cfg.task.system)
+
+
+def design_scalars(row: dict[str, float], axes: tuple[str, ...]) -> dict[str, float]:
+    """The design distribution's band from a metrics row's design columns: mean -+ std."""
+    out = {}
+    for axis in axes:
+        mean, std = float(row[f"design_{axis}"]), float(row[f"design_{axis}_std"])
+        out[f"design_{axis}_low"], out[f"design_{axis}_high"] = mean - std, mean + std
+    return out
+
+
 class TrainingRecordings:
     """The episode recording and the scalar logger of a training run. A resumed run records
     into new segments beside the first (``<name>.resumed_<frames>.rrd``) with the same
@@ -61,6 +79,10 @@ class TrainingRecordings:
         self.task_cfg = cfg.task
         self.result_kind = cfg.algo.eval.result  # "best" or "last": which evaluation is the result
         self._result: tuple[int, float] | None = None  # its (frames, evaluation return)
+        self.design = _design(cfg)
+        self.series = {key: TRAINING_SERIES[key] for key in LOGGED_SCALARS[cfg.task.system]}
+        if self.design is not None:
+            self.series.update(design_series(*self.design))
         suffix = f".resumed_{state.frames}" if resumed else ""
         self.episode = RerunLogger(cfg.task.name + suffix, str(run_dir),
                                    flush_every=cfg.logger.flush_every,
@@ -71,8 +93,7 @@ class TrainingRecordings:
             self.training = training_recording(cfg, run_dir, TRAINING_RECORDING + suffix,
                                                state.training_recording_id)
             self.training.log_hparams(asdict(cfg))
-            for key in LOGGED_SCALARS[cfg.task.system]:
-                label, color = TRAINING_SERIES[key]
+            for key, (label, color) in self.series.items():
                 self.training.log_series_style(key, label=label, color=color)
             self.scalars = self.training
         else:
@@ -89,7 +110,9 @@ class TrainingRecordings:
         goes as NaN, a gap: every series then starts at the first evaluation, and so do its
         view's x-axis ticks (blueprint.py). TorchRL's loggers get only finite values."""
         row = training_row(row, self.task_cfg)
-        for key in LOGGED_SCALARS[self.task_cfg.system]:
+        if self.design is not None:
+            row.update(design_scalars(row, self.design[0]))
+        for key in self.series:
             value = float(row.get(key, np.nan))
             if self.training is not None or np.isfinite(value):
                 self.scalars.log_scalar(key, value, step=row["frames"])
@@ -132,9 +155,11 @@ def training_recording(cfg: TrainConfig, run_dir: Path, name: str,
                        recording_id: str | None = None) -> RerunLogger:
     """The run's training scalars: ``<run_dir>/<name>.rrd``, its own application id and layout
     (the ``frames`` timeline), so the viewer opens it beside the episode on its own timeline."""
+    design = _design(cfg)
     return RerunLogger(name, str(run_dir), application_id=TRAINING_APPLICATION_ID,
-                       blueprint=training_blueprint(cfg.algo.collector.total_frames,
-                                                    cfg.task.system),
+                       blueprint=training_blueprint(
+                           cfg.algo.collector.total_frames, cfg.task.system,
+                           design_views(*design) if design is not None else ()),
                        recording_id=recording_id, timeline=FRAMES_TIMELINE,
                        flush_every=cfg.logger.flush_every)
 

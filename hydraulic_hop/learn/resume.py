@@ -10,7 +10,8 @@ batch: learn/interrupt.py), a training run saves what continuing needs into ``RU
              (MuJoCo's integration state and the kernels' arrays, BatchedEnv.runtime_state) and
              the disturbances' (delayed actions, observation noise streams: make.TaskEnv); the
              exploration noise's state; the collector's carried tensordict and counters
-             (collector_state.py)
+             (collector_state.py); with learned co-design, the design distribution and its
+             RNG (learn/design_search.py)
   buffer/    the replay buffer, TorchRL's own ``dumps`` / ``loads``
 Each save is written into a new folder ``resume/frames_<N>/`` and only then named in
 ``resume/LATEST`` (a temporary file renamed over it), so a kill in the middle of a save leaves
@@ -65,8 +66,9 @@ class ResumePoint:
     goes on with; ``restore`` puts the latest save back into fresh ones, built as the saving run
     built them. The dm engine has no runtime state to save: its runs make none."""
 
-    def __init__(self, run_dir: Path, *, agent, env, eval_env, collector, buffer, every: int):
-        self.run_dir, self.every = Path(run_dir), every
+    def __init__(self, run_dir: Path, *, agent, env, eval_env, collector, buffer, every: int,
+                 design=None):
+        self.run_dir, self.every, self.design = Path(run_dir), every, design
         self.agent, self.env, self.eval_env = agent, env, eval_env
         self.collector, self.buffer = collector, buffer
         self.saves = isinstance(env.base_env, BatchedEnv) and every > 0
@@ -97,7 +99,8 @@ class ResumePoint:
             "agent": agent.state_dict(), "rng": rng_states(),
             "env": self.env.runtime_state(),
             "exploration": getattr(agent.exploration, "noise_state", dict)(),
-            "collector": collector_state(self.collector)},
+            "collector": collector_state(self.collector),
+            "design": None if self.design is None else self.design.state_dict()},
             # a stop right after the untrained policy's evaluation has collected nothing yet,
             # and TorchRL refuses to dump a storage that was never written to
             self.buffer if len(self.buffer) else None)
@@ -116,6 +119,11 @@ class ResumePoint:
         if saved["exploration"]:
             self.agent.exploration.set_noise_state(saved["exploration"])
         set_collector_state(self.collector, saved["collector"])
+        if self.design is not None:  # the caller hands its distribution to the engines
+            if saved.get("design") is None:
+                raise ResumeError(f"{str(self.run_dir)!r} was saved without a learned design "
+                                  "(algo.design.learn)")
+            self.design.load_state_dict(saved["design"])
         # past its first episode, as in the killed run (the leg's first episode differs)
         self.eval_env.reset()
         set_rng_states(saved["rng"])  # last: everything above may draw numbers

@@ -18,10 +18,13 @@ def max_episode_steps(task_cfg) -> int:
 
 
 def run_episode(env: EnvBase, policy=None, *, max_steps: int | None = None) -> TensorDictBase:
-    """One episode; ``policy=None`` draws uniform random actions from the action spec."""
+    """One episode; ``policy=None`` draws uniform random actions from the action spec. A
+    batched env of one simulation (its levels pinned: learned co-design) gives its episode
+    without the batch dimension, as the dm env does."""
     steps = max_steps or max_episode_steps(env.task_config)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        return env.rollout(steps, policy, break_when_any_done=True)
+        episode = env.rollout(steps, policy, break_when_any_done=True)
+    return episode[0] if env.batch_size == (1,) else episode
 
 
 def pogo_episode_metrics(episode: TensorDictBase) -> dict[str, float]:

@@ -45,6 +45,14 @@ def result_lines(summary: dict[str, Any], run_dir: str | Path) -> list[str]:
     else:
         lines.append(f"apex       {1e3 * apex:.1f} mm" if apex > 0 else "apex       none: it "
                      "never left the ground")
+    if "result_design_natural_frequency_hz" in summary:  # a learned pogo design
+        lines.append(f"design     spring {summary['result_design_natural_frequency_hz']:.2f} Hz "
+                     f"(k {summary['result_design_stiffness_n_per_m']:.0f} N/m), damping ratio "
+                     f"{summary['result_design_damping_ratio']:.3f}, actuator "
+                     f"{summary['result_design_actuator_mass_kg']:.3f} kg")
+    elif "result_design_supply_pressure_mpa" in summary:  # a learned leg design
+        lines.append(f"design     supply pressure "
+                     f"{summary['result_design_supply_pressure_mpa']:.2f} MPa")
     lines.append(f"wall time  {_duration(summary['wall_time_s'])}")
     lines.append(f"run dir    {Path(run_dir).resolve()}")
     return lines

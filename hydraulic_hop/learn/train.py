@@ -54,6 +54,7 @@ from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn import interrupt
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
+from hydraulic_hop.learn.design_search import DesignSearch
 from hydraulic_hop.learn.jump_start import JumpStart
 from hydraulic_hop.learn.metrics import MetricsWriter, run_summary
 from hydraulic_hop.learn.progress import ProgressBar
@@ -94,10 +95,12 @@ def _seed(cfg: TrainConfig) -> None:
 
 def make_envs(cfg: TrainConfig) -> tuple:
     """The env that collects training data (``env.num_envs`` simulations) and the evaluation
-    env, on a seed stream of its own."""
+    env, on a seed stream of its own: the dm task, or with learned co-design the batched
+    engine (the same values), whose levels pin each design it scores."""
     env = make_env_from_config(cfg.task, seed=cfg.seed, num_envs=cfg.env.num_envs,
                                engine=cfg.env.engine, training=True)
-    return env, make_env_from_config(cfg.task, seed=cfg.seed + EVAL_SEED_OFFSET)
+    engine = "batched" if cfg.algo.design.learn else "auto"
+    return env, make_env_from_config(cfg.task, seed=cfg.seed + EVAL_SEED_OFFSET, engine=engine)
 
 
 def make_collector(env, policy, algo: AlgoConfig) -> Collector:
@@ -173,11 +176,14 @@ def _write_goal_grid(run_dir: Path, task_cfg, episodes: list[dict], frames: int)
 
 
 def _save_checkpoints(run_dir: Path, cfg: TrainConfig, agent: TD3Agent, observation_dim: int,
-                      frames: int, best: bool) -> None:
+                      frames: int, best: bool, design: dict[str, float] | None = None) -> None:
     """checkpoint.pt, and best_checkpoint.pt when this evaluation is the best so far (TD3's
-    evaluations swing, the leg's especially: the best policy is kept too)."""
+    evaluations swing, the leg's especially: the best policy is kept too). ``design``: the
+    levels of the learned design this evaluation ran on, which evaluate runs the policy on."""
     state = {"task": asdict(cfg.task), "algo": asdict(cfg.algo), "frames": frames,
              "observation_dim": observation_dim, "agent": agent.state_dict()}
+    if design is not None:
+        state["design"] = design
     save_checkpoint(run_dir / "checkpoint.pt", state)
     if best:
         save_checkpoint(run_dir / "best_checkpoint.pt", state)
@@ -280,6 +286,23 @@ def _evaluation(cfg: TrainConfig, eval_env, agent: TD3Agent, state: RunState, ru
     return row, best
 
 
+def _use_design(design: DesignSearch, env, eval_env) -> None:
+    """The training draws follow the design distribution; evaluations run its mean."""
+    env.base_env.set_level_distribution(design.distribution)
+    eval_env.base_env.pin_levels(design.design)
+
+
+def _design_generation(design: DesignSearch, cfg: TrainConfig, eval_env, agent: TD3Agent,
+                       frames: int) -> dict[str, float]:
+    """One CEM step of the design (from algo.design.start_frames on): each candidate scored
+    by the deployed policy's evaluation return on it; its figures for the metrics row."""
+    def score(levels: dict[str, float]) -> float:
+        eval_env.base_env.pin_levels(levels)
+        return _evaluate(eval_env, agent.deployed, cfg.algo.eval.episodes)[0]["return"]
+
+    return design.step(frames, score)
+
+
 def _stop_if_asked(resume_point: ResumePoint, state: RunState, start: float) -> None:
     """A signal came (learn/interrupt.py): a resume point where the run stands, and stop."""
     if (signum := interrupt.requested()) is not None:
@@ -318,10 +341,13 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
         policy = TensorDictSequential(policy, jump_start)
     collector = make_collector(env, policy, algo)
     buffer = make_replay_buffer(algo, cfg.device)
+    design = DesignSearch(algo.design, cfg.task, cfg.seed) if algo.design.learn else None
     resume_point = ResumePoint(run_dir, agent=agent, env=env, eval_env=eval_env,
                                collector=collector, buffer=buffer,
-                               every=algo.eval.resume_every_evals)
+                               every=algo.eval.resume_every_evals, design=design)
     state = resume_point.restore() if resume else RunState()  # nothing below draws numbers
+    if design is not None:
+        _use_design(design, env, eval_env)
     if jump_start is not None:
         jump_start.steps = algo.jump_start.guided_steps(state.frames, algo.collector.total_frames)
     recordings = TrainingRecordings(cfg, run_dir, state, resumed=resume)
@@ -351,11 +377,18 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             state.next_eval += algo.eval.every_frames
 
             row, best = _evaluation(cfg, eval_env, agent, state, run_dir, selected_by)
+            delivered = None
+            if design is not None:  # the row's design is the one it ran; then the next one
+                delivered = design.design
+                row.update(design.row())
+                row.update(_design_generation(design, cfg, eval_env, agent, state.frames))
+                _use_design(design, env, eval_env)
             row.update(wall_time_s=time.perf_counter() - start, **means.pop())
             state.wall_time_s = row["wall_time_s"]
             recordings.log_scalars(row, result=algo.eval.result == "last" or best)
             # the checkpoint first: a metrics row on disk always has its policy saved
-            _save_checkpoints(run_dir, cfg, agent, observation_dim, state.frames, best)
+            _save_checkpoints(run_dir, cfg, agent, observation_dim, state.frames, best,
+                              delivered)
             state.rows.append(row)
             metrics.add(row)
             metrics.write_summary(run_summary(header, state.rows, selected_by), state.rows)

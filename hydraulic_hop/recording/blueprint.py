@@ -61,6 +61,26 @@ TRAINING_SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {
 }
 
 
+def design_views(axes: tuple[str, ...], physical: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """The learned design's row (algo.design.learn): each axis's distribution, its mean and
+    mean +- std, and the mean design's physical parameter ``physical``."""
+    views = tuple((f"design: {axis} level, the distribution's mean (green) +- std (grey)",
+                   (f"design_{axis}", f"design_{axis}_low", f"design_{axis}_high"))
+                  for axis in axes)
+    return views + ((f"design: {physical.replace('_', ' ')} of the mean",
+                     (f"design_{physical}",)),)
+
+
+def design_series(axes: tuple[str, ...], physical: str) -> dict[str, tuple[str, tuple]]:
+    """Legend names and colours of :func:`design_views`' series."""
+    series = {f"design_{physical}": (f"design {physical}", BLUE)}
+    for axis in axes:
+        series[f"design_{axis}"] = (f"design {axis} level: mean", GREEN)
+        series[f"design_{axis}_low"] = (f"design {axis} level: mean - std", GREY)
+        series[f"design_{axis}_high"] = (f"design {axis} level: mean + std", GREY)
+    return series
+
+
 def _training_views(system: str) -> tuple[tuple[tuple[str, tuple[str, ...]], ...], ...]:
     """Rows of (view name, keys): the return, the system's own evaluation figures, the losses."""
     ret = ("return against environment frames: evaluation (green), training episodes' mean "
@@ -180,12 +200,13 @@ def default_blueprint(
                                        play_state="paused"))
 
 
-def training_blueprint(total_frames: int, system: str = "pogo") -> rrb.Blueprint:
+def training_blueprint(total_frames: int, system: str = "pogo",
+                       design: tuple[tuple[str, tuple[str, ...]], ...] = ()) -> rrb.Blueprint:
     """The layout of a training recording on the ``frames`` timeline (environment frames): the
     return (evaluation, training episodes, and the run's result evaluation as a point) on
     top, the system's own evaluation figures below (:data:`TRAINING_VIEWS`; the pogo's apex
     and actuator energy, the leg's apex, hydraulic energy and reward terms), the losses at the
-    bottom.
+    bottom; ``design`` (:func:`design_views`), a row of the learned design between them.
 
     Every view shows frames 0 to ``total_frames``, the whole run, whatever its data cover: its
     visible time range is that, its x axis that and 5 % more (the last evaluation's point clear
@@ -201,12 +222,17 @@ def training_blueprint(total_frames: int, system: str = "pogo") -> rrb.Blueprint
     rows = [rrb.Horizontal(*(rrb.TimeSeriesView(
         name=name, origin="/train", contents=[f"$origin/{k}" for k in keys],
         plot_legend=rrb.PlotLegend(visible=False), axis_x=whole_run, time_ranges=[visible])
-        for name, keys in row)) for row in _training_views(system)]
-    training = rrb.Vertical(*rows, row_shares=[4, 3, 3], name="training")
+        for name, keys in row)) for row in _rows(system, design)]
+    training = rrb.Vertical(*rows, row_shares=[4, 3] + [3] * (len(rows) - 2), name="training")
     return rrb.Blueprint(training, rrb.BlueprintPanel(state="collapsed"),
                          rrb.SelectionPanel(state="collapsed"),
                          rrb.TimePanel(state="collapsed", timeline=FRAMES_TIMELINE,
                                        play_state="paused"))
+
+
+def _rows(system: str, design: tuple) -> tuple:
+    ret, figures, losses = _training_views(system)
+    return (ret, figures, design, losses) if design else (ret, figures, losses)
 
 
 def _series_view(name: str, origin: str, paths: Sequence[str]) -> rrb.TimeSeriesView:
