@@ -160,3 +160,31 @@ def test_a_killed_codesign_run_resumes_exactly(codesign_run, tmp_path):
     mine, reference = _parameters(run_dir), _parameters(codesign_run)
     for key in reference:
         torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
+
+
+def test_a_leg_run_learns_its_supply_pressure_and_records_the_episode_on_it(tmp_path):
+    """The leg's engine draws by the same rule: a design search over the supply pressure. The
+    result's episode is replayed on the learned design's model for its 1 ms recording; on any
+    other model the replay would not reproduce it (and warn)."""
+    import warnings
+
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.learn.train import run_training
+
+    cfg = compose_train_config([
+        "task=leg_jump", "algo=td3_leg", "env.num_envs=1", "algo.collector.total_frames=60",
+        "algo.collector.init_random_frames=20", "algo.collector.frames_per_batch=10",
+        "algo.optim.updates_per_batch=5", "algo.network.hidden_sizes=[16,16]",
+        "algo.eval.every_frames=20", "progress=false", "task.randomize.supply_pressure=[-0.5,0.2]",
+        "task.randomize.observe=true", "algo.design.learn=true",
+        "algo.design.axes=[supply_pressure]", "algo.design.start_frames=20",
+        "algo.design.candidates=2", "algo.design.elites=1"])
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message="replaying the leg episode")
+        summary = run_training(cfg, tmp_path)
+    nominal = cfg.task.leg.hydraulics.supply_pressure / 1e6
+    rows = _rows(tmp_path)
+    assert float(rows[0]["design_supply_pressure_mpa"]) == pytest.approx(nominal * (1 - 0.15))
+    assert summary["result_design_supply_pressure_mpa"] == pytest.approx(
+        nominal * (1 + summary["result_design_supply_pressure"]))
+    assert len({r["design_supply_pressure"] for r in rows}) > 1  # it moved

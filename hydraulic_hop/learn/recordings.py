@@ -132,13 +132,14 @@ class TrainingRecordings:
             points=True, marker="diamond", size=9.0)
         self.training.log_scalar(RESULT_SERIES, value, step=frames)
 
-    def close(self, result_episode=None) -> None:
-        """Mark the result on the return view and record ``result_episode`` (if any), then close
-        the recordings whatever happened (their footers are written on closing)."""
+    def close(self, result_episode=None, model=None) -> None:
+        """Mark the result on the return view and record ``result_episode`` (if any; it ran on
+        ``model``, a TaskConfig, the task's when None), then close the recordings whatever
+        happened (their footers are written on closing)."""
         try:
             self.mark_result()
             if result_episode is not None:
-                record_episode(self.episode, result_episode, self.task_cfg)
+                record_episode(self.episode, result_episode, model or self.task_cfg)
         finally:
             self.episode.close()
             if self.training is not None:

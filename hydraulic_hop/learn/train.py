@@ -49,6 +49,7 @@ from hydraulic_hop.config import (
     register_configs,
     regroup_flat_algo,
 )
+from hydraulic_hop.config.perturb import perturbed_task
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn import interrupt
@@ -303,6 +304,18 @@ def _design_generation(design: DesignSearch, cfg: TrainConfig, eval_env, agent: 
     return design.step(frames, score)
 
 
+def _result_model(cfg: TrainConfig, rows: list[dict[str, float]], selected_by: str):
+    """The model the result's episode ran on: the task's, or the learned design's at the
+    result evaluation (its row's design levels; the rule of run_summary and best_checkpoint)."""
+    if not cfg.algo.design.learn or not rows:
+        return cfg.task
+    if cfg.algo.eval.result == "best":
+        row = max(rows, key=lambda r: r[selected_by])
+    else:
+        row = rows[-1]
+    return perturbed_task(cfg.task, {a: row[f"design_{a}"] for a in cfg.algo.design.axes})
+
+
 def _stop_if_asked(resume_point: ResumePoint, state: RunState, start: float) -> None:
     """A signal came (learn/interrupt.py): a resume point where the run stands, and stop."""
     if (signum := interrupt.requested()) is not None:
@@ -410,7 +423,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
         bar.close()
         collector.shutdown()
         metrics.close()
-        recordings.close(state.result_episode)
+        recordings.close(state.result_episode, _result_model(cfg, state.rows, selected_by))
     from hydraulic_hop.recording.plots import write_learning_curve
     return {**summary, **recordings.paths(),
             "learning_curve": str(write_learning_curve(run_dir / "metrics.csv"))}
