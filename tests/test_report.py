@@ -616,8 +616,10 @@ def test_learned_designs_are_scored_apart_at_the_design_they_delivered(tmp_path)
         config = run / ".hydra" / "config.yaml"
         config.write_text(config.read_text().replace(
             "algo:\n", "algo:\n  design:\n    learn: true\n"))
-        columns = POGO_COLUMNS + ["design_natural_frequency_hz"]
-        rows = [{**r, "design_natural_frequency_hz": f} for r, f in zip(
+        columns = POGO_COLUMNS + ["design_natural_frequency_hz", "design_stiffness",
+                                  "design_stiffness_std"]
+        rows = [{**r, "design_natural_frequency_hz": f, "design_stiffness": (f / 11.13) ** 2 - 1,
+                 "design_stiffness_std": 0.1} for r, f in zip(
             _pogo_rows(7.0, apex, 40.0), (8.97, 6.0, frequency))]
         lines = [",".join(columns)] + [",".join(str(r.get(c, "nan")) for c in columns)
                                        for r in rows]
@@ -632,6 +634,13 @@ def test_learned_designs_are_scored_apart_at_the_design_they_delivered(tmp_path)
     assert learned["apex_pct_of_best_design"]["values"] == pytest.approx([90.0, 70 / 0.9])
     md = (tmp_path / "out" / "report.md").read_text()
     assert "height, learned design (natural_frequency_hz 3, 5.2)" in md
+    # the runs' own table: each delivered design and its jump; never pooled with fixed designs
+    assert [(r["seed"], r["design"]["natural_frequency_hz"], r["apex"])
+            for r in report["learned_designs"]] == [(1, 3.0, 0.081), (2, 5.2, 0.070)]
+    assert "## Learned designs" in md and "| spring [Hz] 5.2 | 70.0 |" in md
+    (pooled,) = report["pogo"]
+    assert pooled["n"] == 1
+    assert (tmp_path / "out" / "learned_designs.png").stat().st_size > 10_000
 
 
 @pytest.mark.parametrize(("content", "message"), [

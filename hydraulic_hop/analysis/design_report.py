@@ -143,6 +143,81 @@ def _agents(sweep: Mapping[str, Any], reward: str, runs: Sequence[Run],
             "apex_pct_of_best_design": t_interval(of_best).as_dict(of_best)}
 
 
+def learned_rows(groups: Mapping[tuple[str, str], Sequence[Run]],
+                 names: Mapping[Path, str]) -> list[dict[str, Any]]:
+    """Each run that learned its design: the design its result evaluation ran on (every
+    design_* column of that row but the candidates'), its apex and return there."""
+    out = []
+    for (task, reward), runs in sorted(groups.items()):
+        for run in runs:
+            columns = sorted(c for c in (run.metrics or {}) if c.startswith("design_")
+                             and not c.endswith("candidate_return"))
+            out.append({"run": names[run.path], "task": task, "reward": reward,
+                        "seed": run.seed, "frames": run.final("frames"),
+                        "apex": run.final("eval_apex"), "return": run.final("eval_return"),
+                        "design": {c.removeprefix("design_"): run.final(c) for c in columns}})
+    return out
+
+
+# What the learned-designs table shows of a design (its design_* columns, the physical ones)
+LEARNED_LABELS = {"natural_frequency_hz": "spring [Hz]", "stiffness_n_per_m": "k [N/m]",
+                  "damping_ratio": "damping ratio", "actuator_mass_kg": "actuator [kg]",
+                  "stroke_m": "stroke [m]", "supply_pressure_mpa": "supply pressure [MPa]"}
+
+
+def learned_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    if not rows:
+        return []
+    lines = ["## Learned designs", "",
+             "Runs with algo.design.learn: the design each delivered (the mean of its design "
+             "distribution at its result evaluation) and its policy's jump on it; "
+             "learned_designs.png shows the distributions over training. Their rows stay out "
+             "of the tables above, whose optima are the fixed design's.", "",
+             "| run | task | reward | seed | design | apex [mm] | return | at frames |",
+             "|" + "---|" * 8]
+    for row in rows:
+        what = ", ".join(f"{LEARNED_LABELS.get(k, k)} {v:.4g}"
+                         for k, v in row["design"].items() if k in LEARNED_LABELS)
+        lines.append(f"| {row['run']} | {row['task']} | {row['reward']} | {row['seed']} | "
+                     f"{what} | {1e3 * row['apex']:.1f} | {row['return']:.3f} | "
+                     f"{row['frames']:.0f} |")
+    return lines + [""]
+
+
+def learned_designs_figure(groups: Mapping[tuple[str, str], Sequence[Run]],
+                           path: Path) -> Path:
+    """Each learned-design run's distribution over training: per design axis its mean level
+    and +- std band against frames, one panel an axis, a line a run."""
+    from hydraulic_hop.analysis.plotting import DPI, pyplot
+
+    runs = [r for rs in groups.values() for r in rs]
+    axes = sorted({c.removeprefix("design_").removesuffix("_std") for r in runs
+                   for c in (r.metrics or {}) if c.startswith("design_") and c.endswith("_std")})
+    if not axes:
+        raise ReportError("learned-design runs without design_<axis>_std columns in their "
+                          "metrics.csv: " + ", ".join(str(r.path) for r in runs))
+    plt = pyplot()
+    fig, panels = plt.subplots(len(axes), 1, figsize=(6.6, 2.6 * len(axes) + 0.6),
+                               squeeze=False, constrained_layout=True)
+    for panel, axis in zip(panels[:, 0], axes, strict=True):
+        for run in runs:
+            if f"design_{axis}" not in (run.metrics or {}):
+                continue
+            frames = run.metrics["frames"]
+            mean, std = run.metrics[f"design_{axis}"], run.metrics[f"design_{axis}_std"]
+            line, = panel.plot(frames, mean, lw=1.2, label=run.path.name)
+            panel.fill_between(frames, mean - std, mean + std, color=line.get_color(),
+                               alpha=0.15)
+        panel.set_ylabel(f"{axis} level")
+        panel.grid(alpha=0.3)
+        panel.legend(fontsize=7, loc="best")
+    panels[-1, 0].set_xlabel("environment frames")
+    panels[0, 0].set_title("learned designs: the distribution's mean +- std over training")
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
 def design_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     if not rows:
         return []

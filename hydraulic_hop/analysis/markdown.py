@@ -41,6 +41,7 @@ def report_markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
     """report.md from the report dict: its sections in order."""
     lines = (_header(report, roots) + _pogo_section(report) + _gain_section(report)
              + _optima_section(report) + design_report.design_markdown(report["designs"])
+             + design_report.learned_markdown(report.get("learned_designs", []))
              + _figures_section(report) + _failed_section(report)
              + leg_report.paper_a_markdown(report["paper_a"])
              + leg_report.course_markdown(report["course"])

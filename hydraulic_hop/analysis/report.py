@@ -140,19 +140,25 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     names = {r.path: r.name(roots) for r in runs}
     groups: dict[tuple[str, str], list[Run]] = {}
     guided: dict[tuple[str, str, str], list[Run]] = {}  # their own table, never pooled
+    learned: dict[tuple[str, str], list[Run]] = {}  # runs that learned their design: apart too
     for r in runs:
-        if r.system == "pogo" and r.ok and r.guide is None:
+        if r.system == "pogo" and r.ok and design_report.learned(r):
+            learned.setdefault((r.task, str(r.reward)), []).append(r)
+        elif r.system == "pogo" and r.ok and r.guide is None:
             groups.setdefault((r.task, str(r.reward)), []).append(r)
         elif r.system == "pogo" and r.ok:
             guided.setdefault((r.task, str(r.reward), r.guide), []).append(r)
+    # the design section scores fixed and learned designs alike, each row apart
+    with_learned = {k: groups.get(k, []) + learned.get(k, []) for k in {*groups, *learned}}
 
     report = _report_rows(roots, result, runs, groups, optima, names)
     report["pogo_guided"] = [{**pogo_group(t, w, rs, optima, names), "guide": g}
                              for (t, w, g), rs in guided.items()]
-    report["designs"] = design_report.design_rows(design_sweeps, groups)
+    report["designs"] = design_report.design_rows(design_sweeps, with_learned)
+    report["learned_designs"] = design_report.learned_rows(learned, names)
     optimum_traces = _replay_optima(report, optima, groups)
     files = (_pogo_figures(report, runs, groups, optima, optimum_traces, names, out_dir)
-             + _design_figures(report, design_sweeps, groups, out_dir)
+             + _design_figures(report, design_sweeps, with_learned, learned, out_dir)
              + _leg_figures(report, runs, out_dir))
     md = out_dir / "report.md"
     md.write_text(report_markdown(report, roots))
@@ -238,9 +244,17 @@ def _pogo_figures(report: dict[str, Any], runs: Sequence[Run],
 
 
 def _design_figures(report: dict[str, Any], sweeps: Sequence[tuple[Path, dict[str, Any]]],
-                    groups: Mapping[tuple[str, str], Sequence[Run]], out_dir: Path) -> list[Path]:
-    """Per design sweep, its front with the agents of its task on it."""
+                    groups: Mapping[tuple[str, str], Sequence[Run]],
+                    learned: Mapping[tuple[str, str], Sequence[Run]],
+                    out_dir: Path) -> list[Path]:
+    """Per design sweep, its front with the agents of its task on it; the learned designs'
+    distributions over training."""
     files = []
+    if learned:
+        files.append(design_report.learned_designs_figure(learned,
+                                                          out_dir / "learned_designs.png"))
+        report["figures"]["learned_designs.png"] = (
+            "Learned designs: each run's design distribution (mean +- std) over training")
     tasks = [sweep["task"] for _, sweep in sweeps]
     for k, (_, sweep) in enumerate(sweeps):
         shared = tasks.count(sweep["task"]) > 1  # several sweeps of one task: numbered
