@@ -21,7 +21,7 @@ from hydraulic_hop.learn.evaluate import evaluate
 from hydraulic_hop.recording import read_recording
 
 RANGE = [-0.9, 0.2]
-CODESIGN = ("experiment=codesign_pogo", "algo.design.start_frames=300",
+CODESIGN = ("experiment=codesign_single", "algo.design.start_frames=300",
             "algo.design.candidates=3", "algo.design.elites=1")
 
 

@@ -217,15 +217,18 @@ def test_td3_paper_b_is_paper_bs_exact_settings_whatever_the_default_recipe():
             assert tuple(train.task.observation) == PAPER_B_OBSERVATION
 
 
-def test_codesign_pogo_learns_the_spring_of_either_jump_against_the_sweeps_end_stop():
-    """experiment=codesign_pogo: the task's default recipe, with the spring drawn from the
-    learned design distribution, observed, against the design sweep's 50 mm end stop."""
-    default = _typed("task=pogo_stutter")
-    for task in ("pogo_single", "pogo_stutter"):
-        typed = _typed("experiment=codesign_pogo", f"task={task}")
+def test_codesign_presets_learn_the_spring_of_each_jump_against_the_sweeps_end_stop():
+    """experiment=codesign_single / codesign_stutter: the task's default recipe, with the spring
+    drawn from the learned design distribution, observed, against the design sweep's 50 mm end
+    stop, and a height reward whose x_max is above that task's best jump over the springs."""
+    for experiment, task, height_max in (("codesign_single", "pogo_single", 0.1),
+                                         ("codesign_stutter", "pogo_stutter", 0.2)):
+        typed = _typed(f"experiment={experiment}")
         assert typed.task.name == task and typed.algo.design.learn
         assert typed.algo.design.axes == ["stiffness"]
         assert typed.task.randomize.stiffness == [-0.9, 0.2] and typed.task.randomize.observe
-        assert typed.task.pogo.spring_travel == 0.05 and typed.task.reward.height_max == 0.1
-    typed = _typed("experiment=codesign_pogo", "task=pogo_stutter")
-    assert typed.algo.collector == default.algo.collector  # the task's own budget
+        assert typed.task.pogo.spring_travel == 0.05
+        assert typed.task.reward.height_max == height_max
+        default = _typed(f"task={task}")
+        assert typed.algo.collector == default.algo.collector  # the task's own budget
+        assert typed.task.jumps == default.task.jumps
