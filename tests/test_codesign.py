@@ -72,6 +72,24 @@ def test_cem_update_moves_the_given_way_toward_the_elites():
     assert search.std[0] == pytest.approx(max(0.5 * 0.325, 0.05 * 1.1))
 
 
+def test_scouts_find_a_better_design_far_from_a_collapsed_distribution():
+    """A spread at its floor around level -0.2 and a score whose better peak is at -0.75: the
+    Gaussian's own candidates never reach it, the uniform scouts do and the mean moves there."""
+    def score(d):
+        x = d["stiffness"]
+        return 1.0 - abs(x + 0.2) + 2.0 * math.exp(-((x + 0.75) / 0.15) ** 2)
+
+    for scouts, found in ((0, -0.2), (2, -0.75)):
+        cfg = CoDesignConfig(learn=True, start_frames=0, scouts=scouts)
+        search = DesignSearch(cfg, _task(), seed=2)
+        search.mean[:], search.std[:] = -0.2, search.min_std
+        for _ in range(20):
+            search.step(frames=1, score=score)
+        assert search.mean[0] == pytest.approx(found, abs=0.03), scouts
+    drawn = DesignSearch(CoDesignConfig(learn=True, scouts=3), _task(), seed=0).sample(8, 3)
+    assert len(drawn) == 8
+
+
 def test_cem_finds_the_best_design_of_a_known_score():
     """A score peaked at k x 0.2 (level -0.8), as the optimizer's single jump is: in 20
     generations of 8 candidates the mean is within 0.03 of it, the spread at its floor."""

@@ -4,9 +4,10 @@ With ``algo.design.learn=true`` each training episode's design (the levels of ``
 axes of config/perturb.py that task.randomize draws and the policy observes) comes from a
 Gaussian truncated to task.randomize's range instead of a uniform draw, and that Gaussian moves
 toward better designs by the cross-entropy method (learn/design_search.py): at every evaluation
-from ``start_frames`` on, ``candidates`` designs drawn from it are each scored by one
-deterministic episode of the deployed policy on that design (the evaluation env, levels pinned),
-and its mean and spread move ``smoothing`` of the way to the ``elites`` best. The run's
+from ``start_frames`` on, ``candidates`` designs drawn from it (``scouts`` of them uniformly over
+the range) are each scored by one deterministic episode of the deployed policy on that design
+(the evaluation env, levels pinned), and its mean and spread move ``smoothing`` of the way to
+the ``elites`` best. The run's
 evaluations (and its result) are the policy on the mean design, which the run delivers with its
 policy (checkpoint.pt, metrics.json; evaluate runs the policy on it).
 
@@ -32,6 +33,10 @@ class CoDesignConfig:
     # untrained policy's scores are noise, and CEM would walk the design after them
     start_frames: int = 6_000
     candidates: int = 8  # designs scored per evaluation (one deterministic episode each)
+    # Of them, drawn uniformly over the whole range instead of from the distribution: once the
+    # spread has shrunk, only these can find a better design far from the mean (a policy
+    # conditioned on its design may jump well on one it was never drawn near)
+    scouts: int = 0
     elites: int = 2  # the best of them, which the distribution moves toward
     smoothing: float = 0.5  # the fraction of the way it moves per evaluation
     # The spread, as a fraction of each axis's range: it starts at initial_std (about uniform
@@ -48,6 +53,7 @@ class CoDesignConfig:
         check_range("algo.design.start_frames", self.start_frames, 0, 10**9)
         check_range("algo.design.candidates", self.candidates, 1, 10**4)
         check_range("algo.design.elites", self.elites, 1, self.candidates)
+        check_range("algo.design.scouts", self.scouts, 0, self.candidates)
         check_range("algo.design.smoothing", self.smoothing, 0.0, 1.0, low_open=True)
         check_range("algo.design.initial_std", self.initial_std, 0.0, 10.0, low_open=True)
         check_range("algo.design.min_std", self.min_std, 0.0, self.initial_std)

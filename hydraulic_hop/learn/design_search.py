@@ -5,10 +5,11 @@ The design distribution is a Gaussian per design axis (levels of config/perturb.
 task.randomize's units), truncated to the axis's task.randomize range. The training engine draws
 each episode's design from it (randomization.EpisodeLevels.set_distribution), so the policy,
 which observes its design, trains on the designs the search is considering. At each evaluation
-from ``start_frames`` on, ``candidates`` designs drawn from it are scored by the deployed policy's
-deterministic episode on each (the evaluation env with the design's levels pinned), and the
-mean and spread move ``smoothing`` of the way toward the ``elites`` best (the spread never below
-``min_std``). The design the run delivers is the mean: its evaluations run on it.
+from ``start_frames`` on, ``candidates`` designs drawn from it (``scouts`` of them uniformly over
+the range) are scored by the deployed policy's deterministic episode on each (the evaluation env
+with the design's levels pinned), and the mean and spread move ``smoothing`` of the way toward
+the ``elites`` best (the spread never below ``min_std``). The design the run delivers is the
+mean: its evaluations run on it.
 """
 
 from __future__ import annotations
@@ -79,12 +80,14 @@ class DesignSearch:
         return {a: (float(m), float(s))
                 for a, m, s in zip(self.axes, self.mean, self.std, strict=True)}
 
-    def sample(self, n: int) -> list[dict[str, float]]:
-        """``n`` designs from the truncated Gaussian, with the search's own RNG."""
-        return [{a: truncated_normal(self.rng, m, s, lo, hi)
-                 for a, m, s, lo, hi in zip(self.axes, self.mean, self.std, self.low, self.high,
-                                            strict=True)}
-                for _ in range(n)]
+    def sample(self, n: int, scouts: int = 0) -> list[dict[str, float]]:
+        """``n`` designs with the search's own RNG: the first ``n - scouts`` from the truncated
+        Gaussian, the last ``scouts`` uniform over the range."""
+        bounds = list(zip(self.axes, self.mean, self.std, self.low, self.high, strict=True))
+        drawn = [{a: truncated_normal(self.rng, m, s, lo, hi) for a, m, s, lo, hi in bounds}
+                 for _ in range(n - scouts)]
+        return drawn + [{a: float(self.rng.uniform(lo, hi)) for a, _, _, lo, hi in bounds}
+                        for _ in range(scouts)]
 
     def update(self, designs: list[dict[str, float]], scores: list[float]) -> None:
         """One CEM step: mean and spread ``smoothing`` of the way to the elites' (the first of
@@ -103,7 +106,7 @@ class DesignSearch:
         generation's figures for the metrics row ({} before the search starts)."""
         if frames < self.cfg.start_frames:  # NaN: the columns exist from the first row on
             return dict.fromkeys(CANDIDATE_COLUMNS, float("nan"))
-        designs = self.sample(self.cfg.candidates)
+        designs = self.sample(self.cfg.candidates, self.cfg.scouts)
         scores = [float(score(d)) for d in designs]
         self.update(designs, scores)
         return dict(zip(CANDIDATE_COLUMNS, (max(scores), float(np.mean(scores))), strict=True))
