@@ -176,8 +176,8 @@ def learned_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
              "| run | task | reward | seed | design | apex [mm] | return | at frames |",
              "|" + "---|" * 8]
     for row in rows:
-        what = ", ".join(f"{LEARNED_LABELS.get(k, k)} {v:.4g}"
-                         for k, v in row["design"].items() if k in LEARNED_LABELS)
+        what = ", ".join(f"{label} {row['design'][k]:.4g}" for k, label in LEARNED_LABELS.items()
+                         if k in row["design"])
         lines.append(f"| {row['run']} | {row['task']} | {row['reward']} | {row['seed']} | "
                      f"{what} | {1e3 * row['apex']:.1f} | {row['return']:.3f} | "
                      f"{row['frames']:.0f} |")
