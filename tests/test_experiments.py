@@ -221,10 +221,11 @@ def test_codesign_presets_learn_the_spring_of_each_jump_against_the_sweeps_end_s
     """experiment=codesign_single / codesign_stutter: the task's default recipe, with the spring
     drawn from the learned design distribution, observed, against the design sweep's 50 mm end
     stop, and a height reward whose x_max is above that task's best jump over the springs."""
-    for experiment, task, height_max in (("codesign_single", "pogo_single", 0.1),
-                                         ("codesign_stutter", "pogo_stutter", 0.2)):
+    for experiment, task, height_max, scouts in (("codesign_single", "pogo_single", 0.1, 0),
+                                                 ("codesign_stutter", "pogo_stutter", 0.2, 2)):
         typed = _typed(f"experiment={experiment}")
         assert typed.task.name == task and typed.algo.design.learn
+        assert typed.algo.design.scouts == scouts
         assert typed.algo.design.axes == ["stiffness"]
         assert typed.task.randomize.stiffness == [-0.9, 0.2] and typed.task.randomize.observe
         assert typed.task.pogo.spring_travel == 0.05
