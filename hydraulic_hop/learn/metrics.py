@@ -89,6 +89,12 @@ class TrainingMeans:
         return means
 
 
+def result_row(rows: list[dict[str, float]], result: str, selected_by: str) -> dict[str, float]:
+    """The result evaluation's row (algo.eval.result): the first with the highest
+    ``selected_by`` (best_checkpoint.pt's), or the last."""
+    return max(rows, key=lambda r: r[selected_by]) if result == "best" else rows[-1]
+
+
 def run_summary(header: dict[str, Any], rows: list[dict[str, float]],
                 selected_by: str) -> dict[str, Any]:
     """The run so far: ``header``, the first, last and best (first highest) evaluation, and the
@@ -96,7 +102,7 @@ def run_summary(header: dict[str, Any], rows: list[dict[str, float]],
     best_checkpoint.pt)."""
     best = max(rows, key=lambda r: r["eval_return"])
     last = rows[-1]
-    result = max(rows, key=lambda r: r[selected_by]) if header["result"] == "best" else last
+    result = result_row(rows, header["result"], selected_by)
     outcome = {f"result_eval_{key}": result[f"eval_{key}"]
                for key in ("success", "landing_x") if f"eval_{key}" in result}  # leg tasks
     # learned co-design (learn/design_search.py): the design its evaluation ran on

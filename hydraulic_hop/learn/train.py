@@ -57,7 +57,7 @@ from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
 from hydraulic_hop.learn.design_search import DesignSearch
 from hydraulic_hop.learn.jump_start import JumpStart
-from hydraulic_hop.learn.metrics import MetricsWriter, run_summary
+from hydraulic_hop.learn.metrics import MetricsWriter, result_row, run_summary
 from hydraulic_hop.learn.progress import ProgressBar
 from hydraulic_hop.learn.recordings import (
     TRAINING_RECORDING,
@@ -293,15 +293,21 @@ def _use_design(design: DesignSearch, env, eval_env) -> None:
     eval_env.base_env.pin_levels(design.design)
 
 
-def _design_generation(design: DesignSearch, cfg: TrainConfig, eval_env, agent: TD3Agent,
-                       frames: int) -> dict[str, float]:
-    """One CEM step of the design (from algo.design.start_frames on): each candidate scored
-    by the deployed policy's evaluation return on it; its figures for the metrics row."""
+def _design_generation(design: DesignSearch, cfg: TrainConfig, env, eval_env, agent: TD3Agent,
+                       row: dict[str, float]) -> dict[str, float]:
+    """After an evaluation: its row gets the design it ran on, then one CEM step of the design
+    (from algo.design.start_frames on, each candidate scored by the deployed policy's
+    evaluation return on it) and its figures; the engines go on with the new distribution.
+    Returns the evaluated design's levels, which its checkpoint delivers."""
     def score(levels: dict[str, float]) -> float:
         eval_env.base_env.pin_levels(levels)
         return _evaluate(eval_env, agent.deployed, cfg.algo.eval.episodes)[0]["return"]
 
-    return design.step(frames, score)
+    delivered = design.design
+    row.update(design.row())
+    row.update(design.step(row["frames"], score))
+    _use_design(design, env, eval_env)
+    return delivered
 
 
 def _result_model(cfg: TrainConfig, rows: list[dict[str, float]], selected_by: str):
@@ -309,10 +315,7 @@ def _result_model(cfg: TrainConfig, rows: list[dict[str, float]], selected_by: s
     result evaluation (its row's design levels; the rule of run_summary and best_checkpoint)."""
     if not cfg.algo.design.learn or not rows:
         return cfg.task
-    if cfg.algo.eval.result == "best":
-        row = max(rows, key=lambda r: r[selected_by])
-    else:
-        row = rows[-1]
+    row = result_row(rows, cfg.algo.eval.result, selected_by)
     return perturbed_task(cfg.task, {a: row[f"design_{a}"] for a in cfg.algo.design.axes})
 
 
@@ -390,12 +393,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             state.next_eval += algo.eval.every_frames
 
             row, best = _evaluation(cfg, eval_env, agent, state, run_dir, selected_by)
-            delivered = None
-            if design is not None:  # the row's design is the one it ran; then the next one
-                delivered = design.design
-                row.update(design.row())
-                row.update(_design_generation(design, cfg, eval_env, agent, state.frames))
-                _use_design(design, env, eval_env)
+            delivered = (None if design is None
+                         else _design_generation(design, cfg, env, eval_env, agent, row))
             row.update(wall_time_s=time.perf_counter() - start, **means.pop())
             state.wall_time_s = row["wall_time_s"]
             recordings.log_scalars(row, result=algo.eval.result == "last" or best)
