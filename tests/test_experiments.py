@@ -127,6 +127,21 @@ def test_robust_experiments_train_every_cell_on_perturbed_models():
     assert typed.algo == default.algo  # the task's own recipe
 
 
+def test_size_leg_trains_every_target_on_observed_supply_pressures():
+    """size_leg: paper A's six targets, each its task's default recipe, trained on supply
+    pressures from 40% to 100% of the nominal supply that the policy is told."""
+    params = _compose("experiment=size_leg").hydra.sweeper.params
+    cells = params["paper_a_task"].split(",")
+    assert sorted(cells) == sorted(c for c in PAPER_A_CELLS if c.startswith(("jump", "distance")))
+    for cell in ("jump_h0.7", "distance_h0.5_d1.0"):
+        typed = _typed("experiment=size_leg", f"paper_a_task={cell}")
+        default = _typed("experiment=paper_a", f"paper_a_task={cell}")
+        assert (typed.task.name, typed.task.target) == PAPER_A_CELLS[cell]
+        assert typed.task.randomize.supply_pressure == [-0.6, 0.0]
+        assert typed.task.randomize.observe and typed.env.engine == "batched"
+        assert typed.algo == default.algo
+
+
 def test_paper_a_printed_trains_each_paper_task_on_paper_as_printed_reward():
     from hydraulic_hop.analysis.leg_report import reward_label
 

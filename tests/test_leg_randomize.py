@@ -22,7 +22,7 @@ from hydraulic_hop.envs.randomization import LEVELS_KEY
 from hydraulic_hop.physics.hydraulics import HydraulicConfig, HydraulicCylinders
 
 # two sets of leg axes at once: hydraulics and masses; posture, oil, valve, rig and flow
-LEVELS = ({"supply_pressure": -0.15, "leg_mass": 0.1, "friction": 0.5},
+LEVELS = ({"supply_pressure": -0.15, "leg_mass": 0.1, "friction": 0.5, "piston_area": 0.2},
           {"start_posture": 4.0, "bulk_modulus": -0.3, "valve_bandwidth": 0.3, "rig_mass": -0.1,
            "flow_gain": 0.2})
 SEED, STEPS = 5, 6

@@ -63,6 +63,19 @@ def test_leg_axes_scale_their_keys():
     assert h1.bulk_modulus == h0.bulk_modulus
 
 
+def test_a_larger_piston_scales_both_areas_and_the_cylinders_force():
+    """Both areas x 1.3 and the area ratio kept; the force a cylinder can push at full supply
+    and tank pressure, ps AA - pt AB, is 1.3 times as large."""
+    leg = load_task_config("leg_jump")
+    h0 = leg.leg.hydraulics
+    h1 = perturbed_task(leg, {"piston_area": 0.3}).leg.hydraulics
+    assert h1.AA == pytest.approx(1.3 * h0.AA, rel=1e-12)
+    assert h1.AB == pytest.approx(1.3 * h0.AB, rel=1e-12)
+    push = [h.supply_pressure * h.AA - h.tank_pressure * h.AB for h in (h0, h1)]
+    assert push[1] == pytest.approx(1.3 * push[0], rel=1e-12)
+    assert h1.supply_pressure == h0.supply_pressure and h1.rated_flow == h0.rated_flow
+
+
 def test_a_deeper_start_posture_keeps_the_foot_under_the_hip():
     leg = load_task_config("leg_jump")
     m0 = leg.leg.model

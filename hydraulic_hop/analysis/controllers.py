@@ -60,7 +60,7 @@ class Controller:
     skipped: list[str] = field(default_factory=list)  # runs of another task in a sweep dir
 
 
-def _is_run_dir(path: Path) -> bool:
+def is_run_dir(path: Path) -> bool:
     return (path / "checkpoint.pt").is_file()
 
 
@@ -72,6 +72,11 @@ def _trained_member(run_dir: Path) -> Member:
     env.close()
     actor = agent.deployed
     return Member(run_dir.name, task, lambda env: actor, str(path))
+
+
+def run_task(run_dir: Path) -> TaskConfig:
+    """The task config a training run (its dir, holding checkpoint.pt) was trained on."""
+    return _trained_member(run_dir).task
 
 
 def _run_task_name(run_dir: Path) -> str:
@@ -234,12 +239,12 @@ def _evaluation_task(parsed: Sequence[tuple[str, str]], cfg: RobustnessConfig) -
             continue
         if not path.exists():
             raise RobustnessError(f"controller {spec!r}: no such file or directory")
-        if _is_run_dir(path):
+        if is_run_dir(path):
             return _trained_member(path).task
         if _is_scripted_run(path):
             return _scripted_run_task(path)
         if path.is_dir() and not (path / OPTIMIZER_JSON).is_file():
-            runs = sorted(p for p in path.iterdir() if _is_run_dir(p))
+            runs = sorted(p for p in path.iterdir() if is_run_dir(p))
             names = sorted({_run_task_name(p) for p in runs})
             if len(names) > 1:
                 raise RobustnessError(f"{spec!r} holds runs of {names}: give task=NAME to "
@@ -257,7 +262,7 @@ def _controller(label: str, spec: str, task: TaskConfig) -> Controller:
     path = Path(spec)
     if not path.exists():
         raise RobustnessError(f"controller {spec!r}: no such file or directory")
-    if _is_run_dir(path):
+    if is_run_dir(path):
         member = _trained_member(path)
         _check_same_model(member, task)
         return Controller(label or path.name, "trained", [member], [str(path)])
@@ -270,7 +275,7 @@ def _controller(label: str, spec: str, task: TaskConfig) -> Controller:
         member = _optimum_member(data)
         _check_same_model(member, task)
         return Controller(label or "optimal command", "optimum", [member], [data["_path"]])
-    runs = sorted((p for p in path.iterdir() if _is_run_dir(p)), key=lambda p: p.name)
+    runs = sorted((p for p in path.iterdir() if is_run_dir(p)), key=lambda p: p.name)
     if not runs:
         raise RobustnessError(f"controller {spec!r}: neither a run dir (checkpoint.pt), a sweep "
                               f"dir holding run dirs, nor an optimizer result ({OPTIMIZER_JSON})")

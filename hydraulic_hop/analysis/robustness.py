@@ -78,8 +78,8 @@ def _first_episodes(rollout) -> list:
 
 
 def episode_figures(episode, task: TaskConfig) -> dict[str, float]:
-    """Return and apex; the leg's success and target miss (the larger of its apex and landing
-    errors, m, which success bounds by the tolerance)."""
+    """Return and apex; the leg's success, target miss (the larger of its apex and landing
+    errors, m, which success bounds by the tolerance) and the oil and energy it drew."""
     from hydraulic_hop.learn.rollouts import episode_metrics, episode_target
 
     metrics = episode_metrics(episode, task)
@@ -89,8 +89,8 @@ def episode_figures(episode, task: TaskConfig) -> dict[str, float]:
         errors = [metrics["apex"] - target[0]] if target else []
         if len(target) > 1:
             errors.append(metrics["landing_x"] - target[1])
-        figures["success"] = metrics["success"]
-        figures["landing_x"] = metrics["landing_x"]
+        for name in ("success", "landing_x", "supply_volume_l", "hydraulic_energy_j"):
+            figures[name] = metrics[name]
         if errors:
             figures["miss"] = max(abs(e) for e in errors)
     else:

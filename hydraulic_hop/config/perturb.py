@@ -97,6 +97,14 @@ def _task_key(key: str, cast: type = float) -> Callable[[Any, float], dict]:
 
 
 # -- leg ---------------------------------------------------------------------------------------
+def _piston_area(task, level: float) -> dict:
+    """Both piston areas (the cap side's and the annulus's) ``1 + level`` times as large: bore
+    and rod scaled alike by its square root, so the cylinder's area ratio stays."""
+    h = task.leg.hydraulics
+    scale = math.sqrt(1.0 + level)
+    return {"leg": {"hydraulics": {"bore": h.bore * scale, "rod": h.rod * scale}}}
+
+
 def _start_posture(task, level: float) -> dict:
     """The knee bent ``level`` degrees more, the hip turned back half as much: with equal thigh
     and shank the foot stays under the hip while the stance deepens (level > 0) or rises."""
@@ -131,6 +139,8 @@ AXES: dict[str, Axis] = {a.name: a for a in (
     Axis("supply_pressure", ("leg",), RELATIVE, "relative change of the supply pressure",
          (-0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15), -0.9, 0.3,
          _scale("leg.hydraulics", "supply_pressure")),
+    Axis("piston_area", ("leg",), RELATIVE, "relative change of both cylinders' piston areas",
+         (-0.3, -0.15, 0.0, 0.15, 0.3), -0.9, 9.0, _piston_area),
     Axis("valve_bandwidth", ("leg",), RELATIVE, "relative change of the spool's natural "
          "frequency", (-0.3, -0.15, 0.0, 0.15, 0.3), -0.9, 9.0,
          _scale("leg.hydraulics", "spool_frequency_hz")),

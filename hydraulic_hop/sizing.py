@@ -1,0 +1,150 @@
+"""``python -m hydraulic_hop.sizing RUN [RUN ...] [key=value ...]``: the leg's pump, sized.
+
+For each of the targets the runs were trained on (leg_jump and leg_distance runs; a sweep dir
+stands for its runs), the smallest supply pressure at which a trained policy still hits the
+target within the task's tolerance, with the oil per jump there and at the nominal supply
+(analysis/sizing.py says how). A policy trained on a range of supply pressures that it observes
+(``task.randomize.supply_pressure=[low, high] task.randomize.observe=true``;
+``experiment=size_leg`` trains paper A's six targets so) is told each pressure it meets.
+
+Keys (``key=value``, values parsed as YAML; schema: hydraulic_hop/config/sizing.py):
+  lowest_pressure_mpa=P    the grid's lowest supply pressure (default 6 MPa)
+  step_mpa=S               its spacing, the table's resolution (default 0.5 MPa)
+  out=DIR                  default outputs/sizing/<id>
+  progress=BOOL
+
+Writes sizing.json (every run's grid and the per-target summary), sizing.md (the sizing table)
+and sizing_miss.png, and episodes.jsonl as it goes (an interrupted run keeps what it measured).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from hydraulic_hop.config.sizing import SizingConfig
+from hydraulic_hop.validation import ConfigError, UserError, did_you_mean
+
+USAGE = ("usage: python -m hydraulic_hop.sizing RUN [RUN ...] [lowest_pressure_mpa=P] "
+         "[step_mpa=S] [out=DIR] [progress=BOOL]")
+_FIELDS = [f.name for f in dataclasses.fields(SizingConfig)]
+TASKS = ("leg_jump", "leg_distance")  # the tasks with one target each
+
+
+def parse_cli(argv: Sequence[str]) -> tuple[list[str], SizingConfig]:
+    """``(run specs, config)``; an unknown key or a bad value is a one-line error."""
+    from omegaconf import OmegaConf
+
+    from hydraulic_hop.learn.evaluate import _yaml_value
+
+    specs, tree = [], {}
+    for item in argv:
+        if item in ("-h", "--help"):
+            raise UserError(USAGE)
+        key, sep, text = item.partition("=")
+        if sep and key in _FIELDS:
+            tree[key] = _yaml_value(key, text)
+        elif sep and not Path(item).exists():
+            raise ConfigError(f"{item!r}: unknown key {key!r}{did_you_mean(key, _FIELDS)}; "
+                              f"the keys are {_FIELDS}")
+        else:
+            specs.append(item)
+    try:
+        cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(SizingConfig),
+                                                  OmegaConf.create(tree)))
+    except ConfigError:
+        raise
+    except Exception as err:
+        raise ConfigError(f"invalid sizing option: {str(err).splitlines()[0]}") from None
+    return specs, cfg
+
+
+def runs_by_target(specs: Sequence[str]) -> dict[tuple[str, tuple[float, ...]], list[Path]]:
+    """The run dirs named by ``specs`` (a run dir, or a sweep dir holding run dirs), grouped by
+    task and target; a path that is neither, or a run of another task, is a one-line error."""
+    from hydraulic_hop.analysis.controllers import RobustnessError, is_run_dir, run_task
+
+    if not specs:
+        raise RobustnessError("no run: name leg_jump or leg_distance run dirs or sweep dirs")
+    groups: dict[tuple[str, tuple[float, ...]], list[Path]] = {}
+    for spec in specs:
+        path = Path(spec)
+        if not path.is_dir():
+            raise RobustnessError(f"run {spec!r}: no such directory")
+        runs = [path] if is_run_dir(path) else sorted(p for p in path.iterdir() if is_run_dir(p))
+        if not runs:
+            raise RobustnessError(f"{spec!r} is neither a run dir (checkpoint.pt) nor a sweep "
+                                  "dir holding run dirs")
+        for run in runs:
+            task = run_task(run)
+            if task.name not in TASKS:
+                raise RobustnessError(f"{str(run)!r} is a run of {task.name}: sizing takes runs "
+                                      f"of {' or '.join(TASKS)} (one target each)")
+            groups.setdefault((task.name, tuple(task.target)), []).append(run)
+    return groups
+
+
+def _labelled(runs: Sequence[Path]) -> list[str]:
+    """``LABEL=PATH`` specs: the run dir's name, with its parent's where two names clash."""
+    names = [r.name for r in runs]
+    return [f"{r.parent.name + '/' if names.count(r.name) > 1 else ''}{r.name}={r}"
+            for r in runs]
+
+
+def run(argv: Sequence[str]) -> dict[str, Any]:
+    from hydraulic_hop.analysis.controllers import load_controllers
+    from hydraulic_hop.analysis.sizing import pressure_levels, size_target, write
+    from hydraulic_hop.config import run_id
+    from hydraulic_hop.config.robustness import RobustnessConfig
+
+    start = time.perf_counter()
+    specs, cfg = parse_cli(argv)
+    groups = runs_by_target(specs)
+    loaded = []
+    for _, runs in sorted(groups.items()):
+        task, controllers = load_controllers(_labelled(runs), RobustnessConfig())
+        pressure_levels(task, cfg)  # a grid the task cannot take fails before any episode
+        loaded.append((task, controllers))
+    out = Path(cfg.out or Path("outputs") / "sizing" / run_id())
+    out.mkdir(parents=True, exist_ok=True)
+    targets = []
+    with open(out / "episodes.jsonl", "a") as log:
+        for task, controllers in loaded:
+            targets.append(size_target(task, controllers, cfg, log=log))
+    result = {"command_line": "python -m hydraulic_hop.sizing " + shlex.join(argv),
+              "config": dataclasses.asdict(cfg), "targets": targets,
+              "wall_time_s": round(time.perf_counter() - start, 1)}
+    return write(result, out)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from hydraulic_hop.validation import wants_traceback
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        result = run(argv)
+    except UserError as err:
+        if wants_traceback():
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for entry in result["targets"]:
+        s = entry["summary"]
+        smallest = s["smallest_mpa_max"]
+        print(f"{entry['task']} {entry['target']}: {s['runs_hitting']}/{s['runs']} runs hit it; "
+              + ("no pressure of the grid" if smallest is None else
+                 f"smallest supply {s['smallest_mpa_median']:.1f} MPa (median; all hitting runs "
+                 f"by {smallest:.1f} MPa), {s['supply_volume_l_at_smallest']:.3f} L a jump"))
+    print(f"sized {len(result['targets'])} targets in {result['wall_time_s']:.0f} s; wrote:")
+    for path in result["files"]:
+        print(f"  {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
