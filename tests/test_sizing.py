@@ -155,3 +155,65 @@ def test_bad_input_is_a_one_line_error(runs, tmp_path, capsys):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, (argv, err)
+
+
+def _sizing_result():
+    """A sizing of leg_jump 0.5 m by two runs (the rows of the test above), as the command
+    writes it."""
+    nominal = 16e6
+    runs = [{"run": "seed1", "source": "a", "trained_pressures_mpa": [6.4, 16.0],
+             **run_sizing([_row(-0.5, False, 0.1), _row(-0.375, True, 0.2),
+                           _row(-0.25, False, 0.3), _row(-0.125, True, 0.4),
+                           _row(0.0, True, 0.5)], nominal)},
+            {"run": "seed2", "source": "b", "trained_pressures_mpa": None,
+             **run_sizing([_row(-0.5, False, 0.1), _row(-0.25, True, 0.3),
+                           _row(0.0, True, 0.5)], nominal)}]
+    return {"command_line": "python -m hydraulic_hop.sizing sweep",
+            "config": asdict(SizingConfig()),
+            "targets": [{"task": "leg_jump", "target": [0.5], "nominal_mpa": 16.0,
+                         "tolerance_m": 0.05, "runs": runs, "summary": target_summary(runs)}]}
+
+
+def _leg_sweep(root):
+    """A sweep dir holding one finished leg_jump run (the report's own test layout)."""
+    from test_report import _write_run
+
+    _write_run(root / "leg_jump_seed0", task="leg_jump", system="leg",
+               rows=[{"frames": 100, "eval_return": -1.0, "eval_apex": 0.5,
+                      "eval_landing_x": 0.0, "eval_success": 1.0}],
+               columns=["frames", "eval_return", "eval_apex", "eval_landing_x", "eval_success"])
+    return root
+
+
+def test_the_report_shows_a_sizing_table(tmp_path):
+    from hydraulic_hop.analysis.report import write_report
+    from hydraulic_hop.analysis.sizing import write
+
+    write(_sizing_result(), tmp_path / "sizing")
+    report = write_report([_leg_sweep(tmp_path / "runs")], sizing=[tmp_path / "sizing"],
+                          out=tmp_path / "out")
+    (entry,) = report["sizing"]
+    assert entry["targets"][0]["summary"]["smallest_mpa_max"] == pytest.approx(12.0)
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## Leg sizing: the smallest supply pressure per target" in md
+    assert "| leg_jump 0.5 m | 2/2 | 1/2 | 2/2 | 11.0 (12.0) | 0.250 | 0.500 | 25 / 50 |" in md
+    per_run = (tmp_path / "sizing" / "sizing.md").read_text()
+    assert ("| leg_jump 0.5 m | seed1 | 6.4-16.0 | 10.0 | no | 0.0 | 0.0 | 0.200 / 0.500 |"
+            in per_run)
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (None, "sizing='{path}': no such file or directory"),
+    ({"targets": [{"task": "leg_jump"}]}, "lacks its config or its targets' summaries"),
+    ("{", "is not readable JSON"),
+])
+def test_a_bad_sizing_is_a_one_line_error_of_the_report(tmp_path, content, message):
+    from hydraulic_hop.analysis.report import write_report
+    from hydraulic_hop.analysis.runs import ReportError
+
+    path = tmp_path / "sizing.json"
+    if content is not None:
+        path.write_text(content if isinstance(content, str) else json.dumps(content))
+    with pytest.raises(ReportError) as err:
+        write_report([_leg_sweep(tmp_path / "runs")], sizing=[path], out=tmp_path / "out")
+    assert message.format(path=path) in str(err.value) and "\n" not in str(err.value)

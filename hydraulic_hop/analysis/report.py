@@ -1,7 +1,7 @@
 """Sweep report: the tables and figures of one or more training sweeps.
 
     python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] [out=DIR]
-        [design=DIR_OR_JSON ...] [result=last|best]
+        [design=DIR_OR_JSON ...] [sizing=DIR_OR_JSON ...] [result=last|best]
 
 Reads the runs of one or more training sweeps (Hydra multirun dirs, single run dirs, or any dir
 above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writes into ``out``
@@ -25,6 +25,9 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
                         each design's optimum and the agents of its task on it; report.md's
                         design table scores each agent against its own design's optimum and
                         the best design's (analysis/design_report.py)
+  (with sizing=)        report.md's leg sizing table: per target the smallest supply pressure
+                        at which its runs still hit it, and the oil per jump there
+                        (python -m hydraulic_hop.sizing; analysis/sizing.py)
 
 Pogo table, per task x reward, over the seeds' result evaluations (one deterministic episode
 each: the last row of each metrics.csv, or with ``algo.eval.result=best`` the best; see below):
@@ -72,6 +75,7 @@ from typing import Any
 import numpy as np
 
 from hydraulic_hop.analysis import design_report, goal_report, leg_report
+from hydraulic_hop.analysis import sizing as sizing_report
 from hydraulic_hop.analysis.markdown import report_markdown
 from hydraulic_hop.analysis.optima import Optimum, best_optimum, load_optima
 from hydraulic_hop.analysis.pogo_figures import learning_curves_figure, pareto_figure, traces_figure
@@ -82,7 +86,7 @@ from hydraulic_hop.config import RESULTS
 from hydraulic_hop.validation import OneLineArgumentParser, UserError, unknown_name
 
 USAGE = ("python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] "
-         "[design=DIR_OR_JSON ...] [out=DIR] [result=last|best]")
+         "[design=DIR_OR_JSON ...] [sizing=DIR_OR_JSON ...] [out=DIR] [result=last|best]")
 # The key=value items of the command line (each a keyword of write_report) and their --help.
 CLI_KEYS = {
     "optimum": ("optimum=DIR_OR_JSON", "the optimizer's results: optimize.json files, or dirs "
@@ -90,6 +94,8 @@ CLI_KEYS = {
     "design": ("design=DIR_OR_JSON", "co-design sweeps: design_sweep.json files, or dirs "
                "searched for them (python -m hydraulic_hop.optimize design.<parameter>=...); "
                "may be repeated"),
+    "sizing": ("sizing=DIR_OR_JSON", "leg sizings: sizing.json files, or dirs searched for "
+               "them (python -m hydraulic_hop.sizing); may be repeated"),
     "out": ("out=DIR", "where report.md, report.json and the figures go (default: the first "
             "SWEEP_DIR)"),
     "result": ("result=last|best", "score every run at that evaluation instead of its own "
@@ -115,7 +121,8 @@ def _json_safe(value: Any) -> Any:
 
 def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (),
                  out: str | Path | None = None, result: str | None = None,
-                 design: Sequence[str | Path] = ()) -> dict[str, Any]:
+                 design: Sequence[str | Path] = (),
+                 sizing: Sequence[str | Path] = ()) -> dict[str, Any]:
     """Read the sweeps, write report.md, report.json and the figures into ``out``; returns the
     report dict (``report["files"]``: what was written). ``result`` ("last" or "best") scores
     every run at that evaluation instead of its own ``algo.eval.result``."""
@@ -126,6 +133,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     roots, run_dirs = find_runs(sweeps)
     optima = load_optima(optimum)
     design_sweeps = design_report.load_design_sweeps(design)
+    sizings = sizing_report.load_sizings(sizing)
     out_dir = Path(out) if out is not None else Path(sweeps[0])
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -156,6 +164,9 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
                              for (t, w, g), rs in guided.items()]
     report["designs"] = design_report.design_rows(design_sweeps, with_learned)
     report["learned_designs"] = design_report.learned_rows(learned, names)
+    report["sizing"] = [{"file": str(file), "command_line": data.get("command_line", ""),
+                         "config": data["config"], "targets": data["targets"]}
+                        for file, data in sizings]
     optimum_traces = _replay_optima(report, optima, groups)
     files = (_pogo_figures(report, runs, groups, optima, optimum_traces, names, out_dir)
              + _design_figures(report, design_sweeps, with_learned, learned, out_dir)
@@ -312,8 +323,8 @@ def _parser() -> argparse.ArgumentParser:
 def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
     """The command line -> keyword arguments of write_report: each ``key=value`` item is the
     keyword ``key``, every other one a SWEEP_DIR."""
-    kwargs: dict[str, Any] = {"sweeps": [], "optimum": [], "design": [], "out": None,
-                              "result": None}
+    kwargs: dict[str, Any] = {"sweeps": [], "optimum": [], "design": [], "sizing": [],
+                              "out": None, "result": None}
     for item in _parser().parse_args(argv).items:
         key, sep, value = item.partition("=")
         if not sep:
@@ -322,7 +333,7 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
             raise ReportError(f"{item!r}: {unknown_name('key', key, CLI_KEYS)}")
         elif not value:
             raise ReportError(f"{item!r}: {key}= needs a value")
-        elif key in ("optimum", "design"):
+        elif key in ("optimum", "design", "sizing"):
             kwargs[key].append(value)
         elif kwargs[key] is not None:
             raise ReportError(f"{key}= given twice ({kwargs[key]!r} and {value!r})")

@@ -27,6 +27,7 @@ from hydraulic_hop.config.sizing import SizingConfig
 from hydraulic_hop.files import atomic_write_text
 
 AXIS = "supply_pressure"
+SIZING_JSON = "sizing.json"
 # a grid's pressure is nominal (1 + level); levels a rounding apart are one pressure
 _LEVEL_DIGITS = 9
 # what each pressure's row keeps of an episode (analysis/robustness.py's episode_figures)
@@ -142,19 +143,15 @@ def _num(value: float | None, digits: int) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
-def markdown(result: Mapping[str, Any]) -> str:
-    cfg = result["config"]
-    lines = ["# Leg sizing: the smallest supply pressure per target", "",
-             f"`{result['command_line']}`", "",
-             f"Each run meets supply pressures from {cfg['lowest_pressure_mpa']:g} MPa up to "
-             f"its nominal supply in steps of {cfg['step_mpa']:g} MPa (one deterministic "
-             "episode each; a policy that observes its supply pressure is told it). A run's "
-             "smallest pressure is the lowest on which it lands within the tolerance; "
-             "'holds' counts the runs that also hit on every pressure above theirs.", "",
-             "| target | runs hitting | holds | at nominal | smallest p, median (max) [MPa] | "
-             "oil per jump there [L] | at nominal [L] | energy there / at nominal [J] |",
-             "|---|---|---|---|---|---|---|---|"]
-    for entry in result["targets"]:
+_SUMMARY_HEADER = ["| target | runs hitting | holds | at nominal | smallest p, median (max) [MPa] "
+                   "| oil per jump there [L] | at nominal [L] | energy there / at nominal [J] |",
+                   "|---|---|---|---|---|---|---|---|"]
+
+
+def summary_lines(targets: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The sizing table: a row per target (sizing.md's and the report's)."""
+    lines = list(_SUMMARY_HEADER)
+    for entry in targets:
         s = entry["summary"]
         lines.append(
             f"| {_target_name(entry)} | {s['runs_hitting']}/{s['runs']} | "
@@ -164,6 +161,21 @@ def markdown(result: Mapping[str, Any]) -> str:
             f"{_num(s['supply_volume_l_at_nominal'], 3)} | "
             f"{_num(s['hydraulic_energy_j_at_smallest'], 0)} / "
             f"{_num(s['hydraulic_energy_j_at_nominal'], 0)} |")
+    return lines
+
+
+def grid_sentence(config: Mapping[str, Any]) -> str:
+    return (f"Each run meets supply pressures from {config['lowest_pressure_mpa']:g} MPa up to "
+            f"its nominal supply in steps of {config['step_mpa']:g} MPa (one deterministic "
+            "episode each; a policy that observes its supply pressure is told it). A run's "
+            "smallest pressure is the lowest on which it lands within the tolerance; 'holds' "
+            "counts the runs that also hit on every pressure above theirs.")
+
+
+def markdown(result: Mapping[str, Any]) -> str:
+    lines = ["# Leg sizing: the smallest supply pressure per target", "",
+             f"`{result['command_line']}`", "", grid_sentence(result["config"]), "",
+             *summary_lines(result["targets"])]
     lines += ["", "## Per run", "",
               "| target | run | trained on [MPa] | smallest p [MPa] | holds | miss there [cm] | "
               "miss at nominal [cm] | oil there / at nominal [L] |",
@@ -215,11 +227,54 @@ def figure(result: Mapping[str, Any], path: Path) -> Path:
 
 
 def write(result: dict[str, Any], out: Path) -> dict[str, Any]:
-    """sizing_miss.png, sizing.md and sizing.json (last: a run stopped early leaves no JSON that
+    """sizing_miss.png, sizing.md and SIZING_JSON (last: a run stopped early leaves no JSON that
     claims more than was written)."""
     out.mkdir(parents=True, exist_ok=True)
     result["figures"] = [str(figure(result, out / "sizing_miss.png"))]
     atomic_write_text(out / "sizing.md", markdown(result))
-    result["files"] = [*result["figures"], str(out / "sizing.md"), str(out / "sizing.json")]
-    atomic_write_text(out / "sizing.json", json.dumps(result, indent=1))
+    result["files"] = [*result["figures"], str(out / "sizing.md"), str(out / SIZING_JSON)]
+    atomic_write_text(out / SIZING_JSON, json.dumps(result, indent=1))
     return result
+
+
+def load_sizings(specs: Sequence[str | Path]) -> list[tuple[Path, dict[str, Any]]]:
+    """The sizings named (the report's ``sizing=``): sizing.json files, or dirs searched for
+    them; a missing or malformed one is a one-line ReportError naming it."""
+    from hydraulic_hop.analysis.runs import ReportError
+
+    found = []
+    for spec in specs:
+        path = Path(spec)
+        if path.is_dir():
+            files = sorted(path.rglob(SIZING_JSON))
+            if not files:
+                raise ReportError(f"sizing={str(spec)!r}: no {SIZING_JSON} in that directory")
+        elif path.is_file():
+            files = [path]
+        else:
+            raise ReportError(f"sizing={str(spec)!r}: no such file or directory")
+        for file in files:
+            try:
+                data = json.loads(file.read_text())
+            except (OSError, ValueError) as err:
+                raise ReportError(f"sizing {str(file)!r} is not readable JSON: {err}") from None
+            targets = data.get("targets") if isinstance(data, dict) else None
+            if (not isinstance(targets, list) or "config" not in data or not all(
+                    isinstance(t, dict) and {"task", "target", "summary"} <= t.keys()
+                    for t in targets)):
+                raise ReportError(f"sizing {str(file)!r} lacks its config or its targets' "
+                                  f"summaries: not a {SIZING_JSON} of python -m "
+                                  "hydraulic_hop.sizing")
+            found.append((file, data))
+    return found
+
+
+def report_markdown(sizings: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The report's sizing section: each sizing's table, with its command."""
+    if not sizings:
+        return []
+    lines = ["## Leg sizing: the smallest supply pressure per target", ""]
+    for entry in sizings:
+        lines += [f"From `{entry['file']}` (`{entry['command_line']}`). "
+                  + grid_sentence(entry["config"]), "", *summary_lines(entry["targets"]), ""]
+    return lines
