@@ -91,6 +91,38 @@ def test_a_fall_pays_the_fall_penalty_once_at_its_end(fall_penalty):
     assert load_task_config("leg_jump").leg.fall_penalty < 0
 
 
+@pytest.mark.parametrize("landing_weight", [-3.0, 0.0])
+def test_a_jump_pays_for_landing_away_from_its_start(landing_weight):
+    """task.leg.landing_weight: at the episode's end the goal term also pays landing_weight
+    times the metres the foot ends from its start, once."""
+    env = make_env("leg_jump", seed=0, leg={"landing_weight": landing_weight})
+    leg = env.task_config.leg
+    td = env.reset()
+    goals = []
+    for action in ([-1.0, -1.0, 1.0, -1.0], [0.0, 1.0, 0.0, 1.0]) + ([0.0] * 4,) * 6:
+        td["action"] = torch.tensor(action)
+        td = env.step(td)
+        goals.append(td["next", "reward_goal"].item())
+        if td["next", "done"].item():
+            break
+        td = step_mdp(td)
+    nxt = td["next"]
+    assert bool(nxt["done"]) and physics_of(env).landed and not nxt["fell"].item()
+    offset = abs(nxt["foot_position"][0].item())
+    assert offset > 0.01  # this push moves the foot: the term has something to price
+    miss = abs(nxt["apex"].item() - env.task_config.target[0])
+    assert goals[-1] == pytest.approx(leg.goal_weight * miss + landing_weight * offset,
+                                      rel=1e-5)
+    assert goals[:-1] == [0.0] * (len(goals) - 1)
+
+
+def test_landing_weight_is_leg_jumps_and_never_positive():
+    with pytest.raises(ConfigError, match=r"task.leg.landing_weight=-1.0 .* not leg_distance"):
+        load_task_config("leg_distance", {"leg": {"landing_weight": -1.0}})
+    with pytest.raises(ConfigError, match="task.leg.landing_weight"):
+        load_task_config("leg_jump", {"leg": {"landing_weight": 1.0}})
+
+
 def test_standing_still_holds_with_pressures_between_tank_and_supply():
     env = make_env("leg_jump", seed=0)
     env.reset()

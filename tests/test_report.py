@@ -527,6 +527,9 @@ def test_reward_label_reads_the_switches_with_leg_jumps_fall_penalty():
     assert course == "paper A + fall_penalty=-5, collision_penalty=-10"
     steeper = reward_label({"task": {"leg": {**goal, "goal_weight": -30.0}}})
     assert steeper == "goal-directed, goal_weight=-30"
+    # a jump priced for landing in place is its own cell, never pooled with the plain one
+    in_place = reward_label({"task": {"leg": {**goal, "landing_weight": -2.0}}})
+    assert in_place == "goal-directed, landing_weight=-2"
     mixed = reward_label({"task": {"leg": {**printed, "goal_weight": -10.0}}})
     assert mixed != "paper A as printed" and "goal_weight=-10.0" in mixed
 

@@ -68,8 +68,12 @@ def reward_label(config: Mapping[str, Any]) -> str:
     ours_but_weight = all(ours is None or v == ours or name == "goal_weight"
                           for (name, v), (_, ours, _) in zip(values, REWARD_SWITCHES))
     weight = dict(values)["goal_weight"]
+    # a jump priced for landing in place is another reward, never pooled with the plain one
+    landing = leg.get("landing_weight", 0.0)
+    in_place = f", landing_weight={landing:g}" if landing else ""
     if ours_but_weight and weight < 0:  # the goal-directed reward; say its weight if not ours
-        return "goal-directed" + ("" if weight == GOAL_WEIGHT else f", goal_weight={weight:g}")
+        return ("goal-directed" + ("" if weight == GOAL_WEIGHT else f", goal_weight={weight:g}")
+                + in_place)
     if all(v == paper for (_, v), (_, _, paper) in zip(values, REWARD_SWITCHES)):
         return "paper A as printed"
     penalties = {name for name, ours, _ in REWARD_SWITCHES if ours is None}

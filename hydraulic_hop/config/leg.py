@@ -324,6 +324,9 @@ class LegTaskConfig:
     overshoot_penalty: float = 0.0  # <= 0, paid when the overshoot reset ends the episode
     fall_penalty: float = 0.0  # <= 0, paid when a fall (fall_hip_height) ends the episode
     collision_penalty: float = 0.0  # <= 0, paid when hitting an obstacle ends the episode
+    # <= 0, per m the foot ends from where it started, paid at the end (leg_jump: a jump in
+    # place; leg_distance's goal term already prices its landing against d)
+    landing_weight: float = 0.0
     overshoot_margin: float = 0.05  # m, paper A's reset rule z > h + 0.05 (x > d + 0.05)
     overshoot_reset: bool = True  # False: no reset, a jump flies on to its landing
     success_tolerance: float = 0.05  # m, apex and landing within this of the target
@@ -371,6 +374,7 @@ class LegTaskConfig:
         check_range("task.leg.overshoot_penalty", self.overshoot_penalty, -1e3, 0.0)
         check_range("task.leg.fall_penalty", self.fall_penalty, -1e3, 0.0)
         check_range("task.leg.collision_penalty", self.collision_penalty, -1e3, 0.0)
+        check_range("task.leg.landing_weight", self.landing_weight, -1e3, 0.0)
         if ((self.close_shaping or self.goal_weight or self.overshoot_penalty)
                 and self.height_term != "delta"):
             raise ConfigError("task.leg.close_shaping, goal_weight and overshoot_penalty need "

@@ -120,6 +120,9 @@ class TaskConfig:
             raise ConfigError(f"task.target={self.target} needs {needed} value(s) for {self.name}")
         for i, value in enumerate(self.target):
             check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
+        if self.leg.landing_weight and self.name != "leg_jump":
+            raise ConfigError(f"task.leg.landing_weight={self.leg.landing_weight} prices a jump "
+                              f"in place (leg_jump), not {self.name}'s landing")
         self._check_target_jitter()
 
     def _check_residual(self) -> None:

@@ -99,7 +99,8 @@ def _leg_transforms(env: TransformedEnv, cfg: TaskConfig) -> None:
                            overshoot_margin=leg.overshoot_margin,
                            overshoot_reset=leg.overshoot_reset,
                            fall_penalty=leg.fall_penalty,
-                           collision_penalty=leg.collision_penalty)
+                           collision_penalty=leg.collision_penalty,
+                           landing_weight=leg.landing_weight)
     keys = LEG_STATE_KEYS + ([] if leg.bare_state else LEG_EXTRA_KEYS)
     if leg.observe_apex and not leg.bare_state:
         keys = keys + ["apex"]

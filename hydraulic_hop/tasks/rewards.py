@@ -110,6 +110,9 @@ class LegJumpReward(Transform):
                          this. On the course paper A's R2 has paid for every metre before the
                          box, so running into the last one costs only the distance not yet
                          covered (docs/models.md, "Leg rewards and resets").
+      ``landing_weight``  at the episode's end also landing_weight |x_end|, the metres the foot
+                         ends from its start: on leg_jump, whose goal term is the apex alone,
+                         the price of jumping forward instead of in place.
     """
 
     def __init__(self, k1: float, k2: float, k3: float, k1_star: float, height_term: str,
@@ -117,9 +120,10 @@ class LegJumpReward(Transform):
                  goal_weight: float = 0.0,
                  overshoot_penalty: float = 0.0, overshoot_margin: float = 0.05,
                  overshoot_reset: bool = True, fall_penalty: float = 0.0,
-                 collision_penalty: float = 0.0):
+                 collision_penalty: float = 0.0, landing_weight: float = 0.0):
         super().__init__(in_keys=["foot_position", "supply_flow"], out_keys=["reward"])
         self.fall_penalty, self.collision_penalty = fall_penalty, collision_penalty
+        self.landing_weight = landing_weight
         self.k1, self.k2, self.k3, self.k1_star = k1, k2, k3, k1_star
         self.height_term, self.use_distance = height_term, use_distance
         self.close_shaping, self.goal_weight = close_shaping, goal_weight
@@ -147,7 +151,7 @@ class LegJumpReward(Transform):
         r_flow = self.k3 * next_tensordict["supply_flow"].sum(-1, keepdim=True)
         r_goal = torch.zeros_like(r_flow)
         if (self.close_shaping or self.goal_weight or self.overshoot_penalty or self.fall_penalty
-                or self.collision_penalty):
+                or self.collision_penalty or self.landing_weight):
             ended = next_tensordict["done"].to(r_flow.dtype)
             if self.close_shaping:
                 r_height = r_height - ended * self.k1 * after[..., 1:]
@@ -170,6 +174,8 @@ class LegJumpReward(Transform):
             if self.collision_penalty:
                 collided = next_tensordict["collided"].to(r_goal.dtype)
                 r_goal = r_goal + ended * collided * self.collision_penalty
+            if self.landing_weight:
+                r_goal = r_goal + ended * self.landing_weight * after[..., :1].abs()
         reward = next_tensordict["reward"]
         for key, term in zip(LEG_REWARD_TERMS, (r_height, r_distance, r_flow, r_goal)):
             next_tensordict.set(key, term.to(reward.dtype))
