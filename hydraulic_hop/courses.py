@@ -1,0 +1,161 @@
+"""``python -m hydraulic_hop.courses RUN [RUN ...] [key=value ...]``: leg_obstacles policies on
+courses they never trained on.
+
+Each run (a leg_obstacles run dir; a sweep dir stands for its runs) meets the same set of
+courses, one deterministic episode each (analysis/courses.py says what is measured):
+``set=generated`` draws ``n`` courses from ``ranges`` with the set's own ``seed`` (a held-out
+set: training never draws from it), ``set=moved`` moves every box of the run's own course (paper
+A's) by up to ``shift`` and changes its height by up to ``lift``, and ``set=FILE`` runs a
+courses file (the ``courses.json`` this writes, or a list of {"boxes": [[x, height, width],
+...], "end": x}).
+
+Keys (``key=value``, values parsed as YAML; schema: hydraulic_hop/config/courses.py):
+  set=generated|moved|FILE   the courses (default generated)
+  n=N, seed=S                how many, drawn from which seed (default 100 from 1000003)
+  shift=M, lift=M            set=moved: up to this along x and in height (0.1, 0.05 m)
+  ranges.KEY=[low, high]     set=generated: boxes, first, spacing, height, width;
+                             ranges.end_margin=M
+  paths=K                    courses drawn in courses_paths.png (default 4)
+  out=DIR                    default outputs/courses/<id>
+  progress=BOOL
+
+Writes courses.json (the courses, every episode and each run's summary), courses.md and
+courses_paths.png, and episodes.jsonl as it goes (an interrupted run keeps what it measured).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from hydraulic_hop.config.courses import CoursesConfig
+from hydraulic_hop.validation import ConfigError, UserError, did_you_mean
+
+USAGE = ("usage: python -m hydraulic_hop.courses RUN [RUN ...] [set=generated|moved|FILE] [n=N] "
+         "[seed=S] [shift=M] [lift=M] [ranges.KEY=[low,high]] [paths=K] [out=DIR] "
+         "[progress=BOOL]")
+_FIELDS = [f.name for f in dataclasses.fields(CoursesConfig)]
+TASK = "leg_obstacles"
+EPISODE_SEED = 0  # the env seed of every episode: the episodes are deterministic anyway
+
+
+def parse_cli(argv: Sequence[str]) -> tuple[list[str], CoursesConfig]:
+    """``(run specs, config)``; an unknown key or a bad value is a one-line error."""
+    from omegaconf import OmegaConf
+
+    from hydraulic_hop.learn.evaluate import _yaml_value
+
+    specs, items = [], []
+    for item in argv:
+        if item in ("-h", "--help"):
+            raise UserError(USAGE)
+        key, sep, text = item.partition("=")
+        if sep and key.split(".")[0] in _FIELDS:
+            value = text if key == "set" else _yaml_value(key, text)
+            items.append((key, value))
+        elif sep and not Path(item).exists():
+            raise ConfigError(f"{item!r}: unknown key {key!r}{did_you_mean(key, _FIELDS)}; "
+                              f"the keys are {_FIELDS}")
+        else:
+            specs.append(item)
+    tree: dict[str, Any] = {}
+    for key, value in items:
+        node = tree
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    try:
+        cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(CoursesConfig),
+                                                  OmegaConf.create(tree)))
+    except ConfigError:
+        raise
+    except Exception as err:
+        raise ConfigError(f"invalid courses option: {str(err).splitlines()[0]}") from None
+    return specs, cfg
+
+
+def _runs(specs: Sequence[str]) -> list[Path]:
+    """The leg_obstacles run dirs named (a run dir, or a sweep dir holding run dirs)."""
+    from hydraulic_hop.analysis.controllers import RobustnessError, is_run_dir, run_task
+
+    if not specs:
+        raise RobustnessError(f"no run: name {TASK} run dirs or sweep dirs")
+    runs = []
+    for spec in specs:
+        path = Path(spec)
+        if not path.is_dir():
+            raise RobustnessError(f"run {spec!r}: no such directory")
+        found = [path] if is_run_dir(path) else sorted(p for p in path.iterdir()
+                                                        if is_run_dir(p))
+        if not found:
+            raise RobustnessError(f"{spec!r} is neither a run dir (checkpoint.pt) nor a sweep "
+                                  "dir holding run dirs")
+        for run in found:
+            name = run_task(run).name
+            if name != TASK:
+                raise RobustnessError(f"{str(run)!r} is a run of {name}: the courses are "
+                                      f"{TASK}'s")
+        runs += found
+    return runs
+
+
+def run(argv: Sequence[str]) -> dict[str, Any]:
+    from hydraulic_hop.analysis.controllers import load_controllers
+    from hydraulic_hop.analysis.courses import course_set, measure, summary, write
+    from hydraulic_hop.config import run_id
+    from hydraulic_hop.config.robustness import RobustnessConfig
+
+    start = time.perf_counter()
+    specs, cfg = parse_cli(argv)
+    runs = _runs(specs)
+    names = [r.name for r in runs]
+    labelled = [f"{r.parent.name + '/' if names.count(r.name) > 1 else ''}{r.name}={r}"
+                for r in runs]
+    task, controllers = load_controllers(labelled, RobustnessConfig())
+    courses = course_set(cfg, task)
+    out = Path(cfg.out or Path("outputs") / "courses" / run_id())
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "episodes.jsonl", "a") as log:
+        rows = measure(controllers, courses, EPISODE_SEED, cfg.progress, log=log)
+    paths = {label: r[:cfg.paths] for label, r in rows.items()}
+    result = {"command_line": "python -m hydraulic_hop.courses " + shlex.join(argv),
+              "config": dataclasses.asdict(cfg),
+              "courses": [c.as_dict() for c in courses],
+              "runs": {c.label: c.sources[0] for c in controllers},
+              "summary": {label: summary(r) for label, r in rows.items()},
+              "episodes": {label: [{k: v for k, v in row.items()
+                                    if k not in ("foot_x", "foot_height")} for row in r]
+                           for label, r in rows.items()},
+              "wall_time_s": round(time.perf_counter() - start, 1)}
+    return write(result, paths, out)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from hydraulic_hop.validation import wants_traceback
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        result = run(argv)
+    except UserError as err:
+        if wants_traceback():
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for label, s in result["summary"].items():
+        low, high = s["cleared_interval"]
+        print(f"{label}: cleared {s['cleared']} of {s['courses']} courses ({low:.0%}-{high:.0%}),"
+              f" {s['collided']} collisions, {s['fell']} falls")
+    print(f"{len(result['courses'])} courses in {result['wall_time_s']:.0f} s; wrote:")
+    for path in result["files"]:
+        print(f"  {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

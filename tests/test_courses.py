@@ -1,0 +1,169 @@
+"""Obstacle courses (tasks/course.py) and leg_obstacles policies on courses they never trained on
+(hydraulic_hop.courses, analysis/courses.py)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from test_sizing import _checkpoint
+
+from hydraulic_hop.analysis.courses import course_set
+from hydraulic_hop.analysis.robustness import apply_overrides
+from hydraulic_hop.config import ConfigError, load_task_config
+from hydraulic_hop.config.courses import CourseRanges, CoursesConfig
+from hydraulic_hop.courses import main, run
+from hydraulic_hop.envs.make import make_env_from_config
+from hydraulic_hop.learn.rollouts import leg_episode_metrics, run_episode
+from hydraulic_hop.tasks.course import Course, load_courses, moved, save_courses
+
+PAPER_A = Course(((0.4, 0.35, 0.1), (1.6, 0.45, 0.1), (3.2, 0.60, 0.1)), 3.6)
+
+
+def test_paper_as_course_is_the_tasks_and_lies_within_the_default_ranges():
+    assert Course.of_task(load_task_config("leg_obstacles")) == PAPER_A
+    r = CourseRanges()
+    x = [b[0] for b in PAPER_A.boxes]
+    assert r.boxes[0] <= len(PAPER_A.boxes) <= r.boxes[1]
+    assert r.first[0] <= x[0] <= r.first[1]
+    assert all(r.spacing[0] <= b - a <= r.spacing[1] for a, b in zip(x, x[1:]))
+    assert all(r.height[0] <= b[1] <= r.height[1] and r.width[0] <= b[2] <= r.width[1]
+               for b in PAPER_A.boxes)
+    assert PAPER_A.end - x[-1] == pytest.approx(r.end_margin)
+
+
+def test_a_generated_set_is_its_seeds_and_keeps_to_its_ranges():
+    r = CourseRanges()
+    courses = course_set(CoursesConfig(n=200, seed=7), None)
+    assert courses == course_set(CoursesConfig(n=200, seed=7), None)
+    assert courses != course_set(CoursesConfig(n=200, seed=8), None)
+    counts = {len(c.boxes) for c in courses}
+    assert counts == {2, 3, 4}  # every count of the range is drawn
+    for c in courses:
+        x = [b[0] for b in c.boxes]
+        assert r.first[0] <= x[0] <= r.first[1]
+        assert all(r.spacing[0] <= b - a <= r.spacing[1] for a, b in zip(x, x[1:]))
+        assert all(r.height[0] <= b[1] <= r.height[1] and r.width[0] <= b[2] <= r.width[1]
+                   for b in c.boxes)
+        assert c.end == pytest.approx(x[-1] + r.end_margin)
+
+
+def test_a_moved_course_shifts_and_lifts_each_box_within_bounds():
+    rng = np.random.default_rng(0)
+    shifts, lifts = [], []
+    for _ in range(200):
+        c = moved(PAPER_A, rng, 0.1, 0.05)
+        for (x0, h0, w0), (x1, h1, w1) in zip(PAPER_A.boxes, c.boxes):
+            shifts.append(x1 - x0)
+            lifts.append(h1 - h0)
+            assert w1 == w0
+        assert c.end - c.boxes[-1][0] == pytest.approx(PAPER_A.end - PAPER_A.boxes[-1][0])
+    assert max(np.abs(shifts)) <= 0.1 and max(np.abs(lifts)) <= 0.05
+    assert max(np.abs(shifts)) > 0.09 and max(np.abs(lifts)) > 0.045  # the bounds are reached
+
+
+def test_a_course_builds_its_boxes_into_the_model():
+    """Its overrides give the env's MuJoCo model one box geom per box, standing on the ground
+    where the course says, and the task its end line; the rail reaches past it."""
+    task = load_task_config("leg_obstacles")
+    course = Course(((0.5, 0.3, 0.12), (2.1, 0.55, 0.08)), 6.2)
+    changed = apply_overrides(task, course.overrides(task))
+    assert changed.leg.course_end == 6.2 and changed.leg.start_ranges == []
+    assert changed.leg.model.rail_max >= 6.2 + 1.0
+    # as many decisions per metre as paper A's course: 24 for its 3.6 m
+    assert changed.leg.max_decisions == 42 == -(-24 * 6.2 // 3.6)
+    short = apply_overrides(task, Course(((0.5, 0.3, 0.1),), 1.0).overrides(task))
+    assert short.leg.max_decisions == task.leg.max_decisions  # never fewer than its own
+    env = make_env_from_config(changed)
+    model = env.base_env._env.physics.model
+    for i, (x, height, width) in enumerate(course.boxes):
+        geom = model.geom(f"obstacle_{i}")
+        assert geom.pos == pytest.approx([x, 0.0, height / 2])
+        assert geom.size[[0, 2]] == pytest.approx([width / 2, height / 2])
+    with pytest.raises(KeyError):
+        model.geom("obstacle_2")
+
+
+@pytest.mark.parametrize(("boxes", "end", "message"), [
+    (((0.4, 0.3, 0.1), (0.45, 0.3, 0.1)), 1.0, "overlaps or precedes box 0"),
+    (((0.4, 0.3, 0.1),), 0.42, "must lie past the last box's far edge"),
+    (((0.04, 0.3, 0.1),), 1.0, "wholly ahead of the start"),
+    (((0.4, 0.0, 0.1),), 1.0, "positive height and width"),
+    ((), 1.0, "at least one box"),
+])
+def test_a_course_the_ground_cannot_hold_is_a_one_line_error(boxes, end, message):
+    with pytest.raises(ConfigError, match=message):
+        Course(boxes, end)
+
+
+def test_courses_round_trip_through_a_file_and_bad_files_are_named(tmp_path):
+    path = tmp_path / "courses.json"
+    courses = course_set(CoursesConfig(n=5, seed=1), None)
+    save_courses(path, courses)
+    assert load_courses(path) == courses
+    path.write_text(json.dumps({"courses": [c.as_dict() for c in courses]}))
+    assert load_courses(path) == courses  # a courses.json of the command
+    for content, message in (("[", "is not JSON"), ("[]", "must hold a list of courses"),
+                             ('[{"boxes": []}]', "must be {'boxes'")):
+        path.write_text(content)
+        with pytest.raises(ConfigError, match=message):
+            load_courses(path)
+    with pytest.raises(ConfigError, match="missing.json"):
+        load_courses(tmp_path / "missing.json")
+
+
+def test_ranges_that_would_stack_boxes_are_refused():
+    with pytest.raises(ConfigError, match="ranges.spacing"):
+        CourseRanges(spacing=[0.1, 1.0], width=[0.08, 0.15])
+    with pytest.raises(ConfigError, match="ranges.boxes"):
+        CourseRanges(boxes=[4, 2])
+
+
+@pytest.fixture(scope="module")
+def course_run(tmp_path_factory):
+    """An untrained TD3 actor on leg_obstacles, saved as training would save it."""
+    run_dir = tmp_path_factory.mktemp("obstacles")
+    task = load_task_config("leg_obstacles", {"leg": {"max_decisions": 6}})
+    return run_dir, task, _checkpoint(run_dir, task)
+
+
+def test_paper_as_course_from_a_file_is_the_runs_own_episode(course_run, tmp_path):
+    """Run on its own course (start ranges dropped, the rail long enough already), the policy's
+    episode is the one a dm env of its own task gives, and its clearances are read from the
+    1 ms foot path over the boxes it got over."""
+    run_dir, task, agent = course_run
+    save_courses(tmp_path / "paper_a.json", [PAPER_A])
+    out = run([str(run_dir), f"set={tmp_path / 'paper_a.json'}", f"out={tmp_path / 'out'}",
+               "progress=false"])
+    (episode,) = out["episodes"][run_dir.name]
+    want = leg_episode_metrics(run_episode(make_env_from_config(task, seed=0), agent.deployed),
+                               task)
+    assert episode["cleared"] == bool(want["success"])
+    assert episode["collided"] == bool(want["collided"])
+    assert episode["supply_volume_l"] == pytest.approx(want["supply_volume_l"], rel=1e-9)
+    assert len(episode["clearance_m"]) == 3
+    assert episode["boxes_passed"] == sum(c is not None for c in episode["clearance_m"])
+    summary = out["summary"][run_dir.name]
+    assert summary["courses"] == 1 and summary["cleared"] == int(episode["cleared"])
+    saved = json.loads((tmp_path / "out" / "courses.json").read_text())
+    assert saved["courses"] == [PAPER_A.as_dict()]
+    assert load_courses(tmp_path / "out" / "courses.json") == [PAPER_A]
+    assert (tmp_path / "out" / "courses_paths.png").is_file()
+    assert "| " + run_dir.name + " | " in (tmp_path / "out" / "courses.md").read_text()
+
+
+def test_bad_input_is_a_one_line_error(course_run, tmp_path, capsys):
+    run_dir, _, _ = course_run
+    jump = tmp_path / "jump"
+    jump.mkdir()
+    _checkpoint(jump, load_task_config("leg_jump"))
+    for argv, message in (([str(run_dir), "sett=moved"], "unknown key"),
+                          ([str(run_dir), "n=0"], "n=0"),
+                          ([str(run_dir), "ranges.spacing=[0.01,0.02]"], "ranges.spacing"),
+                          ([str(run_dir), f"set={tmp_path / 'none.json'}"], "none.json"),
+                          ([str(jump)], "is a run of leg_jump"),
+                          ([], "no run")):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, (argv, err)
