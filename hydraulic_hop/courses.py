@@ -3,7 +3,7 @@ courses they never trained on.
 
 Each run (a leg_obstacles run dir; a sweep dir stands for its runs) meets the same set of
 courses, one deterministic episode each (analysis/courses.py says what is measured):
-``set=generated`` draws ``n`` courses from ``ranges`` with the set's own ``seed`` (a held-out
+``set=generated`` draws ``n`` courses from ``course_ranges`` with the set's own ``seed`` (a held-out
 set: training never draws from it), ``set=moved`` moves every box of the run's own course (paper
 A's) by up to ``shift`` and changes its height by up to ``lift``, and ``set=FILE`` runs a
 courses file (the ``courses.json`` this writes, or a list of {"boxes": [[x, height, width],
@@ -13,8 +13,9 @@ Keys (``key=value``, values parsed as YAML; schema: hydraulic_hop/config/courses
   set=generated|moved|FILE   the courses (default generated)
   n=N, seed=S                how many, drawn from which seed (default 100 from 1000003)
   shift=M, lift=M            set=moved: up to this along x and in height (0.1, 0.05 m)
-  ranges.KEY=[low, high]     set=generated: boxes, first, spacing, height, width;
-                             ranges.end_margin=M
+  course_ranges.KEY=[low, high]
+                             set=generated: boxes, first, spacing, height, width;
+                             course_ranges.end_margin=M
   paths=K                    courses drawn in courses_paths.png (default 4)
   out=DIR                    default outputs/courses/<id>
   progress=BOOL
@@ -37,7 +38,7 @@ from hydraulic_hop.config.courses import CoursesConfig
 from hydraulic_hop.validation import ConfigError, UserError, did_you_mean
 
 USAGE = ("usage: python -m hydraulic_hop.courses RUN [RUN ...] [set=generated|moved|FILE] [n=N] "
-         "[seed=S] [shift=M] [lift=M] [ranges.KEY=[low,high]] [paths=K] [out=DIR] "
+         "[seed=S] [shift=M] [lift=M] [course_ranges.KEY=[low,high]] [paths=K] [out=DIR] "
          "[progress=BOOL]")
 _FIELDS = [f.name for f in dataclasses.fields(CoursesConfig)]
 TASK = "leg_obstacles"

@@ -114,9 +114,9 @@ def test_courses_round_trip_through_a_file_and_bad_files_are_named(tmp_path):
 
 
 def test_ranges_that_would_stack_boxes_are_refused():
-    with pytest.raises(ConfigError, match="ranges.spacing"):
+    with pytest.raises(ConfigError, match="course_ranges.spacing"):
         CourseRanges(spacing=[0.1, 1.0], width=[0.08, 0.15])
-    with pytest.raises(ConfigError, match="ranges.boxes"):
+    with pytest.raises(ConfigError, match="course_ranges.boxes"):
         CourseRanges(boxes=[4, 2])
 
 
@@ -160,10 +160,91 @@ def test_bad_input_is_a_one_line_error(course_run, tmp_path, capsys):
     _checkpoint(jump, load_task_config("leg_jump"))
     for argv, message in (([str(run_dir), "sett=moved"], "unknown key"),
                           ([str(run_dir), "n=0"], "n=0"),
-                          ([str(run_dir), "ranges.spacing=[0.01,0.02]"], "ranges.spacing"),
+                          ([str(run_dir), "course_ranges.spacing=[0.01,0.02]"],
+                           "course_ranges.spacing"),
                           ([str(run_dir), f"set={tmp_path / 'none.json'}"], "none.json"),
                           ([str(jump)], "is a run of leg_jump"),
                           ([], "no run")):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, (argv, err)
+
+
+# -- training on drawn courses (task.leg.course=random) ----------------------------------------
+def _random_course_task(**randomize):
+    return load_task_config("leg_obstacles", {"leg": {"course": "random", "start_ranges": []},
+                                              "randomize": randomize})
+
+
+def test_drawn_courses_are_each_simulations_own_and_equal_dm_envs_of_their_configs():
+    """A training engine draws a course per episode and simulation (after its model levels);
+    each simulation then runs exactly what a dm env of its config runs, and sees the course's
+    first box ahead."""
+    import torch
+    from test_leg_randomize import _actions, _rollout_first, _steps
+    from test_randomize import _assert_first_episode_equal
+
+    task = _random_course_task(friction=[-0.5, 0.5])
+    env = make_env_from_config(task, num_envs=3, seed=5, engine="batched", training=True)
+    td = env.reset()
+    engine = env.base_env.engine
+    tasks = [engine.task_of(i) for i in range(3)]
+    courses = [Course.of_task(t) for t in tasks]
+    assert len(set(courses)) == 3 and PAPER_A not in courses
+    assert len({t.leg.hydraulics.viscous_friction for t in tasks}) == 3  # the levels too
+    for i, (t, course) in enumerate(zip(tasks, courses)):
+        # four box slots, the unused ones past the rail
+        assert len(t.leg.obstacles) == 4
+        assert all(b[0] > t.leg.model.rail_max for b in t.leg.obstacles[len(course.boxes):])
+        x, height, _ = course.boxes[0]
+        foot_x = td["foot_position"][i, 0].item()
+        assert td["context"][i].tolist() == pytest.approx([x - foot_x, height], abs=1e-6)
+    actions = _actions(4, 3, 5)
+    out = _steps(env, td, actions)
+    for i, t in enumerate(tasks):
+        reference = _rollout_first(make_env_from_config(t, seed=5 + i, engine="dm"),
+                                   actions[:, i])
+        _assert_first_episode_equal(out, i, reference)
+    again = make_env_from_config(task, num_envs=3, seed=5, engine="batched", training=True)
+    again.reset()
+    assert [Course.of_task(again.base_env.engine.task_of(i)) for i in range(3)] == courses
+    other = make_env_from_config(task, num_envs=3, seed=6, engine="batched", training=True)
+    other.reset()
+    assert Course.of_task(other.base_env.engine.task_of(0)) != courses[0]
+    assert torch.isfinite(out["next", "reward"]).all()
+
+
+def test_evaluations_keep_the_fixed_course_and_the_dm_engine_cannot_draw():
+    task = _random_course_task()
+    env = make_env_from_config(task, num_envs=2, seed=0, engine="batched")
+    env.reset()
+    assert Course.of_task(env.base_env.engine.task_of(0)) == PAPER_A
+    with pytest.raises(ConfigError, match="task.leg.course=random .* env.engine=batched"):
+        make_env_from_config(task, seed=0, engine="dm", training=True)
+    with pytest.raises(ConfigError, match="task.leg.course=random .* leg_jump"):
+        load_task_config("leg_jump", {"leg": {"course": "random"}})
+    with pytest.raises(ConfigError, match="task.leg.start_ranges"):
+        load_task_config("leg_obstacles", {"leg": {"course": "random"}})
+
+
+@pytest.mark.parametrize("engine", ["dm", "batched"])
+def test_the_two_box_view_sees_distance_height_and_width_of_the_next_two(engine):
+    """course_view=two: (distance, height, width) of the next two boxes, the end line's
+    (distance, 0, 0) where the course has no more; "next" is paper A's (distance, height)."""
+    task = load_task_config("leg_obstacles")
+    for course, view, want in (
+            (PAPER_A, "two", lambda fx: [0.4 - fx, 0.35, 0.1, 1.6 - fx, 0.45, 0.1]),
+            (Course(((0.5, 0.3, 0.12),), 1.5), "two",
+             lambda fx: [0.5 - fx, 0.3, 0.12, 1.5 - fx, 0.0, 0.0]),
+            (PAPER_A, "next", lambda fx: [0.4 - fx, 0.35])):
+        changed = apply_overrides(task, {**course.overrides(task),
+                                         "leg": {**course.overrides(task)["leg"],
+                                                 "course_view": view}})
+        env = make_env_from_config(changed, seed=0, engine=engine)
+        td = env.reset()
+        fx = td["foot_position"].reshape(-1)[0].item()
+        assert td["context"].reshape(-1).tolist() == pytest.approx(want(fx), abs=1e-6)
+        # the policy's observation carries it, scaled like every position
+        assert env.observation_spec["observation"].shape[-1] == (
+            make_env_from_config(task, seed=0).observation_spec["observation"].shape[-1]
+            + (4 if view == "two" else 0))

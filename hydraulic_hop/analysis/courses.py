@@ -38,7 +38,7 @@ def course_set(cfg: CoursesConfig, task: TaskConfig) -> list[Course]:
     so the same config gives the same courses; or a file's."""
     rng = np.random.default_rng(cfg.seed)
     if cfg.set == GENERATED:
-        return [generate(cfg.ranges, rng) for _ in range(cfg.n)]
+        return [generate(cfg.course_ranges, rng) for _ in range(cfg.n)]
     if cfg.set == MOVED:
         base = Course.of_task(task)
         return [moved(base, rng, cfg.shift, cfg.lift) for _ in range(cfg.n)]
@@ -140,7 +140,7 @@ def _cm(value: float | None) -> str:
 def markdown(result: Mapping[str, Any]) -> str:
     cfg = result["config"]
     what = {GENERATED: f"{cfg['n']} courses generated from seed {cfg['seed']} (ranges: "
-                       + ", ".join(f"{k} {v}" for k, v in cfg["ranges"].items()) + ")",
+                       + ", ".join(f"{k} {v}" for k, v in cfg["course_ranges"].items()) + ")",
             MOVED: f"the run's course, {cfg['n']} times with every box moved by up to "
                    f"{cfg['shift']:g} m and its height changed by up to {cfg['lift']:g} m "
                    f"(seed {cfg['seed']})"}.get(cfg["set"], f"the courses of `{cfg['set']}`")

@@ -30,7 +30,7 @@ class CourseRanges:
     end_margin: float = 0.4
 
     def __post_init__(self) -> None:
-        p = "ranges."
+        p = "course_ranges."
         _check_span(p + "boxes", self.boxes, 1, 20)
         if any(int(b) != b for b in self.boxes):
             raise ConfigError(f"{p}boxes={self.boxes} must be whole numbers")
@@ -44,17 +44,17 @@ class CourseRanges:
 
 @dataclass
 class CoursesConfig:
-    # "generated": n courses drawn from ``ranges``; "moved": the run's own course (paper A's)
-    # with every box shifted by up to ``shift`` and its height changed by up to ``lift``; or the
-    # path of a courses JSON file (a list of {"boxes": [[x, height, width], ...], "end": x},
-    # as courses.json's "courses" holds them)
+    # "generated": n courses drawn from ``course_ranges`` (task.leg.course_ranges' schema);
+    # "moved": the run's own course (paper A's) with every box shifted by up to ``shift`` and
+    # its height changed by up to ``lift``; or the path of a courses JSON file (a list of
+    # {"boxes": [[x, height, width], ...], "end": x}, as courses.json's "courses" holds them)
     set: str = "generated"
     n: int = 100
     # the held-out set's seed: training draws its courses from the run's own seeds
     seed: int = 1_000_003
     shift: float = 0.1  # m, "moved"
     lift: float = 0.05  # m, "moved"
-    ranges: CourseRanges = field(default_factory=CourseRanges)
+    course_ranges: CourseRanges = field(default_factory=CourseRanges)
     paths: int = 4  # courses drawn in courses_paths.png
     out: Optional[str] = None  # default outputs/courses/<id>
     progress: bool = True

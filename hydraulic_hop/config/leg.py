@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from hydraulic_hop.config.courses import CourseRanges
 from hydraulic_hop.physics import kinematics
 from hydraulic_hop.physics.kinematics import STROKE_MAX, STROKE_MIN, CylinderGeometry
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
@@ -335,6 +336,16 @@ class LegTaskConfig:
     # Obstacles: [x, height, width] boxes (m); the course ends at course_end.
     obstacles: list[list[float]] = field(default_factory=list)
     course_end: float = 0.0
+    # Training courses (leg_obstacles): "fixed", every episode on the course above (paper A's),
+    # or "random", each training episode of each simulation on a course drawn from
+    # course_ranges (tasks/course.py; the batched engine draws them); evaluations keep the
+    # course above, and every course has max_decisions.
+    course: str = "fixed"
+    course_ranges: CourseRanges = field(default_factory=CourseRanges)
+    # What the policy sees of the course (leg_obstacles): "next", paper A's distance and height
+    # of the next box (the end line's distance and 0 after the last), or "two", the distance,
+    # height and width of each of the next two boxes ((end distance, 0, 0) where none is left)
+    course_view: str = "next"
     # Training curriculum (the course): each training episode's foot starts at a course
     # position drawn from one of these [low, high] intervals (m; an interval picked uniformly,
     # then a point in it), so that every hop is practised from the stance, not only the first;
@@ -385,6 +396,12 @@ class LegTaskConfig:
             if len(box) != 3 or box[1] <= 0 or box[2] <= 0:
                 raise ConfigError(f"task.leg.obstacles[{i}]={box} must be [x, height, width] "
                                   "with positive height and width")
+        check_choice("task.leg.course", self.course, ("fixed", "random"))
+        check_choice("task.leg.course_view", self.course_view, ("next", "two"))
+        if self.course == "random" and self.start_ranges:
+            raise ConfigError(f"task.leg.start_ranges={self.start_ranges} are positions on the "
+                              "fixed course; task.leg.course=random draws a course per episode "
+                              "(task.leg.start_ranges=[])")
         self._check_start_ranges()
 
     def _check_start_ranges(self) -> None:

@@ -120,6 +120,12 @@ class TaskConfig:
             raise ConfigError(f"task.target={self.target} needs {needed} value(s) for {self.name}")
         for i, value in enumerate(self.target):
             check_range(f"task.target[{i}]", value, 0.0, 5.0, low_open=True)
+        if self.leg.course != "fixed" and self.name != "leg_obstacles":
+            raise ConfigError(f"task.leg.course={self.leg.course} draws obstacle courses, which "
+                              f"{self.name} does not have (leg_obstacles)")
+        if self.leg.course_view != "next" and self.name != "leg_obstacles":
+            raise ConfigError(f"task.leg.course_view={self.leg.course_view} is what a policy "
+                              f"sees of an obstacle course, which {self.name} does not have")
         if self.leg.landing_weight and self.name != "leg_jump":
             raise ConfigError(f"task.leg.landing_weight={self.leg.landing_weight} prices a jump "
                               f"in place (leg_jump), not {self.name}'s landing")

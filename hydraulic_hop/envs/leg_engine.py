@@ -34,14 +34,21 @@ import numpy as np
 
 from hydraulic_hop.config import TaskConfig
 from hydraulic_hop.config.compose import to_task_config
-from hydraulic_hop.config.perturb import perturbed_task
+from hydraulic_hop.config.perturb import perturbed_task, replaced
 from hydraulic_hop.envs.randomization import LEVELS_KEY, EpisodeLevels, physical
 from hydraulic_hop.physics import hydraulics_kernel as hk
 from hydraulic_hop.physics import leg_kernel as K
 from hydraulic_hop.physics.divergence import INSTABILITY_IDS
 from hydraulic_hop.physics.hydraulics import HydraulicCylinders
 from hydraulic_hop.physics.mjc import DataPointers, mujoco_states, set_mujoco_states
-from hydraulic_hop.tasks.leg import KINDS, EpisodeStarts, EpisodeTargets, make_leg_environment
+from hydraulic_hop.tasks.course import Course, generate
+from hydraulic_hop.tasks.leg import (
+    BOXES_SEEN,
+    KINDS,
+    EpisodeStarts,
+    EpisodeTargets,
+    make_leg_environment,
+)
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _INSTABILITY_IDS = np.array(INSTABILITY_IDS, dtype=np.int64)
@@ -101,8 +108,8 @@ class _Model:
                   "step limit": (a._step_limit, b._step_limit),
                   "model sizes": (_sizes(self.model), _sizes(other.model)),
                   "kernel ids": (a.physics.ids.tolist(), b.physics.ids.tolist()),
-                  "obstacles": (a.physics.obstacle_boxes.tolist(),
-                                b.physics.obstacle_boxes.tolist()),
+                  "obstacle slots": (a.physics.obstacle_boxes.shape,
+                                     b.physics.obstacle_boxes.shape),
                   "rig qpos": (int(a.physics._qpos_rig[0]), int(b.physics._qpos_rig[0])),
                   "hydraulic sub-steps": (self.start_cylinders.state.shape,
                                           other.start_cylinders.state.shape)}
@@ -121,7 +128,17 @@ class LegEngine:
         """``training``: episodes start where ``task.leg.start_ranges`` says and draw targets
         within ``task.leg.target_jitter`` (tasks/leg.py's EpisodeStarts, EpisodeTargets) and
         models from ``task.randomize``; otherwise every episode starts at 0 at the task's
-        target, on the nominal model (``pin_levels`` aside)."""
+        target, on the nominal model (``pin_levels`` aside). With task.leg.course=random a
+        training engine also draws each episode's course (tasks/course.py), after its levels;
+        its models keep a box slot for every box the ranges allow."""
+        # the most boxes a drawn course has: every model of a training engine that draws
+        # courses holds that many, so they share one layout
+        self._course_slots = (task.leg.course_ranges.boxes[1] if training
+                              and task.leg.course == "random" else 0)
+        if self._course_slots:
+            course = Course.of_task(task)
+            task = replaced(task, course.overrides(task, max(self._course_slots,
+                                                             len(course.boxes))))
         self.task, self.cfg, self.num_envs = task, task.leg, num_envs
         self._nominal = nominal = _Model(task, _config_key(task))
         # the engine's config and those a simulation runs or switches to at its next reset
@@ -132,7 +149,9 @@ class LegEngine:
         self.n_sub_steps = env._n_sub_steps
         self.ids = physics.ids
         self._rig_x = int(physics._qpos_rig[0])
-        self.obstacle_geoms, self.obstacle_boxes = physics.obstacle_geoms, physics.obstacle_boxes
+        self.obstacle_geoms = physics.obstacle_geoms
+        # per simulation: the boxes of the course its model holds
+        self.obstacle_boxes = np.repeat(physics.obstacle_boxes, num_envs, axis=0)
         self.datas = [mujoco.MjData(m) for _ in range(num_envs)]
         self.pointers = DataPointers(self.datas)
         self.state = np.zeros((num_envs, K.STATE_SIZE))
@@ -155,9 +174,10 @@ class LegEngine:
         self.randomization = EpisodeLevels(task, num_envs, training)
         self._pinned: tuple[TaskConfig, str] | None = None  # the pinned levels' config, key
         self._all = np.ones(num_envs, dtype=np.bool_)
-        self._kernel_keys = [k for k, _ in K.observation_sizes(KINDS[task.name])]
+        kernel_sizes = K.observation_sizes(KINDS[task.name], BOXES_SEEN[task.leg.course_view])
+        self._kernel_keys = [k for k, _ in kernel_sizes]
         # the kernel's entries, then the observed levels (the dm task's order)
-        self._obs_sizes = K.observation_sizes(KINDS[task.name]) + (
+        self._obs_sizes = kernel_sizes + (
             [(LEVELS_KEY, len(self.randomization.observed))] if self.randomization.observed
             else [])
         self._keys = [k for k, _ in self._obs_sizes]
@@ -271,6 +291,7 @@ class LegEngine:
         self._current[i], self._pending[i] = key, None
         self.model_addresses[i] = model.address
         self.params[i] = model.params
+        self.obstacle_boxes[i] = model.env.physics.obstacle_boxes[0]
         self.cylinders.use_config(model.hydraulics, i)
 
     def _drop_unused(self) -> None:
@@ -325,11 +346,14 @@ class LegEngine:
         levels_rule = self.randomization.chooses(draw)
         for i in ids:
             levels = self.randomization.next(i, self.rngs[i], draw)
+            choice = None
             if levels_rule:
-                if self._pinned is not None:
-                    self._use_key(i, *self._pinned)
-                else:
-                    self._use_key(i, *self._task_of_levels(levels))
+                choice = self._pinned if self._pinned is not None else self._task_of_levels(levels)
+            if self._course_slots and draw:
+                choice = self._task_on_course(self.task if choice is None else choice[0],
+                                              self.rngs[i])
+            if choice is not None:
+                self._use_key(i, *choice)
             if self._pending[i] is not None:
                 self._switch(i, self._pending[i])
                 switched = True
@@ -352,6 +376,14 @@ class LegEngine:
             self.state[i, K.TARGET:K.TARGET + 2] = target
         if switched:
             self._drop_unused()
+
+    def _task_on_course(self, task: TaskConfig,
+                        rng: np.random.RandomState) -> tuple[TaskConfig, str]:
+        """``task`` on a course drawn from task.leg.course_ranges with the simulation's RNG (one
+        draw of it seeds the course's own generator), and its key."""
+        course = generate(self.cfg.course_ranges, np.random.default_rng(rng.randint(2**31)))
+        task = replaced(task, course.overrides(task, self._course_slots))
+        return task, _config_key(task)
 
     def step(self, action: np.ndarray) -> None:
         """One decision period: ``action`` (N, 12) quintic coefficients (the decoder's)."""

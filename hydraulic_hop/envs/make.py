@@ -216,6 +216,9 @@ def make_env_from_config(cfg: TaskConfig, *, num_envs: int = 1, seed: int | None
         raise ConfigError(f"task.randomize draws {', '.join(randomized_axes(cfg.randomize))} "
                           "per episode only in the batched engine: set env.engine=batched, "
                           f"not {engine!r}")
+    if training and engine == "dm" and cfg.leg is not None and cfg.leg.course == "random":
+        raise ConfigError("task.leg.course=random draws a course per episode only in the "
+                          f"batched engine: set env.engine=batched, not {engine!r}")
     if engine == "batched":
         base = _batched_env(cfg, num_envs, seed, training)
     elif num_envs == 1:

@@ -65,12 +65,12 @@ PARAMETERS = ("dt", "decision_period", "thigh", "shank", "hip_low", "hip_high", 
               "position_gain", "velocity_feedforward", "stroke_min", "supply_pressure",
               "foot_radius", "takeoff_height", "fall_hip_height", "touch_tolerance", "kind",
               "overshoot_reset", "overshoot_margin",
-              "course_end", "min_clamp_radius", "min_determinant")
+              "course_end", "min_clamp_radius", "min_determinant", "boxes_seen")
 P = {name: i for i, name in enumerate(PARAMETERS)}
 (P_DT, P_T, P_L1, P_L2, P_HIP_LOW, P_HIP_HIGH, P_KNEE_LOW, P_KNEE_HIGH, P_HIP_A, P_HIP_B,
  P_HIP_PHI0, P_KNEE_A, P_KNEE_B, P_KNEE_PHI0, P_KP, P_KFF, P_LMIN, P_PS, P_FOOT_R, P_TAKEOFF,
  P_FALL, P_TOUCH, P_KIND, P_RESET, P_MARGIN, P_COURSE_END, P_MIN_RADIUS,
- P_MIN_DET) = range(len(PARAMETERS))
+ P_MIN_DET, P_BOXES_SEEN) = range(len(PARAMETERS))
 # Model ids (int64 vector): tendons, actuators, joint qpos addresses, sites, geoms.
 IDS = ("hip_tendon", "knee_tendon", "hip_actuator", "knee_actuator", "hip_qpos", "knee_qpos",
        "foot_site", "hip_site", "foot_geom", "ground_geom", "nq", "nv", "ntendon", "nu", "nsite")
@@ -368,12 +368,18 @@ OBSERVATION = (("foot_position", 2), ("foot_velocity", 2), ("cylinder_velocity",
                ("pressure_b", 2), ("valve_command", 2), ("supply_flow", 2),
                ("hydraulic_power", 1), ("joint_angles", 2), ("hip_position", 2),
                ("supply_volume", 2), ("hydraulic_energy", 1), ("peak_pressure", 1), ("apex", 1),
-               ("landing_x", 1), ("collided", 1), ("fell", 1))  # context: 1 (leg_jump) or 2
+               ("landing_x", 1), ("collided", 1), ("fell", 1))  # context: see below
 
 
-def observation_sizes(kind: int) -> list[tuple[str, int]]:
-    """The observation's (key, size) in ``observe``'s order for a task kind."""
-    context = 1 if kind == LEG_JUMP else 2
+def observation_sizes(kind: int, boxes_seen: int = 0) -> list[tuple[str, int]]:
+    """The observation's (key, size) in ``observe``'s order for a task kind: the context is
+    leg_jump's h, leg_distance's (h, d), or on the course paper A's (distance, height) of the
+    next box (``boxes_seen`` 0) or (distance, height, width) of each of the next ``boxes_seen``
+    boxes."""
+    if kind == LEG_OBSTACLES:
+        context = 2 if boxes_seen == 0 else 3 * boxes_seen
+    else:
+        context = 1 if kind == LEG_JUMP else 2
     return [(k, context if k == "context" else n) for k, n in OBSERVATION]
 
 
@@ -382,7 +388,7 @@ def observe(models, table, state, cyl_state, params, ids, obstacles, out):
     """LegJumpTask's observation of every simulation, one row of ``out`` each (``OBSERVATION``'s
     order; foot position x from the start, height of the foot's lowest point; flows in L/s,
     volumes in L); non-finite values (a diverged step) read as 0. ``models``, ``params``: as
-    ``control_step``'s."""
+    ``control_step``'s; ``obstacles`` (N, boxes, 3): each simulation's (x, height, width)."""
     nv = ids[I_NV]
     jacp = np.zeros(3 * nv)
     for i in range(table.shape[0]):
@@ -410,14 +416,27 @@ def observe(models, table, state, cyl_state, params, ids, obstacles, out):
         elif kind == LEG_DISTANCE:
             values.append(s[TARGET])
             values.append(s[TARGET + 1])
-        else:  # the next obstacle ahead (distance, height), then the course's end
-            ahead, height = p[P_COURSE_END] - foot_x, 0.0
-            for k in range(obstacles.shape[0]):
-                if foot_x < obstacles[k, 0] + obstacles[k, 2] / 2:
-                    ahead, height = obstacles[k, 0] - foot_x, obstacles[k, 1]
+        else:  # the boxes ahead (a box until the foot is past its far edge), then the end
+            # line: distance, height (and width); boxes past the end line are a shorter
+            # course's unused slots (tasks/course.py)
+            seen = int(p[P_BOXES_SEEN])
+            wanted = 1 if seen == 0 else seen
+            boxes = obstacles[i]
+            found = 0
+            for k in range(boxes.shape[0]):
+                if found == wanted or boxes[k, 0] > p[P_COURSE_END]:
                     break
-            values.append(ahead)
-            values.append(height)
+                if foot_x < boxes[k, 0] + boxes[k, 2] / 2:
+                    values.append(boxes[k, 0] - foot_x)
+                    values.append(boxes[k, 1])
+                    if seen:
+                        values.append(boxes[k, 2])
+                    found += 1
+            for _ in range(found, wanted):
+                values.append(p[P_COURSE_END] - foot_x)
+                values.append(0.0)
+                if seen:
+                    values.append(0.0)
         for j in range(6):
             values.append(ref[j])
         supply_hip, supply_knee = s[SUPPLY_FLOW], s[SUPPLY_FLOW + 1]

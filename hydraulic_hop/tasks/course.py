@@ -24,6 +24,11 @@ from hydraulic_hop.validation import ConfigError
 # m between the course's end line and the rail's end stop: a landing past the end still lands
 # on the rail's travel
 RAIL_BEYOND_END = 1.0
+# m beyond the rail's end stop where a shorter course's unused box slots stand (the training
+# engine's models keep one geom per box the ranges allow, so every course shares one layout);
+# nothing reaches them, and the observation reads boxes before the end line only
+SLOT_BEYOND_RAIL = 10.0
+SLOT_SIZE = 0.01  # m, an unused slot's height and width
 
 
 @dataclass(frozen=True)
@@ -53,18 +58,22 @@ class Course:
             raise ConfigError(f"course end {self.end:g} m must lie past the last box's far edge "
                               f"({last[0] + last[2] / 2:g} m)")
 
-    def overrides(self, task: Any) -> dict:
-        """The task-config overrides that put ``task``'s leg on this course: its boxes and end,
-        evaluation starts only (a training start range is the fixed course's), a rail long
-        enough for a landing past the end, and as many decisions per metre as ``task``'s own
-        course gives (a longer course is not cut short sooner)."""
+    def overrides(self, task: Any, slots: int = 0) -> dict:
+        """The task-config overrides that put ``task``'s leg on this course: its boxes (and
+        unused slots up to ``slots`` boxes, past the rail) and end, evaluation starts only (a
+        training start range is the fixed course's), and a rail long enough for a landing past
+        the end. A policy trained on the fixed course gets as many decisions per metre as that
+        course gave (a longer course is not cut short sooner); one trained on drawn courses
+        (task.leg.course=random) had its max_decisions on every course, and keeps it."""
         leg = task.leg
         rail = max(leg.model.rail_max, self.end + RAIL_BEYOND_END)
         decisions = leg.max_decisions
-        if leg.course_end > 0.0:
+        if leg.course == "fixed" and leg.course_end > 0.0:
             decisions = max(decisions, math.ceil(decisions * self.end / leg.course_end - 1e-9))
-        return {"leg": {"obstacles": [list(b) for b in self.boxes], "course_end": self.end,
-                        "start_ranges": [], "max_decisions": decisions,
+        unused = [[rail + SLOT_BEYOND_RAIL + k, SLOT_SIZE, SLOT_SIZE]
+                  for k in range(slots - len(self.boxes))]
+        return {"leg": {"obstacles": [list(b) for b in self.boxes] + unused,
+                        "course_end": self.end, "start_ranges": [], "max_decisions": decisions,
                         "model": {"rail_max": rail}}}
 
     def as_dict(self) -> dict[str, Any]:
@@ -79,8 +88,11 @@ class Course:
 
     @classmethod
     def of_task(cls, task: Any) -> Course:
-        """The fixed course of a leg_obstacles config (paper A's by default)."""
-        return cls(tuple(tuple(b) for b in task.leg.obstacles), task.leg.course_end)
+        """The course of a leg_obstacles config (paper A's by default): its boxes before the end
+        line (those past it are unused slots)."""
+        leg = task.leg
+        return cls(tuple(tuple(b) for b in leg.obstacles if b[0] <= leg.course_end),
+                   leg.course_end)
 
     def __str__(self) -> str:
         boxes = ", ".join(f"{x:.2f} m ({h:.2f} tall, {w:.2f} wide)" for x, h, w in self.boxes)

@@ -31,6 +31,9 @@ from hydraulic_hop.physics.mjc import DataPointers
 from hydraulic_hop.tasks.pogo import LEVELS_KEY, observed_levels_size
 
 M3S_TO_LPS = K.M3S_TO_LPS  # supply flows are reported in litres per second
+# task.leg.course_view -> the kernel's boxes_seen: paper A's next box (distance, height), or
+# the next two boxes' distance, height and width
+BOXES_SEEN = {"next": 0, "two": 2}
 
 
 def hold_segment(position: np.ndarray) -> np.ndarray:
@@ -60,7 +63,8 @@ def kernel_parameters(task: TaskConfig) -> np.ndarray:
               "overshoot_reset": float(cfg.overshoot_reset and kind != K.LEG_OBSTACLES),
               "overshoot_margin": cfg.overshoot_margin, "course_end": cfg.course_end,
               "min_clamp_radius": kin._MIN_CLAMP_RADIUS,
-              "min_determinant": kin._MIN_DETERMINANT}
+              "min_determinant": kin._MIN_DETERMINANT,
+              "boxes_seen": BOXES_SEEN[cfg.course_view]}
     return np.array([values[name] for name in K.PARAMETERS], dtype=np.float64)
 
 
@@ -89,7 +93,7 @@ class HydraulicLegPhysics(LegPhysics):
         physics.params = kernel_parameters(task)
         physics.ids = kernel_ids(physics)
         physics.obstacle_geoms = np.array(sorted(physics._obstacle_geoms), dtype=np.int64)
-        physics.obstacle_boxes = np.array(cfg.obstacles, dtype=np.float64).reshape(-1, 3)
+        physics.obstacle_boxes = np.array(cfg.obstacles, dtype=np.float64).reshape(1, -1, 3)
         physics.pointers = DataPointers([physics.data.ptr])
         physics.state = np.zeros((1, K.STATE_SIZE))
         physics.cylinders = HydraulicCylinders(cfg.hydraulics, batch_shape=(2,))
@@ -313,7 +317,7 @@ class LegJumpTask(base.Task):
 
     @property
     def _sizes(self) -> list[tuple[str, int]]:
-        return K.observation_sizes(KINDS[self.kind])
+        return K.observation_sizes(KINDS[self.kind], BOXES_SEEN[self.cfg.course_view])
 
     def get_reward(self, physics) -> float:
         return 0.0
