@@ -92,6 +92,9 @@ def test_the_smallest_pressure_is_the_lowest_hit_and_a_gap_above_it_is_flagged()
     assert clean["smallest_mpa"] == pytest.approx(12.0) and clean["holds_above"]
     never = run_sizing([_row(-0.5, False, 0.1), _row(0.0, False, 0.5)], nominal)
     assert never["smallest_mpa"] is None and never["at_smallest"] is None
+    floor = run_sizing([_row(-0.5, True, 0.1), _row(0.0, True, 0.5)], nominal)
+    assert floor["smallest_mpa"] == pytest.approx(8.0) and floor["at_grid_floor"]
+    assert not sized["at_grid_floor"] and not never["at_grid_floor"]
 
     summary = target_summary([sized, clean, never])
     assert (summary["runs"], summary["runs_hitting"], summary["runs_holding_above"]) == (3, 2, 1)

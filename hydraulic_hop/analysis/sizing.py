@@ -73,6 +73,8 @@ def run_sizing(rows: Sequence[Mapping[str, Any]], nominal_pa: float) -> dict[str
         "pressures_mpa": pressures,
         **{name: [r.get(name) for r in grid] for name in FIGURES},
         "smallest_mpa": None if smallest is None else pressures[smallest],
+        # it hit on the grid's lowest pressure: the smallest is at most that
+        "at_grid_floor": smallest == 0,
         "holds_above": smallest is not None and all(hits[smallest:]),
         "at_smallest": None if smallest is None else at(smallest),
         "at_nominal": at(len(grid) - 1),
@@ -95,6 +97,7 @@ def target_summary(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "hits_at_nominal": sum(bool(r["at_nominal"]["success"]) for r in runs),
         "smallest_mpa_median": _median([r["smallest_mpa"] for r in sized]),
         "smallest_mpa_max": max((r["smallest_mpa"] for r in sized), default=None),
+        "runs_at_grid_floor": sum(r["at_grid_floor"] for r in sized),
         "supply_volume_l_at_smallest": _median([r["at_smallest"]["supply_volume_l"]
                                                 for r in sized]),
         "supply_volume_l_at_nominal": _median([r["at_nominal"]["supply_volume_l"]
@@ -135,8 +138,11 @@ def _target_name(entry: Mapping[str, Any]) -> str:
     return f"{entry['task']} " + ", ".join(f"{v:g}" for v in entry["target"]) + " m"
 
 
-def _mpa(value: float | None) -> str:
-    return "-" if value is None else f"{value:.1f}"
+def _mpa(value: float | None, floor: bool = False) -> str:
+    """A pressure; ``floor``: it is the grid's lowest, an upper bound ("<= 6.0")."""
+    if value is None:
+        return "-"
+    return f"<= {value:.1f}" if floor else f"{value:.1f}"
 
 
 def _num(value: float | None, digits: int) -> str:
@@ -156,7 +162,8 @@ def summary_lines(targets: Sequence[Mapping[str, Any]]) -> list[str]:
         lines.append(
             f"| {_target_name(entry)} | {s['runs_hitting']}/{s['runs']} | "
             f"{s['runs_holding_above']}/{s['runs']} | {s['hits_at_nominal']}/{s['runs']} | "
-            f"{_mpa(s['smallest_mpa_median'])} ({_mpa(s['smallest_mpa_max'])}) | "
+            f"{_mpa(s['smallest_mpa_median'], s['runs_at_grid_floor'] * 2 > s['runs_hitting'])}"
+            f" ({_mpa(s['smallest_mpa_max'], s['runs_at_grid_floor'] == s['runs_hitting'])}) | "
             f"{_num(s['supply_volume_l_at_smallest'], 3)} | "
             f"{_num(s['supply_volume_l_at_nominal'], 3)} | "
             f"{_num(s['hydraulic_energy_j_at_smallest'], 0)} / "
@@ -168,8 +175,9 @@ def grid_sentence(config: Mapping[str, Any]) -> str:
     return (f"Each run meets supply pressures from {config['lowest_pressure_mpa']:g} MPa up to "
             f"its nominal supply in steps of {config['step_mpa']:g} MPa (one deterministic "
             "episode each; a policy that observes its supply pressure is told it). A run's "
-            "smallest pressure is the lowest on which it lands within the tolerance; 'holds' "
-            "counts the runs that also hit on every pressure above theirs.")
+            "smallest pressure is the lowest on which it lands within the tolerance ('<=': "
+            "the grid's lowest, so at most that); 'holds' counts the runs that also hit on "
+            "every pressure above theirs.")
 
 
 def markdown(result: Mapping[str, Any]) -> str:
@@ -188,7 +196,8 @@ def markdown(result: Mapping[str, Any]) -> str:
             lines.append(
                 f"| {_target_name(entry)} | {run['run']} | "
                 f"{'nominal only' if trained is None else f'{trained[0]:.1f}-{trained[1]:.1f}'}"
-                f" | {_mpa(run['smallest_mpa'])} | {'yes' if run['holds_above'] else 'no'} | "
+                f" | {_mpa(run['smallest_mpa'], run['at_grid_floor'])} | "
+                f"{'yes' if run['holds_above'] else 'no'} | "
                 f"{_num(None if miss_there is None else 100 * miss_there, 1)} | "
                 f"{_num(100 * nominal['miss'], 1)} | "
                 f"{_num(there.get('supply_volume_l'), 3)} / "
