@@ -21,6 +21,11 @@ runs the episode on ``perturbed_task(task, levels)`` through ``use_task``; "dela
 "observation_noise" are only recorded in ``episode_levels``, for the transforms that apply them.
 A continuous draw is a config not seen before, so each such reset builds and settles one dm env
 (tens of ms: see ``use_task``).
+
+Drawn courses (task.leg.course=random, leg_obstacles): a training engine draws each episode's
+course after its levels, with the same RNG, and runs the episode on that course's config; its
+models hold a box slot for every box the ranges allow (a shorter course parks the rest past the
+rail), so that every course has one layout, and the kernel reads each simulation's own boxes.
 """
 
 from __future__ import annotations
