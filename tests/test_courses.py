@@ -248,3 +248,28 @@ def test_the_two_box_view_sees_distance_height_and_width_of_the_next_two(engine)
         assert env.observation_spec["observation"].shape[-1] == (
             make_env_from_config(task, seed=0).observation_spec["observation"].shape[-1]
             + (4 if view == "two" else 0))
+
+
+def test_the_report_shows_each_course_sets_table(course_run, tmp_path):
+    from test_sizing import _leg_sweep
+
+    from hydraulic_hop.analysis.report import write_report
+    from hydraulic_hop.analysis.runs import ReportError
+
+    run_dir, _, _ = course_run
+    out = run([str(run_dir), "n=2", "seed=3", "paths=1", f"out={tmp_path / 'set'}",
+               "progress=false"])
+    report = write_report([_leg_sweep(tmp_path / "runs")], courses=[tmp_path / "set"],
+                          out=tmp_path / "out")
+    (entry,) = report["course_sets"]
+    assert entry["summary"] == out["summary"] and entry["count"] == 2
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## The obstacle course: courses the policies never trained on" in md
+    assert "2 courses generated from seed 3" in md
+    cleared = out["summary"][run_dir.name]["cleared"]
+    assert f"| {run_dir.name} | {cleared} of 2 | " in md
+    bad = tmp_path / "bad" / "courses.json"
+    bad.parent.mkdir()
+    bad.write_text(json.dumps({"courses": []}))
+    with pytest.raises(ReportError, match="lacks its config, courses or summary"):
+        write_report([_leg_sweep(tmp_path / "runs2")], courses=[bad.parent], out=tmp_path / "o")

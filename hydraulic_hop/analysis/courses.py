@@ -137,24 +137,25 @@ def _cm(value: float | None) -> str:
     return "-" if value is None else f"{100 * value:.1f}"
 
 
-def markdown(result: Mapping[str, Any]) -> str:
-    cfg = result["config"]
-    what = {GENERATED: f"{cfg['n']} courses generated from seed {cfg['seed']} (ranges: "
+def set_sentence(cfg: Mapping[str, Any], count: int) -> str:
+    """What the set is: its kind, size and seed."""
+    return {GENERATED: f"{cfg['n']} courses generated from seed {cfg['seed']} (ranges: "
                        + ", ".join(f"{k} {v}" for k, v in cfg["course_ranges"].items()) + ")",
             MOVED: f"the run's course, {cfg['n']} times with every box moved by up to "
                    f"{cfg['shift']:g} m and its height changed by up to {cfg['lift']:g} m "
-                   f"(seed {cfg['seed']})"}.get(cfg["set"], f"the courses of `{cfg['set']}`")
-    lines = ["# Leg policies on courses they never trained on", "",
-             f"`{result['command_line']}`", "",
-             f"The set: {what}. One deterministic episode per run and course; cleared = a "
-             "landing past the end line without a collision or a fall. Clearance: the foot's "
-             "lowest height above a box's top while over it, over every box a run got over "
-             "(quartiles); hop apex, oil and energy per hop: medians over the cleared "
-             "courses.", "",
-             "| run | cleared | 95% interval | collisions | falls | clearance q1 / median / q3 "
-             "[cm] | hop apex [m] | oil per hop [L] | energy per hop [J] |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for label, s in result["summary"].items():
+                   f"(seed {cfg['seed']})"}.get(cfg["set"], f"the {count} courses of "
+                                                            f"`{cfg['set']}`")
+
+
+_TABLE_HEAD = ["| run | cleared | 95% interval | collisions | falls | clearance q1 / median / q3 "
+               "[cm] | hop apex [m] | oil per hop [L] | energy per hop [J] |",
+               "|---|---|---|---|---|---|---|---|---|"]
+
+
+def summary_lines(summaries: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """The table: a row per run (courses.md's and the report's)."""
+    lines = list(_TABLE_HEAD)
+    for label, s in summaries.items():
         q = s["clearance_quartiles_m"] or [None] * 3
         apex, oil, energy = (s["median_hop_apex_m"], s["median_oil_per_hop_l"],
                              s["median_energy_per_hop_j"])
@@ -165,6 +166,19 @@ def markdown(result: Mapping[str, Any]) -> str:
             f"{'-' if apex is None else f'{apex:.2f}'} | "
             f"{'-' if oil is None else f'{oil:.3f}'} | "
             f"{'-' if energy is None else f'{energy:.0f}'} |")
+    return lines
+
+
+def markdown(result: Mapping[str, Any]) -> str:
+    cfg = result["config"]
+    what = set_sentence(cfg, len(result["courses"]))
+    lines = ["# Leg policies on courses they never trained on", "",
+             f"`{result['command_line']}`", "",
+             f"The set: {what}. One deterministic episode per run and course; cleared = a "
+             "landing past the end line without a collision or a fall. Clearance: the foot's "
+             "lowest height above a box's top while over it, over every box a run got over "
+             "(quartiles); hop apex, oil and energy per hop: medians over the cleared "
+             "courses.", "", *summary_lines(result["summary"])]
     lines += ["", f"The courses are in `{COURSES_JSON}` (\"courses\"); "
               "`set=<that file>` runs them again. Figure: `courses_paths.png` (the first "
               f"{min(cfg['paths'], len(result['courses']))} courses, each run's foot path).", ""]
@@ -222,3 +236,43 @@ def _finite(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [_finite(v) for v in value]
     return value
+
+
+def load_course_sets(specs: Sequence[str | Path]) -> list[tuple[Path, dict[str, Any]]]:
+    """The course sets named (the report's ``courses=``): courses.json files, or dirs searched
+    for them; a missing or malformed one is a one-line ReportError naming it."""
+    from hydraulic_hop.analysis.runs import ReportError
+
+    found = []
+    for spec in specs:
+        path = Path(spec)
+        if path.is_dir():
+            files = sorted(path.rglob(COURSES_JSON))
+            if not files:
+                raise ReportError(f"courses={str(spec)!r}: no {COURSES_JSON} in that directory")
+        elif path.is_file():
+            files = [path]
+        else:
+            raise ReportError(f"courses={str(spec)!r}: no such file or directory")
+        for file in files:
+            try:
+                data = json.loads(file.read_text())
+            except (OSError, ValueError) as err:
+                raise ReportError(f"courses {str(file)!r} is not readable JSON: {err}") from None
+            if not isinstance(data, dict) or not {"config", "courses", "summary"} <= data.keys():
+                raise ReportError(f"courses {str(file)!r} lacks its config, courses or summary: "
+                                  f"not a {COURSES_JSON} of python -m hydraulic_hop.courses")
+            found.append((file, data))
+    return found
+
+
+def report_markdown(sets: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The report's section: each set's table, with its command."""
+    if not sets:
+        return []
+    lines = ["## The obstacle course: courses the policies never trained on", ""]
+    for entry in sets:
+        lines += [f"From `{entry['file']}` (`{entry['command_line']}`): "
+                  + set_sentence(entry["config"], entry["count"]) + ".", "",
+                  *summary_lines(entry["summary"]), ""]
+    return lines

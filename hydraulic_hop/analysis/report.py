@@ -1,7 +1,8 @@
 """Sweep report: the tables and figures of one or more training sweeps.
 
     python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] [out=DIR]
-        [design=DIR_OR_JSON ...] [sizing=DIR_OR_JSON ...] [result=last|best]
+        [design=DIR_OR_JSON ...] [sizing=DIR_OR_JSON ...] [courses=DIR_OR_JSON ...]
+        [result=last|best]
 
 Reads the runs of one or more training sweeps (Hydra multirun dirs, single run dirs, or any dir
 above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writes into ``out``
@@ -28,6 +29,8 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
   (with sizing=)        report.md's leg sizing table: per target the smallest supply pressure
                         at which its runs still hit it, and the oil per jump there
                         (python -m hydraulic_hop.sizing; analysis/sizing.py)
+  (with courses=)       report.md's table of leg_obstacles policies on courses they never
+                        trained on (python -m hydraulic_hop.courses; analysis/courses.py)
 
 Pogo table, per task x reward, over the seeds' result evaluations (one deterministic episode
 each: the last row of each metrics.csv, or with ``algo.eval.result=best`` the best; see below):
@@ -74,6 +77,7 @@ from typing import Any
 
 import numpy as np
 
+from hydraulic_hop.analysis import courses as courses_report
 from hydraulic_hop.analysis import design_report, goal_report, leg_report
 from hydraulic_hop.analysis import sizing as sizing_report
 from hydraulic_hop.analysis.markdown import report_markdown
@@ -86,7 +90,8 @@ from hydraulic_hop.config import RESULTS
 from hydraulic_hop.validation import OneLineArgumentParser, UserError, unknown_name
 
 USAGE = ("python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] "
-         "[design=DIR_OR_JSON ...] [sizing=DIR_OR_JSON ...] [out=DIR] [result=last|best]")
+         "[design=DIR_OR_JSON ...] [sizing=DIR_OR_JSON ...] [courses=DIR_OR_JSON ...] "
+         "[out=DIR] [result=last|best]")
 # The key=value items of the command line (each a keyword of write_report) and their --help.
 CLI_KEYS = {
     "optimum": ("optimum=DIR_OR_JSON", "the optimizer's results: optimize.json files, or dirs "
@@ -96,6 +101,9 @@ CLI_KEYS = {
                "may be repeated"),
     "sizing": ("sizing=DIR_OR_JSON", "leg sizings: sizing.json files, or dirs searched for "
                "them (python -m hydraulic_hop.sizing); may be repeated"),
+    "courses": ("courses=DIR_OR_JSON", "leg_obstacles policies on courses they never trained "
+                "on: courses.json files, or dirs searched for them (python -m "
+                "hydraulic_hop.courses); may be repeated"),
     "out": ("out=DIR", "where report.md, report.json and the figures go (default: the first "
             "SWEEP_DIR)"),
     "result": ("result=last|best", "score every run at that evaluation instead of its own "
@@ -122,7 +130,8 @@ def _json_safe(value: Any) -> Any:
 def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (),
                  out: str | Path | None = None, result: str | None = None,
                  design: Sequence[str | Path] = (),
-                 sizing: Sequence[str | Path] = ()) -> dict[str, Any]:
+                 sizing: Sequence[str | Path] = (),
+                 courses: Sequence[str | Path] = ()) -> dict[str, Any]:
     """Read the sweeps, write report.md, report.json and the figures into ``out``; returns the
     report dict (``report["files"]``: what was written). ``result`` ("last" or "best") scores
     every run at that evaluation instead of its own ``algo.eval.result``."""
@@ -134,6 +143,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     optima = load_optima(optimum)
     design_sweeps = design_report.load_design_sweeps(design)
     sizings = sizing_report.load_sizings(sizing)
+    course_sets = courses_report.load_course_sets(courses)
     out_dir = Path(out) if out is not None else Path(sweeps[0])
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -167,6 +177,10 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     report["sizing"] = [{"file": str(file), "command_line": data.get("command_line", ""),
                          "config": data["config"], "targets": data["targets"]}
                         for file, data in sizings]
+    report["course_sets"] = [{"file": str(file), "command_line": data.get("command_line", ""),
+                              "config": data["config"], "count": len(data["courses"]),
+                              "summary": data["summary"]}
+                             for file, data in course_sets]
     optimum_traces = _replay_optima(report, optima, groups)
     files = (_pogo_figures(report, runs, groups, optima, optimum_traces, names, out_dir)
              + _design_figures(report, design_sweeps, with_learned, learned, out_dir)
@@ -324,7 +338,7 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
     """The command line -> keyword arguments of write_report: each ``key=value`` item is the
     keyword ``key``, every other one a SWEEP_DIR."""
     kwargs: dict[str, Any] = {"sweeps": [], "optimum": [], "design": [], "sizing": [],
-                              "out": None, "result": None}
+                              "courses": [], "out": None, "result": None}
     for item in _parser().parse_args(argv).items:
         key, sep, value = item.partition("=")
         if not sep:
@@ -333,7 +347,7 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
             raise ReportError(f"{item!r}: {unknown_name('key', key, CLI_KEYS)}")
         elif not value:
             raise ReportError(f"{item!r}: {key}= needs a value")
-        elif key in ("optimum", "design", "sizing"):
+        elif key in ("optimum", "design", "sizing", "courses"):
             kwargs[key].append(value)
         elif kwargs[key] is not None:
             raise ReportError(f"{key}= given twice ({kwargs[key]!r} and {value!r})")
