@@ -2,12 +2,12 @@
 courses they never trained on.
 
 Each run (a leg_obstacles run dir; a sweep dir stands for its runs) meets the same set of
-courses, one deterministic episode each (analysis/courses.py says what is measured):
-``set=generated`` draws ``n`` courses from ``course_ranges`` with the set's own ``seed`` (a held-out
-set: training never draws from it), ``set=moved`` moves every box of the run's own course (paper
-A's) by up to ``shift`` and changes its height by up to ``lift``, and ``set=FILE`` runs a
-courses file (the ``courses.json`` this writes, or a list of {"boxes": [[x, height, width],
-...], "end": x}).
+courses, one deterministic episode each on its own task (analysis/courses.py says what is
+measured): ``set=generated`` draws ``n`` courses from ``course_ranges`` with the set's own
+``seed`` (a held-out set: training never draws from it), ``set=moved`` moves every box of the
+run's own course (paper A's; the first run's, where they differ) by up to ``shift`` and changes
+its height by up to ``lift``, and ``set=FILE`` runs a courses file (the ``courses.json`` this
+writes, or a list of {"boxes": [[x, height, width], ...], "end": x}).
 
 Keys (``key=value``, values parsed as YAML; schema: hydraulic_hop/config/courses.py):
   set=generated|moved|FILE   the courses (default generated)
@@ -118,8 +118,11 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
     names = [r.name for r in runs]
     labelled = [f"{r.parent.name + '/' if names.count(r.name) > 1 else ''}{r.name}={r}"
                 for r in runs]
-    task, controllers = load_controllers(labelled, RobustnessConfig())
-    courses = course_set(cfg, task)
+    # each run on its own task (its episode limit, what it sees of a course), every run on the
+    # same courses
+    loaded = [load_controllers([spec], RobustnessConfig()) for spec in labelled]
+    controllers = [c for _, (c,) in loaded]
+    courses = course_set(cfg, loaded[0][0])
     out = Path(cfg.out or Path("outputs") / "courses" / run_id())
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "episodes.jsonl", "a") as log:

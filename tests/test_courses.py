@@ -273,3 +273,19 @@ def test_the_report_shows_each_course_sets_table(course_run, tmp_path):
     bad.write_text(json.dumps({"courses": []}))
     with pytest.raises(ReportError, match="lacks its config, courses or summary"):
         write_report([_leg_sweep(tmp_path / "runs2")], courses=[bad.parent], out=tmp_path / "o")
+
+
+def test_runs_of_other_recipes_meet_the_same_courses_each_on_its_own_task(tmp_path):
+    """A policy trained on drawn courses (another episode limit, the two-box view) beside one
+    of the fixed course: each runs its own task, both the same courses."""
+    fixed, drawn = tmp_path / "fixed", tmp_path / "drawn"
+    short = {"leg": {"max_decisions": 6}}
+    fixed.mkdir(), drawn.mkdir()
+    _checkpoint(fixed, load_task_config("leg_obstacles", short))
+    _checkpoint(drawn, load_task_config("leg_obstacles", {"leg": {
+        "max_decisions": 7, "course": "random", "course_view": "two", "start_ranges": []}}))
+    out = run([str(fixed), str(drawn), "n=2", "paths=0", f"out={tmp_path / 'out'}",
+               "progress=false"])
+    assert sorted(out["episodes"]) == ["drawn", "fixed"]
+    assert [e["course"] for e in out["episodes"]["drawn"]] == [0, 1]
+    assert out["figures"] == []
