@@ -289,3 +289,75 @@ def test_runs_of_other_recipes_meet_the_same_courses_each_on_its_own_task(tmp_pa
     assert sorted(out["episodes"]) == ["drawn", "fixed"]
     assert [e["course"] for e in out["episodes"]["drawn"]] == [0, 1]
     assert out["figures"] == []
+
+
+# -- the curriculum (task.leg.course_levels) ---------------------------------------------------
+def test_curriculum_levels_narrow_the_ranges_up_to_the_whole_at_the_top():
+    r = CourseRanges()
+    top = r.at_level(3, 4)
+    assert (top.boxes, top.spacing, top.height) == (r.boxes, r.spacing, pytest.approx(r.height))
+    low = r.at_level(0, 4)
+    assert low.boxes == [2, 2] and low.first == r.first and low.width == r.width
+    assert low.height == pytest.approx([0.2, 0.2 + 0.45 / 4])
+    assert low.spacing == pytest.approx([1.3 - 0.125, 1.3 + 0.125])
+    with pytest.raises(ConfigError, match="task.leg.course_levels=3 .* task.leg.course=random"):
+        load_task_config("leg_obstacles", {"leg": {"course_levels": 3}})
+
+
+def test_a_cleared_course_moves_its_simulation_up_and_a_failed_one_down():
+    """The level moves at each simulation's reset by how its episode ended; its courses are
+    drawn from that level's ranges; the training recording's figures are the levels' mean and
+    the share at the top; a runtime state carries them."""
+    from hydraulic_hop.physics import leg_kernel as K
+
+    task = load_task_config("leg_obstacles", {"leg": {
+        "course": "random", "start_ranges": [], "course_levels": 3}})
+    env = make_env_from_config(task, num_envs=2, seed=0, engine="batched", training=True)
+    env.reset()
+    engine = env.base_env.engine
+    assert engine.course_levels.tolist() == [0, 0]
+
+    def end_episodes(cleared):
+        for i, ok in enumerate(cleared):  # simulation i's episode: landed past the end, or not
+            engine.state[i, K.LANDED] = 1.0 if ok else 0.0
+            engine.state[i, K.COLLIDED] = 0.0
+            engine.state[i, K.START_X] = -10.0 if ok else 0.0
+        engine.reset(None)
+
+    end_episodes([True, False])
+    assert engine.course_levels.tolist() == [1, 0]  # up; down, but not below 0
+    end_episodes([True, True])
+    assert engine.course_levels.tolist() == [2, 1]
+    end_episodes([True, False])
+    assert engine.course_levels.tolist() == [2, 0]  # the top holds; down again
+    assert engine.training_figures() == {"course_level_mean": 1.0, "course_level_top": 0.5}
+    ranges = task.leg.course_ranges
+    low = Course.of_task(engine.task_of(1))
+    assert len(low.boxes) <= ranges.at_level(0, 3).boxes[1]
+    assert max(b[1] for b in low.boxes) <= ranges.at_level(0, 3).height[1]
+    saved = engine.runtime_state()
+    engine.course_levels[:] = 0
+    engine.set_runtime_state(saved)
+    assert engine.course_levels.tolist() == [2, 0]
+
+
+def test_a_curriculum_run_logs_its_levels(tmp_path):
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.learn.train import run_training
+
+    cfg = compose_train_config([
+        "experiment=random_courses", "task.leg.course_levels=4", "task.leg.max_decisions=6",
+        "env.num_envs=2", "algo.collector.total_frames=40", "algo.collector.init_random_frames=20",
+        "algo.collector.frames_per_batch=10", "algo.optim.updates_per_batch=2",
+        "algo.network.hidden_sizes=[16,16]", "algo.eval.every_frames=20", "progress=false"])
+    run_training(cfg, tmp_path)
+    header, *rows = (tmp_path / "metrics.csv").read_text().splitlines()
+    columns = header.split(",")
+    assert {"course_level_mean", "course_level_top"} <= set(columns)
+    levels = [float(r.split(",")[columns.index("course_level_mean")]) for r in rows]
+    assert all(0.0 <= v <= 3.0 for v in levels)
+    from hydraulic_hop.recording.reader import read_recording
+
+    series = read_recording(tmp_path / "training.rrd",
+                            ["train/course_level_mean", "train/course_level_top"])["series"]
+    assert list(series["train/course_level_mean"][1]) == pytest.approx(levels)

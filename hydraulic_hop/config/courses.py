@@ -41,6 +41,19 @@ class CourseRanges:
         _check_span(p + "spacing", self.spacing, self.width[1] + 1e-6, 10.0)
         check_range(p + "end_margin", self.end_margin, self.width[1] / 2, 10.0, low_open=True)
 
+    def at_level(self, level: int, levels: int) -> CourseRanges:
+        """The ranges of curriculum level ``level`` of ``levels`` (task.leg.course_levels): the
+        box heights and the number of boxes from their low end up to (level + 1) / levels of
+        their span, the spacing over that share of its span about its middle; the top level
+        is the whole ranges."""
+        share = (level + 1) / levels
+        middle, half = sum(self.spacing) / 2, (self.spacing[1] - self.spacing[0]) / 2
+        return CourseRanges(
+            boxes=[self.boxes[0], self.boxes[0] + round((self.boxes[1] - self.boxes[0]) * share)],
+            first=list(self.first), width=list(self.width), end_margin=self.end_margin,
+            spacing=[middle - half * share, middle + half * share],
+            height=[self.height[0], self.height[0] + (self.height[1] - self.height[0]) * share])
+
 
 @dataclass
 class CoursesConfig:

@@ -346,6 +346,12 @@ class LegTaskConfig:
     # of the next box (the end line's distance and 0 after the last), or "two", the distance,
     # height and width of each of the next two boxes ((end distance, 0, 0) where none is left)
     course_view: str = "next"
+    # Curriculum (task.leg.course=random): 0 draws every course from the whole course_ranges;
+    # L levels give each simulation a level, 0 at the start, whose courses are the easier
+    # ranges of CourseRanges.at_level (lower boxes, fewer, spacings nearer the middle); a course
+    # cleared moves that simulation a level up, one not cleared a level down (legged_gym's
+    # terrain levels)
+    course_levels: int = 0
     # Training curriculum (the course): each training episode's foot starts at a course
     # position drawn from one of these [low, high] intervals (m; an interval picked uniformly,
     # then a point in it), so that every hop is practised from the stance, not only the first;
@@ -398,6 +404,10 @@ class LegTaskConfig:
                                   "with positive height and width")
         check_choice("task.leg.course", self.course, ("fixed", "random"))
         check_choice("task.leg.course_view", self.course_view, ("next", "two"))
+        check_range("task.leg.course_levels", self.course_levels, 0, 100)
+        if self.course_levels and self.course != "random":
+            raise ConfigError(f"task.leg.course_levels={self.course_levels} sets the difficulty "
+                              "of drawn courses: it needs task.leg.course=random")
         if self.course == "random" and self.start_ranges:
             raise ConfigError(f"task.leg.start_ranges={self.start_ranges} are positions on the "
                               "fixed course; task.leg.course=random draws a course per episode "

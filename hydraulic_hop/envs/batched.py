@@ -126,6 +126,12 @@ class BatchedEnv(EnvBase):
             raise TypeError(f"the {self.engine.system} engine has no perturbation levels to pin")
         self.engine.pin_levels(levels)
 
+    def training_figures(self) -> dict[str, float]:
+        """The engine's own figures for the training recording (the leg's curriculum levels);
+        none for an engine without any."""
+        figures = getattr(self.engine, "training_figures", None)
+        return figures() if figures is not None else {}
+
     def set_level_distribution(self, distribution: dict[str, tuple[float, float]]) -> None:
         """Later draws of each axis in ``distribution`` ({axis: (mean, std)}) come from that
         Gaussian truncated to its task.randomize range (randomization.py; learned co-design)."""

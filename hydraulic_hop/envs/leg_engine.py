@@ -145,6 +145,8 @@ class LegEngine:
             task = replaced(task, course.overrides(task, max(self._course_slots,
                                                              len(course.boxes))))
         self.task, self.cfg, self.num_envs = task, task.leg, num_envs
+        # each simulation's curriculum level (task.leg.course_levels)
+        self.course_levels = np.zeros(num_envs, dtype=np.int64)
         self._nominal = nominal = _Model(task, _config_key(task))
         # the engine's config and those a simulation runs or switches to at its next reset
         self._models = {nominal.key: nominal}
@@ -214,6 +216,7 @@ class LegEngine:
                 "tasks": [self._models[k].as_dict() for k in keys],
                 "current": [keys.index(k) for k in self._current],
                 "pending": [-1 if k is None else keys.index(k) for k in self._pending],
+                "course_levels": self.course_levels.copy(),
                 **self.randomization.runtime_state()}
 
     def set_runtime_state(self, saved: dict) -> None:
@@ -237,6 +240,8 @@ class LegEngine:
         self.cylinders.state[:] = saved["cylinders"]
         self.cylinders.outputs[:] = saved["cylinder_outputs"]
         self.episodes[:] = saved["episodes"]
+        if "course_levels" in saved:  # saved before the curriculum: every level was 0
+            self.course_levels[:] = saved["course_levels"]
         if "levels" in saved:  # saved before the leg drew levels: none were drawn
             self.randomization.set_runtime_state(saved)
 
@@ -355,8 +360,9 @@ class LegEngine:
             if levels_rule:
                 choice = self._pinned if self._pinned is not None else self._task_of_levels(levels)
             if self._course_slots and draw:
+                self._move_level(i)
                 choice = self._task_on_course(self.task if choice is None else choice[0],
-                                              self.rngs[i])
+                                              self.rngs[i], int(self.course_levels[i]))
             if choice is not None:
                 self._use_key(i, *choice)
             if self._pending[i] is not None:
@@ -382,13 +388,39 @@ class LegEngine:
         if switched:
             self._drop_unused()
 
-    def _task_on_course(self, task: TaskConfig,
-                        rng: np.random.RandomState) -> tuple[TaskConfig, str]:
-        """``task`` on a course drawn from task.leg.course_ranges with the simulation's RNG (one
-        draw of it seeds the course's own generator), and its key."""
-        course = generate(self.cfg.course_ranges, np.random.default_rng(rng.randint(2**31)))
+    def _task_on_course(self, task: TaskConfig, rng: np.random.RandomState,
+                        level: int) -> tuple[TaskConfig, str]:
+        """``task`` on a course drawn from task.leg.course_ranges (at curriculum ``level``) with
+        the simulation's RNG (one draw of it seeds the course's own generator), and its key."""
+        ranges = self.cfg.course_ranges
+        if self.cfg.course_levels:
+            ranges = ranges.at_level(level, self.cfg.course_levels)
+        course = generate(ranges, np.random.default_rng(rng.randint(2**31)))
         task = replaced(task, course.overrides(task, self._course_slots))
         return task, _config_key(task)
+
+    def _move_level(self, i: int) -> None:
+        """Simulation i's curriculum level after the episode it ends now: up if that cleared its
+        course (leg_obstacles's end rule: landed past the end line, no collision), down
+        otherwise; the reset that starts a simulation's first episode moves nothing."""
+        if not self.cfg.course_levels or self.episodes[i] < 2:
+            return
+        s = self.state[i]
+        foot_x = self.datas[i].site_xpos[self.ids[K.I_FOOT_SITE]][0] - s[K.START_X]
+        cleared = (s[K.LANDED] != 0.0 and s[K.COLLIDED] == 0.0 and s[K.DIVERGED] == 0.0
+                   and foot_x > self.params[i, K.P_COURSE_END])
+        step = 1 if cleared else -1
+        self.course_levels[i] = min(max(self.course_levels[i] + step, 0),
+                                    self.cfg.course_levels - 1)
+
+    def training_figures(self) -> dict[str, float]:
+        """What the training recording logs of the engine: with a curriculum, the simulations'
+        mean level and the share of them at the top level."""
+        if not self.cfg.course_levels:
+            return {}
+        top = self.cfg.course_levels - 1
+        return {"course_level_mean": float(self.course_levels.mean()),
+                "course_level_top": float(np.mean(self.course_levels == top))}
 
     def step(self, action: np.ndarray) -> None:
         """One decision period: ``action`` (N, 12) quintic coefficients (the decoder's)."""

@@ -20,7 +20,13 @@ from hydraulic_hop.recording import (
     training_blueprint,
 )
 from hydraulic_hop.recording._util import FRAMES_TIMELINE
-from hydraulic_hop.recording.blueprint import TRAINING_SERIES, design_series, design_views
+from hydraulic_hop.recording.blueprint import (
+    CURRICULUM_SERIES,
+    CURRICULUM_VIEWS,
+    TRAINING_SERIES,
+    design_series,
+    design_views,
+)
 
 TRAINING_RECORDING = "training"  # training.rrd: the scalars, on their own timeline
 # Training scalars logged at each evaluation (the recording's views, blueprint.py), by system:
@@ -48,6 +54,11 @@ def training_row(row: dict[str, float], task_cfg) -> dict[str, float]:
             out["eval_energy_j"] = (float(row["eval_cumulative_power"])
                                     * float(task_cfg.pogo.control_timestep))
     return out
+
+
+def _curriculum(cfg: TrainConfig) -> bool:
+    """Whether the run's engine moves a course curriculum (task.leg.course_levels)."""
+    return cfg.task.system == "leg" and cfg.task.leg.course_levels > 0
 
 
 def _design(cfg: TrainConfig) -> tuple[tuple[str, ...], str] | None:
@@ -83,6 +94,8 @@ class TrainingRecordings:
         self.series = {key: TRAINING_SERIES[key] for key in LOGGED_SCALARS[cfg.task.system]}
         if self.design is not None:
             self.series.update(design_series(*self.design))
+        if _curriculum(cfg):
+            self.series.update(CURRICULUM_SERIES)
         suffix = f".resumed_{state.frames}" if resumed else ""
         self.episode = RerunLogger(cfg.task.name + suffix, str(run_dir),
                                    flush_every=cfg.logger.flush_every,
@@ -157,10 +170,11 @@ def training_recording(cfg: TrainConfig, run_dir: Path, name: str,
     """The run's training scalars: ``<run_dir>/<name>.rrd``, its own application id and layout
     (the ``frames`` timeline), so the viewer opens it beside the episode on its own timeline."""
     design = _design(cfg)
+    extra = ((design_views(*design) if design is not None else ())
+             + (CURRICULUM_VIEWS if _curriculum(cfg) else ()))
     return RerunLogger(name, str(run_dir), application_id=TRAINING_APPLICATION_ID,
                        blueprint=training_blueprint(
-                           cfg.algo.collector.total_frames, cfg.task.system,
-                           design_views(*design) if design is not None else ()),
+                           cfg.algo.collector.total_frames, cfg.task.system, extra),
                        recording_id=recording_id, timeline=FRAMES_TIMELINE,
                        flush_every=cfg.logger.flush_every)
 

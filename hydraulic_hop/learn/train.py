@@ -396,6 +396,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             delivered = (None if design is None
                          else _design_generation(design, cfg, env, eval_env, agent, row))
             row.update(wall_time_s=time.perf_counter() - start, **means.pop())
+            if hasattr(env.base_env, "training_figures"):  # the batched engine's
+                row.update(env.base_env.training_figures())
             state.wall_time_s = row["wall_time_s"]
             recordings.log_scalars(row, result=algo.eval.result == "last" or best)
             # the checkpoint first: a metrics row on disk always has its policy saved

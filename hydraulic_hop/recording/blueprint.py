@@ -81,6 +81,12 @@ def design_series(axes: tuple[str, ...], physical: str) -> dict[str, tuple[str, 
     return series
 
 
+CURRICULUM_VIEWS = (("course curriculum: the simulations' mean level (green) and share at the "
+                     "top level (blue)", ("course_level_mean", "course_level_top")),)
+CURRICULUM_SERIES = {"course_level_mean": ("mean curriculum level", GREEN),
+                     "course_level_top": ("share at the top level", BLUE)}
+
+
 def _training_views(system: str) -> tuple[tuple[tuple[str, tuple[str, ...]], ...], ...]:
     """Rows of (view name, keys): the return, the system's own evaluation figures, the losses."""
     ret = ("return against environment frames: evaluation (green), training episodes' mean "
@@ -206,7 +212,8 @@ def training_blueprint(total_frames: int, system: str = "pogo",
     return (evaluation, training episodes, and the run's result evaluation as a point) on
     top, the system's own evaluation figures below (:data:`TRAINING_VIEWS`; the pogo's apex
     and actuator energy, the leg's apex, hydraulic energy and reward terms), the losses at the
-    bottom; ``design`` (:func:`design_views`), a row of the learned design between them.
+    bottom; ``design``, a row of views between them: the learned design's
+    (:func:`design_views`) and the course curriculum's (:data:`CURRICULUM_VIEWS`).
 
     Every view shows frames 0 to ``total_frames``, the whole run, whatever its data cover: its
     visible time range is that, its x axis that and 5 % more (the last evaluation's point clear
