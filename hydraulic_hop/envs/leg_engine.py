@@ -136,14 +136,13 @@ class LegEngine:
         target, on the nominal model (``pin_levels`` aside). With task.leg.course=random a
         training engine also draws each episode's course (tasks/course.py), after its levels;
         its models keep a box slot for every box the ranges allow."""
-        # the most boxes a drawn course has: every model of a training engine that draws
-        # courses holds that many, so they share one layout
-        self._course_slots = (task.leg.course_ranges.boxes[1] if training
-                              and task.leg.course == "random" else 0)
-        if self._course_slots:
+        # the most boxes a course of a training engine that draws them has (the fixed one
+        # included): every model of it holds that many, so they share one layout
+        self._course_slots = 0
+        if training and task.leg.course == "random":
             course = Course.of_task(task)
-            task = replaced(task, course.overrides(task, max(self._course_slots,
-                                                             len(course.boxes))))
+            self._course_slots = max(task.leg.course_ranges.boxes[1], len(course.boxes))
+            task = replaced(task, course.overrides(task, self._course_slots))
         self.task, self.cfg, self.num_envs = task, task.leg, num_envs
         # each simulation's curriculum level (task.leg.course_levels)
         self.course_levels = np.zeros(num_envs, dtype=np.int64)
