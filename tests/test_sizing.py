@@ -85,6 +85,7 @@ def test_the_smallest_pressure_is_the_lowest_hit_and_a_gap_above_it_is_flagged()
     sized = run_sizing(list(reversed(rows)), nominal)  # in any order
     assert sized["pressures_mpa"] == pytest.approx([8.0, 10.0, 12.0, 14.0, 16.0])
     assert sized["smallest_mpa"] == pytest.approx(10.0) and not sized["holds_above"]
+    assert sized["holds_from_mpa"] == pytest.approx(14.0)  # every pressure from 14 MPa up hits
     assert sized["at_smallest"]["supply_volume_l"] == 0.2
     assert sized["at_nominal"]["supply_volume_l"] == 0.5
     clean = run_sizing([_row(-0.5, False, 0.1), _row(-0.25, True, 0.3), _row(0.0, True, 0.5)],
@@ -92,6 +93,7 @@ def test_the_smallest_pressure_is_the_lowest_hit_and_a_gap_above_it_is_flagged()
     assert clean["smallest_mpa"] == pytest.approx(12.0) and clean["holds_above"]
     never = run_sizing([_row(-0.5, False, 0.1), _row(0.0, False, 0.5)], nominal)
     assert never["smallest_mpa"] is None and never["at_smallest"] is None
+    assert never["holds_from_mpa"] is None
     floor = run_sizing([_row(-0.5, True, 0.1), _row(0.0, True, 0.5)], nominal)
     assert floor["smallest_mpa"] == pytest.approx(8.0) and floor["at_grid_floor"]
     assert not sized["at_grid_floor"] and not never["at_grid_floor"]
@@ -103,6 +105,7 @@ def test_the_smallest_pressure_is_the_lowest_hit_and_a_gap_above_it_is_flagged()
     assert summary["supply_volume_l_at_smallest"] == pytest.approx(0.25)
     assert summary["supply_volume_l_at_nominal"] == pytest.approx(0.5)
     assert summary["hits_at_nominal"] == 2
+    assert summary["holds_from_mpa_median"] == pytest.approx(13.0)  # 14 and 12 MPa
 
 
 def _independent(task, agent, level):
@@ -199,9 +202,10 @@ def test_the_report_shows_a_sizing_table(tmp_path):
     assert entry["targets"][0]["summary"]["smallest_mpa_max"] == pytest.approx(12.0)
     md = (tmp_path / "out" / "report.md").read_text()
     assert "## Leg sizing: the smallest supply pressure per target" in md
-    assert "| leg_jump 0.5 m | 2/2 | 1/2 | 2/2 | 11.0 (12.0) | 0.250 | 0.500 | 25 / 50 |" in md
+    assert ("| leg_jump 0.5 m | 2/2 | 1/2 | 2/2 | 11.0 (12.0) | 13.0 | 0.250 | 0.500 | 25 / 50 |"
+            in md)
     per_run = (tmp_path / "sizing" / "sizing.md").read_text()
-    assert ("| leg_jump 0.5 m | seed1 | 6.4-16.0 | 10.0 | no | 0.0 | 0.0 | 0.200 / 0.500 |"
+    assert ("| leg_jump 0.5 m | seed1 | 6.4-16.0 | 10.0 | no | 14.0 | 0.0 | 0.0 | 0.200 / 0.500 |"
             in per_run)
 
 

@@ -68,6 +68,11 @@ def run_sizing(rows: Sequence[Mapping[str, Any]], nominal_pa: float) -> dict[str
     pressures = [nominal_pa * (1.0 + r["level"]) / 1e6 for r in grid]
     hits = [bool(r["success"]) for r in grid]
     smallest = next((k for k, hit in enumerate(hits) if hit), None)
+    # the lowest pressure from which every pressure up to the nominal supply hits: the pump
+    # that a sizing can rely on (None when the nominal supply itself misses)
+    holds = len(hits)
+    while holds > 0 and hits[holds - 1]:
+        holds -= 1
     at = (lambda k: {name: grid[k][name] for name in FIGURES if name in grid[k]})
     return {
         "pressures_mpa": pressures,
@@ -76,6 +81,7 @@ def run_sizing(rows: Sequence[Mapping[str, Any]], nominal_pa: float) -> dict[str
         # it hit on the grid's lowest pressure: the smallest is at most that
         "at_grid_floor": smallest == 0,
         "holds_above": smallest is not None and all(hits[smallest:]),
+        "holds_from_mpa": pressures[holds] if holds < len(hits) else None,
         "at_smallest": None if smallest is None else at(smallest),
         "at_nominal": at(len(grid) - 1),
     }
@@ -98,6 +104,8 @@ def target_summary(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "smallest_mpa_median": _median([r["smallest_mpa"] for r in sized]),
         "smallest_mpa_max": max((r["smallest_mpa"] for r in sized), default=None),
         "runs_at_grid_floor": sum(r["at_grid_floor"] for r in sized),
+        "holds_from_mpa_median": _median([r["holds_from_mpa"] for r in runs
+                                          if r["holds_from_mpa"] is not None]),
         "supply_volume_l_at_smallest": _median([r["at_smallest"]["supply_volume_l"]
                                                 for r in sized]),
         "supply_volume_l_at_nominal": _median([r["at_nominal"]["supply_volume_l"]
@@ -150,8 +158,8 @@ def _num(value: float | None, digits: int) -> str:
 
 
 _SUMMARY_HEADER = ["| target | runs hitting | holds | at nominal | smallest p, median (max) [MPa] "
-                   "| oil per jump there [L] | at nominal [L] | energy there / at nominal [J] |",
-                   "|---|---|---|---|---|---|---|---|"]
+                   "| every p from, median [MPa] | oil per jump there [L] | at nominal [L] | "
+                   "energy there / at nominal [J] |", "|---|---|---|---|---|---|---|---|---|"]
 
 
 def summary_lines(targets: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -164,6 +172,7 @@ def summary_lines(targets: Sequence[Mapping[str, Any]]) -> list[str]:
             f"{s['runs_holding_above']}/{s['runs']} | {s['hits_at_nominal']}/{s['runs']} | "
             f"{_mpa(s['smallest_mpa_median'], s['runs_at_grid_floor'] * 2 > s['runs_hitting'])}"
             f" ({_mpa(s['smallest_mpa_max'], s['runs_at_grid_floor'] == s['runs_hitting'])}) | "
+            f"{_mpa(s['holds_from_mpa_median'])} | "
             f"{_num(s['supply_volume_l_at_smallest'], 3)} | "
             f"{_num(s['supply_volume_l_at_nominal'], 3)} | "
             f"{_num(s['hydraulic_energy_j_at_smallest'], 0)} / "
@@ -177,7 +186,8 @@ def grid_sentence(config: Mapping[str, Any]) -> str:
             "episode each; a policy that observes its supply pressure is told it). A run's "
             "smallest pressure is the lowest on which it lands within the tolerance ('<=': "
             "the grid's lowest, so at most that); 'holds' counts the runs that also hit on "
-            "every pressure above theirs.")
+            "every pressure above theirs; 'every p from': the lowest pressure from which every "
+            "pressure up to the nominal supply hits, the pump a design can rely on.")
 
 
 def markdown(result: Mapping[str, Any]) -> str:
@@ -185,9 +195,9 @@ def markdown(result: Mapping[str, Any]) -> str:
              f"`{result['command_line']}`", "", grid_sentence(result["config"]), "",
              *summary_lines(result["targets"])]
     lines += ["", "## Per run", "",
-              "| target | run | trained on [MPa] | smallest p [MPa] | holds | miss there [cm] | "
-              "miss at nominal [cm] | oil there / at nominal [L] |",
-              "|---|---|---|---|---|---|---|---|"]
+              "| target | run | trained on [MPa] | smallest p [MPa] | holds | every p from [MPa] | "
+              "miss there [cm] | miss at nominal [cm] | oil there / at nominal [L] |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for entry in result["targets"]:
         for run in entry["runs"]:
             trained = run["trained_pressures_mpa"]
@@ -197,7 +207,7 @@ def markdown(result: Mapping[str, Any]) -> str:
                 f"| {_target_name(entry)} | {run['run']} | "
                 f"{'nominal only' if trained is None else f'{trained[0]:.1f}-{trained[1]:.1f}'}"
                 f" | {_mpa(run['smallest_mpa'], run['at_grid_floor'])} | "
-                f"{'yes' if run['holds_above'] else 'no'} | "
+                f"{'yes' if run['holds_above'] else 'no'} | {_mpa(run['holds_from_mpa'])} | "
                 f"{_num(None if miss_there is None else 100 * miss_there, 1)} | "
                 f"{_num(100 * nominal['miss'], 1)} | "
                 f"{_num(there.get('supply_volume_l'), 3)} / "
