@@ -241,28 +241,13 @@ def _finite(value: Any) -> Any:
 def load_course_sets(specs: Sequence[str | Path]) -> list[tuple[Path, dict[str, Any]]]:
     """The course sets named (the report's ``courses=``): courses.json files, or dirs searched
     for them; a missing or malformed one is a one-line ReportError naming it."""
-    from hydraulic_hop.analysis.runs import ReportError
+    from hydraulic_hop.analysis.runs import ReportError, read_named_json
 
-    found = []
-    for spec in specs:
-        path = Path(spec)
-        if path.is_dir():
-            files = sorted(path.rglob(COURSES_JSON))
-            if not files:
-                raise ReportError(f"courses={str(spec)!r}: no {COURSES_JSON} in that directory")
-        elif path.is_file():
-            files = [path]
-        else:
-            raise ReportError(f"courses={str(spec)!r}: no such file or directory")
-        for file in files:
-            try:
-                data = json.loads(file.read_text())
-            except (OSError, ValueError) as err:
-                raise ReportError(f"courses {str(file)!r} is not readable JSON: {err}") from None
-            if not isinstance(data, dict) or not {"config", "courses", "summary"} <= data.keys():
-                raise ReportError(f"courses {str(file)!r} lacks its config, courses or summary: "
-                                  f"not a {COURSES_JSON} of python -m hydraulic_hop.courses")
-            found.append((file, data))
+    found = read_named_json(specs, "courses", COURSES_JSON)
+    for file, data in found:
+        if not isinstance(data, dict) or not {"config", "courses", "summary"} <= data.keys():
+            raise ReportError(f"courses {str(file)!r} lacks its config, courses or summary: "
+                              f"not a {COURSES_JSON} of python -m hydraulic_hop.courses")
     return found
 
 

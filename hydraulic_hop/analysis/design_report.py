@@ -9,13 +9,12 @@ result evaluation on the sweep's apex-energy Pareto front over designs.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from hydraulic_hop.analysis.runs import ReportError, Run, reward_sort
+from hydraulic_hop.analysis.runs import ReportError, Run, read_named_json, reward_sort
 from hydraulic_hop.analysis.stats import t_interval
 from hydraulic_hop.files import DESIGN_SWEEP_JSON
 from hydraulic_hop.learn.design_search import SWEPT_COLUMNS
@@ -29,34 +28,17 @@ DESIGN_RTOL = 1e-6
 
 def load_design_sweeps(specs: Iterable[str | Path]) -> list[tuple[Path, dict[str, Any]]]:
     """The design sweeps named: design_sweep.json files, or dirs searched for them."""
-    sweeps = []
-    for spec in specs:
-        path = Path(spec)
-        if path.is_dir():
-            files = sorted(path.rglob(DESIGN_SWEEP_JSON))
-            if not files:
-                raise ReportError(f"design={str(spec)!r}: no {DESIGN_SWEEP_JSON} in that "
-                                  "directory")
-        elif path.is_file():
-            files = [path]
-        else:
-            raise ReportError(f"design={str(spec)!r}: no such file or directory")
-        for file in files:
-            try:
-                data = json.loads(file.read_text())
-            except (OSError, ValueError) as err:
-                raise ReportError(f"design sweep {str(file)!r} is not readable JSON: "
-                                  f"{err}") from None
-            missing = [k for k in SWEEP_KEYS if not isinstance(data, dict) or k not in data]
-            if missing:
-                raise ReportError(f"design sweep {str(file)!r} lacks {missing}: not a "
-                                  f"{DESIGN_SWEEP_JSON}")
-            rows = [data["nominal"], *data["designs"]]
-            if not all(isinstance(r, dict) and {"design", "apex", "energy"} <= r.keys()
-                       for r in rows):
-                raise ReportError(f"design sweep {str(file)!r}: every design's row needs its "
-                                  "design, apex and energy")
-            sweeps.append((file, data))
+    sweeps = read_named_json(specs, "design", DESIGN_SWEEP_JSON)
+    for file, data in sweeps:
+        missing = [k for k in SWEEP_KEYS if not isinstance(data, dict) or k not in data]
+        if missing:
+            raise ReportError(f"design sweep {str(file)!r} lacks {missing}: not a "
+                              f"{DESIGN_SWEEP_JSON}")
+        rows = [data["nominal"], *data["designs"]]
+        if not all(isinstance(r, dict) and {"design", "apex", "energy"} <= r.keys()
+                   for r in rows):
+            raise ReportError(f"design sweep {str(file)!r}: every design's row needs its "
+                              "design, apex and energy")
     return sweeps
 
 

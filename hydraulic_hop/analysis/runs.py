@@ -109,6 +109,31 @@ class Run:
         return str(self.path)
 
 
+def read_named_json(specs: Iterable[str | Path], key: str,
+                    filename: str) -> list[tuple[Path, Any]]:
+    """The report's ``key=`` inputs: ``filename`` files, or dirs searched for them, each read as
+    JSON; a missing path, a dir without one or unreadable JSON is a one-line ReportError naming
+    it (the caller checks what the JSON holds)."""
+    found = []
+    for spec in specs:
+        path = Path(spec)
+        if path.is_dir():
+            files = sorted(path.rglob(filename))
+            if not files:
+                raise ReportError(f"{key}={str(spec)!r}: no {filename} in that directory")
+        elif path.is_file():
+            files = [path]
+        else:
+            raise ReportError(f"{key}={str(spec)!r}: no such file or directory")
+        for file in files:
+            try:
+                found.append((file, json.loads(file.read_text())))
+            except (OSError, ValueError) as err:
+                raise ReportError(f"{key} file {str(file)!r} is not readable JSON: "
+                                  f"{err}") from None
+    return found
+
+
 def find_runs(paths: Iterable[str | Path]) -> tuple[list[Path], list[Path]]:
     """``(roots, run_dirs)``: every dir at or below each path holding ``.hydra/config.yaml``.
 

@@ -259,32 +259,17 @@ def write(result: dict[str, Any], out: Path) -> dict[str, Any]:
 def load_sizings(specs: Sequence[str | Path]) -> list[tuple[Path, dict[str, Any]]]:
     """The sizings named (the report's ``sizing=``): sizing.json files, or dirs searched for
     them; a missing or malformed one is a one-line ReportError naming it."""
-    from hydraulic_hop.analysis.runs import ReportError
+    from hydraulic_hop.analysis.runs import ReportError, read_named_json
 
-    found = []
-    for spec in specs:
-        path = Path(spec)
-        if path.is_dir():
-            files = sorted(path.rglob(SIZING_JSON))
-            if not files:
-                raise ReportError(f"sizing={str(spec)!r}: no {SIZING_JSON} in that directory")
-        elif path.is_file():
-            files = [path]
-        else:
-            raise ReportError(f"sizing={str(spec)!r}: no such file or directory")
-        for file in files:
-            try:
-                data = json.loads(file.read_text())
-            except (OSError, ValueError) as err:
-                raise ReportError(f"sizing {str(file)!r} is not readable JSON: {err}") from None
-            targets = data.get("targets") if isinstance(data, dict) else None
-            if (not isinstance(targets, list) or "config" not in data or not all(
-                    isinstance(t, dict) and {"task", "target", "summary"} <= t.keys()
-                    for t in targets)):
-                raise ReportError(f"sizing {str(file)!r} lacks its config or its targets' "
-                                  f"summaries: not a {SIZING_JSON} of python -m "
-                                  "hydraulic_hop.sizing")
-            found.append((file, data))
+    found = read_named_json(specs, "sizing", SIZING_JSON)
+    for file, data in found:
+        targets = data.get("targets") if isinstance(data, dict) else None
+        if (not isinstance(targets, list) or "config" not in data or not all(
+                isinstance(t, dict) and {"task", "target", "summary"} <= t.keys()
+                for t in targets)):
+            raise ReportError(f"sizing {str(file)!r} lacks its config or its targets' "
+                              f"summaries: not a {SIZING_JSON} of python -m "
+                              "hydraulic_hop.sizing")
     return found
 
 
