@@ -81,46 +81,19 @@ def parse_cli(argv: Sequence[str]) -> tuple[list[str], CoursesConfig]:
     return specs, cfg
 
 
-def _runs(specs: Sequence[str]) -> list[Path]:
-    """The leg_obstacles run dirs named (a run dir, or a sweep dir holding run dirs)."""
-    from hydraulic_hop.analysis.controllers import RobustnessError, is_run_dir, run_task
-
-    if not specs:
-        raise RobustnessError(f"no run: name {TASK} run dirs or sweep dirs")
-    runs = []
-    for spec in specs:
-        path = Path(spec)
-        if not path.is_dir():
-            raise RobustnessError(f"run {spec!r}: no such directory")
-        found = [path] if is_run_dir(path) else sorted(p for p in path.iterdir()
-                                                        if is_run_dir(p))
-        if not found:
-            raise RobustnessError(f"{spec!r} is neither a run dir (checkpoint.pt) nor a sweep "
-                                  "dir holding run dirs")
-        for run in found:
-            name = run_task(run).name
-            if name != TASK:
-                raise RobustnessError(f"{str(run)!r} is a run of {name}: the courses are "
-                                      f"{TASK}'s")
-        runs += found
-    return runs
-
-
 def run(argv: Sequence[str]) -> dict[str, Any]:
-    from hydraulic_hop.analysis.controllers import load_controllers
+    from hydraulic_hop.analysis.controllers import labelled, load_controllers, named_runs
     from hydraulic_hop.analysis.courses import course_set, measure, summary, write
     from hydraulic_hop.config import run_id
     from hydraulic_hop.config.robustness import RobustnessConfig
 
     start = time.perf_counter()
     specs, cfg = parse_cli(argv)
-    runs = _runs(specs)
-    names = [r.name for r in runs]
-    labelled = [f"{r.parent.name + '/' if names.count(r.name) > 1 else ''}{r.name}={r}"
-                for r in runs]
+    runs = [run for run, _ in named_runs(specs, (TASK,), "the courses command")]
+    labelled_runs = labelled(runs)
     # each run on its own task (its episode limit, what it sees of a course), every run on the
     # same courses
-    loaded = [load_controllers([spec], RobustnessConfig()) for spec in labelled]
+    loaded = [load_controllers([spec], RobustnessConfig()) for spec in labelled_runs]
     controllers = [c for _, (c,) in loaded]
     courses = course_set(cfg, loaded[0][0])
     out = Path(cfg.out or Path("outputs") / "courses" / run_id())
@@ -140,25 +113,19 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
     return write(result, paths, out)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from hydraulic_hop.validation import wants_traceback
-
-    argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        result = run(argv)
-    except UserError as err:
-        if wants_traceback():
-            raise
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+def _summary(result: dict[str, Any]) -> list[str]:
+    lines = []
     for label, s in result["summary"].items():
         low, high = s["cleared_interval"]
-        print(f"{label}: cleared {s['cleared']} of {s['courses']} courses ({low:.0%}-{high:.0%}),"
-              f" {s['collided']} collisions, {s['fell']} falls")
-    print(f"{len(result['courses'])} courses in {result['wall_time_s']:.0f} s; wrote:")
-    for path in result["files"]:
-        print(f"  {path}")
-    return 0
+        lines.append(f"{label}: cleared {s['cleared']} of {s['courses']} courses "
+                     f"({low:.0%}-{high:.0%}), {s['collided']} collisions, {s['fell']} falls")
+    return lines + [f"{len(result['courses'])} courses in {result['wall_time_s']:.0f} s"]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from hydraulic_hop.validation import run_command
+
+    return run_command(run, argv, _summary)
 
 
 if __name__ == "__main__":

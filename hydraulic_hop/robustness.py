@@ -150,22 +150,15 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
     return write(result, out)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from hydraulic_hop.validation import wants_traceback
+def _summary(result: dict[str, Any]) -> list[str]:
+    return [f"{result['task']}: {len(result['controllers'])} controllers on "
+            f"{len(result['models'])} models in {result['wall_time_s']:.0f} s"]
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        result = run(argv)
-    except UserError as err:
-        if wants_traceback():
-            raise
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    print(f"{result['task']}: {len(result['controllers'])} controllers on "
-          f"{len(result['models'])} models in {result['wall_time_s']:.0f} s; wrote:")
-    for path in result["files"]:
-        print(f"  {path}")
-    return 0
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from hydraulic_hop.validation import run_command
+
+    return run_command(run, argv, _summary)
 
 
 if __name__ == "__main__":

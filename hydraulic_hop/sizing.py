@@ -65,39 +65,17 @@ def parse_cli(argv: Sequence[str]) -> tuple[list[str], SizingConfig]:
 
 
 def runs_by_target(specs: Sequence[str]) -> dict[tuple[str, tuple[float, ...]], list[Path]]:
-    """The run dirs named by ``specs`` (a run dir, or a sweep dir holding run dirs), grouped by
-    task and target; a path that is neither, or a run of another task, is a one-line error."""
-    from hydraulic_hop.analysis.controllers import RobustnessError, is_run_dir, run_task
+    """The run dirs named by ``specs``, grouped by task and target."""
+    from hydraulic_hop.analysis.controllers import named_runs
 
-    if not specs:
-        raise RobustnessError("no run: name leg_jump or leg_distance run dirs or sweep dirs")
     groups: dict[tuple[str, tuple[float, ...]], list[Path]] = {}
-    for spec in specs:
-        path = Path(spec)
-        if not path.is_dir():
-            raise RobustnessError(f"run {spec!r}: no such directory")
-        runs = [path] if is_run_dir(path) else sorted(p for p in path.iterdir() if is_run_dir(p))
-        if not runs:
-            raise RobustnessError(f"{spec!r} is neither a run dir (checkpoint.pt) nor a sweep "
-                                  "dir holding run dirs")
-        for run in runs:
-            task = run_task(run)
-            if task.name not in TASKS:
-                raise RobustnessError(f"{str(run)!r} is a run of {task.name}: sizing takes runs "
-                                      f"of {' or '.join(TASKS)} (one target each)")
-            groups.setdefault((task.name, tuple(task.target)), []).append(run)
+    for run, task in named_runs(specs, TASKS, "sizing (one target a run)"):
+        groups.setdefault((task.name, tuple(task.target)), []).append(run)
     return groups
 
 
-def _labelled(runs: Sequence[Path]) -> list[str]:
-    """``LABEL=PATH`` specs: the run dir's name, with its parent's where two names clash."""
-    names = [r.name for r in runs]
-    return [f"{r.parent.name + '/' if names.count(r.name) > 1 else ''}{r.name}={r}"
-            for r in runs]
-
-
 def run(argv: Sequence[str]) -> dict[str, Any]:
-    from hydraulic_hop.analysis.controllers import load_controllers
+    from hydraulic_hop.analysis.controllers import labelled, load_controllers
     from hydraulic_hop.analysis.sizing import pressure_levels, size_target, write
     from hydraulic_hop.config import run_id
     from hydraulic_hop.config.robustness import RobustnessConfig
@@ -107,7 +85,7 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
     groups = runs_by_target(specs)
     loaded = []
     for _, runs in sorted(groups.items()):
-        task, controllers = load_controllers(_labelled(runs), RobustnessConfig())
+        task, controllers = load_controllers(labelled(runs), RobustnessConfig())
         pressure_levels(task, cfg)  # a grid the task cannot take fails before any episode
         loaded.append((task, controllers))
     out = Path(cfg.out or Path("outputs") / "sizing" / run_id())
@@ -122,28 +100,23 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
     return write(result, out)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from hydraulic_hop.validation import wants_traceback
-
-    argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        result = run(argv)
-    except UserError as err:
-        if wants_traceback():
-            raise
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+def _summary(result: dict[str, Any]) -> list[str]:
+    lines = []
     for entry in result["targets"]:
         s = entry["summary"]
         smallest = s["smallest_mpa_max"]
-        print(f"{entry['task']} {entry['target']}: {s['runs_hitting']}/{s['runs']} runs hit it; "
-              + ("no pressure of the grid" if smallest is None else
-                 f"smallest supply {s['smallest_mpa_median']:.1f} MPa (median; all hitting runs "
-                 f"by {smallest:.1f} MPa), {s['supply_volume_l_at_smallest']:.3f} L a jump"))
-    print(f"sized {len(result['targets'])} targets in {result['wall_time_s']:.0f} s; wrote:")
-    for path in result["files"]:
-        print(f"  {path}")
-    return 0
+        lines.append(
+            f"{entry['task']} {entry['target']}: {s['runs_hitting']}/{s['runs']} runs hit it; "
+            + ("no pressure of the grid" if smallest is None else
+               f"smallest supply {s['smallest_mpa_median']:.1f} MPa (median; all hitting runs "
+               f"by {smallest:.1f} MPa), {s['supply_volume_l_at_smallest']:.3f} L a jump"))
+    return lines + [f"sized {len(result['targets'])} targets in {result['wall_time_s']:.0f} s"]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from hydraulic_hop.validation import run_command
+
+    return run_command(run, argv, _summary)
 
 
 if __name__ == "__main__":

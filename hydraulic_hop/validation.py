@@ -13,7 +13,7 @@ import shutil
 import sys
 import typing
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -30,6 +30,27 @@ class ConfigError(UserError):
 def wants_traceback(debug: bool = False) -> bool:
     """``HYDRA_FULL_ERROR=1`` or ``debug=true``: user errors raise with their traceback."""
     return debug or os.environ.get("HYDRA_FULL_ERROR", "") == "1"
+
+
+def run_command(run: Callable[[list[str]], dict], argv: Sequence[str] | None,
+                summary: Callable[[dict], list[str]]) -> int:
+    """A ``key=value`` command's main (robustness, sizing, courses): ``run(argv)``; a UserError
+    is one line on stderr and exit status 2 (its traceback with HYDRA_FULL_ERROR=1); otherwise
+    the ``summary`` lines of the result (the last one before "; wrote:") and the files it
+    wrote."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        result = run(argv)
+    except UserError as err:
+        if wants_traceback():
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    lines = summary(result)
+    print("\n".join(lines[:-1] + [lines[-1] + "; wrote:"]))
+    for path in result["files"]:
+        print(f"  {path}")
+    return 0
 
 
 def exit_on_user_error(main: Callable[[DictConfig], Any]) -> Callable[[DictConfig], Any]:

@@ -79,6 +79,40 @@ def run_task(run_dir: Path) -> TaskConfig:
     return _trained_member(run_dir).task
 
 
+def named_runs(specs: Sequence[str], tasks: Sequence[str],
+               purpose: str) -> list[tuple[Path, TaskConfig]]:
+    """The training run dirs named by ``specs`` (a run dir, or a sweep dir holding run dirs),
+    each with its task config; no spec, a path that is neither, or a run of a task not in
+    ``tasks`` is a one-line error (``purpose`` says what needs those tasks)."""
+    wanted = " or ".join(tasks)
+    if not specs:
+        raise RobustnessError(f"no run: name {wanted} run dirs or sweep dirs")
+    found = []
+    for spec in specs:
+        path = Path(spec)
+        if not path.is_dir():
+            raise RobustnessError(f"run {spec!r}: no such directory")
+        runs = [path] if is_run_dir(path) else sorted(p for p in path.iterdir() if is_run_dir(p))
+        if not runs:
+            raise RobustnessError(f"{spec!r} is neither a run dir (checkpoint.pt) nor a sweep "
+                                  "dir holding run dirs")
+        for run in runs:
+            task = run_task(run)
+            if task.name not in tasks:
+                raise RobustnessError(f"{str(run)!r} is a run of {task.name}: {purpose} takes "
+                                      f"runs of {wanted}")
+            found.append((run, task))
+    return found
+
+
+def labelled(runs: Sequence[Path]) -> list[str]:
+    """``LABEL=PATH`` controller specs: each run dir's name, with its parent's where two names
+    clash."""
+    names = [r.name for r in runs]
+    return [f"{r.parent.name + '/' if names.count(r.name) > 1 else ''}{r.name}={r}"
+            for r in runs]
+
+
 def _run_task_name(run_dir: Path) -> str:
     from hydraulic_hop.learn.checkpoint import load_checkpoint
 
