@@ -146,6 +146,9 @@ def test_paper_as_course_from_a_file_is_the_runs_own_episode(course_run, tmp_pat
     assert episode["boxes_passed"] == sum(c is not None for c in episode["clearance_m"])
     summary = out["summary"][run_dir.name]
     assert summary["courses"] == 1 and summary["cleared"] == int(episode["cleared"])
+    assert summary["mean_boxes_passed"] == episode["boxes_passed"]
+    first = episode["clearance_m"][0]
+    assert summary["first_box_cleared"] == int(first is not None and first > 0.0)
     saved = json.loads((tmp_path / "out" / "courses.json").read_text())
     assert saved["courses"] == [PAPER_A.as_dict()]
     assert load_courses(tmp_path / "out" / "courses.json") == [PAPER_A]

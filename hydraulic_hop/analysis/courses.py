@@ -108,16 +108,21 @@ def _quartiles(values: Sequence[float]) -> list[float] | None:
 
 
 def summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """One controller over the set: the share cleared (Wilson 95% interval), collisions and
-    falls, the clearance over every box it got over (quartiles) and the median hop apex, oil and
-    energy per hop of the cleared courses."""
+    """One controller over the set: the share cleared (Wilson 95% interval), the courses whose
+    first box its foot got over with room (clearance above 0), the boxes it got over per
+    course, collisions and falls, the clearance over every box it got over (quartiles), and the
+    median hop apex, oil and energy per hop of the cleared courses."""
     n = len(rows)
     cleared = [r for r in rows if r["cleared"]]
     clearances = [c for r in rows for c in r["clearance_m"] if c is not None]
     per_hop = [(r["supply_volume_l"] / len(r["hop_apex_m"]),
                 r["hydraulic_energy_j"] / len(r["hop_apex_m"]))
                for r in cleared if r["hop_apex_m"]]
+    first = sum(1 for r in rows if r["clearance_m"] and r["clearance_m"][0] is not None
+                and r["clearance_m"][0] > 0.0)
     return {"courses": n, "cleared": len(cleared), "cleared_share": len(cleared) / n,
+            "first_box_cleared": first,
+            "mean_boxes_passed": statistics.mean(r["boxes_passed"] for r in rows),
             "cleared_interval": _wilson(len(cleared), n),
             "collided": sum(r["collided"] for r in rows), "fell": sum(r["fell"] for r in rows),
             "clearance_quartiles_m": _quartiles(clearances),
@@ -147,9 +152,10 @@ def set_sentence(cfg: Mapping[str, Any], count: int) -> str:
                                                             f"`{cfg['set']}`")
 
 
-_TABLE_HEAD = ["| run | cleared | 95% interval | collisions | falls | clearance q1 / median / q3 "
-               "[cm] | hop apex [m] | oil per hop [L] | energy per hop [J] |",
-               "|---|---|---|---|---|---|---|---|---|"]
+_TABLE_HEAD = ["| run | cleared | 95% interval | first box cleared | boxes passed, mean | "
+               "collisions | falls | clearance q1 / median / q3 [cm] | hop apex [m] | "
+               "oil per hop [L] | energy per hop [J] |",
+               "|---|---|---|---|---|---|---|---|---|---|---|"]
 
 
 def summary_lines(summaries: Mapping[str, Mapping[str, Any]]) -> list[str]:
@@ -161,7 +167,8 @@ def summary_lines(summaries: Mapping[str, Mapping[str, Any]]) -> list[str]:
                              s["median_energy_per_hop_j"])
         lines.append(
             f"| {label} | {s['cleared']} of {s['courses']} | "
-            f"{s['cleared_interval'][0]:.0%}-{s['cleared_interval'][1]:.0%} | {s['collided']} | "
+            f"{s['cleared_interval'][0]:.0%}-{s['cleared_interval'][1]:.0%} | "
+            f"{s['first_box_cleared']} | {s['mean_boxes_passed']:.2f} | {s['collided']} | "
             f"{s['fell']} | {' / '.join(_cm(v) for v in q)} | "
             f"{'-' if apex is None else f'{apex:.2f}'} | "
             f"{'-' if oil is None else f'{oil:.3f}'} | "
