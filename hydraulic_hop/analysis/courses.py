@@ -22,6 +22,7 @@ import numpy as np
 from hydraulic_hop.analysis.controllers import Controller
 from hydraulic_hop.analysis.leg_report import course_hops
 from hydraulic_hop.analysis.plotting import DPI, pyplot
+from hydraulic_hop.analysis.stats import CONFIDENCE
 from hydraulic_hop.config import TaskConfig
 from hydraulic_hop.config.courses import CoursesConfig
 from hydraulic_hop.files import atomic_write_text
@@ -30,7 +31,6 @@ from hydraulic_hop.tasks.course import Course, generate, load_courses, moved
 COURSES_JSON = "courses.json"
 GENERATED, MOVED = "generated", "moved"
 RECORD_EVERY = 2  # physics substeps between foot samples: 1 ms at the leg's 0.5 ms step
-CONFIDENCE = 0.95
 
 
 def course_set(cfg: CoursesConfig, task: TaskConfig) -> list[Course]:
