@@ -83,7 +83,7 @@ def parse_cli(argv: Sequence[str]) -> tuple[list[str], CoursesConfig]:
 
 def run(argv: Sequence[str]) -> dict[str, Any]:
     from hydraulic_hop.analysis.controllers import labelled, load_controllers, named_runs
-    from hydraulic_hop.analysis.courses import course_set, measure, summary, write
+    from hydraulic_hop.analysis.courses import PATH_KEYS, course_set, measure, summary, write
     from hydraulic_hop.config import run_id
     from hydraulic_hop.config.robustness import RobustnessConfig
 
@@ -100,7 +100,9 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "episodes.jsonl", "a") as log:
         rows = measure(controllers, courses, EPISODE_SEED, cfg.progress, log=log)
-    paths = {label: r[:cfg.paths] for label, r in rows.items()}
+    # the drawn courses' foot paths travel in the JSON, so the report can draw them again
+    paths = {label: [{key: row[key] for key in PATH_KEYS} for row in r[:cfg.paths]]
+             for label, r in rows.items()}
     result = {"command_line": "python -m hydraulic_hop.courses " + shlex.join(argv),
               "config": dataclasses.asdict(cfg),
               "courses": [c.as_dict() for c in courses],
@@ -109,8 +111,9 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
               "episodes": {label: [{k: v for k, v in row.items()
                                     if k not in ("foot_x", "foot_height")} for row in r]
                            for label, r in rows.items()},
+              "paths": paths,
               "wall_time_s": round(time.perf_counter() - start, 1)}
-    return write(result, paths, out)
+    return write(result, out)
 
 
 def _summary(result: dict[str, Any]) -> list[str]:

@@ -271,6 +271,11 @@ def test_the_report_shows_each_course_sets_table(course_run, tmp_path):
     assert "2 courses generated from seed 3" in md
     cleared = out["summary"][run_dir.name]["cleared"]
     assert f"| {run_dir.name} | {cleared} of 2 | " in md
+    # the foot path the command drew, drawn again from courses.json
+    assert (tmp_path / "out" / "course_paths_1.png").is_file() and "course_paths_1.png" in md
+    (drawn,) = json.loads((tmp_path / "set" / "courses.json").read_text())["paths"][run_dir.name]
+    assert drawn["foot_x"][0] == pytest.approx(0.0, abs=0.05) and len(drawn["foot_x"]) > 100
+    assert drawn["cleared"] == out["episodes"][run_dir.name][0]["cleared"]
     bad = tmp_path / "bad" / "courses.json"
     bad.parent.mkdir()
     bad.write_text(json.dumps({"courses": []}))

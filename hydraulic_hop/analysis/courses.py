@@ -30,6 +30,8 @@ from hydraulic_hop.tasks.course import Course, generate, load_courses, moved
 
 COURSES_JSON = "courses.json"
 GENERATED, MOVED = "generated", "moved"
+# what courses.json keeps of the episodes courses_paths.png draws
+PATH_KEYS = ("cleared", "collided", "foot_x", "foot_height")
 RECORD_EVERY = 2  # physics substeps between foot samples: 1 ms at the leg's 0.5 ms step
 
 
@@ -222,12 +224,12 @@ def paths_figure(result: Mapping[str, Any], paths: Mapping[str, Sequence[Mapping
     return out
 
 
-def write(result: dict[str, Any], paths: Mapping[str, Sequence[Mapping[str, Any]]],
-          out: Path) -> dict[str, Any]:
+def write(result: dict[str, Any], out: Path) -> dict[str, Any]:
     """courses_paths.png, courses.md and COURSES_JSON (last: a run stopped early leaves no JSON
     that claims more than was written)."""
     out.mkdir(parents=True, exist_ok=True)
-    figure = paths_figure(result, paths, result["config"]["paths"], out / "courses_paths.png")
+    figure = paths_figure(result, result["paths"], result["config"]["paths"],
+                          out / "courses_paths.png")
     result["figures"] = [str(figure)] if figure is not None else []
     atomic_write_text(out / "courses.md", markdown(result))
     result["files"] = [*result["figures"], str(out / "courses.md"), str(out / COURSES_JSON)]

@@ -184,7 +184,8 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     optimum_traces = _replay_optima(report, optima, groups)
     files = (_pogo_figures(report, runs, groups, optima, optimum_traces, names, out_dir)
              + _design_figures(report, design_sweeps, with_learned, learned, out_dir)
-             + _leg_figures(report, runs, out_dir))
+             + _leg_figures(report, runs, out_dir)
+             + _course_figures(report, course_sets, out_dir))
     md = out_dir / "report.md"
     md.write_text(report_markdown(report, roots))
     js = out_dir / "report.json"
@@ -288,6 +289,24 @@ def _design_figures(report: dict[str, Any], sweeps: Sequence[tuple[Path, dict[st
         files.append(design_report.design_front_figure(sweep, runs, out_dir / name))
         report["figures"][name] = (f"{sweep['task']}: the agents' result evaluations on the "
                                    "apex-energy front over designs, each design's optimum")
+    return files
+
+
+def _course_figures(report: dict[str, Any], course_sets: Sequence[tuple[Path, dict[str, Any]]],
+                    out_dir: Path) -> list[Path]:
+    """Each course set's foot paths over its first courses (those the courses command drew), with
+    its caption in ``report["figures"]``; a set saved without paths draws none."""
+    files = []
+    for k, (file, data) in enumerate(course_sets, start=1):
+        paths = data.get("paths") or {}
+        count = min((len(rows) for rows in paths.values()), default=0)
+        name = f"course_paths_{k}.png"
+        figure = courses_report.paths_figure(data, paths, count, out_dir / name)
+        if figure is not None:
+            files.append(figure)
+            report["figures"][name] = (
+                f"Leg: each run's foot path over the first {count} courses of `{file}` (the "
+                "courses table's set), end line dashed")
     return files
 
 
