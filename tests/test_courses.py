@@ -299,55 +299,6 @@ def test_runs_of_other_recipes_meet_the_same_courses_each_on_its_own_task(tmp_pa
     assert out["figures"] == []
 
 
-# -- training starts before a drawn course's boxes (task.leg.box_starts) -----------------------
-def test_a_training_start_lies_before_a_box_of_its_course():
-    course = Course(((0.5, 0.3, 0.1), (1.5, 0.4, 0.12), (2.3, 0.5, 0.1)), 2.8)
-    rng = np.random.RandomState(0)
-    starts = [course.training_start(rng, 0.3, 0.8) for _ in range(600)]
-    at_zero = sum(s == 0.0 for s in starts)
-    assert 150 < at_zero < 250  # the start and each later box, uniformly
-    before_2nd = [s for s in starts if 0.0 < s < 1.2]
-    before_3rd = [s for s in starts if s >= 1.2]
-    assert len(before_2nd) + len(before_3rd) + at_zero == len(starts)
-    assert min(before_2nd) >= 1.44 - 0.8 - 1e-9 and max(before_2nd) <= 1.44 - 0.3 + 1e-9
-    # the third box's gap (1.56 to 2.25 m) is short of far: the start stays near past box 2
-    assert min(before_3rd) >= 1.56 + 0.3 - 1e-9 and max(before_3rd) <= 2.25 - 0.3 + 1e-9
-    # a gap narrower than twice near: its middle
-    tight = Course(((0.5, 0.3, 0.1), (1.0, 0.4, 0.1)), 1.5)
-    assert {round(tight.training_start(np.random.RandomState(s), 0.3, 0.8), 9)
-            for s in range(20)} == {0.0, 0.75}
-
-
-def test_drawn_courses_start_training_episodes_before_each_box_and_evaluations_at_zero():
-    near, far = 0.3, 0.6
-    task = load_task_config("leg_obstacles", {"leg": {"course": "random", "start_ranges": [],
-                                                      "box_starts": [near, far]}})
-    stand = make_env_from_config(task, num_envs=1, seed=0, engine="batched").reset()
-    foot_at_zero = stand["foot_position"][0, 0].item()
-    env = make_env_from_config(task, num_envs=4, seed=2, engine="batched", training=True)
-    engine = env.base_env.engine
-    picked = set()
-    for _ in range(8):
-        td = env.reset()
-        for i in range(4):
-            course = Course.of_task(engine.task_of(i))
-            offset = td["foot_position"][i, 0].item() - foot_at_zero
-            ahead = td["context"][i, 0].item() + td["foot_position"][i, 0].item()
-            (k,) = [j for j, b in enumerate(course.boxes) if abs(b[0] - ahead) < 1e-4]
-            picked.add(k)
-            if k == 0:
-                assert offset == pytest.approx(0.0, abs=1e-9)
-            else:
-                face = course.boxes[k][0] - course.boxes[k][2] / 2
-                assert near - 1e-6 <= face - offset <= far + 1e-6, (k, face, offset)
-    assert {0, 1} <= picked and max(picked) >= 2
-    with pytest.raises(ConfigError, match=r"task.leg.box_starts=\[0.3\] must be \[near, far\]"):
-        load_task_config("leg_obstacles", {"leg": {"course": "random", "start_ranges": [],
-                                                   "box_starts": [0.3]}})
-    with pytest.raises(ConfigError, match="box_starts.* needs task.leg.course=random"):
-        load_task_config("leg_obstacles", {"leg": {"box_starts": [0.3, 0.6]}})
-
-
 # -- the curriculum (task.leg.course_levels) ---------------------------------------------------
 def test_curriculum_levels_narrow_the_ranges_up_to_the_whole_at_the_top():
     r = CourseRanges()

@@ -29,8 +29,7 @@ CEILING = "ceiling (re-optimized)"
 # what its training drew and the command a guided policy corrects, not the model it meets
 _OBSERVATION_KEYS = {"randomize", "observation", "observation_scale", "residual"}
 _LEG_OBSERVATION_KEYS = {"bare_state", "observe_apex", "position_scale", "velocity_scale",
-                         "cylinder_velocity_scale", "start_ranges", "box_starts",
-                         "target_jitter"}
+                         "cylinder_velocity_scale", "start_ranges", "target_jitter"}
 
 
 class RobustnessError(UserError):

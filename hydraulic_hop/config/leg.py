@@ -352,12 +352,6 @@ class LegTaskConfig:
     # cleared moves that simulation a level up, one not cleared a level down (legged_gym's
     # terrain levels)
     course_levels: int = 0
-    # Training starts on drawn courses (task.leg.course=random), start_ranges' counterpart: [near,
-    # far] m. Each training episode starts at 0 or, picked uniformly with each box after the
-    # first, between far and near m before that box's near face (and at least near past the box
-    # before it), so that every hop is practised from the stance, not only the first. Empty:
-    # every episode starts at 0.
-    box_starts: list[float] = field(default_factory=list)
     # Training curriculum (the course): each training episode's foot starts at a course
     # position drawn from one of these [low, high] intervals (m; an interval picked uniformly,
     # then a point in it), so that every hop is practised from the stance, not only the first;
@@ -419,14 +413,6 @@ class LegTaskConfig:
                               "fixed course; task.leg.course=random draws a course per episode "
                               "(task.leg.start_ranges=[])")
         self._check_start_ranges()
-        if self.box_starts:
-            if len(self.box_starts) != 2 or not 0.0 < self.box_starts[0] <= self.box_starts[1]:
-                raise ConfigError(f"task.leg.box_starts={self.box_starts} must be [near, far] m "
-                                  "before a box, 0 < near <= far")
-            if self.course != "random":
-                raise ConfigError(f"task.leg.box_starts={self.box_starts} starts episodes before "
-                                  "a drawn course's boxes: it needs task.leg.course=random "
-                                  "(the fixed course's are task.leg.start_ranges)")
 
     def _check_start_ranges(self) -> None:
         # The stance spans a thigh length behind the foot (the knee) to its radius ahead: a start

@@ -26,8 +26,6 @@ Drawn courses (task.leg.course=random, leg_obstacles): a training engine draws e
 course after its levels, with the same RNG, and runs the episode on that course's config; its
 models hold a box slot for every box the ranges allow (a shorter course parks the rest past the
 rail), so that every course has one layout, and the kernel reads each simulation's own boxes.
-With task.leg.box_starts the episode then starts before one of the course's boxes (drawn after
-the course, with the same RNG: Course.training_start).
 """
 
 from __future__ import annotations
@@ -357,14 +355,13 @@ class LegEngine:
         levels_rule = self.randomization.chooses(draw)
         for i in ids:
             levels = self.randomization.next(i, self.rngs[i], draw)
-            choice, course = None, None
+            choice = None
             if levels_rule:
                 choice = self._pinned if self._pinned is not None else self._task_of_levels(levels)
             if self._course_slots and draw:
                 self._move_level(i)
                 choice = self._task_on_course(self.task if choice is None else choice[0],
                                               self.rngs[i], int(self.course_levels[i]))
-                course = Course.of_task(choice[0])
             if choice is not None:
                 self._use_key(i, *choice)
             if self._pending[i] is not None:
@@ -377,8 +374,6 @@ class LegEngine:
             self.episodes[i] += 1
             target = self.targets[i].next(self.rngs[i])
             offset = self.starts[i].next(self.rngs[i])
-            if course is not None and self.cfg.box_starts:
-                offset = course.training_start(self.rngs[i], *self.cfg.box_starts)
             mujoco.mj_setState(model.model, data, row, _STATE)
             data.qpos[self._rig_x] += offset  # the carriage moves the whole leg
             mujoco.mj_forward(model.model, data)

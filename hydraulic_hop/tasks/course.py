@@ -76,21 +76,6 @@ class Course:
                         "course_end": self.end, "start_ranges": [], "max_decisions": decisions,
                         "model": {"rail_max": rail}}}
 
-    def training_start(self, rng: np.random.RandomState, near: float, far: float) -> float:
-        """A training episode's start on this course (task.leg.box_starts), m along x: 0 or,
-        picked uniformly with each box after the first, a point between ``far`` and ``near``
-        before that box's near face and at least ``near`` past the box before it (the middle of
-        the gap where the gap is narrower than that)."""
-        k = rng.randint(len(self.boxes))
-        if k == 0:
-            return 0.0
-        face = self.boxes[k][0] - self.boxes[k][2] / 2
-        back = self.boxes[k - 1][0] + self.boxes[k - 1][2] / 2
-        low, high = max(face - far, back + near), face - near
-        if low > high:
-            return (back + face) / 2
-        return float(rng.uniform(low, high))
-
     def as_dict(self) -> dict[str, Any]:
         return {"boxes": [list(b) for b in self.boxes], "end": self.end}
 
