@@ -143,9 +143,9 @@ def test_size_leg_trains_every_target_on_observed_supply_pressures():
 
 
 def test_random_courses_trains_the_course_recipe_on_drawn_courses():
-    """random_courses: leg_obstacles's recipe on a course drawn per episode, the policy seeing
-    the next two boxes, with time for the longest course the ranges allow at paper A's pace
-    (24 decisions for its 3.6 m), and the final policy delivered."""
+    """random_courses: leg_obstacles's recipe on a course drawn per episode at a curriculum
+    level, the policy seeing the next two boxes, with time for the longest course the ranges
+    allow at paper A's pace (24 decisions for its 3.6 m), and the final policy delivered."""
     import math
 
     typed = _typed("experiment=random_courses")
@@ -153,6 +153,7 @@ def test_random_courses_trains_the_course_recipe_on_drawn_courses():
     leg, ranges = typed.task.leg, typed.task.leg.course_ranges
     assert typed.task.name == "leg_obstacles" and typed.env.engine == "batched"
     assert (leg.course, leg.course_view, leg.start_ranges) == ("random", "two", [])
+    assert leg.course_levels == 5
     longest = ranges.first[1] + (ranges.boxes[1] - 1) * ranges.spacing[1] + ranges.end_margin
     pace = default.task.leg.max_decisions / default.task.leg.course_end
     assert leg.max_decisions == math.ceil(pace * longest)
