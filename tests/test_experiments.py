@@ -88,10 +88,11 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         # leg_distance 1.75x
         frames = {"leg_goal": 64000, "leg_obstacles": 16000, "leg_distance": 14000}.get(task, 8000)
         assert typed.algo.collector.total_frames == frames
-        # the course keeps its best evaluation as its result, leg_goal the one its validation
-        # targets pick, the others their last
-        best = task in ("leg_obstacles", "leg_goal")
-        assert typed.algo.eval.result == ("best" if best else "last")
+        # leg_jump and the course keep their best evaluation as their result, leg_goal the one
+        # its validation targets pick, leg_distance its last
+        assert typed.algo.eval.result == ("last" if task == "leg_distance" else "best")
+        # a single jump is a jump in place: leg_jump also prices its landing's offset
+        assert typed.task.leg.landing_weight == (-3.0 if task == "leg_jump" else 0.0)
         assert typed.task.samples_targets == (task == "leg_goal")
         assert typed.task.validation_grid == (task == "leg_goal")
         # the course's curriculum: training episodes also start before the second and third box
@@ -179,6 +180,7 @@ def test_paper_a_printed_trains_each_paper_task_on_paper_as_printed_reward():
         assert reward_label(leg) == "paper A as printed", cell
         # without the curricula: the course's training starts, leg_distance's target jitter
         assert typed.task.leg.start_ranges == [] and typed.task.leg.target_jitter == 0, cell
+        assert typed.task.leg.landing_weight == 0.0, cell  # paper A's jump, not one in place
         # the leg recipe otherwise: the task's own algo preset and decision period
         assert typed.algo == _typed(f"task={task}").algo, cell
         assert typed.task.leg.decision_period == 0.25

@@ -85,8 +85,9 @@ def test_a_fall_pays_the_fall_penalty_once_at_its_end(fall_penalty):
     assert nxt["fell"].item() == 1.0  # the kernel's fall rule, which the reward reads
     assert not physics_of(env).landed
     miss = abs(nxt["apex"].item() - env.task_config.target[0])
-    assert nxt["reward_goal"].item() == pytest.approx(leg.goal_weight * miss + fall_penalty,
-                                                      rel=1e-5)
+    offset = abs(nxt["foot_position"][0].item())  # the default's landing term ends it too
+    assert nxt["reward_goal"].item() == pytest.approx(
+        leg.goal_weight * miss + leg.landing_weight * offset + fall_penalty, rel=1e-5)
     # leg_jump's default prices the fall
     assert load_task_config("leg_jump").leg.fall_penalty < 0
 
@@ -325,8 +326,12 @@ def test_without_the_reset_the_jump_flies_on_to_its_landing():
     assert physics_of(env).landed and bool(nxt["terminated"][-1])
     apex = nxt["apex"][-1].item()
     assert apex > 0.8  # the whole high jump, far past the 0.35 m reset height
-    # The miss is the true one, and no overshoot penalty: nothing was reset.
-    assert nxt["reward_goal"][-1].item() == pytest.approx(-10.0 * (apex - 0.3), rel=1e-4)
+    # The miss is the true one, and no overshoot penalty: nothing was reset (the landing's
+    # offset is leg_jump's price for not jumping in place).
+    offset = abs(nxt["foot_position"][-1, 0].item())
+    leg = env.task_config.leg
+    assert nxt["reward_goal"][-1].item() == pytest.approx(
+        leg.goal_weight * (apex - 0.3) + leg.landing_weight * offset, rel=1e-4)
 
 
 def test_obstacle_collision_ends_the_episode():

@@ -15,6 +15,6 @@ algo:
     # the course's policy flickers between clearing it and touching a box; the slower average
     # clears it at more of the late evaluations than the target actor
     deployed_policy: average
-    # the course starts at one point and the physics is deterministic, so the best evaluation is
-    # the policy's exact course; algo.eval.result=last keeps the final policy
-    result: best
+    # the result is td3_leg's best evaluation: the course starts at one point and the physics is
+    # deterministic, so it is the policy's exact course; algo.eval.result=last keeps the final
+    # policy

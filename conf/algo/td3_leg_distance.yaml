@@ -14,3 +14,5 @@ algo:
     updates_per_batch: 200
   network:
     hidden_sizes: [128, 128]
+  eval:
+    result: last  # the final policy, as leg_distance's recipe was measured

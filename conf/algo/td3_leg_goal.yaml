@@ -11,6 +11,6 @@ algo:
     total_frames: 64000
   eval:
     every_frames: 2000
-    # the run's result is the evaluation its validation targets (task.validation_grid) score
-    # best, so that a late collapse does not become the result by landing last
-    result: best
+    # the run's result (td3_leg's best) is the evaluation its validation targets
+    # (task.validation_grid) score best, so that a late collapse does not become the result by
+    # landing last

@@ -19,6 +19,7 @@ task:
     fall_penalty: 0.0
     collision_penalty: 0.0
     overshoot_reset: true
+    landing_weight: 0.0
     start_ranges: []
     target_jitter: 0.0
 

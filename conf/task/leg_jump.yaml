@@ -17,7 +17,7 @@ leg:
   # Paper A's R1 (+ R2) as printed reward the overshoot reset over any landed jump; closed as
   # potential-based shaping plus a miss-at-the-end goal term they are goal-directed
   # (docs/models.md, "Leg rewards and resets"). Paper A as printed: close_shaping=false
-  # goal_weight=0 overshoot_penalty=0 fall_penalty=0 overshoot_reset=true.
+  # goal_weight=0 overshoot_penalty=0 fall_penalty=0 landing_weight=0 overshoot_reset=true.
   close_shaping: true
   goal_weight: -10.0
   overshoot_penalty: -2.0
@@ -28,3 +28,8 @@ leg:
   # Paper A's reset at z > h + 0.05 ends a jump in mid-air, where its miss is only a lower
   # bound, and policies settle on the wrong side of that cliff.
   overshoot_reset: false
+  # A single jump is a jump in place: the goal term also pays 3 per metre the foot lands from
+  # its start. Without it the policies land 0.3-1.2 m forward, some after loops in the air;
+  # with it 117 of 120 late evaluations land within 0.3 m, and more of them hit the apex
+  # (docs/results.md, "A jump in place"). Paper A's jump: task.leg.landing_weight=0.
+  landing_weight: -3.0
