@@ -29,7 +29,7 @@ algo:
     deployed_policy: target
     # and still drifts a few cm between evaluations. The result is the schema's best evaluation
     # (config/algo.py): from the fixed start its policy's exact jump, which hits leg_jump's
-    # target on 15 of 15 runs against 12 of 15 at the last (docs/results.md, "A jump in place")
+    # target on 30 of 30 runs against 25 of 30 at the last (docs/results.md, "A jump in place")
 
 env:
   num_envs: 8  # each batch's 80 frames come from 8 simulations stepped together

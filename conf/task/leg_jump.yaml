@@ -30,6 +30,6 @@ leg:
   overshoot_reset: false
   # A single jump is a jump in place: the goal term also pays 3 per metre the foot lands from
   # its start. Without it the policies land 0.3-1.2 m forward, some after loops in the air;
-  # with it 117 of 120 late evaluations land within 0.3 m, and more of them hit the apex
+  # with it 237 of 240 late evaluations land within 0.3 m, and more of them hit the apex
   # (docs/results.md, "A jump in place"). Paper A's jump: task.leg.landing_weight=0.
   landing_weight: -3.0
