@@ -188,16 +188,23 @@ def markdown(result: Mapping[str, Any]) -> str:
              "lowest height above a box's top while over it, over every box a run got over "
              "(quartiles); hop apex, oil and energy per hop: medians over the cleared "
              "courses.", "", *summary_lines(result["summary"])]
-    lines += ["", f"The courses are in `{COURSES_JSON}` (\"courses\"); "
-              "`set=<that file>` runs them again. Figure: `courses_paths.png` (the first "
-              f"{min(cfg['paths'], len(result['courses']))} courses, each run's foot path).", ""]
+    figure = (f" Figure: `courses_paths.png` (the first {paths_count(result)} courses, each "
+              "run's foot path)." if paths_count(result) else "")
+    lines += ["", f"The courses are in `{COURSES_JSON}` (\"courses\"); `set=<that file>` runs "
+              f"them again.{figure}", ""]
     return "\n".join(lines)
 
 
-def paths_figure(result: Mapping[str, Any], paths: Mapping[str, Sequence[Mapping[str, Any]]],
-                 count: int, out: Path) -> Path | None:
-    """The first ``count`` courses, each with its boxes, end line and every run's foot path."""
-    if count <= 0:
+def paths_count(result: Mapping[str, Any]) -> int:
+    """How many courses ``result["paths"]`` holds every run's foot path over (0: none saved)."""
+    return min((len(rows) for rows in (result.get("paths") or {}).values()), default=0)
+
+
+def paths_figure(result: Mapping[str, Any], out: Path) -> Path | None:
+    """The courses ``result["paths"]`` holds, each with its boxes, end line and every run's foot
+    path; None where it holds none."""
+    count, paths = paths_count(result), result.get("paths") or {}
+    if count == 0:
         return None
     plt = pyplot()
     courses = result["courses"][:count]
@@ -228,8 +235,7 @@ def write(result: dict[str, Any], out: Path) -> dict[str, Any]:
     """courses_paths.png, courses.md and COURSES_JSON (last: a run stopped early leaves no JSON
     that claims more than was written)."""
     out.mkdir(parents=True, exist_ok=True)
-    figure = paths_figure(result, result["paths"], result["config"]["paths"],
-                          out / "courses_paths.png")
+    figure = paths_figure(result, out / "courses_paths.png")
     result["figures"] = [str(figure)] if figure is not None else []
     atomic_write_text(out / "courses.md", markdown(result))
     result["files"] = [*result["figures"], str(out / "courses.md"), str(out / COURSES_JSON)]

@@ -298,15 +298,13 @@ def _course_figures(report: dict[str, Any], course_sets: Sequence[tuple[Path, di
     its caption in ``report["figures"]``; a set saved without paths draws none."""
     files = []
     for k, (file, data) in enumerate(course_sets, start=1):
-        paths = data.get("paths") or {}
-        count = min((len(rows) for rows in paths.values()), default=0)
         name = f"course_paths_{k}.png"
-        figure = courses_report.paths_figure(data, paths, count, out_dir / name)
+        figure = courses_report.paths_figure(data, out_dir / name)
         if figure is not None:
             files.append(figure)
             report["figures"][name] = (
-                f"Leg: each run's foot path over the first {count} courses of `{file}` (the "
-                "courses table's set), end line dashed")
+                f"Leg: each run's foot path over the first {courses_report.paths_count(data)} "
+                f"courses of `{file}` (the courses table's set), end line dashed")
     return files
 
 
