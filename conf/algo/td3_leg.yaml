@@ -3,9 +3,10 @@
 # batch 256, target policy noise 0.2, Gaussian exploration) with exploration noise 0.2 and 1.25
 # gradient steps per collected frame over 8000 frames (about 2,500 jumps, 2-3 minutes), action
 # search (the best of 16 random actions under Q also pulls the actor) and the Polyak-averaged
-# actor deployed, its best evaluation delivered; everything else as the default recipe (config/algo.py). The leg tasks select
-# it or a preset built on it (conf/task/leg_*.yaml: leg_distance td3_leg_distance, leg_goal
-# td3_leg_goal, leg_obstacles td3_leg_course); the global package lets it set env.num_envs too.
+# actor deployed, its best evaluation delivered; everything else as the default recipe
+# (config/algo.py). The leg tasks select it or a preset built on it (conf/task/leg_*.yaml:
+# leg_distance td3_leg_distance, leg_goal td3_leg_goal, leg_obstacles td3_leg_course); the
+# global package lets it set env.num_envs too.
 # Why each value: docs/how_the_recipes_were_found.md.
 algo:
   collector:

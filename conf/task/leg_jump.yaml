@@ -29,7 +29,8 @@ leg:
   # bound, and policies settle on the wrong side of that cliff.
   overshoot_reset: false
   # A single jump is a jump in place: the goal term also pays 3 per metre the foot lands from
-  # its start. Without it the policies land 0.3-1.2 m forward, some after loops in the air;
-  # with it 237 of 240 late evaluations land within 0.3 m, and more of them hit the apex
-  # (docs/results.md, "A jump in place"). Paper A's jump: task.leg.landing_weight=0.
+  # its start. Without it the final jumps land 0.16-1.26 m from the start, some after loops in
+  # the air; with it 237 of 240 late evaluations (10 seeds) land within 0.3 m, and on seeds 1-3
+  # more of them hit the apex (docs/results.md, "A jump in place"). Paper A's jump:
+  # task.leg.landing_weight=0.
   landing_weight: -3.0
