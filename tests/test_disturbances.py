@@ -12,8 +12,9 @@ import torch
 from torchrl.envs.utils import step_mdp
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import load_task_config
+from hydraulic_hop.config import ConfigError, load_task_config
 from hydraulic_hop.envs.disturbances import ActionDelay, LegActionDelay, ObservationNoise
+from hydraulic_hop.envs.make import make_env_from_config
 
 RANDOMIZED = {"randomize": {"delay": [0, 2], "observation_noise": [0.0, 0.5]}}
 _BITS = {torch.float32: torch.int32, torch.float64: torch.int64}
@@ -210,6 +211,42 @@ def test_episode_levels_change_only_the_simulations_that_reset():
     # unpinned, the next full reset goes back to the configured 0
     faked.base_env.pin_levels(None)
     _assert_bit_equal(faked.reset()["observation"], plain.reset()["observation"], "reset")
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2])
+def test_a_policy_may_observe_the_actions_its_delay_has_not_applied(delay):
+    kwargs = dict(num_envs=2, seed=0, engine="batched", randomize={"delay": [0, 2]})
+    observing = make_env("pogo_single", observe_pending_actions=True, **kwargs)
+    plain = make_env("pogo_single", **kwargs)
+    assert observing.observation_spec["observation"].shape[-1] == (
+        plain.observation_spec["observation"].shape[-1] + 2 * (1 + 1))  # 2 slots of (a, flag)
+    for env in (observing, plain):
+        env.base_env.pin_levels({"delay": float(delay)})
+    actions = 0.3 * _actions(6, plain.action_spec.shape)
+    td, ref = observing.reset(), plain.reset()
+    flags = [1.0 if slot < delay else 0.0 for slot in range(2)]
+    for step in range(len(actions) + 1):
+        size = ref["observation"].shape[-1]
+        _assert_bit_equal(td["observation"][:, :size], ref["observation"], step)
+        chosen = [actions[step - 1 - slot] if step - 1 - slot >= 0 else torch.zeros(2, 1)
+                  for slot in range(2)]  # the neutral command before the first
+        want = torch.cat([torch.cat([flag * a, torch.full_like(a, flag)], -1)
+                          for flag, a in zip(flags, chosen)], -1)
+        torch.testing.assert_close(td["observation"][:, size:], want, rtol=0, atol=0)
+        if step < len(actions):
+            td = step_mdp(observing.step(td.set("action", actions[step])))
+            ref = step_mdp(plain.step(ref.set("action", actions[step])))
+    # an evaluation that pins a longer delay keeps the observation the policy learned on
+    longer = make_env_from_config(load_task_config("pogo_single", {
+        "observe_pending_actions": True, "randomize": {"delay": [0, 2]}}), num_envs=2,
+        engine="batched", longest_delay=4)
+    assert (longer.observation_spec["observation"].shape
+            == observing.observation_spec["observation"].shape)
+
+
+def test_pending_actions_without_a_delay_are_a_clear_error():
+    with pytest.raises(ConfigError, match="observe_pending_actions=true needs a delay"):
+        load_task_config("leg_jump", {"observe_pending_actions": True})
 
 
 # -- level 0 -----------------------------------------------------------------------------------

@@ -10,6 +10,10 @@ commanded acceleration, or the leg's hold of the foot where the episode starts
 writes): Gaussian noise of std ``std`` on every entry, at reset and every step. The physical
 signals, the reward and everything computed from them stay exact.
 
+With ``observed_slots`` the delay also appends to "observation" the actions still on their way:
+for each of the first ``observed_slots`` queued actions, the action and a 1 where the episode's
+delay has yet to apply it (zeros where it has none).
+
 Both keep one state per simulation, set on that simulation's own reset (the rows of a batched
 env's "_reset" mask). Per-simulation levels: a ``BatchedEnv`` may carry ``episode_levels``
 ({axis: (N,) array}, set in its reset before these transforms' ``_reset`` runs); its "delay"
@@ -31,6 +35,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
 
@@ -57,13 +62,19 @@ class ActionDelay(Transform):
         delay: the configured delay (control steps), each episode's unless the base env's
             ``episode_levels`` add a level for that simulation.
         max_delay: the largest delay an episode may take (the length of the queue).
+        observed_slots: how many queued actions the observation carries (0: none); at most
+            ``max_delay``.
     """
 
-    def __init__(self, delay: int, max_delay: int):
+    def __init__(self, delay: int, max_delay: int, observed_slots: int = 0):
         super().__init__(in_keys_inv=["action"], out_keys_inv=["action"])
         if not 0 <= delay <= max_delay:
             raise ValueError(f"delay={delay} must be in [0, max_delay={max_delay}]")
+        if not 0 <= observed_slots <= max_delay:
+            raise ValueError(f"observed_slots={observed_slots} must be in [0, max_delay="
+                             f"{max_delay}]")
         self.delay, self.max_delay = int(delay), int(max_delay)
+        self.observed_slots = int(observed_slots)
         self._pending: torch.Tensor | None = None  # (S, max_delay, A): chosen 1, 2, ... ago
         self._delays: torch.Tensor | None = None  # (S,): each simulation's episode delay
 
@@ -92,7 +103,32 @@ class ActionDelay(Transform):
             self._delays[rows] = torch.from_numpy(delays)
         else:
             self._delays[rows] = self.delay
-        return tensordict_reset
+        return self._observe_pending(tensordict_reset)
+
+    def _observe_pending(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """``tensordict``'s observation with the pending slots appended (observed_slots > 0)."""
+        if not self.observed_slots:
+            return tensordict
+        observation = tensordict.get("observation")
+        slots = torch.arange(self.observed_slots)
+        pending = (slots[None, :] < self._delays[:, None]).to(observation.dtype)  # (S, slots)
+        actions = self._pending[:, :self.observed_slots].to(observation.dtype)
+        features = torch.cat([actions * pending.unsqueeze(-1), pending.unsqueeze(-1)], -1)
+        features = features.reshape(*observation.shape[:-1], -1)
+        return tensordict.set("observation", torch.cat([observation, features], -1))
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase
+              ) -> TensorDictBase:
+        return self._observe_pending(next_tensordict)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        if self.observed_slots:
+            spec = observation_spec["observation"]
+            action_size = self.parent.action_spec.shape[-1]
+            size = spec.shape[-1] + self.observed_slots * (action_size + 1)
+            observation_spec["observation"] = Unbounded(
+                shape=(*spec.shape[:-1], size), dtype=spec.dtype, device=spec.device)
+        return observation_spec
 
     def runtime_state(self) -> dict:
         """The queued actions and episode delays (a resumed run continues from them)."""
@@ -115,14 +151,14 @@ class LegActionDelay(ActionDelay):
     """ActionDelay whose neutral action holds the leg's foot where the episode starts.
 
     Args:
-        delay, max_delay: as ActionDelay's.
+        delay, max_delay, observed_slots: as ActionDelay's.
         low, high: the decoder's bounds of the end state (x, z, vx, vz) (task.leg.action_low,
             action_high): the normalised action -1 is ``low``, +1 ``high``.
     """
 
     def __init__(self, delay: int, max_delay: int, low: Sequence[float],
-                 high: Sequence[float]):
-        super().__init__(delay, max_delay)
+                 high: Sequence[float], observed_slots: int = 0):
+        super().__init__(delay, max_delay, observed_slots)
         self.register_buffer("low", torch.as_tensor(low, dtype=torch.float64))
         self.register_buffer("high", torch.as_tensor(high, dtype=torch.float64))
 

@@ -33,6 +33,8 @@ Both stacks, after TaskSignals, when the config sets a level or randomizes it pe
   ObservationNoise         Gaussian noise on "observation" (written by TaskSignals just before)
   ActionDelay              the policy's normalised action applied that many steps late (the
                            leg: LegActionDelay, acting before the decoder builds the segment)
+                           [+ the actions still on their way appended to "observation", with
+                           task.observe_pending_actions]
 A guided pogo (task.residual, config/guide.py) then adds
   ResidualCommand          the optimizer's command at the row's step count plus the policy's
                            scaled action (residual.py), before any delay: it is the policy's
@@ -137,11 +139,12 @@ def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig, longest_delay:
         env.append_transform(ObservationNoise(cfg.observation_noise))
     if cfg.action_delay or randomize.delay:
         max_delay = cfg.action_delay + max(int(max(randomize.delay, default=0)), longest_delay)
+        slots = cfg.pending_action_slots if cfg.observe_pending_actions else 0
         if cfg.system == "leg":
             env.append_transform(LegActionDelay(cfg.action_delay, max_delay,
-                                                cfg.leg.action_low, cfg.leg.action_high))
+                                                cfg.leg.action_low, cfg.leg.action_high, slots))
         else:
-            env.append_transform(ActionDelay(cfg.action_delay, max_delay))
+            env.append_transform(ActionDelay(cfg.action_delay, max_delay, slots))
 
 
 class TaskEnv(TransformedEnv):
