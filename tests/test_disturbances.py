@@ -216,7 +216,7 @@ def test_episode_levels_change_only_the_simulations_that_reset():
 @pytest.mark.parametrize("delay", [0, 1, 2])
 def test_a_policy_may_observe_the_actions_its_delay_has_not_applied(delay):
     kwargs = dict(num_envs=2, seed=0, engine="batched", randomize={"delay": [0, 2]})
-    observing = make_env("pogo_single", observe_pending_actions=True, **kwargs)
+    observing = make_env("pogo_single", observed_pending_actions=2, **kwargs)
     plain = make_env("pogo_single", **kwargs)
     assert observing.observation_spec["observation"].shape[-1] == (
         plain.observation_spec["observation"].shape[-1] + 2 * (1 + 1))  # 2 slots of (a, flag)
@@ -238,15 +238,16 @@ def test_a_policy_may_observe_the_actions_its_delay_has_not_applied(delay):
             ref = step_mdp(plain.step(ref.set("action", actions[step])))
     # an evaluation that pins a longer delay keeps the observation the policy learned on
     longer = make_env_from_config(load_task_config("pogo_single", {
-        "observe_pending_actions": True, "randomize": {"delay": [0, 2]}}), num_envs=2,
-        engine="batched", longest_delay=4)
+        "observed_pending_actions": 2, "randomize": {"delay": [0, 2]}, "action_delay": 2}),
+        num_envs=2, engine="batched", longest_delay=4)
     assert (longer.observation_spec["observation"].shape
             == observing.observation_spec["observation"].shape)
 
 
-def test_pending_actions_without_a_delay_are_a_clear_error():
-    with pytest.raises(ConfigError, match="observe_pending_actions=true needs a delay"):
-        load_task_config("leg_jump", {"observe_pending_actions": True})
+@pytest.mark.parametrize("overrides", [{}, {"randomize": {"delay": [0, 1]}}])
+def test_more_pending_actions_than_the_longest_delay_are_a_clear_error(overrides):
+    with pytest.raises(ConfigError, match=r"observed_pending_actions=2 must be in \[0, "):
+        load_task_config("leg_jump", {"observed_pending_actions": 2, **overrides})
 
 
 # -- level 0 -----------------------------------------------------------------------------------

@@ -27,7 +27,8 @@ SCRIPTED = "scripted"
 CEILING = "ceiling (re-optimized)"
 # keys that may differ between controllers evaluated together: how a policy observes the task,
 # what its training drew and the command a guided policy corrects, not the model it meets
-_OBSERVATION_KEYS = {"randomize", "observation", "observation_scale", "residual"}
+_OBSERVATION_KEYS = {"randomize", "observation", "observation_scale", "residual",
+                     "observed_pending_actions"}
 _LEG_OBSERVATION_KEYS = {"bare_state", "observe_apex", "position_scale", "velocity_scale",
                          "cylinder_velocity_scale", "start_ranges", "target_jitter"}
 

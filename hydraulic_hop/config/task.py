@@ -61,11 +61,13 @@ class TaskConfig:
     # the env applies each action this many control steps (the leg: decisions) after the policy
     # chose it, the actuator's neutral command before the first arrives...
     action_delay: int = 0
-    # The policy also observes the actions it chose that the delay has not yet applied (one
-    # slot per step of the longest configured delay: the action and a 1 where it is pending).
-    # Without them a delayed policy cannot tell a push already on its way from none: a leg at
-    # rest before its first delayed decision looks the same as at its start.
-    observe_pending_actions: bool = False
+    # The policy also observes this many of the actions it chose that the delay has not yet
+    # applied (each slot: the action, and a 1 where it is still pending; zeros past the
+    # episode's delay), at most the longest delay configured. Without them a delayed policy
+    # cannot tell a push already on its way from none: a leg at rest before its first delayed
+    # decision looks the same as at its start. A count, not a switch, so that an evaluation on
+    # a longer delay keeps the observation the policy learned on.
+    observed_pending_actions: int = 0
     # ... and adds Gaussian noise of this std to every entry of the policy's observation (in its
     # scaled units), drawn from the env's seeded generator.
     observation_noise: float = 0.0
@@ -140,19 +142,14 @@ class TaskConfig:
         self.residual.check_task(self.name, self.system,
                                  self.pogo.max_steps if self.pogo else None)
 
-    @property
-    def pending_action_slots(self) -> int:
-        """The pending actions a policy observes (task.observe_pending_actions): the longest
-        delay this task is configured or trained with, whatever longer delay an evaluation may
-        pin, so that the observation keeps the size the policy learned on."""
-        return self.action_delay + int(max(self.randomize.delay, default=0))
-
     def _check_perturbations(self) -> None:
         AXES["delay"].check(self.action_delay, "task.action_delay")
         AXES["observation_noise"].check(self.observation_noise, "task.observation_noise")
-        if self.observe_pending_actions and not self.pending_action_slots:
-            raise ConfigError("task.observe_pending_actions=true needs a delay to observe: "
-                              "task.action_delay or task.randomize.delay")
+        longest = self.action_delay + int(max(self.randomize.delay, default=0))
+        if not 0 <= self.observed_pending_actions <= longest:
+            raise ConfigError(f"task.observed_pending_actions={self.observed_pending_actions} "
+                              f"must be in [0, {longest}], the longest delay task.action_delay "
+                              "and task.randomize.delay configure")
         check_range("task.min_flight_height", self.min_flight_height, 0.0, 1.0)
         if self.min_flight_height and self.system != "pogo":
             raise ConfigError(f"task.min_flight_height={self.min_flight_height} applies to the "

@@ -34,7 +34,7 @@ Both stacks, after TaskSignals, when the config sets a level or randomizes it pe
   ActionDelay              the policy's normalised action applied that many steps late (the
                            leg: LegActionDelay, acting before the decoder builds the segment)
                            [+ the actions still on their way appended to "observation", with
-                           task.observe_pending_actions]
+                           task.observed_pending_actions]
 A guided pogo (task.residual, config/guide.py) then adds
   ResidualCommand          the optimizer's command at the row's step count plus the policy's
                            scaled action (residual.py), before any delay: it is the policy's
@@ -139,7 +139,7 @@ def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig, longest_delay:
         env.append_transform(ObservationNoise(cfg.observation_noise))
     if cfg.action_delay or randomize.delay:
         max_delay = cfg.action_delay + max(int(max(randomize.delay, default=0)), longest_delay)
-        slots = cfg.pending_action_slots if cfg.observe_pending_actions else 0
+        slots = cfg.observed_pending_actions
         if cfg.system == "leg":
             env.append_transform(LegActionDelay(cfg.action_delay, max_delay,
                                                 cfg.leg.action_low, cfg.leg.action_high, slots))
