@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from hydraulic_hop.analysis.controllers import model_keys
 from hydraulic_hop.analysis.robustness import add_pogo_success, overall, summarize
 from hydraulic_hop.config import ConfigError, load_task_config
 from hydraulic_hop.config.perturb import AXES, axes_of, perturbation_overrides, perturbed_task
@@ -85,6 +86,13 @@ def test_a_deeper_start_posture_keeps_the_foot_under_the_hip():
     assert m1.initial_knee_angle - m0.initial_knee_angle == pytest.approx(math.radians(6.0))
     assert abs(x1 - x0) < 0.01 * abs(z0)  # equal links: the foot moves along the leg's line
     assert abs(z1) < abs(z0)  # a deeper crouch: the foot closer to the hip
+
+
+def test_what_a_policy_observes_of_its_delay_leaves_the_model_it_meets():
+    delayed = {"randomize": {"delay": [0, 1]}}
+    observing = load_task_config("leg_jump", {**delayed, "observed_pending_actions": 1})
+    assert model_keys(observing) == model_keys(load_task_config("leg_jump", delayed))
+    assert model_keys(observing) != model_keys(load_task_config("leg_jump", {"action_delay": 1}))
 
 
 def test_every_axis_builds_a_valid_model_at_its_default_levels():
