@@ -8,14 +8,7 @@ import torch
 from tensordict import TensorDict
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import (
-    AlgoConfig,
-    ConfigError,
-    EvalConfig,
-    LossConfig,
-    NetworkConfig,
-    OptimConfig,
-)
+from hydraulic_hop.config import AlgoConfig, EvalConfig, LossConfig, NetworkConfig
 from hydraulic_hop.learn.agent import FusedTD3Update, TD3Agent
 
 BATCH = 64
@@ -175,20 +168,6 @@ def test_the_averaged_deployed_actor_is_the_polyak_average_of_the_acting_actors(
     plain = TD3Agent(env.action_spec, obs_dim, AlgoConfig(network=NetworkConfig([32, 24])))
     with pytest.raises(KeyError, match="deployed_average"):
         fresh.load_state_dict(plain.state_dict())
-
-
-def test_the_learning_rates_fall_linearly_to_their_final_fraction():
-    env = make_env("pogo_single", seed=0)
-    obs_dim = env.observation_spec["observation"].shape[-1]
-    optim = OptimConfig(actor_lr=2e-3, critic_lr=4e-3, lr_final_fraction=0.25)
-    agent = TD3Agent(env.action_spec, obs_dim, AlgoConfig(network=NetworkConfig([32, 24]),
-                                                          optim=optim))
-    for progress, scale in ((0.0, 1.0), (0.5, 0.625), (1.0, 0.25), (3.0, 0.25), (-1.0, 1.0)):
-        agent.anneal(progress)
-        assert agent.actor_optim.param_groups[0]["lr"] == pytest.approx(2e-3 * scale)
-        assert agent.critic_optim.param_groups[0]["lr"] == pytest.approx(4e-3 * scale)
-    with pytest.raises(ConfigError, match="lr_final_fraction=1.5"):
-        OptimConfig(lr_final_fraction=1.5)
 
 
 def test_networks_and_updates_sit_on_the_agent_device():

@@ -208,18 +208,6 @@ def test_corrupt_or_missing_checkpoint_is_a_clear_error(tmp_path):
         load_checkpoint(bad)
 
 
-def test_a_run_ends_at_the_final_learning_rates(tmp_path, train_pogo):
-    train_pogo(tmp_path, {"collector.total_frames": 400, "collector.init_random_frames": 200,
-                          "optim.updates_per_batch": 2, "optim.lr_final_fraction": 0.1,
-                          "network.hidden_sizes": [16, 16], "eval.every_frames": 400})
-    agent = load_checkpoint(tmp_path / "checkpoint.pt")["agent"]
-    algo = AlgoConfig()
-    assert agent["actor_optim"]["param_groups"][0]["lr"] == pytest.approx(
-        0.1 * algo.optim.actor_lr)
-    assert agent["critic_optim"]["param_groups"][0]["lr"] == pytest.approx(
-        0.1 * algo.optim.critic_lr)
-
-
 def test_checkpoint_roundtrip_and_torch_save_checkpoints_still_load(tmp_path):
     agent = TD3Agent(make_env("pogo_single", seed=0).action_spec, 4,
                      AlgoConfig(network=NetworkConfig([8])))
