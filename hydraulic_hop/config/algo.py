@@ -91,17 +91,12 @@ class OptimConfig:
     # 3e-4, not the papers' 1e-3, which froze the pogo actor in tanh saturation
     actor_lr: float = 3e-4
     critic_lr: float = 1e-3
-    # Both learning rates fall linearly from their values at the first update to this fraction
-    # of them at the run's last frame, so that late updates refine the policy rather than move
-    # it; 1: constant, as the papers' TD3.
-    lr_final_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         check_range("algo.optim.batch_size", self.batch_size, 1, 10**9)
         check_range("algo.optim.updates_per_batch", self.updates_per_batch, 0, 10**6)
         for name in ("actor_lr", "critic_lr"):
             check_range(f"algo.optim.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
-        check_range("algo.optim.lr_final_fraction", self.lr_final_fraction, 0.0, 1.0)
 
 
 @dataclass

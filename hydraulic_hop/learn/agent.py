@@ -190,16 +190,6 @@ class TD3Agent:
             if self.deployed is not self.actor:
                 self._deployed_params.update_(self._policy_params)
 
-    def anneal(self, progress: float) -> None:
-        """Both learning rates at ``progress`` (0 at the first update, 1 at the last frame) of
-        their linear fall to ``algo.optim.lr_final_fraction`` of their configured values."""
-        optim = self.cfg.optim
-        scale = 1.0 - (1.0 - optim.lr_final_fraction) * min(max(progress, 0.0), 1.0)
-        for optimizer, lr in ((self.actor_optim, optim.actor_lr),
-                              (self.critic_optim, optim.critic_lr)):
-            for group in optimizer.param_groups:
-                group["lr"] = lr * scale
-
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step on ``batch`` (on ``device``); every ``policy_delay`` steps also an
         actor step, the target update and the CPU actor's refresh."""

@@ -267,9 +267,6 @@ def _learn_from(data, state: RunState, means, buffer, agent: TD3Agent, algo: Alg
     buffer.extend(data.select(*replay_keys(algo)).to(agent.device))
     state.frames += data.numel()
     if state.frames >= algo.collector.init_random_frames:
-        if algo.optim.lr_final_fraction < 1.0:
-            start, end = algo.collector.init_random_frames, algo.collector.total_frames
-            agent.anneal((state.frames - start) / max(end - start, 1))
         for _ in range(algo.optim.updates_per_batch):
             means.add_losses(agent.update(buffer.sample()))
 
