@@ -88,9 +88,9 @@ def test_paper_a_sweeps_its_six_targets_and_the_course_on_the_leg_recipe():
         # leg_distance 1.75x
         frames = {"leg_goal": 64000, "leg_obstacles": 16000, "leg_distance": 14000}.get(task, 8000)
         assert typed.algo.collector.total_frames == frames
-        # leg_jump and the course keep their best evaluation as their result, leg_goal the one
-        # its validation targets pick, leg_distance its last
-        assert typed.algo.eval.result == ("last" if task == "leg_distance" else "best")
+        # every leg task keeps its best evaluation as its result (leg_goal the one its
+        # validation targets pick)
+        assert typed.algo.eval.result == "best"
         # a single jump is a jump in place: leg_jump also prices its landing's offset
         assert typed.task.leg.landing_weight == (-3.0 if task == "leg_jump" else 0.0)
         assert typed.task.samples_targets == (task == "leg_goal")
