@@ -3,8 +3,9 @@
 # flickers across that line from one evaluation to the next; twice the gradient steps per
 # collected frame (2.5), on critics and actor of 128 x 128 (a third of the update's cost), for
 # 14k frames hold every target (docs/how_the_recipes_were_found.md, "leg_distance"). Its result
-# is td3_leg's best evaluation: on seeds 6-10 and a rerun of seed 1 it hits on 15 of 16 runs,
-# the last evaluation on 9 (docs/results.md, "leg_distance on five more seeds").
+# is td3_leg's best evaluation: over the 21 runs read (seeds 6-10 of each target, seeds 0-4 of
+# (0.7, 1.4), seed 1 of (0.6, 1.2)) it hits on 20, the last evaluation on 14 (docs/results.md,
+# "leg_distance on five more seeds").
 defaults:
   - td3_leg
   - _self_

@@ -142,14 +142,19 @@ class TaskConfig:
         self.residual.check_task(self.name, self.system,
                                  self.pogo.max_steps if self.pogo else None)
 
+    @property
+    def delay_limit(self) -> int:
+        """The longest delay (control steps) an episode may take: task.action_delay plus the
+        most task.randomize.delay draws."""
+        return self.action_delay + int(max(self.randomize.delay, default=0))
+
     def _check_perturbations(self) -> None:
         AXES["delay"].check(self.action_delay, "task.action_delay")
         AXES["observation_noise"].check(self.observation_noise, "task.observation_noise")
-        longest = self.action_delay + int(max(self.randomize.delay, default=0))
-        if not 0 <= self.observed_pending_actions <= longest:
+        if not 0 <= self.observed_pending_actions <= self.delay_limit:
             raise ConfigError(f"task.observed_pending_actions={self.observed_pending_actions} "
-                              f"must be in [0, {longest}], the longest delay task.action_delay "
-                              "and task.randomize.delay configure")
+                              f"must be in [0, {self.delay_limit}], the longest delay "
+                              "task.action_delay and task.randomize.delay configure")
         check_range("task.min_flight_height", self.min_flight_height, 0.0, 1.0)
         if self.min_flight_height and self.system != "pogo":
             raise ConfigError(f"task.min_flight_height={self.min_flight_height} applies to the "

@@ -138,7 +138,7 @@ def _disturbance_transforms(env: TransformedEnv, cfg: TaskConfig, longest_delay:
     if cfg.observation_noise or randomize.observation_noise:
         env.append_transform(ObservationNoise(cfg.observation_noise))
     if cfg.action_delay or randomize.delay:
-        max_delay = cfg.action_delay + max(int(max(randomize.delay, default=0)), longest_delay)
+        max_delay = max(cfg.delay_limit, cfg.action_delay + longest_delay)
         slots = cfg.observed_pending_actions
         if cfg.system == "leg":
             env.append_transform(LegActionDelay(cfg.action_delay, max_delay,
