@@ -133,6 +133,7 @@ def run(argv: Sequence[str]) -> dict[str, Any]:
         add_pogo_success(rows, cfg.success_fraction)
     result = {
         "task": task.name, "system": task.system,
+        "target": list(nominal.target) or None,  # a leg task's one, if it has one
         "command_line": "python -m hydraulic_hop.robustness " + shlex.join(argv),
         "seeds": cfg.seeds, "seed": cfg.seed, "success_fraction": cfg.success_fraction,
         "task_overrides": task_overrides,

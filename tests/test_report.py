@@ -508,10 +508,10 @@ def test_cli_takes_key_value_items_and_prints_a_usage(sweep, tmp_path, capsys):
     help_text = capsys.readouterr().out
     assert help_text.startswith("usage: python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...]"
                                 " [optimum=DIR_OR_JSON ...] [design=DIR_OR_JSON ...]"
-                                " [sizing=DIR_OR_JSON ...] [courses=DIR_OR_JSON ...] [out=DIR]"
-                                " [result=last|best]\n")
+                                " [sizing=DIR_OR_JSON ...] [courses=DIR_OR_JSON ...]"
+                                " [robustness=DIR_OR_JSON ...] [out=DIR] [result=last|best]\n")
     for item in ("optimum=DIR_OR_JSON", "design=DIR_OR_JSON", "sizing=DIR_OR_JSON",
-                 "courses=DIR_OR_JSON", "out=DIR", "result=last|best"):
+                 "courses=DIR_OR_JSON", "robustness=DIR_OR_JSON", "out=DIR", "result=last|best"):
         assert f"\n  {item} " in help_text
 
 

@@ -409,3 +409,59 @@ def test_a_policy_that_observes_its_delay_meets_delays_past_its_range(tmp_path):
     short.base_env.pin_levels({"delay": 2})
     with pytest.raises(ValueError, match=r"episode delays \[2\] must be whole steps in \[0, 1\]"):
         short.reset()
+
+
+# -- the report's robustness table (analysis/robustness_table.py) ------------------------------
+def test_the_report_counts_each_robustness_run_and_pools_them(scripted_run, tmp_path):
+    """Two robustness runs of the scripted jump (0.73 m unaimed, scored against 0.7 m): each
+    row counts its episodes' successes, the nominal model once though both axes repeat it, and
+    the pooled row is their sum."""
+    from test_sizing import _leg_sweep
+
+    from hydraulic_hop.analysis.report import write_report
+
+    run_dir, _ = scripted_run
+    common = ["seeds=1", "task.target=[0.7]", "progress=false"]
+    sagging = run([str(run_dir), "perturb=supply_pressure,delay", "levels.delay=[0,1]",
+                   "levels.supply_pressure=[-0.5,-0.15,0.0]", f"out={tmp_path / 'a'}", *common])
+    assert sagging["target"] == [0.7]
+    by_level = {(e["axis"], e["level"]): e for e in sagging["episodes"]}
+    assert [by_level["supply_pressure", level]["success"] for level in (-0.5, -0.15, 0.0)] == [
+        0.0, 1.0, 1.0]  # half the supply falls short; 15% less still lands within 5 cm
+    assert by_level["delay", 1.0]["success"] == 1.0  # open loop: the same jump a step later
+    run([str(run_dir), "perturb=delay", "levels=[0,1,2]", f"out={tmp_path / 'b'}", *common])
+    report = write_report([_leg_sweep(tmp_path / "runs")], out=tmp_path / "out",
+                          robustness=[tmp_path / "a", tmp_path / "b" / "robustness.json"])
+    section = report["robustness"]
+    first, second = section["rows"]
+    assert first["task"] == "leg_jump (0.7 m)" and first["controller"] == "scripted"
+    assert first["nominal"] == [1, 1] and first["perturbed"] == [2, 3]
+    assert first["late"] == [1, 1]
+    assert first["late_measure"] == pytest.approx(100 * by_level["delay", 1.0]["miss"])  # cm
+    assert second["nominal"] == [1, 1] and second["perturbed"] == [2, 2]
+    pooled, = section["pooled"]
+    assert pooled["files"] == 2 and pooled["nominal"] == [2, 2]
+    assert pooled["perturbed"] == [4, 5] and pooled["late"] == [2, 2]
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## Robustness: successes on the nominal and the perturbed models" in md
+    assert "| all 2 | scripted | | 2 of 2 (100%) | **4 of 5 (80%)** | 2 of 2 (100%) |" in md
+    assert "| leg_jump (0.7 m) | scripted | 1 | 1 of 1 | 2 of 3 (67%) | 1 of 1, " in md
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (None, "robustness='{path}': no such file or directory"),
+    ({"task": "leg_jump", "system": "leg"}, "lacks its system, controllers or episodes"),
+    ("[", "is not readable JSON"),
+])
+def test_a_bad_robustness_file_is_a_one_line_error_of_the_report(tmp_path, content, message):
+    from test_sizing import _leg_sweep
+
+    from hydraulic_hop.analysis.report import write_report
+    from hydraulic_hop.analysis.runs import ReportError
+
+    path = tmp_path / "robustness.json"
+    if content is not None:
+        path.write_text(content if isinstance(content, str) else json.dumps(content))
+    with pytest.raises(ReportError) as err:
+        write_report([_leg_sweep(tmp_path / "runs")], robustness=[path], out=tmp_path / "out")
+    assert message.format(path=path) in str(err.value) and "\n" not in str(err.value)

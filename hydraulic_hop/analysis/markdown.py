@@ -7,7 +7,14 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from hydraulic_hop.analysis import courses, design_report, goal_report, leg_report, sizing
+from hydraulic_hop.analysis import (
+    courses,
+    design_report,
+    goal_report,
+    leg_report,
+    robustness_table,
+    sizing,
+)
 from hydraulic_hop.analysis.replay import REPLAY_RTOL, REPLAY_SEED
 from hydraulic_hop.analysis.rows import TARGET_PCT_OF_OPTIMUM
 from hydraulic_hop.analysis.runs import POGO_METRICS
@@ -48,6 +55,7 @@ def report_markdown(report: Mapping[str, Any], roots: Sequence[Path]) -> str:
              + courses.report_markdown(report.get("course_sets", []))
              + goal_report.goal_markdown(report["leg_goal"], leg_report._cm)
              + sizing.report_markdown(report.get("sizing", []))
+             + robustness_table.report_markdown(report.get("robustness"))
              + _leg_runs_section(report))
     return "\n".join(lines)
 

@@ -2,7 +2,7 @@
 
     python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] [out=DIR]
         [design=DIR_OR_JSON ...] [sizing=DIR_OR_JSON ...] [courses=DIR_OR_JSON ...]
-        [result=last|best]
+        [robustness=DIR_OR_JSON ...] [result=last|best]
 
 Reads the runs of one or more training sweeps (Hydra multirun dirs, single run dirs, or any dir
 above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writes into ``out``
@@ -31,6 +31,10 @@ above them: every dir below that holds ``.hydra/config.yaml`` is a run) and writ
                         (python -m hydraulic_hop.sizing; analysis/sizing.py)
   (with courses=)       report.md's table of leg_obstacles policies on courses they never
                         trained on (python -m hydraulic_hop.courses; analysis/courses.py)
+  (with robustness=)    report.md's robustness table: per robustness run (a task or target) and
+                        controller the successes on the nominal model, on every perturbed model
+                        and one step late, then each controller pooled over the runs
+                        (python -m hydraulic_hop.robustness; analysis/robustness_table.py)
 
 Pogo table, per task x reward, over the seeds' result evaluations (one deterministic episode
 each: the last row of each metrics.csv, or with ``algo.eval.result=best`` the best; see below):
@@ -78,7 +82,7 @@ from typing import Any
 import numpy as np
 
 from hydraulic_hop.analysis import courses as courses_report
-from hydraulic_hop.analysis import design_report, goal_report, leg_report
+from hydraulic_hop.analysis import design_report, goal_report, leg_report, robustness_table
 from hydraulic_hop.analysis import sizing as sizing_report
 from hydraulic_hop.analysis.markdown import report_markdown
 from hydraulic_hop.analysis.optima import Optimum, best_optimum, load_optima
@@ -91,7 +95,7 @@ from hydraulic_hop.validation import OneLineArgumentParser, UserError, unknown_n
 
 USAGE = ("python -m hydraulic_hop.report SWEEP_DIR [SWEEP_DIR ...] [optimum=DIR_OR_JSON ...] "
          "[design=DIR_OR_JSON ...] [sizing=DIR_OR_JSON ...] [courses=DIR_OR_JSON ...] "
-         "[out=DIR] [result=last|best]")
+         "[robustness=DIR_OR_JSON ...] [out=DIR] [result=last|best]")
 # The key=value items of the command line (each a keyword of write_report) and their --help.
 CLI_KEYS = {
     "optimum": ("optimum=DIR_OR_JSON", "the optimizer's results: optimize.json files, or dirs "
@@ -104,6 +108,9 @@ CLI_KEYS = {
     "courses": ("courses=DIR_OR_JSON", "leg_obstacles policies on courses they never trained "
                 "on: courses.json files, or dirs searched for them (python -m "
                 "hydraulic_hop.courses); may be repeated"),
+    "robustness": ("robustness=DIR_OR_JSON", "controllers on perturbed models: robustness.json "
+                   "files, or dirs searched for them (python -m hydraulic_hop.robustness); may "
+                   "be repeated"),
     "out": ("out=DIR", "where report.md, report.json and the figures go (default: the first "
             "SWEEP_DIR)"),
     "result": ("result=last|best", "score every run at that evaluation instead of its own "
@@ -131,7 +138,8 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
                  out: str | Path | None = None, result: str | None = None,
                  design: Sequence[str | Path] = (),
                  sizing: Sequence[str | Path] = (),
-                 courses: Sequence[str | Path] = ()) -> dict[str, Any]:
+                 courses: Sequence[str | Path] = (),
+                 robustness: Sequence[str | Path] = ()) -> dict[str, Any]:
     """Read the sweeps, write report.md, report.json and the figures into ``out``; returns the
     report dict (``report["files"]``: what was written). ``result`` ("last" or "best") scores
     every run at that evaluation instead of its own ``algo.eval.result``."""
@@ -144,6 +152,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     design_sweeps = design_report.load_design_sweeps(design)
     sizings = sizing_report.load_sizings(sizing)
     course_sets = courses_report.load_course_sets(courses)
+    robustness_results = robustness_table.load_results(robustness)
     out_dir = Path(out) if out is not None else Path(sweeps[0])
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -181,6 +190,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
                               "config": data["config"], "count": len(data["courses"]),
                               "summary": data["summary"]}
                              for file, data in course_sets]
+    report["robustness"] = robustness_table.robustness_rows(robustness_results)
     optimum_traces = _replay_optima(report, optima, groups)
     files = (_pogo_figures(report, runs, groups, optima, optimum_traces, names, out_dir)
              + _design_figures(report, design_sweeps, with_learned, learned, out_dir)
@@ -335,8 +345,8 @@ def _leg_figures(report: dict[str, Any], runs: Sequence[Run], out_dir: Path) -> 
 def _epilog() -> str:
     lines = ["key=value items:"]
     for item, text in CLI_KEYS.values():
-        first, *rest = textwrap.wrap(text, 70)
-        lines += [f"  {item:<21}{first}"] + [" " * 23 + line for line in rest]
+        first, *rest = textwrap.wrap(text, 68)
+        lines += [f"  {item:<23}{first}"] + [" " * 25 + line for line in rest]
     return "\n".join(lines)
 
 
@@ -355,7 +365,7 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
     """The command line -> keyword arguments of write_report: each ``key=value`` item is the
     keyword ``key``, every other one a SWEEP_DIR."""
     kwargs: dict[str, Any] = {"sweeps": [], "optimum": [], "design": [], "sizing": [],
-                              "courses": [], "out": None, "result": None}
+                              "courses": [], "robustness": [], "out": None, "result": None}
     for item in _parser().parse_args(argv).items:
         key, sep, value = item.partition("=")
         if not sep:
@@ -364,7 +374,7 @@ def parse_cli(argv: Sequence[str]) -> dict[str, Any]:
             raise ReportError(f"{item!r}: {unknown_name('key', key, CLI_KEYS)}")
         elif not value:
             raise ReportError(f"{item!r}: {key}= needs a value")
-        elif key in ("optimum", "design", "sizing", "courses"):
+        elif key in ("optimum", "design", "sizing", "courses", "robustness"):
             kwargs[key].append(value)
         elif kwargs[key] is not None:
             raise ReportError(f"{key}= given twice ({kwargs[key]!r} and {value!r})")
