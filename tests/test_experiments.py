@@ -122,6 +122,8 @@ def test_robust_experiments_train_every_cell_on_perturbed_models():
         drawn = {name: getattr(typed.task.randomize, name) for name in expected[key]}
         assert drawn == expected[key], (experiment, cell)
         assert not typed.task.randomize.observe and typed.env.engine == "batched"
+        # the leg's delayed policy is told the action its delay holds back
+        assert typed.task.observed_pending_actions == (1 if key == "leg" else 0)
     default = _typed("experiment=paper_a", "paper_a_task=distance_h0.7_d1.4")
     typed = _typed("experiment=robust_leg", "paper_a_task=distance_h0.7_d1.4")
     assert (typed.task.name, typed.task.target) == ("leg_distance", [0.7, 1.4])
