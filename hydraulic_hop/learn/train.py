@@ -278,8 +278,6 @@ def _evaluation(cfg: TrainConfig, eval_env, agent: TD3Agent, state: RunState, ru
     return if any). The result's episode (and leg_goal's grid file) follow algo.eval.result."""
     scores, per_episode, episode = _scores(eval_env, agent.deployed, cfg)
     best = all(scores[selected_by] > row[selected_by] for row in state.rows)
-    if best and cfg.algo.loss.best_episode_weight > 0 and scores["eval_success"] >= 0.5:
-        agent.imitate(episode)  # a hit, the best so far: what the actor is held near
     if cfg.algo.eval.result == "last" or best:
         state.result_episode = episode
         if cfg.task.samples_targets:
