@@ -343,6 +343,18 @@ def test_a_checkpoint_with_a_retired_key_loads_when_it_was_off(leg_checkpoint, t
                 evaluate(tmp_path / name, out=tmp_path / f"out_{name}", progress=False)
 
 
+def test_a_grouped_retired_switch_loads_when_it_was_off(leg_checkpoint, tmp_path):
+    """A switch retired from its group (algo.optim.lr_final_fraction, 1.0 when off) loads when
+    it was off and is named when it was on."""
+    ckpt = load_checkpoint(leg_checkpoint)
+    for name, fraction in (("off", 1.0), ("on", 0.1)):
+        algo = {**ckpt["algo"], "optim": {**ckpt["algo"]["optim"], "lr_final_fraction": fraction}}
+        save_checkpoint(tmp_path / name / "checkpoint.pt", {**ckpt, "algo": algo})
+    assert evaluate(tmp_path / "off", out=tmp_path / "out_off", progress=False)["episodes"] == 1
+    with pytest.raises(CheckpointError, match="algo.optim.lr_final_fraction on"):
+        evaluate(tmp_path / "on", out=tmp_path / "out_on", progress=False)
+
+
 def test_a_checkpoint_from_before_the_algo_groups_evaluates_as_it_did(pogo_run, tmp_path):
     """A run dir whose checkpoints store the flat algo config (written before its keys were
     grouped): its result is still the best checkpoint (its flat ``result``), it deploys what

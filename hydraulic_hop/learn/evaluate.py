@@ -125,20 +125,23 @@ def _current_task(task: Mapping[str, Any], path: Path) -> dict[str, Any]:
 
 
 # Switches that training no longer has, each at the value that left it off: a checkpoint that
-# stores one at that value was trained by a recipe this version still runs. They all predate the
-# algo groups, so each is a key of the flat algo config those checkpoints store.
+# stores one at that value was trained by a recipe this version still runs. Most predate the
+# algo groups and are keys of the flat algo config those checkpoints store; a dotted one was
+# retired from its group.
 RETIRED_ALGO_SWITCHES = {"exploration_noise_final": None, "lr_final_fraction": None,
                          "lr_decay_start": 0.0, "random_prefix_probability": 0.0,
                          "action_search_critic": "first", "target_search_samples": 0,
-                         "hindsight_goals": False}
+                         "hindsight_goals": False, "optim.lr_final_fraction": 1.0}
 RETIRED_ALGO_KEYS = ("random_prefix_max_steps",)  # read only by a retired switch
 
 
 def _current_algo(algo: Mapping[str, Any], path: Path) -> dict[str, Any]:
     """``algo`` less the retired switches; a switch that was on is an error naming it."""
-    algo = dict(algo)
+    algo = copy.deepcopy(dict(algo))
     for key, off in RETIRED_ALGO_SWITCHES.items():
-        if key in algo and algo.pop(key) != off:
+        group, _, name = key.rpartition(".")
+        stored = algo.get(group) if group else algo
+        if isinstance(stored, dict) and name in stored and stored.pop(name) != off:
             raise CheckpointError(f"{str(path)!r} was trained with algo.{key} on, a switch this "
                                   "version no longer has")
     for key in RETIRED_ALGO_KEYS:
