@@ -495,6 +495,28 @@ def test_cli_errors_are_one_line(sweep, tmp_path, capsys, args, message):
     assert message.format(**subst) in err
 
 
+@pytest.mark.parametrize(("key", "filename", "content", "message"), [
+    ("sizing", "sizing.json", None, "sizing='{path}': no such file or directory"),
+    ("sizing", "sizing.json", {"targets": [{"task": "leg_jump"}]},
+     "lacks its config or its targets' summaries"),
+    ("sizing", "sizing.json", "{", "is not readable JSON"),
+    ("robustness", "robustness.json", None, "robustness='{path}': no such file or directory"),
+    ("robustness", "robustness.json", {"task": "leg_jump", "system": "leg"},
+     "lacks its system, controllers or episodes"),
+    ("robustness", "robustness.json", "[", "is not readable JSON"),
+])
+def test_a_bad_result_file_is_a_one_line_error(tmp_path, key, filename, content, message):
+    """sizing= and robustness= name a file that is missing, unreadable or not the command's."""
+    from test_sizing import _leg_sweep
+
+    path = tmp_path / filename
+    if content is not None:
+        path.write_text(content if isinstance(content, str) else json.dumps(content))
+    with pytest.raises(ReportError) as err:
+        write_report([_leg_sweep(tmp_path / "runs")], out=tmp_path / "out", **{key: [path]})
+    assert message.format(path=path) in str(err.value) and "\n" not in str(err.value)
+
+
 def test_cli_takes_key_value_items_and_prints_a_usage(sweep, tmp_path, capsys):
     root, legs = sweep
     out = tmp_path / "out"

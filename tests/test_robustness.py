@@ -446,22 +446,3 @@ def test_the_report_counts_each_robustness_run_and_pools_them(scripted_run, tmp_
     assert "## Robustness: successes on the nominal and the perturbed models" in md
     assert "| all 2 | scripted | | 2 of 2 (100%) | **4 of 5 (80%)** | 2 of 2 (100%) |" in md
     assert "| leg_jump (0.7 m) | scripted | 1 | 1 of 1 | 2 of 3 (67%) | 1 of 1, " in md
-
-
-@pytest.mark.parametrize(("content", "message"), [
-    (None, "robustness='{path}': no such file or directory"),
-    ({"task": "leg_jump", "system": "leg"}, "lacks its system, controllers or episodes"),
-    ("[", "is not readable JSON"),
-])
-def test_a_bad_robustness_file_is_a_one_line_error_of_the_report(tmp_path, content, message):
-    from test_sizing import _leg_sweep
-
-    from hydraulic_hop.analysis.report import write_report
-    from hydraulic_hop.analysis.runs import ReportError
-
-    path = tmp_path / "robustness.json"
-    if content is not None:
-        path.write_text(content if isinstance(content, str) else json.dumps(content))
-    with pytest.raises(ReportError) as err:
-        write_report([_leg_sweep(tmp_path / "runs")], robustness=[path], out=tmp_path / "out")
-    assert message.format(path=path) in str(err.value) and "\n" not in str(err.value)

@@ -207,20 +207,3 @@ def test_the_report_shows_a_sizing_table(tmp_path):
     per_run = (tmp_path / "sizing" / "sizing.md").read_text()
     assert ("| leg_jump 0.5 m | seed1 | 6.4-16.0 | 10.0 | no | 14.0 | 0.0 | 0.0 | 0.200 / 0.500 |"
             in per_run)
-
-
-@pytest.mark.parametrize(("content", "message"), [
-    (None, "sizing='{path}': no such file or directory"),
-    ({"targets": [{"task": "leg_jump"}]}, "lacks its config or its targets' summaries"),
-    ("{", "is not readable JSON"),
-])
-def test_a_bad_sizing_is_a_one_line_error_of_the_report(tmp_path, content, message):
-    from hydraulic_hop.analysis.report import write_report
-    from hydraulic_hop.analysis.runs import ReportError
-
-    path = tmp_path / "sizing.json"
-    if content is not None:
-        path.write_text(content if isinstance(content, str) else json.dumps(content))
-    with pytest.raises(ReportError) as err:
-        write_report([_leg_sweep(tmp_path / "runs")], sizing=[path], out=tmp_path / "out")
-    assert message.format(path=path) in str(err.value) and "\n" not in str(err.value)
