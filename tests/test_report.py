@@ -156,6 +156,26 @@ def test_guided_runs_get_their_own_rows(sweep, tmp_path):
     assert "pogo_single / height: residual" in md
 
 
+def test_each_learner_gets_its_own_rows_and_curves(sweep, tmp_path):
+    """Population learners' runs (algo=cemrl, pga_me) are rows of their own per task and
+    reward, never pooled with TD3's, and the learners' mean curves share a figure."""
+    root, _ = sweep
+    for seed, ret in enumerate((4.0, 6.0)):
+        _write_run(root / f"90_cemrl_seed{seed}", seed=seed, algo="cemrl",
+                   rows=_pogo_rows(ret, 0.03, 30.0))
+    _write_run(root / "92_pga_me_seed0", seed=0, algo="pga_me", rows=_pogo_rows(7.0, 0.03, 30.0))
+    report = write_report([root], out=tmp_path / "out")
+    assert _group(report, "pogo_single", "height")["seeds"] == [0, 1, 2]  # TD3's alone
+    methods = {g["method"]: g for g in report["pogo_methods"]}
+    assert sorted(methods) == ["cemrl", "pga_me"]
+    assert methods["cemrl"]["n"] == 2 and methods["cemrl"]["seeds"] == [0, 1]
+    assert methods["cemrl"]["metrics"]["return"]["mean"] == pytest.approx(5.0)
+    assert methods["pga_me"]["metrics"]["return"]["mean"] == pytest.approx(7.0)
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "### Other learners" in md and "| cemrl | pogo_single | height | 2 | 5.00 [" in md
+    assert (tmp_path / "out" / "learning_curves_methods.png").stat().st_size > 0
+
+
 def test_efficiency_gain_and_welch_p(sweep, tmp_path):
     root, _ = sweep
     report = write_report([root], out=tmp_path / "out")

@@ -70,6 +70,24 @@ def test_a_killed_run_resumes_exactly(tmp_path, uninterrupted, fault):
     assert summary["frames"] == 700 and len(summary["evaluations"]) == 8
 
 
+@pytest.mark.parametrize("learner", ["cemrl", "pga_me"])
+def test_a_killed_population_run_resumes_exactly(tmp_path, learner):
+    """A population learner's search (CMA-ES with its random stream, the archive with its
+    elites and its emitter's) is in the resume point: the resumed run asks for the same actors."""
+    short = (*SHORT, f"algo={learner}", "env.num_envs=5", "algo.population.gradient_actors=2")
+    whole, run_dir = tmp_path / "whole", tmp_path / "run"
+    assert _train(*short, f"hydra.run.dir={whole}").returncode == 0
+    killed = _train(*short, f"hydra.run.dir={run_dir}", fault="saved:3")
+    assert killed.returncode == -9
+    resumed = _train(f"resume={run_dir}", "progress=false",
+                     f"hydra.run.dir={tmp_path / 'invocation'}")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert _rows(run_dir) == _rows(whole)
+    mine, reference = _parameters(run_dir), _parameters(whole)
+    for key in reference:
+        torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
+
+
 def test_a_run_from_before_the_algo_groups_resumes_exactly(tmp_path, uninterrupted):
     """A killed run whose .hydra/config.yaml keeps the algo config flat (written before its keys
     were grouped) resumes with that recipe, grouped: the same rows and parameters."""

@@ -95,20 +95,30 @@ def _pogo_section(report: Mapping[str, Any]) -> list[str]:
                   + ", ".join(sorted({f"{g['task']} / {g['reward']}: {g['guide']}"
                                       for g in guided})) + ").", ""]
         lines += _pogo_table(guided, any("optimum_apex" in g for g in guided))
+    methods = report.get("pogo_methods") or []
+    if methods:
+        lines += ["", "### Other learners", "",
+                  "Each learner's runs in a row of their own (`algo.name`), never pooled with "
+                  "TD3's above; unguided unless the guided table says otherwise.", ""]
+        lines += _pogo_table(methods, any("optimum_apex" in g for g in methods),
+                             label="method")
     lines.append("")
     return lines
 
 
-def _pogo_table(groups: Sequence[Mapping[str, Any]], has_opt: bool) -> list[str]:
-    """One row per task x reward: each measure's mean [interval], and with optima the % of
-    them and the seeds at the target share."""
-    head = ["task", "reward", "n"] + [h for _, _, h, _ in POGO_METRICS]
+def _pogo_table(groups: Sequence[Mapping[str, Any]], has_opt: bool,
+                label: str | None = None) -> list[str]:
+    """One row per task x reward (and ``label``, a key of each group, in a first column):
+    each measure's mean [interval], and with optima the % of them and the seeds at the target
+    share."""
+    head = ([label] if label else []) + ["task", "reward", "n"] + [
+        h for _, _, h, _ in POGO_METRICS]
     if has_opt:
         head += ["return [% of optimum]", "apex [% of optimum]",
                  f"seeds at >= {TARGET_PCT_OF_OPTIMUM:.0f}% (return, apex)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in groups:
-        cells = [g["task"], g["reward"], str(g["n"])]
+        cells = ([str(g[label])] if label else []) + [g["task"], g["reward"], str(g["n"])]
         for key, _, _, _ in POGO_METRICS:
             iv = g["metrics"][key]
             cells.append(_fmt_interval(iv, _digits(iv["values"])))

@@ -83,6 +83,44 @@ def learning_curves_figure(groups: Mapping[tuple[str, str], Sequence[Run]],
     return path
 
 
+def method_curves_figure(cells: Mapping[tuple[str, str], Mapping[str, Sequence[Run]]],
+                         optima: Mapping[tuple[str, str], Sequence[Optimum]],
+                         path: Path) -> Path:
+    """One panel per task x reward: each learner's mean evaluation return vs frames with its t
+    band, and the optimal command's return."""
+    plt = pyplot()
+    tasks = sorted({t for t, _ in cells})
+    rewards = reward_sort(r for _, r in cells)
+    fig, axes = plt.subplots(len(tasks), len(rewards), figsize=(5.5 * len(rewards),
+                                                                3.8 * len(tasks)),
+                             squeeze=False, constrained_layout=True)
+    for i, task in enumerate(tasks):
+        for j, reward in enumerate(rewards):
+            ax = axes[i, j]
+            learners = cells.get((task, reward), {})
+            ax.set_title(f"{task}, {reward} reward")
+            ax.set_xlabel("environment frames")
+            ax.set_ylabel("evaluation return (sum of rewards)")
+            ax.grid(alpha=0.3)
+            for method, runs in sorted(learners.items()):
+                frames, values = _common_curve(runs, "eval_return")
+                if not frames.size:
+                    continue
+                line, = ax.plot(frames, values.mean(axis=0), lw=2,
+                                label=f"{method} (n = {len(runs)})")
+                if len(runs) >= 2:
+                    bands = [t_interval(values[:, k]) for k in range(frames.size)]
+                    ax.fill_between(frames, [b.low for b in bands], [b.high for b in bands],
+                                    color=line.get_color(), alpha=0.15, lw=0)
+            if optima.get((task, reward)):
+                ax.axhline(best_optimum(optima[(task, reward)], "return").data["return"],
+                           color="tab:red", ls="--", lw=1.2, label="optimal command")
+            ax.legend(fontsize=7, loc="best", framealpha=0.8)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
 def pareto_figure(runs: Sequence[Run], optima: Mapping[tuple[str, str], Sequence[Optimum]],
                   path: Path) -> Path:
     """Per task: the optimizer's apex vs sum-p front(s), its optima, every agent's final

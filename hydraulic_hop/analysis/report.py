@@ -86,7 +86,12 @@ from hydraulic_hop.analysis import design_report, goal_report, leg_report, robus
 from hydraulic_hop.analysis import sizing as sizing_report
 from hydraulic_hop.analysis.markdown import report_markdown
 from hydraulic_hop.analysis.optima import Optimum, best_optimum, load_optima
-from hydraulic_hop.analysis.pogo_figures import learning_curves_figure, pareto_figure, traces_figure
+from hydraulic_hop.analysis.pogo_figures import (
+    learning_curves_figure,
+    method_curves_figure,
+    pareto_figure,
+    traces_figure,
+)
 from hydraulic_hop.analysis.rows import gain_rows, leg_row, optimum_entry, pogo_group, trace_columns
 from hydraulic_hop.analysis.runs import ReportError, Run, find_runs, load_run, reward_rank
 from hydraulic_hop.analysis.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, t_interval
@@ -168,19 +173,24 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     groups: dict[tuple[str, str], list[Run]] = {}
     guided: dict[tuple[str, str, str], list[Run]] = {}  # their own table, never pooled
     learned: dict[tuple[str, str], list[Run]] = {}  # runs that learned their design: apart too
+    methods: dict[tuple[str, str, str], list[Run]] = {}  # other learners than TD3: a row each
     for r in runs:
         if r.system == "pogo" and r.ok and design_report.learned(r):
             learned.setdefault((r.task, str(r.reward)), []).append(r)
-        elif r.system == "pogo" and r.ok and r.guide is None:
-            groups.setdefault((r.task, str(r.reward)), []).append(r)
-        elif r.system == "pogo" and r.ok:
+        elif r.system == "pogo" and r.ok and r.guide is not None:
             guided.setdefault((r.task, str(r.reward), r.guide), []).append(r)
+        elif r.system == "pogo" and r.ok and r.method != "td3":
+            methods.setdefault((r.task, str(r.reward), r.method), []).append(r)
+        elif r.system == "pogo" and r.ok:
+            groups.setdefault((r.task, str(r.reward)), []).append(r)
     # the design section scores fixed and learned designs alike, each row apart
     with_learned = {k: groups.get(k, []) + learned.get(k, []) for k in {*groups, *learned}}
 
     report = _report_rows(roots, result, runs, groups, optima, names)
     report["pogo_guided"] = [{**pogo_group(t, w, rs, optima, names), "guide": g}
                              for (t, w, g), rs in guided.items()]
+    report["pogo_methods"] = [{**pogo_group(t, w, rs, optima, names), "method": m}
+                              for (t, w, m), rs in methods.items()]
     report["designs"] = design_report.design_rows(design_sweeps, with_learned)
     report["learned_designs"] = design_report.learned_rows(learned, names)
     report["sizing"] = [{"file": str(file), "command_line": data.get("command_line", ""),
@@ -193,6 +203,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     report["robustness"] = robustness_table.robustness_rows(robustness_results)
     optimum_traces = _replay_optima(report, optima, groups)
     files = (_pogo_figures(report, runs, groups, optima, optimum_traces, names, out_dir)
+             + _method_figures(report, groups, methods, optima, out_dir)
              + _design_figures(report, design_sweeps, with_learned, learned, out_dir)
              + _leg_figures(report, runs, out_dir)
              + _course_figures(report, course_sets, out_dir))
@@ -277,6 +288,24 @@ def _pogo_figures(report: dict[str, Any], runs: Sequence[Run],
         report["traces"].append({"task": task, "columns": [
             {k: c[k] for k in ("reward", "agent_source", "optimum_source")} for c in columns]})
     return files
+
+
+def _method_figures(report: dict[str, Any], groups: Mapping[tuple[str, str], Sequence[Run]],
+                    methods: Mapping[tuple[str, str, str], Sequence[Run]],
+                    optima: Mapping[tuple[str, str], Sequence[Optimum]],
+                    out_dir: Path) -> list[Path]:
+    """With runs of a learner other than TD3: every learner's mean learning curve per cell."""
+    if not methods:
+        return []
+    cells: dict[tuple[str, str], dict[str, Sequence[Run]]] = {}
+    for (task, reward), runs in groups.items():
+        cells.setdefault((task, reward), {})["td3"] = runs
+    for (task, reward, method), runs in methods.items():
+        cells.setdefault((task, reward), {})[method] = runs
+    name = "learning_curves_methods.png"
+    report["figures"][name] = (f"Evaluation return vs frames per learner: mean, "
+                               f"{CONFIDENCE:.0%} Student-t band")
+    return [method_curves_figure(cells, optima, out_dir / name)]
 
 
 def _design_figures(report: dict[str, Any], sweeps: Sequence[tuple[Path, dict[str, Any]]],

@@ -80,6 +80,12 @@ class Run:
         return "+".join(used) or None
 
     @property
+    def method(self) -> str:
+        """The learner (``algo.name``): "td3", or "cemrl" (a population, config/population.py),
+        whose rows the report keeps apart from TD3's; runs from before the name: "td3"."""
+        return str((self.config.get("algo") or {}).get("name") or "td3")
+
+    @property
     def own_result(self) -> str:
         """Which evaluation the run delivered (``algo.eval.result``; runs from before it: last):
         the one its recording holds."""

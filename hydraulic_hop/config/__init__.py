@@ -12,6 +12,7 @@ naming it.
 from hydraulic_hop.config.algo import (
                                        DEPLOYED_POLICIES,
                                        EXPLORATIONS,
+                                       POPULATION_LEARNERS,
                                        RESULTS,
                                        AlgoConfig,
                                        CollectorConfig,
@@ -46,6 +47,7 @@ from hydraulic_hop.config.optimize import (
                                        ParetoConfig,
 )
 from hydraulic_hop.config.pogo import PogoConfig, RewardConfig
+from hydraulic_hop.config.population import PopulationConfig
 from hydraulic_hop.config.soak import SoakConfig
 from hydraulic_hop.config.task import (
                                        LEG_TARGET_SIZES,
@@ -62,7 +64,8 @@ __all__ = [
     "FLAT_ALGO_KEYS", "FreeActionsConfig", "HeldActionsConfig", "HydraulicConfig",
     "LEG_TARGET_SIZES", "LegConfig", "LegTaskConfig", "LoggerConfig", "LossConfig",
     "NetworkConfig", "OptimConfig", "OptimizeConfig", "PAPER_B_OBSERVATION", "POGO_OBSERVABLE",
-    "ParetoConfig", "PogoConfig", "RESULTS", "ReplayBufferConfig", "RewardConfig",
+    "ParetoConfig", "PogoConfig", "POPULATION_LEARNERS", "PopulationConfig", "RESULTS",
+    "ReplayBufferConfig", "RewardConfig",
     "ScriptedJumpConfig", "ServoConfig", "SoakConfig", "TaskConfig", "TrainConfig",
     "check_choice", "check_moved_algo_keys", "check_range", "compose_train_config",
     "load_task_config",

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 from hydraulic_hop.config.codesign import CoDesignConfig
 from hydraulic_hop.config.guide import JumpStartConfig
+from hydraulic_hop.config.population import PopulationConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
 
@@ -54,6 +55,8 @@ class ScriptedJumpConfig:
         check_range("algo.scripted.aim_refinements", self.aim_refinements, 0, 30)
 
 
+ALGORITHMS = ("td3", "cemrl", "pga_me", "scripted")  # algo.name
+POPULATION_LEARNERS = ("cemrl", "pga_me")  # config/population.py
 RESULTS = ("last", "best")  # algo.eval.result
 # algo.eval.deployed_policy; evaluate's deployed=
 DEPLOYED_POLICIES = ("actor", "target", "average")
@@ -207,7 +210,9 @@ class AlgoConfig:
     default) trains; the presets in conf/algo/ say only what they change. Why each value is what
     it is: docs/how_the_recipes_were_found.md. Paper B's exact settings: ``algo=td3_paper_b``."""
 
-    name: str = "td3"  # "td3", or "scripted": run the scripted jump, no learning
+    # "td3"; "cemrl" or "pga_me", a population of actors around TD3 (algo.population); or
+    # "scripted": run the scripted jump, no learning
+    name: str = "td3"
     collector: CollectorConfig = field(default_factory=CollectorConfig)
     replay_buffer: ReplayBufferConfig = field(default_factory=ReplayBufferConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
@@ -221,6 +226,8 @@ class AlgoConfig:
     jump_start: JumpStartConfig = field(default_factory=JumpStartConfig)
     # Learned co-design: the design distribution trained with the policy (config/codesign.py)
     design: CoDesignConfig = field(default_factory=CoDesignConfig)
+    # The population learners' (algo.name=cemrl, pga_me; config/population.py)
+    population: PopulationConfig = field(default_factory=PopulationConfig)
 
     def __post_init__(self) -> None:
-        check_choice("algo.name", self.name, ("td3", "scripted"))
+        check_choice("algo.name", self.name, ALGORITHMS)

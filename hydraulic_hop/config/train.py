@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional
 
-from hydraulic_hop.config.algo import AlgoConfig
+from hydraulic_hop.config.algo import POPULATION_LEARNERS, AlgoConfig
 from hydraulic_hop.config.task import TaskConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
@@ -69,12 +69,40 @@ class TrainConfig:
                               "the policy also pick it: set task.validation_grid=true to pick "
                               "it by the validation targets between the grid's points, or "
                               "algo.eval.result=last to keep the final policy")
+        if self.algo.name in POPULATION_LEARNERS:
+            self._check_population()
         for name in ("frames_per_batch", "init_random_frames"):
             value = getattr(self.algo.collector, name)
             if value % self.env.num_envs:
                 raise ConfigError(f"algo.collector.{name}={value} must be a multiple of "
                                   f"env.num_envs={self.env.num_envs} (every env steps equally "
                                   "per batch)")
+
+    def _check_population(self) -> None:
+        """A population learner: one actor per simulation, and none of what the population
+        replaces."""
+        algo, name = self.algo, f"algo={self.algo.name}"
+        if algo.name == "pga_me" and self.task.system != "pogo":
+            raise ConfigError(f"{name}'s archive sorts the pogo's jumps by their take-off; "
+                              f"task={self.task.name} has none (algo=cemrl takes any task)")
+        if self.env.num_envs < 2:
+            raise ConfigError(f"{name} plays one actor per simulation: env.num_envs="
+                              f"{self.env.num_envs} makes no population (2 or more)")
+        if algo.population.gradient_actors > self.env.num_envs:
+            raise ConfigError(f"algo.population.gradient_actors={algo.population.gradient_actors}"
+                              f" is more actors than the population's env.num_envs="
+                              f"{self.env.num_envs}")
+        if algo.loss.n_steps > 1:
+            raise ConfigError(f"algo.loss.n_steps={algo.loss.n_steps}: {name} stores its "
+                              "actors' episodes as played, with one-step targets (n_steps=1)")
+        if algo.eval.deployed_policy != "actor":
+            raise ConfigError(f"algo.eval.deployed_policy={algo.eval.deployed_policy!r}: "
+                              f"{name} deploys its search's actor ('actor')")
+        for flag, on in (("algo.jump_start", algo.jump_start.enabled),
+                         ("algo.design.learn", algo.design.learn)):
+            if on:
+                raise ConfigError(f"{flag} collects with the TD3 actor; {name} collects "
+                                  "with its population")
 
     def _check_device(self) -> None:
         """The CPU, or a CUDA GPU that is present: fail here, naming the value, not mid-run."""

@@ -43,7 +43,7 @@ def make_critic(observation_dim: int, action_dim: int, hidden_sizes: list[int]) 
     return ValueOperator(net, in_keys=["observation", "action"])
 
 
-def _linear_layers(params: TensorDictBase) -> list[tuple[torch.Tensor, torch.Tensor]]:
+def linear_layers(params: TensorDictBase) -> list[tuple[torch.Tensor, torch.Tensor]]:
     """(weight, bias) of each Linear of an MLP's parameter TensorDict, in layer order."""
     weights = sorted((k for k in params.keys(True, True) if k[-1] == "weight"),
                      key=lambda k: [int(p) for p in k[:-1] if p.isdigit()])
@@ -83,10 +83,10 @@ class FusedTD3Update:
     def refresh(self) -> None:
         """Re-read the parameter tensors (after load_state_dict)."""
         loss = self.loss
-        self.actor = _linear_layers(loss.actor_network_params)
-        self.target_actor = _linear_layers(loss.target_actor_network_params)
-        self.critics = _linear_layers(loss.qvalue_network_params)
-        self.target_critics = _linear_layers(loss.target_qvalue_network_params)
+        self.actor = linear_layers(loss.actor_network_params)
+        self.target_actor = linear_layers(loss.target_actor_network_params)
+        self.critics = linear_layers(loss.qvalue_network_params)
+        self.target_critics = linear_layers(loss.target_qvalue_network_params)
 
     def critic_loss(self, batch: TensorDictBase) -> torch.Tensor:
         loss = self.loss
@@ -184,48 +184,57 @@ class TD3Agent:
         with torch.no_grad():
             for params in (self.loss.actor_network_params,
                            self.loss.target_actor_network_params):
-                for tensor in _linear_layers(params)[-1]:
+                for tensor in linear_layers(params)[-1]:
                     tensor.zero_()
-            self._sync_actor()
+            self.sync_actor()
             if self.deployed is not self.actor:
                 self._deployed_params.update_(self._policy_params)
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One critic step on ``batch`` (on ``device``); every ``policy_delay`` steps also an
         actor step, the target update and the CPU actor's refresh."""
+        out = {"loss_critic": self.critic_step(batch)}
+        if self.updates % self.cfg.loss.policy_delay == 0:
+            out["loss_actor"] = self.actor_step(batch)
+        return out
+
+    def critic_step(self, batch: TensorDictBase) -> float:
+        """One gradient step of the twin critics (counted in ``updates``); returns its loss."""
         critic_loss = self.losses.critic_loss(batch)
         self.critic_optim.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_optim.step()
         self.updates += 1
-        out = {"loss_critic": critic_loss.item()}
-        if self.updates % self.cfg.loss.policy_delay == 0:
-            actor_loss, preactivation = self.losses.actor_loss(batch)
-            if self.cfg.loss.action_search_samples > 0:
-                # A deterministic actor climbs Q's gradient: it cannot cross a valley of Q(s, .)
-                # to a better action elsewhere (the pogo's counter-movement). Where a sampled
-                # action scores higher under Q_1, pull the actor toward it.
-                action = torch.tanh(preactivation)
-                best, better = self.losses.searched_actions(
-                    batch["observation"], action.detach(), self.cfg.loss.action_search_samples)
-                actor_loss = actor_loss + self.cfg.loss.action_search_weight * (
-                    (better * (action - best).pow(2)).sum(-1).mean())
-            if self.cfg.loss.actor_preactivation_penalty > 0:
-                actor_loss = actor_loss + self.cfg.loss.actor_preactivation_penalty * (
-                    preactivation.pow(2).mean())
-            self.actor_optim.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_optim.step()
-            self.target_updater.step()
-            self._sync_actor()
-            if self.cfg.eval.deployed_policy == "average":
-                with torch.no_grad():
-                    self._deployed_params.lerp_(self._policy_params,
-                                                self.cfg.eval.deployed_average_tau)
-            out["loss_actor"] = actor_loss.item()
-        return out
+        return critic_loss.item()
 
-    def _sync_actor(self) -> None:
+    def actor_step(self, batch: TensorDictBase) -> float:
+        """One gradient step of the actor, the target networks' soft update and the CPU actor's
+        refresh; returns the actor's loss."""
+        actor_loss, preactivation = self.losses.actor_loss(batch)
+        if self.cfg.loss.action_search_samples > 0:
+            # A deterministic actor climbs Q's gradient: it cannot cross a valley of Q(s, .)
+            # to a better action elsewhere (the pogo's counter-movement). Where a sampled
+            # action scores higher under Q_1, pull the actor toward it.
+            action = torch.tanh(preactivation)
+            best, better = self.losses.searched_actions(
+                batch["observation"], action.detach(), self.cfg.loss.action_search_samples)
+            actor_loss = actor_loss + self.cfg.loss.action_search_weight * (
+                (better * (action - best).pow(2)).sum(-1).mean())
+        if self.cfg.loss.actor_preactivation_penalty > 0:
+            actor_loss = actor_loss + self.cfg.loss.actor_preactivation_penalty * (
+                preactivation.pow(2).mean())
+        self.actor_optim.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optim.step()
+        self.target_updater.step()
+        self.sync_actor()
+        if self.cfg.eval.deployed_policy == "average":
+            with torch.no_grad():
+                self._deployed_params.lerp_(self._policy_params,
+                                            self.cfg.eval.deployed_average_tau)
+        return actor_loss.item()
+
+    def sync_actor(self) -> None:
         """Copy the trained actor's parameters into ``actor``, the CPU copy that acts (and the
         target actor's into ``deployed`` when that is what is deployed)."""
         with torch.no_grad():
@@ -247,7 +256,7 @@ class TD3Agent:
         self.critic_optim.load_state_dict(state["critic_optim"])
         self.updates = state["updates"]
         self.losses.refresh()
-        self._sync_actor()
+        self.sync_actor()
         if self.cfg.eval.deployed_policy == "average":
             if "deployed_average" not in state:
                 raise KeyError("deployed_average: the run did not average its actor "

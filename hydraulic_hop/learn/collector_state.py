@@ -16,14 +16,20 @@ from torchrl.collectors import Collector
 PRIVATE_ATTRIBUTES = ("_frames", "_iter", "_carrier")
 
 
-def collector_state(collector: Collector) -> dict[str, Any]:
-    """The counters and a copy of the carried tensordict of ``collector``."""
+def collector_state(collector) -> dict[str, Any]:
+    """The counters and a copy of the carried tensordict of ``collector`` (a CEM-RL population,
+    learn/population.py: its own state_dict)."""
+    if not isinstance(collector, Collector):
+        return collector.state_dict()
     return {"frames": collector._frames, "iter": collector._iter,
             "carrier": collector._carrier.clone()}
 
 
-def set_collector_state(collector: Collector, state: dict[str, Any]) -> None:
+def set_collector_state(collector, state: dict[str, Any]) -> None:
     """Make ``collector`` (a new one, on an env in the saved runtime state) go on from ``state``."""
+    if not isinstance(collector, Collector):
+        collector.load_state_dict(state)
+        return
     missing = [name for name in PRIVATE_ATTRIBUTES if not hasattr(collector, name)]
     if missing:  # assigning them would go unnoticed, and the run would silently start over
         raise AttributeError(f"this TorchRL's Collector has no {missing}: collector_state.py "

@@ -42,6 +42,7 @@ from torchrl.data.postprocs import MultiStep
 
 from hydraulic_hop.config import (
     CONF_DIR,
+    POPULATION_LEARNERS,
     AlgoConfig,
     ConfigError,
     TrainConfig,
@@ -58,6 +59,7 @@ from hydraulic_hop.learn.checkpoint import save_checkpoint
 from hydraulic_hop.learn.design_search import DesignSearch
 from hydraulic_hop.learn.jump_start import JumpStart
 from hydraulic_hop.learn.metrics import MetricsWriter, result_row, run_summary
+from hydraulic_hop.learn.population import PopulationCollector
 from hydraulic_hop.learn.progress import ProgressBar
 from hydraulic_hop.learn.recordings import (
     TRAINING_RECORDING,
@@ -257,16 +259,20 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
     return summary
 
 
-def _learn_from(data, state: RunState, means, buffer, agent: TD3Agent, algo: AlgoConfig) -> None:
+def _learn_from(data, state: RunState, means, buffer, agent: TD3Agent, algo: AlgoConfig,
+                collector) -> None:
     """One collected batch: its episodes counted, its transitions stored, and once the warm-up
-    is over the gradient steps it pays for."""
+    is over the gradient steps it pays for (CEM-RL's population took them as it collected)."""
     done = data["next", "done"].squeeze(-1)
     state.episodes += int(done.sum())
     means.add_returns(data["next", "episode_reward"][done])
     data = data.reshape(-1)
     buffer.extend(data.select(*replay_keys(algo)).to(agent.device))
     state.frames += data.numel()
-    if state.frames >= algo.collector.init_random_frames:
+    if isinstance(collector, PopulationCollector):
+        for losses in collector.take_losses():
+            means.add_losses(losses)
+    elif state.frames >= algo.collector.init_random_frames:
         for _ in range(algo.optim.updates_per_batch):
             means.add_losses(agent.update(buffer.sample()))
 
@@ -355,8 +361,11 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     if algo.jump_start.enabled:  # guided collection: the command plays the first steps
         jump_start = JumpStart(algo.jump_start.command)
         policy = TensorDictSequential(policy, jump_start)
-    collector = make_collector(env, policy, algo)
     buffer = make_replay_buffer(algo, cfg.device)
+    if algo.name in POPULATION_LEARNERS:  # the population collects, stepping some with TD3
+        collector = PopulationCollector(env, agent, buffer, algo, cfg.seed)
+    else:
+        collector = make_collector(env, policy, algo)
     design = DesignSearch(algo.design, cfg.task, cfg.seed) if algo.design.learn else None
     resume_point = ResumePoint(run_dir, agent=agent, env=env, eval_env=eval_env,
                                collector=collector, buffer=buffer,
@@ -382,7 +391,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     try:
         for data in batches:
             if data is not None:
-                _learn_from(data, state, means, buffer, agent, algo)
+                _learn_from(data, state, means, buffer, agent, algo, collector)
                 bar.update(state.frames)
                 if jump_start is not None:  # the next batch's: a function of the frames so far
                     jump_start.steps = algo.jump_start.guided_steps(
@@ -398,6 +407,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             row.update(wall_time_s=time.perf_counter() - start, **means.pop())
             if hasattr(env.base_env, "training_figures"):  # the batched engine's
                 row.update(env.base_env.training_figures())
+            if isinstance(collector, PopulationCollector):
+                row.update(collector.figures())
             state.wall_time_s = row["wall_time_s"]
             recordings.log_scalars(row, result=algo.eval.result == "last" or best)
             # the checkpoint first: a metrics row on disk always has its policy saved
