@@ -177,6 +177,23 @@ def test_the_archive_keeps_the_best_actor_per_jump_and_deploys_the_best():
                                          "population_elites", "population_best_elite_return"}
 
 
+def test_a_population_learns_on_the_leg_too():
+    cfg = compose_train_config(["task=leg_jump", "algo=cemrl", "env.num_envs=4",
+                                "algo.population.gradient_actors=2",
+                                "algo.collector.init_random_frames=0",
+                                "algo.collector.frames_per_batch=80",
+                                "algo.network.hidden_sizes=[16,16]"])
+    env = make_env_from_config(cfg.task, seed=0, num_envs=4, engine="batched", training=True)
+    agent = TD3Agent(env.action_spec_unbatched, env.observation_spec["observation"].shape[-1],
+                     cfg.algo)
+    buffer = make_replay_buffer(cfg.algo, "cpu")
+    population = PopulationCollector(env, agent, buffer, cfg.algo, 0)
+    buffer.extend(population.generation().select(*replay_keys(cfg.algo)))
+    data = population.generation()
+    assert int(data["next", "done"].sum()) == 4 and agent.updates > 0
+    assert np.isfinite(population.figures()["population_best_return"])
+
+
 def test_pga_me_needs_the_pogo():
     with pytest.raises(ConfigError, match="algo=pga_me's archive sorts the pogo's jumps"):
         compose_train_config(["algo=pga_me", "task=leg_jump"])

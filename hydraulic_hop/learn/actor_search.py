@@ -57,7 +57,8 @@ class CMASearch:
     def ask(self) -> np.ndarray:
         return np.array(self.es.ask())
 
-    def tell(self, actors: np.ndarray, returns: np.ndarray, measures: np.ndarray) -> None:
+    def tell(self, actors: np.ndarray, returns: np.ndarray,
+             measures: np.ndarray | None) -> None:
         """CMA-ES clips the TD3-stepped actors, which it did not ask for, to the lengths of its
         own samples (``tell``'s check), so a long gradient step moves the mean its way without
         tearing the distribution."""

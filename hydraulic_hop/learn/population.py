@@ -134,7 +134,7 @@ class PopulationCollector:
 
     def _explored(self, action: torch.Tensor) -> torch.Tensor:
         """The gradient actors explore as TD3's actor does (``algo.exploration``): the data
-        the critic needs, a counter-movement held now and then; the strategy's other samples
+        the critic needs, a counter-movement held now and then; the search's other actors
         play as they are, their spread their exploration, their returns clean."""
         if not self.algo.population.explore:
             return action
@@ -169,7 +169,7 @@ class PopulationCollector:
         return self.vector.read(agent.loss.actor_network_params)
 
     def _episodes(self, act: Callable[[torch.Tensor], torch.Tensor]
-                  ) -> tuple[TensorDictBase, np.ndarray, np.ndarray]:
+                  ) -> tuple[TensorDictBase, np.ndarray, np.ndarray | None]:
         """One episode in every simulation, each to its own end, simulation p's actions
         ``act(observations)[p]``: the transitions (flat), the returns and how each jumped
         (actor_search.jump_measures)."""
@@ -189,14 +189,16 @@ class PopulationCollector:
                 td = step_mdp(td)
         data, mask = torch.stack(steps, dim=1), torch.stack(running, dim=1)
         returns = (data["next", "reward"].reshape(mask.shape) * mask).sum(1, dtype=torch.float64)
-        measures = jump_measures(data["next", "height"].reshape(mask.shape), mask)
+        measures = None  # how a pogo jumped (the archive's cells); a leg has no measures here
+        if self.env.task_config.system == "pogo":
+            measures = jump_measures(data["next", "height"].reshape(mask.shape), mask)
         return data[mask], returns.numpy(), measures
 
-    def _deploy(self, mean: np.ndarray) -> None:
-        """The strategy's mean as the run's actor (and target actor, and the CPU copy)."""
+    def _deploy(self, actor: np.ndarray) -> None:
+        """The search's deployed actor as the run's actor (and target actor, and CPU copy)."""
         for params in (self.agent.loss.actor_network_params,
                        self.agent.loss.target_actor_network_params):
-            self.vector.write(params, mean)
+            self.vector.write(params, actor)
         self.agent.sync_actor()
 
     # -- what train.py reads -----------------------------------------------------------------------
