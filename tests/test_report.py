@@ -166,14 +166,39 @@ def test_each_learner_gets_its_own_rows_and_curves(sweep, tmp_path):
     _write_run(root / "92_pga_me_seed0", seed=0, algo="pga_me", rows=_pogo_rows(7.0, 0.03, 30.0))
     report = write_report([root], out=tmp_path / "out")
     assert _group(report, "pogo_single", "height")["seeds"] == [0, 1, 2]  # TD3's alone
-    methods = {g["method"]: g for g in report["pogo_methods"]}
-    assert sorted(methods) == ["cemrl", "pga_me"]
+    methods = {g["method"]: g for g in report["pogo_methods"]
+               if (g["task"], g["reward"]) == ("pogo_single", "height")}
+    assert sorted(methods) == ["cemrl", "pga_me", "td3"]  # TD3's row beside them
+    assert methods["td3"]["seeds"] == [0, 1, 2]
     assert methods["cemrl"]["n"] == 2 and methods["cemrl"]["seeds"] == [0, 1]
     assert methods["cemrl"]["metrics"]["return"]["mean"] == pytest.approx(5.0)
     assert methods["pga_me"]["metrics"]["return"]["mean"] == pytest.approx(7.0)
     md = (tmp_path / "out" / "report.md").read_text()
-    assert "### Other learners" in md and "| cemrl | pogo_single | height | 2 | 5.00 [" in md
+    assert "### Learners side by side" in md and "| cemrl | pogo_single | height | 2 | 5.00 [" in md
     assert (tmp_path / "out" / "learning_curves_methods.png").stat().st_size > 0
+
+
+def test_learner_rows_count_the_last_evaluation_and_the_time_to_the_target(tmp_path):
+    """With a return optimum, a learner's row counts its seeds at >= 95% of it at the last
+    evaluation, and each seed's wall time to its first evaluation there (by hand)."""
+    root = tmp_path / "sweep"
+    opt = tmp_path / "opt"
+    opt.mkdir()
+    (opt / "optimize.json").write_text(json.dumps(_optimum([1.0] * 20, ret=10.0)))
+    for seed, (mid, last) in enumerate(((9.6, 9.0), (9.0, 9.7), (5.0, 6.0))):
+        rows = _pogo_rows(last, 0.03, 30.0)
+        rows[1]["eval_return"] = mid
+        for k, row in enumerate(rows):
+            row["wall_time_s"] = 10.0 * (k + 1)
+        _write_run(root / f"{seed}_cemrl_seed{seed}", seed=seed, algo="cemrl", rows=rows)
+    _write_run(root / "9_td3_seed0", rows=_pogo_rows(9.0, 0.03, 30.0))
+    report = write_report([root], out=tmp_path / "out", optimum=[opt])
+    (row,) = [g for g in report["pogo_methods"] if g["method"] == "cemrl"]
+    # at the last evaluation only seed 1 is at 9.5 or more; seed 0 reached it mid-run (20 s)
+    assert row["last_seeds_at_target"] == 1
+    assert row["wall_time_to_target_s"] == [20.0, 30.0, None]
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "| 1 of 3 | 2 of 3, median 25 |" in md
 
 
 def test_efficiency_gain_and_welch_p(sweep, tmp_path):

@@ -7,6 +7,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hydraulic_hop.analysis import (
     courses,
     design_report,
@@ -97,25 +99,47 @@ def _pogo_section(report: Mapping[str, Any]) -> list[str]:
         lines += _pogo_table(guided, any("optimum_apex" in g for g in guided))
     methods = report.get("pogo_methods") or []
     if methods:
-        lines += ["", "### Other learners", "",
-                  "Each learner's runs in a row of their own (`algo.name`), never pooled with "
-                  "TD3's above; unguided unless the guided table says otherwise.", ""]
+        lines += ["", "### Learners side by side", "",
+                  "Each learner's runs in a row of their own (`algo.name`; td3: the table "
+                  "above), unguided; with a return optimum, the seeds at "
+                  f">= {TARGET_PCT_OF_OPTIMUM:.0f}% of it at the last evaluation and each "
+                  "seed's wall time to its first evaluation there.", ""]
         lines += _pogo_table(methods, any("optimum_apex" in g for g in methods),
-                             label="method")
+                             label="method", extra=LEARNER_COLUMNS)
     lines.append("")
     return lines
 
 
+def _wall_times(times: Sequence[float | None] | None) -> str:
+    if times is None:
+        return "-"
+    reached = sorted(t for t in times if t is not None)
+    if not reached:
+        return f"none of {len(times)}"
+    return f"{len(reached)} of {len(times)}, median {float(np.median(reached)):.0f}"
+
+
+# The learners' table's own columns: (header, cell of a learner_row)
+LEARNER_COLUMNS = (
+    (f"seeds at >= {TARGET_PCT_OF_OPTIMUM:.0f}% at the last evaluation",
+     lambda g: f"{g['last_seeds_at_target']} of {g['n']}" if "last_seeds_at_target" in g
+     else "-"),
+    (f"wall time to {TARGET_PCT_OF_OPTIMUM:.0f}% [s]",
+     lambda g: _wall_times(g.get("wall_time_to_target_s"))),
+)
+
+
 def _pogo_table(groups: Sequence[Mapping[str, Any]], has_opt: bool,
-                label: str | None = None) -> list[str]:
+                label: str | None = None, extra: Sequence[tuple[str, Any]] = ()) -> list[str]:
     """One row per task x reward (and ``label``, a key of each group, in a first column):
     each measure's mean [interval], and with optima the % of them and the seeds at the target
-    share."""
+    share; then the ``extra`` columns, (header, cell of a group) each."""
     head = ([label] if label else []) + ["task", "reward", "n"] + [
         h for _, _, h, _ in POGO_METRICS]
     if has_opt:
         head += ["return [% of optimum]", "apex [% of optimum]",
                  f"seeds at >= {TARGET_PCT_OF_OPTIMUM:.0f}% (return, apex)"]
+    head += [h for h, _ in extra]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in groups:
         cells = ([str(g[label])] if label else []) + [g["task"], g["reward"], str(g["n"])]
@@ -129,6 +153,7 @@ def _pogo_table(groups: Sequence[Mapping[str, Any]], has_opt: bool,
             cells.append(" / ".join(f"{g[k]} of {g['n']}" if k in g else "-"
                                     for k in ("return_seeds_at_target",
                                               "apex_seeds_at_target")))
+        cells += [cell(g) for _, cell in extra]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 

@@ -92,7 +92,14 @@ from hydraulic_hop.analysis.pogo_figures import (
     pareto_figure,
     traces_figure,
 )
-from hydraulic_hop.analysis.rows import gain_rows, leg_row, optimum_entry, pogo_group, trace_columns
+from hydraulic_hop.analysis.rows import (
+    gain_rows,
+    learner_row,
+    leg_row,
+    optimum_entry,
+    pogo_group,
+    trace_columns,
+)
 from hydraulic_hop.analysis.runs import ReportError, Run, find_runs, load_run, reward_rank
 from hydraulic_hop.analysis.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, t_interval
 from hydraulic_hop.config import RESULTS
@@ -189,8 +196,9 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     report = _report_rows(roots, result, runs, groups, optima, names)
     report["pogo_guided"] = [{**pogo_group(t, w, rs, optima, names), "guide": g}
                              for (t, w, g), rs in guided.items()]
-    report["pogo_methods"] = [{**pogo_group(t, w, rs, optima, names), "method": m}
-                              for (t, w, m), rs in methods.items()]
+    report["pogo_methods"] = [learner_row(t, w, m, rs, optima, names)
+                              for (t, w), learners in _learner_cells(groups, methods).items()
+                              for m, rs in sorted(learners.items())]
     report["designs"] = design_report.design_rows(design_sweeps, with_learned)
     report["learned_designs"] = design_report.learned_rows(learned, names)
     report["sizing"] = [{"file": str(file), "command_line": data.get("command_line", ""),
@@ -290,6 +298,21 @@ def _pogo_figures(report: dict[str, Any], runs: Sequence[Run],
     return files
 
 
+def _learner_cells(groups: Mapping[tuple[str, str], Sequence[Run]],
+                   methods: Mapping[tuple[str, str, str], Sequence[Run]]
+                   ) -> dict[tuple[str, str], dict[str, Sequence[Run]]]:
+    """With runs of a learner other than TD3: each cell's runs by learner, TD3's included;
+    without any, nothing (TD3's rows are the main table)."""
+    if not methods:
+        return {}
+    cells: dict[tuple[str, str], dict[str, Sequence[Run]]] = {}
+    for (task, reward), runs in groups.items():
+        cells.setdefault((task, reward), {})["td3"] = runs
+    for (task, reward, method), runs in methods.items():
+        cells.setdefault((task, reward), {})[method] = runs
+    return dict(sorted(cells.items(), key=lambda kv: (kv[0][0], reward_rank(kv[0][1]))))
+
+
 def _method_figures(report: dict[str, Any], groups: Mapping[tuple[str, str], Sequence[Run]],
                     methods: Mapping[tuple[str, str, str], Sequence[Run]],
                     optima: Mapping[tuple[str, str], Sequence[Optimum]],
@@ -297,11 +320,7 @@ def _method_figures(report: dict[str, Any], groups: Mapping[tuple[str, str], Seq
     """With runs of a learner other than TD3: every learner's mean learning curve per cell."""
     if not methods:
         return []
-    cells: dict[tuple[str, str], dict[str, Sequence[Run]]] = {}
-    for (task, reward), runs in groups.items():
-        cells.setdefault((task, reward), {})["td3"] = runs
-    for (task, reward, method), runs in methods.items():
-        cells.setdefault((task, reward), {})[method] = runs
+    cells = _learner_cells(groups, methods)
     name = "learning_curves_methods.png"
     report["figures"][name] = (f"Evaluation return vs frames per learner: mean, "
                                f"{CONFIDENCE:.0%} Student-t band")

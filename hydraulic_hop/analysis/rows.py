@@ -64,6 +64,29 @@ def pogo_group(task: str, reward: str, runs: Sequence[Run],
     return group
 
 
+def learner_row(task: str, reward: str, method: str, runs: Sequence[Run],
+                optima: Mapping[tuple[str, str], Sequence[Optimum]],
+                names: Mapping[Path, str]) -> dict[str, Any]:
+    """A learner's row of a cell, beside the other learners': pogo_group's, and with a return
+    optimum the seeds at the target share at the last evaluation too, and each
+    seed's wall time to its first evaluation at the target share (None: never)."""
+    row = {**pogo_group(task, reward, runs, optima, names), "method": method}
+    pool = optima.get((task, reward), [])
+    if not pool:
+        return row
+    best = best_optimum(pool, "return").data["return"]
+    target = TARGET_PCT_OF_OPTIMUM / 100 * best
+    row["last_seeds_at_target"] = sum(
+        float(r.metrics["eval_return"][-1]) >= target for r in runs)
+    times = []
+    for r in runs:
+        reached = np.flatnonzero(r.metrics["eval_return"] >= target)
+        wall = r.metrics.get("wall_time_s")
+        times.append(None if not reached.size or wall is None else float(wall[reached[0]]))
+    row["wall_time_to_target_s"] = times
+    return row
+
+
 def optimum_entry(opt: Optimum, runs: Sequence[Run]) -> tuple[dict[str, Any], dict | None]:
     """The optimizer's figures, and the command replayed on the runs' task config (a check that
     the two agree, and the traces for the figure)."""
