@@ -45,6 +45,17 @@ def _parameters(run_dir: Path) -> dict[str, torch.Tensor]:
     return dict(load_checkpoint(run_dir)["agent"]["loss"])
 
 
+def _resumes_as(run_dir: Path, reference_dir: Path, invocation: Path) -> None:
+    """``resume=run_dir`` finishes, with the metrics rows and parameters of ``reference_dir``."""
+    resumed = _train(f"resume={run_dir}", "progress=false", f"hydra.run.dir={invocation}")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert _rows(run_dir) == _rows(reference_dir)
+    mine, reference = _parameters(run_dir), _parameters(reference_dir)
+    assert mine.keys() == reference.keys()
+    for key in reference:
+        torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
+
+
 # ``uninterrupted`` (conftest.py): a run of SHORT never stopped, shared with test_signals.py.
 # Where the kill lands: in the collection between two evaluations (as the 8th batch starts,
 # after 350 frames), right after an evaluation and its saves (the 4th resume point, at 400
@@ -79,13 +90,7 @@ def test_a_killed_population_run_resumes_exactly(tmp_path, learner):
     assert _train(*short, f"hydra.run.dir={whole}").returncode == 0
     killed = _train(*short, f"hydra.run.dir={run_dir}", fault="saved:3")
     assert killed.returncode == -9
-    resumed = _train(f"resume={run_dir}", "progress=false",
-                     f"hydra.run.dir={tmp_path / 'invocation'}")
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert _rows(run_dir) == _rows(whole)
-    mine, reference = _parameters(run_dir), _parameters(whole)
-    for key in reference:
-        torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
+    _resumes_as(run_dir, whole, tmp_path / "invocation")
 
 
 def test_a_run_from_before_the_algo_groups_resumes_exactly(tmp_path, uninterrupted):
@@ -105,13 +110,7 @@ def test_a_run_from_before_the_algo_groups_resumes_exactly(tmp_path, uninterrupt
                          for key, (group, name) in FLAT_ALGO_KEYS.items()}}
     OmegaConf.save(OmegaConf.create(config), saved)
     assert OmegaConf.load(saved).algo.total_frames == 700
-    resumed = _train(f"resume={run_dir}", "progress=false",
-                     f"hydra.run.dir={tmp_path / 'invocation'}")
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert _rows(run_dir) == _rows(uninterrupted)
-    mine, reference = _parameters(run_dir), _parameters(uninterrupted)
-    for key in reference:
-        torch.testing.assert_close(mine[key], reference[key], rtol=0, atol=0)
+    _resumes_as(run_dir, uninterrupted, tmp_path / "invocation")
 
 
 def test_resume_errors_name_the_problem(tmp_path):

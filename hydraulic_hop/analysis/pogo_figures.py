@@ -39,45 +39,64 @@ def _common_curve(runs: Sequence[Run], column: str) -> tuple[np.ndarray, np.ndar
     return common, values
 
 
+def _cell_panels(plt, cells: Mapping[tuple[str, str], Any]):
+    """A figure with a return-vs-frames panel per task (rows) x reward (columns) of ``cells``:
+    ``(fig, [((task, reward), ax), ...])``."""
+    tasks = sorted({t for t, _ in cells})
+    rewards = reward_sort(r for _, r in cells)
+    fig, axes = plt.subplots(len(tasks), len(rewards), figsize=(5.5 * len(rewards),
+                                                                3.8 * len(tasks)),
+                             squeeze=False, constrained_layout=True)
+    panels = []
+    for i, task in enumerate(tasks):
+        for j, reward in enumerate(rewards):
+            ax = axes[i, j]
+            ax.set_xlabel("environment frames")
+            ax.set_ylabel("evaluation return (sum of rewards)")
+            ax.grid(alpha=0.3)
+            panels.append(((task, reward), ax))
+    return fig, panels
+
+
+def _t_band(ax, frames: np.ndarray, values: np.ndarray, color, label: str | None = None) -> None:
+    """The Student-t band of the mean of ``values[run, frame]`` at each frame."""
+    bands = [t_interval(values[:, k]) for k in range(frames.size)]
+    ax.fill_between(frames, [b.low for b in bands], [b.high for b in bands], color=color,
+                    alpha=0.15, lw=0, label=label)
+
+
+def _optimum_line(ax, optima: Sequence[Optimum] | None) -> None:
+    """The best optimal command's return, when the cell has optimizer results."""
+    if optima:
+        ax.axhline(best_optimum(optima, "return").data["return"], color="tab:red", ls="--",
+                   lw=1.2, label="optimal command")
+
+
 def learning_curves_figure(groups: Mapping[tuple[str, str], Sequence[Run]],
                            optima: Mapping[tuple[str, str], Sequence[Optimum]],
                            path: Path) -> Path:
     """Evaluation return vs frames: each seed thin, the mean bold with its t band."""
     plt = pyplot()
-    tasks = sorted({t for t, _ in groups})
-    rewards = reward_sort(r for _, r in groups)
-    fig, axes = plt.subplots(len(tasks), len(rewards), figsize=(5.5 * len(rewards),
-                                                                3.8 * len(tasks)),
-                             squeeze=False, constrained_layout=True)
-    for i, task in enumerate(tasks):
-        for j, reward in enumerate(rewards):
-            ax = axes[i, j]
-            runs = groups.get((task, reward), [])
-            ax.set_title(f"{task}, {reward} reward (n = {len(runs)})")
-            ax.set_xlabel("environment frames")
-            ax.set_ylabel("evaluation return (sum of rewards)")
-            ax.grid(alpha=0.3)
-            if not runs:
-                ax.text(0.5, 0.5, "no finished runs", ha="center", va="center",
-                        transform=ax.transAxes)
-                continue
-            for k, run in enumerate(runs):  # each seed on its own evaluation schedule
-                label = (f"seed {run.seed}" if len(runs) <= MAX_SEED_LABELS
-                         else f"{len(runs)} seeds" if k == 0 else None)
-                ax.plot(run.metrics["frames"], run.metrics["eval_return"], lw=0.8, alpha=0.45,
-                        label=label, color=None if len(runs) <= MAX_SEED_LABELS else "tab:blue")
-            frames, values = _common_curve(runs, "eval_return")
-            if frames.size:
-                ax.plot(frames, values.mean(axis=0), color="k", lw=2, label="mean")
-            if len(runs) >= 2 and frames.size:
-                bands = [t_interval(values[:, k]) for k in range(frames.size)]
-                ax.fill_between(frames, [b.low for b in bands], [b.high for b in bands],
-                                color="k", alpha=0.15, lw=0,
-                                label=f"{CONFIDENCE:.0%} CI (Student t)")
-            if optima.get((task, reward)):
-                ax.axhline(best_optimum(optima[(task, reward)], "return").data["return"],
-                           color="tab:red", ls="--", lw=1.2, label="optimal command")
-            ax.legend(fontsize=7, loc="best", framealpha=0.8)
+    fig, panels = _cell_panels(plt, groups)
+    for (task, reward), ax in panels:
+        runs = groups.get((task, reward), [])
+        ax.set_title(f"{task}, {reward} reward (n = {len(runs)})")
+        if not runs:
+            ax.text(0.5, 0.5, "no finished runs", ha="center", va="center",
+                    transform=ax.transAxes)
+            continue
+        for k, run in enumerate(runs):  # each seed on its own evaluation schedule
+            label = (f"seed {run.seed}" if len(runs) <= MAX_SEED_LABELS
+                     else f"{len(runs)} seeds" if k == 0 else None)
+            ax.plot(run.metrics["frames"], run.metrics["eval_return"], lw=0.8, alpha=0.45,
+                    label=label, color=None if len(runs) <= MAX_SEED_LABELS else "tab:blue")
+        frames, values = _common_curve(runs, "eval_return")
+        if frames.size:
+            ax.plot(frames, values.mean(axis=0), color="k", lw=2, label="mean")
+        if len(runs) >= 2 and frames.size:
+            _t_band(ax, frames, values, "k", label=f"{CONFIDENCE:.0%} CI (Student t)")
+        _optimum_line(ax, optima.get((task, reward)))
+        ax.legend(fontsize=7, loc="best", framealpha=0.8)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
@@ -89,33 +108,20 @@ def method_curves_figure(cells: Mapping[tuple[str, str], Mapping[str, Sequence[R
     """One panel per task x reward: each learner's mean evaluation return vs frames with its t
     band, and the optimal command's return."""
     plt = pyplot()
-    tasks = sorted({t for t, _ in cells})
-    rewards = reward_sort(r for _, r in cells)
-    fig, axes = plt.subplots(len(tasks), len(rewards), figsize=(5.5 * len(rewards),
-                                                                3.8 * len(tasks)),
-                             squeeze=False, constrained_layout=True)
-    for i, task in enumerate(tasks):
-        for j, reward in enumerate(rewards):
-            ax = axes[i, j]
-            learners = cells.get((task, reward), {})
-            ax.set_title(f"{task}, {reward} reward")
-            ax.set_xlabel("environment frames")
-            ax.set_ylabel("evaluation return (sum of rewards)")
-            ax.grid(alpha=0.3)
-            for method, runs in sorted(learners.items()):
-                frames, values = _common_curve(runs, "eval_return")
-                if not frames.size:
-                    continue
-                line, = ax.plot(frames, values.mean(axis=0), lw=2,
-                                label=f"{method} (n = {len(runs)})")
-                if len(runs) >= 2:
-                    bands = [t_interval(values[:, k]) for k in range(frames.size)]
-                    ax.fill_between(frames, [b.low for b in bands], [b.high for b in bands],
-                                    color=line.get_color(), alpha=0.15, lw=0)
-            if optima.get((task, reward)):
-                ax.axhline(best_optimum(optima[(task, reward)], "return").data["return"],
-                           color="tab:red", ls="--", lw=1.2, label="optimal command")
-            ax.legend(fontsize=7, loc="best", framealpha=0.8)
+    fig, panels = _cell_panels(plt, cells)
+    for (task, reward), ax in panels:
+        learners = cells.get((task, reward), {})
+        ax.set_title(f"{task}, {reward} reward")
+        for method, runs in sorted(learners.items()):
+            frames, values = _common_curve(runs, "eval_return")
+            if not frames.size:
+                continue
+            line, = ax.plot(frames, values.mean(axis=0), lw=2,
+                            label=f"{method} (n = {len(runs)})")
+            if len(runs) >= 2:
+                _t_band(ax, frames, values, line.get_color())
+        _optimum_line(ax, optima.get((task, reward)))
+        ax.legend(fontsize=7, loc="best", framealpha=0.8)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
