@@ -95,7 +95,7 @@ def test_the_gradient_actors_take_td3_steps_before_they_play():
     assert all(np.isfinite(v) for row in losses for v in row.values())
 
 
-def test_the_warm_up_plays_random_actions_and_tells_the_strategy_nothing():
+def test_the_warm_up_plays_random_actions_and_tells_the_search_nothing():
     cfg, env, agent, buffer, population = _population()
     start = population.vector.read(agent.loss.actor_network_params)
     data = population.generation()

@@ -17,8 +17,8 @@ PRIVATE_ATTRIBUTES = ("_frames", "_iter", "_carrier")
 
 
 def collector_state(collector) -> dict[str, Any]:
-    """The counters and a copy of the carried tensordict of ``collector`` (a CEM-RL population,
-    learn/population.py: its own state_dict)."""
+    """The counters and a copy of the carried tensordict of ``collector`` (a population
+    learner's collector, learn/population.py: its own state_dict)."""
     if not isinstance(collector, Collector):
         return collector.state_dict()
     return {"frames": collector._frames, "iter": collector._iter,

@@ -334,6 +334,33 @@ def _stop_if_asked(resume_point: ResumePoint, state: RunState, start: float) -> 
         raise interrupt.Interrupted(signum)
 
 
+def _make_collection(cfg: TrainConfig, env, agent: TD3Agent, buffer) -> tuple[Any, Any]:
+    """What collects the training data, and the jump-start hand-over that guides it (None
+    unless algo.jump_start): TorchRL's Collector with the exploring actor, or a population
+    learner's own collector (learn/population.py), which also takes its TD3 steps."""
+    algo = cfg.algo
+    if cfg.task.residual.enabled:  # a correction starts at none: the command as it is
+        agent.start_at_zero()
+    if algo.name in POPULATION_LEARNERS:
+        return PopulationCollector(env, agent, buffer, algo, cfg.seed), None
+    policy, jump_start = agent.exploration_policy, None
+    if algo.jump_start.enabled:  # guided collection: the command plays the first steps
+        jump_start = JumpStart(algo.jump_start.command)
+        policy = TensorDictSequential(policy, jump_start)
+    return make_collector(env, policy, algo), jump_start
+
+
+def _collection_figures(env, collector) -> dict[str, float]:
+    """An evaluation row's figures of the training's collection: the batched engine's (a
+    course curriculum's levels) and a population's."""
+    figures = {}
+    if hasattr(env.base_env, "training_figures"):
+        figures.update(env.base_env.training_figures())
+    if isinstance(collector, PopulationCollector):
+        figures.update(collector.figures())
+    return figures
+
+
 def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                  should_stop: Callable[[dict[str, float]], bool] | None = None,
                  resume: bool = False) -> dict[str, Any]:
@@ -355,17 +382,8 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     observation_dim = env.observation_spec["observation"].shape[-1]
     agent = TD3Agent(env.action_spec_unbatched, observation_dim, algo,  # per-env spec
                      device=cfg.device, seed=cfg.seed)
-    if cfg.task.residual.enabled:  # a correction starts at none: the command as it is
-        agent.start_at_zero()
-    policy, jump_start = agent.exploration_policy, None
-    if algo.jump_start.enabled:  # guided collection: the command plays the first steps
-        jump_start = JumpStart(algo.jump_start.command)
-        policy = TensorDictSequential(policy, jump_start)
     buffer = make_replay_buffer(algo, cfg.device)
-    if algo.name in POPULATION_LEARNERS:  # the population collects, stepping some with TD3
-        collector = PopulationCollector(env, agent, buffer, algo, cfg.seed)
-    else:
-        collector = make_collector(env, policy, algo)
+    collector, jump_start = _make_collection(cfg, env, agent, buffer)
     design = DesignSearch(algo.design, cfg.task, cfg.seed) if algo.design.learn else None
     resume_point = ResumePoint(run_dir, agent=agent, env=env, eval_env=eval_env,
                                collector=collector, buffer=buffer,
@@ -405,10 +423,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
             delivered = (None if design is None
                          else _design_generation(design, cfg, env, eval_env, agent, row))
             row.update(wall_time_s=time.perf_counter() - start, **means.pop())
-            if hasattr(env.base_env, "training_figures"):  # the batched engine's
-                row.update(env.base_env.training_figures())
-            if isinstance(collector, PopulationCollector):
-                row.update(collector.figures())
+            row.update(_collection_figures(env, collector))
             state.wall_time_s = row["wall_time_s"]
             recordings.log_scalars(row, result=algo.eval.result == "last" or best)
             # the checkpoint first: a metrics row on disk always has its policy saved
