@@ -165,7 +165,8 @@ def test_an_old_flat_algo_config_regroups_into_the_default():
     a flat algo config from before the groups is the same recipe grouped."""
     assert set(FLAT_ALGO_KEYS) == set(FLAT_ALGO_DEFAULTS) - {"name", "scripted"}
     grouped = regroup_flat_algo(FLAT_ALGO_DEFAULTS)
-    newer = {"jump_start", "design", "population"}  # groups after the flat layout: defaults
+    # groups after the flat layout: defaults
+    newer = {"jump_start", "demonstrations", "design", "population"}
     assert grouped == {k: v for k, v in dataclasses.asdict(AlgoConfig()).items()
                        if k not in newer}
     assert to_algo_config(FLAT_ALGO_DEFAULTS) == AlgoConfig()

@@ -44,12 +44,14 @@ def _algo_yaml(name: str = "td3", total: int = TOTAL, result: str | None = None,
 def _write_run(path: Path, *, task="pogo_single", reward="height", seed=0, system="pogo",
                total=TOTAL, rows=None, columns=POGO_COLUMNS, log: str = "",
                algo: str = "td3", result: str | None = None, flat: bool = False,
-               residual: str | None = None, jump_start: str | None = None) -> Path:
+               residual: str | None = None, jump_start: str | None = None,
+               demonstrations: str | None = None) -> Path:
     (path / ".hydra").mkdir(parents=True)
     reward_node = f"\n  reward:\n    kind: {reward}" if system == "pogo" else ""
     if residual is not None:
         reward_node += f"\n  residual:\n    source: {residual}"
-    algo_node = f"  jump_start:\n    source: {jump_start}\n" if jump_start else ""
+    algo_node = "".join(f"  {key}:\n    source: {source}\n" for key, source in
+                        (("jump_start", jump_start), ("demonstrations", demonstrations)) if source)
     (path / ".hydra" / "config.yaml").write_text(
         f"task:\n  name: {task}\n  system: {system}{reward_node}\n"
         + _algo_yaml(algo, total, result, flat) + algo_node + f"seed: {seed}\n")
@@ -143,10 +145,13 @@ def test_guided_runs_get_their_own_rows(sweep, tmp_path):
                rows=_pogo_rows(9.0, 0.04, 30.0))
     _write_run(root / "98_guided_seed0", seed=0, jump_start="opt/optimize.json",
                rows=_pogo_rows(8.0, 0.04, 30.0))
+    _write_run(root / "97_guided_seed0", seed=0, demonstrations="opt/optimize.json",
+               rows=_pogo_rows(7.0, 0.04, 30.0))
     report = write_report([root], out=tmp_path / "out")
     assert _group(report, "pogo_single", "height")["seeds"] == [0, 1, 2]
     guided = {g["guide"]: g for g in report["pogo_guided"]}
-    assert sorted(guided) == ["jump_start", "residual"]
+    assert sorted(guided) == ["demonstrations", "jump_start", "residual"]
+    assert guided["demonstrations"]["metrics"]["return"]["mean"] == pytest.approx(7.0)
     assert (guided["residual"]["task"], guided["residual"]["reward"], guided["residual"]["n"]) == (
         "pogo_single", "height", 1)
     assert guided["residual"]["metrics"]["return"]["mean"] == pytest.approx(9.0)

@@ -1,5 +1,7 @@
-"""A guided pogo (task.residual): the env plays the optimizer's command plus the policy's
-scaled correction (envs/residual.py), and its config reads and checks the command."""
+"""A guided pogo: the env plays the optimizer's command plus the policy's scaled correction
+(task.residual, envs/residual.py), the command plays the first steps of training episodes
+(algo.jump_start), or its episode feeds every update (algo.demonstrations); each config reads
+and checks the command."""
 
 import json
 
@@ -152,3 +154,68 @@ def test_a_jump_start_run_collects_the_command(optimum, tmp_path):
     guided = steps < len(COMMAND)
     expected = torch.tensor(COMMAND)[steps[guided]]
     assert guided.any() and torch.equal(first["action"].reshape(-1)[guided], expected)
+
+
+def _demonstration_config(optimum, *more):
+    from hydraulic_hop.config import compose_train_config
+
+    return compose_train_config([f"algo.demonstrations.source={optimum}", *more])
+
+
+def test_the_demonstration_is_the_commands_episode_with_the_replays_keys(optimum):
+    from hydraulic_hop.learn.demonstrations import demonstration_episode
+
+    cfg = _demonstration_config(optimum)
+    episode = demonstration_episode(cfg.task, cfg.algo, cfg.seed)
+    plain = replay(cfg.task, COMMAND)
+    assert torch.equal(episode["action"], plain["action"])
+    assert float(episode["next", "reward"].sum()) == float(plain["next", "reward"].sum())
+    assert bool(episode["next", "done"][-1]) and not episode["next", "done"][:-1].any()
+    n_step = _demonstration_config(optimum, "algo.loss.n_steps=3")
+    stepped = demonstration_episode(n_step.task, n_step.algo, n_step.seed)
+    gamma = n_step.algo.loss.gamma
+    rewards = plain["next", "reward"].reshape(-1)
+    assert float(stepped["next", "reward"][0]) == pytest.approx(
+        float(rewards[0] + gamma * rewards[1] + gamma**2 * rewards[2]), rel=1e-5)
+    assert float(stepped["gamma"][0]) == pytest.approx(gamma**3)
+
+
+def test_every_batch_draws_its_share_from_the_demonstration(optimum):
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    from hydraulic_hop.learn.demonstrations import DemonstrationMix, demonstration_episode
+    from hydraulic_hop.learn.train import replay_keys
+
+    cfg = _demonstration_config(optimum, "algo.demonstrations.share=0.25",
+                                "algo.optim.batch_size=64")
+    episode = demonstration_episode(cfg.task, cfg.algo, cfg.seed)
+    own = TensorDictReplayBuffer(storage=LazyTensorStorage(500), batch_size=64)
+    mix = DemonstrationMix(own, episode, cfg.algo, replay_keys(cfg.algo), "cpu")
+    collected = episode.select(*replay_keys(cfg.algo)).clone()
+    collected["action"] = torch.full_like(collected["action"], 0.123)  # marks the run's own
+    mix.extend(collected)
+    assert len(own) == episode.numel()  # the run's replay holds what the run collected only
+    batch = mix.sample()
+    assert batch.batch_size == (64,)
+    ours = batch["action"].reshape(-1) == 0.123
+    assert ours[16:].all() and not ours[:16].any()  # 16 of 64 from the command's episode
+    commanded = torch.tensor(COMMAND + [0.0])
+    assert all(any(a == c for c in commanded) for a in batch["action"][:16].reshape(-1))
+
+
+def test_demonstrations_are_checked(optimum):
+    from hydraulic_hop.config import compose_train_config
+
+    with pytest.raises(ConfigError, match=r"algo.demonstrations.share=1.0 is out of range"):
+        _demonstration_config(optimum, "algo.demonstrations.share=1.0")
+    with pytest.raises(ConfigError, match="holds a command for pogo_single, not for pogo_stutter"):
+        _demonstration_config(optimum, "task=pogo_stutter")
+    with pytest.raises(ConfigError, match="algo.demonstrations with task.residual"):
+        _demonstration_config(optimum, f"task.residual.source={optimum}")
+    with pytest.raises(ConfigError, match="algo.demonstrations works on TD3's one actor"):
+        _demonstration_config(optimum, "algo=cemrl")
+    with pytest.raises(ConfigError, match="guides the pogo"):
+        compose_train_config(["task=leg_jump", f"algo.demonstrations.source={optimum}"])
+    cfg = _demonstration_config(optimum, "algo.optim.batch_size=2",
+                                "algo.demonstrations.share=0.9")
+    assert cfg.algo.demonstrations.batch_split(2) == (1, 1)

@@ -71,10 +71,12 @@ class Run:
     @property
     def guide(self) -> str | None:
         """How the run was guided by an optimizer's command (config/guide.py): "residual",
-        "jump_start" (or both, joined by "+"), or None for an unguided run, whose rows the report
-        never pools with guided ones."""
+        "jump_start", "demonstrations" (or several, joined by "+"), or None for an unguided run,
+        whose rows the report never pools with guided ones."""
+        algo = self.config.get("algo") or {}
         nodes = {"residual": (self.config.get("task") or {}).get("residual"),
-                 "jump_start": (self.config.get("algo") or {}).get("jump_start")}
+                 "jump_start": algo.get("jump_start"),
+                 "demonstrations": algo.get("demonstrations")}
         used = [name for name, node in nodes.items()
                 if node and (node.get("source") or node.get("command"))]
         return "+".join(used) or None

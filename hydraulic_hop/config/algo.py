@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from hydraulic_hop.config.codesign import CoDesignConfig
-from hydraulic_hop.config.guide import JumpStartConfig
+from hydraulic_hop.config.guide import DemonstrationsConfig, JumpStartConfig
 from hydraulic_hop.config.population import PopulationConfig
 from hydraulic_hop.validation import ConfigError, check_choice, check_range
 
@@ -224,6 +224,9 @@ class AlgoConfig:
     # Guided collection (pogo; config/guide.py): an optimizer's command plays each training
     # episode's first steps, fewer as the run goes on
     jump_start: JumpStartConfig = field(default_factory=JumpStartConfig)
+    # Guided replay (pogo; config/guide.py): an optimizer's command's episode mixed into every
+    # update's batch
+    demonstrations: DemonstrationsConfig = field(default_factory=DemonstrationsConfig)
     # Learned co-design: the design distribution trained with the policy (config/codesign.py)
     design: CoDesignConfig = field(default_factory=CoDesignConfig)
     # The population learners' (algo.name=cemrl, pga_me; config/population.py)

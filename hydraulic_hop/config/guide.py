@@ -1,13 +1,16 @@
 """Guided pogo policies (beyond the papers): the open-loop optimizer's command as a prior.
 
-A user with a trajectory optimizer can hand its command to the learner, two ways:
+A user with a trajectory optimizer can hand its command to the learner, three ways:
 - ``task.residual``: the env plays the command and the policy corrects it, the env's action at
   step t being clip(command[t] + scale * policy action, -1, 1) (envs/residual.py): an untrained
   policy, which starts at 0, replays the optimum, and the policy learns feedback around it;
 - ``algo.jump_start``: while collecting, the command plays the first h steps of every training
   episode and the policy the rest, h shrinking from the command's length to 0 over the first
   ``until`` of the run (learn/jump_start.py, after Uchendu et al. 2023's jump-start RL);
-  evaluations run the policy alone.
+  evaluations run the policy alone;
+- ``algo.demonstrations``: the command's episode, played once before training, is a replay
+  buffer of its own, and every update's batch draws ``share`` of its transitions from it
+  (learn/demonstrations.py, RLPD's symmetric sampling after Ball et al. 2023).
 Results of such runs are guided, and the report keeps them apart from unguided ones
 (analysis/runs.py, ``Run.guide``).
 """
@@ -84,6 +87,23 @@ class JumpStartConfig(GuideCommand):
         """h: the steps of an episode the command plays after ``frames`` of ``total_frames``."""
         left = max(0.0, 1.0 - frames / (self.until * total_frames))
         return math.ceil(len(self.command) * left)
+
+
+@dataclass
+class DemonstrationsConfig(GuideCommand):
+    # The share of every update's batch drawn from the command's episode; the rest comes from
+    # the run's own replay as without it. 0.5: RLPD's half and half
+    share: float = 0.5
+    KEY: ClassVar[str] = "algo.demonstrations"
+
+    def __post_init__(self) -> None:
+        check_range(f"{self.KEY}.share", self.share, 0.0, 1.0, low_open=True, high_open=True)
+        super().__post_init__()
+
+    def batch_split(self, batch_size: int) -> tuple[int, int]:
+        """An update's (demonstration, own) transitions: at least one of each."""
+        demos = min(max(round(self.share * batch_size), 1), batch_size - 1)
+        return demos, batch_size - demos
 
 
 def read_command(source: str, key: str) -> tuple[list[float], str]:

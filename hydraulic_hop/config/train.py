@@ -60,8 +60,13 @@ class TrainConfig:
         check_range("seed", self.seed, 0, 2**32 - 1)
         check_range("torch_threads", self.torch_threads, 1, 256)
         self._check_device()
-        self.algo.jump_start.check_task(self.task.name, self.task.system,
-                                        self.task.pogo.max_steps if self.task.pogo else None)
+        max_steps = self.task.pogo.max_steps if self.task.pogo else None
+        for guide in (self.algo.jump_start, self.algo.demonstrations):
+            guide.check_task(self.task.name, self.task.system, max_steps)
+        if self.algo.demonstrations.enabled and self.task.residual.enabled:
+            raise ConfigError("algo.demonstrations with task.residual: the residual policy's "
+                              "action is a correction of the command, of which the command's "
+                              "own episode shows none (use one or the other)")
         self.algo.design.check_task(self.task)
         if (self.algo.eval.result == "best" and self.task.samples_targets
                 and not self.task.validation_grid):
@@ -99,10 +104,11 @@ class TrainConfig:
             raise ConfigError(f"algo.eval.deployed_policy={algo.eval.deployed_policy!r}: "
                               f"{name} deploys its search's actor ('actor')")
         for flag, on in (("algo.jump_start", algo.jump_start.enabled),
+                         ("algo.demonstrations", algo.demonstrations.enabled),
                          ("algo.design.learn", algo.design.learn)):
             if on:
-                raise ConfigError(f"{flag} collects with the TD3 actor; {name} collects "
-                                  "with its population")
+                raise ConfigError(f"{flag} works on TD3's one actor; {name} collects and "
+                                  "updates with its population")
 
     def _check_device(self) -> None:
         """The CPU, or a CUDA GPU that is present: fail here, naming the value, not mid-run."""

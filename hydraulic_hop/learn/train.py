@@ -56,6 +56,7 @@ from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn import interrupt
 from hydraulic_hop.learn.agent import TD3Agent
 from hydraulic_hop.learn.checkpoint import save_checkpoint
+from hydraulic_hop.learn.demonstrations import DemonstrationMix, demonstration_episode
 from hydraulic_hop.learn.design_search import DesignSearch
 from hydraulic_hop.learn.jump_start import JumpStart
 from hydraulic_hop.learn.metrics import MetricsWriter, result_row, run_summary
@@ -262,7 +263,8 @@ def run_scripted(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
 def _learn_from(data, state: RunState, means, buffer, agent: TD3Agent, algo: AlgoConfig,
                 collector) -> None:
     """One collected batch: its episodes counted, its transitions stored, and once the warm-up
-    is over the gradient steps it pays for (CEM-RL's population took them as it collected)."""
+    is over the gradient steps it pays for (CEM-RL's population took them as it collected).
+    ``buffer``: the run's replay, or with demonstrations its DemonstrationMix."""
     done = data["next", "done"].squeeze(-1)
     state.episodes += int(done.sum())
     means.add_returns(data["next", "episode_reward"][done])
@@ -384,6 +386,10 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
                      device=cfg.device, seed=cfg.seed)
     buffer = make_replay_buffer(algo, cfg.device)
     collector, jump_start = _make_collection(cfg, env, agent, buffer)
+    replay = buffer  # what the updates sample: with demonstrations, mixed with the command's
+    if algo.demonstrations.enabled:
+        replay = DemonstrationMix(buffer, demonstration_episode(cfg.task, algo, cfg.seed), algo,
+                                  replay_keys(algo), cfg.device)
     design = DesignSearch(algo.design, cfg.task, cfg.seed) if algo.design.learn else None
     resume_point = ResumePoint(run_dir, agent=agent, env=env, eval_env=eval_env,
                                collector=collector, buffer=buffer,
@@ -409,7 +415,7 @@ def run_training(cfg: TrainConfig, run_dir: str | Path, *,
     try:
         for data in batches:
             if data is not None:
-                _learn_from(data, state, means, buffer, agent, algo, collector)
+                _learn_from(data, state, means, replay, agent, algo, collector)
                 bar.update(state.frames)
                 if jump_start is not None:  # the next batch's: a function of the frames so far
                     jump_start.steps = algo.jump_start.guided_steps(
