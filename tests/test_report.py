@@ -141,8 +141,10 @@ def test_guided_runs_get_their_own_rows(sweep, tmp_path):
     """A run that corrects the optimizer's command (task.residual) is never pooled with the
     unguided runs of its task and reward: its row is in a table of its own."""
     root, _ = sweep
-    _write_run(root / "99_guided_seed0", seed=0, residual="opt/optimize.json",
-               rows=_pogo_rows(9.0, 0.04, 30.0))
+    command = {"frames": 0, "eval_return": 9.0, "eval_apex": 0.04,  # a residual's untrained
+               "eval_cumulative_power": 30.0, "eval_apex_per_power": 0.04 / 30.0}
+    _write_run(root / "99_guided_seed0", seed=0, residual="opt/optimize.json", result="best",
+               rows=[command] + _pogo_rows(5.0, 0.03, 30.0)[1:])
     _write_run(root / "98_guided_seed0", seed=0, jump_start="opt/optimize.json",
                rows=_pogo_rows(8.0, 0.04, 30.0))
     _write_run(root / "97_guided_seed0", seed=0, demonstrations="opt/optimize.json",
@@ -159,6 +161,9 @@ def test_guided_runs_get_their_own_rows(sweep, tmp_path):
     md = (tmp_path / "out" / "report.md").read_text()
     assert "### Guided runs (the optimizer's command as a prior)" in md
     assert "pogo_single / height: residual" in md
+    assert (guided["residual"]["untrained_delivered"], guided["jump_start"]["untrained_delivered"]
+            ) == (1, 0)
+    assert "delivered the untrained policy (a residual's: the command)" in md
 
 
 def test_each_learner_gets_its_own_rows_and_curves(sweep, tmp_path):

@@ -96,7 +96,8 @@ def _pogo_section(report: Mapping[str, Any]) -> list[str]:
                   "command the optimum is measured by ("
                   + ", ".join(sorted({f"{g['task']} / {g['reward']}: {g['guide']}"
                                       for g in guided})) + ").", ""]
-        lines += _pogo_table(guided, any("optimum_apex" in g for g in guided))
+        lines += _pogo_table(guided, any("optimum_apex" in g for g in guided), label="guide",
+                             extra=GUIDED_COLUMNS)
     methods = report.get("pogo_methods") or []
     if methods:
         lines += ["", "### Learners side by side", "",
@@ -126,6 +127,13 @@ LEARNER_COLUMNS = (
      else "-"),
     (f"wall time to {TARGET_PCT_OF_OPTIMUM:.0f}% [s]",
      lambda g: _wall_times(g.get("wall_time_to_target_s"))),
+)
+
+
+# The guided table's: a learner's, and how many delivered the untrained policy (frame 0)
+GUIDED_COLUMNS = LEARNER_COLUMNS + (
+    ("delivered the untrained policy (a residual's: the command)",
+     lambda g: f"{g['untrained_delivered']} of {g['n']}"),
 )
 
 

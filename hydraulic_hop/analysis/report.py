@@ -94,6 +94,7 @@ from hydraulic_hop.analysis.pogo_figures import (
 )
 from hydraulic_hop.analysis.rows import (
     gain_rows,
+    guided_row,
     learner_row,
     leg_row,
     optimum_entry,
@@ -194,7 +195,7 @@ def write_report(sweeps: Sequence[str | Path], optimum: Sequence[str | Path] = (
     with_learned = {k: groups.get(k, []) + learned.get(k, []) for k in {*groups, *learned}}
 
     report = _report_rows(roots, result, runs, groups, optima, names)
-    report["pogo_guided"] = [{**pogo_group(t, w, rs, optima, names), "guide": g}
+    report["pogo_guided"] = [guided_row(t, w, g, rs, optima, names)
                              for (t, w, g), rs in guided.items()]
     report["pogo_methods"] = [learner_row(t, w, m, rs, optima, names)
                               for (t, w), learners in _learner_cells(groups, methods).items()

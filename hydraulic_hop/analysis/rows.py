@@ -87,6 +87,17 @@ def learner_row(task: str, reward: str, method: str, runs: Sequence[Run],
     return row
 
 
+def guided_row(task: str, reward: str, guide: str, runs: Sequence[Run],
+               optima: Mapping[tuple[str, str], Sequence[Optimum]],
+               names: Mapping[Path, str]) -> dict[str, Any]:
+    """A guided cell's row (config/guide.py), with a learner's columns, and the seeds whose
+    delivered evaluation is the untrained policy's: a residual's is the command itself."""
+    row = learner_row(task, reward, runs[0].method, runs, optima, names)
+    row["guide"] = guide
+    row["untrained_delivered"] = sum(r.final("frames") == 0 for r in runs)
+    return row
+
+
 def optimum_entry(opt: Optimum, runs: Sequence[Run]) -> tuple[dict[str, Any], dict | None]:
     """The optimizer's figures, and the command replayed on the runs' task config (a check that
     the two agree, and the traces for the figure)."""
