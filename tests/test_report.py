@@ -160,7 +160,7 @@ def test_guided_runs_get_their_own_rows(sweep, tmp_path):
     assert guided["jump_start"]["metrics"]["return"]["mean"] == pytest.approx(8.0)
     md = (tmp_path / "out" / "report.md").read_text()
     assert "### Guided runs (the optimizer's command as a prior)" in md
-    assert "pogo_single / height: residual" in md
+    assert "the command the optimum is measured by (demonstrations, jump_start, residual)" in md
     assert (guided["residual"]["untrained_delivered"], guided["jump_start"]["untrained_delivered"]
             ) == (1, 0)
     assert "delivered the untrained policy (a residual's: the command)" in md

@@ -94,8 +94,7 @@ def _pogo_section(report: Mapping[str, Any]) -> list[str]:
         lines += ["", "### Guided runs (the optimizer's command as a prior)", "",
                   "Not comparable with the unguided rows above: these policies start from the "
                   "command the optimum is measured by ("
-                  + ", ".join(sorted({f"{g['task']} / {g['reward']}: {g['guide']}"
-                                      for g in guided})) + ").", ""]
+                  + ", ".join(sorted({g["guide"] for g in guided})) + ").", ""]
         lines += _pogo_table(guided, any("optimum_apex" in g for g in guided), label="guide",
                              extra=GUIDED_COLUMNS)
     methods = report.get("pogo_methods") or []
