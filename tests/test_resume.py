@@ -93,6 +93,27 @@ def test_a_killed_population_run_resumes_exactly(tmp_path, learner):
     _resumes_as(run_dir, whole, tmp_path / "invocation")
 
 
+def test_a_killed_demonstrations_run_resumes_exactly(tmp_path, uninterrupted):
+    """A guided replay (algo.demonstrations) rebuilds its demonstration from the saved config's
+    command, so the resumed run draws the same mixed batches; and the demonstration is in every
+    update: the parameters differ from the plain run's."""
+    optimum = tmp_path / "optimize.json"
+    optimum.write_text(json.dumps({"task": "pogo_single",
+                                   "command": [-1.0] * 6 + [1.0] * 10 + [0.3] * 4}))
+    guided = (*SHORT, f"algo.demonstrations.source={optimum}")
+    whole, run_dir = tmp_path / "whole", tmp_path / "run"
+    assert _train(*guided, f"hydra.run.dir={whole}").returncode == 0
+    killed = _train(*guided, f"hydra.run.dir={run_dir}", fault="saved:4")
+    assert killed.returncode == -9
+    optimum.unlink()  # the saved config holds the command
+    _resumes_as(run_dir, whole, tmp_path / "invocation")
+    def last(run: Path) -> dict[str, torch.Tensor]:  # the trained policy, not the best one
+        return dict(load_checkpoint(run / "checkpoint.pt")["agent"]["loss"])
+
+    plain = last(uninterrupted)
+    assert any(not torch.equal(value, plain[key]) for key, value in last(whole).items())
+
+
 def test_a_run_from_before_the_algo_groups_resumes_exactly(tmp_path, uninterrupted):
     """A killed run whose .hydra/config.yaml keeps the algo config flat (written before its keys
     were grouped) resumes with that recipe, grouped: the same rows and parameters."""

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from hydraulic_hop.config.guide import GUIDES
 from hydraulic_hop.files import OPTIMIZER_JSON
 from hydraulic_hop.validation import JOB_ERROR_FILE, UserError
 
@@ -73,12 +74,12 @@ class Run:
         """How the run was guided by an optimizer's command (config/guide.py): "residual",
         "jump_start", "demonstrations" (or several, joined by "+"), or None for an unguided run,
         whose rows the report never pools with guided ones."""
-        algo = self.config.get("algo") or {}
-        nodes = {"residual": (self.config.get("task") or {}).get("residual"),
-                 "jump_start": algo.get("jump_start"),
-                 "demonstrations": algo.get("demonstrations")}
-        used = [name for name, node in nodes.items()
-                if node and (node.get("source") or node.get("command"))]
+        def node(key: str) -> dict:
+            group, name = key.split(".")
+            return (self.config.get(group) or {}).get(name) or {}
+
+        used = [name for name, key in GUIDES.items()
+                if node(key).get("source") or node(key).get("command")]
         return "+".join(used) or None
 
     @property

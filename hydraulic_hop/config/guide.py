@@ -24,6 +24,10 @@ from typing import ClassVar, Optional
 from hydraulic_hop.files import read_optimizer_result
 from hydraulic_hop.validation import ConfigError, check_range
 
+# Each guide's name (the report's label) and its config node
+GUIDES = {"residual": "task.residual", "jump_start": "algo.jump_start",
+          "demonstrations": "algo.demonstrations"}
+
 
 @dataclass
 class GuideCommand:

@@ -20,6 +20,7 @@ Interrupting a run (Ctrl-C, SIGTERM) stops it at the end of its batch with a res
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import logging
@@ -50,6 +51,7 @@ from hydraulic_hop.config import (
     register_configs,
     regroup_flat_algo,
 )
+from hydraulic_hop.config.guide import GUIDES
 from hydraulic_hop.config.perturb import perturbed_task
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
@@ -513,11 +515,27 @@ def _requeued(run_dir: Path) -> bool:
     return bool(os.environ.get("SUBMITIT_EXECUTOR")) and (run_dir / "resume" / LATEST).is_file()
 
 
+def _keep_commands(cfg: TrainConfig, run_dir: Path) -> None:
+    """The optimizer's commands that guide the run (config/guide.py), read from their files,
+    go into the run's saved config: resume and the report rebuild the run without the files."""
+    path = run_dir / ".hydra" / "config.yaml"
+    used = {key: guide for key in GUIDES.values()
+            if (guide := functools.reduce(getattr, key.split("."), cfg)).enabled}
+    if not used or not path.is_file():
+        return
+    saved = OmegaConf.load(path)
+    for key, guide in used.items():
+        OmegaConf.update(saved, f"{key}.command", list(guide.command), force_add=True)
+        OmegaConf.update(saved, f"{key}.source_task", guide.source_task, force_add=True)
+    atomic_write_text(path, OmegaConf.to_yaml(saved))
+
+
 def _train(train_cfg: TrainConfig, run_dir: Path) -> dict[str, Any]:
     """A new run in ``run_dir``, or the continuation of a requeued job's."""
     if train_cfg.algo.name == "scripted":
         return run_scripted(train_cfg, run_dir)
     if not _requeued(run_dir):
+        _keep_commands(train_cfg, run_dir)
         return run_training(train_cfg, run_dir)
     if (done := finished_summary(run_dir)) is not None:
         print(f"{run_dir}: its previous attempt finished; nothing to resume")
