@@ -219,3 +219,17 @@ def test_demonstrations_are_checked(optimum):
     cfg = _demonstration_config(optimum, "algo.optim.batch_size=2",
                                 "algo.demonstrations.share=0.9")
     assert cfg.algo.demonstrations.batch_split(2) == (1, 1)
+
+
+def test_one_source_pattern_guides_every_cell_of_a_sweep(tmp_path):
+    """``${task.name}_${task.reward.kind}`` in a source picks each run's own optimizer result,
+    so that one multirun over tasks and rewards (experiment=paper_b) is guided cell by cell."""
+    for task, steps in (("pogo_single", 5), ("pogo_stutter", 7)):
+        (tmp_path / f"{task}_efficiency").mkdir()
+        (tmp_path / f"{task}_efficiency" / "optimize.json").write_text(
+            json.dumps({"task": task, "command": [0.5] * steps}))
+    for task, steps in (("pogo_single", 5), ("pogo_stutter", 7)):
+        cfg = _demonstration_config(tmp_path / "${task.name}_${task.reward.kind}", f"task={task}",
+                                    "task.reward.kind=efficiency")
+        assert cfg.algo.demonstrations.command == [0.5] * steps
+        assert cfg.algo.demonstrations.source_task == task
