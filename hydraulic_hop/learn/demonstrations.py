@@ -12,20 +12,13 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.postprocs import MultiStep
 
 from hydraulic_hop.config import AlgoConfig, TaskConfig
-from hydraulic_hop.envs.make import make_env_from_config
-from hydraulic_hop.learn.rollouts import run_episode
-from hydraulic_hop.tools.open_loop import OpenLoopPolicy
+from hydraulic_hop.tools.open_loop import replay
 
 
 def demonstration_episode(task: TaskConfig, algo: AlgoConfig, seed: int) -> TensorDictBase:
     """The command's episode on the task's model (the dm task, as evaluations run it), as the
     run's replay would store it: with n-step targets, through the same MultiStep."""
-    env = make_env_from_config(task, seed=seed)
-    try:
-        episode = run_episode(env, OpenLoopPolicy(algo.demonstrations.command,
-                                                  env.action_spec.dtype))
-    finally:
-        env.close()
+    episode = replay(task, algo.demonstrations.command, seed=seed)
     if algo.loss.n_steps > 1:
         episode = MultiStep(algo.loss.gamma, algo.loss.n_steps)(episode.unsqueeze(0))[0]
     return episode
