@@ -409,3 +409,50 @@ def test_result_best_is_the_runs_recording_report_row_and_evaluated_policy(tmp_p
     assert Run(path=tmp_path, metrics=run.metrics).final("frames") == 3000  # result=last
     with pytest.raises(ConfigError, match="algo.eval.result"):
         to_algo_config(overrides={"eval.result": "first"})
+
+
+def test_a_leg_run_imitates_its_best_hit(tmp_path):
+    """algo.loss.best_episode_weight: once the best evaluation hits (1 m tolerances: every
+    jump does), the agent holds that episode, the best checkpoint keeps it, and the policy
+    saved with it replays its actions at its states."""
+    from tensordict import TensorDict
+
+    from hydraulic_hop.config import compose_train_config
+    from hydraulic_hop.learn.evaluate import load_agent
+    from hydraulic_hop.learn.train import run_training
+
+    cfg = compose_train_config([
+        "task=leg_jump", "task.leg.success_tolerance=1.0", "task.leg.in_place_tolerance=1.0",
+        "algo.loss.best_episode_weight=1.0",
+        "algo.collector.total_frames=160", "algo.collector.init_random_frames=80",
+        "algo.optim.updates_per_batch=4", "algo.eval.every_frames=80",
+        "algo.network.hidden_sizes=[16,16]", "progress=false"])
+    run_training(cfg, tmp_path)
+    _, _, agent, ckpt, _ = load_agent(tmp_path / "best_checkpoint.pt")
+    states, actions = agent.best_episode
+    assert states.shape[0] == actions.shape[0] >= 1
+    replayed = agent.deployed(TensorDict({"observation": states}, [states.shape[0]]))["action"]
+    torch.testing.assert_close(replayed, actions, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("task", ["pogo_single", "leg_goal"])
+def test_imitating_a_hit_needs_a_leg_task_with_one_target(task):
+    algo = to_algo_config({"loss": {"best_episode_weight": 1.0}})
+    with pytest.raises(ConfigError, match=rf"best_episode_weight=1.0 .* task='{task}'"):
+        TrainConfig(task=load_task_config(task), algo=algo)
+
+
+def test_a_hit_is_imitated_only_where_it_lands_in_place():
+    """leg_jump's hit must also land within task.leg.in_place_tolerance of its start (a first
+    hit that lands a metre back held the runs that imitated it there); leg_distance's success
+    already prices the landing, and a miss is never imitated."""
+    from hydraulic_hop.learn.train import imitates
+
+    jump, distance = load_task_config("leg_jump"), load_task_config("leg_distance")
+    assert jump.leg.in_place_tolerance == 0.3
+    assert imitates({"eval_success": 1.0, "eval_landing_x": -0.29}, jump)
+    assert not imitates({"eval_success": 1.0, "eval_landing_x": -1.0}, jump)
+    assert not imitates({"eval_success": 1.0, "eval_landing_x": 0.31}, jump)
+    assert not imitates({"eval_success": 0.0, "eval_landing_x": 0.0}, jump)
+    assert imitates({"eval_success": 1.0, "eval_landing_x": 1.2}, distance)
+    assert not imitates({"eval_success": 0.0, "eval_landing_x": 1.2}, distance)
