@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDict
 
 from hydraulic_hop import make_env
-from hydraulic_hop.config import AlgoConfig, EvalConfig, LossConfig, NetworkConfig, OptimConfig
+from hydraulic_hop.config import AlgoConfig, EvalConfig, LossConfig, NetworkConfig
 from hydraulic_hop.learn.agent import FusedTD3Update, TD3Agent
 
 BATCH = 64
@@ -238,40 +238,3 @@ def test_ez_greedy_takes_bang_bang_segments_and_otherwise_the_noisy_actor():
     nxt = greedy(actor())["action"]
     greedy.set_noise_state(state)
     assert torch.equal(greedy(actor())["action"], nxt)  # resume continues the same stream
-
-
-def test_the_best_episode_pulls_the_actor_toward_its_actions():
-    """algo.loss.best_episode_weight: on the same batches and random stream, the actor that
-    imitates an episode ends nearer its actions at its states than one that does not; at weight
-    0 imitating changes nothing; the checkpoint keeps the episode."""
-    env = make_env("leg_jump", seed=0)
-    obs_dim, act_dim = env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
-    g = torch.Generator().manual_seed(7)
-    episode = TensorDict({"observation": torch.randn(3, obs_dim, generator=g),
-                          "action": torch.rand(3, act_dim, generator=g) * 1.6 - 0.8}, [3])
-
-    def trained(weight: float, imitate: bool) -> TD3Agent:
-        torch.manual_seed(0)
-        agent = TD3Agent(env.action_spec, obs_dim, AlgoConfig(
-            network=NetworkConfig([32, 24]), optim=OptimConfig(actor_lr=0.01),
-            loss=LossConfig(best_episode_weight=weight)))
-        if imitate:
-            agent.imitate(episode)
-        for step in range(60):
-            agent.update(_batch(obs_dim, act_dim, seed=step))
-        return agent
-
-    def distance(agent: TD3Agent) -> float:
-        acted = agent.actor(TensorDict({"observation": episode["observation"]}, [3]))["action"]
-        return float((acted - episode["action"]).pow(2).sum(-1).mean())
-
-    plain, held = trained(0.0, False), trained(5.0, True)
-    assert distance(held) < 0.25 * distance(plain)
-    off = trained(0.0, True)
-    for key, value in TensorDict.from_module(plain.actor).items(True, True):
-        torch.testing.assert_close(TensorDict.from_module(off.actor)[key], value, rtol=0, atol=0)
-    fresh = TD3Agent(env.action_spec, obs_dim, held.cfg)
-    fresh.load_state_dict(copy.deepcopy(held.state_dict()))
-    torch.testing.assert_close(fresh.best_episode[1], episode["action"], rtol=0, atol=0)
-    fresh.load_state_dict(copy.deepcopy(plain.state_dict()))  # a run that held no episode
-    assert fresh.best_episode is None

@@ -128,14 +128,6 @@ class LossConfig:
     # a local maximum of Q. 0: TD3's actor loss alone. The weight scales that pull.
     action_search_samples: int = 16
     action_search_weight: float = 1.0
-    # Self-imitation of a hit (leg; beyond TD3, after Oh et al. 2018, who imitate the agent's
-    # own good episodes): once an evaluation is the best so far and succeeds (on leg_jump also
-    # landing within task.leg.in_place_tolerance of its start: a first hit that lands a metre
-    # back would be held for good), each actor step also pulls the actor toward that episode's
-    # actions at its states, this weight per squared action distance. From a fixed start that
-    # episode is the jump the run delivers, so the pull keeps training near a hit while TD3
-    # goes on looking for a better one. 0: off.
-    best_episode_weight: float = 0.0
 
     def __post_init__(self) -> None:
         check_range("algo.loss.policy_delay", self.policy_delay, 1, 10**9)
@@ -144,7 +136,7 @@ class LossConfig:
         check_range("algo.loss.action_search_samples", self.action_search_samples, 0, 10**4)
         check_range("algo.loss.n_steps", self.n_steps, 1, 1000)
         for name in ("target_policy_noise", "target_noise_clip", "actor_preactivation_penalty",
-                     "action_search_weight", "best_episode_weight"):
+                     "action_search_weight"):
             check_range(f"algo.loss.{name}", getattr(self, name), 0.0, 10.0)
 
 

@@ -331,9 +331,6 @@ class LegTaskConfig:
     overshoot_margin: float = 0.05  # m, paper A's reset rule z > h + 0.05 (x > d + 0.05)
     overshoot_reset: bool = True  # False: no reset, a jump flies on to its landing
     success_tolerance: float = 0.05  # m, apex and landing within this of the target
-    # m, a jump in place (leg_jump) lands within this of where the foot started: what
-    # algo.loss.best_episode_weight's self-imitation asks of a hit besides its apex
-    in_place_tolerance: float = 0.3
     takeoff_height: float = 0.005  # m of foot clearance that counts as leaving the ground
     fall_hip_height: float = 0.2  # m, the hip below this is a fall
     # Obstacles: [x, height, width] boxes (m); the course ends at course_end.
@@ -399,8 +396,7 @@ class LegTaskConfig:
                 and self.height_term != "delta"):
             raise ConfigError("task.leg.close_shaping, goal_weight and overshoot_penalty need "
                               f"height_term='delta', not {self.height_term!r}")
-        for name in ("overshoot_margin", "success_tolerance", "in_place_tolerance",
-                     "takeoff_height"):
+        for name in ("overshoot_margin", "success_tolerance", "takeoff_height"):
             check_range(f"task.leg.{name}", getattr(self, name), 0.0, 1.0, low_open=True)
         for i, box in enumerate(self.obstacles):
             if len(box) != 3 or box[1] <= 0 or box[2] <= 0:

@@ -76,11 +76,6 @@ class TrainConfig:
                               "algo.eval.result=last to keep the final policy")
         if self.algo.name in POPULATION_LEARNERS:
             self._check_population()
-        weight = self.algo.loss.best_episode_weight
-        if weight and (self.task.system != "leg" or self.task.samples_targets):
-            raise ConfigError(f"algo.loss.best_episode_weight={weight} imitates an evaluation "
-                              "that hits its one target (leg_jump, leg_distance, "
-                              f"leg_obstacles), not on task={self.task.name!r}: train with 0")
         for name in ("frames_per_batch", "init_random_frames"):
             value = getattr(self.algo.collector, name)
             if value % self.env.num_envs:

@@ -177,14 +177,6 @@ class TD3Agent:
                 annealing_num_steps=1)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         self.updates = 0
-        # the best evaluation's states and actions (algo.loss.best_episode_weight), on device
-        self.best_episode: tuple[torch.Tensor, torch.Tensor] | None = None
-
-    def imitate(self, episode: TensorDictBase) -> None:
-        """From now on the actor's steps also pull it toward ``episode``'s actions at its
-        states (an evaluation's rollout: its "observation" and "action", (T, .))."""
-        self.best_episode = (episode["observation"].detach().to(self.device).clone(),
-                             episode["action"].detach().to(self.device).clone())
 
     def start_at_zero(self) -> None:
         """The actor's last layer zeroed, so every copy of the policy acts 0 until trained: a
@@ -228,13 +220,6 @@ class TD3Agent:
                 batch["observation"], action.detach(), self.cfg.loss.action_search_samples)
             actor_loss = actor_loss + self.cfg.loss.action_search_weight * (
                 (better * (action - best).pow(2)).sum(-1).mean())
-        if self.best_episode is not None and self.cfg.loss.best_episode_weight > 0:
-            # TD3's actor drifts off a jump it has found while its critic keeps moving;
-            # the best evaluation's own actions hold it there (config/algo.py)
-            states, actions = self.best_episode
-            imitated = torch.tanh(_actor_preactivation(self.losses.actor, states))
-            actor_loss = actor_loss + self.cfg.loss.best_episode_weight * (
-                (imitated - actions).pow(2).sum(-1).mean())
         if self.cfg.loss.actor_preactivation_penalty > 0:
             actor_loss = actor_loss + self.cfg.loss.actor_preactivation_penalty * (
                 preactivation.pow(2).mean())
@@ -262,9 +247,6 @@ class TD3Agent:
                  "critic_optim": self.critic_optim.state_dict(), "updates": self.updates}
         if self.cfg.eval.deployed_policy == "average":  # not derivable from the networks
             state["deployed_average"] = self._deployed_params.to_dict()
-        if self.best_episode is not None:
-            state["best_episode"] = {"observation": self.best_episode[0],
-                                     "action": self.best_episode[1]}
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -275,9 +257,6 @@ class TD3Agent:
         self.updates = state["updates"]
         self.losses.refresh()
         self.sync_actor()
-        episode = state.get("best_episode")
-        self.best_episode = None if episode is None else (
-            episode["observation"].to(self.device), episode["action"].to(self.device))
         if self.cfg.eval.deployed_policy == "average":
             if "deployed_average" not in state:
                 raise KeyError("deployed_average: the run did not average its actor "

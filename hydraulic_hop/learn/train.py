@@ -53,7 +53,6 @@ from hydraulic_hop.config import (
 )
 from hydraulic_hop.config.guide import GUIDES
 from hydraulic_hop.config.perturb import perturbed_task
-from hydraulic_hop.config.task import LEG_TARGET_SIZES
 from hydraulic_hop.envs.make import make_env_from_config
 from hydraulic_hop.files import GOAL_GRID_FILE, atomic_write_text
 from hydraulic_hop.learn import interrupt
@@ -282,14 +281,6 @@ def _learn_from(data, state: RunState, means, buffer, agent: TD3Agent, algo: Alg
             means.add_losses(agent.update(buffer.sample()))
 
 
-def imitates(scores: dict[str, float], task) -> bool:
-    """Whether an evaluation (its scores) is a hit worth holding (algo.loss.best_episode_weight):
-    a success that, on a target of one height (leg_jump), also lands in place."""
-    in_place = (LEG_TARGET_SIZES.get(task.name) != 1
-                or abs(scores["eval_landing_x"]) <= task.leg.in_place_tolerance)
-    return scores["eval_success"] >= 0.5 and in_place
-
-
 def _evaluation(cfg: TrainConfig, eval_env, agent: TD3Agent, state: RunState, run_dir: Path,
                 selected_by: str) -> tuple[dict[str, float], bool]:
     """The deployed policy evaluated now: its metrics row so far (frames, episodes, updates,
@@ -297,8 +288,6 @@ def _evaluation(cfg: TrainConfig, eval_env, agent: TD3Agent, state: RunState, ru
     return if any). The result's episode (and leg_goal's grid file) follow algo.eval.result."""
     scores, per_episode, episode = _scores(eval_env, agent.deployed, cfg)
     best = all(scores[selected_by] > row[selected_by] for row in state.rows)
-    if best and cfg.algo.loss.best_episode_weight > 0 and imitates(scores, cfg.task):
-        agent.imitate(episode)  # a good hit, the best so far: what the actor is held near
     if cfg.algo.eval.result == "last" or best:
         state.result_episode = episode
         if cfg.task.samples_targets:
